@@ -1,0 +1,1 @@
+"""Volumina's core: plain NumPy techniques, never importing Blender modules."""

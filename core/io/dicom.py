@@ -1,0 +1,270 @@
+"""DICOM series reader (pydicom).
+
+Geometry comes from ImagePositionPatient and ImageOrientationPatient only: slices are ordered
+by their position projected on the slice normal, and the slice step is the mean vector between
+consecutive positions (so a gantry tilt becomes a sheared slice axis instead of a distortion).
+SliceThickness and SliceLocation are ignored: they are often wrong or missing. Several
+images at one position make a cine series, ordered into phases by TriggerTime.
+"""
+from __future__ import annotations
+
+import os
+from collections import defaultdict
+
+import numpy as np
+import pydicom
+from pydicom.errors import InvalidDicomError
+
+from ..errors import VolumeReadError
+from ..volume import Volume
+
+_POSITION_TOL_MM = 1e-3
+_SPACING_REL_TOL = 0.05
+
+
+def list_series(folder: str) -> dict[str, list[pydicom.Dataset]]:
+    """Headers of every DICOM image below ``folder``, grouped by SeriesInstanceUID."""
+    if not os.path.isdir(folder):
+        raise VolumeReadError(f"'{folder}' is not a folder; give the folder holding the DICOM series")
+    series: dict[str, list] = defaultdict(list)
+    for dirpath, _, names in os.walk(folder):
+        for name in sorted(names):
+            path = os.path.join(dirpath, name)
+            try:
+                ds = pydicom.dcmread(path, stop_before_pixels=True)
+            except (InvalidDicomError, OSError, EOFError, ValueError, TypeError):
+                continue  # not a DICOM file (README, thumbnails, DICOMDIR-less junk)
+            if "PixelData" not in ds and "Rows" not in ds:
+                continue
+            ds.filename = path
+            series[str(ds.get("SeriesInstanceUID", "unknown"))].append(ds)
+    return dict(series)
+
+
+def read_dicom(path: str, series_uid: str | None = None, progress=None) -> Volume:
+    """Read a DICOM series from a folder (or one multi-frame file) into a Volume.
+
+    ``series_uid`` chooses one series when the folder holds several."""
+    if os.path.isfile(path):
+        ds = _read_full(path)
+        if int(ds.get("NumberOfFrames", 1) or 1) > 1:
+            return _read_multiframe(ds)
+        path = os.path.dirname(path) or "."
+    series = list_series(path)
+    if not series:
+        raise VolumeReadError(f"no DICOM images found in '{path}'")
+    if series_uid is None:
+        if len(series) > 1:
+            listing = "; ".join(
+                f"{uid} ({len(items)} images, '{items[0].get('SeriesDescription', '')}')"
+                for uid, items in series.items())
+            raise VolumeReadError(
+                f"'{path}' holds {len(series)} DICOM series; choose one by its "
+                f"SeriesInstanceUID: {listing}")
+        series_uid = next(iter(series))
+    if series_uid not in series:
+        raise VolumeReadError(
+            f"series {series_uid} is not in '{path}'; it holds: {', '.join(series)}")
+    headers = series[series_uid]
+    if len(headers) == 1 and int(headers[0].get("NumberOfFrames", 1) or 1) > 1:
+        return _read_multiframe(_read_full(headers[0].filename))
+    return _read_single_frame_series(headers, progress)
+
+
+def _read_full(path: str) -> pydicom.Dataset:
+    try:
+        return pydicom.dcmread(path)
+    except (InvalidDicomError, OSError, EOFError, ValueError) as err:
+        raise VolumeReadError(f"'{path}' is not a readable DICOM file: {err}") from err
+
+
+def _orientation(ds) -> tuple[np.ndarray, np.ndarray]:
+    if "ImageOrientationPatient" not in ds or "ImagePositionPatient" not in ds:
+        raise VolumeReadError(
+            f"'{getattr(ds, 'filename', '?')}' has no ImagePositionPatient/"
+            "ImageOrientationPatient, so its place in the body is unknown")
+    iop = np.asarray(ds.ImageOrientationPatient, dtype=float)
+    row, col = iop[:3], iop[3:]  # row: direction of increasing column (x); col: of rows (y)
+    return row / np.linalg.norm(row), col / np.linalg.norm(col)
+
+
+def _pixel_spacing(ds) -> tuple[float, float]:
+    ps = ds.get("PixelSpacing") or ds.get("ImagerPixelSpacing") or [1.0, 1.0]
+    return float(ps[0]), float(ps[1])  # (between rows = y, between columns = x)
+
+
+def _read_single_frame_series(headers, progress) -> Volume:
+    first = headers[0]
+    row, col = _orientation(first)
+    normal = np.cross(row, col)
+    for h in headers:
+        r, c = _orientation(h)
+        if abs(np.dot(r, row)) < 0.999 or abs(np.dot(c, col)) < 0.999:
+            raise VolumeReadError(
+                f"image '{h.filename}' is oriented differently from the rest of the series; "
+                "a volume needs parallel slices (choose another series)")
+    positions = np.array([[float(v) for v in h.ImagePositionPatient] for h in headers])
+    dist = positions @ normal
+    order = np.argsort(dist, kind="stable")
+    # Group images that share a position (cine phases).
+    groups: list[list[int]] = []
+    for i in order:
+        if groups and abs(dist[i] - dist[groups[-1][0]]) < _POSITION_TOL_MM:
+            groups[-1].append(i)
+        else:
+            groups.append([i])
+    counts = {len(g) for g in groups}
+    if len(counts) != 1:
+        raise VolumeReadError(
+            f"slice positions hold different numbers of images ({sorted(counts)}); "
+            "the series is incomplete (a missing image?)")
+    n_phases = counts.pop()
+    if n_phases > 1:
+        for g in groups:
+            if any("TriggerTime" not in headers[i] for i in g):
+                raise VolumeReadError(
+                    "several images share a slice position but have no TriggerTime, so they "
+                    "cannot be ordered into phases; choose one series of unique positions")
+            g.sort(key=lambda i: float(headers[i].TriggerTime))
+    slice_pos = np.array([positions[g[0]] for g in groups])
+    nz = len(groups)
+    if nz > 1:
+        steps = np.diff(slice_pos, axis=0)
+        step_len = np.linalg.norm(steps, axis=1)
+        mean_len = float(np.median(step_len))
+        bad = np.flatnonzero(np.abs(step_len - mean_len) > _SPACING_REL_TOL * mean_len)
+        if bad.size:
+            k = int(bad[0])
+            gap = step_len[k]
+            what = (f"a missing slice between positions {dist[groups[k][0]]:.2f} and "
+                    f"{dist[groups[k + 1][0]]:.2f} mm (gap {gap:.2f} mm, usual step "
+                    f"{mean_len:.2f} mm)") if gap > 1.5 * mean_len else (
+                    f"uneven slice spacing ({step_len.min():.3f} to {step_len.max():.3f} mm)")
+            raise VolumeReadError(
+                f"the series has {what}; a volume needs evenly spaced slices: complete the "
+                "series or choose another one")
+        step = (slice_pos[-1] - slice_pos[0]) / (nz - 1)
+        dz = float(np.linalg.norm(step))
+        zdir = step / dz
+    else:
+        dz, zdir = 1.0, normal
+    rows, cols = int(first.Rows), int(first.Columns)
+    data = None
+    total = nz * n_phases
+    float_needed = False
+    done = 0
+    for z, g in enumerate(groups):
+        for t, i in enumerate(g):
+            ds = _read_full(headers[i].filename)
+            if int(ds.Rows) != rows or int(ds.Columns) != cols:
+                raise VolumeReadError(
+                    f"'{ds.filename}' is {ds.Rows}x{ds.Columns}, the series {rows}x{cols}")
+            try:
+                pix = ds.pixel_array
+            except Exception as err:  # pydicom raises many types for bad pixel data
+                raise VolumeReadError(f"cannot decode pixels of '{ds.filename}': {err}") from err
+            slope = float(ds.get("RescaleSlope", 1) or 1)
+            inter = float(ds.get("RescaleIntercept", 0) or 0)
+            if data is None:
+                data = np.empty((n_phases, nz, rows, cols), dtype=np.float32)
+            data[t, z] = pix * np.float32(slope) + np.float32(inter)
+            float_needed |= (slope != int(slope)) or (inter != int(inter))
+            done += 1
+            if progress and done % 8 == 0:
+                progress(done / total, "reading DICOM")
+    data = _narrow(data, float_needed)
+    dy, dx = _pixel_spacing(first)
+    direction = np.column_stack([zdir, col, row])
+    modality = str(first.get("Modality", ""))
+    times = None
+    if n_phases > 1:
+        times = np.array([np.mean([float(headers[g[t]].TriggerTime) for g in groups])
+                          for t in range(n_phases)])
+    else:
+        data = data[0]
+    return Volume(data=data, spacing=(dz, dy, dx), origin=slice_pos[0], direction=direction,
+                  modality=modality, unit=_unit(first), times=times,
+                  name=str(first.get("SeriesDescription", "") or modality or "DICOM"),
+                  meta={"series_uid": str(first.get("SeriesInstanceUID", "")),
+                        "source": "dicom"})
+
+
+def _read_multiframe(ds) -> Volume:
+    """Enhanced (multi-frame) image: per-frame positions from the functional groups."""
+    n = int(ds.NumberOfFrames)
+    shared = ds.get("SharedFunctionalGroupsSequence", [None])[0]
+    per_frame = ds.get("PerFrameFunctionalGroupsSequence")
+    if per_frame is None or len(per_frame) != n:
+        raise VolumeReadError(
+            f"'{ds.filename}' is a multi-frame file without per-frame positions "
+            "(PerFrameFunctionalGroupsSequence); it cannot be placed as a volume")
+
+    def item(frame, seq):
+        for group in (frame, shared):
+            if group is not None and seq in group:
+                return group[seq][0]
+        return None
+
+    positions, row, col = [], None, None
+    slopes, inters = [], []
+    spacing = (1.0, 1.0)
+    for f in per_frame:
+        pos = item(f, "PlanePositionSequence")
+        ori = item(f, "PlaneOrientationSequence")
+        meas = item(f, "PixelMeasuresSequence")
+        if pos is None or ori is None:
+            raise VolumeReadError(f"'{ds.filename}': a frame has no plane position/orientation")
+        positions.append([float(v) for v in pos.ImagePositionPatient])
+        iop = np.asarray(ori.ImageOrientationPatient, dtype=float)
+        row, col = iop[:3] / np.linalg.norm(iop[:3]), iop[3:] / np.linalg.norm(iop[3:])
+        if meas is not None and "PixelSpacing" in meas:
+            spacing = (float(meas.PixelSpacing[0]), float(meas.PixelSpacing[1]))
+        pvt = item(f, "PixelValueTransformationSequence")
+        slopes.append(float(pvt.RescaleSlope) if pvt is not None else float(ds.get("RescaleSlope", 1) or 1))
+        inters.append(float(pvt.RescaleIntercept) if pvt is not None else float(ds.get("RescaleIntercept", 0) or 0))
+    positions = np.array(positions)
+    normal = np.cross(row, col)
+    order = np.argsort(positions @ normal, kind="stable")
+    try:
+        pix = ds.pixel_array
+    except Exception as err:  # pydicom raises many types for bad pixel data
+        raise VolumeReadError(f"cannot decode pixels of '{ds.filename}': {err}") from err
+    pix = pix.reshape(n, int(ds.Rows), int(ds.Columns))
+    s = np.asarray(slopes, dtype=np.float32)[order, None, None]
+    c = np.asarray(inters, dtype=np.float32)[order, None, None]
+    data = pix[order] * s + c
+    float_needed = bool(np.any(s != np.round(s)) or np.any(c != np.round(c)))
+    p = positions[order]
+    if n > 1:
+        steps = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        med = float(np.median(steps))
+        if np.any(np.abs(steps - med) > _SPACING_REL_TOL * med):
+            raise VolumeReadError(
+                f"'{ds.filename}': frames are unevenly spaced ({steps.min():.3f} to "
+                f"{steps.max():.3f} mm); a volume needs evenly spaced slices")
+        step = (p[-1] - p[0]) / (n - 1)
+        dz = float(np.linalg.norm(step))
+        zdir = step / dz
+    else:
+        dz, zdir = 1.0, normal
+    return Volume(data=_narrow(data, float_needed), spacing=(dz, spacing[0], spacing[1]),
+                  origin=p[0], direction=np.column_stack([zdir, col, row]),
+                  modality=str(ds.get("Modality", "")), unit=_unit(ds),
+                  name=str(ds.get("SeriesDescription", "") or "DICOM"),
+                  meta={"series_uid": str(ds.get("SeriesInstanceUID", "")), "source": "dicom"})
+
+
+def _narrow(data: np.ndarray, float_needed: bool) -> np.ndarray:
+    """Keep integer-valued data compact (int16 when it fits) instead of float32."""
+    if float_needed:
+        return data.astype(np.float32, copy=False)
+    lo, hi = float(data.min()), float(data.max())
+    if -32768 <= lo and hi <= 32767:
+        return data.astype(np.int16)
+    return data.astype(np.float32, copy=False)
+
+
+def _unit(ds) -> str:
+    if str(ds.get("Modality", "")) == "CT":
+        return "HU"
+    return str(ds.get("RescaleType", "") or "")

@@ -1,0 +1,82 @@
+"""InVesalius project reader (``.inv3``: a gzip tar of plists and raw arrays).
+
+Members are read straight from the archive in memory; nothing is extracted to disk, and any
+member whose path is absolute, climbs out with '..', or is a link makes the whole file
+rejected (an archive made to write outside its folder is not a study).
+"""
+from __future__ import annotations
+
+import os
+import plistlib
+import posixpath
+import tarfile
+
+import numpy as np
+
+from ..errors import VolumeReadError
+from ..volume import Volume
+
+
+def _check_members(tar: tarfile.TarFile, path: str) -> dict[str, tarfile.TarInfo]:
+    members = {}
+    for m in tar.getmembers():
+        name = m.name
+        norm = posixpath.normpath(name)
+        if name.startswith(("/", "\\")) or norm == ".." or norm.startswith("../") \
+                or ":" in name.split("/")[0] or m.issym() or m.islnk() or m.isdev():
+            raise VolumeReadError(
+                f"'{path}' is unsafe: archive member '{name}' points outside its folder "
+                "(or is a link); the file is not a genuine InVesalius project")
+        if m.isfile():
+            members[posixpath.basename(norm)] = m
+    return members
+
+
+def read_inv3(path: str) -> Volume:
+    try:
+        tar = tarfile.open(path, "r:*")
+    except FileNotFoundError as err:
+        raise VolumeReadError(f"'{path}' does not exist") from err
+    except (tarfile.TarError, OSError, EOFError) as err:
+        raise VolumeReadError(f"'{path}' is not an InVesalius project (not a gzip tar): {err}") from err
+    with tar:
+        try:
+            members = _check_members(tar, path)
+
+            def read(name: str) -> bytes:
+                if name not in members:
+                    raise VolumeReadError(f"'{path}' has no '{name}'; the project is incomplete")
+                return tar.extractfile(members[name]).read()
+
+            main = plistlib.loads(read("main.plist"))
+            mat = main["matrix"]
+            shape = tuple(int(s) for s in mat["shape"])
+            dtype = np.dtype(mat.get("dtype", "int16")).newbyteorder("<")
+            raw = read(mat.get("filename", "matrix.dat"))
+            if len(raw) != int(np.prod(shape)) * dtype.itemsize:
+                raise VolumeReadError(
+                    f"'{path}': matrix.dat holds {len(raw)} bytes, but shape {shape} of "
+                    f"{dtype} needs {int(np.prod(shape)) * dtype.itemsize}; the file is truncated")
+            data = np.frombuffer(raw, dtype=dtype).reshape(shape).astype(dtype.newbyteorder("="))
+            labels = {}
+            for key in sorted(main.get("masks", {}), key=int):
+                mp = plistlib.loads(read(main["masks"][key]))
+                mshape = tuple(int(s) for s in mp["mask_shape"])
+                mraw = read(mp["mask_file"])
+                if len(mraw) != int(np.prod(mshape)):
+                    raise VolumeReadError(f"'{path}': mask '{mp['mask_file']}' is truncated")
+                m = np.frombuffer(mraw, dtype=np.uint8).reshape(mshape)
+                # One voxel of padding at the start of each axis; 255 marks the inside.
+                inside = m[1:, 1:, 1:] >= 128
+                labels[str(mp.get("name", f"mask {key}"))] = inside.astype(np.uint8)
+        except (tarfile.TarError, OSError, EOFError, KeyError, ValueError,
+                plistlib.InvalidFileException) as err:
+            raise VolumeReadError(f"'{path}' is a damaged InVesalius project: {err}") from err
+    sx, sy, sz = (float(s) for s in main["spacing"])
+    modality = str(main.get("modality", ""))
+    return Volume(data=data, spacing=(sz, sy, sx), modality=modality,
+                  unit="HU" if modality == "CT" else "", labels=labels,
+                  name=str(main.get("name", os.path.basename(path))),
+                  meta={"source": "inv3",
+                        "window": (float(main.get("window_level", 0)),
+                                   float(main.get("window_width", 0)))})

@@ -1,0 +1,67 @@
+"""NIfTI reader and writer (nibabel).
+
+NIfTI stores arrays as [i, j, k(, t)] with a RAS+ affine; Volumina uses (z, y, x) arrays in
+LPS+ (see core/volume.py), so the axes are reversed and x, y negated here, once.
+"""
+from __future__ import annotations
+
+import numpy as np
+import nibabel as nib
+
+from ..errors import VolumeReadError
+from ..volume import Volume
+
+RAS_TO_LPS = np.diag([-1.0, -1.0, 1.0, 1.0])
+_TIME_TO_MS = {"sec": 1000.0, "msec": 1.0, "usec": 1e-3, "unknown": 1.0}
+
+
+def read_nifti(path: str) -> Volume:
+    try:
+        img = nib.load(path)
+        arr = np.asanyarray(img.dataobj)
+    except FileNotFoundError as err:
+        raise VolumeReadError(f"'{path}' does not exist") from err
+    except (OSError, EOFError, ValueError, nib.filebasedimages.ImageFileError) as err:
+        raise VolumeReadError(
+            f"'{path}' is not a readable NIfTI file (truncated or damaged?): {err}") from err
+    if arr.ndim == 2:
+        arr = arr[..., None]
+    if arr.ndim > 4:
+        raise VolumeReadError(f"'{path}' has {arr.ndim} dimensions; Volumina reads 3D and 4D")
+    affine = RAS_TO_LPS @ img.affine  # (i, j, k) -> LPS
+    axes = affine[:3, :3]
+    spacing_ijk = np.linalg.norm(axes, axis=0)
+    direction_ijk = axes / spacing_ijk
+    data = np.moveaxis(arr, [0, 1, 2], [2, 1, 0]) if arr.ndim == 3 else \
+        np.transpose(arr, (3, 2, 1, 0))
+    data = np.ascontiguousarray(data)
+    times = None
+    if data.ndim == 4:
+        zooms = img.header.get_zooms()
+        dt = float(zooms[3]) if len(zooms) > 3 and zooms[3] > 0 else 1.0
+        unit = img.header.get_xyzt_units()[1] if hasattr(img.header, "get_xyzt_units") else "unknown"
+        times = np.arange(data.shape[0]) * dt * _TIME_TO_MS.get(unit, 1.0)
+    return Volume(data=data, spacing=tuple(spacing_ijk[::-1]), origin=affine[:3, 3],
+                  direction=direction_ijk[:, ::-1], times=times, name=_stem(path),
+                  meta={"source": "nifti"})
+
+
+def write_nifti(volume: Volume, path: str) -> None:
+    """Write a Volume as NIfTI (RAS+ affine), the inverse of :func:`read_nifti`."""
+    m = volume.index_to_world()            # (z, y, x) -> LPS
+    affine = np.eye(4)
+    affine[:3, :3] = m[:3, :3][:, ::-1]    # (i, j, k) = (x, y, z)
+    affine[:3, 3] = m[:3, 3]
+    affine = RAS_TO_LPS @ affine           # diag(-1,-1,1) is its own inverse
+    data = volume.data
+    arr = np.transpose(data, (2, 1, 0)) if data.ndim == 3 else np.transpose(data, (3, 2, 1, 0))
+    nib.save(nib.Nifti1Image(np.asarray(arr), affine), path)
+
+
+def _stem(path: str) -> str:
+    import os
+    name = os.path.basename(path)
+    for ext in (".nii.gz", ".nii", ".nrrd", ".nhdr"):
+        if name.endswith(ext):
+            return name[: -len(ext)]
+    return name

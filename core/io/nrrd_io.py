@@ -1,0 +1,57 @@
+"""NRRD reader (pynrrd), with its 'space' converted to Volumina's LPS+."""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import nrrd
+
+from ..errors import VolumeReadError
+from ..volume import Volume
+
+# Sign flips from each NRRD space to LPS.
+_SPACE_TO_LPS = {
+    "left-posterior-superior": (1, 1, 1), "LPS": (1, 1, 1),
+    "right-anterior-superior": (-1, -1, 1), "RAS": (-1, -1, 1),
+    "left-anterior-superior": (1, -1, 1), "LAS": (1, -1, 1),
+    "scanner-xyz": (1, 1, 1), "3D-right-handed": (1, 1, 1),
+}
+
+
+def read_nrrd(path: str) -> Volume:
+    try:
+        arr, header = nrrd.read(path, index_order="C")  # arr[z, y, x] (and t first if 4D)
+    except FileNotFoundError as err:
+        raise VolumeReadError(f"'{path}' does not exist") from err
+    except (nrrd.NRRDError, OSError, ValueError, EOFError) as err:
+        raise VolumeReadError(f"'{path}' is not a readable NRRD file: {err}") from err
+    n_space = 3
+    flips = np.asarray(_SPACE_TO_LPS.get(header.get("space", "LPS"), (1, 1, 1)), dtype=float)
+    dirs = header.get("space directions")
+    kinds = header.get("kinds", ["domain"] * arr.ndim)
+    if dirs is not None:
+        dirs = [None if d is None or np.any(np.isnan(np.asarray(d, dtype=float)))
+                else np.asarray(d, dtype=float) for d in dirs]
+        spatial = [k for k, d in enumerate(dirs) if d is not None]  # file order: fastest first
+    else:
+        spatial = list(range(arr.ndim))[:n_space]
+    if len(spatial) != 3:
+        raise VolumeReadError(f"'{path}' has {len(spatial)} spatial axes; Volumina reads 3D volumes")
+    # file axis k (fastest first) is array axis ndim-1-k in C order
+    if dirs is not None:
+        cols = [dirs[k] * flips for k in spatial]       # x, y, z
+    else:
+        sp = header.get("spacings", [1.0] * arr.ndim)
+        cols = [np.eye(3)[i] * float(sp[k]) for i, k in enumerate(spatial)]
+    axes = np.column_stack(cols[::-1])                   # z, y, x
+    spacing = np.linalg.norm(axes, axis=0)
+    origin = np.asarray(header.get("space origin", np.zeros(3)), dtype=float) * flips
+    non_spatial = [k for k in range(arr.ndim) if k not in spatial]
+    if non_spatial:
+        t_axis = arr.ndim - 1 - non_spatial[0]
+        arr = np.moveaxis(arr, t_axis, 0)
+        if kinds[non_spatial[0]] in ("vector", "RGB-color", "RGBA-color", "3-vector"):
+            raise VolumeReadError(f"'{path}' holds vectors per voxel; Volumina reads scalar volumes")
+    return Volume(data=np.ascontiguousarray(arr), spacing=tuple(spacing), origin=origin,
+                  direction=axes / spacing, name=os.path.splitext(os.path.basename(path))[0],
+                  meta={"source": "nrrd"})

@@ -1,0 +1,124 @@
+"""The Volume type every reader returns, and its geometry.
+
+Conventions (one place, used everywhere):
+- ``data`` is indexed (z, y, x), or (t, z, y, x) for a time series.
+- ``spacing`` is in millimetres, in array-axis order (sz, sy, sx).
+- World space is DICOM patient space, LPS+ (x to the patient's left, y posterior,
+  z superior), in millimetres. In Blender this puts the face toward -Y (the front view) and
+  the head's top toward +Z.
+- ``direction`` is 3x3; column k is the world unit vector of array axis k (z, y, x). Columns
+  need not be orthogonal: a gantry-tilted CT has a sheared slice axis.
+- ``origin`` is the world position of the centre of voxel [0, 0, 0].
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import VolumeDataError
+
+SUPPORTED_KINDS = "biuf"  # bool, signed/unsigned integers, floats
+
+# The direction of an axial stack in array-axis order: z -> world +z, y -> +y, x -> +x.
+AXIAL = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+
+
+@dataclass
+class Volume:
+    data: np.ndarray
+    spacing: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    direction: np.ndarray = field(default_factory=lambda: AXIAL.copy())
+    modality: str = ""
+    unit: str = ""
+    times: np.ndarray | None = None  # ms, one per time step when data is 4D
+    labels: dict[str, np.ndarray] = field(default_factory=dict)  # name -> uint8 mask (z, y, x)
+    name: str = "volume"
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.data = validate_array(self.data)
+        self.spacing = tuple(float(s) for s in np.asarray(self.spacing, dtype=float).ravel())
+        if len(self.spacing) != 3 or not all(np.isfinite(s) and s > 0 for s in self.spacing):
+            raise VolumeDataError(
+                f"voxel spacing must be three positive millimetre values, got {self.spacing}")
+        self.origin = np.asarray(self.origin, dtype=float).reshape(3)
+        self.direction = np.asarray(self.direction, dtype=float).reshape(3, 3)
+        if abs(np.linalg.det(self.direction)) < 1e-6:
+            raise VolumeDataError("the direction matrix is singular: two axes point the same way")
+        if self.data.ndim == 4:
+            n = self.data.shape[0]
+            if self.times is None:
+                self.times = np.arange(n, dtype=float)
+            self.times = np.asarray(self.times, dtype=float).ravel()
+            if self.times.size != n:
+                raise VolumeDataError(f"{n} time steps but {self.times.size} times")
+        for key, mask in self.labels.items():
+            if mask.shape != self.shape:
+                raise VolumeDataError(
+                    f"label '{key}' has shape {mask.shape}, the volume {self.shape}")
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """Spatial shape (z, y, x)."""
+        return tuple(self.data.shape[-3:])
+
+    @property
+    def is_time_series(self) -> bool:
+        return self.data.ndim == 4
+
+    def frame(self, t: int) -> np.ndarray:
+        return self.data[t] if self.is_time_series else self.data
+
+    def index_to_world(self) -> np.ndarray:
+        """4x4 matrix taking homogeneous (z, y, x, 1) voxel indices to world LPS mm."""
+        m = np.eye(4)
+        m[:3, :3] = self.direction * np.asarray(self.spacing)[None, :]
+        m[:3, 3] = self.origin
+        return m
+
+    def world_extent(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned world bounding box (min, max) of the voxel cells, in mm."""
+        nz, ny, nx = self.shape
+        corners = np.array([[z, y, x, 1.0] for z in (-0.5, nz - 0.5)
+                            for y in (-0.5, ny - 0.5) for x in (-0.5, nx - 0.5)])
+        world = corners @ self.index_to_world().T
+        return world[:, :3].min(axis=0), world[:, :3].max(axis=0)
+
+    def value_range(self) -> tuple[float, float]:
+        return float(self.data.min()), float(self.data.max())
+
+
+def validate_array(data) -> np.ndarray:
+    """Check that ``data`` can be a volume: 3D or 4D, more than one voxel, a numeric dtype,
+    finite values. Returns it as an ndarray without copying."""
+    arr = np.asarray(data)
+    if arr.dtype.kind not in SUPPORTED_KINDS:
+        raise VolumeDataError(
+            f"voxel type {arr.dtype} is not supported: use integers or floats "
+            "(convert complex data to magnitude first)")
+    if arr.ndim not in (3, 4):
+        raise VolumeDataError(
+            f"a volume needs 3 axes (z, y, x) or 4 (t, z, y, x); this array has shape {arr.shape}")
+    if arr.size == 0:
+        raise VolumeDataError(f"the volume is empty (shape {arr.shape}): the file holds no voxels")
+    if arr.size == 1 or min(arr.shape[-3:]) < 1 or int(np.prod(arr.shape[-3:])) < 2:
+        raise VolumeDataError(
+            f"the volume has a single voxel (shape {arr.shape}); at least two are needed")
+    if arr.dtype.kind == "b":
+        arr = arr.view(np.uint8)
+    if arr.dtype.kind == "f":
+        bad = _count_nonfinite(arr)
+        if bad:
+            raise VolumeDataError(
+                f"the volume holds {bad} NaN or infinite voxel(s); replace them "
+                "(e.g. numpy.nan_to_num) before loading")
+    return arr
+
+
+def _count_nonfinite(arr: np.ndarray, slab: int = 16) -> int:
+    """Count NaN/Inf voxels slab by slab so no full-size boolean copy is made."""
+    flat = arr.reshape(-1, *arr.shape[-2:])
+    return int(sum(np.count_nonzero(~np.isfinite(flat[i:i + slab]))
+                   for i in range(0, flat.shape[0], slab)))
