@@ -1,0 +1,200 @@
+"""OpenVDB output: named float grids placed at the study's true size and position.
+
+The only module that touches OpenVDB. It uses Blender's bundled ``openvdb``; callers make it
+importable first (``bpy.utils.expose_bundled_modules()``, or Blender's own Python).
+
+Grids are written in world millimetres (LPS+, see core/volume.py): VDB index (i, j, k) is
+array (x, y, z), and the grid transform maps it through spacing, direction and origin. Arrays
+are converted and copied into the grid in slabs along z, so besides the source array and the
+grids themselves only one slab is ever held (the transpose to VDB's (x, y, z) order happens
+per slab). Files are written under a temporary name and renamed, so a failed write leaves
+nothing behind.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from typing import Callable
+
+import numpy as np
+
+from .errors import VoluminaError
+from .volume import Volume
+
+FORMAT_VERSION = 1  # bump when what a cached entry holds changes
+SLAB = 16
+
+
+def _openvdb():
+    try:
+        import openvdb  # noqa: PLC0415 (bundled with Blender; importable only after exposure)
+    except ImportError as err:
+        raise VoluminaError(
+            "OpenVDB is not importable: run inside Blender, or call "
+            "bpy.utils.expose_bundled_modules() before writing grids") from err
+    return openvdb
+
+
+def vdb_matrix(volume: Volume) -> list[list[float]]:
+    """OpenVDB's row-vector 4x4 taking index (i, j, k) = (x, y, z) to world mm."""
+    d = volume.direction * np.asarray(volume.spacing)[None, :]   # columns: z, y, x axes
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = d[:, 2], d[:, 1], d[:, 0]
+    m[3, :3] = volume.origin
+    return m.tolist()
+
+
+def normalizer(lo: float, hi: float) -> Callable[[np.ndarray], np.ndarray]:
+    """Slab function mapping data values to density in [0, 1] over [lo, hi]."""
+    scale = np.float32(1.0 / (hi - lo)) if hi > lo else np.float32(0.0)
+    lo32 = np.float32(lo)
+
+    def f(slab: np.ndarray) -> np.ndarray:
+        out = slab.astype(np.float32)  # a copy: the caller's array is never touched
+        out -= lo32
+        out *= scale
+        np.clip(out, 0.0, 1.0, out=out)
+        return out
+    return f
+
+
+def _as_float32(slab: np.ndarray) -> np.ndarray:
+    return slab.astype(np.float32, copy=False)
+
+
+def build_grid(name: str, data: np.ndarray, matrix, convert=None, background: float = 0.0):
+    """A FloatGrid named ``name`` from a (z, y, x) array, converted slab by slab."""
+    vdb = _openvdb()
+    grid = vdb.FloatGrid(float(background))
+    grid.name = name
+    grid.transform = vdb.createLinearTransform(matrix)
+    convert = convert or _as_float32
+    for z0 in range(0, data.shape[0], SLAB):
+        slab = convert(data[z0:z0 + SLAB])
+        grid.copyFromArray(np.ascontiguousarray(slab.transpose(2, 1, 0)), ijk=(0, 0, z0))
+    return grid
+
+
+def write_grids(path: str, grids: dict, matrix, metadata: dict | None = None) -> str:
+    """Write ``grids`` ({name: (array (z, y, x), convert or None, background)}) into one
+    ``.vdb`` at ``path``, atomically. Returns ``path``."""
+    vdb = _openvdb()
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".volumina-", suffix=".vdb", dir=folder)
+    os.close(fd)
+    try:
+        built = [build_grid(name, arr, matrix, conv, bg) for name, (arr, conv, bg) in grids.items()]
+        vdb.write(tmp, built, metadata=dict(metadata or {}))
+        del built
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+    return path
+
+
+def study_metadata(volume: Volume, domain) -> dict:
+    return {"volumina_domain_min": float(domain[0]), "volumina_domain_max": float(domain[1]),
+            "volumina_modality": volume.modality, "volumina_unit": volume.unit,
+            "volumina_name": volume.name}
+
+
+def write_study(volume: Volume, folder: str, stem: str = "volume", extra=None,
+                progress=None) -> list[str]:
+    """Write a study as ``density`` (values normalised to [0, 1] over the data range),
+    ``value`` (the original values) and ``extra`` grids ({name: array or one per frame}).
+    A time series becomes ``stem_0001.vdb``, ``stem_0002.vdb``...; otherwise ``stem.vdb``.
+    Returns the file paths."""
+    lo, hi = volume.value_range()
+    norm = normalizer(lo, hi)
+    matrix = vdb_matrix(volume)
+    meta = study_metadata(volume, (lo, hi))
+    n = volume.data.shape[0] if volume.is_time_series else 1
+    paths = []
+    for t in range(n):
+        frame = volume.frame(t)
+        grids = {"density": (frame, norm, 0.0), "value": (frame, None, lo)}
+        for name, arr in (extra or {}).items():
+            grids[name] = (arr[t] if volume.is_time_series else arr, None, 0.0)
+        name = f"{stem}_{t + 1:04d}.vdb" if volume.is_time_series else f"{stem}.vdb"
+        paths.append(write_grids(os.path.join(folder, name), grids, matrix, meta))
+        if progress:
+            progress((t + 1) / n, "writing OpenVDB")
+    return paths
+
+
+def content_key(volume: Volume, options: dict | None = None) -> str:
+    """A key for the study's content: voxels, geometry and write options."""
+    h = hashlib.blake2b(digest_size=16)
+    data = np.ascontiguousarray(volume.data)
+    h.update(str((data.shape, data.dtype.str, volume.spacing, FORMAT_VERSION)).encode())
+    for arr in (volume.origin, volume.direction, volume.times if volume.times is not None else ()):
+        h.update(np.asarray(arr, dtype=np.float64).tobytes())
+    h.update(json.dumps(options or {}, sort_keys=True, default=str).encode())
+    flat = data.reshape(-1)
+    step = 1 << 24
+    for i in range(0, flat.size, step):
+        h.update(memoryview(flat[i:i + step]).cast("B"))
+    return h.hexdigest()
+
+
+def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
+                 progress=None) -> dict:
+    """Write ``volume`` into the content-keyed cache (unless already there) and return its
+    manifest: {'files': [...], 'domain': [lo, hi], 'key': ..., 'cached': bool}.
+
+    An entry is a folder built under a temporary name and renamed whole, so a half-written
+    entry never exists under its key."""
+    key = content_key(volume, options)
+    entry = os.path.join(cache_dir, key)
+    manifest_path = os.path.join(entry, "manifest.json")
+    if os.path.isfile(manifest_path):
+        with open(manifest_path) as f:
+            manifest = json.load(f)
+        files = [os.path.join(entry, p) for p in manifest["files"]]
+        if all(os.path.isfile(p) for p in files):
+            return {**manifest, "files": files, "cached": True, "key": key}
+        shutil.rmtree(entry, ignore_errors=True)
+    os.makedirs(cache_dir, exist_ok=True)
+    tmp = tempfile.mkdtemp(prefix=f".{key}-", dir=cache_dir)
+    try:
+        paths = write_study(volume, tmp, progress=progress)
+        manifest = {"files": [os.path.basename(p) for p in paths],
+                    "domain": list(volume.value_range()), "shape": list(volume.shape),
+                    "spacing": list(volume.spacing), "frames": len(paths),
+                    "times": None if volume.times is None else [float(t) for t in volume.times]}
+        with open(os.path.join(tmp, "manifest.json"), "w") as f:
+            json.dump(manifest, f)
+        try:
+            os.replace(tmp, entry)
+        except OSError:  # another writer got there first: theirs is as good as ours
+            shutil.rmtree(tmp, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return {**manifest, "files": [os.path.join(entry, p) for p in manifest["files"]],
+            "cached": False, "key": key}
+
+
+def read_grids(path: str) -> dict:
+    """Read every grid of a ``.vdb`` back: {name: {'array': (z, y, x) float32 over the active
+    bounding box, 'voxel_size': ..., 'origin_index': (i, j, k), 'matrix_index_to_world': fn}}.
+    For tests and inspection."""
+    vdb = _openvdb()
+    grids, meta = vdb.readAll(path)
+    out = {}
+    for g in grids:
+        (i0, j0, k0), (i1, j1, k1) = g.evalActiveVoxelBoundingBox()
+        arr = np.zeros((i1 - i0 + 1, j1 - j0 + 1, k1 - k0 + 1), dtype=np.float32)
+        g.copyToArray(arr, ijk=(i0, j0, k0))
+        out[g.name] = {"array": np.ascontiguousarray(arr.transpose(2, 1, 0)),
+                       "origin_index": (i0, j0, k0),
+                       "voxel_size": tuple(g.transform.voxelSize()),
+                       "index_to_world": g.transform.indexToWorld,
+                       "background": g.background}
+    return {"grids": out, "metadata": dict(meta)}
