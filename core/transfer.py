@@ -132,13 +132,12 @@ PRESETS = {
                      (120, (0.780392, 0.607843, 0.380392)), (220, (0.847059, 0.835294, 0.788235)),
                      (1024, (1, 1, 1))],
         name="MR default", shading=_SLICER_SHADING),
-    # Volumina's own: a faint skin (soft tissue just above fat) over CT-Bone's skull.
+    # Volumina's own: translucent soft tissue (skin, fat, muscle) over an opaque skull.
     "ct-skin-bone": TransferFunction1D(
-        opacity_points=[(-3024, 0), (-400, 0), (-200, 0.02), (100, 0.02), (200, 0.0),
+        opacity_points=[(-3024, 0), (-500, 0), (-300, 0.006), (120, 0.006), (200, 0.0),
                         (300, 0.0), (641.385, 0.715686), (3071, 0.705882)],
-        color_stops=[(-3024, (0, 0, 0)), (-400, (0.85, 0.6, 0.5)), (100, (0.9, 0.65, 0.55)),
-                     (300, (0.905882, 0.815686, 0.552941)), (641.385, (0.905882, 0.815686, 0.552941)),
-                     (3071, (1, 1, 1))],
+        color_stops=[(-3024, (0, 0, 0)), (-500, (0.8, 0.45, 0.35)), (120, (0.85, 0.5, 0.4)),
+                     (300, (0.95, 0.92, 0.82)), (3071, (1, 1, 1))],
         name="CT skin + bone", shading=_SLICER_SHADING),
 }
 

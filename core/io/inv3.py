@@ -74,7 +74,14 @@ def read_inv3(path: str) -> Volume:
             raise VolumeReadError(f"'{path}' is a damaged InVesalius project: {err}") from err
     sx, sy, sz = (float(s) for s in main["spacing"])
     modality = str(main.get("modality", ""))
-    return Volume(data=data, spacing=(sz, sy, sx), modality=modality,
+    # InVesalius keeps axial slices with rows running from posterior to anterior (the face
+    # at high y, checked on Cranium.inv3) and slices from inferior to superior: in LPS the y
+    # axis therefore points anterior (-y). It stores no patient position, so voxel 0 sits at
+    # y = (ny - 1) * sy and everything else at the world origin.
+    direction = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
+    origin = np.array([0.0, (data.shape[1] - 1) * sy, 0.0])
+    return Volume(data=data, spacing=(sz, sy, sx), origin=origin, direction=direction,
+                  modality=modality,
                   unit="HU" if modality == "CT" else "", labels=labels,
                   name=str(main.get("name", os.path.basename(path))),
                   meta={"source": "inv3",

@@ -1,0 +1,154 @@
+"""Volumina's command line, the same in plain Python (bpy module) and in Blender:
+
+    python tools/cli.py render --sample ct-head --preset ct-bone --engine cycles --out head.png
+    blender -b -c volumina render --input study.nii.gz --engine eevee --out study.png
+
+Each command calls the same operators the UI uses. Exit codes: 0 done, 2 bad input
+(one line on stderr says why), 1 an unexpected failure.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+from .core.errors import VoluminaError
+from .core.io.samples import SAMPLE_NAMES
+from .core.transfer import PRESETS as TF_PRESETS
+from .shaders.render_presets import PRESETS as QUALITY_PRESETS
+
+ENGINES = {"cycles": "CYCLES", "eevee": "BLENDER_EEVEE"}
+DEMO_PRESETS = ("ct-bone", "ct-skin-bone")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, like every other bad input
+        raise VoluminaError(f"{self.prog}: {message} (see --help)")
+
+
+def _add_study_args(p):
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--input", metavar="PATH", help="study: DICOM folder/file, .nii(.gz), "
+                     ".nrrd, .inv3, .npy/.npz, or raw (with --raw-shape)")
+    src.add_argument("--sample", choices=SAMPLE_NAMES,
+                     help="built-in sample (ct-head falls back to the phantom when not installed)")
+    p.add_argument("--series", metavar="UID", help="DICOM SeriesInstanceUID when a folder holds several")
+    p.add_argument("--raw-shape", nargs=3, type=int, metavar=("Z", "Y", "X"))
+    p.add_argument("--raw-dtype", default="int16")
+    p.add_argument("--spacing", nargs=3, type=float, metavar=("Z", "Y", "X"),
+                   help="voxel spacing in mm (raw and .npy files)")
+    p.add_argument("--max-voxels", type=int, default=256 ** 3,
+                   help="downsample larger studies to this many voxels (default 256^3)")
+    p.add_argument("--filter", default="tent", choices=("box", "tent", "bspline", "sinc"),
+                   help="reconstruction filter for downsampling")
+    p.add_argument("--phantom-size", type=int, default=128)
+
+
+def _add_render_args(p, size, samples):
+    p.add_argument("--size", type=int, default=size, help=f"image width and height (default {size})")
+    p.add_argument("--samples", type=int, default=samples,
+                   help="render samples (default: the quality preset's)")
+    p.add_argument("--quality", choices=tuple(QUALITY_PRESETS), default="preview")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="volumina", description="Volumina: CT/MRI volume rendering in Blender")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    r = sub.add_parser("render", help="render one study to an image")
+    _add_study_args(r)
+    r.add_argument("--preset", choices=tuple(TF_PRESETS), default="ct-bone",
+                   help="transfer-function preset")
+    r.add_argument("--engine", choices=tuple(ENGINES), default="cycles")
+    _add_render_args(r, 512, 0)
+    r.add_argument("--out", default="volumina.png", help="output PNG")
+    d = sub.add_parser("demo", help="render the sample CT head with two presets in Cycles and EEVEE")
+    d.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+    d.add_argument("--phantom-size", type=int, default=128)
+    d.add_argument("--max-voxels", type=int, default=256 ** 3)
+    d.add_argument("--filter", default="tent")
+    _add_render_args(d, 256, 0)
+    return parser
+
+
+def _call(op, **kwargs):
+    """Run a Volumina operator; its ERROR report becomes a VoluminaError."""
+    try:
+        result = op(**kwargs)
+    except RuntimeError as err:  # bpy.ops turns an ERROR report into RuntimeError
+        msg = str(err).strip().splitlines()[0]
+        raise VoluminaError(msg.replace("Error: ", "").replace("Volumina: ", "")) from err
+    if "FINISHED" not in result:
+        raise VoluminaError(f"{op.idname_py()} was cancelled")
+
+
+def _load(args, preset):
+    import bpy
+    if args.sample or not args.input:
+        _call(bpy.ops.volumina.load_sample, sample=args.sample or "ct-head",
+              phantom_size=args.phantom_size, preset=preset, max_voxels=args.max_voxels,
+              resample_filter=args.filter)
+    else:
+        kw = {}
+        if args.raw_shape:
+            kw["raw_shape"], kw["raw_dtype"] = args.raw_shape, args.raw_dtype
+        if args.spacing:
+            kw["spacing"] = args.spacing
+        _call(bpy.ops.volumina.import_volume, filepath=os.path.abspath(args.input),
+              series_uid=args.series or "", preset=preset, max_voxels=args.max_voxels,
+              resample_filter=args.filter, **kw)
+    return bpy.context.view_layer.objects.active
+
+
+def _clear_scene():
+    import bpy
+    for obj in list(bpy.context.scene.objects):
+        bpy.data.objects.remove(obj)
+
+
+def _render(engine, out, args):
+    import bpy
+    t = time.time()
+    _call(bpy.ops.volumina.render_study, filepath=os.path.abspath(out), engine=ENGINES[engine],
+          size=args.size, samples=args.samples, quality=args.quality)
+    print(f"volumina: {engine} render {args.size}px in {time.time() - t:.1f} s -> {os.path.abspath(out)}",
+          flush=True)
+    return os.path.abspath(out)
+
+
+def run(argv) -> list[str]:
+    """Parse and run; returns the written image paths. Raises VoluminaError on bad input."""
+    args = build_parser().parse_args(argv)
+    _clear_scene()
+    if args.command == "render":
+        _load(args, args.preset)
+        return [_render(args.engine, args.out, args)]
+    # demo
+    args.sample, args.input = "ct-head", None
+    obj = _load(args, DEMO_PRESETS[0])
+    print(f"volumina: demo study is the {obj.get('volumina_sample', 'sample')}", flush=True)
+    paths = []
+    for preset in DEMO_PRESETS:
+        obj.volumina.preset = preset
+        for engine in ENGINES:
+            paths.append(_render(engine, os.path.join(args.out, f"{preset}_{engine}.png"), args))
+    for p in paths:
+        print(p)
+    return paths
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        run(argv)
+    except SystemExit as done:  # --help
+        return int(done.code or 0)
+    except VoluminaError as err:
+        print(f"volumina: error: {err}", file=sys.stderr, flush=True)
+        return 2
+    return 0
+
+
+def blender_command(argv) -> int:
+    """Handler for ``blender -c volumina ...`` (bpy.utils.register_cli_command)."""
+    return main(argv)

@@ -1,0 +1,1 @@
+"""Blender operators: parse properties, call core, hand arrays to Blender, report."""

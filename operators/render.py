@@ -1,0 +1,124 @@
+"""Rendering a study: camera and light framing, engine and quality, writing the image."""
+from __future__ import annotations
+
+import math
+import os
+
+import bpy
+from mathutils import Vector
+
+from ..core.errors import VoluminaError
+from ..properties import QUALITY_ITEMS
+from ..shaders.render_presets import apply_quality, fit_eevee_range
+from .study_object import active_study
+
+ENGINE_ITEMS = [("CYCLES", "Cycles", "Path-traced volumes"),
+                ("BLENDER_EEVEE", "EEVEE", "Rasterised froxel volumes")]
+VIEW_DIRECTION = Vector((0.55, -1.0, 0.3)).normalized()  # from the study toward the camera
+
+
+def world_bounds(obj):
+    corners = [obj.matrix_world @ Vector(c) for c in obj.bound_box]
+    lo = Vector([min(c[i] for c in corners) for i in range(3)])
+    hi = Vector([max(c[i] for c in corners) for i in range(3)])
+    return lo, hi
+
+
+def frame_study(scene, obj, fov_deg: float = 30.0):
+    """Aim a 'Volumina Camera' and a key light at ``obj``, fitting its bounding sphere.
+    Returns the camera and the (near, far) distances that enclose the study."""
+    lo, hi = world_bounds(obj)
+    centre, radius = (lo + hi) / 2, (hi - lo).length / 2
+    cam = bpy.data.objects.get("Volumina Camera")
+    if cam is None or cam.type != "CAMERA":
+        cam = bpy.data.objects.new("Volumina Camera", bpy.data.cameras.new("Volumina Camera"))
+    if cam.name not in scene.collection.objects:
+        scene.collection.objects.link(cam)
+    cam.data.angle = math.radians(fov_deg)
+    distance = radius / math.sin(cam.data.angle / 2) * 1.02
+    cam.location = centre + VIEW_DIRECTION * distance
+    cam.rotation_euler = (-VIEW_DIRECTION).to_track_quat("-Z", "Y").to_euler()
+    cam.data.clip_start = distance * 0.01
+    cam.data.clip_end = distance * 4
+    scene.camera = cam
+    sun = bpy.data.objects.get("Volumina Key Light")
+    if sun is None or sun.type != "LIGHT":
+        sun = bpy.data.objects.new("Volumina Key Light", bpy.data.lights.new("Volumina Key Light", "SUN"))
+    if sun.name not in scene.collection.objects:
+        scene.collection.objects.link(sun)
+    sun.data.energy = 4.0
+    key = Vector((-0.4, -1.0, 0.8)).normalized()
+    sun.rotation_euler = (-key).to_track_quat("-Z", "Y").to_euler()
+    if scene.world is None:
+        scene.world = bpy.data.worlds.new("Volumina World")
+    bg = scene.world.node_tree.nodes.get("Background")
+    if bg is not None:
+        bg.inputs["Color"].default_value = (0.02, 0.02, 0.025, 1.0)
+        bg.inputs["Strength"].default_value = 1.0
+    return cam, (distance - radius, distance + radius)
+
+
+def render_study(context, filepath: str, engine: str = "CYCLES", size: int = 512,
+                 samples: int = 0, quality: str = "preview", frame: bool = True) -> str:
+    scene = context.scene
+    obj = active_study(context)
+    if obj is None:
+        raise VoluminaError("there is no Volumina study in the scene; import one or load a sample first")
+    if size < 8 or size > 8192:
+        raise VoluminaError(f"image size {size} is out of range (8 to 8192 pixels)")
+    folder = os.path.dirname(os.path.abspath(filepath))
+    os.makedirs(folder, exist_ok=True)
+    scene.render.engine = engine
+    apply_quality(scene, quality, samples or None)
+    if frame or scene.camera is None:
+        _, (near, far) = frame_study(scene, obj)
+        fit_eevee_range(scene, near, far)
+    scene.volumina_quality = quality
+    scene.render.resolution_x = scene.render.resolution_y = int(size)
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.filepath = os.path.abspath(filepath)
+    bpy.ops.render.render(write_still=True)
+    return os.path.abspath(filepath)
+
+
+class VOLUMINA_OT_render_study(bpy.types.Operator):
+    """Render the study to an image file with a framed camera"""
+    bl_idname = "volumina.render_study"
+    bl_label = "Render Study"
+    bl_options = {"REGISTER"}
+
+    filepath: bpy.props.StringProperty(name="Output", subtype="FILE_PATH", default="//volumina.png")
+    engine: bpy.props.EnumProperty(name="Engine", items=ENGINE_ITEMS, default="CYCLES")
+    size: bpy.props.IntProperty(name="Size", default=512, min=8, max=8192)
+    samples: bpy.props.IntProperty(name="Samples", default=0, min=0,
+                                   description="0 keeps the quality preset's samples")
+    quality: bpy.props.EnumProperty(name="Quality", items=QUALITY_ITEMS, default="preview")
+    frame: bpy.props.BoolProperty(name="Frame camera", default=True)
+
+    def execute(self, context):
+        try:
+            path = render_study(context, bpy.path.abspath(self.filepath), self.engine, self.size,
+                                self.samples, self.quality, self.frame)
+        except VoluminaError as err:
+            self.report({"ERROR"}, f"Volumina: {err}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Volumina: rendered {path}")
+        return {"FINISHED"}
+
+
+class VOLUMINA_OT_apply_quality(bpy.types.Operator):
+    """Set Cycles and EEVEE volume quality from a preset"""
+    bl_idname = "volumina.apply_quality"
+    bl_label = "Apply Render Quality"
+    bl_options = {"REGISTER", "UNDO"}
+
+    quality: bpy.props.EnumProperty(name="Quality", items=QUALITY_ITEMS, default="preview")
+
+    def execute(self, context):
+        apply_quality(context.scene, self.quality)
+        context.scene.volumina_quality = self.quality
+        return {"FINISHED"}
+
+
+CLASSES = (VOLUMINA_OT_render_study, VOLUMINA_OT_apply_quality)

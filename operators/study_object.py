@@ -1,0 +1,132 @@
+"""Turning a core Volume into a Blender volume object (the one place this happens)."""
+from __future__ import annotations
+
+import os
+
+import bpy
+
+from ..core import vdb
+from ..core.errors import VoluminaError
+from ..core.transfer import preset as tf_preset
+from ..shaders.volume_material import LUT_SIZE, build_volume_material, set_density_scale, set_lut
+
+ROOT_PACKAGE = __package__.rpartition(".")[0]
+
+
+def cache_dir() -> str:
+    """The OpenVDB cache: ``VOLUMINA_CACHE`` if set, else the extension's user directory
+    (a user-writable folder outside the install folder that survives upgrades)."""
+    env = os.environ.get("VOLUMINA_CACHE")
+    if env:
+        os.makedirs(env, exist_ok=True)
+        return env
+    if ROOT_PACKAGE.startswith("bl_ext."):
+        return bpy.utils.extension_path_user(ROOT_PACKAGE, path="cache", create=True)
+    # Loaded as a plain package (bpy module scripts, tests): the same place it would have
+    # as an extension of the user repository.
+    path = bpy.utils.user_resource("EXTENSIONS", path=os.path.join(".user", "user_default",
+                                                                     "volumina", "cache"))
+    os.makedirs(path, exist_ok=True)
+    return path
+
+
+def _progress(wm):
+    def report(fraction, what):
+        wm.progress_update(min(max(fraction, 0.0), 1.0))
+        if bpy.app.background:
+            print(f"volumina: {what} {100 * fraction:.0f}%", flush=True)
+    return report
+
+
+def create_study_object(context, volume, preset: str = "ct-bone", opacity_scale: float = 1.0,
+                        mm_to_units: float = 0.001) -> bpy.types.Object:
+    """Write (or reuse) the study's grids and add a volume object with its material to the
+    active collection. On any failure every datablock made here is removed again."""
+    tf = tf_preset(preset)  # fails before anything is made
+    if mm_to_units <= 0:
+        raise VoluminaError("units per mm must be positive")
+    wm = context.window_manager
+    wm.progress_begin(0.0, 1.0)
+    made = []
+    try:
+        manifest = vdb.cached_study(volume, cache_dir(), progress=_progress(wm))
+        data = bpy.data.volumes.new(volume.name)
+        made.append(data)
+        data.filepath = manifest["files"][0]
+        if len(manifest["files"]) > 1:
+            data.is_sequence = True
+            data.frame_start = 1
+            data.frame_duration = len(manifest["files"])
+            data.sequence_mode = "REPEAT"
+        # Density and step size in object space: the object's units are the grid's
+        # millimetres, so extinction stays per mm whatever the scene scale.
+        data.render.space = "OBJECT"
+        data.grids.load()
+        if not data.grids.is_loaded or "density" not in {g.name for g in data.grids}:
+            raise VoluminaError(f"Blender could not load the written grids: "
+                                f"{data.grids.error_message or 'no density grid'}")
+        obj = bpy.data.objects.new(volume.name, data)
+        made.append(obj)
+        obj.scale = (mm_to_units,) * 3
+        s = obj.volumina
+        s.is_study = True
+        s.source = volume.meta.get("source", "")
+        s.modality, s.unit = volume.modality, volume.unit
+        s.dims = tuple(reversed(volume.shape))
+        s.frames = len(manifest["files"])
+        s.spacing = tuple(reversed(volume.spacing))
+        s.value_min, s.value_max = manifest["domain"]
+        s.mm_to_units = mm_to_units
+        s.preset = preset              # no material yet, so these updates rebuild nothing
+        s.opacity_scale = opacity_scale
+        mat = build_volume_material(f"Volumina {obj.name}",
+                                    tf.lut(LUT_SIZE, manifest["domain"]),
+                                    opacity_scale, _ambient(tf))
+        made.append(mat)
+        made.append(mat.node_tree.nodes["Transfer function"].image)
+        data.materials.append(mat)
+        context.collection.objects.link(obj)
+        return obj
+    except BaseException:
+        for block in reversed(made):
+            _remove(block)
+        raise
+    finally:
+        wm.progress_end()
+
+
+def _ambient(tf) -> float:
+    return 0.25 if not tf.shading else 2.5 * tf.shading.get("ambient", 0.1)
+
+
+def _remove(block) -> None:
+    coll = {bpy.types.Object: bpy.data.objects, bpy.types.Volume: bpy.data.volumes,
+            bpy.types.Material: bpy.data.materials, bpy.types.Image: bpy.data.images}
+    for kind, where in coll.items():
+        if isinstance(block, kind):
+            try:
+                where.remove(block)
+            except ReferenceError:
+                pass
+            return
+
+
+def refresh_material(obj) -> None:
+    """Rebake the transfer function and density scale of a study object's material."""
+    s = obj.volumina
+    if not s.is_study or not obj.data.materials:
+        return
+    mat = obj.data.materials[0]
+    tf = tf_preset(s.preset)
+    set_lut(mat, tf.lut(LUT_SIZE, (s.value_min, s.value_max)))
+    set_density_scale(mat, s.opacity_scale)
+
+
+def active_study(context):
+    obj = context.active_object
+    if obj is not None and obj.type == "VOLUME" and obj.volumina.is_study:
+        return obj
+    for obj in context.scene.objects:
+        if obj.type == "VOLUME" and obj.volumina.is_study:
+            return obj
+    return None

@@ -1,0 +1,1 @@
+"""Blender panels: drawing only, never computing."""

@@ -1,0 +1,58 @@
+"""The Volumina sidebar tab in the 3D view: the study, its classification, render quality."""
+from __future__ import annotations
+
+import bpy
+
+from ..operators.study_object import active_study
+
+
+class VOLUMINA_PT_study(bpy.types.Panel):
+    bl_label = "Study"
+    bl_idname = "VOLUMINA_PT_study"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Volumina"
+
+    def draw(self, context):
+        layout = self.layout
+        row = layout.row(align=True)
+        row.operator("volumina.import_volume", text="Import", icon="IMPORT")
+        row.operator("volumina.load_sample", text="Sample", icon="VOLUME_DATA")
+        obj = active_study(context)
+        if obj is None:
+            layout.label(text="No study in the scene", icon="INFO")
+            return
+        s = obj.volumina
+        col = layout.column(align=True)
+        col.label(text=obj.name, icon="OUTLINER_OB_VOLUME")
+        col.label(text=f"{s.modality or 'unknown modality'} from {s.source or '?'}")
+        col.label(text="Voxels {} x {} x {}".format(*s.dims)
+                  + (f", {s.frames} frames" if s.frames > 1 else ""))
+        col.label(text="Spacing {:.3g} x {:.3g} x {:.3g} mm".format(*s.spacing))
+        col.label(text=f"Values {s.value_min:.6g} to {s.value_max:.6g} {s.unit}")
+        box = layout.box()
+        box.label(text="Classification", icon="NODE_MATERIAL")
+        box.prop(s, "preset", text="")
+        box.prop(s, "opacity_scale")
+
+
+class VOLUMINA_PT_render(bpy.types.Panel):
+    bl_label = "Render"
+    bl_idname = "VOLUMINA_PT_render"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Volumina"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.prop(context.scene.render, "engine", text="Engine")
+        row = layout.row(align=True)
+        row.prop(context.scene, "volumina_quality", text="")
+        row.operator("volumina.apply_quality", text="Apply").quality = context.scene.volumina_quality
+        op = layout.operator("volumina.render_study", icon="RENDER_STILL")
+        op.engine = context.scene.render.engine if context.scene.render.engine in (
+            "CYCLES", "BLENDER_EEVEE") else "CYCLES"
+        op.quality = context.scene.volumina_quality
+
+
+CLASSES = (VOLUMINA_PT_study, VOLUMINA_PT_render)

@@ -1,0 +1,1 @@
+"""Node-tree builders (volume materials) and render-quality scene presets."""
