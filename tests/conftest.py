@@ -38,3 +38,12 @@ def scene(bl):
         for block in list(coll):
             coll.remove(block)
     yield bpy.context.scene
+
+
+@pytest.fixture(scope="session")
+def openvdb():
+    """Blender's bundled OpenVDB module (made importable by bpy)."""
+    import bpy
+    bpy.utils.expose_bundled_modules()
+    import openvdb as vdb
+    return vdb

@@ -1,0 +1,74 @@
+"""OpenVDB output: grid names, voxel size and placement read back; sequences; atomicity;
+the content-keyed cache."""
+import os
+
+import numpy as np
+import pytest
+
+from volumina.core import vdb
+from volumina.core.io import ct_head_phantom
+from volumina.core.volume import Volume
+
+
+def oblique_volume():
+    rng = np.random.default_rng(3)
+    data = rng.integers(-1000, 2000, (6, 7, 9)).astype(np.int16)
+    rot, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return Volume(data=data, spacing=(2.5, 0.8, 0.6), origin=(10.0, -20.0, 30.0),
+                  direction=rot, modality="CT", unit="HU")
+
+
+def test_round_trip_names_voxel_size_and_placement(tmp_path, openvdb):
+    vol = oblique_volume()
+    path = vdb.write_study(vol, str(tmp_path))[0]
+    back = vdb.read_grids(path)
+    grids = back["grids"]
+    assert set(grids) == {"density", "value"}
+    lo, hi = vol.value_range()
+    assert back["metadata"]["volumina_domain_min"] == lo
+    for name, g in grids.items():
+        i0, j0, k0 = g["origin_index"]
+        arr = g["array"]
+        full = np.full(vol.shape, g["background"], np.float32)
+        full[k0:k0 + arr.shape[0], j0:j0 + arr.shape[1], i0:i0 + arr.shape[2]] = arr
+        expect = vol.data.astype(np.float32)
+        if name == "density":
+            expect = (expect - lo) / (hi - lo)
+        assert np.allclose(full, expect, atol=1e-6)
+        assert g["voxel_size"] == pytest.approx((0.6, 0.8, 2.5))
+        # Index (i, j, k) = (x, y, z) lands where the volume's own geometry puts (z, y, x).
+        for (z, y, x) in [(0, 0, 0), (5, 6, 8), (2, 3, 4)]:
+            w = np.array(g["index_to_world"]((float(x), float(y), float(z))))
+            assert np.allclose(w, (vol.index_to_world() @ [z, y, x, 1.0])[:3], atol=1e-4)
+
+
+def test_time_series_is_a_numbered_sequence(tmp_path, openvdb):
+    frames = np.stack([np.full((4, 5, 6), t, np.float32) for t in range(3)])
+    vol = Volume(data=frames, times=[0, 40, 80])
+    paths = vdb.write_study(vol, str(tmp_path), stem="cine")
+    assert [os.path.basename(p) for p in paths] == ["cine_0001.vdb", "cine_0002.vdb", "cine_0003.vdb"]
+    last = vdb.read_grids(paths[2])["grids"]["value"]
+    assert np.allclose(last["array"], 2.0)
+
+
+def test_failed_write_leaves_nothing(tmp_path, openvdb):
+    vol = oblique_volume()
+
+    def explode(slab):
+        raise RuntimeError("disk full")
+    with pytest.raises(RuntimeError):
+        vdb.write_grids(str(tmp_path / "x.vdb"), {"density": (vol.data, explode, 0.0)},
+                        vdb.vdb_matrix(vol))
+    assert os.listdir(tmp_path) == []
+
+
+def test_cache_reuses_identical_content_and_separates_changes(tmp_path, openvdb):
+    vol = ct_head_phantom(16)
+    first = vdb.cached_study(vol, str(tmp_path))
+    again = vdb.cached_study(ct_head_phantom(16), str(tmp_path))
+    assert not first["cached"] and again["cached"] and again["files"] == first["files"]
+    moved = ct_head_phantom(16)
+    moved.origin = moved.origin + 1.0
+    other = vdb.cached_study(moved, str(tmp_path))
+    assert not other["cached"] and other["key"] != first["key"]
+    assert sorted(os.listdir(tmp_path)) == sorted([first["key"], other["key"]])
