@@ -70,6 +70,7 @@ def build_grid(name: str, data: np.ndarray, matrix, convert=None, background: fl
     vdb = _openvdb()
     grid = vdb.FloatGrid(float(background))
     grid.name = name
+    grid.gridClass = vdb.GridClass.FOG_VOLUME  # a density-like field, as renderers expect
     grid.transform = vdb.createLinearTransform(matrix)
     convert = convert or _as_float32
     for z0 in range(0, data.shape[0], SLAB):

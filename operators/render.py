@@ -25,7 +25,7 @@ def world_bounds(obj):
 
 
 def frame_study(scene, obj, fov_deg: float = 30.0):
-    """Aim a 'Volumina Camera' and a key light at ``obj``, fitting its bounding sphere.
+    """Aim a "Volumina Camera" and a key light at ``obj``, fitting its bounding box.
     Returns the camera and the (near, far) distances that enclose the study."""
     lo, hi = world_bounds(obj)
     centre, radius = (lo + hi) / 2, (hi - lo).length / 2
@@ -35,9 +35,18 @@ def frame_study(scene, obj, fov_deg: float = 30.0):
     if cam.name not in scene.collection.objects:
         scene.collection.objects.link(cam)
     cam.data.angle = math.radians(fov_deg)
-    distance = radius / math.sin(cam.data.angle / 2) * 1.02
+    rot = (-VIEW_DIRECTION).to_track_quat("-Z", "Y")
+    # Closest distance at which all eight bounding-box corners fit the (square) frame.
+    right, up = rot @ Vector((1, 0, 0)), rot @ Vector((0, 1, 0))
+    tan_half = math.tan(cam.data.angle / 2) / 1.06          # 6 % margin
+    distance = 0.0
+    for c in (Vector((x, y, z)) for x in (lo.x, hi.x) for y in (lo.y, hi.y) for z in (lo.z, hi.z)):
+        rel = c - centre
+        towards = rel.dot(VIEW_DIRECTION)
+        spread = max(abs(rel.dot(right)), abs(rel.dot(up)))
+        distance = max(distance, towards + spread / tan_half)
     cam.location = centre + VIEW_DIRECTION * distance
-    cam.rotation_euler = (-VIEW_DIRECTION).to_track_quat("-Z", "Y").to_euler()
+    cam.rotation_euler = rot.to_euler()
     cam.data.clip_start = distance * 0.01
     cam.data.clip_end = distance * 4
     scene.camera = cam

@@ -2,7 +2,8 @@
 
 Node chain (identical in both engines):
     Attribute 'density' (normalised value in [0, 1])
-      -> texel-centre mapping -> 1D LUT image (RGB = color, A = opacity per mm)
+      -> texel-centre mapping -> 1D LUT image (RGB = color, A = opacity per mm), nearest
+         texel (see LUT_SIZE)
       -> extinction sigma = -ln(1 - A) per mm, times ``density_per_mm`` (the user's opacity
          scale; the volume datablock uses object-space density, and object units are the
          grid's millimetres, so no scene-scale factor enters)
@@ -17,7 +18,11 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-LUT_SIZE = 256
+# The LUT is sampled with 'Closest' interpolation: EEVEE filters a linearly interpolated
+# image in a volume shader with screen-space derivatives (mip levels), and where the data
+# value jumps between neighbouring froxels that shows as stripes and blur (seen with bpy
+# 5.2.3 on Mesa llvmpipe). 1024 entries keep the steps below 4 HU over a CT's range.
+LUT_SIZE = 1024
 MIN_TRANSMISSION = 1e-4  # caps sigma at -ln(1e-4) ~ 9.2 per mm: opaque, never infinite
 
 
@@ -73,7 +78,7 @@ def build_volume_material(name: str, lut: np.ndarray, density_per_mm: float,
     uv.inputs["Y"].default_value = 0.5
     links.new(texel.outputs[0], uv.inputs["X"])
     tex = node("ShaderNodeTexImage", -600, 0, label="Transfer function",
-               image=lut_image(f"{name} LUT", lut), interpolation="Linear", extension="EXTEND")
+               image=lut_image(f"{name} LUT", lut), interpolation="Closest", extension="EXTEND")
     links.new(uv.outputs[0], tex.inputs["Vector"])
     one_minus = math("SUBTRACT", -300, -200, a=1.0)
     links.new(tex.outputs["Alpha"], one_minus.inputs[1])

@@ -1,0 +1,125 @@
+"""Blender glue: study objects, material, renders in Cycles and EEVEE, errors, command line."""
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+
+
+def load_phantom(bpy, preset="ct-bone", size=40):
+    assert bpy.ops.volumina.load_sample(sample="phantom", phantom_size=size, preset=preset) == {"FINISHED"}
+    return bpy.context.view_layer.objects.active
+
+
+def render_pixels(bpy, path, engine, size=64, samples=8):
+    from volumina.operators.render import render_study
+    bpy.context.scene.render.film_transparent = True
+    render_study(bpy.context, str(path), engine, size, samples, "preview")
+    img = bpy.data.images.load(str(path))
+    px = np.array(img.pixels[:], dtype=np.float32).reshape(size, size, 4)
+    bpy.data.images.remove(img)
+    return px
+
+
+def test_study_object_has_true_size_and_facts(scene, bl):
+    obj = load_phantom(bl)
+    assert obj.type == "VOLUME" and obj.volumina.is_study
+    assert {g.name for g in obj.data.grids} == {"density", "value"}
+    # 240 mm field of view at 0.001 units per mm: 0.24 units across (the grid's active part
+    # is a little smaller: air voxels are inactive).
+    assert max(obj.dimensions) == pytest.approx(0.24, rel=0.08)
+    assert tuple(obj.volumina.dims) == (40, 40, 40)
+    assert obj.volumina.value_min == -1000 and obj.volumina.value_max == 1200
+
+
+def test_material_reads_the_density_grid_through_the_lut(scene, bl):
+    from volumina.core.transfer import PRESETS
+    obj = load_phantom(bl)
+    mat = obj.data.materials[0]
+    nodes = mat.node_tree.nodes
+    assert nodes["Density grid"].attribute_name == "density"
+    vol = next(n for n in nodes if n.bl_idname == "ShaderNodeVolumePrincipled")
+    assert vol.inputs["Density Attribute"].default_value == ""
+    lut = np.array(nodes["Transfer function"].image.pixels[:]).reshape(-1, 4)
+    expect = PRESETS["ct-bone"].lut(lut.shape[0], (-1000, 1200))
+    assert np.allclose(lut, expect, atol=1e-6)
+    obj.volumina.preset = "ct-skin-bone"           # the panel's preset switch rebakes it
+    lut2 = np.array(nodes["Transfer function"].image.pixels[:]).reshape(-1, 4)
+    assert np.allclose(lut2, PRESETS["ct-skin-bone"].lut(lut.shape[0], (-1000, 1200)), atol=1e-6)
+
+
+@pytest.mark.parametrize("engine", ["CYCLES", "BLENDER_EEVEE"])
+def test_render_shows_opaque_skull_on_empty_background(scene, bl, tmp_path, engine):
+    load_phantom(bl, preset="ct-bone")
+    px = render_pixels(bl, tmp_path / f"{engine}.png", engine)
+    alpha = px[..., 3]
+    corners = np.concatenate([alpha[:6, :6].ravel(), alpha[-6:, -6:].ravel(),
+                              alpha[:6, -6:].ravel(), alpha[-6:, :6].ravel()])
+    assert corners.max() < 0.02                      # nothing rendered outside the head
+    centre = px[24:40, 24:40]
+    assert centre[..., 3].mean() > 0.95              # the skull is opaque
+    assert centre[..., :3].mean() > 0.25             # and lit: bone color, not black
+    # the head fills a plausible share of the frame (front 3/4 view of a 24 cm cube)
+    covered = (alpha > 0.5).mean()
+    assert 0.15 < covered < 0.8
+
+
+def test_clearer_preset_lets_more_light_through(scene, bl, tmp_path):
+    load_phantom(bl, preset="ct-bone")
+    opaque = render_pixels(bl, tmp_path / "a.png", "CYCLES")[..., 3]
+    bl.context.view_layer.objects.active.volumina.opacity_scale = 0.02
+    faint = render_pixels(bl, tmp_path / "b.png", "CYCLES")[..., 3]
+    assert faint.mean() < 0.8 * opaque.mean()
+
+
+def test_bad_input_reports_and_leaves_the_scene_unchanged(scene, bl, tmp_path):
+    bpy = bl
+    load_phantom(bpy)
+    before = ({o.name for o in bpy.data.objects}, len(bpy.data.volumes), len(bpy.data.materials),
+              len(bpy.data.images))
+    cache = os.environ["VOLUMINA_CACHE"]
+    cached = set(os.listdir(cache))
+    bad = tmp_path / "nan.npy"
+    np.save(bad, np.full((4, 4, 4), np.nan, np.float32))
+    with pytest.raises(RuntimeError, match="NaN or infinite"):
+        bpy.ops.volumina.import_volume(filepath=str(bad))
+    after = ({o.name for o in bpy.data.objects}, len(bpy.data.volumes), len(bpy.data.materials),
+             len(bpy.data.images))
+    assert after == before and set(os.listdir(cache)) == cached
+
+
+def test_import_operator_reads_a_file_and_downsamples_to_budget(scene, bl, tmp_path):
+    from volumina.core.io import ct_head_phantom, write_nifti
+    path = tmp_path / "head.nii.gz"
+    write_nifti(ct_head_phantom(32), str(path))
+    assert bl.ops.volumina.import_volume(filepath=str(path), max_voxels=16 ** 3) == {"FINISHED"}
+    obj = bl.context.view_layer.objects.active
+    assert np.prod(obj.volumina.dims) <= 16 ** 3
+    assert max(obj.dimensions) == pytest.approx(0.24, rel=0.15)
+
+
+def run_cli(*args, env=None):
+    return subprocess.run([sys.executable, os.path.join(ROOT, "tools", "cli.py"), *args],
+                          capture_output=True, text=True, timeout=600,
+                          env={**os.environ, **(env or {})})
+
+
+def test_cli_renders_and_fails_clearly(tmp_path):
+    out = tmp_path / "p.png"
+    ok = run_cli("render", "--sample", "phantom", "--phantom-size", "24", "--engine", "cycles",
+                 "--size", "32", "--samples", "2", "--out", str(out),
+                 env={"VOLUMINA_CACHE": str(tmp_path / "c")})
+    assert ok.returncode == 0, ok.stderr
+    assert out.is_file() and str(out) in ok.stdout
+    missing = run_cli("render", "--input", str(tmp_path / "none.nii"), "--out", str(tmp_path / "x.png"))
+    assert missing.returncode == 2
+    assert missing.stderr.strip().splitlines()[-1].startswith("volumina: error:")
+    assert "does not exist" in missing.stderr
+    bad_arg = run_cli("render", "--engine", "povray")
+    assert bad_arg.returncode == 2 and "invalid choice" in bad_arg.stderr
+    assert not (tmp_path / "x.png").exists()
+    helped = run_cli("render", "--help")
+    assert helped.returncode == 0 and "--preset" in helped.stdout
