@@ -1,0 +1,26 @@
+"""Run in a fresh Python (tests/test_extension.py): install the built zip with Blender's own
+operator, import a study through the installed operator, disable; twice. Prints CHECK lines."""
+import os
+import sys
+
+import bpy
+
+zip_path, study = sys.argv[1], sys.argv[2]
+bpy.ops.wm.read_factory_settings(use_empty=True)
+for attempt in (1, 2):
+    result = bpy.ops.extensions.package_install_files(
+        filepath=zip_path, repo="user_default", enable_on_install=True)
+    assert result == {"FINISHED"}, result
+    module = "bl_ext.user_default.volumina"
+    assert module in bpy.context.preferences.addons, list(bpy.context.preferences.addons.keys())
+    n_before = len(bpy.data.objects)
+    assert bpy.ops.volumina.import_volume(filepath=study) == {"FINISHED"}
+    obj = bpy.context.view_layer.objects.active
+    assert obj.type == "VOLUME" and obj.volumina.is_study and len(bpy.data.objects) == n_before + 1
+    cache = bpy.utils.extension_path_user(module, path="cache")
+    assert os.path.isdir(cache) and os.listdir(cache), cache
+    assert obj.data.filepath.startswith(cache)
+    print(f"CHECK import {attempt} {obj.name} {tuple(obj.volumina.dims)} cache={cache}", flush=True)
+    bpy.ops.preferences.addon_disable(module=module)
+    assert not hasattr(bpy.ops.volumina, "import_volume") or module not in bpy.context.preferences.addons
+    print(f"CHECK disabled {attempt}", flush=True)
