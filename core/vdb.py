@@ -3,12 +3,19 @@
 The only module that touches OpenVDB. It uses Blender's bundled ``openvdb``; callers make it
 importable first (``bpy.utils.expose_bundled_modules()``, or Blender's own Python).
 
-Grids are written in world millimetres (LPS+, see core/volume.py): VDB index (i, j, k) is
-array (x, y, z), and the grid transform maps it through spacing, direction and origin. Arrays
-are converted and copied into the grid in slabs along z, so besides the source array and the
-grids themselves only one slab is ever held (the transpose to VDB's (x, y, z) order happens
-per slab). Files are written under a temporary name and renamed, so a failed write leaves
-nothing behind.
+Grids are written in world millimetres (LPS+, see core/volume.py). VDB index (i, j, k) is
+the array's own (z, y, x): the grid transform maps i along the slice axis, j along rows and
+k along columns, through spacing, direction and origin, so every reader (Blender, Houdini,
+OpenVDB tools) places each voxel exactly where the study has it. This differs from the usual
+habit of transposing arrays to (x, y, z) before ``copyFromArray``: the transform does the
+permutation instead and no voxel is ever transposed (bench/bench_ingest.py measured the
+transposing version at 2-5x the bare write; see BENCHMARKS.md). The transform's determinant
+is then negative for a standard study; Cycles and EEVEE render such grids correctly (tests
+render them in both).
+
+Arrays are converted and copied into the grid in contiguous slabs along z, so besides the
+source array and the grids themselves only one slab is ever held. Files are written under a
+temporary name and renamed, so a failed write leaves nothing behind.
 """
 from __future__ import annotations
 
@@ -25,7 +32,7 @@ from .errors import VoluminaError
 from .volume import Volume
 
 FORMAT_VERSION = 1  # bump when what a cached entry holds changes
-SLAB = 16
+SLAB_BYTES = 32 << 20  # float32 slab size: big enough for OpenVDB's threads, small in memory
 
 
 def _openvdb():
@@ -39,10 +46,9 @@ def _openvdb():
 
 
 def vdb_matrix(volume: Volume) -> list[list[float]]:
-    """OpenVDB's row-vector 4x4 taking index (i, j, k) = (x, y, z) to world mm."""
-    d = volume.direction * np.asarray(volume.spacing)[None, :]   # columns: z, y, x axes
+    """OpenVDB's row-vector 4x4 taking index (i, j, k) = array (z, y, x) to world mm."""
     m = np.eye(4)
-    m[0, :3], m[1, :3], m[2, :3] = d[:, 2], d[:, 1], d[:, 0]
+    m[:3, :3] = (volume.direction * np.asarray(volume.spacing)[None, :]).T  # row r: axis r
     m[3, :3] = volume.origin
     return m.tolist()
 
@@ -73,9 +79,10 @@ def build_grid(name: str, data: np.ndarray, matrix, convert=None, background: fl
     grid.gridClass = vdb.GridClass.FOG_VOLUME  # a density-like field, as renderers expect
     grid.transform = vdb.createLinearTransform(matrix)
     convert = convert or _as_float32
-    for z0 in range(0, data.shape[0], SLAB):
-        slab = convert(data[z0:z0 + SLAB])
-        grid.copyFromArray(np.ascontiguousarray(slab.transpose(2, 1, 0)), ijk=(0, 0, z0))
+    slab = max(1, SLAB_BYTES // (4 * data.shape[1] * data.shape[2]))
+    for z0 in range(0, data.shape[0], slab):
+        part = np.ascontiguousarray(convert(data[z0:z0 + slab]), dtype=np.float32)
+        grid.copyFromArray(part, ijk=(z0, 0, 0))
     return grid
 
 
@@ -183,9 +190,10 @@ def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
 
 
 def read_grids(path: str) -> dict:
-    """Read every grid of a ``.vdb`` back: {name: {'array': (z, y, x) float32 over the active
-    bounding box, 'voxel_size': ..., 'origin_index': (i, j, k), 'matrix_index_to_world': fn}}.
-    For tests and inspection."""
+    """Read every grid of a ``.vdb`` back: {name: {'array': float32 over the active bounding
+    box, indexed like the study (z, y, x), 'origin_index': its first (z, y, x) index,
+    'voxel_size': per index axis, 'index_to_world': fn((z, y, x)) -> world mm}}. For tests and
+    inspection."""
     vdb = _openvdb()
     grids, meta = vdb.readAll(path)
     out = {}
@@ -193,9 +201,12 @@ def read_grids(path: str) -> dict:
         (i0, j0, k0), (i1, j1, k1) = g.evalActiveVoxelBoundingBox()
         arr = np.zeros((i1 - i0 + 1, j1 - j0 + 1, k1 - k0 + 1), dtype=np.float32)
         g.copyToArray(arr, ijk=(i0, j0, k0))
-        out[g.name] = {"array": np.ascontiguousarray(arr.transpose(2, 1, 0)),
-                       "origin_index": (i0, j0, k0),
-                       "voxel_size": tuple(g.transform.voxelSize()),
-                       "index_to_world": g.transform.indexToWorld,
+        xf = g.transform
+        o = np.array(xf.indexToWorld((0.0, 0.0, 0.0)))
+        axes = np.array([np.array(xf.indexToWorld(tuple(e))) - o for e in np.eye(3)])
+        out[g.name] = {"array": arr, "origin_index": (i0, j0, k0),
+                       "voxel_size": tuple(xf.voxelSize()),
+                       "index_to_world": lambda ijk, o=o, axes=axes: o + np.asarray(ijk) @ axes,
                        "background": g.background}
+    del grids
     return {"grids": out, "metadata": dict(meta)}

@@ -27,18 +27,18 @@ def test_round_trip_names_voxel_size_and_placement(tmp_path, openvdb):
     lo, hi = vol.value_range()
     assert back["metadata"]["volumina_domain_min"] == lo
     for name, g in grids.items():
-        i0, j0, k0 = g["origin_index"]
+        z0, y0, x0 = g["origin_index"]
         arr = g["array"]
         full = np.full(vol.shape, g["background"], np.float32)
-        full[k0:k0 + arr.shape[0], j0:j0 + arr.shape[1], i0:i0 + arr.shape[2]] = arr
+        full[z0:z0 + arr.shape[0], y0:y0 + arr.shape[1], x0:x0 + arr.shape[2]] = arr
         expect = vol.data.astype(np.float32)
         if name == "density":
             expect = (expect - lo) / (hi - lo)
         assert np.allclose(full, expect, atol=1e-6)
-        assert g["voxel_size"] == pytest.approx((0.6, 0.8, 2.5))
-        # Index (i, j, k) = (x, y, z) lands where the volume's own geometry puts (z, y, x).
+        assert g["voxel_size"] == pytest.approx((2.5, 0.8, 0.6))
+        # Every voxel lands where the volume's own geometry puts it.
         for (z, y, x) in [(0, 0, 0), (5, 6, 8), (2, 3, 4)]:
-            w = np.array(g["index_to_world"]((float(x), float(y), float(z))))
+            w = np.array(g["index_to_world"]((float(z), float(y), float(x))))
             assert np.allclose(w, (vol.index_to_world() @ [z, y, x, 1.0])[:3], atol=1e-4)
 
 

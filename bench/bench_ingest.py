@@ -1,0 +1,154 @@
+"""Benchmark: study -> grids -> .vdb, against the bare OpenVDB copy-and-write of the same
+voxels as one float32 array, timed in the same run on the same machine.
+
+Each measurement runs in a fresh child process so peak memory is its own: the peak resident
+set (VmHWM, reset through /proc/self/clear_refs after the study is loaded) minus the resident
+set before the step, in units of one float32 copy of the volume. Times are the median of
+--repeat runs. Writes the table to BENCHMARKS.md.
+
+    python bench/bench_ingest.py [--repeat 3] [--size 512] [--no-write-md]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+
+
+def _rss_kb(field: str) -> int:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(field + ":"):
+                return int(line.split()[1])
+    return 0
+
+
+def _reset_peak() -> None:
+    with open("/proc/self/clear_refs", "w") as f:
+        f.write("5")
+
+
+def child(case: str, mode: str, size: int) -> dict:
+    import bootstrap
+    import bpy
+    bpy.utils.expose_bundled_modules()
+    import numpy as np
+    import openvdb
+    bootstrap.load_package()
+    from volumina.core import vdb
+    from volumina.core.io import ct_head_phantom
+    from volumina.core.io.samples import ct_head_path
+    from volumina.core.io.inv3 import read_inv3
+    if case == "ct-head":
+        vol = read_inv3(ct_head_path())
+    else:
+        vol = ct_head_phantom(size)
+    data = vol.data
+    if mode == "bare":
+        data = data.astype(np.float32)   # the bare write starts from a float32 array
+    out = tempfile.mkdtemp(prefix="volumina-bench-")
+    _reset_peak()
+    before = _rss_kb("VmRSS")
+    t = time.perf_counter()
+    if mode == "bare":
+        grid = openvdb.FloatGrid()
+        grid.copyFromArray(data)
+        openvdb.write(os.path.join(out, "bare.vdb"), [grid])
+        del grid
+    else:
+        vdb.write_study(vol, out)
+    seconds = time.perf_counter() - t
+    peak = _rss_kb("VmHWM") - before
+    size_bytes = sum(os.path.getsize(os.path.join(out, f)) for f in os.listdir(out))
+    for f in os.listdir(out):
+        os.remove(os.path.join(out, f))
+    os.rmdir(out)
+    n = int(np.prod(vol.shape))
+    return {"seconds": seconds, "peak_copies": peak * 1024 / (4 * n), "voxels": n,
+            "shape": list(vol.shape), "dtype": str(vol.data.dtype), "file_mb": size_bytes / 2**20}
+
+
+def measure(case, mode, size, repeat):
+    runs = []
+    for _ in range(repeat):
+        r = subprocess.run([sys.executable, __file__, "--child", case, mode, str(size)],
+                           capture_output=True, text=True, check=True)
+        runs.append(json.loads(r.stdout.strip().splitlines()[-1]))
+    best = dict(runs[0])
+    best["seconds"] = statistics.median(x["seconds"] for x in runs)
+    best["peak_copies"] = max(x["peak_copies"] for x in runs)
+    return best
+
+
+def main() -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("--child", nargs=3)
+    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--size", type=int, default=512)
+    p.add_argument("--no-write-md", action="store_true")
+    args = p.parse_args()
+    if args.child:
+        case, mode, size = args.child
+        print(json.dumps(child(case, mode, int(size))))
+        return 0
+    import bootstrap
+    bootstrap.load_package()
+    from volumina.core.io.samples import ct_head_path
+    cases = (["ct-head"] if ct_head_path() else []) + [f"phantom-{args.size}"]
+    rows = []
+    for case in cases:
+        name = "ct-head" if case == "ct-head" else "phantom"
+        bare = measure(name, "bare", args.size, args.repeat)
+        ours = measure(name, "ingest", args.size, args.repeat)
+        rows.append((case, bare, ours))
+        print(f"{case}: bare {bare['seconds']:.2f} s, ingest {ours['seconds']:.2f} s, "
+              f"ratio {ours['seconds'] / bare['seconds']:.2f}, peak {ours['peak_copies']:.2f} copies",
+              flush=True)
+    lines = [
+        "| study | voxels (dtype) | bare write: Mvox/s | ingest: Mvox/s | time ratio ingest/bare "
+        "| peak memory, float32 copies: bare / ingest | files MB: bare / ingest |",
+        "|---|---|---|---|---|---|---|"]
+    for case, bare, ours in rows:
+        lines.append(
+            f"| {case} | {' x '.join(map(str, ours['shape']))} ({ours['dtype']}) "
+            f"| {bare['voxels'] / bare['seconds'] / 1e6:.0f} | {ours['voxels'] / ours['seconds'] / 1e6:.0f} "
+            f"| {ours['seconds'] / bare['seconds']:.2f} | {bare['peak_copies']:.2f} / {ours['peak_copies']:.2f} "
+            f"| {bare['file_mb']:.0f} / {ours['file_mb']:.0f} |")
+    table = "\n".join(lines)
+    print(table)
+    if not args.no_write_md:
+        write_md(table, args.repeat)
+    return 0
+
+
+def write_md(table: str, repeat: int) -> None:
+    path = os.path.join(ROOT, "BENCHMARKS.md")
+    head = f"""# Benchmarks
+
+## Ingest: study -> grids -> .vdb (`bench/bench_ingest.py`)
+
+Baseline, timed in the same run: the bare OpenVDB `copyFromArray` + `write` of the same voxels
+already as one float32 array (one grid). Ingest is `core.vdb.write_study`: from the study's own
+dtype, two grids (`density` normalised to [0, 1], `value` in the original units), converted and
+copied in slabs along z, written atomically. Peak memory is the growth of the process's peak
+resident set during the step, in float32 copies of the volume (the study itself is already in
+memory and not counted). Median of {repeat} runs; {os.cpu_count()} cores; run
+{time.strftime('%Y-%m-%d')}.
+
+{table}
+"""
+    with open(path, "w") as f:
+        f.write(head)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
