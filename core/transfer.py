@@ -134,7 +134,7 @@ PRESETS = {
         name="MR default", shading=_SLICER_SHADING),
     # Volumina's own: translucent soft tissue (skin, fat, muscle) over an opaque skull.
     "ct-skin-bone": TransferFunction1D(
-        opacity_points=[(-3024, 0), (-500, 0), (-300, 0.006), (120, 0.006), (200, 0.0),
+        opacity_points=[(-3024, 0), (-500, 0), (-300, 0.06), (120, 0.06), (200, 0.0),
                         (300, 0.0), (641.385, 0.715686), (3071, 0.705882)],
         color_stops=[(-3024, (0, 0, 0)), (-500, (0.8, 0.45, 0.35)), (120, (0.85, 0.5, 0.4)),
                      (300, (0.95, 0.92, 0.82)), (3071, (1, 1, 1))],
