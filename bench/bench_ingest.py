@@ -145,6 +145,14 @@ memory and not counted). Median of {repeat} runs; {os.cpu_count()} cores; run
 {time.strftime('%Y-%m-%d')}.
 
 {table}
+
+Reading it: the ingest writes two grids, each as large as the baseline's single grid, so
+about 2x is the floor for this design; what remains above it is the int16 -> float32
+conversion and normalisation (done per slab, never on the whole volume). The issue's target
+of 1.5x one bare write is not met; see the closing note of the spine issue for the options
+(a half-float `value` grid is not lossless above 2048 HU, and the Python OpenVDB API does not
+expose the file compression, which is most of the write time). Peak memory stays under the
+target of 4 float32 copies.
 """
     with open(path, "w") as f:
         f.write(head)

@@ -32,7 +32,7 @@ from .errors import VoluminaError
 from .volume import Volume
 
 FORMAT_VERSION = 1  # bump when what a cached entry holds changes
-SLAB_BYTES = 32 << 20  # float32 slab size: big enough for OpenVDB's threads, small in memory
+SLAB_BYTES = 8 << 20  # float32 slab: enough rows for OpenVDB's threads, small in memory
 
 
 def _openvdb():
@@ -53,37 +53,46 @@ def vdb_matrix(volume: Volume) -> list[list[float]]:
     return m.tolist()
 
 
-def normalizer(lo: float, hi: float) -> Callable[[np.ndarray], np.ndarray]:
-    """Slab function mapping data values to density in [0, 1] over [lo, hi]."""
+def normalizer(lo: float, hi: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """Slab function writing density in [0, 1] over [lo, hi] of a float32 slab into ``out``."""
     scale = np.float32(1.0 / (hi - lo)) if hi > lo else np.float32(0.0)
-    lo32 = np.float32(lo)
+    offset = np.float32(-lo) * scale
 
-    def f(slab: np.ndarray) -> np.ndarray:
-        out = slab.astype(np.float32)  # a copy: the caller's array is never touched
-        out -= lo32
-        out *= scale
-        np.clip(out, 0.0, 1.0, out=out)
+    def f(slab: np.ndarray, out: np.ndarray) -> np.ndarray:
+        np.multiply(slab, scale, out=out)
+        out += offset
+        np.clip(out, 0.0, 1.0, out=out)   # rounding only: lo and hi bound the data
         return out
     return f
 
 
-def _as_float32(slab: np.ndarray) -> np.ndarray:
-    return slab.astype(np.float32, copy=False)
+def build_grids(specs: dict, matrix) -> list:
+    """FloatGrids from ``specs`` ({name: (array (z, y, x), convert or None, background)}).
 
-
-def build_grid(name: str, data: np.ndarray, matrix, convert=None, background: float = 0.0):
-    """A FloatGrid named ``name`` from a (z, y, x) array, converted slab by slab."""
+    Grids over the same source array are filled together, one z slab at a time: the slab is
+    converted to float32 once and each grid's ``convert(slab, out)`` writes into a reused
+    buffer, so neither page faults from fresh allocations nor repeated conversions add up."""
     vdb = _openvdb()
-    grid = vdb.FloatGrid(float(background))
-    grid.name = name
-    grid.gridClass = vdb.GridClass.FOG_VOLUME  # a density-like field, as renderers expect
-    grid.transform = vdb.createLinearTransform(matrix)
-    convert = convert or _as_float32
-    slab = max(1, SLAB_BYTES // (4 * data.shape[1] * data.shape[2]))
-    for z0 in range(0, data.shape[0], slab):
-        part = np.ascontiguousarray(convert(data[z0:z0 + slab]), dtype=np.float32)
-        grid.copyFromArray(part, ijk=(z0, 0, 0))
-    return grid
+    grids, by_source = [], {}
+    for name, (arr, convert, background) in specs.items():
+        grid = vdb.FloatGrid(float(background))
+        grid.name = name
+        grid.gridClass = vdb.GridClass.FOG_VOLUME  # a density-like field, as renderers expect
+        grid.transform = vdb.createLinearTransform(matrix)
+        grids.append(grid)
+        by_source.setdefault(id(arr), (arr, []))[1].append((grid, convert))
+    for arr, targets in by_source.values():
+        rows = max(1, SLAB_BYTES // (4 * arr.shape[1] * arr.shape[2]))
+        base = np.empty((rows, *arr.shape[1:]), np.float32)
+        scratch = np.empty_like(base) if any(c for _, c in targets) else None
+        for z0 in range(0, arr.shape[0], rows):
+            n = min(rows, arr.shape[0] - z0)
+            b = base[:n]
+            b[...] = arr[z0:z0 + n]
+            for grid, convert in targets:
+                part = b if convert is None else convert(b, scratch[:n])
+                grid.copyFromArray(part, ijk=(z0, 0, 0))
+    return grids
 
 
 def write_grids(path: str, grids: dict, matrix, metadata: dict | None = None) -> str:
@@ -95,7 +104,7 @@ def write_grids(path: str, grids: dict, matrix, metadata: dict | None = None) ->
     fd, tmp = tempfile.mkstemp(prefix=".volumina-", suffix=".vdb", dir=folder)
     os.close(fd)
     try:
-        built = [build_grid(name, arr, matrix, conv, bg) for name, (arr, conv, bg) in grids.items()]
+        built = build_grids(grids, matrix)
         vdb.write(tmp, built, metadata=dict(metadata or {}))
         del built
         os.replace(tmp, path)

@@ -11,7 +11,7 @@ from ..core.io import read_volume
 from ..core.io.samples import load_sample
 from ..core.resample import FILTERS, fit_to_budget
 from ..properties import TF_ITEMS
-from .study_object import create_study_object
+from .study_object import create_study_object, progress_reporter
 
 FILTER_ITEMS = [(k, k.capitalize(), f"Reconstruction filter '{k}' (thesis 2.1.2)") for k in FILTERS]
 DEFAULT_BUDGET = 256 ** 3
@@ -57,13 +57,21 @@ class VOLUMINA_OT_import_volume(bpy.types.Operator, ImportHelper):
         if not path:
             self.report({"ERROR"}, "Volumina: choose a study file or a DICOM folder")
             return {"CANCELLED"}
-        if os.path.isdir(path) is False and not os.path.exists(path) and self.directory:
+        if not os.path.exists(path) and self.directory:
             path = self.directory  # a DICOM folder chosen without a file
         raw = tuple(self.raw_shape) if all(self.raw_shape) else None
+        wm = context.window_manager
+        wm.progress_begin(0.0, 1.0)
         try:
             volume = read_volume(path, series_uid=self.series_uid or None, raw_shape=raw,
-                                 raw_dtype=self.raw_dtype,
+                                 raw_dtype=self.raw_dtype, progress=progress_reporter(wm),
                                  spacing=tuple(self.spacing) if raw or path.lower().endswith(".npy") else None)
+        except VoluminaError as err:
+            self.report({"ERROR"}, f"Volumina: {err}")
+            return {"CANCELLED"}
+        finally:
+            wm.progress_end()
+        try:
             _finish(self, context, volume)
         except VoluminaError as err:
             self.report({"ERROR"}, f"Volumina: {err}")
@@ -98,6 +106,7 @@ class VOLUMINA_OT_load_sample(bpy.types.Operator):
 
 def menu_import(self, context):
     self.layout.operator(VOLUMINA_OT_import_volume.bl_idname, text="Volume study (Volumina)")
+    self.layout.operator(VOLUMINA_OT_load_sample.bl_idname, text="Volume sample (Volumina)")
 
 
 CLASSES = (VOLUMINA_OT_import_volume, VOLUMINA_OT_load_sample)

@@ -30,7 +30,7 @@ def cache_dir() -> str:
     return path
 
 
-def _progress(wm):
+def progress_reporter(wm):
     def report(fraction, what):
         wm.progress_update(min(max(fraction, 0.0), 1.0))
         if bpy.app.background:
@@ -49,7 +49,7 @@ def create_study_object(context, volume, preset: str = "ct-bone", opacity_scale:
     wm.progress_begin(0.0, 1.0)
     made = []
     try:
-        manifest = vdb.cached_study(volume, cache_dir(), progress=_progress(wm))
+        manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm))
         data = bpy.data.volumes.new(volume.name)
         made.append(data)
         data.filepath = manifest["files"][0]

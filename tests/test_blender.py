@@ -123,3 +123,16 @@ def test_cli_renders_and_fails_clearly(tmp_path):
     assert not (tmp_path / "x.png").exists()
     helped = run_cli("render", "--help")
     assert helped.returncode == 0 and "--preset" in helped.stdout
+
+
+def test_time_series_becomes_a_volume_sequence(scene, bl, tmp_path):
+    from volumina.core.io import write_nifti
+    from volumina.core.volume import Volume
+    frames = np.stack([np.pad(np.full((4, 4, 4), 100.0 * (t + 1), np.float32), 2) for t in range(3)])
+    path = tmp_path / "cine.nii.gz"
+    write_nifti(Volume(data=frames, times=[0, 30, 60]), str(path))
+    assert bl.ops.volumina.import_volume(filepath=str(path)) == {"FINISHED"}
+    obj = bl.context.view_layer.objects.active
+    data = obj.data
+    assert data.is_sequence and data.frame_duration == 3 and obj.volumina.frames == 3
+    assert data.filepath.endswith("_0001.vdb") and os.path.isfile(data.filepath.replace("_0001", "_0003"))

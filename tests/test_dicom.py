@@ -142,3 +142,11 @@ def test_sunnybrook_cine_is_13_positions_by_20_phases():
     assert ends == {tuple(np.round(np.array(first.ImagePositionPatient, float), 2)),
                     tuple(np.round(np.array(last.ImagePositionPatient, float), 2))}
     assert 8.0 < vol.spacing[0] < 12.0
+
+
+def test_choosing_one_file_reads_its_own_series(tmp_path):
+    a, b = generate_uid(), generate_uid()
+    write_series(tmp_path, [(0, 0, z) for z in range(3)], uid=a, names=["a0", "a1", "a2"])
+    write_series(tmp_path, [(0, 0, z) for z in range(5)], uid=b, names=["b0", "b1", "b2", "b3", "b4"])
+    vol = read_volume(os.path.join(tmp_path, "b2"))
+    assert vol.shape[0] == 5 and vol.meta["series_uid"] == b

@@ -54,7 +54,7 @@ def test_time_series_is_a_numbered_sequence(tmp_path, openvdb):
 def test_failed_write_leaves_nothing(tmp_path, openvdb):
     vol = oblique_volume()
 
-    def explode(slab):
+    def explode(slab, out):
         raise RuntimeError("disk full")
     with pytest.raises(RuntimeError):
         vdb.write_grids(str(tmp_path / "x.vdb"), {"density": (vol.data, explode, 0.0)},

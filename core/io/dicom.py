@@ -49,6 +49,8 @@ def read_dicom(path: str, series_uid: str | None = None, progress=None) -> Volum
         ds = _read_full(path)
         if int(ds.get("NumberOfFrames", 1) or 1) > 1:
             return _read_multiframe(ds)
+        # One image of a series was chosen: read its whole series from its folder.
+        series_uid = series_uid or str(ds.get("SeriesInstanceUID", "")) or None
         path = os.path.dirname(path) or "."
     series = list_series(path)
     if not series:
