@@ -101,7 +101,11 @@ def _load(args, preset):
 
 
 def _clear_scene():
+    """Start from an empty scene, but only when no saved file is open: the startup scene's
+    cube, light and camera go; a user's own .blend is never touched."""
     import bpy
+    if bpy.data.filepath:
+        return
     for obj in list(bpy.context.scene.objects):
         bpy.data.objects.remove(obj)
 
