@@ -53,18 +53,18 @@ def create_study_object(context, volume, preset: str = "ct-bone", opacity_scale:
         data = bpy.data.volumes.new(volume.name)
         made.append(data)
         data.filepath = manifest["files"][0]
-        if len(manifest["files"]) > 1:
-            data.is_sequence = True
-            data.frame_start = 1
-            data.frame_duration = len(manifest["files"])
-            data.sequence_mode = "REPEAT"
         # Density and step size in object space: the object's units are the grid's
         # millimetres, so extinction stays per mm whatever the scene scale.
         data.render.space = "OBJECT"
-        data.grids.load()
+        data.grids.load()  # checks the first file; a sequence's frames load per scene frame
         if not data.grids.is_loaded or "density" not in {g.name for g in data.grids}:
             raise VoluminaError(f"Blender could not load the written grids: "
                                 f"{data.grids.error_message or 'no density grid'}")
+        if len(manifest["files"]) > 1:
+            data.is_sequence = True
+            data.frame_start = 1   # scene frame f shows file _000f
+            data.frame_duration = len(manifest["files"])
+            data.sequence_mode = "REPEAT"
         obj = bpy.data.objects.new(volume.name, data)
         made.append(obj)
         obj.scale = (mm_to_units,) * 3

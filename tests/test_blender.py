@@ -135,4 +135,9 @@ def test_time_series_becomes_a_volume_sequence(scene, bl, tmp_path):
     obj = bl.context.view_layer.objects.active
     data = obj.data
     assert data.is_sequence and data.frame_duration == 3 and obj.volumina.frames == 3
-    assert data.filepath.endswith("_0001.vdb") and os.path.isfile(data.filepath.replace("_0001", "_0003"))
+    assert data.filepath.endswith("_0001.vdb")
+    for frame in (1, 3):
+        bl.context.scene.frame_set(frame)
+        shown = obj.evaluated_get(bl.context.evaluated_depsgraph_get()).data.grids
+        assert shown.frame_filepath.endswith(f"_{frame:04d}.vdb") and shown.is_loaded
+    bl.context.scene.frame_set(1)
