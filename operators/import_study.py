@@ -9,7 +9,7 @@ from bpy_extras.io_utils import ImportHelper
 from ..core.errors import VoluminaError
 from ..core.io import read_volume
 from ..core.io.samples import load_sample
-from ..core.resample import FILTERS, fit_to_budget
+from ..core.resample import FILTERS, fit_to_budget, resample_isotropic
 from ..properties import TF_ITEMS
 from .study_object import create_study_object, progress_reporter
 
@@ -20,13 +20,15 @@ DEFAULT_BUDGET = 256 ** 3
 def _finish(op, context, volume):
     """Shared tail of both operators: budget, object, selection, report."""
     original = volume.shape
+    if getattr(op, "isotropic", False) and len(set(volume.spacing)) > 1:
+        volume = resample_isotropic(volume, filter=op.resample_filter)
     volume = fit_to_budget(volume, op.max_voxels, op.resample_filter)
     obj = create_study_object(context, volume, preset=op.preset)
     for other in context.view_layer.objects:
         other.select_set(False)
     obj.select_set(True)
     context.view_layer.objects.active = obj
-    note = "" if volume.shape == original else f", downsampled from {original[::-1]}"
+    note = "" if volume.shape == original else f", resampled from {original[::-1]}"
     op.report({"INFO"}, f"Volumina: {obj.name} {volume.shape[::-1]} voxels{note}")
     return obj
 
@@ -45,6 +47,9 @@ class VOLUMINA_OT_import_volume(bpy.types.Operator, ImportHelper):
         name="Voxel budget", default=DEFAULT_BUDGET, min=8,
         description="Larger studies are downsampled to fit this many voxels")
     resample_filter: bpy.props.EnumProperty(name="Filter", items=FILTER_ITEMS, default="tent")
+    isotropic: bpy.props.BoolProperty(
+        name="Isotropic voxels", default=False,
+        description="Resample onto cubic voxels of the finest spacing (before the budget)")
     series_uid: bpy.props.StringProperty(
         name="Series UID", description="DICOM: which series to read when a folder holds several")
     raw_shape: bpy.props.IntVectorProperty(name="Raw shape (z, y, x)", size=3, default=(0, 0, 0))

@@ -141,3 +141,29 @@ def test_time_series_becomes_a_volume_sequence(scene, bl, tmp_path):
         shown = obj.evaluated_get(bl.context.evaluated_depsgraph_get()).data.grids
         assert shown.frame_filepath.endswith(f"_{frame:04d}.vdb") and shown.is_loaded
     bl.context.scene.frame_set(1)
+
+
+def test_no_axis_swap_or_squash(scene, bl, tmp_path):
+    """An anisotropic block must come out with its true extent on each Blender axis.
+    (Blender bounds a grid by its 8^3 leaf nodes, so the shape is a multiple of 8.)"""
+    from volumina.core.io import write_npz
+    from volumina.core.volume import Volume
+    rng = np.random.default_rng(5)
+    data = (1.0 + rng.random((8, 16, 32))).astype(np.float32)   # z, y, x; nothing at 0
+    vol = Volume(data=data, spacing=(3.0, 2.0, 1.5))            # x 48, y 32, z 24 mm
+    path = tmp_path / "block.npz"
+    write_npz(vol, str(path))
+    assert bl.ops.volumina.import_volume(filepath=str(path)) == {"FINISHED"}
+    obj = bl.context.view_layer.objects.active
+    assert np.allclose(np.array(obj.dimensions), [0.048, 0.032, 0.024], atol=0.0031)
+
+
+def test_isotropic_import_resamples_to_the_finest_spacing(scene, bl, tmp_path):
+    from volumina.core.io import write_npz
+    from volumina.core.volume import Volume
+    vol = Volume(data=np.ones((6, 16, 16), np.int16), spacing=(4.0, 1.0, 1.0))
+    path = tmp_path / "aniso.npz"
+    write_npz(vol, str(path))
+    assert bl.ops.volumina.import_volume(filepath=str(path), isotropic=True) == {"FINISHED"}
+    s = bl.context.view_layer.objects.active.volumina
+    assert tuple(s.dims) == (16, 16, 24) and np.allclose(s.spacing, (1.0, 1.0, 1.0))
