@@ -115,6 +115,13 @@ def write_grids(path: str, grids: dict, matrix, metadata: dict | None = None) ->
     return path
 
 
+def density_domain(volume: Volume) -> tuple[float, float]:
+    """The value range that ``density`` spans; a constant study gets a unit-wide one so its
+    transfer function still has a domain."""
+    lo, hi = volume.value_range()
+    return (lo, hi) if hi > lo else (lo, lo + 1.0)
+
+
 def study_metadata(volume: Volume, domain) -> dict:
     return {"volumina_domain_min": float(domain[0]), "volumina_domain_max": float(domain[1]),
             "volumina_modality": volume.modality, "volumina_unit": volume.unit,
@@ -127,7 +134,7 @@ def write_study(volume: Volume, folder: str, stem: str = "volume", extra=None,
     ``value`` (the original values) and ``extra`` grids ({name: array or one per frame}).
     A time series becomes ``stem_0001.vdb``, ``stem_0002.vdb``...; otherwise ``stem.vdb``.
     Returns the file paths."""
-    lo, hi = volume.value_range()
+    lo, hi = density_domain(volume)
     norm = normalizer(lo, hi)
     matrix = vdb_matrix(volume)
     meta = study_metadata(volume, (lo, hi))
@@ -182,7 +189,7 @@ def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
     try:
         paths = write_study(volume, tmp, progress=progress)
         manifest = {"files": [os.path.basename(p) for p in paths],
-                    "domain": list(volume.value_range()), "shape": list(volume.shape),
+                    "domain": list(density_domain(volume)), "shape": list(volume.shape),
                     "spacing": list(volume.spacing), "frames": len(paths),
                     "times": None if volume.times is None else [float(t) for t in volume.times]}
         with open(os.path.join(tmp, "manifest.json"), "w") as f:
