@@ -1,0 +1,272 @@
+"""Derived voxel fields for classification (thesis 3.1.3-3.1.5).
+
+Every function takes a Volume (or a (z, y, x) array with its spacing) and returns float32
+arrays on the same grid, computed in slabs along z with the halo each stencil needs, so the
+temporary memory is a few slabs beyond the output. Gradients are returned as (3, z, y, x)
+with components in array order (d/dz, d/dy, d/dx); 'mm' units divide by the spacing,
+'voxel' units do not. Borders repeat the edge voxel (so a border derivative is half a
+one-sided difference).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ParameterError
+from .volume import Volume
+
+SLAB_BYTES = 16 << 20
+_METHODS = ("central", "sobel27")
+
+
+def _as_array(vol_or_array, spacing):
+    if isinstance(vol_or_array, Volume):
+        if vol_or_array.is_time_series:
+            raise ParameterError("derived fields take one frame: pass volume.frame(t)")
+        return vol_or_array.data, np.asarray(vol_or_array.spacing, float)
+    arr = np.asarray(vol_or_array)
+    if arr.ndim != 3:
+        raise ParameterError(f"a field needs a 3D array, got shape {arr.shape}")
+    return arr, np.asarray(spacing if spacing is not None else (1.0, 1.0, 1.0), float)
+
+
+def _rows(shape, copies: int = 8) -> int:
+    return max(1, SLAB_BYTES // (4 * copies * shape[1] * shape[2]))
+
+
+def _padded(arr, z0, z1, halo):
+    """float32 slab arr[z0 - halo : z1 + halo] with every axis padded by ``halo`` (edge)."""
+    idx = np.clip(np.arange(z0 - halo, z1 + halo), 0, arr.shape[0] - 1)
+    slab = arr[idx].astype(np.float32)
+    return np.pad(slab, ((0, 0), (halo, halo), (halo, halo)), mode="edge")
+
+
+def _shift(a, axis, lo, hi):
+    sl = [slice(None)] * a.ndim
+    sl[axis] = slice(lo, a.shape[axis] - hi if hi else None)
+    return a[tuple(sl)]
+
+
+def _smooth121(a, axis):
+    """[1, 2, 1] / 4 along ``axis``, consuming one padding voxel on each side."""
+    return (_shift(a, axis, 0, 2) + 2 * _shift(a, axis, 1, 1) + _shift(a, axis, 2, 0)) * 0.25
+
+
+def _gradient_padded(p, method):
+    """Gradient of a slab padded by one voxel on every axis; output loses the padding."""
+    out = []
+    for axis in range(3):
+        d = (_shift(p, axis, 2, 0) - _shift(p, axis, 0, 2)) * 0.5      # Eq. 3.4 along axis
+        for other in range(3):
+            if other == axis:
+                continue
+            d = _smooth121(d, other) if method == "sobel27" else _shift(d, other, 1, 1)
+        out.append(d)
+    return np.stack(out)
+
+
+def gradient(vol, spacing=None, method: str = "central", units: str = "mm") -> np.ndarray:
+    """Gradient (3, z, y, x) float32 by central differences (Eq. 3.4, six neighbours) or the
+    smoother 27-neighbour stencil 'sobel27': the same central difference averaged over the
+    3x3 cell across it with weights [1, 2, 1] x [1, 2, 1] / 16 (exact on linear ramps).
+    Memory: the output (3 float32 copies) plus a slab."""
+    arr, sp = _as_array(vol, spacing)
+    if method not in _METHODS:
+        raise ParameterError(f"unknown gradient method '{method}'; choose {' or '.join(_METHODS)}")
+    if units not in ("mm", "voxel"):
+        raise ParameterError("gradient units must be 'mm' or 'voxel'")
+    scale = (1.0 / sp if units == "mm" else np.ones(3)).astype(np.float32)
+    out = np.empty((3, *arr.shape), np.float32)
+    rows = _rows(arr.shape)
+    for z0 in range(0, arr.shape[0], rows):
+        z1 = min(arr.shape[0], z0 + rows)
+        g = _gradient_padded(_padded(arr, z0, z1, 1), method)
+        out[:, z0:z1] = g * scale[:, None, None, None]
+    return out
+
+
+def gradient_magnitude(vol, spacing=None, method: str = "central", units: str = "mm") -> np.ndarray:
+    """|grad V| (the field of Eq. 3.6), float32 (z, y, x); memory: output plus a slab."""
+    arr, sp = _as_array(vol, spacing)
+    out = np.empty(arr.shape, np.float32)
+    rows = _rows(arr.shape)
+    for z0 in range(0, arr.shape[0], rows):
+        z1 = min(arr.shape[0], z0 + rows)
+        g = gradient(arr[max(0, z0 - 1):z1 + 1], sp, method, units)
+        g = g[:, z0 - max(0, z0 - 1):][:, :z1 - z0]
+        out[z0:z1] = np.sqrt(np.einsum("i...,i...->...", g, g))
+    return out
+
+
+def _normalize(g):
+    """Unit gradients and a validity mask (zero gradients have no direction)."""
+    mag = np.sqrt(np.einsum("i...,i...->...", g, g))
+    valid = mag > 1e-6 * max(float(mag.max()), 1e-30)
+    n = np.where(valid, g / np.where(valid, mag, 1.0), 0.0).astype(np.float32)
+    return n, valid
+
+
+def normalized_gradient(vol, spacing=None, method: str = "central") -> np.ndarray:
+    """Unit gradient vectors (3, z, y, x) in mm units (zero where the field is flat)."""
+    return _normalize(gradient(vol, spacing, method, "mm"))[0]
+
+
+def _neighbour_angles(vol, spacing, method, units):
+    """Per slab: the dot products of unit gradients at x +- d e_i (d = one voxel), their
+    validity, and d per axis in the requested units. Yields (z0, z1, dots (3, ...), valid)."""
+    arr, sp = _as_array(vol, spacing)
+    rows = _rows(arr.shape, copies=24)
+    for z0 in range(0, arr.shape[0], rows):
+        z1 = min(arr.shape[0], z0 + rows)
+        a0, a1 = max(0, z0 - 1), min(arr.shape[0], z1 + 1)
+        g = gradient(arr[max(0, a0 - 1):a1 + 1], sp, method, units)[:, a0 - max(0, a0 - 1):][:, :a1 - a0]
+        n, ok = _normalize(g)
+        # pad z to the slab +- 1 (edge beyond the volume), y and x by one (edge)
+        zi = np.clip(np.arange(z0 - 1, z1 + 1), 0, arr.shape[0] - 1) - a0
+        n = np.pad(n[:, zi], ((0, 0), (0, 0), (1, 1), (1, 1)), mode="edge")
+        ok = np.pad(ok[zi], ((0, 0), (1, 1), (1, 1)), mode="edge")
+        dots, valid = [], np.ones((z1 - z0, arr.shape[1], arr.shape[2]), bool)
+        for axis in range(3):
+            lo_, hi_ = [slice(1, -1)] * 3, [slice(1, -1)] * 3
+            lo_[axis], hi_[axis] = slice(0, -2), slice(2, None)
+            a, b = n[(slice(None), *lo_)], n[(slice(None), *hi_)]
+            dots.append(np.einsum("i...,i...->...", a, b))
+            valid &= ok[tuple(lo_)] & ok[tuple(hi_)]
+        yield z0, z1, np.clip(np.stack(dots), -1.0, 1.0), valid
+
+
+def flatness(vol, spacing=None, method: str = "central") -> np.ndarray:
+    """Eq. 3.7 exactly as printed: || (n(x+d)·n(x-d), ...) || over the three axes, with
+    unit gradients n and d one voxel. It is sqrt(3) on flat iso-surfaces and smaller where
+    they bend (0 where the field has no gradient), so it measures flatness, not curvature."""
+    arr, _ = _as_array(vol, spacing)
+    out = np.zeros(arr.shape, np.float32)
+    for z0, z1, dots, valid in _neighbour_angles(vol, spacing, method, "voxel"):
+        out[z0:z1] = np.where(valid, np.sqrt(np.einsum("i...,i...->...", dots, dots)), 0.0)
+    return out
+
+
+def curvature(vol, spacing=None, method: str = "central", units: str = "mm") -> np.ndarray:
+    """Local curvature kappa from neighbour-gradient angles (after Eq. 3.7): with
+    theta_i = arccos(n(x + d_i e_i) · n(x - d_i e_i)),
+        kappa = sqrt(sum_i (theta_i / (2 d_i))^2) / sqrt(2),
+    which for equal d is ||theta|| / (2 sqrt(2) d), to first order 1/r on a sphere of radius
+    r in any orientation and 0 on a plane. d_i is one voxel (in mm for 'mm' units, so kappa
+    is in 1/mm; in 1/voxel otherwise). 0 where a neighbour has no gradient direction."""
+    arr, sp = _as_array(vol, spacing)
+    d = (sp if units == "mm" else np.ones(3)).astype(np.float32)
+    out = np.zeros(arr.shape, np.float32)
+    for z0, z1, dots, valid in _neighbour_angles(vol, spacing, method, "mm"):
+        theta = np.arccos(dots) / (2 * d[:, None, None, None])
+        out[z0:z1] = np.where(valid, np.sqrt(np.einsum("i...,i...->...", theta, theta) / 2), 0.0)
+    return out
+
+
+def _world_slab(volume: Volume, z0, z1):
+    """World LPS mm coordinates (3, n, y, x) of voxel centres in slab z0:z1."""
+    m = volume.index_to_world()
+    z = np.arange(z0, z1, dtype=np.float64)[:, None, None]
+    y = np.arange(volume.shape[1], dtype=np.float64)[None, :, None]
+    x = np.arange(volume.shape[2], dtype=np.float64)[None, None, :]
+    return np.stack([m[r, 0] * z + m[r, 1] * y + m[r, 2] * x + m[r, 3] for r in range(3)])
+
+
+def distance_to_point(volume: Volume, point_mm) -> np.ndarray:
+    """Euclidean distance (mm) of every voxel centre to a world point (focal point, 3.1.5)."""
+    p = np.asarray(point_mm, float).reshape(3, 1, 1, 1)
+    out = np.empty(volume.shape, np.float32)
+    rows = _rows(volume.shape, copies=12)
+    for z0 in range(0, volume.shape[0], rows):
+        z1 = min(volume.shape[0], z0 + rows)
+        w = _world_slab(volume, z0, z1) - p
+        out[z0:z1] = np.sqrt(np.einsum("i...,i...->...", w, w))
+    return out
+
+
+def distance_to_plane(volume: Volume, point_mm, normal) -> np.ndarray:
+    """Signed distance (mm) of every voxel centre to the plane through ``point_mm`` with
+    ``normal`` (positive on the side the normal points to)."""
+    n = np.asarray(normal, float)
+    if not np.all(np.isfinite(n)) or np.linalg.norm(n) == 0:
+        raise ParameterError("the plane normal must be a non-zero vector")
+    n = (n / np.linalg.norm(n)).reshape(3, 1, 1, 1)
+    p = np.asarray(point_mm, float).reshape(3, 1, 1, 1)
+    out = np.empty(volume.shape, np.float32)
+    rows = _rows(volume.shape, copies=12)
+    for z0 in range(0, volume.shape[0], rows):
+        z1 = min(volume.shape[0], z0 + rows)
+        out[z0:z1] = np.einsum("i...,i...->...", _world_slab(volume, z0, z1) - p, n)
+    return out
+
+
+_BIG = 1e30
+
+
+def _edt_lines(g: np.ndarray) -> np.ndarray:
+    """Exact 1D squared distance transform (Felzenszwalb & Huttenlocher 2012) of many lines
+    at once: d[l, q] = min_p (q - p)^2 + g[l, p]. ``g`` is (L, n) float64 with _BIG where
+    there is no feature. The lower envelope is built for all lines together."""
+    L, n = g.shape
+    rows = np.arange(L)
+    v = np.zeros((L, n), np.int64)
+    z = np.full((L, n + 1), np.inf)
+    z[:, 0] = -np.inf
+    k = np.zeros(L, np.int64)
+    for q in range(1, n):
+        fq = g[:, q] + q * q
+
+        def meet(r, kk):
+            vk = v[r, kk]
+            return (fq[r] - (g[r, vk] + vk * vk)) / (2.0 * (q - vk))
+        s = meet(rows, k)
+        pending = rows[s <= z[rows, k]]
+        while pending.size:
+            k[pending] -= 1
+            s[pending] = meet(pending, k[pending])
+            pending = pending[s[pending] <= z[pending, k[pending]]]
+        k += 1
+        v[rows, k] = q
+        z[rows, k] = s
+        z[rows, k + 1] = np.inf
+    d = np.empty((L, n))
+    k[:] = 0
+    for q in range(n):
+        ahead = rows[z[rows, k + 1] < q]
+        while ahead.size:
+            k[ahead] += 1
+            ahead = ahead[z[ahead, k[ahead] + 1] < q]
+        vk = v[rows, k]
+        d[:, q] = (q - vk) ** 2 + g[rows, vk]
+    return d
+
+
+def squared_edt(feature: np.ndarray, spacing, chunk: int = 8192) -> np.ndarray:
+    """Exact squared Euclidean distance (mm^2, float64) from every voxel centre to the
+    nearest voxel centre where ``feature`` is True, separable over the three axes."""
+    d = np.where(feature, 0.0, _BIG)
+    for axis in range(3):
+        s2 = float(spacing[axis]) ** 2
+        moved = np.moveaxis(d, axis, -1)
+        shape = moved.shape
+        lines = np.ascontiguousarray(moved).reshape(-1, shape[-1]) / s2
+        for c0 in range(0, lines.shape[0], chunk):
+            part = lines[c0:c0 + chunk]
+            part[:] = np.minimum(_edt_lines(part), _BIG)
+        d = np.moveaxis((lines * s2).reshape(shape), -1, axis)
+    return np.ascontiguousarray(d)
+
+
+def distance_to_isosurface(volume: Volume, iso: float) -> np.ndarray:
+    """Signed distance (mm, float32) to the iso-surface ``value == iso``: positive outside
+    (below iso), negative inside. Exact Euclidean distance to the nearest voxel centre of
+    the other side, less half the spacing along that direction's axis, so the surface is
+    placed between voxel centres: within half a voxel of the true distance."""
+    data = volume.data if not volume.is_time_series else volume.data[0]
+    inside = data >= iso
+    if inside.all() or not inside.any():
+        raise ParameterError(f"iso value {iso} does not cross the data "
+                             f"(range {volume.value_range()}); choose a value inside it")
+    sp = np.asarray(volume.spacing, float)
+    half = 0.5 * float(np.min(sp))
+    out_d = np.sqrt(squared_edt(inside, sp)) - half      # outside voxels: to nearest inside
+    in_d = np.sqrt(squared_edt(~inside, sp)) - half      # inside voxels: to nearest outside
+    return np.where(inside, -in_d, out_d).astype(np.float32)
