@@ -270,3 +270,65 @@ def distance_to_isosurface(volume: Volume, iso: float) -> np.ndarray:
     out_d = np.sqrt(squared_edt(inside, sp)) - half      # outside voxels: to nearest inside
     in_d = np.sqrt(squared_edt(~inside, sp)) - half      # inside voxels: to nearest outside
     return np.where(inside, -in_d, out_d).astype(np.float32)
+
+
+def _view_basis(direction):
+    w = np.asarray(direction, float)
+    if not np.all(np.isfinite(w)) or np.linalg.norm(w) == 0:
+        raise ParameterError("the view direction must be a non-zero vector")
+    w = w / np.linalg.norm(w)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(w[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    u = np.cross(helper, w)
+    u /= np.linalg.norm(u)
+    return u, np.cross(w, u), w
+
+
+def visibility(volume: Volume, opacity, view_direction, step_mm: float | None = None) -> np.ndarray:
+    """Visibility Vis_v = a_v (1 - A_v) of every voxel (thesis 3.1.6), float32 (z, y, x).
+
+    ``opacity`` maps data values to opacity per mm (a transfer function's opacity, as in
+    core.transfer); ``view_direction`` is the world direction the camera looks along.
+    Orthographic approximation: rays are parallel to the view direction (exact for an
+    orthographic camera, close for a distant perspective one). The extinction
+    sigma = -ln(1 - opacity) is resampled (trilinear) onto a grid aligned with the view,
+    with spacing ``step_mm`` (default the finest voxel spacing); optical depth is summed
+    front to back along each ray, and A_v = 1 - exp(-depth in front of v) and
+    a_v = 1 - exp(-sigma_v step) are read back at each voxel centre.
+    Memory: the view grid (about 1-3 float32 copies, by the rotation) plus the output."""
+    from .sampling import trilinear
+    from .transfer import extinction
+    data = volume.frame(0)
+    h = float(step_mm or min(volume.spacing))
+    if h <= 0:
+        raise ParameterError("the visibility step must be positive")
+    u, v, w = _view_basis(view_direction)
+    lo, hi = volume.world_extent()
+    corners = np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1])
+                        for c in (lo[2], hi[2])])
+    basis = np.stack([u, v, w])                       # rows: view axes in world
+    proj = corners @ basis.T
+    start = proj.min(axis=0)
+    counts = np.ceil((proj.max(axis=0) - start) / h).astype(int) + 1
+    world_to_index = np.linalg.inv(volume.index_to_world())
+    sigma_of = lambda values: extinction(opacity(values))  # noqa: E731
+    depth = np.empty(tuple(counts), np.float32)       # (u, v, w): exclusive optical depth
+    ww = start[2] + np.arange(counts[2]) * h
+    vv = start[1] + np.arange(counts[1]) * h
+    for i in range(counts[0]):
+        uu = start[0] + i * h
+        pts = (uu * u[:, None, None] + vv[None, :, None] * v[:, None, None]
+               + ww[None, None, :] * w[:, None, None])          # (3, nv, nw) world
+        idx = np.tensordot(world_to_index[:3, :3], pts, axes=1) + world_to_index[:3, 3, None, None]
+        vals = trilinear(data, idx, outside=np.nan)
+        sig = np.where(np.isnan(vals), 0.0, sigma_of(np.nan_to_num(vals))) * h
+        depth[i] = np.cumsum(sig, axis=1) - sig
+    out = np.empty(volume.shape, np.float32)
+    rows = _rows(volume.shape, copies=12)
+    for z0 in range(0, volume.shape[0], rows):
+        z1 = min(volume.shape[0], z0 + rows)
+        world = _world_slab(volume, z0, z1)
+        view = (np.tensordot(basis, world, axes=1) - start[:, None, None, None]) / h
+        tau = trilinear(depth, view, outside=0.0)
+        a = 1.0 - np.exp(-sigma_of(data[z0:z1]) * h)
+        out[z0:z1] = a * np.exp(-tau)
+    return out

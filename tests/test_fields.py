@@ -119,3 +119,18 @@ def test_distance_to_isosurface_within_half_a_voxel(radius):
         assert np.abs(d - (radius * s - r)).max() <= 0.5 * s
     with pytest.raises(ParameterError, match="does not cross"):
         fields.distance_to_isosurface(vol, 1e6)
+
+
+@pytest.mark.parametrize("direction", [(1.0, 0.0, 0.0), (1.0, 0.3, 0.2)])
+def test_visibility_behind_an_opaque_wall_is_zero_and_in_front_is_own_opacity(direction):
+    d = np.zeros((20, 24, 40), np.float32)
+    d[:, :, 18:22] = 2.0          # an opaque wall across x
+    d[:, :, 5:8] = 1.0            # a translucent layer in front of it (seen from -x)
+    d[:, :, 30:33] = 1.0          # the same layer behind it
+    opacity = lambda v: np.where(v > 1.5, 0.999, np.where(v > 0.5, 0.1, 0.0))  # noqa: E731
+    vis = fields.visibility(Volume(data=d), opacity, direction)
+    front, behind = vis[5:15, 8:16, 5], vis[5:15, 8:16, 31]
+    assert front.mean() == pytest.approx(0.1, rel=0.15)         # nothing in front: a_v
+    assert vis[5:15, 8:16, 7].mean() < front.mean()              # partly hidden by the layer
+    assert behind.max() < 1e-3
+    assert vis[:, :, 0:4].max() == 0.0                           # empty voxels are invisible
