@@ -1,0 +1,170 @@
+"""Component-based multidimensional transfer functions (thesis 3.1.7, Fig. 3.10).
+
+A tree of plain dicts (so it is its own JSON form; nothing is ever ``eval``-ed):
+
+    {"type": "component", "field": F, "tf": <TransferFunction1D dict, in F's units>}
+    {"type": "field", "field": F}                      the raw field value as opacity
+    {"type": "sum", "inputs": [...], "weights": [...]}                       Eq. 3.10
+    {"type": "product", "inputs": [...], "weight": w}              Eq. 3.11 (modulation)
+    {"type": "min", "inputs": [...]}   {"type": "max", "inputs": [...]}
+    {"type": "threshold", "field": F, "threshold": th, "below": node, "above": node}  Eq. 3.8
+
+F names a field: "scalar", "gradient_magnitude", "curvature", "distance", "visibility", or
+"label:<name>". Every node evaluates to (color (..., 3), opacity (...)) on arrays:
+- sum: opacity = clamp(sum w_i a_i); color = the opacity-weighted mean of the colors;
+- product: opacity = clamp(w prod a_i); color of the first input (the one being modulated),
+  so Eq. 3.11 is product(inputs=[sum(Tf_d, Tf_g with w_d, w_g), field(curvature)], weight=w_k);
+- min / max: opacity min / max; color of the input that gives it;
+- threshold: ``below`` where field < th, else ``above``.
+"""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from .errors import ParameterError
+from .transfer import TransferFunction1D
+
+FIELDS = ("scalar", "gradient_magnitude", "curvature", "distance", "visibility")
+OPERATORS = ("sum", "product", "min", "max")
+MAX_DEPTH = 32
+
+
+def _field_name_ok(name) -> bool:
+    return isinstance(name, str) and (name in FIELDS or (name.startswith("label:") and len(name) > 6))
+
+
+def validate(node, _seen=None, _depth=0) -> None:
+    """Raise ParameterError with a path-like message for anything malformed."""
+    _seen = set() if _seen is None else _seen
+    if _depth > MAX_DEPTH:
+        raise ParameterError(f"the transfer-function tree is deeper than {MAX_DEPTH} levels")
+    if not isinstance(node, dict):
+        raise ParameterError(f"a transfer-function node must be an object, got {type(node).__name__}")
+    if id(node) in _seen:
+        raise ParameterError("the transfer-function tree is cyclic (a node contains itself)")
+    _seen = _seen | {id(node)}
+    kind = node.get("type")
+    if kind in ("component", "field", "threshold") and not _field_name_ok(node.get("field")):
+        raise ParameterError(f"unknown field '{node.get('field')}'; use one of "
+                             f"{', '.join(FIELDS)} or 'label:<name>'")
+    if kind == "component":
+        if "tf" not in node:
+            raise ParameterError("a component needs a 'tf' (1D transfer function)")
+        TransferFunction1D.from_dict(node["tf"])
+    elif kind == "field":
+        pass
+    elif kind in OPERATORS:
+        inputs = node.get("inputs")
+        if not isinstance(inputs, list) or not inputs:
+            raise ParameterError(f"'{kind}' needs a non-empty list of inputs")
+        weights = node.get("weights", [1.0] * len(inputs)) if kind == "sum" else [node.get("weight", 1.0)]
+        if kind == "sum" and len(weights) != len(inputs):
+            raise ParameterError(f"'sum' has {len(inputs)} inputs but {len(weights)} weights")
+        for w in weights:
+            if not isinstance(w, (int, float)) or not math.isfinite(w):
+                raise ParameterError(f"weight {w!r} is not a finite number")
+        for child in inputs:
+            validate(child, _seen, _depth + 1)
+    elif kind == "threshold":
+        th = node.get("threshold")
+        if not isinstance(th, (int, float)) or not math.isfinite(th):
+            raise ParameterError(f"threshold {th!r} is not a finite number")
+        for side in ("below", "above"):
+            if side not in node:
+                raise ParameterError(f"'threshold' needs a '{side}' node")
+            validate(node[side], _seen, _depth + 1)
+    else:
+        raise ParameterError(f"unknown node type '{kind}'; use component, field, "
+                             f"{', '.join(OPERATORS)} or threshold")
+
+
+def fields_used(node) -> set[str]:
+    """The field names a (valid) tree reads."""
+    used = {node["field"]} if "field" in node else set()
+    for child in node.get("inputs", []):
+        used |= fields_used(child)
+    for side in ("below", "above"):
+        if side in node:
+            used |= fields_used(node[side])
+    return used
+
+
+def evaluate(tree: dict, fields: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Classify: (color (..., 3) float32, opacity (...) float32) for the field arrays in
+    ``fields`` ({name: array}, all the same shape)."""
+    validate(tree)
+    missing = fields_used(tree) - set(fields)
+    if missing:
+        raise ParameterError(f"the transfer function needs field(s) {', '.join(sorted(missing))}, "
+                             f"which are not computed (have: {', '.join(sorted(fields)) or 'none'})")
+    shapes = {np.shape(fields[f]) for f in fields_used(tree)}
+    if len(shapes) > 1:
+        raise ParameterError(f"fields differ in shape: {sorted(shapes)}")
+    return _eval(tree, fields)
+
+
+def _eval(node, fields):
+    kind = node["type"]
+    if kind == "component":
+        tf = TransferFunction1D.from_dict(node["tf"])
+        x = np.asarray(fields[node["field"]], dtype=np.float32)
+        return tf.color(x).astype(np.float32), tf.opacity(x).astype(np.float32)
+    if kind == "field":
+        x = np.asarray(fields[node["field"]], dtype=np.float32)
+        return np.ones((*x.shape, 3), np.float32), np.clip(x, 0.0, 1.0)
+    if kind == "threshold":
+        below_c, below_a = _eval(node["below"], fields)
+        above_c, above_a = _eval(node["above"], fields)
+        low = np.asarray(fields[node["field"]]) < node["threshold"]
+        return np.where(low[..., None], below_c, above_c), np.where(low, below_a, above_a)
+    parts = [_eval(child, fields) for child in node["inputs"]]
+    colors = np.stack([c for c, _ in parts])
+    alphas = np.stack([a for _, a in parts])
+    if kind == "sum":
+        w = np.asarray(node.get("weights", [1.0] * len(parts)), np.float32).reshape(-1, *[1] * alphas[0].ndim)
+        wa = w * alphas
+        total = wa.sum(axis=0)
+        color = (wa[..., None] * colors).sum(axis=0) / np.maximum(total, 1e-12)[..., None]
+        return color.astype(np.float32), np.clip(total, 0.0, 1.0)
+    if kind == "product":
+        return colors[0], np.clip(float(node.get("weight", 1.0)) * alphas.prod(axis=0), 0.0, 1.0)
+    pick = alphas.argmin(axis=0) if kind == "min" else alphas.argmax(axis=0)
+    color = np.take_along_axis(colors, pick[None, ..., None].repeat(3, axis=-1), axis=0)[0]
+    return color, np.take_along_axis(alphas, pick[None], axis=0)[0]
+
+
+def to_json(tree: dict) -> str:
+    validate(tree)
+    return json.dumps(tree, indent=1)
+
+
+def from_json(text: str) -> dict:
+    try:
+        tree = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ParameterError(f"transfer-function JSON is invalid: {err}") from err
+    validate(tree)
+    return tree
+
+
+def component(field: str, tf: TransferFunction1D) -> dict:
+    return {"type": "component", "field": field, "tf": tf.to_dict()}
+
+
+def thresholded(field: str, threshold: float, below: dict, above: dict) -> dict:
+    """Eq. 3.8: ``below`` where ``field`` < threshold, ``above`` elsewhere."""
+    return {"type": "threshold", "field": field, "threshold": float(threshold),
+            "below": below, "above": above}
+
+
+def preclassify(tree: dict, fields: dict, unit_distance_mm: float = 1.0):
+    """Pre-classification (3.1.1): bake the tree at the data's resolution into a color
+    vector field (3, z, y, x) and an extinction field (z, y, x) per mm, ready for the
+    'color' and 'density' grids."""
+    from .transfer import extinction
+    color, alpha = evaluate(tree, fields)
+    return (np.ascontiguousarray(np.moveaxis(color, -1, 0), dtype=np.float32),
+            extinction(alpha, unit_distance_mm))

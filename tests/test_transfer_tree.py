@@ -1,0 +1,97 @@
+"""Multidimensional transfer functions (thesis 3.1.7) evaluated in NumPy."""
+import json
+
+import numpy as np
+import pytest
+
+from volumina.core import transfer_tree as tt
+from volumina.core.errors import ParameterError
+from volumina.core.transfer import TransferFunction1D
+
+
+def ramp_tf(color, a_lo=0.0, a_hi=1.0, lo=0.0, hi=1.0):
+    return TransferFunction1D([(lo, a_lo), (hi, a_hi)], [(lo, color), (hi, color)])
+
+
+@pytest.fixture
+def fields():
+    x = np.linspace(0, 1, 11, dtype=np.float32)
+    return {"scalar": x, "gradient_magnitude": 1 - x, "curvature": np.full_like(x, 0.5)}
+
+
+def test_component_equals_its_1d_function(fields):
+    tf = ramp_tf((1, 0, 0))
+    color, alpha = tt.evaluate(tt.component("scalar", tf), fields)
+    assert np.allclose(alpha, tf.opacity(fields["scalar"])) and np.allclose(color, [1, 0, 0])
+
+
+def test_weighted_sum_eq_3_10(fields):
+    d, g = ramp_tf((1, 0, 0)), ramp_tf((0, 0, 1))
+    tree = {"type": "sum", "weights": [0.5, 0.25],
+            "inputs": [tt.component("scalar", d), tt.component("gradient_magnitude", g)]}
+    color, alpha = tt.evaluate(tree, fields)
+    ad, ag = d.opacity(fields["scalar"]), g.opacity(fields["gradient_magnitude"])
+    assert np.allclose(alpha, np.clip(0.5 * ad + 0.25 * ag, 0, 1))
+    red = 0.5 * ad / np.maximum(0.5 * ad + 0.25 * ag, 1e-12)
+    assert np.allclose(color[:, 0], red, atol=1e-6)
+
+
+def test_modulation_eq_3_11(fields):
+    d, g = ramp_tf((1, 0, 0)), ramp_tf((0, 1, 0))
+    inner = {"type": "sum", "weights": [1.0, 1.0],
+             "inputs": [tt.component("scalar", d), tt.component("gradient_magnitude", g)]}
+    tree = {"type": "product", "weight": 1.5, "inputs": [inner, {"type": "field", "field": "curvature"}]}
+    _, alpha = tt.evaluate(tree, fields)
+    expect = 1.5 * 0.5 * np.clip(d.opacity(fields["scalar"]) + g.opacity(fields["gradient_magnitude"]), 0, 1)
+    assert np.allclose(alpha, np.clip(expect, 0, 1))
+
+
+def test_thresholded_eq_3_8_and_min_max(fields):
+    below, above = ramp_tf((0, 1, 0), 0.2, 0.2), ramp_tf((1, 1, 1), 0.9, 0.9)
+    tree = tt.thresholded("scalar", 0.45, tt.component("gradient_magnitude", below),
+                          tt.component("scalar", above))
+    color, alpha = tt.evaluate(tree, fields)
+    low = fields["scalar"] < 0.45
+    assert np.allclose(alpha[low], 0.2) and np.allclose(alpha[~low], 0.9)
+    assert np.allclose(color[low], [0, 1, 0]) and np.allclose(color[~low], [1, 1, 1])
+    tf = ramp_tf((1, 0, 0))
+    a, b = tt.component("scalar", tf), tt.component("gradient_magnitude", ramp_tf((0, 0, 1)))
+    cmin, amin = tt.evaluate({"type": "min", "inputs": [a, b]}, fields)
+    _, amax = tt.evaluate({"type": "max", "inputs": [a, b]}, fields)
+    sa, sb = tf.opacity(fields["scalar"]), tf.opacity(fields["gradient_magnitude"])
+    assert np.allclose(amin, np.minimum(sa, sb)) and np.allclose(amax, np.maximum(sa, sb))
+    assert np.allclose(cmin[0], [1, 0, 0]) and np.allclose(cmin[-1], [0, 0, 1])
+
+
+def test_json_round_trip_and_preclassification(fields):
+    tree = tt.thresholded("scalar", 0.5, tt.component("gradient_magnitude", ramp_tf((0, 1, 0))),
+                          tt.component("scalar", ramp_tf((1, 0, 0))))
+    back = tt.from_json(tt.to_json(tree))
+    assert back == json.loads(json.dumps(tree))
+    color, sigma = tt.preclassify(back, fields)
+    _, alpha = tt.evaluate(tree, fields)
+    assert color.shape == (3, 11) and np.allclose(1 - np.exp(-sigma), alpha, atol=1e-4)
+
+
+@pytest.mark.parametrize("tree, message", [
+    ({"type": "component", "field": "scalar",
+      "tf": {"opacity_points": [[0, 1.5]], "color_stops": [[0, [0, 0, 0]]]}}, r"\[0, 1\]"),
+    ({"type": "component", "field": "scalar",
+      "tf": {"opacity_points": [[0, 0.1], [0, 0.2]], "color_stops": [[0, [0, 0, 0]]]}}, "share a value"),
+    ({"type": "sum", "inputs": [{"type": "field", "field": "scalar"}], "weights": [float("nan")]}, "finite"),
+    ({"type": "field", "field": "temperature"}, "unknown field"),
+    ({"type": "sum", "inputs": []}, "non-empty"),
+    ({"type": "blend"}, "unknown node type"),
+])
+def test_bad_trees_are_refused(tree, message, fields):
+    with pytest.raises(ParameterError, match=message):
+        tt.evaluate(tree, fields)
+
+
+def test_cycles_and_missing_fields_are_refused(fields):
+    node = {"type": "sum", "inputs": []}
+    node["inputs"].append(node)
+    with pytest.raises(ParameterError, match="cyclic"):
+        tt.validate(node)
+    with pytest.raises(ParameterError, match="not computed"):
+        tt.evaluate({"type": "field", "field": "visibility"}, fields)
