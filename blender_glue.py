@@ -4,10 +4,10 @@ from __future__ import annotations
 import bpy
 
 from . import properties
-from .operators import import_study, render
+from .operators import classify, import_study, render
 from .panels import study_panel
 
-_CLASSES = (*import_study.CLASSES, *render.CLASSES, *study_panel.CLASSES)
+_CLASSES = (*import_study.CLASSES, *render.CLASSES, *classify.CLASSES, *study_panel.CLASSES)
 _cli_handle = None
 
 

@@ -168,12 +168,17 @@ def content_key(volume: Volume, options: dict | None = None) -> str:
 
 
 def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
-                 progress=None) -> dict:
+                 progress=None, extra: dict | None = None) -> dict:
     """Write ``volume`` into the content-keyed cache (unless already there) and return its
     manifest: {'files': [...], 'domain': [lo, hi], 'key': ..., 'cached': bool}.
 
+    ``extra`` ({name: array}) adds derived-field grids; their content is part of the key.
     An entry is a folder built under a temporary name and renamed whole, so a half-written
     entry never exists under its key."""
+    options = dict(options or {})
+    for name, arr in sorted((extra or {}).items()):
+        h = hashlib.blake2b(np.ascontiguousarray(arr, dtype=np.float32).tobytes(), digest_size=16)
+        options[f"grid:{name}"] = h.hexdigest()
     key = content_key(volume, options)
     entry = os.path.join(cache_dir, key)
     manifest_path = os.path.join(entry, "manifest.json")
@@ -187,11 +192,14 @@ def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
     os.makedirs(cache_dir, exist_ok=True)
     tmp = tempfile.mkdtemp(prefix=f".{key}-", dir=cache_dir)
     try:
-        paths = write_study(volume, tmp, progress=progress)
+        paths = write_study(volume, tmp, extra=extra, progress=progress)
         manifest = {"files": [os.path.basename(p) for p in paths],
                     "domain": list(density_domain(volume)), "shape": list(volume.shape),
                     "spacing": list(volume.spacing), "frames": len(paths),
-                    "times": None if volume.times is None else [float(t) for t in volume.times]}
+                    "times": None if volume.times is None else [float(t) for t in volume.times],
+                    "grids": ["density", "value", *sorted(extra or {})],
+                    "ranges": {name: [float(np.min(a)), float(np.max(a))]
+                               for name, a in (extra or {}).items()}}
         with open(os.path.join(tmp, "manifest.json"), "w") as f:
             json.dump(manifest, f)
         try:

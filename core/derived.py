@@ -1,0 +1,60 @@
+"""Computing the named fields a multidimensional transfer function reads (the names of
+core/transfer_tree.FIELDS) from a Volume, with their options in one place."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import fields as F
+from .errors import ParameterError
+from .transfer import PRESETS
+from .transfer_tree import FIELDS
+
+
+@dataclass
+class FieldOptions:
+    gradient_method: str = "sobel27"          # 'central' (Eq. 3.4) or 'sobel27'
+    distance_kind: str = "point"              # 'point', 'plane' or 'isosurface'
+    distance_point: tuple = (0.0, 0.0, 0.0)   # world mm (focal point, or a point on the plane)
+    distance_normal: tuple = (0.0, 0.0, 1.0)  # plane normal (world)
+    iso_value: float = 300.0                  # iso-surface, data units
+    view_direction: tuple = (0.0, 1.0, 0.0)   # visibility: world direction the camera looks
+    visibility_preset: str = "ct-bone"        # opacity used to accumulate visibility
+    extra: dict = field(default_factory=dict)
+
+
+def compute_fields(volume, names, options: FieldOptions | None = None, progress=None) -> dict:
+    """{name: float32 (z, y, x)} for each requested field name (labels excluded: they come
+    with the study)."""
+    o = options or FieldOptions()
+    out = {}
+    names = [n for n in dict.fromkeys(names) if n != "scalar" and not n.startswith("label:")]
+    for i, name in enumerate(names):
+        if name not in FIELDS:
+            raise ParameterError(f"unknown field '{name}'; choose from {', '.join(FIELDS)}")
+        if name == "gradient_magnitude":
+            out[name] = F.gradient_magnitude(volume, method=o.gradient_method)
+        elif name == "curvature":
+            out[name] = F.curvature(volume, method=o.gradient_method)
+        elif name == "distance":
+            if o.distance_kind == "point":
+                out[name] = F.distance_to_point(volume, o.distance_point)
+            elif o.distance_kind == "plane":
+                out[name] = F.distance_to_plane(volume, o.distance_point, o.distance_normal)
+            elif o.distance_kind == "isosurface":
+                out[name] = F.distance_to_isosurface(volume, o.iso_value)
+            else:
+                raise ParameterError(f"unknown distance kind '{o.distance_kind}' "
+                                     "(point, plane or isosurface)")
+        elif name == "visibility":
+            if o.visibility_preset not in PRESETS:
+                raise ParameterError(f"unknown preset '{o.visibility_preset}' for visibility")
+            out[name] = F.visibility(volume, PRESETS[o.visibility_preset].opacity, o.view_direction)
+        if progress:
+            progress((i + 1) / len(names), f"computing {name}")
+    return out
+
+
+def field_range(arr: np.ndarray) -> tuple[float, float]:
+    return float(arr.min()), float(arr.max())

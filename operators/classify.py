@@ -1,0 +1,181 @@
+"""Derived fields and multidimensional transfer functions on a study object."""
+from __future__ import annotations
+
+import json
+
+import bpy
+import numpy as np
+from mathutils import Vector
+
+from ..core import transfer_tree as tt
+from ..core import vdb
+from ..core.derived import FieldOptions, compute_fields
+from ..core.errors import VoluminaError
+from ..core.transfer_tree import FIELDS
+from ..core.volume import Volume
+from ..shaders.tree_material import MODELS, build_tree_material
+from .study_object import active_study, cache_dir, progress_reporter
+
+FIELD_ITEMS = [(f, f.replace("_", " ").capitalize(), f"Derived field '{f}'") for f in FIELDS if f != "scalar"]
+
+
+def study_volume(obj) -> Volume:
+    """The study's values and geometry, read back from its 'value' grid."""
+    data = obj.data
+    if data.is_sequence:
+        raise VoluminaError("derived fields work on single-frame studies; this one is a time series")
+    grids = vdb.read_grids(bpy.path.abspath(data.filepath))["grids"]
+    if "value" not in grids:
+        raise VoluminaError("this volume has no 'value' grid; import it with Volumina")
+    g = grids["value"]
+    nx, ny, nz = obj.volumina.dims
+    full = np.full((nz, ny, nx), g["background"], np.float32)
+    z0, y0, x0 = g["origin_index"]
+    a = g["array"]
+    full[z0:z0 + a.shape[0], y0:y0 + a.shape[1], x0:x0 + a.shape[2]] = a
+    to_world = g["index_to_world"]
+    origin = to_world((0.0, 0.0, 0.0))
+    axes = np.array([to_world(e) for e in np.eye(3)]) - origin   # rows: z, y, x steps
+    spacing = np.linalg.norm(axes, axis=1)
+    return Volume(data=full, spacing=tuple(spacing), origin=origin,
+                  direction=(axes / spacing[:, None]).T, modality=obj.volumina.modality,
+                  unit=obj.volumina.unit, name=obj.name)
+
+
+def attached_fields(obj) -> dict:
+    """{field: (min, max)} of the fields attached to a study object ('scalar' always)."""
+    s = obj.volumina
+    ranges = {"scalar": (s.value_min, s.value_max)}
+    ranges.update({k: tuple(v) for k, v in json.loads(obj.get("volumina_fields", "{}")).items()})
+    return ranges
+
+
+def attach_fields(context, obj, names, options: FieldOptions | None = None) -> dict:
+    """Compute ``names`` and rewrite the object's grids with them (cached by content).
+    Nothing on the object changes unless every step succeeds."""
+    names = [n for n in names if n not in ("scalar",) and not n.startswith("label:")]
+    if not names:
+        return attached_fields(obj)
+    wm = context.window_manager
+    wm.progress_begin(0.0, 1.0)
+    try:
+        volume = study_volume(obj)
+        keep = {k: None for k in json.loads(obj.get("volumina_fields", "{}"))}
+        wanted = list(dict.fromkeys([*keep, *names]))
+        arrays = compute_fields(volume, wanted, options, progress=progress_reporter(wm))
+        manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm), extra=arrays)
+    finally:
+        wm.progress_end()
+    data = obj.data
+    old = data.filepath
+    data.filepath = manifest["files"][0]
+    data.grids.load()
+    if not data.grids.is_loaded:
+        data.filepath = old
+        data.grids.load()
+        raise VoluminaError(f"Blender could not load the field grids: {data.grids.error_message}")
+    obj["volumina_fields"] = json.dumps(manifest["ranges"])
+    return attached_fields(obj)
+
+
+def apply_tree(context, obj, tree: dict, model: str = "emission-absorption",
+               options: FieldOptions | None = None, opacity_scale: float | None = None):
+    """Classify ``obj`` with a multidimensional transfer function, computing the fields it
+    needs first. The previous material stays if anything fails."""
+    tt.validate(tree)
+    labels = [f for f in tt.fields_used(tree) if f.startswith("label:")]
+    if labels:
+        raise VoluminaError(f"label fields ({', '.join(labels)}) are not attachable yet")
+    need = [f for f in tt.fields_used(tree) if f not in attached_fields(obj)]
+    ranges = attach_fields(context, obj, need, options) if need else attached_fields(obj)
+    scale = obj.volumina.opacity_scale if opacity_scale is None else opacity_scale
+    mat = build_tree_material(f"Volumina tree {obj.name}", tree, ranges, scale, model)
+    if obj.data.materials:
+        obj.data.materials[0] = mat
+    else:
+        obj.data.materials.append(mat)
+    obj["volumina_tree"] = json.dumps(tree)
+    return mat
+
+
+def camera_direction(scene) -> tuple:
+    if scene.camera is None:
+        raise VoluminaError("the scene has no active camera to bake visibility for")
+    d = scene.camera.matrix_world.to_3x3() @ Vector((0.0, 0.0, -1.0))
+    return tuple(d.normalized())
+
+
+class VOLUMINA_OT_compute_fields(bpy.types.Operator):
+    """Compute derived fields (gradient magnitude, curvature, distance, visibility) and attach them as grids"""
+    bl_idname = "volumina.compute_fields"
+    bl_label = "Compute Fields"
+    bl_options = {"REGISTER", "UNDO"}
+
+    fields: bpy.props.EnumProperty(name="Fields", items=FIELD_ITEMS, options={"ENUM_FLAG"},
+                                   default={"gradient_magnitude"})
+    gradient_method: bpy.props.EnumProperty(name="Gradient", items=[
+        ("central", "Central (6)", "Central differences, Eq. 3.4"),
+        ("sobel27", "27 neighbours", "Smoother 3x3x3 stencil")], default="sobel27")
+    distance_kind: bpy.props.EnumProperty(name="Distance to", items=[
+        ("point", "Point", "Focal point"), ("plane", "Plane", "Signed distance to a plane"),
+        ("isosurface", "Iso-surface", "Signed distance to an iso-surface of the data")],
+        default="point")
+    distance_point: bpy.props.FloatVectorProperty(name="Point (mm)", size=3)
+    distance_normal: bpy.props.FloatVectorProperty(name="Normal", size=3, default=(0, 0, 1))
+    iso_value: bpy.props.FloatProperty(name="Iso value", default=300.0)
+
+    def execute(self, context):
+        obj = active_study(context)
+        if obj is None:
+            self.report({"ERROR"}, "Volumina: no study in the scene")
+            return {"CANCELLED"}
+        try:
+            opts = FieldOptions(gradient_method=self.gradient_method, distance_kind=self.distance_kind,
+                                distance_point=tuple(self.distance_point),
+                                distance_normal=tuple(self.distance_normal), iso_value=self.iso_value,
+                                visibility_preset=obj.volumina.preset)
+            if "visibility" in self.fields:
+                opts.view_direction = camera_direction(context.scene)
+            ranges = attach_fields(context, obj, sorted(self.fields), opts)
+        except VoluminaError as err:
+            self.report({"ERROR"}, f"Volumina: {err}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Volumina: fields {', '.join(sorted(ranges))}")
+        return {"FINISHED"}
+
+
+class VOLUMINA_OT_load_transfer_tree(bpy.types.Operator):
+    """Classify the study with a multidimensional transfer function from a JSON file"""
+    bl_idname = "volumina.load_transfer_tree"
+    bl_label = "Load Transfer Function"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: bpy.props.StringProperty(subtype="FILE_PATH")
+    model: bpy.props.EnumProperty(name="Optical model", items=[(m, m, m) for m in MODELS],
+                                  default="emission-absorption")
+
+    def execute(self, context):
+        obj = active_study(context)
+        try:
+            if obj is None:
+                raise VoluminaError("no study in the scene")
+            try:
+                with open(bpy.path.abspath(self.filepath)) as f:
+                    text = f.read()
+            except OSError as err:
+                raise VoluminaError(f"cannot read '{self.filepath}': {err.strerror}") from err
+            opts = FieldOptions(visibility_preset=obj.volumina.preset)
+            if "visibility" in tt.fields_used(tt.from_json(text)):
+                opts.view_direction = camera_direction(context.scene)
+            apply_tree(context, obj, tt.from_json(text), self.model, opts)
+        except VoluminaError as err:
+            self.report({"ERROR"}, f"Volumina: {err}")
+            return {"CANCELLED"}
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+
+CLASSES = (VOLUMINA_OT_compute_fields, VOLUMINA_OT_load_transfer_tree)

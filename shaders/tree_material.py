@@ -1,0 +1,181 @@
+"""Multidimensional transfer functions (core/transfer_tree.py) as volume node trees, the
+same in Cycles and EEVEE.
+
+Each component reads its field's grid with an Attribute node, maps the field's range onto a
+1D LUT image (nearest texel, see volume_material.LUT_SIZE) and yields (color, opacity);
+operators become Math / Vector Math / Mix nodes with the semantics of transfer_tree; the
+root's opacity becomes extinction -ln(1 - a) per mm. Two optical models:
+- 'emission-absorption': Principled Volume density = extinction * scale, color and emission
+  as in volume_material;
+- 'emission': no absorption; emission = color * opacity * scale (for exact comparisons with
+  the NumPy look-up: a slab of thickness L renders color * opacity * scale * L).
+"""
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from ..core import transfer_tree as tt
+from ..core.errors import ParameterError
+from ..core.transfer import TransferFunction1D
+from .volume_material import LUT_SIZE, MIN_TRANSMISSION, lut_image
+
+MODELS = ("emission-absorption", "emission")
+
+
+class _Builder:
+    def __init__(self, mat, ranges, grid_names):
+        self.tree = mat.node_tree
+        self.nodes, self.links = self.tree.nodes, self.tree.links
+        self.ranges, self.grid_names = ranges, grid_names
+        self.mat_name = mat.name
+        self.count = 0
+        self.y = 0
+
+    def node(self, kind, **props):
+        n = self.nodes.new(kind)
+        self.count += 1
+        n.location = (-200 * (self.count % 8), -150 * (self.count // 8))
+        for k, v in props.items():
+            setattr(n, k, v)
+        return n
+
+    def math(self, op, a, b=None, c=None):
+        n = self.node("ShaderNodeMath", operation=op)
+        for i, v in enumerate((a, b, c)):
+            if v is None:
+                continue
+            if isinstance(v, bpy.types.NodeSocket):
+                self.links.new(v, n.inputs[i])
+            else:
+                n.inputs[i].default_value = float(v)
+        return n.outputs[0]
+
+    def attribute(self, field):
+        grid = self.grid_names.get(field, field)
+        n = self.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=grid,
+                      label=f"Field {field}")
+        return n.outputs["Fac"]
+
+    def mix_color(self, fac, a, b):
+        """a where fac = 0, b where fac = 1."""
+        n = self.node("ShaderNodeMix", data_type="RGBA", clamp_factor=True)
+        self.links.new(fac, n.inputs["Factor"])
+        self.links.new(a, n.inputs[6])
+        self.links.new(b, n.inputs[7])
+        return n.outputs[2]
+
+    def scale_color(self, color, s):
+        n = self.node("ShaderNodeVectorMath", operation="SCALE")
+        self.links.new(color, n.inputs[0])
+        self.links.new(s, n.inputs["Scale"])
+        return n.outputs[0]
+
+    def add_color(self, a, b):
+        n = self.node("ShaderNodeVectorMath", operation="ADD")
+        self.links.new(a, n.inputs[0])
+        self.links.new(b, n.inputs[1])
+        return n.outputs[0]
+
+    def build(self, node):
+        kind = node["type"]
+        if kind == "component":
+            return self.component(node)
+        if kind == "field":
+            white = self.node("ShaderNodeRGB")
+            white.outputs[0].default_value = (1, 1, 1, 1)
+            return white.outputs[0], self.math("MINIMUM", self.math("MAXIMUM", self.attribute(node["field"]), 0.0), 1.0)
+        if kind == "threshold":
+            bc, ba = self.build(node["below"])
+            ac, aa = self.build(node["above"])
+            low = self.math("LESS_THAN", self.attribute(node["field"]), node["threshold"])
+            alpha = self.math("ADD", aa, self.math("MULTIPLY", low, self.math("SUBTRACT", ba, aa)))
+            return self.mix_color(low, ac, bc), alpha
+        parts = [self.build(child) for child in node["inputs"]]
+        if kind == "sum":
+            weights = node.get("weights", [1.0] * len(parts))
+            total, color = None, None
+            for (c, a), w in zip(parts, weights):
+                wa = self.math("MULTIPLY", a, w)
+                total = wa if total is None else self.math("ADD", total, wa)
+                wc = self.scale_color(c, wa)
+                color = wc if color is None else self.add_color(color, wc)
+            inv = self.math("DIVIDE", 1.0, self.math("MAXIMUM", total, 1e-12))
+            return self.scale_color(color, inv), self.math("MINIMUM", total, 1.0)
+        if kind == "product":
+            alpha = parts[0][1]
+            for _, a in parts[1:]:
+                alpha = self.math("MULTIPLY", alpha, a)
+            alpha = self.math("MINIMUM", self.math("MULTIPLY", alpha, node.get("weight", 1.0)), 1.0)
+            return parts[0][0], alpha
+        color, alpha = parts[0]
+        for c, a in parts[1:]:   # min / max fold: keep the running pick unless the next wins
+            op = "LESS_THAN" if kind == "min" else "GREATER_THAN"
+            wins = self.math(op, a, alpha)
+            color = self.mix_color(wins, color, c)
+            alpha = self.math("MINIMUM" if kind == "min" else "MAXIMUM", alpha, a)
+        return color, alpha
+
+    def component(self, node):
+        field = node["field"]
+        if field not in self.ranges:
+            raise ParameterError(f"field '{field}' is not attached to this volume; compute it first")
+        lo, hi = self.ranges[field]
+        hi = hi if hi > lo else lo + 1.0
+        tf = TransferFunction1D.from_dict(node["tf"])
+        lut = tf.lut(LUT_SIZE, (lo, hi))
+        # value -> [0, 1] over the field's range -> texel centre of the nearest LUT entry
+        t = self.math("MULTIPLY_ADD", self.attribute(field), 1.0 / (hi - lo), -lo / (hi - lo))
+        t = self.math("MINIMUM", self.math("MAXIMUM", t, 0.0), 1.0)
+        t = self.math("MULTIPLY_ADD", t, (LUT_SIZE - 1) / LUT_SIZE, 0.5 / LUT_SIZE)
+        uv = self.node("ShaderNodeCombineXYZ")
+        uv.inputs["Y"].default_value = 0.5
+        self.links.new(t, uv.inputs["X"])
+        img = lut_image(f"{self.mat_name} LUT {self.count}", lut)
+        tex = self.node("ShaderNodeTexImage", image=img, interpolation="Closest", extension="EXTEND",
+                        label=f"TF {field}")
+        self.links.new(uv.outputs[0], tex.inputs["Vector"])
+        return tex.outputs["Color"], tex.outputs["Alpha"]
+
+
+def build_tree_material(name: str, tree: dict, ranges: dict, density_per_mm: float = 1.0,
+                        model: str = "emission-absorption", ambient: float = 0.25,
+                        grid_names: dict | None = None) -> bpy.types.Material:
+    """Material ``name`` evaluating ``tree``; ``ranges`` gives each field's (min, max) as
+    stored in its grid, ``grid_names`` maps field names to grid names ('scalar' reads
+    'value'). The tree is validated first; a failure leaves no material behind."""
+    tt.validate(tree)
+    if model not in MODELS:
+        raise ParameterError(f"unknown optical model '{model}'; choose {' or '.join(MODELS)}")
+    names = {"scalar": "value", **(grid_names or {})}
+    existed = name in bpy.data.materials
+    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    old_images = [n.image for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage" and n.image]
+    mat.node_tree.nodes.clear()
+    b = _Builder(mat, ranges, names)
+    try:
+        color, alpha = b.build(tree)
+    except BaseException:
+        if not existed:
+            bpy.data.materials.remove(mat)
+        raise
+    for img in old_images:
+        if img.users == 0:
+            bpy.data.images.remove(img)
+    vol = b.node("ShaderNodeVolumePrincipled")
+    vol.inputs["Density Attribute"].default_value = ""
+    out = b.node("ShaderNodeOutputMaterial")
+    out.location = (400, 0)
+    vol.location = (200, 0)
+    b.links.new(vol.outputs[0], out.inputs["Volume"])
+    b.links.new(color, vol.inputs["Emission Color"])
+    if model == "emission":
+        vol.inputs["Density"].default_value = 0.0
+        b.links.new(b.math("MULTIPLY", alpha, density_per_mm), vol.inputs["Emission Strength"])
+    else:
+        floor = b.math("MAXIMUM", b.math("SUBTRACT", 1.0, alpha), MIN_TRANSMISSION)
+        sigma = b.math("MULTIPLY", b.math("LOGARITHM", floor, float(np.e)), -float(density_per_mm))
+        b.links.new(sigma, vol.inputs["Density"])
+        b.links.new(color, vol.inputs["Color"])
+        b.links.new(b.math("MULTIPLY", sigma, ambient), vol.inputs["Emission Strength"])
+    return mat

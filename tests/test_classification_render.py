@@ -1,0 +1,105 @@
+"""Multidimensional transfer functions rendered by Cycles and EEVEE agree with the NumPy
+evaluation of the same tree (emission-only model, orthographic camera)."""
+import json
+
+import numpy as np
+import pytest
+
+from volumina.core import transfer_tree as tt
+from volumina.core.derived import FieldOptions
+from volumina.core.transfer import TransferFunction1D
+from volumina.core.volume import Volume
+
+N = 64          # ramp length (x) and image size
+DEPTH = 8       # slab thickness in voxels (mm) along the view
+
+# Measured with bpy 5.2.3 here (2 cores, llvmpipe), mean / max absolute error per channel:
+#   component: Cycles (64 samples) 0.018 / 0.127, EEVEE 0.009 / 0.030
+#   thresholded tree: Cycles 0.022 / 0.198, EEVEE 0.015 / 0.072
+# Cycles is noisy and reads systematically high where the opacity curve falls steeply
+# (the ramp's far end); grid placement is not the cause (a linear ramp fits with a shift of
+# 0.1 voxel). The bounds below are the measured errors with some room for noise.
+TOLERANCE = {"CYCLES": (0.03, 0.25), "BLENDER_EEVEE": (0.02, 0.1)}
+
+
+def ramp_study(bpy):
+    from volumina.operators.study_object import create_study_object
+    x = np.arange(N) / (N - 1)
+    data = np.broadcast_to(x, (DEPTH, N, N)).astype(np.float32).copy()   # z, y, x
+    vol = Volume(data=data, spacing=(1.0, 1.0, 1.0))
+    return create_study_object(bpy.context, vol, "ct-bone"), x
+
+
+def render_ortho(bpy, obj, engine, path):
+    sc = bpy.context.scene
+    cam = bpy.data.objects.new("Ortho", bpy.data.cameras.new("Ortho"))
+    sc.collection.objects.link(cam)
+    cam.data.type = "ORTHO"
+    cam.data.ortho_scale = N * 0.001
+    cam.data.clip_start, cam.data.clip_end = 0.001, 1.0
+    cam.location = ((N - 1) / 2 * 0.001, (N - 1) / 2 * 0.001, 0.05)   # looking down -z
+    cam.rotation_euler = (0, 0, 0)
+    sc.camera = cam
+    sc.render.engine = engine
+    sc.render.resolution_x = sc.render.resolution_y = N
+    sc.render.resolution_percentage = 100
+    sc.render.film_transparent = False
+    sc.render.image_settings.file_format = "OPEN_EXR"
+    sc.view_settings.view_transform = "Standard"
+    if sc.world is None:
+        sc.world = bpy.data.worlds.new("World")
+    sc.world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
+    sc.cycles.samples = 64
+    sc.cycles.use_denoising = False
+    sc.eevee.taa_render_samples = 16
+    sc.eevee.use_volume_custom_range = True
+    sc.eevee.volumetric_start, sc.eevee.volumetric_end = 0.04, 0.06
+    sc.eevee.volumetric_tile_size = "1"
+    sc.eevee.volumetric_samples = 64
+    sc.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    img = bpy.data.images.load(str(path))
+    px = np.array(img.pixels[:], np.float32).reshape(N, N, 4)[::-1]   # row 0 = top = +y
+    bpy.data.images.remove(img)
+    return px[..., :3]
+
+
+def compare(px, expect, engine):
+    inner = (slice(4, -4), slice(3, -3))        # away from the slab's blurred edges
+    err = np.abs(px[inner] - expect[inner])
+    mean_tol, max_tol = TOLERANCE[engine]
+    assert err.mean() < mean_tol and err.max() < max_tol, (engine, err.mean(), err.max())
+
+
+@pytest.mark.parametrize("engine", ["CYCLES", "BLENDER_EEVEE"])
+def test_component_render_matches_numpy_lookup(scene, bl, tmp_path, engine):
+    from volumina.shaders.tree_material import build_tree_material
+    obj, x = ramp_study(bl)
+    tf = TransferFunction1D([(0, 0.0), (0.5, 0.8), (1, 0.2)], [(0, (1, 0, 0)), (1, (0, 0, 1))])
+    tree = tt.component("scalar", tf)
+    obj.data.materials[0] = build_tree_material("Ramp", tree, {"scalar": (0.0, 1.0)},
+                                                density_per_mm=1.0 / DEPTH, model="emission")
+    color, alpha = tt.evaluate(tree, {"scalar": x})
+    expect = np.broadcast_to(color * alpha[:, None], (N, N, 3))
+    compare(render_ortho(bl, obj, engine, tmp_path / "ramp.exr"), expect, engine)
+
+
+@pytest.mark.parametrize("engine", ["CYCLES", "BLENDER_EEVEE"])
+def test_thresholded_tree_over_two_ramps_matches_numpy(scene, bl, tmp_path, engine):
+    """Eq. 3.8 with a scalar ramp along x and a distance ramp along y."""
+    from volumina.operators.classify import apply_tree
+    obj, x = ramp_study(bl)
+    below = TransferFunction1D([(0, 0.1), (N - 1, 0.9)], [(0, (0, 1, 0)), (N - 1, (0, 1, 1))])
+    above = TransferFunction1D([(0.5, 0.6), (1, 0.3)], [(0.5, (1, 1, 0)), (1, (1, 0, 0))])
+    tree = tt.thresholded("scalar", 0.5, tt.component("distance", below), tt.component("scalar", above))
+    opts = FieldOptions(distance_kind="plane", distance_point=(0, 0, 0), distance_normal=(0, 1, 0))
+    apply_tree(bl.context, obj, tree, "emission", opts, opacity_scale=1.0 / DEPTH)
+    assert "distance" in json.loads(obj["volumina_fields"])
+    yy, xx = np.meshgrid(np.arange(N)[::-1], x, indexing="ij")   # image rows: +y at the top
+    color, alpha = tt.evaluate(tree, {"scalar": xx, "distance": yy.astype(float)})
+    expect = color * alpha[..., None]
+    px = render_ortho(bl, obj, engine, tmp_path / "tree.exr")
+    near_threshold = np.abs(xx - 0.5) < 2.0 / (N - 1)   # a voxel's interpolation either side
+    px[near_threshold], expect = px.copy()[near_threshold], expect.copy()
+    expect[near_threshold] = px[near_threshold]
+    compare(px, expect, engine)
