@@ -61,6 +61,16 @@ def build_parser() -> argparse.ArgumentParser:
     _add_study_args(r)
     r.add_argument("--preset", choices=tuple(TF_PRESETS), default="ct-bone",
                    help="transfer-function preset")
+    r.add_argument("--tf", metavar="JSON", help="multidimensional transfer function (a "
+                   "core/transfer_tree.py tree); its fields are computed first")
+    r.add_argument("--gradient", choices=("central", "sobel27"), default="sobel27",
+                   help="gradient stencil for gradient magnitude and curvature fields")
+    r.add_argument("--distance", choices=("point", "plane", "isosurface"), default="point",
+                   help="what the 'distance' field measures to")
+    r.add_argument("--point", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 0.0),
+                   help="focal point / point on the plane, world mm (LPS)")
+    r.add_argument("--normal", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 1.0))
+    r.add_argument("--iso", type=float, default=300.0, help="iso value for --distance isosurface")
     r.add_argument("--engine", choices=tuple(ENGINES), default="cycles")
     _add_render_args(r, 512, 0)
     r.add_argument("--out", default="volumina.png", help="output PNG")
@@ -102,6 +112,26 @@ def _load(args, preset):
     return bpy.context.view_layer.objects.active
 
 
+def _classify(obj, args):
+    import bpy
+    from .core import transfer_tree as tt
+    from .core.derived import FieldOptions
+    from .operators.classify import apply_tree, camera_direction
+    from .operators.render import frame_study
+    try:
+        with open(args.tf) as f:
+            tree = tt.from_json(f.read())
+    except OSError as err:
+        raise VoluminaError(f"cannot read --tf '{args.tf}': {err.strerror}") from err
+    opts = FieldOptions(gradient_method=args.gradient, distance_kind=args.distance,
+                        distance_point=tuple(args.point), distance_normal=tuple(args.normal),
+                        iso_value=args.iso, visibility_preset=args.preset)
+    if "visibility" in tt.fields_used(tree):
+        frame_study(bpy.context.scene, obj)   # bake visibility for the camera that renders
+        opts.view_direction = camera_direction(bpy.context.scene)
+    apply_tree(bpy.context, obj, tree, options=opts)
+
+
 def _clear_scene():
     """Start from an empty scene, but only when no saved file is open: the startup scene's
     cube, light and camera go; a user's own .blend is never touched."""
@@ -127,7 +157,9 @@ def run(argv) -> list[str]:
     args = build_parser().parse_args(argv)
     _clear_scene()
     if args.command == "render":
-        _load(args, args.preset)
+        obj = _load(args, args.preset)
+        if args.tf:
+            _classify(obj, args)
         return [_render(args.engine, args.out, args)]
     # demo
     args.sample, args.input = "ct-head", None

@@ -31,7 +31,7 @@ import numpy as np
 from .errors import VoluminaError
 from .volume import Volume
 
-FORMAT_VERSION = 1  # bump when what a cached entry holds changes
+FORMAT_VERSION = 2  # bump when what a cached entry holds changes (2: (z, y, x) grid index)
 SLAB_BYTES = 8 << 20  # float32 slab: enough rows for OpenVDB's threads, small in memory
 
 

@@ -103,3 +103,48 @@ def test_thresholded_tree_over_two_ramps_matches_numpy(scene, bl, tmp_path, engi
     px[near_threshold], expect = px.copy()[near_threshold], expect.copy()
     expect[near_threshold] = px[near_threshold]
     compare(px, expect, engine)
+
+
+SKIN, BONE = (1.0, 0.55, 0.4), (0.95, 0.93, 0.85)
+
+
+def one_d(points, color):
+    return {"opacity_points": points, "color_stops": [[-3000, list(color)], [4000, list(color)]]}
+
+
+def test_thresholded_function_shows_skin_and_skull_where_scalar_cannot(scene, bl, tmp_path):
+    """Fig. 3.11 on the sample CT head (the phantom when it is not installed)."""
+    from volumina.operators.classify import apply_tree
+    from volumina.operators.render import render_study
+    bpy = bl
+    assert bpy.ops.volumina.load_sample(sample="ct-head", phantom_size=96, max_voxels=96 ** 3) == {"FINISHED"}
+    obj = bpy.context.view_layer.objects.active
+    bone = tt.component("scalar", TransferFunction1D.from_dict(one_d(
+        [[-3000, 0], [250, 0], [600, 0.8], [4000, 0.8]], BONE)))
+    scalar_skin = {"type": "max", "inputs": [bone, tt.component("scalar", TransferFunction1D.from_dict(
+        one_d([[-3000, 0], [-400, 0], [-200, 0.06], [150, 0.06], [250, 0], [4000, 0]], SKIN)))]}
+    skin_surface = tt.component("gradient_magnitude", TransferFunction1D.from_dict(
+        one_d([[0, 0], [150, 0], [400, 0.06], [5000, 0.06]], SKIN)))
+    thresholded = tt.thresholded("scalar", 250, skin_surface, bone)
+    bpy.context.scene.render.film_transparent = True
+
+    def render(tree, name):
+        apply_tree(bpy.context, obj, tree, opacity_scale=1.0)
+        path = tmp_path / f"{name}.png"
+        render_study(bpy.context, str(path), "CYCLES", 64, 8, "preview")
+        img = bpy.data.images.load(str(path))
+        px = np.array(img.pixels[:], np.float32).reshape(64, 64, 4)
+        bpy.data.images.remove(img)
+        return px
+
+    only_bone, scalar, thresh = render(bone, "bone"), render(scalar_skin, "scalar"), render(thresholded, "th")
+    skull = only_bone[..., 3] > 0.9
+    assert skull.sum() > 100
+    bone_rgb = only_bone[skull][:, :3].mean(axis=0)
+    # Skull region: the scalar function's skin hides the bone color; the thresholded one does not.
+    scalar_dev = np.abs(scalar[skull][:, :3] - bone_rgb).mean()
+    thresh_dev = np.abs(thresh[skull][:, :3] - bone_rgb).mean()
+    assert thresh_dev < 0.5 * scalar_dev, (thresh_dev, scalar_dev)
+    # Both show skin around the skull: alpha outside the bone silhouette but inside the head.
+    ring = (scalar[..., 3] > 0.3) & (only_bone[..., 3] < 0.05)
+    assert ring.sum() > 20 and thresh[ring][:, 3].mean() > 0.1
