@@ -3,6 +3,8 @@
 A tree of plain dicts (so it is its own JSON form; nothing is ever ``eval``-ed):
 
     {"type": "component", "field": F, "tf": <TransferFunction1D dict, in F's units>}
+        (a distance component may add "live": {"empty": name, "kind": "point" | "plane"}:
+        in Blender the distance to that Empty is then computed in the shader)
     {"type": "field", "field": F}                      the raw field value as opacity
     {"type": "sum", "inputs": [...], "weights": [...]}                       Eq. 3.10
     {"type": "product", "inputs": [...], "weight": w}              Eq. 3.11 (modulation)
@@ -54,6 +56,12 @@ def validate(node, _seen=None, _depth=0) -> None:
         if "tf" not in node:
             raise ParameterError("a component needs a 'tf' (1D transfer function)")
         TransferFunction1D.from_dict(node["tf"])
+        live = node.get("live")
+        if live is not None:
+            if node["field"] != "distance" or not isinstance(live, dict) or not live.get("empty") \
+                    or live.get("kind", "point") not in ("point", "plane"):
+                raise ParameterError("'live' is for distance components: "
+                                     "{'empty': name, 'kind': 'point' or 'plane'}")
     elif kind == "field":
         pass
     elif kind in OPERATORS:
@@ -90,6 +98,25 @@ def fields_used(node) -> set[str]:
         if side in node:
             used |= fields_used(node[side])
     return used
+
+
+def grid_fields(node) -> set[str]:
+    """The fields a tree reads from grids (live Empty distances are computed in shaders)."""
+    used = {node["field"]} if "field" in node and "live" not in node else set()
+    for child in node.get("inputs", []):
+        used |= grid_fields(child)
+    for side in ("below", "above"):
+        if side in node:
+            used |= grid_fields(node[side])
+    return used
+
+
+def live_empties(node) -> set[str]:
+    """Names of the Empties a tree's live distance components follow."""
+    found = {node["live"]["empty"]} if "live" in node else set()
+    for child in [*node.get("inputs", []), *[node[s] for s in ("below", "above") if s in node]]:
+        found |= live_empties(child)
+    return found
 
 
 def evaluate(tree: dict, fields: dict) -> tuple[np.ndarray, np.ndarray]:

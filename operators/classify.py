@@ -86,16 +86,33 @@ def apply_tree(context, obj, tree: dict, model: str = "emission-absorption",
     labels = [f for f in tt.fields_used(tree) if f.startswith("label:")]
     if labels:
         raise VoluminaError(f"label fields ({', '.join(labels)}) are not attachable yet")
-    need = [f for f in tt.fields_used(tree) if f not in attached_fields(obj)]
+    check_live_empties(tree)
+    need = [f for f in tt.grid_fields(tree) if f not in attached_fields(obj)]
     ranges = attach_fields(context, obj, need, options) if need else attached_fields(obj)
     scale = obj.volumina.opacity_scale if opacity_scale is None else opacity_scale
-    mat = build_tree_material(f"Volumina tree {obj.name}", tree, ranges, scale, model)
+    mat = build_tree_material(f"Volumina tree {obj.name}", tree, ranges, scale, model,
+                              units_per_mm=obj.volumina.mm_to_units)
     if obj.data.materials:
         obj.data.materials[0] = mat
     else:
         obj.data.materials.append(mat)
     obj["volumina_tree"] = json.dumps(tree)
     return mat
+
+
+def check_live_empties(tree: dict) -> None:
+    missing = sorted(n for n in tt.live_empties(tree) if bpy.data.objects.get(n) is None)
+    if missing:
+        raise VoluminaError(f"the Empty {', '.join(repr(m) for m in missing)} that drives a "
+                            "distance cut no longer exists; add it back or load another "
+                            "transfer function")
+
+
+def check_study_material(obj) -> None:
+    """Before rendering: a tree whose Empties were deleted is an error, not a silent
+    change of the image."""
+    if "volumina_tree" in obj:
+        check_live_empties(json.loads(obj["volumina_tree"]))
 
 
 def camera_direction(scene) -> tuple:

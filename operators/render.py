@@ -73,6 +73,8 @@ def render_study(context, filepath: str, engine: str = "CYCLES", size: int = 512
     obj = active_study(context)
     if obj is None:
         raise VoluminaError("there is no Volumina study in the scene; import one or load a sample first")
+    from .classify import check_study_material
+    check_study_material(obj)
     if size < 8 or size > 8192:
         raise VoluminaError(f"image size {size} is out of range (8 to 8192 pixels)")
     folder = os.path.dirname(os.path.abspath(filepath))

@@ -24,7 +24,8 @@ MODELS = ("emission-absorption", "emission")
 
 
 class _Builder:
-    def __init__(self, mat, ranges, grid_names):
+    def __init__(self, mat, ranges, grid_names, units_per_mm=0.001):
+        self.units_per_mm = units_per_mm
         self.tree = mat.node_tree
         self.nodes, self.links = self.tree.nodes, self.tree.links
         self.ranges, self.grid_names = ranges, grid_names
@@ -116,16 +117,40 @@ class _Builder:
             alpha = self.math("MINIMUM" if kind == "min" else "MAXIMUM", alpha, a)
         return color, alpha
 
+    def live_distance(self, live):
+        """Distance in mm from the shading point to an Empty, computed in the shader: to its
+        origin ('point') or signed to its local XY plane ('plane'). Moving the Empty moves
+        the cut with no recompute (the interactive clipping of Fig. 3.8)."""
+        empty = bpy.data.objects.get(live.get("empty", ""))
+        if empty is None:
+            raise ParameterError(f"the Empty '{live.get('empty')}' driving the distance does not exist")
+        tc = self.node("ShaderNodeTexCoord", object=empty, label=f"Empty {empty.name}")
+        if live.get("kind", "point") == "plane":
+            sep = self.node("ShaderNodeSeparateXYZ")
+            self.links.new(tc.outputs["Object"], sep.inputs[0])
+            local = sep.outputs["Z"]
+        else:
+            length = self.node("ShaderNodeVectorMath", operation="LENGTH")
+            self.links.new(tc.outputs["Object"], length.inputs[0])
+            local = length.outputs["Value"]
+        return self.math("MULTIPLY", local, 1.0 / self.units_per_mm)
+
     def component(self, node):
         field = node["field"]
-        if field not in self.ranges:
-            raise ParameterError(f"field '{field}' is not attached to this volume; compute it first")
-        lo, hi = self.ranges[field]
-        hi = hi if hi > lo else lo + 1.0
         tf = TransferFunction1D.from_dict(node["tf"])
+        if "live" in node:
+            source = self.live_distance(node["live"])
+        elif field in self.ranges:
+            source = self.attribute(field)
+        else:
+            raise ParameterError(f"field '{field}' is not attached to this volume; compute it first")
+        # The LUT spans the function's own control points; beyond them it is constant,
+        # exactly like TransferFunction1D itself.
+        xs = [x for x, _ in tf.opacity_points] + [x for x, _ in tf.color_stops]
+        lo, hi = min(xs), max(xs)
+        hi = hi if hi > lo else lo + 1.0
         lut = tf.lut(LUT_SIZE, (lo, hi))
-        # value -> [0, 1] over the field's range -> texel centre of the nearest LUT entry
-        t = self.math("MULTIPLY_ADD", self.attribute(field), 1.0 / (hi - lo), -lo / (hi - lo))
+        t = self.math("MULTIPLY_ADD", source, 1.0 / (hi - lo), -lo / (hi - lo))
         t = self.math("MINIMUM", self.math("MAXIMUM", t, 0.0), 1.0)
         t = self.math("MULTIPLY_ADD", t, (LUT_SIZE - 1) / LUT_SIZE, 0.5 / LUT_SIZE)
         uv = self.node("ShaderNodeCombineXYZ")
@@ -140,10 +165,11 @@ class _Builder:
 
 def build_tree_material(name: str, tree: dict, ranges: dict, density_per_mm: float = 1.0,
                         model: str = "emission-absorption", ambient: float = 0.25,
-                        grid_names: dict | None = None) -> bpy.types.Material:
-    """Material ``name`` evaluating ``tree``; ``ranges`` gives each field's (min, max) as
-    stored in its grid, ``grid_names`` maps field names to grid names ('scalar' reads
-    'value'). The tree is validated first; a failure leaves no material behind."""
+                        grid_names: dict | None = None, units_per_mm: float = 0.001) -> bpy.types.Material:
+    """Material ``name`` evaluating ``tree``; ``ranges`` lists the fields attached as grids
+    (their (min, max)), ``grid_names`` maps field names to grid names ('scalar' reads
+    'value'); ``units_per_mm`` converts live Empty distances. The tree is validated first;
+    a failure leaves no material behind (an existing one is left as it was)."""
     tt.validate(tree)
     if model not in MODELS:
         raise ParameterError(f"unknown optical model '{model}'; choose {' or '.join(MODELS)}")
@@ -152,7 +178,7 @@ def build_tree_material(name: str, tree: dict, ranges: dict, density_per_mm: flo
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     old_images = [n.image for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage" and n.image]
     mat.node_tree.nodes.clear()
-    b = _Builder(mat, ranges, names)
+    b = _Builder(mat, ranges, names, units_per_mm)
     try:
         color, alpha = b.build(tree)
     except BaseException:

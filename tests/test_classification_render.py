@@ -148,3 +148,38 @@ def test_thresholded_function_shows_skin_and_skull_where_scalar_cannot(scene, bl
     # Both show skin around the skull: alpha outside the bone silhouette but inside the head.
     ring = (scalar[..., 3] > 0.3) & (only_bone[..., 3] < 0.05)
     assert ring.sum() > 20 and thresh[ring][:, 3].mean() > 0.1
+
+
+def test_empty_drives_a_live_cut_and_its_deletion_is_reported(scene, bl, tmp_path):
+    """Fig. 3.8: moving an Empty moves the cut with no recompute; deleting it is an error."""
+    from volumina.core.errors import VoluminaError
+    from volumina.operators.classify import apply_tree
+    from volumina.operators.render import render_study
+    bpy = bl
+    assert bpy.ops.volumina.load_sample(sample="phantom", phantom_size=40) == {"FINISHED"}
+    obj = bpy.context.view_layer.objects.active
+    empty = bpy.data.objects.new("Cut", None)
+    bpy.context.scene.collection.objects.link(empty)
+    # the Empty's local XY plane is the cut; its +Z side (world up) is kept
+    bone = tt.component("scalar", TransferFunction1D.from_dict(one_d([[-3000, 0], [200, 0], [600, 1], [4000, 1]], BONE)))
+    keep = {"type": "component", "field": "distance", "live": {"empty": "Cut", "kind": "plane"},
+            "tf": one_d([[-1, 0], [1, 1]], (1, 1, 1))}        # keep what lies on the +Z side
+    apply_tree(bpy.context, obj, {"type": "product", "inputs": [bone, keep]}, opacity_scale=1.0)
+    assert "distance" not in json.loads(obj.get("volumina_fields", "{}"))   # nothing baked
+    bpy.context.scene.render.film_transparent = True
+    covered = []
+    for z in (-0.2, 0.0, 0.2):                            # metres: below, at, above the head
+        empty.location = (0.0, 0.0, z)
+        path = tmp_path / f"cut{z}.png"
+        render_study(bpy.context, str(path), "CYCLES", 48, 4, "preview")
+        img = bpy.data.images.load(str(path))
+        solid = np.array(img.pixels[:]).reshape(48, 48, 4)[..., 3] > 0.5
+        covered.append((solid.mean(), solid[:18].mean(), solid[30:].mean()))  # rows: bottom up
+        bpy.data.images.remove(img)
+    (full, full_low, full_high), (_, cut_low, cut_high), (gone, _, _) = covered
+    assert full > 0.15 and gone < 0.01
+    # Cut at z = 0: the lower part of the image empties, the upper part stays.
+    assert full_low > 0.05 and cut_low < 0.2 * full_low and cut_high > 0.8 * full_high
+    bpy.data.objects.remove(empty)
+    with pytest.raises(VoluminaError, match="'Cut' that drives a distance cut no longer exists"):
+        render_study(bpy.context, str(tmp_path / "gone.png"), "CYCLES", 48, 4, "preview")
