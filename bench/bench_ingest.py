@@ -13,28 +13,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
-import subprocess
 import sys
 import tempfile
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-sys.path.insert(0, os.path.join(ROOT, "tools"))
-
-
-def _rss_kb(field: str) -> int:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith(field + ":"):
-                return int(line.split()[1])
-    return 0
-
-
-def _reset_peak() -> None:
-    with open("/proc/self/clear_refs", "w") as f:
-        f.write("5")
+sys.path.insert(0, HERE)
+from measure import ROOT, replace_section, run_child, timed  # noqa: E402
 
 
 def child(case: str, mode: str, size: int) -> dict:
@@ -48,45 +33,29 @@ def child(case: str, mode: str, size: int) -> dict:
     from volumina.core.io import ct_head_phantom
     from volumina.core.io.samples import ct_head_path
     from volumina.core.io.inv3 import read_inv3
-    if case == "ct-head":
-        vol = read_inv3(ct_head_path())
-    else:
-        vol = ct_head_phantom(size)
-    data = vol.data
-    if mode == "bare":
-        data = data.astype(np.float32)   # the bare write starts from a float32 array
+    vol = read_inv3(ct_head_path()) if case == "ct-head" else ct_head_phantom(size)
+    data = vol.data.astype(np.float32) if mode == "bare" else vol.data  # bare starts from float32
     out = tempfile.mkdtemp(prefix="volumina-bench-")
-    _reset_peak()
-    before = _rss_kb("VmRSS")
-    t = time.perf_counter()
-    if mode == "bare":
+
+    def bare():
         grid = openvdb.FloatGrid()
         grid.copyFromArray(data)
         openvdb.write(os.path.join(out, "bare.vdb"), [grid])
-        del grid
-    else:
-        vdb.write_study(vol, out)
-    seconds = time.perf_counter() - t
-    peak = _rss_kb("VmHWM") - before
+
+    result = timed(bare if mode == "bare" else lambda: vdb.write_study(vol, out))
     size_bytes = sum(os.path.getsize(os.path.join(out, f)) for f in os.listdir(out))
     for f in os.listdir(out):
         os.remove(os.path.join(out, f))
     os.rmdir(out)
     n = int(np.prod(vol.shape))
-    return {"seconds": seconds, "peak_copies": peak * 1024 / (4 * n), "voxels": n,
+    return {**result, "peak_copies": result["peak_bytes"] / (4 * n), "voxels": n,
             "shape": list(vol.shape), "dtype": str(vol.data.dtype), "file_mb": size_bytes / 2**20}
 
 
 def measure(case, mode, size, repeat):
-    runs = []
-    for _ in range(repeat):
-        r = subprocess.run([sys.executable, __file__, "--child", case, mode, str(size)],
-                           capture_output=True, text=True, check=True)
-        runs.append(json.loads(r.stdout.strip().splitlines()[-1]))
-    best = dict(runs[0])
-    best["seconds"] = statistics.median(x["seconds"] for x in runs)
-    best["peak_copies"] = max(x["peak_copies"] for x in runs)
-    return best
+    out = run_child(__file__, [case, mode, str(size)], repeat)
+    out["peak_copies"] = out["peak_bytes"] / (4 * out["voxels"])
+    return out
 
 
 def main() -> int:
@@ -131,12 +100,7 @@ def main() -> int:
 
 
 def write_md(table: str, repeat: int) -> None:
-    path = os.path.join(ROOT, "BENCHMARKS.md")
-    head = f"""# Benchmarks
-
-## Ingest: study -> grids -> .vdb (`bench/bench_ingest.py`)
-
-Baseline, timed in the same run: the bare OpenVDB `copyFromArray` + `write` of the same voxels
+    body = f"""Baseline, timed in the same run: the bare OpenVDB `copyFromArray` + `write` of the same voxels
 already as one float32 array (one grid). Ingest is `core.vdb.write_study`: from the study's own
 dtype, two grids (`density` normalised to [0, 1], `value` in the original units), converted and
 copied in slabs along z, written atomically. Peak memory is the growth of the process's peak
@@ -154,8 +118,8 @@ of 1.5x one bare write is not met; see the closing note of the spine issue for t
 expose the file compression, which is most of the write time). Peak memory stays under the
 target of 4 float32 copies.
 """
-    with open(path, "w") as f:
-        f.write(head)
+    replace_section(os.path.join(ROOT, "BENCHMARKS.md"),
+                    "Ingest: study -> grids -> .vdb (`bench/bench_ingest.py`)", body)
 
 
 if __name__ == "__main__":

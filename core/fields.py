@@ -272,63 +272,72 @@ def distance_to_isosurface(volume: Volume, iso: float) -> np.ndarray:
     return np.where(inside, -in_d, out_d).astype(np.float32)
 
 
-def _view_basis(direction):
-    w = np.asarray(direction, float)
-    if not np.all(np.isfinite(w)) or np.linalg.norm(w) == 0:
-        raise ParameterError("the view direction must be a non-zero vector")
-    w = w / np.linalg.norm(w)
-    helper = np.array([0.0, 0.0, 1.0]) if abs(w[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    u = np.cross(helper, w)
-    u /= np.linalg.norm(u)
-    return u, np.cross(w, u), w
+def _shift2d(a: np.ndarray, dy: float, dx: float) -> np.ndarray:
+    """``a`` sampled at (y - dy, x - dx) with bilinear weights; zero beyond the edges.
+    The offset is the same for every pixel, so this is four shifted copies, no gathers."""
+    iy, ix = int(np.floor(dy)), int(np.floor(dx))
+    fy, fx = dy - iy, dx - ix
+    out = np.zeros_like(a)
+    for oy, wy in ((iy, 1 - fy), (iy + 1, fy)):
+        for ox, wx in ((ix, 1 - fx), (ix + 1, fx)):
+            w = wy * wx
+            if w == 0:
+                continue
+            ny, nx = a.shape
+            ys, yd = (slice(0, ny - oy), slice(oy, ny)) if oy >= 0 else (slice(-oy, ny), slice(0, ny + oy))
+            xs, xd = (slice(0, nx - ox), slice(ox, nx)) if ox >= 0 else (slice(-ox, nx), slice(0, nx + ox))
+            if (ys.stop or 0) - (ys.start or 0) > 0 and (xs.stop or 0) - (xs.start or 0) > 0:
+                out[yd, xd] += np.float32(w) * a[ys, xs]
+    return out
 
 
-def visibility(volume: Volume, opacity, view_direction, step_mm: float | None = None) -> np.ndarray:
+def _extinction_lookup(data, opacity, extinction):
+    """sigma(value) as a function of a slab: an exact table for integer data of modest
+    range (every possible value evaluated once), else the function itself."""
+    if data.dtype.kind in "iu":
+        lo, hi = int(data.min()), int(data.max())
+        if hi - lo < 1 << 20:
+            table = extinction(opacity(np.arange(lo, hi + 1, dtype=np.float64)))
+            return lambda slab: table[slab.astype(np.int64) - lo]
+    return lambda slab: extinction(opacity(slab))
+
+
+def visibility(volume: Volume, opacity, view_direction) -> np.ndarray:
     """Visibility Vis_v = a_v (1 - A_v) of every voxel (thesis 3.1.6), float32 (z, y, x).
 
     ``opacity`` maps data values to opacity per mm (a transfer function's opacity, as in
     core.transfer); ``view_direction`` is the world direction the camera looks along.
     Orthographic approximation: rays are parallel to the view direction (exact for an
-    orthographic camera, close for a distant perspective one). The extinction
-    sigma = -ln(1 - opacity) is resampled (trilinear) onto a grid aligned with the view,
-    with spacing ``step_mm`` (default the finest voxel spacing); optical depth is summed
-    front to back along each ray, and A_v = 1 - exp(-depth in front of v) and
-    a_v = 1 - exp(-sigma_v step) are read back at each voxel centre.
-    Memory: the view grid (about 1-3 float32 copies, by the rotation) plus the output."""
-    from .sampling import trilinear
+    orthographic camera, close for a distant perspective one).
+
+    Rays are swept slice by slice along the array axis most aligned with the view: each
+    voxel's ray comes from the previous slice at a fixed lateral offset, so the optical
+    depth there is the previous slice's, bilinearly shifted (four shifted copies). With the
+    path length L between slices and extinction sigma = -ln(1 - opacity):
+        a_v = 1 - exp(-sigma_v L),   A_v = 1 - exp(-depth in front of v).
+    Rays entering through the side faces start with zero depth. Memory: the output and
+    two slices."""
     from .transfer import extinction
     data = volume.frame(0)
-    h = float(step_mm or min(volume.spacing))
-    if h <= 0:
-        raise ParameterError("the visibility step must be positive")
-    u, v, w = _view_basis(view_direction)
-    lo, hi = volume.world_extent()
-    corners = np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1])
-                        for c in (lo[2], hi[2])])
-    basis = np.stack([u, v, w])                       # rows: view axes in world
-    proj = corners @ basis.T
-    start = proj.min(axis=0)
-    counts = np.ceil((proj.max(axis=0) - start) / h).astype(int) + 1
-    world_to_index = np.linalg.inv(volume.index_to_world())
-    sigma_of = lambda values: extinction(opacity(values))  # noqa: E731
-    depth = np.empty(tuple(counts), np.float32)       # (u, v, w): exclusive optical depth
-    ww = start[2] + np.arange(counts[2]) * h
-    vv = start[1] + np.arange(counts[1]) * h
-    for i in range(counts[0]):
-        uu = start[0] + i * h
-        pts = (uu * u[:, None, None] + vv[None, :, None] * v[:, None, None]
-               + ww[None, None, :] * w[:, None, None])          # (3, nv, nw) world
-        idx = np.tensordot(world_to_index[:3, :3], pts, axes=1) + world_to_index[:3, 3, None, None]
-        vals = trilinear(data, idx, outside=np.nan)
-        sig = np.where(np.isnan(vals), 0.0, sigma_of(np.nan_to_num(vals))) * h
-        depth[i] = np.cumsum(sig, axis=1) - sig
-    out = np.empty(volume.shape, np.float32)
-    rows = _rows(volume.shape, copies=12)
-    for z0 in range(0, volume.shape[0], rows):
-        z1 = min(volume.shape[0], z0 + rows)
-        world = _world_slab(volume, z0, z1)
-        view = (np.tensordot(basis, world, axes=1) - start[:, None, None, None]) / h
-        tau = trilinear(depth, view, outside=0.0)
-        a = 1.0 - np.exp(-sigma_of(data[z0:z1]) * h)
-        out[z0:z1] = a * np.exp(-tau)
-    return out
+    d = np.asarray(view_direction, float)
+    if not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
+        raise ParameterError("the view direction must be a non-zero vector")
+    d = d / np.linalg.norm(d)
+    m = volume.direction * np.asarray(volume.spacing)[None, :]    # index (z, y, x) -> world mm
+    e = np.linalg.solve(m, d)                                     # index units per mm of ray
+    k = int(np.argmax(np.abs(e)))
+    step_mm = 1.0 / abs(e[k])                                     # ray length per slice
+    lateral = [j for j in range(3) if j != k]
+    offsets = [e[j] / abs(e[k]) for j in lateral]                 # index shift per slice
+    moved = np.moveaxis(data, k, 0)
+    sigma_of = _extinction_lookup(data, opacity, extinction)
+    result = np.empty(data.shape, np.float32)
+    out = np.moveaxis(result, k, 0)                               # a view: writes land in result
+    order = range(moved.shape[0]) if e[k] > 0 else range(moved.shape[0] - 1, -1, -1)
+    depth = None                                                  # through the previous slice
+    for s in order:
+        sigma = sigma_of(moved[s]) * np.float32(step_mm)
+        front = np.zeros_like(sigma) if depth is None else _shift2d(depth, *offsets)
+        out[s] = (1.0 - np.exp(-sigma)) * np.exp(-front)
+        depth = front + sigma
+    return result

@@ -1,0 +1,96 @@
+"""Benchmark: derived fields (core/fields.py) against numpy.gradient on float64, the obvious
+baseline, timed in the same run. Each figure is a fresh child process; times are medians of
+--repeat runs, peak memory is the growth of the peak resident set during the call, in
+float32 copies of the volume (the input is already in memory). Writes BENCHMARKS.md.
+
+    python bench/bench_fields.py [--repeat 3] [--size 512] [--no-write-md]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from measure import ROOT, replace_section, run_child, timed  # noqa: E402
+
+OPS = ("numpy.gradient (float64)", "gradient central", "gradient sobel27", "gradient magnitude",
+       "curvature", "distance to point", "distance to iso-surface", "visibility")
+
+
+def child(case: str, op: str, size: int) -> dict:
+    import bootstrap
+    import numpy as np
+    bootstrap.load_package()
+    from volumina.core import fields
+    from volumina.core.io import ct_head_phantom
+    from volumina.core.io.inv3 import read_inv3
+    from volumina.core.io.samples import ct_head_path
+    from volumina.core.transfer import PRESETS
+    vol = read_inv3(ct_head_path()) if case == "ct-head" else ct_head_phantom(size)
+    f64 = vol.data.astype(np.float64) if op.startswith("numpy") else None
+    calls = {
+        "numpy.gradient (float64)": lambda: np.gradient(f64, *vol.spacing),
+        "gradient central": lambda: fields.gradient(vol, method="central"),
+        "gradient sobel27": lambda: fields.gradient(vol, method="sobel27"),
+        "gradient magnitude": lambda: fields.gradient_magnitude(vol, method="sobel27"),
+        "curvature": lambda: fields.curvature(vol, method="sobel27"),
+        "distance to point": lambda: fields.distance_to_point(vol, (0.0, 0.0, 0.0)),
+        "distance to iso-surface": lambda: fields.distance_to_isosurface(vol, 300.0),
+        "visibility": lambda: fields.visibility(vol, PRESETS["ct-bone"].opacity, (0.3, 1.0, -0.2)),
+    }
+    result = timed(calls[op])
+    n = int(np.prod(vol.shape))
+    return {**result, "voxels": n, "shape": list(vol.shape)}
+
+
+def main() -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("--child", nargs=3)
+    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--size", type=int, default=512)
+    p.add_argument("--ops", default=",".join(OPS))
+    p.add_argument("--no-write-md", action="store_true")
+    args = p.parse_args()
+    if args.child:
+        case, op, size = args.child
+        print(json.dumps(child(case, op, int(size))))
+        return 0
+    import bootstrap
+    bootstrap.load_package()
+    from volumina.core.io.samples import ct_head_path
+    cases = (["ct-head"] if ct_head_path() else []) + [f"phantom-{args.size}"]
+    ops = args.ops.split(",")
+    lines = ["| study | field | seconds | time / numpy.gradient | speed-up | peak memory, float32 copies |",
+             "|---|---|---|---|---|---|"]
+    for case in cases:
+        name = "ct-head" if case == "ct-head" else "phantom"
+        base = run_child(__file__, [name, OPS[0], str(args.size)], args.repeat)
+        shape = " x ".join(map(str, base["shape"]))
+        for op in ops:
+            r = base if op == OPS[0] else run_child(__file__, [name, op, str(args.size)], args.repeat)
+            ratio = r["seconds"] / base["seconds"]
+            row = (f"| {case} ({shape}) | {op} | {r['seconds']:.2f} | {ratio:.2f} | {1 / ratio:.1f}x "
+                   f"| {r['peak_bytes'] / (4 * r['voxels']):.2f} |")
+            lines.append(row)
+            print(row, flush=True)
+    table = "\n".join(lines)
+    if not args.no_write_md:
+        body = f"""Baseline, timed in the same run: `numpy.gradient` of the study as float64 (the
+conversion is done before timing). Every other row is one call of `core/fields.py` on the
+study as read (int16), float32 out, processed in slabs along z. Peak memory is the growth of
+the peak resident set during the call in float32 copies of the volume; a gradient's own
+output is 3 copies. Median of {args.repeat} runs; {os.cpu_count()} cores; run {time.strftime('%Y-%m-%d')}.
+
+{table}
+"""
+        replace_section(os.path.join(ROOT, "BENCHMARKS.md"),
+                        "Derived fields (`bench/bench_fields.py`)", body)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
