@@ -37,7 +37,7 @@ def child(case: str, op: str, size: int) -> dict:
         "gradient central": lambda: fields.gradient(vol, method="central"),
         "gradient sobel27": lambda: fields.gradient(vol, method="sobel27"),
         "gradient magnitude": lambda: fields.gradient_magnitude(vol, method="sobel27"),
-        "curvature": lambda: fields.curvature(vol, method="sobel27"),
+        "curvature": lambda: fields.curvature(vol),
         "distance to point": lambda: fields.distance_to_point(vol, (0.0, 0.0, 0.0)),
         "distance to iso-surface": lambda: fields.distance_to_isosurface(vol, 300.0),
         "visibility": lambda: fields.visibility(vol, PRESETS["ct-bone"].opacity, (0.3, 1.0, -0.2)),

@@ -97,41 +97,58 @@ def gradient_magnitude(vol, spacing=None, method: str = "central", units: str = 
     return out
 
 
-def _normalize(g):
-    """Unit gradients and a validity mask (zero gradients have no direction)."""
+def _normalize(g, eps):
+    """Unit gradients and a validity mask: gradients shorter than ``eps`` have no direction."""
     mag = np.sqrt(np.einsum("i...,i...->...", g, g))
-    valid = mag > 1e-6 * max(float(mag.max()), 1e-30)
-    n = np.where(valid, g / np.where(valid, mag, 1.0), 0.0).astype(np.float32)
-    return n, valid
+    valid = mag > eps
+    np.maximum(mag, eps, out=mag)
+    return g / mag, valid
+
+
+def _direction_eps(arr, spacing) -> float:
+    """A gradient length below which the direction is noise: 1e-6 of the steepest
+    possible step, the same for every slab."""
+    lo, hi = float(arr.min()), float(arr.max())
+    return max(hi - lo, 1e-30) * 1e-6 / float(np.min(spacing))
 
 
 def normalized_gradient(vol, spacing=None, method: str = "central") -> np.ndarray:
     """Unit gradient vectors (3, z, y, x) in mm units (zero where the field is flat)."""
-    return _normalize(gradient(vol, spacing, method, "mm"))[0]
-
-
-def _neighbour_angles(vol, spacing, method, units):
-    """Per slab: the dot products of unit gradients at x +- d e_i (d = one voxel), their
-    validity, and d per axis in the requested units. Yields (z0, z1, dots (3, ...), valid)."""
     arr, sp = _as_array(vol, spacing)
+    g = gradient(arr, sp, method, "mm")
+    n, valid = _normalize(g, _direction_eps(arr, sp))
+    n *= valid
+    return n
+
+
+def _neighbour_angles(vol, spacing, method):
+    """Per slab: the dot products of unit gradients at x +- e_i (one voxel) for the three
+    axes and where all six are defined. Yields (z0, z1, dots (3, n, y, x), valid).
+    The data slab is padded by two voxels (edge) so its gradient has the one-voxel ring
+    the neighbours need; memory is a few slab-sized copies."""
+    arr, sp = _as_array(vol, spacing)
+    if method not in _METHODS:
+        raise ParameterError(f"unknown gradient method '{method}'; choose {' or '.join(_METHODS)}")
+    eps = _direction_eps(arr, sp)
+    scale = (1.0 / sp).astype(np.float32)[:, None, None, None]
     rows = _rows(arr.shape, copies=24)
     for z0 in range(0, arr.shape[0], rows):
         z1 = min(arr.shape[0], z0 + rows)
-        a0, a1 = max(0, z0 - 1), min(arr.shape[0], z1 + 1)
-        g = gradient(arr[max(0, a0 - 1):a1 + 1], sp, method, units)[:, a0 - max(0, a0 - 1):][:, :a1 - a0]
-        n, ok = _normalize(g)
-        # pad z to the slab +- 1 (edge beyond the volume), y and x by one (edge)
-        zi = np.clip(np.arange(z0 - 1, z1 + 1), 0, arr.shape[0] - 1) - a0
-        n = np.pad(n[:, zi], ((0, 0), (0, 0), (1, 1), (1, 1)), mode="edge")
-        ok = np.pad(ok[zi], ((0, 0), (1, 1), (1, 1)), mode="edge")
-        dots, valid = [], np.ones((z1 - z0, arr.shape[1], arr.shape[2]), bool)
+        g = _gradient_padded(_padded(arr, z0, z1, 2), method)     # one-voxel ring left
+        g *= scale
+        n, ok = _normalize(g, eps)
+        dots = np.empty((3, z1 - z0, arr.shape[1], arr.shape[2]), np.float32)
+        valid = np.ones(dots.shape[1:], bool)
+        core = (slice(1, -1),) * 3
         for axis in range(3):
-            lo_, hi_ = [slice(1, -1)] * 3, [slice(1, -1)] * 3
+            lo_, hi_ = list(core), list(core)
             lo_[axis], hi_[axis] = slice(0, -2), slice(2, None)
-            a, b = n[(slice(None), *lo_)], n[(slice(None), *hi_)]
-            dots.append(np.einsum("i...,i...->...", a, b))
-            valid &= ok[tuple(lo_)] & ok[tuple(hi_)]
-        yield z0, z1, np.clip(np.stack(dots), -1.0, 1.0), valid
+            lo_, hi_ = tuple(lo_), tuple(hi_)
+            np.einsum("i...,i...->...", n[(slice(None), *lo_)], n[(slice(None), *hi_)], out=dots[axis])
+            valid &= ok[lo_]
+            valid &= ok[hi_]
+        np.clip(dots, -1.0, 1.0, out=dots)
+        yield z0, z1, dots, valid
 
 
 def flatness(vol, spacing=None, method: str = "central") -> np.ndarray:
@@ -140,8 +157,8 @@ def flatness(vol, spacing=None, method: str = "central") -> np.ndarray:
     they bend (0 where the field has no gradient), so it measures flatness, not curvature."""
     arr, _ = _as_array(vol, spacing)
     out = np.zeros(arr.shape, np.float32)
-    for z0, z1, dots, valid in _neighbour_angles(vol, spacing, method, "voxel"):
-        out[z0:z1] = np.where(valid, np.sqrt(np.einsum("i...,i...->...", dots, dots)), 0.0)
+    for z0, z1, dots, valid in _neighbour_angles(vol, spacing, method):
+        out[z0:z1] = np.sqrt(np.einsum("i...,i...->...", dots, dots)) * valid
     return out
 
 
@@ -154,10 +171,14 @@ def curvature(vol, spacing=None, method: str = "central", units: str = "mm") -> 
     is in 1/mm; in 1/voxel otherwise). 0 where a neighbour has no gradient direction."""
     arr, sp = _as_array(vol, spacing)
     d = (sp if units == "mm" else np.ones(3)).astype(np.float32)
+    weight = (1.0 / (8.0 * d * d)).astype(np.float32)   # (theta / 2d)^2 / 2
     out = np.zeros(arr.shape, np.float32)
-    for z0, z1, dots, valid in _neighbour_angles(vol, spacing, method, "mm"):
-        theta = np.arccos(dots) / (2 * d[:, None, None, None])
-        out[z0:z1] = np.where(valid, np.sqrt(np.einsum("i...,i...->...", theta, theta) / 2), 0.0)
+    for z0, z1, dots, valid in _neighbour_angles(vol, spacing, method):
+        theta = np.arccos(dots, out=dots)
+        theta *= theta
+        k2 = np.einsum("i,i...->...", weight, theta)
+        np.sqrt(k2, out=k2)
+        out[z0:z1] = k2 * valid
     return out
 
 
@@ -198,39 +219,39 @@ def distance_to_plane(volume: Volume, point_mm, normal) -> np.ndarray:
     return out
 
 
-_BIG = 1e30
+_BIG = np.float32(1e30)
+LINES_PER_CHUNK_ELEMENTS = 1 << 21
 
 
 def _edt_lines(g: np.ndarray) -> np.ndarray:
     """Exact 1D squared distance transform (Felzenszwalb & Huttenlocher 2012) of many lines
-    at once: d[l, q] = min_p (q - p)^2 + g[l, p]. ``g`` is (L, n) float64 with _BIG where
-    there is no feature. The lower envelope is built for all lines together."""
+    at once: d[l, q] = min_p (q - p)^2 + g[l, p]. ``g`` is (L, n) with _BIG where there is
+    no feature. The lower envelope is built for all lines together, one q at a time."""
     L, n = g.shape
+    g = g.astype(np.float64)
     rows = np.arange(L)
-    v = np.zeros((L, n), np.int64)
-    z = np.full((L, n + 1), np.inf)
-    z[:, 0] = -np.inf
+    v = np.zeros((L, n), np.int32)
+    z = np.empty((L, n + 1))
+    z[:, 0], z[:, 1] = -np.inf, np.inf
     k = np.zeros(L, np.int64)
     for q in range(1, n):
         fq = g[:, q] + q * q
-
-        def meet(r, kk):
-            vk = v[r, kk]
-            return (fq[r] - (g[r, vk] + vk * vk)) / (2.0 * (q - vk))
-        s = meet(rows, k)
-        pending = rows[s <= z[rows, k]]
+        vk = v[rows, k]
+        s = (fq - (g[rows, vk] + vk * vk.astype(np.float64))) / (2.0 * (q - vk))
+        pending = np.flatnonzero(s <= z[rows, k])
         while pending.size:
             k[pending] -= 1
-            s[pending] = meet(pending, k[pending])
+            vp = v[pending, k[pending]]
+            s[pending] = (fq[pending] - (g[pending, vp] + vp * vp.astype(np.float64))) / (2.0 * (q - vp))
             pending = pending[s[pending] <= z[pending, k[pending]]]
         k += 1
         v[rows, k] = q
         z[rows, k] = s
         z[rows, k + 1] = np.inf
-    d = np.empty((L, n))
+    d = np.empty((L, n), np.float32)
     k[:] = 0
     for q in range(n):
-        ahead = rows[z[rows, k + 1] < q]
+        ahead = np.flatnonzero(z[rows, k + 1] < q)
         while ahead.size:
             k[ahead] += 1
             ahead = ahead[z[ahead, k[ahead] + 1] < q]
@@ -239,20 +260,40 @@ def _edt_lines(g: np.ndarray) -> np.ndarray:
     return d
 
 
-def squared_edt(feature: np.ndarray, spacing, chunk: int = 8192) -> np.ndarray:
-    """Exact squared Euclidean distance (mm^2, float64) from every voxel centre to the
-    nearest voxel centre where ``feature`` is True, separable over the three axes."""
-    d = np.where(feature, 0.0, _BIG)
-    for axis in range(3):
-        s2 = float(spacing[axis]) ** 2
-        moved = np.moveaxis(d, axis, -1)
-        shape = moved.shape
-        lines = np.ascontiguousarray(moved).reshape(-1, shape[-1]) / s2
-        for c0 in range(0, lines.shape[0], chunk):
-            part = lines[c0:c0 + chunk]
-            part[:] = np.minimum(_edt_lines(part), _BIG)
-        d = np.moveaxis((lines * s2).reshape(shape), -1, axis)
-    return np.ascontiguousarray(d)
+def _feature_distance_x(feature: np.ndarray, s2: np.float32) -> np.ndarray:
+    """First (x) pass for a binary feature: squared distance to the nearest feature voxel
+    on the same x line, by running max/min of feature indices (no per-voxel loop)."""
+    n = feature.shape[-1]
+    out = np.empty(feature.shape, np.float32)
+    idx = np.arange(n, dtype=np.int32)
+    rows = max(1, LINES_PER_CHUNK_ELEMENTS // max(1, feature.shape[1] * n))
+    for z0 in range(0, feature.shape[0], rows):
+        f = feature[z0:z0 + rows]
+        left = np.maximum.accumulate(np.where(f, idx, np.int32(-(1 << 30))), axis=-1)
+        right = np.minimum.accumulate(np.where(f, idx, np.int32(1 << 30))[..., ::-1], axis=-1)[..., ::-1]
+        gap = np.minimum(idx - left, right - idx).astype(np.float32)
+        out[z0:z0 + rows] = np.where(gap < (1 << 29), gap * gap * s2, _BIG)
+    return out
+
+
+def squared_edt(feature: np.ndarray, spacing) -> np.ndarray:
+    """Exact squared Euclidean distance (mm^2, float32) from every voxel centre to the
+    nearest voxel centre where ``feature`` is True, separable over the three axes (the x
+    pass is a running nearest index; y and z use the lower envelope of parabolas).
+    Memory: the float32 output plus one chunk of lines (a few MB) at a time."""
+    d = _feature_distance_x(feature, np.float32(float(spacing[2]) ** 2))
+    for axis in (1, 0):
+        s2 = np.float32(float(spacing[axis]) ** 2)
+        n = d.shape[axis]
+        moved = np.moveaxis(d, axis, -1)        # a view; chunks of it are copied and written back
+        other = moved.shape[:-1]
+        rows_per = max(1, LINES_PER_CHUNK_ELEMENTS // max(1, n * int(np.prod(other[1:]))))
+        for a0 in range(0, other[0], rows_per):
+            block = moved[a0:a0 + rows_per]
+            lines = np.ascontiguousarray(block).reshape(-1, n) / s2
+            out = np.minimum(_edt_lines(lines), _BIG) * s2
+            block[...] = out.reshape(block.shape)
+    return d
 
 
 def distance_to_isosurface(volume: Volume, iso: float) -> np.ndarray:
@@ -267,9 +308,15 @@ def distance_to_isosurface(volume: Volume, iso: float) -> np.ndarray:
                              f"(range {volume.value_range()}); choose a value inside it")
     sp = np.asarray(volume.spacing, float)
     half = 0.5 * float(np.min(sp))
-    out_d = np.sqrt(squared_edt(inside, sp)) - half      # outside voxels: to nearest inside
-    in_d = np.sqrt(squared_edt(~inside, sp)) - half      # inside voxels: to nearest outside
-    return np.where(inside, -in_d, out_d).astype(np.float32)
+    out = squared_edt(inside, sp)                     # outside voxels: to the nearest inside
+    np.sqrt(out, out=out)
+    out -= np.float32(half)
+    in_d = squared_edt(~inside, sp)                   # inside voxels: to the nearest outside
+    np.sqrt(in_d, out=in_d)
+    in_d -= np.float32(half)
+    np.negative(in_d, out=in_d)
+    np.copyto(out, in_d, where=inside)
+    return out
 
 
 def _shift2d(a: np.ndarray, dy: float, dx: float) -> np.ndarray:
