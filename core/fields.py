@@ -226,37 +226,39 @@ LINES_PER_CHUNK_ELEMENTS = 1 << 21
 def _edt_lines(g: np.ndarray) -> np.ndarray:
     """Exact 1D squared distance transform (Felzenszwalb & Huttenlocher 2012) of many lines
     at once: d[l, q] = min_p (q - p)^2 + g[l, p]. ``g`` is (L, n) with _BIG where there is
-    no feature. The lower envelope is built for all lines together, one q at a time."""
+    no feature. The lower envelope is built for all lines together, one q at a time, with
+    flat indices (one ``take`` per lookup instead of 2D fancy indexing)."""
     L, n = g.shape
-    g = g.astype(np.float64)
-    rows = np.arange(L)
-    v = np.zeros((L, n), np.int32)
-    z = np.empty((L, n + 1))
-    z[:, 0], z[:, 1] = -np.inf, np.inf
+    gf = g.astype(np.float64).ravel()
+    base = np.arange(L, dtype=np.int64) * n          # start of each line in v and g
+    zbase = np.arange(L, dtype=np.int64) * (n + 1)   # start of each line in z
+    v = np.zeros(L * n, np.int64)
+    z = np.empty(L * (n + 1))
+    z[zbase], z[zbase + 1] = -np.inf, np.inf
     k = np.zeros(L, np.int64)
     for q in range(1, n):
-        fq = g[:, q] + q * q
-        vk = v[rows, k]
-        s = (fq - (g[rows, vk] + vk * vk.astype(np.float64))) / (2.0 * (q - vk))
-        pending = np.flatnonzero(s <= z[rows, k])
+        fq = gf[base + q] + q * q
+        vk = v[base + k]
+        s = (fq - (gf[base + vk] + vk * vk)) / (2.0 * (q - vk))
+        pending = np.flatnonzero(s <= z[zbase + k])
         while pending.size:
             k[pending] -= 1
-            vp = v[pending, k[pending]]
-            s[pending] = (fq[pending] - (g[pending, vp] + vp * vp.astype(np.float64))) / (2.0 * (q - vp))
-            pending = pending[s[pending] <= z[pending, k[pending]]]
+            vp = v[base[pending] + k[pending]]
+            s[pending] = (fq[pending] - (gf[base[pending] + vp] + vp * vp)) / (2.0 * (q - vp))
+            pending = pending[s[pending] <= z[zbase[pending] + k[pending]]]
         k += 1
-        v[rows, k] = q
-        z[rows, k] = s
-        z[rows, k + 1] = np.inf
+        v[base + k] = q
+        z[zbase + k] = s
+        z[zbase + k + 1] = np.inf
     d = np.empty((L, n), np.float32)
     k[:] = 0
     for q in range(n):
-        ahead = np.flatnonzero(z[rows, k + 1] < q)
+        ahead = np.flatnonzero(z[zbase + k + 1] < q)
         while ahead.size:
             k[ahead] += 1
-            ahead = ahead[z[ahead, k[ahead] + 1] < q]
-        vk = v[rows, k]
-        d[:, q] = (q - vk) ** 2 + g[rows, vk]
+            ahead = ahead[z[zbase[ahead] + k[ahead] + 1] < q]
+        vk = v[base + k]
+        d[:, q] = (q - vk) ** 2 + gf[base + vk]
     return d
 
 

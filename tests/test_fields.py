@@ -134,3 +134,13 @@ def test_visibility_behind_an_opaque_wall_is_zero_and_in_front_is_own_opacity(di
     assert vis[5:15, 8:16, 7].mean() < front.mean()              # partly hidden by the layer
     assert behind.max() < 1e-3
     assert vis[:, :, 0:4].max() == 0.0                           # empty voxels are invisible
+
+
+def test_visibility_table_for_integer_data_matches_direct_evaluation():
+    rng = np.random.default_rng(4)
+    data = rng.integers(-1000, 2000, (12, 14, 16)).astype(np.int16)
+    from volumina.core.transfer import PRESETS
+    op = PRESETS["ct-bone"].opacity
+    a = fields.visibility(Volume(data=data), op, (0.2, -1.0, 0.4))
+    b = fields.visibility(Volume(data=data.astype(np.float32)), op, (0.2, -1.0, 0.4))
+    assert np.allclose(a, b, atol=1e-6)
