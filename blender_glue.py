@@ -5,9 +5,10 @@ import bpy
 
 from . import properties
 from .operators import classify, import_study, render
-from .panels import study_panel
+from .panels import classify_panel, study_panel
 
-_CLASSES = (*import_study.CLASSES, *render.CLASSES, *classify.CLASSES, *study_panel.CLASSES)
+_CLASSES = (*import_study.CLASSES, *render.CLASSES, *classify.CLASSES, *study_panel.CLASSES,
+            *classify_panel.CLASSES)
 _cli_handle = None
 
 

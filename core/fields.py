@@ -14,7 +14,8 @@ import numpy as np
 from .errors import ParameterError
 from .volume import Volume
 
-SLAB_BYTES = 16 << 20
+SLAB_BYTES = 64 << 20
+MIN_ROWS = 8  # a slab's halo is recomputed: thin slabs would redo most of the work
 _METHODS = ("central", "sobel27")
 
 
@@ -30,7 +31,7 @@ def _as_array(vol_or_array, spacing):
 
 
 def _rows(shape, copies: int = 8) -> int:
-    return max(1, SLAB_BYTES // (4 * copies * shape[1] * shape[2]))
+    return max(MIN_ROWS, SLAB_BYTES // (4 * copies * shape[1] * shape[2]))
 
 
 def _padded(arr, z0, z1, halo):

@@ -75,6 +75,9 @@ def build_grids(specs: dict, matrix) -> list:
     vdb = _openvdb()
     grids, by_source = [], {}
     for name, (arr, convert, background) in specs.items():
+        if arr.ndim == 4:   # (3, z, y, x) vectors: one Vec3SGrid, filled in z slabs too
+            grids.append(_vector_grid(vdb, name, arr, matrix))
+            continue
         grid = vdb.FloatGrid(float(background))
         grid.name = name
         grid.gridClass = vdb.GridClass.FOG_VOLUME  # a density-like field, as renderers expect
@@ -93,6 +96,20 @@ def build_grids(specs: dict, matrix) -> list:
                 part = b if convert is None else convert(b, scratch[:n])
                 grid.copyFromArray(part, ijk=(z0, 0, 0))
     return grids
+
+
+def _vector_grid(vdb, name, arr, matrix):
+    """A Vec3SGrid from a (3, z, y, x) array (e.g. a pre-classified color)."""
+    if arr.shape[0] != 3:
+        raise VoluminaError(f"vector grid '{name}' needs 3 components first, got {arr.shape}")
+    grid = vdb.Vec3SGrid()
+    grid.name = name
+    grid.transform = vdb.createLinearTransform(matrix)
+    rows = max(1, SLAB_BYTES // (12 * arr.shape[2] * arr.shape[3]))
+    for z0 in range(0, arr.shape[1], rows):
+        part = np.ascontiguousarray(np.moveaxis(arr[:, z0:z0 + rows], 0, -1), dtype=np.float32)
+        grid.copyFromArray(part, ijk=(z0, 0, 0))
+    return grid
 
 
 def write_grids(path: str, grids: dict, matrix, metadata: dict | None = None) -> str:
@@ -172,7 +189,8 @@ def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
     """Write ``volume`` into the content-keyed cache (unless already there) and return its
     manifest: {'files': [...], 'domain': [lo, hi], 'key': ..., 'cached': bool}.
 
-    ``extra`` ({name: array}) adds derived-field grids; their content is part of the key.
+    ``extra`` ({name: array (z, y, x) or (3, z, y, x) for a vector grid}) adds derived-field
+    grids; their content is part of the key.
     An entry is a folder built under a temporary name and renamed whole, so a half-written
     entry never exists under its key."""
     options = dict(options or {})
@@ -223,14 +241,18 @@ def read_grids(path: str) -> dict:
     out = {}
     for g in grids:
         (i0, j0, k0), (i1, j1, k1) = g.evalActiveVoxelBoundingBox()
-        arr = np.zeros((i1 - i0 + 1, j1 - j0 + 1, k1 - k0 + 1), dtype=np.float32)
+        vector = g.valueTypeName.startswith("vec3")
+        arr = np.zeros((i1 - i0 + 1, j1 - j0 + 1, k1 - k0 + 1, *((3,) if vector else ())),
+                       dtype=np.float32)
         g.copyToArray(arr, ijk=(i0, j0, k0))
+        if vector:
+            arr = np.ascontiguousarray(np.moveaxis(arr, -1, 0))   # (3, z, y, x)
         xf = g.transform
         o = np.array(xf.indexToWorld((0.0, 0.0, 0.0)))
         axes = np.array([np.array(xf.indexToWorld(tuple(e))) - o for e in np.eye(3)])
         out[g.name] = {"array": arr, "origin_index": (i0, j0, k0),
                        "voxel_size": tuple(xf.voxelSize()),
                        "index_to_world": lambda ijk, o=o, axes=axes: o + np.asarray(ijk) @ axes,
-                       "background": g.background}
+                       "background": g.background if not vector else tuple(g.background)}
     del grids
     return {"grids": out, "metadata": dict(meta)}

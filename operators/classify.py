@@ -13,7 +13,8 @@ from ..core.derived import FieldOptions, compute_fields
 from ..core.errors import VoluminaError
 from ..core.transfer_tree import FIELDS
 from ..core.volume import Volume
-from ..shaders.tree_material import MODELS, build_tree_material
+from ..shaders.tree_material import (MODELS, build_preclassified_material, build_tree_material,
+                                     tree_with_current_values)
 from .study_object import active_study, cache_dir, progress_reporter
 
 FIELD_ITEMS = [(f, f.replace("_", " ").capitalize(), f"Derived field '{f}'") for f in FIELDS if f != "scalar"]
@@ -115,6 +116,40 @@ def check_study_material(obj) -> None:
         check_live_empties(json.loads(obj["volumina_tree"]))
 
 
+def apply_tree_preclassified(context, obj, tree: dict, options: FieldOptions | None = None,
+                             opacity_scale: float | None = None):
+    """Pre-classification (3.1.1): evaluate ``tree`` in NumPy at the data's resolution and
+    bake color and extinction into grids; the material then only reads them."""
+    tt.validate(tree)
+    if tt.live_empties(tree):
+        raise VoluminaError("live Empty distances exist only in the shader: use post-classification")
+    wm = context.window_manager
+    wm.progress_begin(0.0, 1.0)
+    try:
+        volume = study_volume(obj)
+        fields = compute_fields(volume, sorted(tt.grid_fields(tree)), options)
+        fields["scalar"] = volume.data
+        color, sigma = tt.preclassify(tree, fields)
+        manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm),
+                                    extra={"pre_color": color, "pre_sigma": sigma})
+    finally:
+        wm.progress_end()
+    data = obj.data
+    old = data.filepath
+    data.filepath = manifest["files"][0]
+    data.grids.load()
+    if not data.grids.is_loaded:
+        data.filepath = old
+        data.grids.load()
+        raise VoluminaError(f"Blender could not load the baked grids: {data.grids.error_message}")
+    scale = obj.volumina.opacity_scale if opacity_scale is None else opacity_scale
+    mat = build_preclassified_material(f"Volumina pre {obj.name}", scale)
+    obj.data.materials[0] = mat
+    obj["volumina_fields"] = "{}"
+    obj["volumina_tree"] = json.dumps(tree)
+    return mat
+
+
 def camera_direction(scene) -> tuple:
     if scene.camera is None:
         raise VoluminaError("the scene has no active camera to bake visibility for")
@@ -195,4 +230,35 @@ class VOLUMINA_OT_load_transfer_tree(bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
 
-CLASSES = (VOLUMINA_OT_compute_fields, VOLUMINA_OT_load_transfer_tree)
+class VOLUMINA_OT_save_transfer_tree(bpy.types.Operator):
+    """Save the study's multidimensional transfer function, with its current weights and thresholds, as JSON"""
+    bl_idname = "volumina.save_transfer_tree"
+    bl_label = "Save Transfer Function"
+
+    filepath: bpy.props.StringProperty(subtype="FILE_PATH", default="//transfer_function.json")
+
+    def execute(self, context):
+        obj = active_study(context)
+        if obj is None or "volumina_tree" not in obj or not obj.data.materials:
+            self.report({"ERROR"}, "Volumina: the study has no multidimensional transfer function to save")
+            return {"CANCELLED"}
+        tree = tree_with_current_values(obj.data.materials[0], json.loads(obj["volumina_tree"]))
+        path = bpy.path.abspath(self.filepath)
+        tmp = path + ".tmp"
+        try:
+            with open(tmp, "w") as f:
+                f.write(tt.to_json(tree))
+            import os
+            os.replace(tmp, path)
+        except OSError as err:
+            self.report({"ERROR"}, f"Volumina: cannot write '{path}': {err.strerror}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Volumina: saved {path}")
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+
+CLASSES = (VOLUMINA_OT_compute_fields, VOLUMINA_OT_load_transfer_tree, VOLUMINA_OT_save_transfer_tree)

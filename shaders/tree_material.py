@@ -31,7 +31,7 @@ class _Builder:
         self.ranges, self.grid_names = ranges, grid_names
         self.mat_name = mat.name
         self.count = 0
-        self.y = 0
+        self.tunables = []   # (node name, label): weights and thresholds, in tree order
 
     def node(self, kind, **props):
         n = self.nodes.new(kind)
@@ -51,6 +51,14 @@ class _Builder:
             else:
                 n.inputs[i].default_value = float(v)
         return n.outputs[0]
+
+    def tunable(self, socket, label):
+        """Name the node that holds a weight or threshold so the panel can show (and the
+        user animate) its input, and so the tree can be saved back with its value."""
+        node = socket.node
+        node.name = node.label = f"{label} {len(self.tunables)}"
+        self.tunables.append(node.name)
+        return socket
 
     def attribute(self, field):
         grid = self.grid_names.get(field, field)
@@ -89,7 +97,8 @@ class _Builder:
         if kind == "threshold":
             bc, ba = self.build(node["below"])
             ac, aa = self.build(node["above"])
-            low = self.math("LESS_THAN", self.attribute(node["field"]), node["threshold"])
+            low = self.tunable(self.math("LESS_THAN", self.attribute(node["field"]), node["threshold"]),
+                               "Threshold")
             alpha = self.math("ADD", aa, self.math("MULTIPLY", low, self.math("SUBTRACT", ba, aa)))
             return self.mix_color(low, ac, bc), alpha
         parts = [self.build(child) for child in node["inputs"]]
@@ -97,7 +106,7 @@ class _Builder:
             weights = node.get("weights", [1.0] * len(parts))
             total, color = None, None
             for (c, a), w in zip(parts, weights):
-                wa = self.math("MULTIPLY", a, w)
+                wa = self.tunable(self.math("MULTIPLY", a, w), "Weight")
                 total = wa if total is None else self.math("ADD", total, wa)
                 wc = self.scale_color(c, wa)
                 color = wc if color is None else self.add_color(color, wc)
@@ -107,7 +116,8 @@ class _Builder:
             alpha = parts[0][1]
             for _, a in parts[1:]:
                 alpha = self.math("MULTIPLY", alpha, a)
-            alpha = self.math("MINIMUM", self.math("MULTIPLY", alpha, node.get("weight", 1.0)), 1.0)
+            alpha = self.math("MINIMUM", self.tunable(self.math("MULTIPLY", alpha, node.get("weight", 1.0)),
+                                                      "Weight"), 1.0)
             return parts[0][0], alpha
         color, alpha = parts[0]
         for c, a in parts[1:]:   # min / max fold: keep the running pick unless the next wins
@@ -188,6 +198,7 @@ def build_tree_material(name: str, tree: dict, ranges: dict, density_per_mm: flo
     for img in old_images:
         if img.users == 0:
             bpy.data.images.remove(img)
+    mat["volumina_tunables"] = b.tunables
     vol = b.node("ShaderNodeVolumePrincipled")
     vol.inputs["Density Attribute"].default_value = ""
     out = b.node("ShaderNodeOutputMaterial")
@@ -204,4 +215,53 @@ def build_tree_material(name: str, tree: dict, ranges: dict, density_per_mm: flo
         b.links.new(sigma, vol.inputs["Density"])
         b.links.new(color, vol.inputs["Color"])
         b.links.new(b.math("MULTIPLY", sigma, ambient), vol.inputs["Emission Strength"])
+    return mat
+
+
+def tree_with_current_values(mat, tree: dict) -> dict:
+    """``tree`` with the weights and thresholds currently set on the material's nodes (the
+    panel edits and animates those sockets directly)."""
+    import copy
+    out = copy.deepcopy(tree)
+    names = list(mat.get("volumina_tunables", []))
+    nodes = mat.node_tree.nodes
+    values = iter(nodes[n].inputs[1].default_value for n in names if n in nodes)
+
+    def walk(node):
+        kind = node["type"]
+        if kind == "threshold":
+            walk(node["below"])
+            walk(node["above"])
+            node["threshold"] = float(next(values, node["threshold"]))
+        elif kind == "sum":
+            for child in node["inputs"]:
+                walk(child)
+            node["weights"] = [float(next(values, w)) for w in node.get("weights", [1.0] * len(node["inputs"]))]
+        elif kind in ("product", "min", "max"):
+            for child in node["inputs"]:
+                walk(child)
+            if kind == "product":
+                node["weight"] = float(next(values, node.get("weight", 1.0)))
+    walk(out)
+    return out
+
+
+def build_preclassified_material(name: str, density_per_mm: float = 1.0,
+                                 ambient: float = 0.25) -> bpy.types.Material:
+    """Pre-classification (3.1.1): color and extinction were baked into the grids
+    'pre_color' (vector) and 'pre_sigma' (per mm); the shader only reads them."""
+    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    mat.node_tree.nodes.clear()
+    b = _Builder(mat, {}, {})
+    color = b.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name="pre_color",
+                   label="Pre-classified color").outputs["Color"]
+    sigma = b.math("MULTIPLY", b.attribute("pre_sigma"), density_per_mm)
+    vol = b.node("ShaderNodeVolumePrincipled")
+    vol.inputs["Density Attribute"].default_value = ""
+    out = b.node("ShaderNodeOutputMaterial")
+    b.links.new(vol.outputs[0], out.inputs["Volume"])
+    b.links.new(sigma, vol.inputs["Density"])
+    b.links.new(color, vol.inputs["Color"])
+    b.links.new(color, vol.inputs["Emission Color"])
+    b.links.new(b.math("MULTIPLY", sigma, ambient), vol.inputs["Emission Strength"])
     return mat

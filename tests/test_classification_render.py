@@ -183,3 +183,77 @@ def test_empty_drives_a_live_cut_and_its_deletion_is_reported(scene, bl, tmp_pat
     bpy.data.objects.remove(empty)
     with pytest.raises(VoluminaError, match="'Cut' that drives a distance cut no longer exists"):
         render_study(bpy.context, str(tmp_path / "gone.png"), "CYCLES", 48, 4, "preview")
+
+
+def test_thresholds_and_weights_are_live_animatable_and_saved(scene, bl, tmp_path):
+    bpy = bl
+    from volumina.operators.classify import apply_tree
+    assert bpy.ops.volumina.load_sample(sample="phantom", phantom_size=24) == {"FINISHED"}
+    obj = bpy.context.view_layer.objects.active
+    soft = tt.component("scalar", TransferFunction1D.from_dict(one_d([[-3000, 0], [0, 0.1], [4000, 0.1]], SKIN)))
+    bone = tt.component("scalar", TransferFunction1D.from_dict(one_d([[-3000, 0], [600, 1], [4000, 1]], BONE)))
+    tree = {"type": "sum", "weights": [0.5, 1.0], "inputs": [tt.thresholded("scalar", 250, soft, bone), soft]}
+    apply_tree(bpy.context, obj, tree)
+    mat = obj.data.materials[0]
+    names = list(mat["volumina_tunables"])
+    assert names == ["Threshold 0", "Weight 1", "Weight 2"]
+    threshold = mat.node_tree.nodes["Threshold 0"].inputs[1]
+    assert threshold.default_value == 250
+    assert threshold.keyframe_insert("default_value", frame=1)       # animatable
+    threshold.default_value = 400.0
+    mat.node_tree.nodes["Weight 1"].inputs[1].default_value = 0.25
+    out = tmp_path / "tf.json"
+    assert bpy.ops.volumina.save_transfer_tree(filepath=str(out)) == {"FINISHED"}
+    saved = json.loads(out.read_text())
+    assert saved["inputs"][0]["threshold"] == 400.0 and saved["weights"] == [0.25, 1.0]
+    assert bpy.ops.volumina.load_transfer_tree(filepath=str(out)) == {"FINISHED"}
+    assert obj.data.materials[0].node_tree.nodes["Threshold 0"].inputs[1].default_value == 400.0
+
+
+def test_bad_transfer_function_file_leaves_the_material(scene, bl, tmp_path):
+    bpy = bl
+    assert bpy.ops.volumina.load_sample(sample="phantom", phantom_size=24) == {"FINISHED"}
+    obj = bpy.context.view_layer.objects.active
+    before = obj.data.materials[0].name
+    n_materials = len(bpy.data.materials)
+    bad = tmp_path / "bad.json"
+    for text, message in [("{", "invalid"), ('{"type": "field", "field": "temperature"}', "unknown field"),
+                          ('{"type": "sum", "inputs": []}', "non-empty")]:
+        bad.write_text(text)
+        with pytest.raises(RuntimeError, match=message):
+            bpy.ops.volumina.load_transfer_tree(filepath=str(bad))
+        assert obj.data.materials[0].name == before and len(bpy.data.materials) == n_materials
+
+
+def test_preclassification_bakes_color_and_extinction_grids(scene, bl, tmp_path):
+    from volumina.core import vdb
+    from volumina.core.transfer import extinction
+    from volumina.operators.classify import apply_tree, apply_tree_preclassified, study_volume
+    from volumina.operators.render import render_study
+    bpy = bl
+    assert bpy.ops.volumina.load_sample(sample="phantom", phantom_size=32) == {"FINISHED"}
+    obj = bpy.context.view_layer.objects.active
+    bone_tf = TransferFunction1D.from_dict(one_d([[-3000, 0], [250, 0], [600, 0.8], [4000, 0.8]], BONE))
+    tree = tt.thresholded("scalar", 250, tt.component("gradient_magnitude", TransferFunction1D.from_dict(
+        one_d([[0, 0], [20, 0], [60, 0.3], [5000, 0.3]], SKIN))), tt.component("scalar", bone_tf))
+    volume = study_volume(obj)
+    apply_tree_preclassified(bpy.context, obj, tree)
+    grids = vdb.read_grids(bpy.path.abspath(obj.data.filepath))["grids"]
+    assert {"pre_color", "pre_sigma"} <= set(grids) and grids["pre_color"]["array"].shape[0] == 3
+    # a bone voxel: color and extinction are the bone component's
+    z, y, x = np.argwhere(volume.data > 1000)[0]
+    z0, y0, x0 = grids["pre_sigma"]["origin_index"]
+    sigma = grids["pre_sigma"]["array"][z - z0, y - y0, x - x0]
+    assert sigma == pytest.approx(float(extinction(bone_tf.opacity(float(volume.data[z, y, x])))), rel=1e-4)
+    bpy.context.scene.render.film_transparent = True
+    alphas = []
+    for name in ("pre", "post"):
+        if name == "post":
+            apply_tree(bpy.context, obj, tree)
+        path = tmp_path / f"{name}.png"
+        render_study(bpy.context, str(path), "CYCLES", 48, 4, "preview")
+        img = bpy.data.images.load(str(path))
+        alphas.append(np.array(img.pixels[:]).reshape(48, 48, 4)[..., 3])
+        bpy.data.images.remove(img)
+    assert alphas[0].mean() > 0.1
+    assert abs(alphas[0].mean() - alphas[1].mean()) < 0.2 * alphas[1].mean()

@@ -31,7 +31,7 @@ def test_slab_boundaries_do_not_show():
     f = np.random.default_rng(0).random((70, 64, 64)).astype(np.float32)
     old = fields.SLAB_BYTES
     try:
-        fields.SLAB_BYTES = 64 * 64 * 4 * 8 * 3   # force 3-slice slabs
+        fields.SLAB_BYTES = 64 * 64 * 4 * 8 * 3   # force minimum-height slabs (several per volume)
         small = fields.gradient(f, method="sobel27")
         mag = fields.gradient_magnitude(f)
         kap = fields.curvature(f)
