@@ -36,7 +36,7 @@ def child(case: str, op: str, size: int) -> dict:
         "numpy.gradient (float64)": lambda: np.gradient(f64, *vol.spacing),
         "gradient central": lambda: fields.gradient(vol, method="central"),
         "gradient sobel27": lambda: fields.gradient(vol, method="sobel27"),
-        "gradient magnitude": lambda: fields.gradient_magnitude(vol, method="sobel27"),
+        "gradient magnitude": lambda: fields.gradient_magnitude(vol),
         "curvature": lambda: fields.curvature(vol),
         "distance to point": lambda: fields.distance_to_point(vol, (0.0, 0.0, 0.0)),
         "distance to iso-surface": lambda: fields.distance_to_isosurface(vol, 300.0),

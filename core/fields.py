@@ -14,8 +14,8 @@ import numpy as np
 from .errors import ParameterError
 from .volume import Volume
 
-SLAB_BYTES = 64 << 20
-MIN_ROWS = 8  # a slab's halo is recomputed: thin slabs would redo most of the work
+SLAB_BYTES = 32 << 20
+MIN_ROWS = 4  # a slab's halo is recomputed: thin slabs would redo most of the work
 _METHODS = ("central", "sobel27")
 
 
@@ -80,9 +80,33 @@ def gradient(vol, spacing=None, method: str = "central", units: str = "mm") -> n
     rows = _rows(arr.shape)
     for z0 in range(0, arr.shape[0], rows):
         z1 = min(arr.shape[0], z0 + rows)
-        g = _gradient_padded(_padded(arr, z0, z1, 1), method)
-        out[:, z0:z1] = g * scale[:, None, None, None]
+        if method == "central":
+            _central_into(out[:, z0:z1], arr, z0, z1, scale)
+        else:
+            out[:, z0:z1] = _gradient_padded(_padded(arr, z0, z1, 1), method) * scale[:, None, None, None]
     return out
+
+
+def _central_into(out, arr, z0, z1, scale):
+    """Eq. 3.4 written straight into ``out`` (3, n, y, x): no padded copy, the edges as
+    with a repeated edge voxel (half the one-sided difference)."""
+    idx = np.clip(np.arange(z0 - 1, z1 + 1), 0, arr.shape[0] - 1)
+    s = arr[idx].astype(np.float32)                    # the slab with one row each side
+    h = [np.float32(0.5) * c for c in scale]
+    np.subtract(s[2:], s[:-2], out=out[0])
+    out[0] *= h[0]
+    c = s[1:-1]
+    for axis, o in ((1, out[1]), (2, out[2])):
+        n = c.shape[axis]
+        if n == 1:
+            o[...] = 0.0
+            continue
+        take = lambda a, b: c[(slice(None),) * axis + (slice(a, b),)]  # noqa: E731
+        put = lambda a, b: o[(slice(None),) * (axis - 1) + (slice(None), slice(a, b))]  # noqa: E731
+        np.subtract(take(2, None), take(0, -2), out=put(1, -1))
+        np.subtract(take(1, 2), take(0, 1), out=put(0, 1))
+        np.subtract(take(n - 1, n), take(n - 2, n - 1), out=put(n - 1, n))
+        o *= h[axis]
 
 
 def gradient_magnitude(vol, spacing=None, method: str = "central", units: str = "mm") -> np.ndarray:
@@ -192,15 +216,36 @@ def _world_slab(volume: Volume, z0, z1):
     return np.stack([m[r, 0] * z + m[r, 1] * y + m[r, 2] * x + m[r, 3] for r in range(3)])
 
 
+def _affine_slab(volume: Volume, z0, z1, row, offset, out):
+    """out = world coordinate ``row`` of the voxel centres in slab z0:z1, minus ``offset``,
+    as a sum of three broadcast 1D terms (float32, no coordinate grids)."""
+    m = volume.index_to_world()
+    z = (np.arange(z0, z1) * m[row, 0] + (m[row, 3] - offset)).astype(np.float32)[:, None, None]
+    y = (np.arange(volume.shape[1]) * m[row, 1]).astype(np.float32)[None, :, None]
+    x = (np.arange(volume.shape[2]) * m[row, 2]).astype(np.float32)[None, None, :]
+    np.add(z, y, out=out)
+    out += x
+    return out
+
+
 def distance_to_point(volume: Volume, point_mm) -> np.ndarray:
     """Euclidean distance (mm) of every voxel centre to a world point (focal point, 3.1.5)."""
-    p = np.asarray(point_mm, float).reshape(3, 1, 1, 1)
+    p = np.asarray(point_mm, float).reshape(3)
+    if not np.all(np.isfinite(p)):
+        raise ParameterError("the focal point must be three finite numbers (mm)")
     out = np.empty(volume.shape, np.float32)
-    rows = _rows(volume.shape, copies=12)
+    rows = _rows(volume.shape, copies=2)
     for z0 in range(0, volume.shape[0], rows):
         z1 = min(volume.shape[0], z0 + rows)
-        w = _world_slab(volume, z0, z1) - p
-        out[z0:z1] = np.sqrt(np.einsum("i...,i...->...", w, w))
+        acc = out[z0:z1]
+        tmp = np.empty_like(acc)
+        _affine_slab(volume, z0, z1, 0, p[0], acc)
+        acc *= acc
+        for r in (1, 2):
+            _affine_slab(volume, z0, z1, r, p[r], tmp)
+            tmp *= tmp
+            acc += tmp
+        np.sqrt(acc, out=acc)
     return out
 
 

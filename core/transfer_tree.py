@@ -62,8 +62,6 @@ def validate(node, _seen=None, _depth=0) -> None:
                     or live.get("kind", "point") not in ("point", "plane"):
                 raise ParameterError("'live' is for distance components: "
                                      "{'empty': name, 'kind': 'point' or 'plane'}")
-    elif kind == "field":
-        pass
     elif kind in OPERATORS:
         inputs = node.get("inputs")
         if not isinstance(inputs, list) or not inputs:
@@ -84,7 +82,7 @@ def validate(node, _seen=None, _depth=0) -> None:
             if side not in node:
                 raise ParameterError(f"'threshold' needs a '{side}' node")
             validate(node[side], _seen, _depth + 1)
-    else:
+    elif kind != "field":
         raise ParameterError(f"unknown node type '{kind}'; use component, field, "
                              f"{', '.join(OPERATORS)} or threshold")
 

@@ -43,6 +43,19 @@ def study_volume(obj) -> Volume:
                   unit=obj.volumina.unit, name=obj.name)
 
 
+def _repoint(obj, path: str) -> None:
+    """Point the study at a newly written .vdb; if Blender cannot load it, go back."""
+    data = obj.data
+    old = data.filepath
+    data.filepath = path
+    data.grids.load()
+    if not data.grids.is_loaded:
+        message = data.grids.error_message
+        data.filepath = old
+        data.grids.load()
+        raise VoluminaError(f"Blender could not load the new grids: {message}")
+
+
 def attached_fields(obj) -> dict:
     """{field: (min, max)} of the fields attached to a study object ('scalar' always)."""
     s = obj.volumina
@@ -67,14 +80,7 @@ def attach_fields(context, obj, names, options: FieldOptions | None = None) -> d
         manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm), extra=arrays)
     finally:
         wm.progress_end()
-    data = obj.data
-    old = data.filepath
-    data.filepath = manifest["files"][0]
-    data.grids.load()
-    if not data.grids.is_loaded:
-        data.filepath = old
-        data.grids.load()
-        raise VoluminaError(f"Blender could not load the field grids: {data.grids.error_message}")
+    _repoint(obj, manifest["files"][0])
     obj["volumina_fields"] = json.dumps(manifest["ranges"])
     return attached_fields(obj)
 
@@ -134,14 +140,7 @@ def apply_tree_preclassified(context, obj, tree: dict, options: FieldOptions | N
                                     extra={"pre_color": color, "pre_sigma": sigma})
     finally:
         wm.progress_end()
-    data = obj.data
-    old = data.filepath
-    data.filepath = manifest["files"][0]
-    data.grids.load()
-    if not data.grids.is_loaded:
-        data.filepath = old
-        data.grids.load()
-        raise VoluminaError(f"Blender could not load the baked grids: {data.grids.error_message}")
+    _repoint(obj, manifest["files"][0])
     scale = obj.volumina.opacity_scale if opacity_scale is None else opacity_scale
     mat = build_preclassified_material(f"Volumina pre {obj.name}", scale)
     obj.data.materials[0] = mat

@@ -107,7 +107,7 @@ def _remove(block) -> None:
             try:
                 where.remove(block)
             except ReferenceError:
-                pass
+                return  # already gone with its owner (a material's image, say)
             return
 
 
