@@ -11,7 +11,12 @@ TF_ITEMS = [(k, v.name, f"Transfer function '{v.name}'") for k, v in TF_PRESETS.
 QUALITY_ITEMS = [(k, k.capitalize(), f"Render quality '{k}'") for k in QUALITY_PRESETS]
 
 
-def _update_classification(self, context):
+def _update_preset(self, context):
+    from .operators.study_object import refresh_material
+    refresh_material(self.id_data, preset_changed=True)
+
+
+def _update_opacity(self, context):
     from .operators.study_object import refresh_material
     refresh_material(self.id_data)
 
@@ -28,11 +33,11 @@ class VoluminaStudy(bpy.types.PropertyGroup):
     value_max: bpy.props.FloatProperty(name="Max")
     mm_to_units: bpy.props.FloatProperty(name="Units per mm", default=0.001)
     preset: bpy.props.EnumProperty(name="Transfer function", items=TF_ITEMS, default="ct-bone",
-                                   update=_update_classification)
+                                   update=_update_preset)
     opacity_scale: bpy.props.FloatProperty(
         name="Opacity scale", default=1.0, min=0.0, soft_max=10.0,
         description="Multiplies the extinction of the transfer function",
-        update=_update_classification)
+        update=_update_opacity)
 
 
 def register():

@@ -30,8 +30,8 @@ def _as_array(vol_or_array, spacing):
     return arr, np.asarray(spacing if spacing is not None else (1.0, 1.0, 1.0), float)
 
 
-def _rows(shape, copies: int = 8) -> int:
-    return max(MIN_ROWS, SLAB_BYTES // (4 * copies * shape[1] * shape[2]))
+def _rows(shape, copies: int = 8, min_rows: int = MIN_ROWS) -> int:
+    return max(min_rows, SLAB_BYTES // (4 * copies * shape[1] * shape[2]))
 
 
 def _padded(arr, z0, z1, halo):
@@ -77,7 +77,8 @@ def gradient(vol, spacing=None, method: str = "central", units: str = "mm") -> n
         raise ParameterError("gradient units must be 'mm' or 'voxel'")
     scale = (1.0 / sp if units == "mm" else np.ones(3)).astype(np.float32)
     out = np.empty((3, *arr.shape), np.float32)
-    rows = _rows(arr.shape)
+    # 27 neighbours recompute a halo per slab: taller slabs keep that overhead small
+    rows = _rows(arr.shape) if method == "central" else _rows(arr.shape, 8, 16)
     for z0 in range(0, arr.shape[0], rows):
         z1 = min(arr.shape[0], z0 + rows)
         if method == "central":
@@ -156,7 +157,7 @@ def _neighbour_angles(vol, spacing, method):
         raise ParameterError(f"unknown gradient method '{method}'; choose {' or '.join(_METHODS)}")
     eps = _direction_eps(arr, sp)
     scale = (1.0 / sp).astype(np.float32)[:, None, None, None]
-    rows = _rows(arr.shape, copies=24)
+    rows = _rows(arr.shape, copies=24, min_rows=16)   # the two-voxel halo costs 4 rows a slab
     for z0 in range(0, arr.shape[0], rows):
         z1 = min(arr.shape[0], z0 + rows)
         g = _gradient_padded(_padded(arr, z0, z1, 2), method)     # one-voxel ring left

@@ -149,6 +149,23 @@ def apply_tree_preclassified(context, obj, tree: dict, options: FieldOptions | N
     return mat
 
 
+def rebuild_tree_material(obj) -> None:
+    """Rebuild a study's tree (or pre-classified) material for a new opacity scale, keeping
+    the weights and thresholds as they are now on its sockets. No field is recomputed."""
+    mat = obj.data.materials[0]
+    tree = json.loads(obj["volumina_tree"])
+    scale = obj.volumina.opacity_scale
+    if "volumina_tunables" in mat:
+        tree = tree_with_current_values(mat, tree)
+        new = build_tree_material(mat.name, tree, attached_fields(obj), scale,
+                                  mat.get("volumina_model", "emission-absorption"),
+                                  units_per_mm=obj.volumina.mm_to_units)
+        obj["volumina_tree"] = json.dumps(tree)
+    else:
+        new = build_preclassified_material(mat.name, scale)
+    obj.data.materials[0] = new
+
+
 def camera_direction(scene) -> tuple:
     if scene.camera is None:
         raise VoluminaError("the scene has no active camera to bake visibility for")

@@ -111,15 +111,31 @@ def _remove(block) -> None:
             return
 
 
-def refresh_material(obj) -> None:
-    """Rebake the transfer function and density scale of a study object's material."""
+def refresh_material(obj, preset_changed: bool = False) -> None:
+    """Follow the panel: a new preset (re)builds the 1D material, replacing any
+    multidimensional one; a new opacity scale updates whichever material the study has."""
     s = obj.volumina
     if not s.is_study or not obj.data.materials:
         return
     mat = obj.data.materials[0]
-    tf = tf_preset(s.preset)
-    set_lut(mat, tf.lut(LUT_SIZE, (s.value_min, s.value_max)))
-    set_density_scale(mat, s.opacity_scale)
+    is_1d = mat is not None and "Transfer function" in mat.node_tree.nodes
+    if preset_changed or mat is None or (not is_1d and "volumina_tree" not in obj):
+        tf = tf_preset(s.preset)
+        lut = tf.lut(LUT_SIZE, (s.value_min, s.value_max))
+        if is_1d:
+            set_lut(mat, lut)
+            set_density_scale(mat, s.opacity_scale)
+        else:
+            obj.data.materials[0] = build_volume_material(f"Volumina {obj.name}", lut,
+                                                          s.opacity_scale, _ambient(tf))
+            if "volumina_tree" in obj:
+                del obj["volumina_tree"]
+        return
+    if is_1d:
+        set_density_scale(mat, s.opacity_scale)
+        return
+    from .classify import rebuild_tree_material   # a tree or pre-classified material
+    rebuild_tree_material(obj)
 
 
 def active_study(context):

@@ -199,6 +199,7 @@ def build_tree_material(name: str, tree: dict, ranges: dict, density_per_mm: flo
         if img.users == 0:
             bpy.data.images.remove(img)
     mat["volumina_tunables"] = b.tunables
+    mat["volumina_model"] = model
     vol = b.node("ShaderNodeVolumePrincipled")
     vol.inputs["Density Attribute"].default_value = ""
     out = b.node("ShaderNodeOutputMaterial")

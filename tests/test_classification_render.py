@@ -257,3 +257,21 @@ def test_preclassification_bakes_color_and_extinction_grids(scene, bl, tmp_path)
         bpy.data.images.remove(img)
     assert alphas[0].mean() > 0.1
     assert abs(alphas[0].mean() - alphas[1].mean()) < 0.2 * alphas[1].mean()
+
+
+def test_panel_controls_switch_between_tree_and_preset(scene, bl):
+    bpy = bl
+    from volumina.operators.classify import apply_tree
+    assert bpy.ops.volumina.load_sample(sample="phantom", phantom_size=24) == {"FINISHED"}
+    obj = bpy.context.view_layer.objects.active
+    bone = tt.component("scalar", TransferFunction1D.from_dict(one_d([[-3000, 0], [600, 1], [4000, 1]], BONE)))
+    apply_tree(bpy.context, obj, tt.thresholded("scalar", 300, bone, bone))
+    mat = obj.data.materials[0]
+    mat.node_tree.nodes["Threshold 0"].inputs[1].default_value = 123.0
+    obj.volumina.opacity_scale = 0.5            # rebuilds the tree material, keeps the threshold
+    mat = obj.data.materials[0]
+    assert "Threshold 0" in mat.node_tree.nodes
+    assert mat.node_tree.nodes["Threshold 0"].inputs[1].default_value == 123.0
+    obj.volumina.preset = "ct-skin-bone"        # back to a 1D preset
+    mat = obj.data.materials[0]
+    assert "Transfer function" in mat.node_tree.nodes and "volumina_tree" not in obj
