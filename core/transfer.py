@@ -49,9 +49,20 @@ class TransferFunction1D:
     shading: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        self.opacity_points = sorted((float(x), float(a)) for x, a in self.opacity_points)
-        self.color_stops = sorted((float(x), tuple(float(c) for c in rgb))
-                                  for x, rgb in self.color_stops)
+        try:
+            self.opacity_points = [(float(x), float(a)) for x, a in self.opacity_points]
+            self.color_stops = [(float(x), tuple(float(c) for c in rgb)) for x, rgb in self.color_stops]
+        except (TypeError, ValueError) as err:
+            raise ParameterError(f"transfer-function points must be numbers: {err}") from err
+        for what, pts in (("opacity points", self.opacity_points), ("color stops", self.color_stops)):
+            values = [p[0] for p in pts]
+            if not all(np.isfinite(values)) or not all(np.all(np.isfinite(p[1])) for p in pts):
+                raise ParameterError(f"{what} must be finite numbers")
+            for i in range(1, len(values)):
+                if values[i] < values[i - 1]:
+                    raise ParameterError(
+                        f"{what} must be in increasing order of value: point {i + 1} "
+                        f"({values[i]:g}) comes after point {i} ({values[i - 1]:g})")
         if not self.opacity_points or not self.color_stops:
             raise ParameterError("a transfer function needs at least one opacity point and one color stop")
         xs = [x for x, _ in self.opacity_points]

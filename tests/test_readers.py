@@ -189,3 +189,8 @@ def test_unknown_extension_and_missing_file(tmp_path):
         read_volume(str(p))
     with pytest.raises(VolumeReadError, match="does not exist"):
         read_volume(str(tmp_path / "nothing.nii"))
+
+
+def test_label_volume_must_match_the_data():
+    with pytest.raises(VolumeDataError, match="label 'bone' has shape"):
+        Volume(data=np.zeros((4, 5, 6)), labels={"bone": np.zeros((4, 5, 7), np.uint8)})

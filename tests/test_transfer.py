@@ -74,3 +74,12 @@ def test_bad_functions_are_refused():
         TransferFunction1D([(0, 0.1), (0, 0.2)], [(0, (0, 0, 0))])
     with pytest.raises(ParameterError, match=r"\[0, 1\]"):
         TransferFunction1D([(0, 1.5)], [(0, (0, 0, 0))])
+
+
+def test_unsorted_or_non_finite_points_are_refused():
+    with pytest.raises(ParameterError, match="increasing order.*point 2 \\(0\\) comes after point 1 \\(5\\)"):
+        TransferFunction1D([(5, 0.1), (0, 0.2)], [(0, (0, 0, 0))])
+    with pytest.raises(ParameterError, match="increasing order"):
+        TransferFunction1D([(0, 0.1)], [(3, (0, 0, 0)), (1, (1, 1, 1))])
+    with pytest.raises(ParameterError, match="finite"):
+        TransferFunction1D([(float("nan"), 0.1)], [(0, (0, 0, 0))])
