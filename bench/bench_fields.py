@@ -87,12 +87,13 @@ output is 3 copies. Median of {args.repeat} runs; {os.cpu_count()} cores; run {t
 
 {table}
 
-Reading it: the float64 baseline varies by 2x between runs of the same day (allocation of
-its 3 float64 outputs); ratios are to the baseline of the same table. Central gradients,
-gradient magnitude, distance to a point and visibility beat it 4-18x within 3 copies; the
-27-neighbour gradient and curvature are near the 3x target on the CT head but below it at
-512^3; the exact iso-surface distance (per-line lower envelopes, vectorised across lines
-but looping over positions in Python) is 6-12x slower than the baseline: the open item.
+Reading it: the float64 baseline's time varies by up to 2x between runs on this machine
+(it allocates three float64 outputs), so compare ratios within one table. The target was
+at least 3x faster than the baseline and under 4 float32 copies. Central gradients,
+gradient magnitude, distance to a point and visibility meet it; the 27-neighbour gradient
+and curvature (several passes per voxel in NumPy) and the exact iso-surface distance
+(per-line lower envelopes, vectorised across lines but looping over positions in Python)
+do not: the open items.
 """
         replace_section(os.path.join(ROOT, "BENCHMARKS.md"),
                         "Derived fields (`bench/bench_fields.py`)", body)

@@ -34,6 +34,13 @@ def _rows(shape, copies: int = 8, min_rows: int = MIN_ROWS) -> int:
     return max(min_rows, SLAB_BYTES // (4 * copies * shape[1] * shape[2]))
 
 
+def _halo_rows(shape) -> int:
+    """Slab height for stencils that recompute a halo per slab: about 3 % of the volume's
+    height (between 4 and 16 rows), so the ~17 slab-sized temporaries stay near half a copy
+    of the volume while the halo's share of the work stays small on big volumes."""
+    return int(min(16, max(4, round(0.03 * shape[0]))))
+
+
 def _padded(arr, z0, z1, halo):
     """float32 slab arr[z0 - halo : z1 + halo] with every axis padded by ``halo`` (edge)."""
     idx = np.clip(np.arange(z0 - halo, z1 + halo), 0, arr.shape[0] - 1)
@@ -78,7 +85,7 @@ def gradient(vol, spacing=None, method: str = "central", units: str = "mm") -> n
     scale = (1.0 / sp if units == "mm" else np.ones(3)).astype(np.float32)
     out = np.empty((3, *arr.shape), np.float32)
     # 27 neighbours recompute a halo per slab: taller slabs keep that overhead small
-    rows = _rows(arr.shape) if method == "central" else _rows(arr.shape, 8, 16)
+    rows = _rows(arr.shape) if method == "central" else _halo_rows(arr.shape)
     for z0 in range(0, arr.shape[0], rows):
         z1 = min(arr.shape[0], z0 + rows)
         if method == "central":
@@ -157,7 +164,7 @@ def _neighbour_angles(vol, spacing, method):
         raise ParameterError(f"unknown gradient method '{method}'; choose {' or '.join(_METHODS)}")
     eps = _direction_eps(arr, sp)
     scale = (1.0 / sp).astype(np.float32)[:, None, None, None]
-    rows = _rows(arr.shape, copies=24, min_rows=16)   # the two-voxel halo costs 4 rows a slab
+    rows = _halo_rows(arr.shape)   # the two-voxel halo costs 4 rows a slab
     for z0 in range(0, arr.shape[0], rows):
         z1 = min(arr.shape[0], z0 + rows)
         g = _gradient_padded(_padded(arr, z0, z1, 2), method)     # one-voxel ring left
