@@ -145,21 +145,32 @@ def study_metadata(volume: Volume, domain) -> dict:
             "volumina_name": volume.name}
 
 
+def label_grid_names(volume: Volume) -> dict:
+    """{label name: grid name}: segmentation labels are stored as grids label_1, label_2...
+    (in sorted name order; the names themselves go into the file's metadata)."""
+    return {name: f"label_{i + 1}" for i, name in enumerate(sorted(volume.labels))}
+
+
 def write_study(volume: Volume, folder: str, stem: str = "volume", extra=None,
                 progress=None) -> list[str]:
     """Write a study as ``density`` (values normalised to [0, 1] over the data range),
-    ``value`` (the original values) and ``extra`` grids ({name: array or one per frame}).
+    ``value`` (the original values), one 0/1 grid per segmentation label (see
+    :func:`label_grid_names`) and ``extra`` grids ({name: array or one per frame}).
     A time series becomes ``stem_0001.vdb``, ``stem_0002.vdb``...; otherwise ``stem.vdb``.
     Returns the file paths."""
     lo, hi = density_domain(volume)
     norm = normalizer(lo, hi)
     matrix = vdb_matrix(volume)
     meta = study_metadata(volume, (lo, hi))
+    labels = label_grid_names(volume)
+    meta.update({f"volumina_{grid}": name for name, grid in labels.items()})
     n = volume.data.shape[0] if volume.is_time_series else 1
     paths = []
     for t in range(n):
         frame = volume.frame(t)
         grids = {"density": (frame, norm, 0.0), "value": (frame, None, lo)}
+        for name, grid in labels.items():
+            grids[grid] = (volume.labels[name], None, 0.0)
         for name, arr in (extra or {}).items():
             grids[name] = (arr[t] if volume.is_time_series else arr, None, 0.0)
         name = f"{stem}_{t + 1:04d}.vdb" if volume.is_time_series else f"{stem}.vdb"
@@ -177,6 +188,9 @@ def content_key(volume: Volume, options: dict | None = None) -> str:
     for arr in (volume.origin, volume.direction, volume.times if volume.times is not None else ()):
         h.update(np.asarray(arr, dtype=np.float64).tobytes())
     h.update(json.dumps(options or {}, sort_keys=True, default=str).encode())
+    for name in sorted(volume.labels):
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(volume.labels[name], dtype=np.uint8).tobytes())
     flat = data.reshape(-1)
     step = 1 << 24
     for i in range(0, flat.size, step):
@@ -216,6 +230,7 @@ def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
                     "spacing": list(volume.spacing), "frames": len(paths),
                     "times": None if volume.times is None else [float(t) for t in volume.times],
                     "grids": ["density", "value", *sorted(extra or {})],
+                    "labels": label_grid_names(volume),
                     "ranges": {name: [float(np.min(a)), float(np.max(a))]
                                for name, a in (extra or {}).items()}}
         with open(os.path.join(tmp, "manifest.json"), "w") as f:
@@ -241,10 +256,13 @@ def read_grids(path: str) -> dict:
     out = {}
     for g in grids:
         (i0, j0, k0), (i1, j1, k1) = g.evalActiveVoxelBoundingBox()
+        if g.activeVoxelCount() == 0:   # all background: an empty box at the origin
+            (i0, j0, k0), (i1, j1, k1) = (0, 0, 0), (-1, -1, -1)
         vector = g.valueTypeName.startswith("vec3")
         arr = np.zeros((i1 - i0 + 1, j1 - j0 + 1, k1 - k0 + 1, *((3,) if vector else ())),
                        dtype=np.float32)
-        g.copyToArray(arr, ijk=(i0, j0, k0))
+        if arr.size:
+            g.copyToArray(arr, ijk=(i0, j0, k0))
         if vector:
             arr = np.ascontiguousarray(np.moveaxis(arr, -1, 0))   # (3, z, y, x)
         xf = g.transform

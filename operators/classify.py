@@ -34,13 +34,22 @@ def study_volume(obj) -> Volume:
     z0, y0, x0 = g["origin_index"]
     a = g["array"]
     full[z0:z0 + a.shape[0], y0:y0 + a.shape[1], x0:x0 + a.shape[2]] = a
+    labels = {}
+    for name, grid in json.loads(obj.get("volumina_labels", "{}")).items():
+        if grid in grids:
+            lg = grids[grid]
+            mask = np.zeros((nz, ny, nx), np.uint8)
+            lz, ly, lx = lg["origin_index"]
+            la = lg["array"]
+            mask[lz:lz + la.shape[0], ly:ly + la.shape[1], lx:lx + la.shape[2]] = la > 0.5
+            labels[name] = mask
     to_world = g["index_to_world"]
     origin = to_world((0.0, 0.0, 0.0))
     axes = np.array([to_world(e) for e in np.eye(3)]) - origin   # rows: z, y, x steps
     spacing = np.linalg.norm(axes, axis=1)
     return Volume(data=full, spacing=tuple(spacing), origin=origin,
                   direction=(axes / spacing[:, None]).T, modality=obj.volumina.modality,
-                  unit=obj.volumina.unit, name=obj.name)
+                  unit=obj.volumina.unit, name=obj.name, labels=labels)
 
 
 def _repoint(obj, path: str) -> None:
@@ -61,7 +70,14 @@ def attached_fields(obj) -> dict:
     s = obj.volumina
     ranges = {"scalar": (s.value_min, s.value_max)}
     ranges.update({k: tuple(v) for k, v in json.loads(obj.get("volumina_fields", "{}")).items()})
+    ranges.update({f"label:{name}": (0.0, 1.0) for name in json.loads(obj.get("volumina_labels", "{}"))})
     return ranges
+
+
+def grid_names(obj) -> dict:
+    """Field name -> grid name for the fields whose grid is not named like the field."""
+    return {"scalar": "value",
+            **{f"label:{n}": g for n, g in json.loads(obj.get("volumina_labels", "{}")).items()}}
 
 
 def attach_fields(context, obj, names, options: FieldOptions | None = None) -> dict:
@@ -90,15 +106,17 @@ def apply_tree(context, obj, tree: dict, model: str = "emission-absorption",
     """Classify ``obj`` with a multidimensional transfer function, computing the fields it
     needs first. The previous material stays if anything fails."""
     tt.validate(tree)
-    labels = [f for f in tt.fields_used(tree) if f.startswith("label:")]
-    if labels:
-        raise VoluminaError(f"label fields ({', '.join(labels)}) are not attachable yet")
+    missing = [f for f in tt.fields_used(tree) if f.startswith("label:") and f not in attached_fields(obj)]
+    if missing:
+        have = [f for f in attached_fields(obj) if f.startswith("label:")]
+        raise VoluminaError(f"the study has no {', '.join(missing)} (its labels: "
+                            f"{', '.join(have) or 'none'}); import a study with that segmentation")
     check_live_empties(tree)
     need = [f for f in tt.grid_fields(tree) if f not in attached_fields(obj)]
     ranges = attach_fields(context, obj, need, options) if need else attached_fields(obj)
     scale = obj.volumina.opacity_scale if opacity_scale is None else opacity_scale
     mat = build_tree_material(f"Volumina tree {obj.name}", tree, ranges, scale, model,
-                              units_per_mm=obj.volumina.mm_to_units)
+                              grid_names=grid_names(obj), units_per_mm=obj.volumina.mm_to_units)
     if obj.data.materials:
         obj.data.materials[0] = mat
     else:
@@ -135,6 +153,7 @@ def apply_tree_preclassified(context, obj, tree: dict, options: FieldOptions | N
         volume = study_volume(obj)
         fields = compute_fields(volume, sorted(tt.grid_fields(tree)), options)
         fields["scalar"] = volume.data
+        fields.update({f"label:{n}": m for n, m in volume.labels.items()})
         color, sigma = tt.preclassify(tree, fields)
         manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm),
                                     extra={"pre_color": color, "pre_sigma": sigma})
@@ -159,7 +178,7 @@ def rebuild_tree_material(obj) -> None:
         tree = tree_with_current_values(mat, tree)
         new = build_tree_material(mat.name, tree, attached_fields(obj), scale,
                                   mat.get("volumina_model", "emission-absorption"),
-                                  units_per_mm=obj.volumina.mm_to_units)
+                                  grid_names=grid_names(obj), units_per_mm=obj.volumina.mm_to_units)
         obj["volumina_tree"] = json.dumps(tree)
     else:
         new = build_preclassified_material(mat.name, scale)

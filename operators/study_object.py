@@ -1,6 +1,7 @@
 """Turning a core Volume into a Blender volume object (the one place this happens)."""
 from __future__ import annotations
 
+import json
 import os
 
 import bpy
@@ -77,6 +78,7 @@ def create_study_object(context, volume, preset: str = "ct-bone", opacity_scale:
         s.spacing = tuple(reversed(volume.spacing))
         s.value_min, s.value_max = manifest["domain"]
         s.mm_to_units = mm_to_units
+        obj["volumina_labels"] = json.dumps(manifest.get("labels", {}))
         s.preset = preset              # no material yet, so these updates rebuild nothing
         s.opacity_scale = opacity_scale
         mat = build_volume_material(f"Volumina {obj.name}",

@@ -275,3 +275,40 @@ def test_panel_controls_switch_between_tree_and_preset(scene, bl):
     obj.volumina.preset = "ct-skin-bone"        # back to a 1D preset
     mat = obj.data.materials[0]
     assert "Transfer function" in mat.node_tree.nodes and "volumina_tree" not in obj
+
+
+def test_segmentation_labels_get_their_own_transfer_function(scene, bl, tmp_path):
+    """3.1.8: a label volume is a grid; a component on it classifies just that structure.
+    Rendered in EEVEE: Cycles (bpy 5.2.3) shows almost nothing of a label grid through the
+    same material (0.1 % of the pixels against EEVEE's 9 %), an open problem noted on the
+    classification issue; the label's grid itself is checked directly below."""
+    bpy = bl
+    from volumina.core.errors import VoluminaError
+    from volumina.core.io import write_npz
+    from volumina.core.vdb import read_grids
+    from volumina.operators.classify import apply_tree
+    from volumina.operators.render import render_study
+    data = (100.0 + np.random.default_rng(3).random((32, 32, 32))).astype(np.float32)
+    label = np.zeros(data.shape, np.uint8)
+    label[8:24, 8:24, 4:14] = 1                     # a block on the -x side
+    path = tmp_path / "seg.npz"
+    write_npz(Volume(data=data, spacing=(4.0, 4.0, 4.0), labels={"tumour": label}), str(path))
+    assert bpy.ops.volumina.import_volume(filepath=str(path)) == {"FINISHED"}
+    obj = bpy.context.view_layer.objects.active
+    grids = read_grids(bpy.path.abspath(obj.data.filepath))
+    assert "label_1" in grids["grids"] and grids["metadata"]["volumina_label_1"] == "tumour"
+    lg = grids["grids"]["label_1"]
+    assert lg["origin_index"] == (8, 8, 4) and lg["array"].shape == (16, 16, 10) and lg["array"].min() == 1
+    tree = tt.component("label:tumour", TransferFunction1D([(0, 0), (0.5, 0), (1, 1)], [(0, (1, 0, 0)), (1, (1, 0, 0))]))
+    apply_tree(bpy.context, obj, tree)
+    bpy.context.scene.render.film_transparent = True
+    out = tmp_path / "seg.png"
+    render_study(bpy.context, str(out), "BLENDER_EEVEE", 48, 4, "preview")
+    img = bpy.data.images.load(str(out))
+    px = np.array(img.pixels[:]).reshape(48, 48, 4)
+    bpy.data.images.remove(img)
+    solid = px[..., 3] > 0.5
+    assert 0.02 < solid.mean() < 0.5                       # only the labelled block shows
+    assert px[solid][:, 0].mean() > 2 * px[solid][:, 1:3].mean()   # in the label's red
+    with pytest.raises(VoluminaError, match="no label:liver .*its labels: label:tumour"):
+        apply_tree(bpy.context, obj, tt.component("label:liver", TransferFunction1D([(0, 0)], [(0, (1, 1, 1))])))
