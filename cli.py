@@ -42,6 +42,8 @@ def _add_study_args(p):
                    help="downsample larger studies to this many voxels (default 256^3)")
     p.add_argument("--filter", default="tent", choices=("box", "tent", "bspline", "sinc"),
                    help="reconstruction filter for downsampling")
+    p.add_argument("--labels", metavar="PATH", help="segmentation label map on the same grid "
+                   "(fields 'label:label N' in --tf trees)")
     p.add_argument("--isotropic", action="store_true",
                    help="resample onto cubic voxels of the finest spacing first")
     p.add_argument("--phantom-size", type=int, default=128)
@@ -108,7 +110,8 @@ def _load(args, preset):
             kw["spacing"] = args.spacing
         _call(bpy.ops.volumina.import_volume, filepath=os.path.abspath(args.input),
               series_uid=args.series or "", preset=preset, max_voxels=args.max_voxels,
-              resample_filter=args.filter, isotropic=args.isotropic, **kw)
+              resample_filter=args.filter, isotropic=args.isotropic,
+              label_map=os.path.abspath(args.labels) if args.labels else "", **kw)
     return bpy.context.view_layer.objects.active
 
 

@@ -7,7 +7,7 @@ import bpy
 from bpy_extras.io_utils import ImportHelper
 
 from ..core.errors import VoluminaError
-from ..core.io import read_volume
+from ..core.io import attach_label_map, read_volume
 from ..core.io.samples import load_sample
 from ..core.resample import FILTERS, fit_to_budget, resample_isotropic
 from ..properties import TF_ITEMS
@@ -56,6 +56,9 @@ class VOLUMINA_OT_import_volume(bpy.types.Operator, ImportHelper):
     raw_dtype: bpy.props.StringProperty(name="Raw dtype", default="int16")
     spacing: bpy.props.FloatVectorProperty(name="Spacing (z, y, x) mm", size=3,
                                            default=(1.0, 1.0, 1.0), min=1e-6)
+    label_map: bpy.props.StringProperty(
+        name="Label map", subtype="FILE_PATH",
+        description="Optional segmentation on the same grid (integer labels, 0 = background)")
 
     def execute(self, context):
         path = self.filepath or self.directory
@@ -71,6 +74,8 @@ class VOLUMINA_OT_import_volume(bpy.types.Operator, ImportHelper):
             volume = read_volume(path, series_uid=self.series_uid or None, raw_shape=raw,
                                  raw_dtype=self.raw_dtype, progress=progress_reporter(wm),
                                  spacing=tuple(self.spacing) if raw or path.lower().endswith(".npy") else None)
+            if self.label_map:
+                attach_label_map(volume, bpy.path.abspath(self.label_map))
         except VoluminaError as err:
             self.report({"ERROR"}, f"Volumina: {err}")
             return {"CANCELLED"}

@@ -167,3 +167,19 @@ def test_isotropic_import_resamples_to_the_finest_spacing(scene, bl, tmp_path):
     assert bl.ops.volumina.import_volume(filepath=str(path), isotropic=True) == {"FINISHED"}
     s = bl.context.view_layer.objects.active.volumina
     assert tuple(s.dims) == (16, 16, 24) and np.allclose(s.spacing, (1.0, 1.0, 1.0))
+
+
+def test_import_with_a_label_map_attaches_label_grids(scene, bl, tmp_path):
+    import json
+    from volumina.core.io import ct_head_phantom, write_nifti
+    from volumina.core.volume import Volume
+    vol = ct_head_phantom(16)
+    study, seg_path = tmp_path / "head.nii.gz", tmp_path / "seg.nii.gz"
+    write_nifti(vol, str(study))
+    seg = np.zeros(vol.shape, np.int16)
+    seg[4:12, 4:12, 4:12] = 2
+    write_nifti(Volume(data=seg, spacing=vol.spacing, origin=vol.origin, direction=vol.direction), str(seg_path))
+    assert bl.ops.volumina.import_volume(filepath=str(study), label_map=str(seg_path)) == {"FINISHED"}
+    obj = bl.context.view_layer.objects.active
+    assert json.loads(obj["volumina_labels"]) == {"label 2": "label_1"}
+    assert "label_1" in {g.name for g in obj.data.grids}

@@ -194,3 +194,23 @@ def test_unknown_extension_and_missing_file(tmp_path):
 def test_label_volume_must_match_the_data():
     with pytest.raises(VolumeDataError, match="label 'bone' has shape"):
         Volume(data=np.zeros((4, 5, 6)), labels={"bone": np.zeros((4, 5, 7), np.uint8)})
+
+
+def test_label_map_becomes_masks_and_must_match_the_study(tmp_path):
+    from volumina.core.io import attach_label_map
+    vol = ct_head_phantom(16)
+    seg = np.zeros(vol.shape, np.int16)
+    seg[2:5, 3:6, 4:7], seg[8:10, 8:10, 8:10] = 1, 3
+    path = tmp_path / "seg.nii.gz"
+    write_nifti(Volume(data=seg, spacing=vol.spacing, origin=vol.origin, direction=vol.direction), str(path))
+    attach_label_map(vol, str(path))
+    assert sorted(vol.labels) == ["label 1", "label 3"]
+    assert vol.labels["label 3"].sum() == 8 and np.array_equal(vol.labels["label 1"], (seg == 1).astype(np.uint8))
+    other = tmp_path / "other.nii.gz"
+    write_nifti(Volume(data=seg[:, :, :8], spacing=vol.spacing), str(other))
+    with pytest.raises(VolumeReadError, match="has shape .* but the study has"):
+        attach_label_map(ct_head_phantom(16), str(other))
+    moved = tmp_path / "moved.nii.gz"
+    write_nifti(Volume(data=seg, spacing=vol.spacing, origin=vol.origin + 5.0, direction=vol.direction), str(moved))
+    with pytest.raises(VolumeReadError, match="placed differently"):
+        attach_label_map(ct_head_phantom(16), str(moved))

@@ -11,11 +11,12 @@ from ..errors import VolumeReadError
 from .arrays import read_numpy, read_raw, write_npz
 from .dicom import list_series, read_dicom
 from .inv3 import read_inv3
+from .labels import attach_label_map
 from .nifti import read_nifti, write_nifti
 from .nrrd_io import read_nrrd
 from .phantom import ct_head_phantom
 
-__all__ = ["read_volume", "read_dicom", "list_series", "read_nifti", "write_nifti", "read_nrrd",
+__all__ = ["read_volume", "attach_label_map", "read_dicom", "list_series", "read_nifti", "write_nifti", "read_nrrd",
            "read_inv3", "read_numpy", "write_npz", "read_raw", "ct_head_phantom",
            "SUPPORTED_EXTENSIONS"]
 
