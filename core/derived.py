@@ -2,9 +2,7 @@
 core/transfer_tree.FIELDS) from a Volume, with their options in one place."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-import numpy as np
+from dataclasses import dataclass
 
 from . import fields as F
 from .errors import ParameterError
@@ -21,7 +19,6 @@ class FieldOptions:
     iso_value: float = 300.0                  # iso-surface, data units
     view_direction: tuple = (0.0, 1.0, 0.0)   # visibility: world direction the camera looks
     visibility_preset: str = "ct-bone"        # opacity used to accumulate visibility
-    extra: dict = field(default_factory=dict)
 
 
 def compute_fields(volume, names, options: FieldOptions | None = None, progress=None) -> dict:
@@ -55,6 +52,3 @@ def compute_fields(volume, names, options: FieldOptions | None = None, progress=
             progress((i + 1) / len(names), f"computing {name}")
     return out
 
-
-def field_range(arr: np.ndarray) -> tuple[float, float]:
-    return float(arr.min()), float(arr.max())

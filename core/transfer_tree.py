@@ -87,34 +87,26 @@ def validate(node, _seen=None, _depth=0) -> None:
                              f"{', '.join(OPERATORS)} or threshold")
 
 
+def _nodes(node):
+    """Every node of a (valid) tree, depth first."""
+    yield node
+    for child in [*node.get("inputs", []), *[node[s] for s in ("below", "above") if s in node]]:
+        yield from _nodes(child)
+
+
 def fields_used(node) -> set[str]:
     """The field names a (valid) tree reads."""
-    used = {node["field"]} if "field" in node else set()
-    for child in node.get("inputs", []):
-        used |= fields_used(child)
-    for side in ("below", "above"):
-        if side in node:
-            used |= fields_used(node[side])
-    return used
+    return {n["field"] for n in _nodes(node) if "field" in n}
 
 
 def grid_fields(node) -> set[str]:
     """The fields a tree reads from grids (live Empty distances are computed in shaders)."""
-    used = {node["field"]} if "field" in node and "live" not in node else set()
-    for child in node.get("inputs", []):
-        used |= grid_fields(child)
-    for side in ("below", "above"):
-        if side in node:
-            used |= grid_fields(node[side])
-    return used
+    return {n["field"] for n in _nodes(node) if "field" in n and "live" not in n}
 
 
 def live_empties(node) -> set[str]:
     """Names of the Empties a tree's live distance components follow."""
-    found = {node["live"]["empty"]} if "live" in node else set()
-    for child in [*node.get("inputs", []), *[node[s] for s in ("below", "above") if s in node]]:
-        found |= live_empties(child)
-    return found
+    return {n["live"]["empty"] for n in _nodes(node) if "live" in n}
 
 
 def evaluate(tree: dict, fields: dict) -> tuple[np.ndarray, np.ndarray]:

@@ -7,14 +7,12 @@ import json
 import bpy
 
 from ..operators.study_object import active_study
+from .study_panel import VoluminaSidebar
 
 
-class VOLUMINA_PT_classification(bpy.types.Panel):
+class VOLUMINA_PT_classification(VoluminaSidebar, bpy.types.Panel):
     bl_label = "Classification"
     bl_idname = "VOLUMINA_PT_classification"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Volumina"
     bl_options = {"DEFAULT_CLOSED"}
 
     @classmethod

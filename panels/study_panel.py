@@ -6,12 +6,16 @@ import bpy
 from ..operators.study_object import active_study
 
 
-class VOLUMINA_PT_study(bpy.types.Panel):
-    bl_label = "Study"
-    bl_idname = "VOLUMINA_PT_study"
+class VoluminaSidebar:
+    """Where every Volumina panel lives: the 3D view's sidebar, tab 'Volumina'."""
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Volumina"
+
+
+class VOLUMINA_PT_study(VoluminaSidebar, bpy.types.Panel):
+    bl_label = "Study"
+    bl_idname = "VOLUMINA_PT_study"
 
     def draw(self, context):
         layout = self.layout
@@ -36,12 +40,9 @@ class VOLUMINA_PT_study(bpy.types.Panel):
         box.prop(s, "opacity_scale")
 
 
-class VOLUMINA_PT_render(bpy.types.Panel):
+class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
     bl_label = "Render"
     bl_idname = "VOLUMINA_PT_render"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Volumina"
 
     def draw(self, context):
         layout = self.layout
