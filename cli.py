@@ -67,8 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "core/transfer_tree.py tree); its fields are computed first")
     r.add_argument("--gradient", choices=("central", "sobel27"), default="sobel27",
                    help="gradient stencil for gradient magnitude and curvature fields")
-    r.add_argument("--distance", choices=("point", "plane", "isosurface"), default="point",
+    r.add_argument("--distance", choices=("point", "plane", "isosurface", "mesh"), default="point",
                    help="what the 'distance' field measures to")
+    r.add_argument("--mesh", metavar="PATH", help="mesh for --distance mesh (STL/PLY/OBJ, world "
+                   "mm LPS); signed (negative inside) when it is closed")
     r.add_argument("--point", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 0.0),
                    help="focal point / point on the plane, world mm (LPS)")
     r.add_argument("--normal", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 1.0))
@@ -129,6 +131,11 @@ def _classify(obj, args):
     opts = FieldOptions(gradient_method=args.gradient, distance_kind=args.distance,
                         distance_point=tuple(args.point), distance_normal=tuple(args.normal),
                         iso_value=args.iso, visibility_preset=args.preset)
+    if args.distance == "mesh" and "distance" in tt.grid_fields(tree):
+        if not args.mesh:
+            raise VoluminaError("--distance mesh needs --mesh PATH")
+        from .core.io.mesh import read_mesh
+        opts.mesh = read_mesh(args.mesh)
     if "visibility" in tt.fields_used(tree):
         frame_study(bpy.context.scene, obj)   # bake visibility for the camera that renders
         opts.view_direction = camera_direction(bpy.context.scene)

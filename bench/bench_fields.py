@@ -25,7 +25,7 @@ def child(case: str, op: str, size: int) -> dict:
     import bootstrap
     import numpy as np
     bootstrap.load_package()
-    from volumina.core import fields
+    from volumina.core import distance, fields
     from volumina.core.io import ct_head_phantom
     from volumina.core.io.inv3 import read_inv3
     from volumina.core.io.samples import ct_head_path
@@ -38,8 +38,8 @@ def child(case: str, op: str, size: int) -> dict:
         "gradient sobel27": lambda: fields.gradient(vol, method="sobel27"),
         "gradient magnitude": lambda: fields.gradient_magnitude(vol),
         "curvature": lambda: fields.curvature(vol),
-        "distance to point": lambda: fields.distance_to_point(vol, (0.0, 0.0, 0.0)),
-        "distance to iso-surface": lambda: fields.distance_to_isosurface(vol, 300.0),
+        "distance to point": lambda: distance.distance_to_point(vol, (0.0, 0.0, 0.0)),
+        "distance to iso-surface": lambda: distance.distance_to_isosurface(vol, 300.0),
         "visibility": lambda: fields.visibility(vol, PRESETS["ct-bone"].opacity, (0.3, 1.0, -0.2)),
     }
     result = timed(calls[op])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from . import distance as D
 from . import fields as F
 from .errors import ParameterError
 from .transfer import PRESETS
@@ -13,10 +14,12 @@ from .transfer_tree import FIELDS
 @dataclass
 class FieldOptions:
     gradient_method: str = "sobel27"          # 'central' (Eq. 3.4) or 'sobel27'
-    distance_kind: str = "point"              # 'point', 'plane' or 'isosurface'
+    distance_kind: str = "point"              # 'point', 'plane', 'isosurface' or 'mesh'
     distance_point: tuple = (0.0, 0.0, 0.0)   # world mm (focal point, or a point on the plane)
     distance_normal: tuple = (0.0, 0.0, 1.0)  # plane normal (world)
     iso_value: float = 300.0                  # iso-surface, data units
+    mesh: tuple | None = None                 # (vertices (n, 3) world mm, faces (m, 3))
+    mesh_signed: bool | None = None           # negative inside; None: when the mesh is closed
     view_direction: tuple = (0.0, 1.0, 0.0)   # visibility: world direction the camera looks
     visibility_preset: str = "ct-bone"        # opacity used to accumulate visibility
 
@@ -36,14 +39,18 @@ def compute_fields(volume, names, options: FieldOptions | None = None, progress=
             out[name] = F.curvature(volume, method=o.gradient_method)
         elif name == "distance":
             if o.distance_kind == "point":
-                out[name] = F.distance_to_point(volume, o.distance_point)
+                out[name] = D.distance_to_point(volume, o.distance_point)
             elif o.distance_kind == "plane":
-                out[name] = F.distance_to_plane(volume, o.distance_point, o.distance_normal)
+                out[name] = D.distance_to_plane(volume, o.distance_point, o.distance_normal)
             elif o.distance_kind == "isosurface":
-                out[name] = F.distance_to_isosurface(volume, o.iso_value)
+                out[name] = D.distance_to_isosurface(volume, o.iso_value)
+            elif o.distance_kind == "mesh":
+                if o.mesh is None:
+                    raise ParameterError("distance to a mesh needs the mesh (vertices, faces)")
+                out[name] = D.distance_to_mesh(volume, *o.mesh, signed=o.mesh_signed)
             else:
                 raise ParameterError(f"unknown distance kind '{o.distance_kind}' "
-                                     "(point, plane or isosurface)")
+                                     "(point, plane, isosurface or mesh)")
         elif name == "visibility":
             if o.visibility_preset not in PRESETS:
                 raise ParameterError(f"unknown preset '{o.visibility_preset}' for visibility")

@@ -10,6 +10,8 @@ A tree of plain dicts (so it is its own JSON form; nothing is ever ``eval``-ed):
     {"type": "product", "inputs": [...], "weight": w}              Eq. 3.11 (modulation)
     {"type": "min", "inputs": [...]}   {"type": "max", "inputs": [...]}
     {"type": "threshold", "field": F, "threshold": th, "below": node, "above": node}  Eq. 3.8
+        (a threshold on "distance" may be "live" like a component: the lens of Fig. 3.16 is
+        a live threshold on the distance to an Empty, see :func:`lens`)
 
 F names a field: "scalar", "gradient_magnitude", "curvature", "distance", "visibility", or
 "label:<name>". Every node evaluates to (color (..., 3), opacity (...)) on arrays:
@@ -52,16 +54,16 @@ def validate(node, _seen=None, _depth=0) -> None:
     if kind in ("component", "field", "threshold") and not _field_name_ok(node.get("field")):
         raise ParameterError(f"unknown field '{node.get('field')}'; use one of "
                              f"{', '.join(FIELDS)} or 'label:<name>'")
+    live = node.get("live")
+    if live is not None and (kind not in ("component", "threshold") or node.get("field") != "distance"
+                             or not isinstance(live, dict) or not live.get("empty")
+                             or live.get("kind", "point") not in ("point", "plane")):
+        raise ParameterError("'live' is for distance components and thresholds: "
+                             "{'empty': name, 'kind': 'point' or 'plane'}")
     if kind == "component":
         if "tf" not in node:
             raise ParameterError("a component needs a 'tf' (1D transfer function)")
         TransferFunction1D.from_dict(node["tf"])
-        live = node.get("live")
-        if live is not None:
-            if node["field"] != "distance" or not isinstance(live, dict) or not live.get("empty") \
-                    or live.get("kind", "point") not in ("point", "plane"):
-                raise ParameterError("'live' is for distance components: "
-                                     "{'empty': name, 'kind': 'point' or 'plane'}")
     elif kind in OPERATORS:
         inputs = node.get("inputs")
         if not isinstance(inputs, list) or not inputs:
@@ -175,6 +177,27 @@ def thresholded(field: str, threshold: float, below: dict, above: dict) -> dict:
     """Eq. 3.8: ``below`` where ``field`` < threshold, ``above`` elsewhere."""
     return {"type": "threshold", "field": field, "threshold": float(threshold),
             "below": below, "above": above}
+
+
+def lens(context: dict, focus: dict, radius_mm: float, context_scale: float = 0.1,
+         empty: str | None = None) -> dict:
+    """The segmentation lens of Fig. 3.16: outside a sphere of ``radius_mm`` (around the
+    Empty ``empty``, live in the shader, or around the point the 'distance' field measures
+    to) the ``context`` function renders as it is, e.g. an opaque iso-surface; inside, its
+    opacity is scaled by ``context_scale`` and the ``focus`` function (e.g. a max over one
+    component per segmentation label) shows through, the two joined as a sum (Eq. 3.10).
+    The radius is the threshold, so the panel edits (and animates) it like any other."""
+    if not math.isfinite(radius_mm) or radius_mm <= 0:
+        raise ParameterError(f"the lens radius must be a positive number of mm, got {radius_mm}")
+    if not math.isfinite(context_scale) or not 0 <= context_scale <= 1:
+        raise ParameterError(f"the lens's context scale must lie in [0, 1], got {context_scale}")
+    node = thresholded("distance", radius_mm,
+                       {"type": "sum", "weights": [float(context_scale), 1.0], "inputs": [context, focus]},
+                       context)
+    if empty:
+        node["live"] = {"empty": empty, "kind": "point"}
+    validate(node)
+    return node
 
 
 def preclassify(tree: dict, fields: dict, unit_distance_mm: float = 1.0):

@@ -129,7 +129,7 @@ def check_live_empties(tree: dict) -> None:
     missing = sorted(n for n in tt.live_empties(tree) if bpy.data.objects.get(n) is None)
     if missing:
         raise VoluminaError(f"the Empty {', '.join(repr(m) for m in missing)} that drives a "
-                            "distance cut no longer exists; add it back or load another "
+                            "distance cut or lens no longer exists; add it back or load another "
                             "transfer function")
 
 
@@ -185,6 +185,28 @@ def rebuild_tree_material(obj) -> None:
     obj.data.materials[0] = new
 
 
+def mesh_in_study_space(context, study, mesh_obj) -> tuple:
+    """(vertices (n, 3) mm, faces (m, 3)) of ``mesh_obj`` as evaluated (modifiers applied),
+    in the study's own space (its grids' world mm), triangulated."""
+    if mesh_obj is None or mesh_obj.type != "MESH":
+        raise VoluminaError("distance to a mesh needs a mesh object: pick one in 'Mesh'")
+    evaluated = mesh_obj.evaluated_get(context.evaluated_depsgraph_get())
+    mesh = evaluated.to_mesh()
+    try:
+        mesh.calc_loop_triangles()
+        verts = np.empty(len(mesh.vertices) * 3)
+        mesh.vertices.foreach_get("co", verts)
+        faces = np.empty(len(mesh.loop_triangles) * 3, np.int64)
+        mesh.loop_triangles.foreach_get("vertices", faces)
+    finally:
+        evaluated.to_mesh_clear()
+    if faces.size == 0:
+        raise VoluminaError(f"the mesh '{mesh_obj.name}' has no faces")
+    m = np.array(study.matrix_world.inverted() @ mesh_obj.matrix_world)
+    verts = verts.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
+    return verts, faces.reshape(-1, 3)
+
+
 def camera_direction(scene) -> tuple:
     if scene.camera is None:
         raise VoluminaError("the scene has no active camera to bake visibility for")
@@ -205,8 +227,10 @@ class VOLUMINA_OT_compute_fields(bpy.types.Operator):
         ("sobel27", "27 neighbours", "Smoother 3x3x3 stencil")], default="sobel27")
     distance_kind: bpy.props.EnumProperty(name="Distance to", items=[
         ("point", "Point", "Focal point"), ("plane", "Plane", "Signed distance to a plane"),
-        ("isosurface", "Iso-surface", "Signed distance to an iso-surface of the data")],
+        ("isosurface", "Iso-surface", "Signed distance to an iso-surface of the data"),
+        ("mesh", "Mesh", "Distance to a mesh object (signed, negative inside, when it is closed)")],
         default="point")
+    mesh_object: bpy.props.StringProperty(name="Mesh", description="Mesh object for distance to a mesh")
     distance_point: bpy.props.FloatVectorProperty(name="Point (mm)", size=3)
     distance_normal: bpy.props.FloatVectorProperty(name="Normal", size=3, default=(0, 0, 1))
     iso_value: bpy.props.FloatProperty(name="Iso value", default=300.0)
@@ -223,12 +247,28 @@ class VOLUMINA_OT_compute_fields(bpy.types.Operator):
                                 visibility_preset=obj.volumina.preset)
             if "visibility" in self.fields:
                 opts.view_direction = camera_direction(context.scene)
+            if "distance" in self.fields and self.distance_kind == "mesh":
+                opts.mesh = mesh_in_study_space(context, obj, bpy.data.objects.get(self.mesh_object))
             ranges = attach_fields(context, obj, sorted(self.fields), opts)
         except VoluminaError as err:
             self.report({"ERROR"}, f"Volumina: {err}")
             return {"CANCELLED"}
         self.report({"INFO"}, f"Volumina: fields {', '.join(sorted(ranges))}")
         return {"FINISHED"}
+
+    def draw(self, context):
+        layout = self.layout
+        for name in ("fields", "gradient_method", "distance_kind"):
+            layout.prop(self, name)
+        kind = self.distance_kind
+        if kind in ("point", "plane"):
+            layout.prop(self, "distance_point")
+        if kind == "plane":
+            layout.prop(self, "distance_normal")
+        if kind == "isosurface":
+            layout.prop(self, "iso_value")
+        if kind == "mesh":
+            layout.prop_search(self, "mesh_object", context.scene, "objects")
 
 
 class VOLUMINA_OT_load_transfer_tree(bpy.types.Operator):

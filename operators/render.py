@@ -82,6 +82,7 @@ def render_study(context, filepath: str, engine: str = "CYCLES", size: int = 512
     scene.render.engine = engine
     apply_quality(scene, quality, samples or None)
     if frame or scene.camera is None:
+        context.view_layer.update()   # a study created by a script has no world matrix yet
         _, (near, far) = frame_study(scene, obj)
         fit_eevee_range(scene, near, far)
     scene.volumina_quality = quality

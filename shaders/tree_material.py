@@ -97,8 +97,8 @@ class _Builder:
         if kind == "threshold":
             bc, ba = self.build(node["below"])
             ac, aa = self.build(node["above"])
-            low = self.tunable(self.math("LESS_THAN", self.attribute(node["field"]), node["threshold"]),
-                               "Threshold")
+            source = self.live_distance(node["live"]) if "live" in node else self.attribute(node["field"])
+            low = self.tunable(self.math("LESS_THAN", source, node["threshold"]), "Threshold")
             alpha = self.math("ADD", aa, self.math("MULTIPLY", low, self.math("SUBTRACT", ba, aa)))
             return self.mix_color(low, ac, bc), alpha
         parts = [self.build(child) for child in node["inputs"]]

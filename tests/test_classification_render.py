@@ -181,7 +181,7 @@ def test_empty_drives_a_live_cut_and_its_deletion_is_reported(scene, bl, tmp_pat
     # Cut at z = 0: the lower part of the image empties, the upper part stays.
     assert full_low > 0.05 and cut_low < 0.2 * full_low and cut_high > 0.8 * full_high
     bpy.data.objects.remove(empty)
-    with pytest.raises(VoluminaError, match="'Cut' that drives a distance cut no longer exists"):
+    with pytest.raises(VoluminaError, match="'Cut' that drives a distance cut or lens no longer exists"):
         render_study(bpy.context, str(tmp_path / "gone.png"), "CYCLES", 48, 4, "preview")
 
 
@@ -312,3 +312,51 @@ def test_segmentation_labels_get_their_own_transfer_function(scene, bl, tmp_path
     assert px[solid][:, 0].mean() > 2 * px[solid][:, 1:3].mean()   # in the label's red
     with pytest.raises(VoluminaError, match="no label:liver .*its labels: label:tumour"):
         apply_tree(bpy.context, obj, tt.component("label:liver", TransferFunction1D([(0, 0)], [(0, (1, 1, 1))])))
+
+
+@pytest.mark.parametrize("engine", ["CYCLES", "BLENDER_EEVEE"])
+def test_lens_driven_by_an_empty_reveals_the_inside(scene, bl, tmp_path, engine):
+    """Fig. 3.16: an opaque shell hides a red core; inside the lens (a sphere around an
+    Empty) the shell's opacity is scaled down and the core shows; moving the Empty away
+    restores the shell, with no recompute; deleting it is an error."""
+    from volumina.core.errors import VoluminaError
+    from volumina.operators.classify import apply_tree
+    from volumina.operators.render import render_study
+    from volumina.operators.study_object import create_study_object
+    bpy = bl
+    n = 40
+    z, y, x = np.mgrid[:n, :n, :n] - (n - 1) / 2
+    r = np.sqrt(z * z + y * y + x * x)
+    data = np.where(r < 8, 500.0, np.where(r < 18, 100.0, 0.0)).astype(np.float32)
+    obj = create_study_object(bpy.context, Volume(data=data, spacing=(1.0, 1.0, 1.0)), "ct-bone")
+    shell = tt.component("scalar", TransferFunction1D([(0, 0), (50, 0), (60, 0.6), (150, 0.6), (160, 0), (600, 0)],
+                                                      [(0, (1, 1, 1)), (600, (1, 1, 1))]))
+    core = tt.component("scalar", TransferFunction1D([(0, 0), (300, 0), (400, 0.9), (600, 0.9)],
+                                                     [(0, (1, 0, 0)), (600, (1, 0, 0))]))
+    empty = bpy.data.objects.new("Lens", None)
+    bpy.context.scene.collection.objects.link(empty)
+    apply_tree(bpy.context, obj, tt.lens(shell, core, radius_mm=30.0, context_scale=0.02, empty="Lens"),
+               opacity_scale=1.0)
+    assert "distance" not in json.loads(obj.get("volumina_fields", "{}"))     # nothing baked
+    bpy.context.scene.render.film_transparent = True
+
+    def redness(location):
+        empty.location = location
+        path = tmp_path / f"lens{engine}{location[0]:.2f}.png"
+        render_study(bpy.context, str(path), engine, 48, 16, "preview")
+        img = bpy.data.images.load(str(path))
+        px = np.array(img.pixels[:], np.float32).reshape(48, 48, 4)
+        bpy.data.images.remove(img)
+        middle = px[18:30, 18:30]
+        return middle[..., 0].mean() - middle[..., 1:3].mean(), middle[..., 3].mean()
+
+    from mathutils import Vector
+    bpy.context.view_layer.update()
+    centre = obj.matrix_world @ Vector(((n - 1) / 2,) * 3)     # the study's centre voxel
+    red_in, alpha_in = redness(tuple(centre))
+    red_out, alpha_out = redness((centre.x + 1.0, centre.y, centre.z))    # a metre away
+    assert alpha_out > 0.5 and red_out < 0.05                  # the white shell hides the core
+    assert red_in > 0.15 and red_in > red_out + 0.15           # through the lens: red core
+    bpy.data.objects.remove(empty)
+    with pytest.raises(VoluminaError, match="'Lens' that drives a distance cut or lens"):
+        render_study(bpy.context, str(tmp_path / "gone.png"), engine, 48, 4, "preview")

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from volumina.core import fields
+from volumina.core import distance, fields
 from volumina.core.errors import ParameterError
 from volumina.core.volume import Volume
 
@@ -87,20 +87,20 @@ def test_distance_to_point_and_plane():
     vol = Volume(data=np.zeros((6, 7, 8), np.float32), spacing=(2.0, 1.0, 0.5),
                  origin=(10.0, 20.0, 30.0))
     p = np.array([11.0, 22.0, 33.0])
-    d = fields.distance_to_point(vol, p)
+    d = distance.distance_to_point(vol, p)
     w = (vol.index_to_world() @ np.array([5, 6, 7, 1.0]))[:3]
     assert d[5, 6, 7] == pytest.approx(np.linalg.norm(w - p), rel=1e-6)
-    s = fields.distance_to_plane(vol, p, (0.0, 0.0, 2.0))
+    s = distance.distance_to_plane(vol, p, (0.0, 0.0, 2.0))
     assert s[5, 0, 0] == pytest.approx(30.0 + 5 * 2.0 - 33.0)
     assert s[0, 0, 0] < 0 < s[5, 0, 0]
     with pytest.raises(ParameterError):
-        fields.distance_to_plane(vol, p, (0, 0, 0))
+        distance.distance_to_plane(vol, p, (0, 0, 0))
 
 
 def test_squared_edt_equals_brute_force():
     f = np.random.default_rng(2).random((9, 10, 11)) > 0.9
     sp = np.array([1.5, 1.0, 0.8])
-    e = fields.squared_edt(f, sp)
+    e = distance.squared_edt(f, sp)
     idx = np.argwhere(np.ones_like(f)) * sp
     pts = np.argwhere(f) * sp
     brute = ((idx[:, None] - pts[None]) ** 2).sum(-1).min(1).reshape(f.shape)
@@ -115,10 +115,10 @@ def test_distance_to_isosurface_within_half_a_voxel(radius):
         c = np.array([15.3, 17.1, 18.8]) * s
         r = np.sqrt((z - c[0])**2 + (y - c[1])**2 + (x - c[2])**2)
         vol = Volume(data=r.astype(np.float32), spacing=sp)
-        d = fields.distance_to_isosurface(vol, radius * s)
+        d = distance.distance_to_isosurface(vol, radius * s)
         assert np.abs(d - (radius * s - r)).max() <= 0.5 * s
     with pytest.raises(ParameterError, match="does not cross"):
-        fields.distance_to_isosurface(vol, 1e6)
+        distance.distance_to_isosurface(vol, 1e6)
 
 
 @pytest.mark.parametrize("direction", [(1.0, 0.0, 0.0), (1.0, 0.3, 0.2)])

@@ -95,3 +95,30 @@ def test_cycles_and_missing_fields_are_refused(fields):
         tt.validate(node)
     with pytest.raises(ParameterError, match="not computed"):
         tt.evaluate({"type": "field", "field": "visibility"}, fields)
+
+
+def test_lens_scales_the_context_inside_and_reveals_the_focus():
+    """Fig. 3.16 on a line of voxels: distance 0..10 mm from the lens centre, context an
+    opaque white surface everywhere, focus a red label in the middle."""
+    dist = np.linspace(0.0, 10.0, 21, dtype=np.float32)
+    label = ((dist > 2) & (dist < 8)).astype(np.float32)
+    fields = {"distance": dist, "label:tumour": label, "scalar": np.ones_like(dist)}
+    context = tt.component("scalar", ramp_tf((1, 1, 1), 0.9, 0.9))
+    focus = tt.component("label:tumour", ramp_tf((1, 0, 0)))
+    tree = tt.lens(context, focus, radius_mm=5.0, context_scale=0.1)
+    color, alpha = tt.evaluate(tree, fields)
+    inside, outside = dist < 5.0, dist >= 5.0
+    assert np.allclose(alpha[outside], 0.9)                                 # context as it is
+    assert np.allclose(alpha[inside], np.clip(0.09 + label[inside], 0, 1))  # scaled + focus
+    tumour_in = inside & (label > 0)
+    assert np.all(color[tumour_in, 0] > 0.9) and np.all(color[tumour_in, 1] < 0.1)  # red shows
+    assert np.allclose(color[outside], 1.0)                                 # hidden outside
+    live = tt.lens(context, focus, 5.0, empty="Lens")
+    assert live["live"] == {"empty": "Lens", "kind": "point"} and tt.live_empties(live) == {"Lens"}
+    assert "distance" not in tt.grid_fields(live)
+    assert tt.from_json(tt.to_json(live)) == live
+    for bad in ({"radius_mm": -1.0}, {"radius_mm": float("nan")}, {"radius_mm": 1.0, "context_scale": 2.0}):
+        with pytest.raises(ParameterError, match="lens"):
+            tt.lens(context, focus, **bad)
+    with pytest.raises(ParameterError, match="'live' is for distance"):
+        tt.validate({**tt.thresholded("scalar", 1.0, context, context), "live": {"empty": "Lens"}})

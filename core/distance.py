@@ -1,0 +1,370 @@
+"""Distance volumes (thesis 3.1.5): distances in mm from every voxel centre to a focal
+point, a plane, an iso-surface of the data and a triangle mesh, float32 on the study's grid.
+
+Point and plane distances are affine in the voxel index and computed in slabs; iso-surface
+and mesh distances use an exact separable Euclidean distance transform (Felzenszwalb &
+Huttenlocher) over the voxel grid, the mesh one carrying each voxel's nearest exact surface
+point along (a feature transform) so that it is exact near the surface and accurate far away.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ParameterError
+from .fields import _rows
+from .volume import Volume
+
+
+def _world_slab(volume: Volume, z0, z1):
+    """World LPS mm coordinates (3, n, y, x) of voxel centres in slab z0:z1."""
+    m = volume.index_to_world()
+    z = np.arange(z0, z1, dtype=np.float64)[:, None, None]
+    y = np.arange(volume.shape[1], dtype=np.float64)[None, :, None]
+    x = np.arange(volume.shape[2], dtype=np.float64)[None, None, :]
+    return np.stack([m[r, 0] * z + m[r, 1] * y + m[r, 2] * x + m[r, 3] for r in range(3)])
+
+
+def _affine_slab(volume: Volume, z0, z1, row, offset, out):
+    """out = world coordinate ``row`` of the voxel centres in slab z0:z1, minus ``offset``,
+    as a sum of three broadcast 1D terms (float32, no coordinate grids)."""
+    m = volume.index_to_world()
+    z = (np.arange(z0, z1) * m[row, 0] + (m[row, 3] - offset)).astype(np.float32)[:, None, None]
+    y = (np.arange(volume.shape[1]) * m[row, 1]).astype(np.float32)[None, :, None]
+    x = (np.arange(volume.shape[2]) * m[row, 2]).astype(np.float32)[None, None, :]
+    np.add(z, y, out=out)
+    out += x
+    return out
+
+
+def distance_to_point(volume: Volume, point_mm) -> np.ndarray:
+    """Euclidean distance (mm) of every voxel centre to a world point (focal point, 3.1.5)."""
+    p = np.asarray(point_mm, float).reshape(3)
+    if not np.all(np.isfinite(p)):
+        raise ParameterError("the focal point must be three finite numbers (mm)")
+    out = np.empty(volume.shape, np.float32)
+    rows = _rows(volume.shape, copies=2)
+    for z0 in range(0, volume.shape[0], rows):
+        z1 = min(volume.shape[0], z0 + rows)
+        acc = out[z0:z1]
+        tmp = np.empty_like(acc)
+        _affine_slab(volume, z0, z1, 0, p[0], acc)
+        acc *= acc
+        for r in (1, 2):
+            _affine_slab(volume, z0, z1, r, p[r], tmp)
+            tmp *= tmp
+            acc += tmp
+        np.sqrt(acc, out=acc)
+    return out
+
+
+def distance_to_plane(volume: Volume, point_mm, normal) -> np.ndarray:
+    """Signed distance (mm) of every voxel centre to the plane through ``point_mm`` with
+    ``normal`` (positive on the side the normal points to)."""
+    n = np.asarray(normal, float)
+    if not np.all(np.isfinite(n)) or np.linalg.norm(n) == 0:
+        raise ParameterError("the plane normal must be a non-zero vector")
+    n = (n / np.linalg.norm(n)).reshape(3, 1, 1, 1)
+    p = np.asarray(point_mm, float).reshape(3, 1, 1, 1)
+    out = np.empty(volume.shape, np.float32)
+    rows = _rows(volume.shape, copies=12)
+    for z0 in range(0, volume.shape[0], rows):
+        z1 = min(volume.shape[0], z0 + rows)
+        out[z0:z1] = np.einsum("i...,i...->...", _world_slab(volume, z0, z1) - p, n)
+    return out
+
+
+_BIG = np.float32(1e30)
+LINES_PER_CHUNK_ELEMENTS = 1 << 22
+
+
+def _edt_lines(g: np.ndarray, labels: np.ndarray | None = None):
+    """Exact 1D squared distance transform (Felzenszwalb & Huttenlocher 2012) of many lines
+    at once: d[l, q] = min_p (q - p)^2 + g[l, p]. ``g`` is (L, n) with _BIG where there is
+    no feature. The lower envelope is built for all lines together, one q at a time, with
+    flat indices (one ``take`` per lookup instead of 2D fancy indexing). With ``labels``
+    (L, n), also returns labels[l, argmin p] (the feature transform)."""
+    L, n = g.shape
+    gf = g.astype(np.float64).ravel()
+    base = np.arange(L, dtype=np.int64) * n          # start of each line in v and g
+    zbase = np.arange(L, dtype=np.int64) * (n + 1)   # start of each line in z
+    v = np.zeros(L * n, np.int64)
+    z = np.empty(L * (n + 1))
+    z[zbase], z[zbase + 1] = -np.inf, np.inf
+    k = np.zeros(L, np.int64)
+    for q in range(1, n):
+        fq = gf[base + q] + q * q
+        vk = v[base + k]
+        s = (fq - (gf[base + vk] + vk * vk)) / (2.0 * (q - vk))
+        pending = np.flatnonzero(s <= z[zbase + k])
+        while pending.size:
+            k[pending] -= 1
+            vp = v[base[pending] + k[pending]]
+            s[pending] = (fq[pending] - (gf[base[pending] + vp] + vp * vp)) / (2.0 * (q - vp))
+            pending = pending[s[pending] <= z[zbase[pending] + k[pending]]]
+        k += 1
+        v[base + k] = q
+        z[zbase + k] = s
+        z[zbase + k + 1] = np.inf
+    d = np.empty((L, n), np.float32)
+    lab_in = None if labels is None else labels.ravel()
+    lab_out = None if labels is None else np.empty((L, n), labels.dtype)
+    k[:] = 0
+    for q in range(n):
+        ahead = np.flatnonzero(z[zbase + k + 1] < q)
+        while ahead.size:
+            k[ahead] += 1
+            ahead = ahead[z[zbase[ahead] + k[ahead] + 1] < q]
+        vk = v[base + k]
+        d[:, q] = (q - vk) ** 2 + gf[base + vk]
+        if lab_out is not None:
+            lab_out[:, q] = lab_in[base + vk]
+    return d if labels is None else (d, lab_out)
+
+
+def _feature_distance_x(feature: np.ndarray, s2: np.float32, nearest: np.ndarray | None = None):
+    """First (x) pass for a binary feature: squared distance to the nearest feature voxel
+    on the same x line, by running max/min of feature indices (no per-voxel loop). With
+    ``nearest`` (an int array shaped like ``feature``), writes the flat index of that
+    feature voxel into it (-1 where the line has none)."""
+    n = feature.shape[-1]
+    out = np.empty(feature.shape, np.float32)
+    idx = np.arange(n, dtype=np.int32)
+    rows = max(1, LINES_PER_CHUNK_ELEMENTS // max(1, feature.shape[1] * n))
+    for z0 in range(0, feature.shape[0], rows):
+        f = feature[z0:z0 + rows]
+        left = np.maximum.accumulate(np.where(f, idx, np.int32(-(1 << 30))), axis=-1)
+        right = np.minimum.accumulate(np.where(f, idx, np.int32(1 << 30))[..., ::-1], axis=-1)[..., ::-1]
+        gap_l, gap_r = idx - left, right - idx
+        gap = np.minimum(gap_l, gap_r).astype(np.float32)
+        found = gap < (1 << 29)
+        out[z0:z0 + rows] = np.where(found, gap * gap * s2, _BIG)
+        if nearest is not None:
+            x = np.where(gap_l <= gap_r, left, right).astype(nearest.dtype)
+            line = (np.arange(z0, z0 + f.shape[0], dtype=nearest.dtype)[:, None] * feature.shape[1]
+                    + np.arange(feature.shape[1], dtype=nearest.dtype)[None, :]) * n
+            nearest[z0:z0 + rows] = np.where(found, line[..., None] + x, -1)
+    return out
+
+
+def squared_edt(feature: np.ndarray, spacing, return_nearest: bool = False):
+    """Exact squared Euclidean distance (mm^2, float32) from every voxel centre to the
+    nearest voxel centre where ``feature`` is True, separable over the three axes (the x
+    pass is a running nearest index; y and z use the lower envelope of parabolas).
+    With ``return_nearest``, also the flat index of that nearest feature voxel (the
+    feature transform; int32, or int64 beyond 2^31 voxels).
+    Memory: the float32 output (and the index array) plus one chunk of lines at a time."""
+    nearest = None
+    if return_nearest:
+        nearest = np.empty(feature.shape, np.int32 if feature.size < (1 << 31) else np.int64)
+    d = _feature_distance_x(feature, np.float32(float(spacing[2]) ** 2), nearest)
+    for axis in (1, 0):
+        s2 = np.float32(float(spacing[axis]) ** 2)
+        n = d.shape[axis]
+        moved = np.moveaxis(d, axis, -1)        # a view; chunks of it are copied and written back
+        moved_n = None if nearest is None else np.moveaxis(nearest, axis, -1)
+        other = moved.shape[:-1]
+        rows_per = max(1, LINES_PER_CHUNK_ELEMENTS // max(1, n * int(np.prod(other[1:]))))
+        for a0 in range(0, other[0], rows_per):
+            block = moved[a0:a0 + rows_per]
+            lines = np.ascontiguousarray(block).reshape(-1, n) / s2
+            if nearest is None:
+                out = _edt_lines(lines)
+            else:
+                nblock = moved_n[a0:a0 + rows_per]
+                out, lab = _edt_lines(lines, np.ascontiguousarray(nblock).reshape(-1, n))
+                nblock[...] = lab.reshape(nblock.shape)
+            block[...] = (np.minimum(out, _BIG) * s2).reshape(block.shape)
+    return (d, nearest) if return_nearest else d
+
+
+def distance_to_isosurface(volume: Volume, iso: float) -> np.ndarray:
+    """Signed distance (mm, float32) to the iso-surface ``value == iso``: positive outside
+    (below iso), negative inside. Exact Euclidean distance to the nearest voxel centre of
+    the other side, less half the spacing along that direction's axis, so the surface is
+    placed between voxel centres: within half a voxel of the true distance."""
+    data = volume.data if not volume.is_time_series else volume.data[0]
+    inside = data >= iso
+    if inside.all() or not inside.any():
+        raise ParameterError(f"iso value {iso} does not cross the data "
+                             f"(range {volume.value_range()}); choose a value inside it")
+    sp = np.asarray(volume.spacing, float)
+    half = 0.5 * float(np.min(sp))
+    out = squared_edt(inside, sp)                     # outside voxels: to the nearest inside
+    np.sqrt(out, out=out)
+    out -= np.float32(half)
+    in_d = squared_edt(~inside, sp)                   # inside voxels: to the nearest outside
+    np.sqrt(in_d, out=in_d)
+    in_d -= np.float32(half)
+    np.negative(in_d, out=in_d)
+    np.copyto(out, in_d, where=inside)
+    return out
+
+
+MESH_BAND_VOXELS = 1.5
+TRIANGLE_CHUNK_PAIRS = 1 << 21
+
+
+def _mesh_arrays(vertices, faces):
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces)
+    if v.ndim != 2 or v.shape[1] != 3 or len(v) < 3:
+        raise ParameterError(f"mesh vertices must be an (n, 3) array of points in mm, got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ParameterError("mesh vertices contain NaN or infinite coordinates")
+    if f.ndim != 2 or f.shape[1] != 3 or len(f) == 0 or f.dtype.kind not in "iu":
+        raise ParameterError(f"mesh faces must be an (m, 3) integer array of triangles, got shape {f.shape}")
+    if f.min() < 0 or f.max() >= len(v):
+        raise ParameterError(f"mesh faces index vertices 0..{f.max()}, but there are only {len(v)}")
+    return v, f.astype(np.int64)
+
+
+def _band_closest_points(volume: Volume, tris: np.ndarray, band_mm: float):
+    """For every voxel within ``band_mm`` of the triangles (world mm, (m, 3, 3)): its flat
+    index and its exact closest point on the surface, found from each triangle's bounding
+    box in index space (the triangles are small, see distance_to_mesh)."""
+    from trimesh.triangles import closest_point
+    w2i = np.linalg.inv(volume.index_to_world())
+    shape = np.array(volume.shape)
+    pad = band_mm / np.asarray(volume.spacing, float)              # band in voxels per axis
+    tri_idx = tris @ w2i[:3, :3].T + w2i[:3, 3]                    # (m, 3, 3) index coordinates
+    lo = np.clip(np.ceil(tri_idx.min(axis=1) - pad), 0, shape - 1).astype(np.int64)
+    hi = np.clip(np.floor(tri_idx.max(axis=1) + pad), -1, shape - 1).astype(np.int64)
+    size = np.maximum(hi - lo + 1, 0)
+    count = size.prod(axis=1)
+    m2w = volume.index_to_world()
+    found_idx, found_d2, found_cp = [], [], []
+    order = np.flatnonzero(count)
+    start = 0
+    while start < len(order):
+        # as many triangles as fit in one chunk of (triangle, voxel) pairs
+        csum = np.cumsum(count[order[start:]])
+        stop = start + max(1, int(np.searchsorted(csum, TRIANGLE_CHUNK_PAIRS)))
+        ids = order[start:stop]
+        start = stop
+        n = count[ids]
+        tri_of = np.repeat(ids, n)
+        local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)   # rank inside its box
+        sy, sx = size[tri_of, 1], size[tri_of, 2]
+        iz = lo[tri_of, 0] + local // (sy * sx)
+        iy = lo[tri_of, 1] + (local // sx) % sy
+        ix = lo[tri_of, 2] + local % sx
+        pts = np.stack([iz, iy, ix, np.ones_like(iz)], axis=1).astype(np.float64) @ m2w[:3].T
+        cp = closest_point(tris[tri_of], pts)
+        d2 = ((pts - cp) ** 2).sum(axis=1)
+        keep = d2 <= band_mm * band_mm
+        found_idx.append(((iz * shape[1] + iy) * shape[2] + ix)[keep])
+        found_d2.append(d2[keep])
+        found_cp.append(cp[keep])
+    if not found_idx:
+        return np.zeros(0, np.int64), np.zeros((0, 3))
+    idx, d2, cp = np.concatenate(found_idx), np.concatenate(found_d2), np.concatenate(found_cp)
+    order = np.lexsort((d2, idx))                  # per voxel, the nearest triangle first
+    idx, cp = idx[order], cp[order]
+    first = np.ones(len(idx), bool)
+    first[1:] = idx[1:] != idx[:-1]
+    return idx[first], cp[first]
+
+
+def _inside_by_parity(volume: Volume, tris: np.ndarray) -> np.ndarray:
+    """Voxel centres inside a closed mesh: along every x line of the grid, the number of
+    surface crossings before a voxel is odd. Each triangle is projected onto the (z, y)
+    index plane; the lines through its projection get the crossing's x. Line positions
+    are offset by a tiny irrational amount so no line passes exactly through an edge or a
+    vertex (which would count one crossing twice)."""
+    w2i = np.linalg.inv(volume.index_to_world())
+    t = tris @ w2i[:3, :3].T + w2i[:3, 3]
+    nz, ny, nx = volume.shape
+    eps_z, eps_y = 1e-6 * np.sqrt(2.0), 1e-6 * np.sqrt(3.0)
+    a, b, c = t[:, 0], t[:, 1], t[:, 2]
+    # 2D edge functions in (z, y); area2 = 0 means the triangle is parallel to x: no crossing
+    area2 = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    ok = np.abs(area2) > 1e-12
+    t, a, b, c, area2 = t[ok], a[ok], b[ok], c[ok], area2[ok]
+    lo = np.clip(np.ceil(t[:, :, :2].min(axis=1) - (eps_z, eps_y)), 0, (nz - 1, ny - 1)).astype(np.int64)
+    hi = np.clip(np.floor(t[:, :, :2].max(axis=1) - (eps_z, eps_y)), -1, (nz - 1, ny - 1)).astype(np.int64)
+    size = np.maximum(hi - lo + 1, 0)
+    count = size.prod(axis=1)
+    toggles = np.zeros(volume.shape, np.uint8)
+    flat = toggles.reshape(-1)
+    order = np.flatnonzero(count)
+    start = 0
+    while start < len(order):
+        csum = np.cumsum(count[order[start:]])
+        stop = start + max(1, int(np.searchsorted(csum, TRIANGLE_CHUNK_PAIRS)))
+        ids = order[start:stop]
+        start = stop
+        n = count[ids]
+        tri = np.repeat(ids, n)
+        local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+        qz = lo[tri, 0] + local // size[tri, 1]
+        qy = lo[tri, 1] + local % size[tri, 1]
+        pz, py = qz + eps_z, qy + eps_y
+        # barycentric weights of the line's (z, y) in the projected triangle
+        w_b = ((pz - a[tri, 0]) * (c[tri, 1] - a[tri, 1]) - (py - a[tri, 1]) * (c[tri, 0] - a[tri, 0])) / area2[tri]
+        w_c = ((b[tri, 0] - a[tri, 0]) * (py - a[tri, 1]) - (b[tri, 1] - a[tri, 1]) * (pz - a[tri, 0])) / area2[tri]
+        hit = (w_b >= 0) & (w_c >= 0) & (w_b + w_c <= 1)
+        x = (1 - w_b - w_c) * a[tri, 2] + w_b * b[tri, 2] + w_c * c[tri, 2]
+        hit &= x < nx - 1                     # crossings beyond the last voxel change nothing
+        first_after = np.clip(np.floor(x[hit]).astype(np.int64) + 1, 0, nx - 1)
+        np.add.at(flat, (qz[hit] * ny + qy[hit]) * nx + first_after, 1)
+    np.bitwise_and(toggles, 1, out=toggles)
+    np.bitwise_xor.accumulate(toggles, axis=2, out=toggles)
+    return toggles.view(bool)
+
+
+def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = True) -> np.ndarray:
+    """Distance (mm, float32) from every voxel centre to a triangle mesh given in world mm
+    (the study's LPS frame): negative inside when ``signed`` (the mesh must then be
+    closed), unsigned when False, and signed exactly when the mesh is closed for None.
+    Only the part of the surface within the grid (and a voxel and a half around it) is
+    seen: where the mesh leaves the grid, distances near the grid's border measure to the
+    surface inside it.
+
+    Near the surface (within MESH_BAND_VOXELS voxels) the distance is exact: each voxel's
+    closest point over the triangles whose boxes reach it. Farther away, a feature
+    transform (squared_edt with return_nearest) finds the nearest of those band voxels,
+    and the distance is to that voxel's closest surface point: exact for convex shapes,
+    and in general off by far less than a voxel. Large triangles are first split (trimesh)
+    to edges of about two voxels so their bounding boxes stay small."""
+    import trimesh
+    v, f = _mesh_arrays(vertices_mm, faces)
+    mesh = trimesh.Trimesh(v, f, process=False)
+    if signed is None:
+        signed = mesh.is_watertight
+    if signed and not mesh.is_watertight:
+        raise ParameterError("the mesh is not closed (it has holes or open edges), so it has no "
+                             "inside: close it, or ask for the unsigned distance (signed=False)")
+    sp = np.asarray(volume.spacing, float)
+    v2, f2 = trimesh.remesh.subdivide_to_size(v, f, max_edge=2.0 * float(sp.min()), max_iter=12)
+    tris = v2[f2]
+    band = MESH_BAND_VOXELS * float(sp.max())
+    band_idx, band_cp = _band_closest_points(volume, tris, band)
+    if band_idx.size == 0:
+        raise ParameterError("the mesh does not come within a voxel of the study's grid: "
+                             "check that it is placed in the study's space")
+    feature = np.zeros(volume.shape, bool)
+    feature.reshape(-1)[band_idx] = True
+    out, nearest = squared_edt(feature, sp, return_nearest=True)
+    del feature
+    rows = _rows(volume.shape, copies=24)
+    nz, ny, nx = volume.shape
+    for z0 in range(0, nz, rows):
+        z1 = min(nz, z0 + rows)
+        world = _world_slab(volume, z0, z1)
+        best = None
+        # the nearest band voxel's surface point, and those of the six neighbours' nearest
+        # band voxels: the neighbours catch most cases where the grid's nearest band voxel
+        # is not the one whose surface point is nearest
+        for dz, dy, dx in ((0, 0, 0), (-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), (0, 0, -1), (0, 0, 1)):
+            iz = np.clip(np.arange(z0, z1) + dz, 0, nz - 1)[:, None, None]
+            iy = np.clip(np.arange(ny) + dy, 0, ny - 1)[None, :, None]
+            ix = np.clip(np.arange(nx) + dx, 0, nx - 1)[None, None, :]
+            cp = band_cp[np.searchsorted(band_idx, nearest[iz, iy, ix])]      # (n, y, x, 3)
+            diff = world - np.moveaxis(cp, -1, 0)
+            d = np.sqrt(np.einsum("i...,i...->...", diff, diff))
+            best = d if best is None else np.minimum(best, d, out=best)
+        out[z0:z1] = best
+    del nearest
+    if signed:
+        np.negative(out, out=out, where=_inside_by_parity(volume, tris))
+    return out
