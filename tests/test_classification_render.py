@@ -360,3 +360,34 @@ def test_lens_driven_by_an_empty_reveals_the_inside(scene, bl, tmp_path, engine)
     bpy.data.objects.remove(empty)
     with pytest.raises(VoluminaError, match="'Lens' that drives a distance cut or lens"):
         render_study(bpy.context, str(tmp_path / "gone.png"), engine, 48, 4, "preview")
+
+
+def test_distance_to_a_mesh_object_in_the_scene(scene, bl):
+    """The compute-fields operator measures to a mesh object as placed in the scene (its
+    modifiers and transform applied), in the study's millimetres."""
+    from mathutils import Vector
+    from volumina.operators.classify import mesh_in_study_space
+    from volumina.operators.study_object import create_study_object
+    bpy = bl
+    obj = create_study_object(bpy.context, Volume(data=np.zeros((40, 40, 40), np.float32) + 1.0,
+                                                  spacing=(1.0, 1.0, 1.0)), "ct-bone")
+    bpy.context.view_layer.update()
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=3, radius=0.5)
+    ball = bpy.context.active_object
+    ball.scale = (0.02, 0.02, 0.02)                                 # radius 10 mm
+    ball.location = obj.matrix_world @ Vector((20.0, 21.0, 19.0))
+    bpy.context.view_layer.update()
+    verts, faces = mesh_in_study_space(bpy.context, obj, ball)
+    centre = verts.mean(axis=0)
+    assert np.allclose(centre, (20.0, 21.0, 19.0), atol=1e-3)
+    assert np.linalg.norm(verts - centre, axis=1).max() == pytest.approx(10.0, rel=1e-4)
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.volumina.compute_fields(fields={"distance"}, distance_kind="mesh",
+                                           mesh_object=ball.name) == {"FINISHED"}
+    lo, hi = json.loads(obj["volumina_fields"])["distance"]
+    assert lo == pytest.approx(-10.0, abs=0.3)                      # the centre, 10 mm inside
+    corners = np.array([(a, b, c) for a in (0, 39) for b in (0, 39) for c in (0, 39)], float)
+    corner = np.linalg.norm(corners - [20.0, 21.0, 19.0], axis=1).max() - 10.0   # farthest voxel
+    assert hi == pytest.approx(corner, abs=0.3)
+    with pytest.raises(RuntimeError, match="needs a mesh object"):
+        bpy.ops.volumina.compute_fields(fields={"distance"}, distance_kind="mesh", mesh_object="nothing")
