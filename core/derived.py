@@ -10,6 +10,9 @@ from .errors import ParameterError
 from .transfer import PRESETS
 from .transfer_tree import FIELDS
 
+# Vector fields: attached as vector grids for shaders (not transfer-function inputs).
+VECTOR_FIELDS = ("normal",)
+
 
 @dataclass
 class FieldOptions:
@@ -25,15 +28,17 @@ class FieldOptions:
 
 
 def compute_fields(volume, names, options: FieldOptions | None = None, progress=None) -> dict:
-    """{name: float32 (z, y, x)} for each requested field name (labels excluded: they come
-    with the study)."""
+    """{name: float32 (z, y, x), or (3, z, y, x) for a vector field} for each requested
+    field name (labels excluded: they come with the study)."""
     o = options or FieldOptions()
     out = {}
     names = [n for n in dict.fromkeys(names) if n != "scalar" and not n.startswith("label:")]
     for i, name in enumerate(names):
-        if name not in FIELDS:
-            raise ParameterError(f"unknown field '{name}'; choose from {', '.join(FIELDS)}")
-        if name == "gradient_magnitude":
+        if name not in FIELDS + VECTOR_FIELDS:
+            raise ParameterError(f"unknown field '{name}'; choose from {', '.join(FIELDS + VECTOR_FIELDS)}")
+        if name == "normal":
+            out[name] = F.world_normals(volume, method=o.gradient_method)
+        elif name == "gradient_magnitude":
             out[name] = F.gradient_magnitude(volume, method=o.gradient_method)
         elif name == "curvature":
             out[name] = F.curvature(volume, method=o.gradient_method)

@@ -154,6 +154,20 @@ def normalized_gradient(vol, spacing=None, method: str = "central") -> np.ndarra
     return n
 
 
+def world_normals(volume: Volume, method: str = "central") -> np.ndarray:
+    """Unit gradient vectors (3, ...) in the study's world frame (LPS mm, the frame of its
+    grids and of the Blender object's local space), components (x, y, z): the direction of
+    increasing value, for shading and outlines. A gradient is a covector, so it maps with
+    the inverse transpose of the direction matrix (exact for sheared, gantry-tilted grids
+    too) and is normalised again. Zero where the field is flat."""
+    n = normalized_gradient(volume, method=method)
+    m = np.linalg.inv(np.asarray(volume.direction, float)).T.astype(np.float32)
+    out = np.einsum("ij,j...->i...", m, n)
+    length = np.sqrt(np.einsum("i...,i...->...", out, out))
+    np.divide(out, length, out=out, where=length > 0)
+    return out
+
+
 def _neighbour_angles(vol, spacing, method):
     """Per slab: the dot products of unit gradients at x +- e_i (one voxel) for the three
     axes and where all six are defined. Yields (z0, z1, dots (3, n, y, x), valid).

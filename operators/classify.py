@@ -17,7 +17,8 @@ from ..shaders.tree_material import (MODELS, build_preclassified_material, build
                                      tree_with_current_values)
 from .study_object import active_study, cache_dir, progress_reporter
 
-FIELD_ITEMS = [(f, f.replace("_", " ").capitalize(), f"Derived field '{f}'") for f in FIELDS if f != "scalar"]
+FIELD_ITEMS = [(f, f.replace("_", " ").capitalize(), f"Derived field '{f}'") for f in FIELDS if f != "scalar"] + [
+    ("normal", "Normal", "Unit gradient vectors as a vector grid 'normal' (object space), for shading and outlines")]
 
 
 def study_volume(obj) -> Volume:

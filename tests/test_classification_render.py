@@ -391,3 +391,17 @@ def test_distance_to_a_mesh_object_in_the_scene(scene, bl):
     assert hi == pytest.approx(corner, abs=0.3)
     with pytest.raises(RuntimeError, match="needs a mesh object"):
         bpy.ops.volumina.compute_fields(fields={"distance"}, distance_kind="mesh", mesh_object="nothing")
+
+
+def test_normal_vectors_attach_as_a_vector_grid(scene, bl):
+    from volumina.core.vdb import read_grids
+    bpy = bl
+    assert bpy.ops.volumina.load_sample(sample="phantom", phantom_size=24) == {"FINISHED"}
+    obj = bpy.context.view_layer.objects.active
+    assert bpy.ops.volumina.compute_fields(fields={"normal", "gradient_magnitude"}) == {"FINISHED"}
+    grids = read_grids(bpy.path.abspath(obj.data.filepath))["grids"]
+    n = grids["normal"]["array"]
+    assert n.shape[0] == 3
+    length = np.linalg.norm(n, axis=0)
+    assert np.allclose(length[length > 0], 1.0, atol=1e-5) and (length > 0).mean() > 0.5
+    assert {g.name for g in obj.data.grids} >= {"normal", "gradient_magnitude", "value"}

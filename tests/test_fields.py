@@ -144,3 +144,20 @@ def test_visibility_table_for_integer_data_matches_direct_evaluation():
     a = fields.visibility(Volume(data=data), op, (0.2, -1.0, 0.4))
     b = fields.visibility(Volume(data=data.astype(np.float32)), op, (0.2, -1.0, 0.4))
     assert np.allclose(a, b, atol=1e-6)
+
+
+def test_world_normals_point_up_the_gradient_in_world_axes():
+    """A ramp along world x on a grid whose array axes are permuted and sheared."""
+    from volumina.core.derived import compute_fields
+    direction = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.2, 0.0]])   # columns: z, y, x axes
+    direction /= np.linalg.norm(direction, axis=0)
+    vol = Volume(data=np.zeros((12, 13, 14), np.float32), spacing=(2.0, 1.0, 1.5), direction=direction)
+    m = vol.index_to_world()
+    idx = np.indices(vol.shape).reshape(3, -1)
+    world = (m[:3, :3] @ idx + m[:3, 3:]).reshape(3, *vol.shape)
+    vol.data[...] = 3.0 * world[0] - 1.0 * world[2]           # grad = (3, 0, -1) in world
+    n = compute_fields(vol, ["normal"])["normal"]
+    expect = np.array([3.0, 0.0, -1.0]) / np.sqrt(10.0)
+    inner = n[:, 2:-2, 2:-2, 2:-2].reshape(3, -1)
+    assert np.allclose(inner, expect[:, None], atol=1e-5)
+    assert np.allclose(np.linalg.norm(inner, axis=0), 1.0, atol=1e-6)
