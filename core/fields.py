@@ -1,8 +1,8 @@
 """Derived voxel fields for classification (thesis 3.1.3-3.1.5).
 
 Every function takes a Volume (or a (z, y, x) array with its spacing) and returns float32
-arrays on the same grid, computed in slabs along z with the halo each stencil needs, so the
-temporary memory is a few slabs beyond the output. Gradients are returned as (3, z, y, x)
+arrays on the same grid, computed in slabs along z (or small z-y blocks) with the halo each
+stencil needs, so the temporary memory is a few slabs beyond the output. Gradients are returned as (3, z, y, x)
 with components in array order (d/dz, d/dy, d/dx); 'mm' units divide by the spacing,
 'voxel' units do not. Borders repeat the edge voxel (so a border derivative is half a
 one-sided difference).
@@ -34,18 +34,28 @@ def _rows(shape, copies: int = 8, min_rows: int = MIN_ROWS) -> int:
     return max(min_rows, SLAB_BYTES // (4 * copies * shape[1] * shape[2]))
 
 
-def _halo_rows(shape) -> int:
-    """Slab height for stencils that recompute a halo per slab: about 3 % of the volume's
-    height (between 4 and 16 rows), so the ~17 slab-sized temporaries stay near half a copy
-    of the volume while the halo's share of the work stays small on big volumes."""
-    return int(min(16, max(4, round(0.03 * shape[0]))))
+BLOCK_ELEMENTS = 1 << 18   # ~1 MB float32 per temporary: stencil blocks stay in cache
 
 
-def _padded(arr, z0, z1, halo):
-    """float32 slab arr[z0 - halo : z1 + halo] with every axis padded by ``halo`` (edge)."""
-    idx = np.clip(np.arange(z0 - halo, z1 + halo), 0, arr.shape[0] - 1)
-    slab = arr[idx].astype(np.float32)
-    return np.pad(slab, ((0, 0), (halo, halo), (halo, halo)), mode="edge")
+def _halo_blocks(shape):
+    """(z0, z1, y0, y1) blocks for stencils that recompute a halo per block: square in
+    (z, y) and the full x rows, about BLOCK_ELEMENTS voxels, so the ~17 block-sized
+    temporaries of the 27-neighbour and curvature stencils stay in the CPU caches (slabs
+    of whole planes fall out of them on 512^2 slices and run 4x slower) while the halo's
+    share of the work stays moderate (measured fastest at 2^18 voxels: 1 MB temporaries)."""
+    side = max(8, int(np.sqrt(BLOCK_ELEMENTS / max(1, shape[2]))))
+    for z0 in range(0, shape[0], side):
+        for y0 in range(0, shape[1], side):
+            yield z0, min(shape[0], z0 + side), y0, min(shape[1], y0 + side)
+
+
+def _padded(arr, z0, z1, y0, y1, halo):
+    """float32 block arr[z0 - halo : z1 + halo, y0 - halo : y1 + halo] with x padded by
+    ``halo``, repeating the edge voxel wherever the block reaches past the volume."""
+    iz = np.clip(np.arange(z0 - halo, z1 + halo), 0, arr.shape[0] - 1)
+    iy = np.clip(np.arange(y0 - halo, y1 + halo), 0, arr.shape[1] - 1)
+    block = arr[iz[:, None], iy[None, :]].astype(np.float32)
+    return np.pad(block, ((0, 0), (0, 0), (halo, halo)), mode="edge")
 
 
 def _shift(a, axis, lo, hi):
@@ -84,14 +94,15 @@ def gradient(vol, spacing=None, method: str = "central", units: str = "mm") -> n
         raise ParameterError("gradient units must be 'mm' or 'voxel'")
     scale = (1.0 / sp if units == "mm" else np.ones(3)).astype(np.float32)
     out = np.empty((3, *arr.shape), np.float32)
-    # 27 neighbours recompute a halo per slab: taller slabs keep that overhead small
-    rows = _rows(arr.shape) if method == "central" else _halo_rows(arr.shape)
-    for z0 in range(0, arr.shape[0], rows):
-        z1 = min(arr.shape[0], z0 + rows)
-        if method == "central":
-            _central_into(out[:, z0:z1], arr, z0, z1, scale)
-        else:
-            out[:, z0:z1] = _gradient_padded(_padded(arr, z0, z1, 1), method) * scale[:, None, None, None]
+    if method == "central":
+        rows = _rows(arr.shape)
+        for z0 in range(0, arr.shape[0], rows):
+            _central_into(out[:, z0:z0 + rows], arr, z0, min(arr.shape[0], z0 + rows), scale)
+        return out
+    for z0, z1, y0, y1 in _halo_blocks(arr.shape):   # 27 neighbours: blocks with a halo
+        g = _gradient_padded(_padded(arr, z0, z1, y0, y1, 1), method)
+        g *= scale[:, None, None, None]
+        out[:, z0:z1, y0:y1] = g
     return out
 
 
@@ -170,21 +181,19 @@ def world_normals(volume: Volume, method: str = "central") -> np.ndarray:
 
 def _neighbour_angles(vol, spacing, method):
     """Per slab: the dot products of unit gradients at x +- e_i (one voxel) for the three
-    axes and where all six are defined. Yields (z0, z1, dots (3, n, y, x), valid).
-    The data slab is padded by two voxels (edge) so its gradient has the one-voxel ring
-    the neighbours need; memory is a few slab-sized copies."""
+    axes and where all six are defined, block by block (see _halo_blocks). Yields
+    ((z slice, y slice), dots (3, nz, ny, x), valid). Each data block is padded by two
+    voxels (edge) so its gradient has the one-voxel ring the neighbours need."""
     arr, sp = _as_array(vol, spacing)
     if method not in _METHODS:
         raise ParameterError(f"unknown gradient method '{method}'; choose {' or '.join(_METHODS)}")
     eps = _direction_eps(arr, sp)
     scale = (1.0 / sp).astype(np.float32)[:, None, None, None]
-    rows = _halo_rows(arr.shape)   # the two-voxel halo costs 4 rows a slab
-    for z0 in range(0, arr.shape[0], rows):
-        z1 = min(arr.shape[0], z0 + rows)
-        g = _gradient_padded(_padded(arr, z0, z1, 2), method)     # one-voxel ring left
+    for z0, z1, y0, y1 in _halo_blocks(arr.shape):
+        g = _gradient_padded(_padded(arr, z0, z1, y0, y1, 2), method)     # one-voxel ring left
         g *= scale
         n, ok = _normalize(g, eps)
-        dots = np.empty((3, z1 - z0, arr.shape[1], arr.shape[2]), np.float32)
+        dots = np.empty((3, z1 - z0, y1 - y0, arr.shape[2]), np.float32)
         valid = np.ones(dots.shape[1:], bool)
         core = (slice(1, -1),) * 3
         for axis in range(3):
@@ -195,7 +204,7 @@ def _neighbour_angles(vol, spacing, method):
             valid &= ok[lo_]
             valid &= ok[hi_]
         np.clip(dots, -1.0, 1.0, out=dots)
-        yield z0, z1, dots, valid
+        yield (slice(z0, z1), slice(y0, y1)), dots, valid
 
 
 def flatness(vol, spacing=None, method: str = "central") -> np.ndarray:
@@ -204,8 +213,8 @@ def flatness(vol, spacing=None, method: str = "central") -> np.ndarray:
     they bend (0 where the field has no gradient), so it measures flatness, not curvature."""
     arr, _ = _as_array(vol, spacing)
     out = np.zeros(arr.shape, np.float32)
-    for z0, z1, dots, valid in _neighbour_angles(vol, spacing, method):
-        out[z0:z1] = np.sqrt(np.einsum("i...,i...->...", dots, dots)) * valid
+    for block, dots, valid in _neighbour_angles(vol, spacing, method):
+        out[block] = np.sqrt(np.einsum("i...,i...->...", dots, dots)) * valid
     return out
 
 
@@ -220,12 +229,13 @@ def curvature(vol, spacing=None, method: str = "central", units: str = "mm") -> 
     d = (sp if units == "mm" else np.ones(3)).astype(np.float32)
     weight = (1.0 / (8.0 * d * d)).astype(np.float32)   # (theta / 2d)^2 / 2
     out = np.zeros(arr.shape, np.float32)
-    for z0, z1, dots, valid in _neighbour_angles(vol, spacing, method):
+    for block, dots, valid in _neighbour_angles(vol, spacing, method):
         theta = np.arccos(dots, out=dots)
         theta *= theta
         k2 = np.einsum("i,i...->...", weight, theta)
         np.sqrt(k2, out=k2)
-        out[z0:z1] = k2 * valid
+        k2 *= valid
+        out[block] = k2
     return out
 
 
