@@ -74,7 +74,7 @@ def distance_to_plane(volume: Volume, point_mm, normal) -> np.ndarray:
 
 
 _BIG = np.float32(1e30)
-LINES_PER_CHUNK_ELEMENTS = 1 << 22
+LINES_PER_CHUNK_ELEMENTS = 1 << 24
 
 
 def _edt_lines(g: np.ndarray, labels: np.ndarray | None = None):

@@ -208,3 +208,74 @@ def preclassify(tree: dict, fields: dict, unit_distance_mm: float = 1.0):
     color, alpha = evaluate(tree, fields)
     return (np.ascontiguousarray(np.moveaxis(color, -1, 0), dtype=np.float32),
             extinction(alpha, unit_distance_mm))
+
+
+# Editing at the root, as the panel's component list does: the root is an operator whose
+# inputs are the list; a lone component becomes the first input of a new root.
+def root_inputs(tree: dict) -> list:
+    """The list the panel shows: the root operator's inputs, or the tree itself."""
+    return list(tree["inputs"]) if tree.get("type") in OPERATORS else [tree]
+
+
+def add_input(tree: dict | None, node: dict, op: str = "sum", weight: float = 1.0) -> dict:
+    """A new tree with ``node`` appended to the root's inputs (joined with ``op`` when the
+    root is not already that operator). ``weight`` is the new input's sum weight."""
+    if op not in OPERATORS:
+        raise ParameterError(f"unknown operator '{op}'; choose {', '.join(OPERATORS)}")
+    validate(node)
+    if tree is None:
+        return node
+    tree = json.loads(json.dumps(tree))
+    if tree.get("type") != op:
+        tree = {"type": op, "inputs": [tree], **({"weights": [1.0]} if op == "sum" else {})}
+    tree["inputs"].append(node)
+    if op == "sum":
+        tree["weights"] = [*tree.get("weights", [1.0] * (len(tree["inputs"]) - 1)), float(weight)]
+    validate(tree)
+    return tree
+
+
+def remove_input(tree: dict, index: int) -> dict:
+    """A new tree without the root's input ``index``; one input left replaces the root."""
+    items = root_inputs(tree)
+    if len(items) < 2:
+        raise ParameterError("the transfer function has a single component; it cannot be removed "
+                             "(choose a 1D preset instead)")
+    if not 0 <= index < len(items):
+        raise ParameterError(f"there is no component {index} (the function has {len(items)})")
+    tree = json.loads(json.dumps(tree))
+    del tree["inputs"][index]
+    if "weights" in tree:
+        del tree["weights"][index]
+    if len(tree["inputs"]) == 1:
+        return tree["inputs"][0]
+    return tree
+
+
+def move_input(tree: dict, index: int, offset: int) -> dict:
+    """A new tree with the root's input ``index`` moved by ``offset`` places (clamped);
+    its weight moves with it."""
+    items = root_inputs(tree)
+    if not 0 <= index < len(items):
+        raise ParameterError(f"there is no component {index} (the function has {len(items)})")
+    target = min(max(index + offset, 0), len(items) - 1)
+    if target == index or len(items) < 2:
+        return tree
+    tree = json.loads(json.dumps(tree))
+    for key in ("inputs", "weights"):
+        if key in tree:
+            tree[key].insert(target, tree[key].pop(index))
+    return tree
+
+
+def describe(node: dict) -> str:
+    """One line for a node, as the panel lists it."""
+    kind = node["type"]
+    if kind == "component":
+        live = f" (live: {node['live']['empty']})" if "live" in node else ""
+        return f"{node['field'].replace('_', ' ')}{live}"
+    if kind == "field":
+        return f"{node['field'].replace('_', ' ')} as opacity"
+    if kind == "threshold":
+        return f"threshold on {node['field'].replace('_', ' ')} at {node['threshold']:.4g}"
+    return f"{kind} of {len(node['inputs'])}"

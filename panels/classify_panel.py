@@ -6,6 +6,7 @@ import json
 
 import bpy
 
+from ..core import transfer_tree as tt
 from ..operators.study_object import active_study
 from .study_panel import VoluminaSidebar
 
@@ -35,7 +36,21 @@ class VOLUMINA_PT_classification(VoluminaSidebar, bpy.types.Panel):
         mat = obj.data.materials[0] if obj.data.materials else None
         if mat is None or "volumina_tunables" not in mat:
             box.label(text="pre-classified (baked)" if "volumina_tree" in obj else "1D preset (see Study)")
+            box.operator("volumina.add_component", icon="ADD")
             return
+        tree = json.loads(obj["volumina_tree"])
+        items = tt.root_inputs(tree)
+        col = box.column(align=True)
+        col.label(text=tt.describe(tree) if len(items) > 1 else "one component")
+        for i, node in enumerate(items):
+            row = col.row(align=True)
+            row.label(text=f"{i + 1}. {tt.describe(node)}")
+            up = row.operator("volumina.move_component", text="", icon="TRIA_UP")
+            up.index, up.offset = i, -1
+            down = row.operator("volumina.move_component", text="", icon="TRIA_DOWN")
+            down.index, down.offset = i, 1
+            row.operator("volumina.remove_component", text="", icon="X").index = i
+        box.operator("volumina.add_component", icon="ADD")
         nodes = mat.node_tree.nodes
         for name in mat["volumina_tunables"]:
             if name in nodes:

@@ -405,3 +405,60 @@ def test_normal_vectors_attach_as_a_vector_grid(scene, bl):
     length = np.linalg.norm(n, axis=0)
     assert np.allclose(length[length > 0], 1.0, atol=1e-5) and (length > 0).mean() > 0.5
     assert {g.name for g in obj.data.grids} >= {"normal", "gradient_magnitude", "value"}
+
+
+def test_panel_component_list_adds_reorders_and_removes(scene, bl):
+    """The panel's list edits the root of the tree; fields are computed when a component
+    needs one; weights set on the sockets survive the edits; bad edits change nothing."""
+    bpy = bl
+    from volumina.panels.classify_panel import VOLUMINA_PT_classification
+    assert bpy.ops.volumina.load_sample(sample="phantom", phantom_size=24) == {"FINISHED"}
+    obj = bpy.context.view_layer.objects.active
+    assert "volumina_tree" not in obj
+    assert bpy.ops.volumina.add_component(field="gradient_magnitude", join="sum", weight=0.5) == {"FINISHED"}
+    tree = json.loads(obj["volumina_tree"])
+    assert [n["field"] for n in tt.root_inputs(tree)] == ["scalar", "gradient_magnitude"]
+    assert tree["weights"] == [1.0, 0.5] and "gradient_magnitude" in json.loads(obj["volumina_fields"])
+    obj.data.materials[0].node_tree.nodes["Weight 1"].inputs[1].default_value = 0.75   # the panel's slider
+    assert bpy.ops.volumina.add_component(field="scalar", join="sum", use_preset=False, opacity=0.3) == {"FINISHED"}
+    tree = json.loads(obj["volumina_tree"])
+    assert tree["weights"] == [1.0, 0.75, 1.0]
+    assert bpy.ops.volumina.move_component(index=2, offset=-2) == {"FINISHED"}
+    tree = json.loads(obj["volumina_tree"])
+    assert [n["field"] for n in tt.root_inputs(tree)] == ["scalar", "scalar", "gradient_magnitude"]
+    assert tree["weights"] == [1.0, 1.0, 0.75]
+    assert bpy.ops.volumina.remove_component(index=2) == {"FINISHED"}
+    assert len(tt.root_inputs(json.loads(obj["volumina_tree"]))) == 2
+    before = obj["volumina_tree"]
+    with pytest.raises(RuntimeError, match="no component 5"):
+        bpy.ops.volumina.remove_component(index=5)
+    assert obj["volumina_tree"] == before
+    # the panel lists both components, each with its up / down / remove buttons
+    layout = _Layout()
+    VOLUMINA_PT_classification.draw(type("Panel", (), {"layout": layout})(), bpy.context)
+    assert "1. scalar" in layout.labels and "2. scalar" in layout.labels
+    removes = [props for op, props in layout.ops if op == "volumina.remove_component"]
+    assert [p.index for p in removes] == [0, 1]
+
+
+class _Layout:
+    """Records what a panel's draw() puts in its layout (panels cannot be drawn headless)."""
+    def __init__(self, root=None):
+        self.root = root or self
+        if root is None:
+            self.labels, self.ops = [], []
+
+    def box(self, **kw):
+        return _Layout(self.root)
+    row = column = box
+
+    def label(self, text="", **kw):
+        self.root.labels.append(text)
+
+    def operator(self, idname, **kw):
+        props = type("Props", (), {})()
+        self.root.ops.append((idname, props))
+        return props
+
+    def prop(self, *args, **kw):
+        pass

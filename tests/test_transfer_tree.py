@@ -122,3 +122,27 @@ def test_lens_scales_the_context_inside_and_reveals_the_focus():
             tt.lens(context, focus, **bad)
     with pytest.raises(ParameterError, match="'live' is for distance"):
         tt.validate({**tt.thresholded("scalar", 1.0, context, context), "live": {"empty": "Lens"}})
+
+
+def test_root_list_editing_add_remove_move(fields):
+    a = tt.component("scalar", ramp_tf((1, 0, 0)))
+    b = tt.component("gradient_magnitude", ramp_tf((0, 1, 0)))
+    c = tt.component("curvature", ramp_tf((0, 0, 1)))
+    tree = tt.add_input(tt.add_input(a, b, "sum", 0.5), c, "sum", 0.25)
+    assert tt.root_inputs(tree) == [a, b, c] and tree["weights"] == [1.0, 0.5, 0.25]
+    moved = tt.move_input(tree, 2, -1)
+    assert tt.root_inputs(moved) == [a, c, b] and moved["weights"] == [1.0, 0.25, 0.5]
+    # the evaluation does not depend on the order of a sum
+    assert np.allclose(tt.evaluate(moved, fields)[1], tt.evaluate(tree, fields)[1])
+    assert tt.move_input(tree, 0, -5) == tree
+    fewer = tt.remove_input(tree, 1)
+    assert tt.root_inputs(fewer) == [a, c] and fewer["weights"] == [1.0, 0.25]
+    assert tt.remove_input(fewer, 0) == c                       # one left: it becomes the root
+    with pytest.raises(ParameterError, match="single component"):
+        tt.remove_input(c, 0)
+    with pytest.raises(ParameterError, match="no component 7"):
+        tt.remove_input(tree, 7)
+    maxed = tt.add_input(tree, a, "max")                        # a different operator wraps
+    assert maxed["type"] == "max" and maxed["inputs"][0] == tree
+    assert tt.describe(tree) == "sum of 3" and tt.describe(b) == "gradient magnitude"
+    assert tree["weights"] == [1.0, 0.5, 0.25] and tt.root_inputs(tree) == [a, b, c]   # never edited in place
