@@ -74,7 +74,7 @@ def distance_to_plane(volume: Volume, point_mm, normal) -> np.ndarray:
 
 
 _BIG = np.float32(1e30)
-LINES_PER_CHUNK_ELEMENTS = 1 << 24
+LINES_PER_CHUNK_ELEMENTS = 1 << 21
 
 
 def _edt_lines(g: np.ndarray, labels: np.ndarray | None = None):
@@ -201,7 +201,7 @@ def distance_to_isosurface(volume: Volume, iso: float) -> np.ndarray:
 
 
 MESH_BAND_VOXELS = 1.5
-TRIANGLE_CHUNK_PAIRS = 1 << 21
+TRIANGLE_CHUNK_PAIRS = 1 << 18   # (triangle, voxel) pairs at a time: ~50 MB of temporaries
 
 
 def _mesh_arrays(vertices, faces):
@@ -346,11 +346,20 @@ def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = T
     feature.reshape(-1)[band_idx] = True
     out, nearest = squared_edt(feature, sp, return_nearest=True)
     del feature
+    # nearest band voxel -> its rank in band_idx (one int32 map, freed before the last pass)
+    rank = np.full(int(np.prod(volume.shape)), -1, np.int32)
+    rank[band_idx] = np.arange(band_idx.size, dtype=np.int32)
+    flat = nearest.reshape(-1)
+    step = 1 << 22
+    for i in range(0, flat.size, step):
+        flat[i:i + step] = rank[flat[i:i + step]]
+    del rank
+    band_cp = band_cp.astype(np.float32)
     rows = _rows(volume.shape, copies=24)
     nz, ny, nx = volume.shape
     for z0 in range(0, nz, rows):
         z1 = min(nz, z0 + rows)
-        world = _world_slab(volume, z0, z1)
+        world = _world_slab(volume, z0, z1).astype(np.float32)
         best = None
         # the nearest band voxel's surface point, and those of the six neighbours' nearest
         # band voxels: the neighbours catch most cases where the grid's nearest band voxel
@@ -359,7 +368,7 @@ def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = T
             iz = np.clip(np.arange(z0, z1) + dz, 0, nz - 1)[:, None, None]
             iy = np.clip(np.arange(ny) + dy, 0, ny - 1)[None, :, None]
             ix = np.clip(np.arange(nx) + dx, 0, nx - 1)[None, None, :]
-            cp = band_cp[np.searchsorted(band_idx, nearest[iz, iy, ix])]      # (n, y, x, 3)
+            cp = band_cp[nearest[iz, iy, ix]]                                 # (n, y, x, 3)
             diff = world - np.moveaxis(cp, -1, 0)
             d = np.sqrt(np.einsum("i...,i...->...", diff, diff))
             best = d if best is None else np.minimum(best, d, out=best)
