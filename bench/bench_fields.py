@@ -87,19 +87,16 @@ def main() -> int:
     if not args.no_write_md:
         body = f"""Baseline, timed in the same run: `numpy.gradient` of the study as float64 (the
 conversion is done before timing). Every other row is one call of `core/fields.py` on the
-study as read (int16), float32 out, processed in slabs along z. Peak memory is the growth of
-the peak resident set during the call in float32 copies of the volume; a gradient's own
-output is 3 copies. Median of {args.repeat} runs; {os.cpu_count()} cores; run {time.strftime('%Y-%m-%d')}.
+study as read (int16), float32 out, processed in slabs (or blocks) along z. Peak memory is the growth
+of the peak resident set during the call in float32 copies of the volume; a gradient's own
+output is 3 copies. Median of {args.repeat} run(s); {os.cpu_count()} cores; run {time.strftime('%Y-%m-%d')}.
 
 {table}
 
-Reading it: the float64 baseline's time varies by up to 2x between runs on this machine
-(it allocates three float64 outputs), so compare ratios within one table. The target was
-at least 3x faster than the baseline and under 4 float32 copies. Central gradients,
-gradient magnitude, distance to a point and visibility meet it; the 27-neighbour gradient
-and curvature (several passes per voxel in NumPy) and the exact iso-surface distance
-(per-line lower envelopes, vectorised across lines but looping over positions in Python)
-do not: the open items.
+Reading it: the float64 baseline is itself unsteady on this machine (it allocates and first
+touches three float64 outputs; between runs it has varied 2-3x), so compare ratios within
+one table and read the seconds too. Targets: at least 3x faster than the baseline and
+under 4 float32 copies. (A rerun replaces this section: write down what the new table says.)
 """
         replace_section(os.path.join(ROOT, "BENCHMARKS.md"),
                         "Derived fields (`bench/bench_fields.py`)", body)
