@@ -6,12 +6,20 @@ around the study (see :func:`fit_eevee_range`); spread over the camera's whole c
 they show as stripes. Values were
 chosen on the CT head (0.25 m across): 'preview' is for interactive work, 'final' gives a
 clean image (Cycles' denoiser removes the remaining volume noise).
+
+Cycles renders with ray marching ('volume_biased'), not its default null scattering: the
+null-scattering integrator skips space where its density octree, baked from the shader
+before the render, says the volume is empty, and for Volumina's shaders (densities looked
+up from LUT images through generic grids, live Empty distances) that bake misses density
+the render then has (measured with bpy 5.2.3: label grids, a lens and constant-opacity
+functions rendered empty or nearly so, and depended on what was rendered before in the
+session). Ray marching samples the shader itself along each ray and agrees with EEVEE.
 """
 from __future__ import annotations
 
 PRESETS = {
     "preview": {
-        "cycles": {"samples": 16, "volume_step_rate": 2.0, "volume_bounces": 0,
+        "cycles": {"samples": 16, "volume_biased": True, "volume_step_rate": 2.0, "volume_bounces": 0,
                    "volume_max_steps": 512, "use_denoising": True},
         "eevee": {"taa_render_samples": 16, "volumetric_tile_size": "2",
                   "volumetric_samples": 128, "volumetric_sample_distribution": 0.0,
@@ -19,7 +27,7 @@ PRESETS = {
                   "volumetric_ray_depth": 1},
     },
     "final": {
-        "cycles": {"samples": 64, "volume_step_rate": 1.0, "volume_bounces": 1,
+        "cycles": {"samples": 64, "volume_biased": True, "volume_step_rate": 1.0, "volume_bounces": 1,
                    "volume_max_steps": 1024, "use_denoising": True},
         "eevee": {"taa_render_samples": 64, "volumetric_tile_size": "2",
                   "volumetric_samples": 256, "volumetric_sample_distribution": 0.0,

@@ -2,11 +2,9 @@
 inside the lens (a sphere around the Empty 'Lens') the shell fades and the core shows;
 moving the Empty away restores the shell, with no recompute; deleting it is an error.
 
-Used by tests/test_classification_render.py in-process (``measure``) and as a script in a
-fresh Python (``python tests/lens_render.py ENGINE FOLDER`` prints one 'LENS {json}' line)."""
+Used by tests/test_classification_render.py."""
 import json
 import os
-import sys
 
 import numpy as np
 
@@ -60,15 +58,3 @@ def measure(bpy, engine: str, folder: str) -> dict:
     return {"red_in": red_in, "alpha_in": alpha_in, "red_out": red_out, "alpha_out": alpha_out,
             "baked": baked, "deleted_error": deleted_error}
 
-
-if __name__ == "__main__":
-    here = os.path.dirname(os.path.abspath(__file__))
-    sys.path.insert(0, os.path.join(os.path.dirname(here), "tools"))
-    import bootstrap
-    bootstrap.load_package()
-    import bpy
-    import volumina
-    volumina.register()
-    for obj in list(bpy.data.objects):
-        bpy.data.objects.remove(obj)
-    print("LENS " + json.dumps(measure(bpy, sys.argv[1], sys.argv[2])), flush=True)

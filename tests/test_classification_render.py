@@ -278,11 +278,11 @@ def test_panel_controls_switch_between_tree_and_preset(scene, bl):
     assert "Transfer function" in mat.node_tree.nodes and "volumina_tree" not in obj
 
 
-def test_segmentation_labels_get_their_own_transfer_function(scene, bl, tmp_path):
+@pytest.mark.parametrize("engine", ["CYCLES", "BLENDER_EEVEE"])
+def test_segmentation_labels_get_their_own_transfer_function(scene, bl, tmp_path, engine):
     """3.1.8: a label volume is a grid; a component on it classifies just that structure.
-    Rendered in EEVEE: Cycles (bpy 5.2.3) shows almost nothing of a label grid through the
-    same material (0.1 % of the pixels against EEVEE's 9 %), an open problem noted on the
-    classification issue; the label's grid itself is checked directly below."""
+    (Cycles needs ray marching for this, see shaders/render_presets.py: with its default
+    null scattering it showed 0.1 % of the pixels against EEVEE's 9 %.)"""
     bpy = bl
     from volumina.core.errors import VoluminaError
     from volumina.core.io import write_npz
@@ -304,7 +304,7 @@ def test_segmentation_labels_get_their_own_transfer_function(scene, bl, tmp_path
     apply_tree(bpy.context, obj, tree)
     bpy.context.scene.render.film_transparent = True
     out = tmp_path / "seg.png"
-    render_study(bpy.context, str(out), "BLENDER_EEVEE", 48, 4, "preview")
+    render_study(bpy.context, str(out), engine, 48, 4, "preview")
     img = bpy.data.images.load(str(out))
     px = np.array(img.pixels[:]).reshape(48, 48, 4)
     bpy.data.images.remove(img)
@@ -315,25 +315,11 @@ def test_segmentation_labels_get_their_own_transfer_function(scene, bl, tmp_path
         apply_tree(bpy.context, obj, tt.component("label:liver", TransferFunction1D([(0, 0)], [(0, (1, 1, 1))])))
 
 
-def test_lens_driven_by_an_empty_reveals_the_inside_eevee(scene, bl, tmp_path):
-    """Fig. 3.16 in EEVEE (tests/lens_render.py: what is rendered and measured)."""
+@pytest.mark.parametrize("engine", ["CYCLES", "BLENDER_EEVEE"])
+def test_lens_driven_by_an_empty_reveals_the_inside(scene, bl, tmp_path, engine):
+    """Fig. 3.16 (tests/lens_render.py: what is rendered and measured)."""
     import lens_render
-    check_lens(lens_render.measure(bl, "BLENDER_EEVEE", str(tmp_path)))
-
-
-def test_lens_driven_by_an_empty_reveals_the_inside_cycles(tmp_path):
-    """The same in Cycles, in a fresh process: in this bpy module, a Cycles render of the
-    lens right after an orthographic render of another study in the same session shows no
-    core (measured: redness 0.009 instead of 0.3), an open problem noted on the
-    classification issue; in a fresh session it renders as it should."""
-    import subprocess
-    import sys
-    run = subprocess.run([sys.executable, os.path.join(os.path.dirname(__file__), "lens_render.py"),
-                          "CYCLES", str(tmp_path)], capture_output=True, text=True, timeout=600,
-                         env={**os.environ, "VOLUMINA_CACHE": str(tmp_path / "cache")})
-    lines = [ln for ln in run.stdout.splitlines() if ln.startswith("LENS ")]
-    assert run.returncode == 0 and lines, run.stderr[-2000:]
-    check_lens(json.loads(lines[-1][5:]))
+    check_lens(lens_render.measure(bl, engine, str(tmp_path)))
 
 
 def check_lens(m):
