@@ -218,6 +218,28 @@ def _mesh_arrays(vertices, faces):
     return v, f.astype(np.int64)
 
 
+def _box_voxels(lo: np.ndarray, size: np.ndarray):
+    """For triangles with integer index boxes (corner ``lo``, extent ``size``, (m, k)):
+    chunks of about TRIANGLE_CHUNK_PAIRS (triangle, voxel) pairs, as (triangle of each
+    pair, [index arrays of the voxel, one per axis])."""
+    count = size.prod(axis=1)
+    order = np.flatnonzero(count)
+    start = 0
+    while start < len(order):
+        csum = np.cumsum(count[order[start:]])
+        stop = start + max(1, int(np.searchsorted(csum, TRIANGLE_CHUNK_PAIRS)))
+        ids = order[start:stop]
+        start = stop
+        n = count[ids]
+        tri = np.repeat(ids, n)
+        rank = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)   # rank inside its box
+        coords = []
+        for axis in range(size.shape[1] - 1, -1, -1):                    # last axis fastest
+            coords.append(lo[tri, axis] + rank % size[tri, axis])
+            rank = rank // size[tri, axis]
+        yield tri, coords[::-1]
+
+
 def _band_closest_points(volume: Volume, tris: np.ndarray, band_mm: float):
     """For every voxel within ``band_mm`` of the triangles (world mm, (m, 3, 3)): its flat
     index and its exact closest point on the surface, found from each triangle's bounding
@@ -230,24 +252,9 @@ def _band_closest_points(volume: Volume, tris: np.ndarray, band_mm: float):
     lo = np.clip(np.ceil(tri_idx.min(axis=1) - pad), 0, shape - 1).astype(np.int64)
     hi = np.clip(np.floor(tri_idx.max(axis=1) + pad), -1, shape - 1).astype(np.int64)
     size = np.maximum(hi - lo + 1, 0)
-    count = size.prod(axis=1)
     m2w = volume.index_to_world()
     found_idx, found_d2, found_cp = [], [], []
-    order = np.flatnonzero(count)
-    start = 0
-    while start < len(order):
-        # as many triangles as fit in one chunk of (triangle, voxel) pairs
-        csum = np.cumsum(count[order[start:]])
-        stop = start + max(1, int(np.searchsorted(csum, TRIANGLE_CHUNK_PAIRS)))
-        ids = order[start:stop]
-        start = stop
-        n = count[ids]
-        tri_of = np.repeat(ids, n)
-        local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)   # rank inside its box
-        sy, sx = size[tri_of, 1], size[tri_of, 2]
-        iz = lo[tri_of, 0] + local // (sy * sx)
-        iy = lo[tri_of, 1] + (local // sx) % sy
-        ix = lo[tri_of, 2] + local % sx
+    for tri_of, (iz, iy, ix) in _box_voxels(lo, size):
         pts = np.stack([iz, iy, ix, np.ones_like(iz)], axis=1).astype(np.float64) @ m2w[:3].T
         cp = closest_point(tris[tri_of], pts)
         d2 = ((pts - cp) ** 2).sum(axis=1)
@@ -283,21 +290,9 @@ def _inside_by_parity(volume: Volume, tris: np.ndarray) -> np.ndarray:
     lo = np.clip(np.ceil(t[:, :, :2].min(axis=1) - (eps_z, eps_y)), 0, (nz - 1, ny - 1)).astype(np.int64)
     hi = np.clip(np.floor(t[:, :, :2].max(axis=1) - (eps_z, eps_y)), -1, (nz - 1, ny - 1)).astype(np.int64)
     size = np.maximum(hi - lo + 1, 0)
-    count = size.prod(axis=1)
     toggles = np.zeros(volume.shape, np.uint8)
     flat = toggles.reshape(-1)
-    order = np.flatnonzero(count)
-    start = 0
-    while start < len(order):
-        csum = np.cumsum(count[order[start:]])
-        stop = start + max(1, int(np.searchsorted(csum, TRIANGLE_CHUNK_PAIRS)))
-        ids = order[start:stop]
-        start = stop
-        n = count[ids]
-        tri = np.repeat(ids, n)
-        local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
-        qz = lo[tri, 0] + local // size[tri, 1]
-        qy = lo[tri, 1] + local % size[tri, 1]
+    for tri, (qz, qy) in _box_voxels(lo, size):
         pz, py = qz + eps_z, qy + eps_y
         # barycentric weights of the line's (z, y) in the projected triangle
         w_b = ((pz - a[tri, 0]) * (c[tri, 1] - a[tri, 1]) - (py - a[tri, 1]) * (c[tri, 0] - a[tri, 0])) / area2[tri]
