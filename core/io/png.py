@@ -1,0 +1,82 @@
+"""Writing images from Volumina's own renderers as 8-bit RGBA PNG files.
+
+None of the project's dependencies writes PNG without Blender (trimesh would pull in
+Pillow), and the format needs only zlib and CRCs from the standard library, so this is
+written here; it only writes. Linear radiance is encoded with the sRGB transfer function
+(colour-science), as Blender's 'Standard' view transform does for Cycles/EEVEE output.
+"""
+from __future__ import annotations
+
+import os
+import struct
+import tempfile
+import warnings
+import zlib
+
+import numpy as np
+
+from ..errors import ParameterError
+
+
+def to_srgb8(image: np.ndarray, linear: bool = True) -> np.ndarray:
+    """(h, w, 3|4) float in [0, 1] -> uint8, RGB sRGB-encoded when ``linear``, alpha kept."""
+    with warnings.catch_warnings():   # colour-science warns that matplotlib is absent
+        warnings.simplefilter("ignore")
+        import colour
+    img = np.clip(np.nan_to_num(np.asarray(image, np.float64)), 0.0, 1.0)
+    if img.ndim != 3 or img.shape[2] not in (3, 4):
+        raise ParameterError(f"an image must be (height, width, 3 or 4), got {img.shape}")
+    if linear:
+        img = img.copy()
+        img[..., :3] = colour.cctf_encoding(img[..., :3], function="sRGB")
+    return np.rint(img * 255).astype(np.uint8)
+
+
+def write_png(path: str, image: np.ndarray, linear: bool = True) -> str:
+    """Write ``image`` (h, w, 3|4; float in [0, 1], row 0 at the top) atomically."""
+    px = to_srgb8(image, linear) if image.dtype != np.uint8 else image
+    h, w, c = px.shape
+    raw = b"".join(b"\x00" + px[row].tobytes() for row in range(h))
+
+    def chunk(tag, data):
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+
+    color_type = 6 if c == 4 else 2
+    data = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, color_type, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".png.tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+    return path
+
+
+def read_png(path: str) -> np.ndarray:
+    """Read back a PNG written by :func:`write_png` (8-bit RGB/RGBA, no interlace), uint8."""
+    with open(path, "rb") as f:
+        data = f.read()
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        raise ParameterError(f"{path} is not a PNG file")
+    pos, idat, w = 8, b"", None
+    while pos < len(data):
+        n, = struct.unpack(">I", data[pos:pos + 4])
+        tag, body = data[pos + 4:pos + 8], data[pos + 8:pos + 8 + n]
+        if tag == b"IHDR":
+            w, h, depth, ctype = struct.unpack(">IIBB", body[:10])
+            if depth != 8 or ctype not in (2, 6):
+                raise ParameterError(f"{path}: only 8-bit RGB/RGBA PNG is read here")
+            c = 4 if ctype == 6 else 3
+        elif tag == b"IDAT":
+            idat += body
+        pos += 12 + n
+    rows = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 1 + w * c)
+    if np.any(rows[:, 0]):
+        raise ParameterError(f"{path}: filtered PNG rows are not read here")
+    return rows[:, 1:].reshape(h, w, c)
