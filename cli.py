@@ -18,7 +18,8 @@ from .core.io.samples import SAMPLE_NAMES
 from .core.transfer import PRESETS as TF_PRESETS
 from .shaders.render_presets import PRESETS as QUALITY_PRESETS
 
-ENGINES = {"cycles": "CYCLES", "eevee": "BLENDER_EEVEE"}
+ENGINES = {"cycles": "CYCLES", "eevee": "BLENDER_EEVEE", "volumina-gpu": "VOLUMINA_GPU",
+           "volumina-ref": "VOLUMINA_REF"}
 DEMO_PRESETS = ("ct-bone", "ct-skin-bone")
 
 
@@ -51,6 +52,14 @@ def _add_study_args(p):
 
 def _add_render_args(p, size, samples):
     p.add_argument("--size", type=int, default=size, help=f"image width and height (default {size})")
+    p.add_argument("--outline", type=float, metavar="T", help="outlines of thickness T mm (Eq. 3.12; "
+                   "Volumina engines)")
+    p.add_argument("--outline-mode", choices=("smooth", "sharp"), default="smooth")
+    p.add_argument("--post", action="append", metavar="FILTER", help="post-processing, in order: "
+                   "highpass:m=0.5, blur, sharpen or emboss (every engine; Cycles/EEVEE through the "
+                   "compositor, one filter)")
+    p.add_argument("--step", type=float, default=1.0, help="ray-casting step in voxels (Volumina engines)")
+    p.add_argument("--unshaded", action="store_true", help="no gradient lighting (Volumina engines)")
     p.add_argument("--samples", type=int, default=samples,
                    help="render samples (default: the quality preset's)")
     p.add_argument("--quality", choices=tuple(QUALITY_PRESETS), default="preview")
@@ -75,7 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="focal point / point on the plane, world mm (LPS)")
     r.add_argument("--normal", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 1.0))
     r.add_argument("--iso", type=float, default=300.0, help="iso value for --distance isosurface")
-    r.add_argument("--engine", choices=tuple(ENGINES), default="cycles")
+    r.add_argument("--engine", choices=tuple(ENGINES), default="cycles",
+                   help="cycles, eevee, volumina-gpu (GLSL ray caster) or volumina-ref (NumPy)")
     _add_render_args(r, 512, 0)
     r.add_argument("--out", default="volumina.png", help="output PNG")
     d = sub.add_parser("demo", help="render the sample CT head with two presets in Cycles and EEVEE")
@@ -152,8 +162,32 @@ def _clear_scene():
         bpy.data.objects.remove(obj)
 
 
+def _apply_render_settings(args):
+    import bpy
+    from .core.enhance import parse_post
+    from .operators.volumina_render import set_post
+    s = bpy.context.scene.volumina_render
+    posts = args.post or []
+    for spec in posts:
+        parse_post(spec)       # every spec checked before anything renders
+    if len(posts) > 1:
+        raise VoluminaError("--post takes one filter per render here; chain them on the image afterwards")
+    set_post(s, posts[0] if posts else None)
+    s.use_outline = args.outline is not None
+    if args.outline is not None:
+        if not args.outline > 0:
+            raise VoluminaError("--outline T needs a positive thickness in mm")
+        s.outline_thickness = args.outline
+        s.outline_mode = args.outline_mode.upper()
+    if not args.step > 0:
+        raise VoluminaError("--step must be a positive number of voxels")
+    s.step_voxels = args.step
+    s.shaded = not args.unshaded
+
+
 def _render(engine, out, args):
     import bpy
+    _apply_render_settings(args)
     t = time.time()
     _call(bpy.ops.volumina.render_study, filepath=os.path.abspath(out), engine=ENGINES[engine],
           size=args.size, samples=args.samples, quality=args.quality)

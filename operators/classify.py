@@ -21,29 +21,36 @@ FIELD_ITEMS = [(f, f.replace("_", " ").capitalize(), f"Derived field '{f}'") for
     ("normal", "Normal", "Unit gradient vectors as a vector grid 'normal' (object space), for shading and outlines")]
 
 
-def study_volume(obj) -> Volume:
-    """The study's values and geometry, read back from its 'value' grid."""
+def _dense(grid, shape, dtype=np.float32) -> np.ndarray:
+    """A grid read by core.vdb.read_grids as a full (z, y, x) array of the study's shape."""
+    full = np.full(shape, grid["background"], dtype)
+    z0, y0, x0 = grid["origin_index"]
+    a = grid["array"]
+    full[z0:z0 + a.shape[0], y0:y0 + a.shape[1], x0:x0 + a.shape[2]] = a
+    return full
+
+
+def _study_grids(obj) -> dict:
     data = obj.data
     if data.is_sequence:
-        raise VoluminaError("derived fields work on single-frame studies; this one is a time series")
+        raise VoluminaError("derived fields and Volumina's own renderers work on single-frame "
+                            "studies; this one is a time series")
     grids = vdb.read_grids(bpy.path.abspath(data.filepath))["grids"]
     if "value" not in grids:
         raise VoluminaError("this volume has no 'value' grid; import it with Volumina")
+    return grids
+
+
+def study_volume(obj, grids: dict | None = None) -> Volume:
+    """The study's values and geometry, read back from its 'value' grid."""
+    grids = grids or _study_grids(obj)
     g = grids["value"]
     nx, ny, nz = obj.volumina.dims
-    full = np.full((nz, ny, nx), g["background"], np.float32)
-    z0, y0, x0 = g["origin_index"]
-    a = g["array"]
-    full[z0:z0 + a.shape[0], y0:y0 + a.shape[1], x0:x0 + a.shape[2]] = a
+    full = _dense(g, (nz, ny, nx))
     labels = {}
     for name, grid in json.loads(obj.get("volumina_labels", "{}")).items():
         if grid in grids:
-            lg = grids[grid]
-            mask = np.zeros((nz, ny, nx), np.uint8)
-            lz, ly, lx = lg["origin_index"]
-            la = lg["array"]
-            mask[lz:lz + la.shape[0], ly:ly + la.shape[1], lx:lx + la.shape[2]] = la > 0.5
-            labels[name] = mask
+            labels[name] = (_dense(grids[grid], (nz, ny, nx)) > 0.5).astype(np.uint8)
     to_world = g["index_to_world"]
     origin = to_world((0.0, 0.0, 0.0))
     axes = np.array([to_world(e) for e in np.eye(3)]) - origin   # rows: z, y, x steps
@@ -51,6 +58,20 @@ def study_volume(obj) -> Volume:
     return Volume(data=full, spacing=tuple(spacing), origin=origin,
                   direction=(axes / spacing[:, None]).T, modality=obj.volumina.modality,
                   unit=obj.volumina.unit, name=obj.name, labels=labels)
+
+
+def study_fields(obj, names, grids: dict | None = None) -> dict:
+    """{name: (z, y, x) array} of attached derived fields (their grids hold the values)."""
+    grids = grids or _study_grids(obj)
+    nx, ny, nz = obj.volumina.dims
+    out = {}
+    for name in names:
+        if name == "scalar" or name.startswith("label:"):
+            continue
+        if name not in grids:
+            raise VoluminaError(f"the field '{name}' is not attached to this study; compute it first")
+        out[name] = _dense(grids[name], (nz, ny, nx))
+    return out
 
 
 def _repoint(obj, path: str) -> None:

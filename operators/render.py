@@ -12,8 +12,7 @@ from ..properties import QUALITY_ITEMS
 from ..shaders.render_presets import apply_quality, fit_eevee_range
 from .study_object import active_study
 
-ENGINE_ITEMS = [("CYCLES", "Cycles", "Path-traced volumes"),
-                ("BLENDER_EEVEE", "EEVEE", "Rasterised froxel volumes")]
+from ..properties import RENDERER_ITEMS as ENGINE_ITEMS
 VIEW_DIRECTION = Vector((0.55, -1.0, 0.3)).normalized()  # from the study toward the camera
 
 
@@ -79,6 +78,13 @@ def render_study(context, filepath: str, engine: str = "CYCLES", size: int = 512
         raise VoluminaError(f"image size {size} is out of range (8 to 8192 pixels)")
     folder = os.path.dirname(os.path.abspath(filepath))
     os.makedirs(folder, exist_ok=True)
+    if engine in ("VOLUMINA_GPU", "VOLUMINA_REF"):
+        from .volumina_render import render_volumina
+        if frame or scene.camera is None:
+            context.view_layer.update()
+            frame_study(scene, obj)
+        context.view_layer.update()   # the camera's world matrix follows its new placement
+        return render_volumina(context, obj, engine, os.path.abspath(filepath), int(size))
     scene.render.engine = engine
     apply_quality(scene, quality, samples or None)
     if frame or scene.camera is None:
@@ -90,7 +96,11 @@ def render_study(context, filepath: str, engine: str = "CYCLES", size: int = 512
     scene.render.resolution_percentage = 100
     scene.render.image_settings.file_format = "PNG"
     scene.render.filepath = os.path.abspath(filepath)
-    bpy.ops.render.render(write_still=True)
+    from ..shaders.compositor import post_compositor
+    from .volumina_render import post_spec
+    settings = scene.volumina_render
+    with post_compositor(scene, post_spec(settings) if settings.post != "NONE" else None):
+        bpy.ops.render.render(write_still=True)
     return os.path.abspath(filepath)
 
 
