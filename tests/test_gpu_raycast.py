@@ -139,3 +139,20 @@ def test_without_the_gpu_module_the_error_says_what_to_use(gpu_rc, monkeypatch):
     monkeypatch.setitem(sys.modules, "gpu", None)   # import gpu -> ImportError
     with pytest.raises(gpu_rc.GPUUnavailable, match="volumina-ref"):
         gpu_rc.gpu_module()
+
+
+@pytest.mark.parametrize("mode", ["axis", "view"])
+def test_slice_stacks_converge_to_the_ray_caster(gpu_rc, head, mode):
+    """Fig. 2.8: few slices show as slices; many approach the ray-cast image."""
+    from volumina.shaders.gpu_slices import GPUSliceRenderer
+    tf = preset("ct-bone")
+    cam = Camera.look_at((250, -500, 200), (0, 0, 0), up=(0, 0, 1), scale_mm=300.0)
+    ref = R.render(head, cam, 64, 64, tf=tf, early_termination=None).image
+    slicer = GPUSliceRenderer(head, tf)
+    errors = [np.abs(slicer.render(cam, 64, 64, slices=n, mode=mode) - ref).mean() for n in (4, 16, 64, 256)]
+    assert all(b < a for a, b in zip(errors, errors[1:])), errors
+    assert errors[0] > 5 * errors[-1] and errors[-1] < 0.012, errors
+    with pytest.raises(ParameterError, match="slice count"):
+        slicer.render(cam, 64, 64, slices=0, mode=mode)
+    with pytest.raises(ParameterError, match="slicing"):
+        slicer.render(cam, 64, 64, slices=8, mode="diagonal")

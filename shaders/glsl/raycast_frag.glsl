@@ -16,14 +16,31 @@ vec4 lut_lookup(sampler2D lut, float v, vec2 domain, float row)
 
 //@CLASSIFY@
 
-bool block_visible(vec3 p)
+ivec3 block_of(vec3 p)
 {
-  if (use_blocks == 0) {
-    return true;
+  return ivec3(clamp(p, vec3(0.0), vol_shape - 1.0)) / BLOCK;
+}
+
+bool block_visible(ivec3 b)
+{
+  return texelFetch(blocks, b + ivec3(0, 0, block_layer), 0).r > 0.5;
+}
+
+/* Ray parameter where the ray leaves block b (voxel indices [BLOCK b, BLOCK (b + 1)) of
+ * the clamped sample position). */
+float block_exit(ivec3 b, vec3 o, vec3 d)
+{
+  vec3 lo = vec3(b * BLOCK), hi = lo + float(BLOCK);
+  vec3 t = vec3(1e30);
+  for (int a = 0; a < 3; a++) {
+    if (d[a] > 0.0) {
+      t[a] = (hi[a] - o[a]) / d[a];
+    }
+    else if (d[a] < 0.0) {
+      t[a] = (lo[a] - o[a]) / d[a];
+    }
   }
-  ivec3 b = ivec3(clamp(p, vec3(0.0), vol_shape - 1.0)) / BLOCK;
-  b.z += block_layer;
-  return texelFetch(blocks, b, 0).r > 0.5;
+  return min(min(t.x, t.y), t.z);
 }
 
 vec3 light_and_outline(vec3 rgb, vec4 gk, vec3 view)
@@ -91,8 +108,16 @@ void main()
         break;
       }
       vec3 p = o + (start + 0.5 * seg) * d;
-      if (!block_visible(p)) {
-        continue;
+      if (use_blocks != 0) {
+        ivec3 b = block_of(p);
+        if (!block_visible(b)) {
+          /* Jump to the last sample still inside this block: the samples taken are the
+           * same as without skipping (one block test per skipped run, not per step). */
+          float t_exit = block_exit(b, o, d);
+          int last = int(ceil((t_exit - t_in) / step_mm - 0.5)) - 2;
+          i = max(i, min(last, n - 1));
+          continue;
+        }
       }
       vec4 s = classify(p);
       if (s.a <= 0.0) {
