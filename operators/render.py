@@ -99,9 +99,41 @@ def render_study(context, filepath: str, engine: str = "CYCLES", size: int = 512
     from ..shaders.compositor import post_compositor
     from .volumina_render import post_spec
     settings = scene.volumina_render
-    with post_compositor(scene, post_spec(settings) if settings.post != "NONE" else None):
+    with post_compositor(scene, post_spec(settings) if settings.post != "NONE" else None), \
+            outlined(context, obj, settings):
         bpy.ops.render.render(write_still=True)
     return os.path.abspath(filepath)
+
+
+class outlined:
+    """Context manager: the study's material draws outlines (shaders/outline_nodes.py) for
+    one render when the scene asks for them, and is put back afterwards. The 'normal' and
+    'curvature' fields they read are computed (and kept, cached) when missing."""
+
+    def __init__(self, context, obj, settings):
+        self.context, self.obj, self.settings = context, obj, settings
+        self.mat = None
+
+    def __enter__(self):
+        if not self.settings.use_outline:
+            return self
+        from .classify import attached_fields, attach_fields
+        need = [f for f in ("normal", "curvature") if f not in attached_fields(self.obj)
+                and f not in self.obj.get("volumina_vectors", "")]
+        if need:
+            attach_fields(self.context, self.obj, need)
+        from ..shaders.outline_nodes import apply_outline
+        self.mat = self.obj.data.materials[0]
+        s = self.settings
+        apply_outline(self.mat, self.context.scene.camera, s.outline_thickness, s.outline_mode == "SHARP",
+                      tuple(s.outline_color))
+        return self
+
+    def __exit__(self, *exc):
+        if self.mat is not None:
+            from ..shaders.outline_nodes import remove_outline
+            remove_outline(self.mat)
+        return False
 
 
 class VOLUMINA_OT_render_study(bpy.types.Operator):

@@ -191,3 +191,59 @@ def test_cli_volumina_engines_outline_and_post(tmp_path):
                   "--out", str(tmp_path / "y.png"))
     assert bad.returncode == 2 and "--step" in bad.stderr
     assert not (tmp_path / "x.png").exists() and not (tmp_path / "y.png").exists()
+
+
+def sphere_study(bpy, radius=22.0, n=64):
+    from volumina.operators.study_object import create_study_object
+    g = np.arange(n) - (n - 1) / 2
+    z, y, x = np.meshgrid(g, g, g, indexing="ij", sparse=True)
+    r = np.sqrt(z * z + y * y + x * x)
+    vol = Volume((2000.0 / (1 + np.exp((r - radius) / 1.5)) - 1000).astype(np.float32),
+                 origin=-(n - 1) / 2 * np.ones(3))
+    obj = create_study_object(bpy.context, vol, "ct-bone")
+    bpy.context.view_layer.objects.active = obj
+    return obj
+
+
+# Ring widths (mm, centre row, 0.5 mm pixels) measured with bpy 5.2.3, sharp magenta
+# outlines on a sphere of radius 22 mm seen from above (orthographic):
+#   T = 2: GPU 3.0, Cycles 3.0, EEVEE 2.5;  T = 4: 5.0 / 5.0 / 5.0;  T = 8: 9.0 / 9.5 / 9.0
+# (about T + 1: the sphere's edge is a soft 1.5 mm sigmoid). Perspective (0.22 rad):
+#   T = 2: 2.5 / 2.0 / 1.0;  T = 4: 4.5 / 4.0 / 3.0;  T = 8: 8.5 / 7.5 / 7.0.
+def test_outline_nodes_in_cycles_and_eevee_match_the_ray_caster(scene, bl, tmp_path):
+    sc = bl.context.scene
+    obj = sphere_study(bl)
+    cam = bl.data.objects.new("Top", bl.data.cameras.new("Top"))
+    sc.collection.objects.link(cam)
+    cam.data.type, cam.data.ortho_scale, cam.data.clip_start = "ORTHO", 0.064, 0.01
+    cam.location = (0.0, 0.0, 0.3)
+    s = sc.volumina_render
+    saved = [(sc, "camera", sc.camera), (sc.eevee, "use_volume_custom_range", sc.eevee.use_volume_custom_range),
+             (sc.eevee, "volumetric_start", sc.eevee.volumetric_start),
+             (sc.eevee, "volumetric_end", sc.eevee.volumetric_end)]
+    sc.camera = cam
+    sc.eevee.use_volume_custom_range, sc.eevee.volumetric_start, sc.eevee.volumetric_end = True, 0.25, 0.35
+    s.use_outline, s.outline_mode, s.outline_color = True, "SHARP", (1.0, 0.0, 1.0)
+    from volumina.operators.render import render_study
+    widths = {}
+    try:
+        for t in (2.0, 6.0):
+            s.outline_thickness = t
+            for eng in ("VOLUMINA_GPU", "CYCLES", "BLENDER_EEVEE"):
+                px = png_pixels(bl, render_study(bl.context, str(tmp_path / f"{eng}{t}.png"), eng, 128,
+                                                 samples=8, frame=False))
+                row = px[64, :64]
+                magenta = (row[:, 0] > 128) & (row[:, 2] > 128) & (row[:, 1] < 90)
+                widths[eng, t] = magenta.sum() * 0.5
+    finally:
+        s.use_outline = False
+        for o, a, v in saved:
+            setattr(o, a, v)
+        bl.data.objects.remove(cam)
+    for eng in ("VOLUMINA_GPU", "CYCLES", "BLENDER_EEVEE"):
+        assert widths[eng, 6.0] > widths[eng, 2.0] + 2.5, widths
+        for t in (2.0, 6.0):
+            assert abs(widths[eng, t] - widths["VOLUMINA_GPU", t]) <= 1.0, widths
+            assert t <= widths[eng, t] <= t + 2.0, widths
+    mat = obj.data.materials[0]
+    assert "Volumina outline" not in mat.node_tree.nodes      # the material is as it was
