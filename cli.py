@@ -59,6 +59,9 @@ def _add_render_args(p, size, samples):
                    "highpass:m=0.5, blur, sharpen or emboss (every engine; Cycles/EEVEE through the "
                    "compositor, one filter)")
     p.add_argument("--step", type=float, default=1.0, help="ray-casting step in voxels (Volumina engines)")
+    p.add_argument("--slices", type=int, metavar="N", help="volumina-gpu: draw N textured slices "
+                   "instead of ray casting (the object-order methods of thesis 2.4.1)")
+    p.add_argument("--slice-mode", choices=("axis", "view"), default="axis")
     p.add_argument("--unshaded", action="store_true", help="no gradient lighting (Volumina engines)")
     p.add_argument("--samples", type=int, default=samples,
                    help="render samples (default: the quality preset's)")
@@ -88,7 +91,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="cycles, eevee, volumina-gpu (GLSL ray caster) or volumina-ref (NumPy)")
     _add_render_args(r, 512, 0)
     r.add_argument("--out", default="volumina.png", help="output PNG")
-    d = sub.add_parser("demo", help="render the sample CT head with two presets in Cycles and EEVEE")
+    d = sub.add_parser("demo", help="render the sample CT head with two presets in Cycles, EEVEE and "
+                       "Volumina's GPU ray caster, and a gallery of outlines, post-processing and slices")
     d.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     d.add_argument("--phantom-size", type=int, default=128)
     d.add_argument("--max-voxels", type=int, default=256 ** 3)
@@ -183,6 +187,11 @@ def _apply_render_settings(args):
         raise VoluminaError("--step must be a positive number of voxels")
     s.step_voxels = args.step
     s.shaded = not args.unshaded
+    if args.slices is not None and not 1 <= args.slices <= 4096:
+        raise VoluminaError("--slices takes a whole number from 1 to 4096")
+    s.slice_mode = "NONE" if args.slices is None else args.slice_mode.upper()
+    if args.slices is not None:
+        s.slice_count = args.slices
 
 
 def _render(engine, out, args):
@@ -212,11 +221,33 @@ def run(argv) -> list[str]:
     paths = []
     for preset in DEMO_PRESETS:
         obj.volumina.preset = preset
-        for engine in ENGINES:
+        for engine in ("cycles", "eevee", "volumina-gpu"):
             paths.append(_render(engine, os.path.join(args.out, f"{preset}_{engine}.png"), args))
+    obj.volumina.preset = DEMO_PRESETS[0]
+    paths.append(_gallery(args))
     for p in paths:
         print(p)
     return paths
+
+
+GALLERY = (("ray-cast", {}), ("outlines", {"outline": 2.0}), ("post-processed", {"post": ["highpass:m=1"]}),
+           ("12-slices", {"slices": 12}))
+
+
+def _gallery(args):
+    """The GPU ray caster's image next to outlines, post-processing and a slice stack with
+    few slices (thesis Fig. 2.8, 3.17, 3.19), side by side in one PNG."""
+    import numpy as np
+    from .core.io.png import read_png, write_png
+    images = []
+    for name, overrides in GALLERY:
+        a = argparse.Namespace(**{**vars(args), **overrides})
+        path = _render("volumina-gpu", os.path.join(args.out, f"gallery_{name}.png"), a)
+        images.append(read_png(path))
+    out = os.path.join(args.out, "gallery.png")
+    write_png(out, np.concatenate(images, axis=1))
+    _apply_render_settings(args)    # the scene's settings back to the command's own
+    return os.path.abspath(out)
 
 
 def main(argv=None) -> int:

@@ -70,6 +70,14 @@ class VoluminaRenderSettings(bpy.types.PropertyGroup):
         ("SHARP", "Sharp", "Replace by the outline color")], default="SMOOTH")
     outline_color: bpy.props.FloatVectorProperty(name="Color", subtype="COLOR", size=3,
                                                  default=(0.0, 0.0, 0.0), min=0.0, max=1.0)
+    slice_mode: bpy.props.EnumProperty(name="Slices", items=[
+        ("NONE", "Ray casting", "Image-order: one ray per pixel"),
+        ("AXIS", "Axis-aligned slices", "Object-order: textured slices across the array axis most facing "
+                 "the viewer (thesis Fig. 2.7)"),
+        ("VIEW", "View-aligned slices", "Object-order: textured slices facing the camera (Fig. 2.8)")],
+        default="NONE", description="Volumina GPU: ray casting, or the educational slice stacks")
+    slice_count: bpy.props.IntProperty(name="Slice count", default=16, min=1, max=4096,
+                                       description="Few slices show the slices; many approach ray casting")
     post: bpy.props.EnumProperty(name="Post-processing", items=POST_ITEMS, default="NONE")
     post_m: bpy.props.FloatProperty(name="m", default=0.5, soft_min=0.0, soft_max=4.0,
                                     description="High-pass kernel parameter m")

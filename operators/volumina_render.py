@@ -123,7 +123,14 @@ def render_volumina(context, obj, engine: str, filepath: str, size: int) -> str:
     model = "shaded" if settings.shaded else "emission-absorption"
     kw = dict(step_voxels=settings.step_voxels, opacity_scale=obj.volumina.opacity_scale,
               background=_background(scene))
-    if engine == "VOLUMINA_GPU":
+    if engine == "VOLUMINA_GPU" and settings.slice_mode != "NONE":
+        if tf is None:
+            raise VoluminaError("slice stacks draw 1D transfer functions; choose a preset or ray casting")
+        from ..shaders.gpu_slices import GPUSliceRenderer
+        image = GPUSliceRenderer(volume, tf).render(
+            camera, size, size, slices=settings.slice_count, mode=settings.slice_mode.lower(),
+            opacity_scale=kw["opacity_scale"], background=kw["background"])
+    elif engine == "VOLUMINA_GPU":
         from ..shaders.gpu_raycast import GPURayCaster
         caster = GPURayCaster(volume, tf=tf, tree=tree, fields=fields, model=model, shading=shading,
                               outline=outline)

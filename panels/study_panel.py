@@ -46,13 +46,34 @@ class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
 
     def draw(self, context):
         layout = self.layout
-        layout.prop(context.scene.render, "engine", text="Engine")
-        row = layout.row(align=True)
-        row.prop(context.scene, "volumina_quality", text="")
-        row.operator("volumina.apply_quality", text="Apply").quality = context.scene.volumina_quality
+        s = context.scene.volumina_render
+        layout.prop(s, "renderer")
+        if s.renderer in ("CYCLES", "BLENDER_EEVEE"):
+            row = layout.row(align=True)
+            row.prop(context.scene, "volumina_quality", text="")
+            row.operator("volumina.apply_quality", text="Apply").quality = context.scene.volumina_quality
+        else:
+            row = layout.row(align=True)
+            row.prop(s, "step_voxels")
+            row.prop(s, "shaded", toggle=True)
+            if s.renderer == "VOLUMINA_GPU":
+                row = layout.row(align=True)
+                row.prop(s, "slice_mode", text="")
+                if s.slice_mode != "NONE":
+                    row.prop(s, "slice_count", text="")
+        box = layout.box()
+        box.prop(s, "use_outline")
+        if s.use_outline:
+            col = box.column(align=True)
+            col.prop(s, "outline_thickness")
+            col.row(align=True).prop(s, "outline_mode", expand=True)
+            col.prop(s, "outline_color")
+        box = layout.box()
+        box.prop(s, "post")
+        if s.post == "HIGHPASS":
+            box.prop(s, "post_m")
         op = layout.operator("volumina.render_study", icon="RENDER_STILL")
-        op.engine = context.scene.render.engine if context.scene.render.engine in (
-            "CYCLES", "BLENDER_EEVEE") else "CYCLES"
+        op.engine = s.renderer
         op.quality = context.scene.volumina_quality
 
 

@@ -247,3 +247,43 @@ def test_outline_nodes_in_cycles_and_eevee_match_the_ray_caster(scene, bl, tmp_p
             assert t <= widths[eng, t] <= t + 2.0, widths
     mat = obj.data.materials[0]
     assert "Volumina outline" not in mat.node_tree.nodes      # the material is as it was
+
+
+class _Recorder:
+    """What a panel's draw() puts in its layout (panels cannot be drawn headless)."""
+    def __init__(self, root=None):
+        self.root = root or self
+        if root is None:
+            self.props, self.ops = [], []
+
+    def box(self, **kw):
+        return _Recorder(self.root)
+    row = column = box
+
+    def label(self, **kw):
+        pass
+
+    def operator(self, idname, **kw):
+        props = type("Props", (), {})()
+        self.root.ops.append((idname, props))
+        return props
+
+    def prop(self, owner, name, **kw):
+        self.root.props.append(name)
+
+
+def test_render_panel_offers_the_renderers_outlines_and_post(scene, bl):
+    from volumina.panels.study_panel import VOLUMINA_PT_render
+    s = bl.context.scene.volumina_render
+    s.renderer, s.use_outline, s.post = "VOLUMINA_GPU", True, "HIGHPASS"
+    try:
+        layout = _Recorder()
+        VOLUMINA_PT_render.draw(type("Panel", (), {"layout": layout})(), bl.context)
+    finally:
+        s.renderer, s.use_outline, s.post = "CYCLES", False, "NONE"
+    for name in ("renderer", "step_voxels", "use_outline", "outline_thickness", "outline_mode", "post", "post_m"):
+        assert name in layout.props, name
+    (op, props), = [o for o in layout.ops if o[0] == "volumina.render_study"]
+    assert props.engine == "VOLUMINA_GPU"
+    from volumina.operators.render import ENGINE_ITEMS
+    assert {item[0] for item in ENGINE_ITEMS} == {"CYCLES", "BLENDER_EEVEE", "VOLUMINA_GPU", "VOLUMINA_REF"}
