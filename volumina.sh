@@ -5,7 +5,7 @@
 #   ./volumina.sh test [pytest args]    run the test suite
 #   ./volumina.sh render ...            the command line (see --help)
 #   ./volumina.sh build                 build the extension zip into build/
-#   ./volumina.sh bench                 run the benchmarks, write BENCHMARKS.md
+#   ./volumina.sh bench [ingest|fields|render]   run a benchmark, write BENCHMARKS.md
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 cd "$root"
@@ -64,7 +64,11 @@ case "$job" in
     demo)   sample_data; exec "$venv/bin/python" tools/cli.py demo "$@" ;;
     test)   sample_data; exec "$venv/bin/python" -m pytest -q tests "$@" ;;
     build)  exec "$venv/bin/python" tools/build_extension.py "$@" ;;
-    bench)  exec "$venv/bin/python" bench/bench_ingest.py "$@" ;;
+    bench)  which="${1:-render}"; [ $# -gt 0 ] && shift
+            case "$which" in
+                ingest|fields|render) exec "$venv/bin/python" "bench/bench_$which.py" "$@" ;;
+                *) echo "volumina: bench takes ingest, fields or render" >&2; exit 2 ;;
+            esac ;;
     setup)  sample_data ;;
     *)      exec "$venv/bin/python" tools/cli.py "$job" "$@" ;;
 esac
