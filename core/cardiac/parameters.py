@@ -33,6 +33,8 @@ class WallParameters:
     thickness: np.ndarray            # (L, P, S, N) mm on the centerline normal; NaN: no contours
     thickness_nearest: np.ndarray    # (L, P, S, N) mm, epicardial point to nearest endocardium
     centerline: np.ndarray           # (L, P, S, N, 3) patient mm
+    epi_points: np.ndarray           # (L, P, S, N, 3) the resampled epicardium (mesh vertices)
+    endo_points: np.ndarray          # (L, P, S, N, 3) the resampled endocardium
     iterations: np.ndarray           # (L, P, S) centerline iterations (0: not computed)
     thickening: np.ndarray           # (L, S, N) mm, Eq. 4.1
     max_phase: np.ndarray            # (L, S, N) phase index of maximum thickness
@@ -106,6 +108,7 @@ def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle: flo
     thick = np.full((L, P, S, N), np.nan)
     near = np.full((L, P, S, N), np.nan)
     centre3 = np.full((L, P, S, N, 3), np.nan)
+    epi3, endo3 = centre3.copy(), centre3.copy()
     iters = np.zeros((L, P, S), int)
     keys = [(lv, ph, s) for lv in range(L) for ph in range(P) for s in range(S)
             if study.epi[lv][ph][s] is not None and study.endo[lv][ph][s] is not None]
@@ -131,6 +134,8 @@ def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle: flo
         for j, (lv, ph, s) in enumerate(chunk):
             thick[lv, ph, s], near[lv, ph, s], iters[lv, ph, s] = t[j], d[j], it[j]
             centre3[lv, ph, s] = study.to_patient(s, line[j])
+            epi3[lv, ph, s] = study.to_patient(s, r_epi[j])
+            endo3[lv, ph, s] = study.to_patient(s, r_endo[j])
     complete = ~np.isnan(thick).any(axis=(1, 3))            # (L, S): every phase measured
     if P < 2:
         notes.append("one phase only: thickening, moment of maximum thickness and speed need a cycle")
@@ -146,6 +151,7 @@ def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle: flo
     if P < 2:
         thickening[:] = mmt[:] = speed[:] = np.nan
     return WallParameters(points=N, thickness=thick, thickness_nearest=near, centerline=centre3,
+                          epi_points=epi3, endo_points=endo3,
                           iterations=iters, thickening=thickening, max_phase=max_phase, mmt=mmt,
                           speed=speed, notes=notes)
 
@@ -161,7 +167,8 @@ def moment_of_maximum_thickness(thickness: np.ndarray):
     t = np.where(np.isnan(thickness), -np.inf, thickness)
     phase = np.argmax(t, axis=1).astype(float)                 # (L, S, N)
     phase[np.isnan(thickness).any(axis=1)] = np.nan
-    median = np.nanmedian(phase.reshape(phase.shape[0], -1), axis=1)
+    flat = phase.reshape(phase.shape[0], -1)
+    median = np.array([np.median(r[~np.isnan(r)]) if np.any(~np.isnan(r)) else np.nan for r in flat])
     return phase, phase - median[:, None, None]
 
 

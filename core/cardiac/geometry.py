@@ -1,0 +1,77 @@
+"""LV geometry of thesis 4.3: wall surfaces as quad meshes over the resampled contours, and
+the bull's-eye plot as a flat mesh (base outside, apex at the centre, angle = position
+round the wall), with stress bands (4.3.2) for 5D studies.
+
+Surfaces: vertex (s, k) is point k of slice s (the same wall position in every slice,
+counter-clockwise from the reference direction), quads join slices s and s + 1; an optional
+apex cap closes the last slice with a fan to its centre pushed half a slice spacing on.
+Values live on vertices (one per wall point). Bull's-eye: ring s spans radii
+(S - s) / S .. (S - s - 1) / S; face (s, k) carries point k of slice s. With L stress
+levels every ring (and every surface band) is split into L sub-bands, level l's values in
+sub-band l.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def wall_mesh(points3: np.ndarray, apex_cap: bool = True):
+    """(vertices (S*N [+1], 3), quad faces (F, 4) [, cap triangles as quads with a repeated
+    vertex]) from one phase's (S, N, 3) resampled contour points."""
+    S, N, _ = points3.shape
+    verts = points3.reshape(-1, 3)
+    k = np.arange(N)
+    quads = [np.stack([s * N + k, s * N + (k + 1) % N, (s + 1) * N + (k + 1) % N, (s + 1) * N + k], axis=1)
+             for s in range(S - 1)]
+    faces = np.concatenate(quads) if quads else np.zeros((0, 4), int)
+    if apex_cap and S >= 2:
+        last = points3[-1]
+        step = points3[-1].mean(axis=0) - points3[-2].mean(axis=0)
+        apex = last.mean(axis=0) + 0.5 * step
+        verts = np.concatenate([verts, apex[None]])
+        a = len(verts) - 1
+        tris = np.stack([(S - 1) * N + k, np.full(N, a), np.full(N, a), (S - 1) * N + (k + 1) % N], axis=1)
+        faces = np.concatenate([faces, tris])
+    return verts, faces
+
+
+def bullseye_mesh(slices: int, points: int, levels: int = 1, radius: float = 1.0):
+    """(vertices (V, 3) with z = 0, quad faces (S * L * N, 4), face slice (F,), face level
+    (F,), face point (F,)): base slice outermost, apex at the centre, angle 2 pi k / N."""
+    rings = slices * levels
+    r = radius * (1 - np.arange(rings + 1) / rings)
+    ang = 2 * np.pi * (np.arange(points) - 0.5) / points    # point k's face centred on its angle
+    verts = np.stack([np.outer(r, np.cos(ang)).ravel(), np.outer(r, np.sin(ang)).ravel(),
+                      np.zeros((rings + 1) * points)], axis=1)
+    k = np.arange(points)
+    faces, fs, fl, fk = [], [], [], []
+    for ring in range(rings):
+        a, b = ring * points, (ring + 1) * points
+        faces.append(np.stack([a + k, a + (k + 1) % points, b + (k + 1) % points, b + k], axis=1))
+        fs.append(np.full(points, ring // levels))
+        fl.append(np.full(points, ring % levels))
+        fk.append(k)
+    return verts, np.concatenate(faces), np.concatenate(fs), np.concatenate(fl), np.concatenate(fk)
+
+
+def banded_wall_mesh(points3_by_level: np.ndarray):
+    """Stress bands on the surface: (L, S, N, 3) one phase per level -> vertices, quads and
+    each face's level, slice and point: between slices s and s + 1 the band is split into L
+    sub-bands (positions of level 0 interpolated), sub-band l showing level l."""
+    L, S, N, _ = points3_by_level.shape
+    base = points3_by_level[0]
+    rows = []
+    for s in range(S - 1):
+        for j in range(L):
+            rows.append(base[s] + (base[s + 1] - base[s]) * (j / L))
+    rows.append(base[-1])
+    verts = np.concatenate(rows)
+    k = np.arange(N)
+    faces, fl, fs, fk = [], [], [], []
+    for r in range(len(rows) - 1):
+        a, b = r * N, (r + 1) * N
+        faces.append(np.stack([a + k, a + (k + 1) % N, b + (k + 1) % N, b + k], axis=1))
+        fs.append(np.full(N, r // L))
+        fl.append(np.full(N, r % L))
+        fk.append(k)
+    return verts, np.concatenate(faces), np.concatenate(fl), np.concatenate(fs), np.concatenate(fk)

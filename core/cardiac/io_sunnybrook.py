@@ -1,0 +1,115 @@
+"""Sunnybrook Cardiac Data contours (``IM-0001-NNNN-icontour-manual.txt`` / ``ocontour``: one
+``x y`` pixel pair per line, column and row of DICOM image NNNN = InstanceNumber, implicitly
+closed), placed through the matching image's geometry.
+
+Slices are the distinct ImagePositionPatient planes of the series, ordered along the slice
+normal from base to apex (the side with the larger cavity is the base), phases by
+TriggerTime. Contour points become slice-plane mm: x = column * column spacing along the
+image's row direction, y = row * row spacing along its column direction; ``planes`` maps
+them to patient space (origin = ImagePositionPatient of the slice).
+"""
+from __future__ import annotations
+
+import glob
+import os
+import re
+
+import numpy as np
+
+from ..errors import VolumeReadError
+from .study import CardiacStudy
+
+_NAME = re.compile(r"IM-\d+-(\d+)-([io])contour-manual\.txt$")
+
+
+def read_contour_file(path: str) -> np.ndarray:
+    try:
+        pts = np.loadtxt(path, dtype=float, ndmin=2)
+    except (OSError, ValueError) as err:
+        raise VolumeReadError(f"cannot read contour file {path}: {err}") from err
+    if pts.shape[1] != 2:
+        raise VolumeReadError(f"{path}: each line must hold two numbers (x y), found {pts.shape[1]}")
+    return pts
+
+
+def read_sunnybrook(folder: str) -> CardiacStudy:
+    """A study from a Sunnybrook case folder holding ``dicom/``, ``i-contours/``, ``o-contours/``."""
+    import pydicom
+    dicom_dir = os.path.join(folder, "dicom")
+    files = sorted(glob.glob(os.path.join(dicom_dir, "*.dcm")))
+    if not files:
+        raise VolumeReadError(f"no DICOM files in {dicom_dir}")
+    headers = {}
+    for f in files:
+        ds = pydicom.dcmread(f, stop_before_pixels=True)
+        headers[int(ds.InstanceNumber)] = ds
+    any_ds = next(iter(headers.values()))
+    iop = np.array(any_ds.ImageOrientationPatient, float)
+    row_dir, col_dir = iop[:3], iop[3:]
+    normal = np.cross(row_dir, col_dir)
+    positions = {n: np.array(ds.ImagePositionPatient, float) for n, ds in headers.items()}
+    depth = {n: float(p @ normal) for n, p in positions.items()}
+    levels = np.unique(np.round(list(depth.values()), 2))
+    slice_of = {n: int(np.argmin(np.abs(levels - depth[n]))) for n in headers}
+    # each slice is its own cine acquisition: the phase is the image's rank by TriggerTime
+    # within its slice, and a phase's time the mean over the slices
+    per_slice = {}
+    for n, s in slice_of.items():
+        per_slice.setdefault(s, []).append(n)
+    counts = {len(v) for v in per_slice.values()}
+    if len(counts) != 1:
+        raise VolumeReadError(f"slices have differing phase counts ({sorted(counts)}) in {dicom_dir}")
+    phase_of = {}
+    for s, ns in per_slice.items():
+        for rank, n in enumerate(sorted(ns, key=lambda n: float(headers[n].TriggerTime))):
+            phase_of[n] = rank
+    P, S = counts.pop(), len(levels)
+    times = [float(np.mean([float(headers[n].TriggerTime) for n in headers if phase_of[n] == ph]))
+             for ph in range(P)]
+    endo = [[None] * S for _ in range(P)]
+    epi = [[None] * S for _ in range(P)]
+    found = 0
+    for kind, sub in (("i", "i-contours"), ("o", "o-contours")):
+        for path in sorted(glob.glob(os.path.join(folder, sub, "*.txt"))):
+            m = _NAME.search(os.path.basename(path))
+            if not m:
+                continue
+            inst = int(m.group(1))
+            if inst not in headers:
+                raise VolumeReadError(f"{path} refers to image {inst}, which is not in {dicom_dir}")
+            ds = headers[inst]
+            row_mm, col_mm = (float(v) for v in ds.PixelSpacing)     # between rows, between columns
+            px = read_contour_file(path)
+            mm = np.stack([px[:, 0] * col_mm, px[:, 1] * row_mm], axis=1)
+            target = endo if kind == "i" else epi
+            target[phase_of[inst]][slice_of[inst]] = mm
+            found += 1
+    if not found:
+        raise VolumeReadError(f"no contour files (IM-...-icontour-manual.txt) under {folder}")
+    origins = [None] * S
+    for n, s in slice_of.items():
+        origins[s] = positions[n] - (positions[n] @ normal - levels[s]) * normal
+    planes = np.array([[o, row_dir, col_dir] for o in origins])
+    order = _base_to_apex(endo, S)
+    endo = [[ph[s] for s in order] for ph in endo]
+    epi = [[ph[s] for s in order] for ph in epi]
+    planes = planes[order]
+    return CardiacStudy(endo=[endo], epi=[epi], planes=planes, times=np.array(times),
+                        name=os.path.basename(os.path.normpath(folder)),
+                        meta={"source": "sunnybrook", "folder": folder,
+                              "slice_depth_mm": [float(levels[s]) for s in order]}).validate()
+
+
+def _base_to_apex(endo, S):
+    """Slice order from base to apex: the end with the larger contoured cavity first."""
+    from .contours import signed_area
+    areas = np.full(S, np.nan)
+    for s in range(S):
+        a = [abs(signed_area(ph[s])) for ph in endo if ph[s] is not None]
+        if a:
+            areas[s] = max(a)
+    idx = np.arange(S)
+    known = ~np.isnan(areas)
+    if known.sum() >= 2 and np.polyfit(idx[known], areas[known], 1)[0] > 0:
+        return list(idx[::-1])
+    return list(idx)
