@@ -1,0 +1,106 @@
+"""The LV and bull's-eye in Blender: attributes, colors, shape keys, editable mapping, a
+small render per engine, and clean failure."""
+import numpy as np
+import pytest
+
+from volumina.core.cardiac import colormap
+
+
+def build(bpy, **kw):
+    args = dict(phases=8, slices=6, points=32, parameter="thickening", color_range="red-blue")
+    args.update(kw)
+    assert bpy.ops.volumina.build_lv(**args) == {"FINISHED"}
+    return {k: bpy.data.objects[f"LV {k}"] for k in ("epicardium", "endocardium", "bull's-eye")}
+
+
+def attr(me, name):
+    a = me.attributes[name]
+    out = np.empty(len(a.data), np.float32)
+    a.data.foreach_get("value", out)
+    return out
+
+
+def test_lv_meshes_carry_parameters_colors_and_shape_keys(scene, bl):
+    objs = build(bl)
+    epi, bull = objs["epicardium"], objs["bull's-eye"]
+    me = epi.data
+    assert len(me.vertices) == 6 * 32 + 1 and len(me.polygons) == 5 * 32 + 32
+    th = attr(me, "thickening")
+    assert th.shape == (len(me.vertices),) and np.isfinite(th).all()
+    lo, hi = float(th[:-1].min()), float(th[:-1].max())
+    col = np.empty(len(me.vertices) * 4, np.float32)
+    me.color_attributes["parameter_color"].data.foreach_get("color", col)
+    want = colormap.colors(th, lo, hi, "red-blue")
+    np.testing.assert_allclose(col.reshape(-1, 4)[:-1, :3], want[:-1], atol=1e-5)
+    assert {f"thickness_p{p:02d}" for p in range(8)} <= set(me.attributes.keys())
+    keys = me.shape_keys
+    assert keys is not None and not keys.use_relative and len(keys.key_blocks) == 9
+    co = lambda k: np.array([v.co[:] for v in keys.key_blocks[k].data])  # noqa: E731
+    moved = np.linalg.norm(co("phase 01") - co("phase 05"), axis=1)
+    assert moved.max() > 0.002                               # > 2 mm between diastole and systole
+    assert keys.animation_data is not None                    # eval_time keyframed over the cycle
+    assert len(bull.data.polygons) == 6 * 32 and len(attr(bull.data, "thickening")) == 6 * 32
+    nodes = epi.data.materials[0].node_tree.nodes
+    assert nodes["Parameter"].attribute_name == "thickening"
+    assert nodes["Mapping"].interpolation_type == "LINEAR" and len(nodes["Color range"].color_ramp.elements) == 2
+
+
+def render_top(bpy, engine, obj, path):
+    sc = bpy.context.scene
+    cam = bpy.data.objects.new("Top", bpy.data.cameras.new("Top"))
+    sc.collection.objects.link(cam)
+    cam.data.type, cam.data.ortho_scale = "ORTHO", 0.13
+    cam.location = (obj.location.x, obj.location.y, 1.0)
+    if sc.world is None:
+        sc.world = bpy.data.worlds.new("World")
+    saved = [(sc, "camera", sc.camera), (sc.render, "engine", sc.render.engine),
+             (sc.render, "resolution_x", sc.render.resolution_x), (sc.render, "resolution_y", sc.render.resolution_y),
+             (sc.render, "resolution_percentage", sc.render.resolution_percentage),
+             (sc.render.image_settings, "file_format", sc.render.image_settings.file_format),
+             (sc.view_settings, "view_transform", sc.view_settings.view_transform),
+             (sc.cycles, "samples", sc.cycles.samples), (sc.eevee, "taa_render_samples", sc.eevee.taa_render_samples),
+             (sc.render, "filepath", sc.render.filepath)]
+    try:
+        sc.camera, sc.render.engine = cam, engine
+        sc.render.resolution_x = sc.render.resolution_y = 64
+        sc.render.resolution_percentage = 100
+        sc.render.image_settings.file_format = "OPEN_EXR"
+        sc.view_settings.view_transform = "Standard"
+        sc.cycles.samples, sc.eevee.taa_render_samples = 4, 4
+        sc.render.filepath = str(path)
+        bpy.ops.render.render(write_still=True)
+    finally:
+        for o, a, v in saved:
+            setattr(o, a, v)
+        bpy.data.objects.remove(cam)
+    img = bpy.data.images.load(str(path))
+    px = np.array(img.pixels[:], np.float32).reshape(64, 64, 4)[::-1]
+    bpy.data.images.remove(img)
+    return px
+
+
+@pytest.mark.parametrize("engine", ["CYCLES", "BLENDER_EEVEE"])
+def test_bullseye_render_shows_the_hypokinetic_region_in_blue(scene, bl, tmp_path, engine):
+    """Red-blue thickening (red high): the phantom's hypokinetic sector (centred at 90
+    degrees, slices 3-7) renders blue, the normal wall opposite (180 degrees) red."""
+    objs = build(bl, slices=8, points=64)
+    for name in ("epicardium", "endocardium"):
+        objs[name].hide_render = True
+    px = render_top(bl, engine, objs["bull's-eye"], tmp_path / "bull.exr")
+
+    def at(angle_deg, radius_mm):
+        dx = radius_mm * np.cos(np.radians(angle_deg)) * 0.001
+        dy = radius_mm * np.sin(np.radians(angle_deg)) * 0.001
+        col, row = int(32 + dx / 0.13 * 64), int(32 - dy / 0.13 * 64)
+        return px[row - 1:row + 2, col - 1:col + 2, :3].reshape(-1, 3).mean(axis=0)
+    ring = 60 * (1 - 4.5 / 8)                      # slice 5's ring radius, mm
+    hypo, normal = at(90, ring), at(180, ring)
+    assert hypo[2] > 2 * hypo[0] + 0.02, hypo
+    assert normal[0] > 2 * normal[2] + 0.02, normal
+
+
+def test_bad_folder_builds_nothing(scene, bl, tmp_path):
+    before = set(bl.data.objects.keys()), set(bl.data.meshes.keys())
+    with pytest.raises(RuntimeError, match="no DICOM files"):
+        bl.ops.volumina.build_lv(source="SUNNYBROOK", folder=str(tmp_path))
+    assert (set(bl.data.objects.keys()), set(bl.data.meshes.keys())) == before
