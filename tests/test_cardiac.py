@@ -188,3 +188,54 @@ def test_differing_slice_counts_are_refused():
     with pytest.raises(ParameterError, match="slice counts"):
         CardiacStudy(endo=[[[circle(20)], [circle(20), circle(20)]]],
                      epi=[[[circle(28)], [circle(28), circle(28)]]], planes=PLANE)
+
+
+def test_volumina_json_and_npz_round_trip(tmp_path, phantom):
+    from volumina.core.cardiac.io_volumina import read_study, write_study
+    study, _, _ = phantom
+    small = CardiacStudy(endo=[[ph[:3] for ph in lev[:4]] for lev in study.endo],
+                         epi=[[ph[:3] for ph in lev[:4]] for lev in study.epi],
+                         planes=study.planes[:3], times=study.times[:4], name="small")
+    small.epi[0][1][2] = None                                  # a missing contour survives too
+    for ext in ("json", "npz"):
+        back = read_study(write_study(small, str(tmp_path / f"lv.{ext}")))
+        assert (back.levels, back.phases, back.slices) == (2, 4, 3) and back.name == "small"
+        assert back.epi[0][1][2] is None
+        np.testing.assert_allclose(back.endo[1][3][2], small.endo[1][3][2])
+        np.testing.assert_allclose(back.planes, small.planes)
+    assert not [p for p in tmp_path.iterdir() if p.suffix == ".tmp"]
+    (tmp_path / "bad.json").write_text('{"format": "other"}')
+    from volumina.core.errors import VolumeReadError
+    with pytest.raises(VolumeReadError, match="not a Volumina cardiac file"):
+        read_study(str(tmp_path / "bad.json"))
+
+
+def annulus_labels(r_in=20.0, r_out=30.0, n=96, slices=3, frames=2, lv=3, myo=2, empty_slice=None):
+    y, x = np.mgrid[:n, :n]
+    r = np.hypot(y - (n - 1) / 2, x - (n - 1) / 2)
+    lab = np.zeros((n, n, slices, frames), np.int16)        # NIfTI order x, y, z, t
+    lab[(r < r_out)] = myo
+    lab[(r < r_in)] = lv
+    if empty_slice is not None:
+        lab[:, :, empty_slice] = 0
+    return lab
+
+
+def test_label_masks_give_contours_and_thickness(tmp_path):
+    import nibabel as nib
+    from volumina.core.cardiac.io_masks import read_label_nifti
+    path = str(tmp_path / "seg.nii.gz")
+    affine = np.diag([1.25, 1.25, 8.0, 1.0])
+    nib.save(nib.Nifti1Image(annulus_labels(empty_slice=2), affine), path)
+    st = read_label_nifti(path, "acdc")
+    assert (st.phases, st.slices) == (2, 3)
+    assert st.meta["missing"] == [(0, 2), (1, 2)]           # the slice without myocardium
+    p = W.wall_parameters(st, points=128)
+    t = p.thickness[0, :, :2]
+    # 10 pixels of 1.25 mm; the traced boundary is the mask's, within half a pixel
+    assert abs(np.mean(t) - 12.5) < 0.4 and np.abs(t - 12.5).max() < 1.0
+    assert np.isnan(p.thickness[0, :, 2]).all() and p.notes
+    # the other convention finds no LV cavity with these labels... and says which to try
+    nib.save(nib.Nifti1Image(annulus_labels(lv=3, myo=5), affine), path)
+    with pytest.raises(ParameterError, match="convention"):
+        read_label_nifti(path, "mnms")
