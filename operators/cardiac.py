@@ -9,12 +9,15 @@ float per face; 'parameter_color' holds the core mapping's colors of the current
 """
 from __future__ import annotations
 
+import json
+
 import bpy
 import numpy as np
 
-from ..core.cardiac import colormap
-from ..core.cardiac.geometry import bullseye_mesh, wall_mesh
+from ..core.cardiac import aha, colormap
+from ..core.cardiac.geometry import banded_wall_mesh, bullseye_mesh, wall_mesh
 from ..core.errors import VoluminaError
+from ..shaders.cardiac_material import cardiac_material
 
 PARAMETERS = ("thickness", "thickening", "mmt", "speed")
 UNITS = {"thickness": "mm", "thickening": "mm", "mmt": "phases", "speed": "mm/phase"}
@@ -53,125 +56,145 @@ def _color_attr(me, name, rgb, domain):
     c.data.foreach_set("color", rgba.ravel())
 
 
-def mapping_material(name, attribute, lo, hi, range_name, mapping, steps=5, p_left=None, p_right=None):
-    """Attribute -> Map Range (linear / stepped / smooth step) -> Color Ramp (the range's
-    stops) -> emission-lit Principled BSDF: the same colors as core.cardiac.colormap."""
-    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
-    nt = mat.node_tree
-    nt.nodes.clear()
-    attr = nt.nodes.new("ShaderNodeAttribute")
-    attr.attribute_type, attr.attribute_name = "GEOMETRY", attribute
-    attr.name = attr.label = "Parameter"
-    mr = nt.nodes.new("ShaderNodeMapRange")
-    mr.name = mr.label = "Mapping"
-    mr.clamp = True
-    if mapping == "smoothstep":
-        pl = lo if p_left is None else p_left
-        pr = hi if p_right is None else p_right
-        mr.interpolation_type = "SMOOTHSTEP"
-        mr.inputs["From Min"].default_value, mr.inputs["From Max"].default_value = pl, max(pr, pl + 1e-6)
-    else:
-        mr.interpolation_type = "STEPPED" if mapping == "discrete" else "LINEAR"
-        mr.inputs["From Min"].default_value, mr.inputs["From Max"].default_value = lo, hi
-        if mapping == "discrete":
-            mr.inputs["Steps"].default_value = steps - 1
-    ramp = nt.nodes.new("ShaderNodeValToRGB")
-    ramp.name = ramp.label = "Color range"
-    stops = colormap.color_range(range_name)
-    els = ramp.color_ramp.elements
-    while len(els) > 1:
-        els.remove(els[-1])
-    els[0].position, els[0].color = 0.0, (*stops[0], 1.0)
-    for i, c in enumerate(stops[1:], start=1):
-        e = els.new(i / (len(stops) - 1))
-        e.color = (*c, 1.0)
-    ramp.color_ramp.color_mode, ramp.color_ramp.interpolation = "RGB", "LINEAR"
-    bsdf = nt.nodes.new("ShaderNodeBsdfPrincipled")
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    nt.links.new(attr.outputs["Fac"], mr.inputs["Value"])
-    nt.links.new(mr.outputs["Result"], ramp.inputs["Fac"])
-    nt.links.new(ramp.outputs["Color"], bsdf.inputs["Base Color"])
-    nt.links.new(ramp.outputs["Color"], bsdf.inputs["Emission Color"])
-    bsdf.inputs["Emission Strength"].default_value = 0.5
-    nt.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
-    return mat
+def attr_name(param: str, level: int = 0, phase: int | None = None, levels: int = 1) -> str:
+    """Attribute names: 'thickening', 'thickness_p03', with '_l1' for stress level 1 when
+    the study has several; '<name>_aha' holds the AHA segment means on the bull's-eye."""
+    base = f"thickness_p{phase:02d}" if param == "thickness" and phase is not None else param
+    return base if levels == 1 else f"{base}_l{level}"
 
 
-def parameter_values(params, name, level, phase):
-    """(S, N) values of one parameter (thickness at ``phase``)."""
-    if name == "thickness":
-        return params.thickness[level, phase]
-    if name not in PARAMETERS:
-        raise VoluminaError(f"unknown cardiac parameter '{name}'; choose {', '.join(PARAMETERS)}")
-    return getattr(params, name)[level]
+def all_values(params, levels):
+    """{attribute name: (S, N) values} for every parameter, level and phase."""
+    out = {}
+    for lv in range(levels):
+        for ph in range(params.thickness.shape[1]):
+            out[attr_name("thickness", lv, ph, levels)] = params.thickness[lv, ph]
+        for name in PARAMETERS[1:]:
+            out[attr_name(name, lv, None, levels)] = getattr(params, name)[lv]
+    return out
 
 
-def value_range(values):
-    v = np.asarray(values, float)
-    v = v[np.isfinite(v)]
-    if v.size == 0:
-        raise VoluminaError("this parameter could not be computed for the study (see the notes)")
-    lo, hi = float(v.min()), float(v.max())
-    return (lo, hi if hi > lo else lo + 1.0)
+def _ranges(values: dict) -> dict:
+    """A shared range per parameter (all levels and phases), so colors compare across them."""
+    groups = {}
+    for k, v in values.items():
+        groups.setdefault(k.split("_")[0], []).append(v)
+    out = {}
+    for g, vs in groups.items():
+        finite = np.concatenate([np.ravel(v)[np.isfinite(np.ravel(v))] for v in vs])
+        out[g] = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+        if out[g][1] <= out[g][0]:
+            out[g] = (out[g][0], out[g][0] + 1.0)
+    return out
 
 
 def build_lv(context, study, params, parameter="thickening", level=0, phase=0, range_name="red-blue",
-             mapping="linear", steps=5, units_per_mm=0.001):
-    """Add 'LV epicardium', 'LV endocardium' and 'LV bull's-eye' objects; every datablock is
-    removed again if anything fails."""
+             mapping="linear", steps=5, units_per_mm=0.001, stress_bands=False, lens_parameter=None):
+    """Add 'LV epicardium', 'LV endocardium' and "LV bull's-eye" (and a 'LV lens' Empty when
+    ``lens_parameter`` is given); every datablock is removed again if anything fails.
+    ``stress_bands`` (studies with several stress levels): each slice's band on the
+    epicardium and each bull's-eye ring split into one sub-band per level."""
     made = []
     try:
-        # the slices contoured in this phase (Sunnybrook leaves the outermost ones out)
         keep = ~np.isnan(params.epi_points[level, phase]).any(axis=(1, 2)) & \
             ~np.isnan(params.endo_points[level, phase]).any(axis=(1, 2))
         if keep.sum() < 2:
             raise VoluminaError(f"phase {phase + 1} has both contours on fewer than two slices; pick "
                                 "another phase (end-diastole for Sunnybrook)")
+        if stress_bands and study.levels < 2:
+            raise VoluminaError("stress bands need a study with several stress levels")
         params = _slices_of(params, keep)
-        values = parameter_values(params, parameter, level, phase)
-        lo, hi = value_range(values)
-        S, N = values.shape
+        L = study.levels
+        values = all_values(params, L)
+        ranges = _ranges(values)
+        shown = attr_name(parameter, level, phase, L)
+        if shown not in values:
+            raise VoluminaError(f"unknown cardiac parameter '{parameter}'; choose {', '.join(PARAMETERS)}")
+        if not np.isfinite(values[shown]).any():
+            raise VoluminaError(f"{parameter} could not be computed for this study: "
+                                + "; ".join(params.notes or ["no values"]))
+        lo, hi = ranges[parameter]
+        S, N = values[shown].shape
         objs = {}
+        seg = aha.segments(S, N)
         for which, pts in (("epicardium", params.epi_points), ("endocardium", params.endo_points)):
-            verts, faces = wall_mesh(pts[level, phase])
-            me = _mesh(f"LV {which}", verts, faces, units_per_mm)
-            made.append(me)
-            extra = len(verts) - S * N          # the apex vertex takes its slice's mean
+            if stress_bands and which == "epicardium":
+                verts, faces, fl, fs, fk = banded_wall_mesh(pts[:, phase])
+                me = _mesh(f"LV {which}", verts, faces, units_per_mm)
+                for key, v in values.items():
+                    if key.endswith("_l0"):
+                        plain = key[:-3]
+                        stack = np.stack([values[f"{plain}_l{lv}"] for lv in range(L)])
+                        _float_attr(me, plain, stack[fl, fs, fk], "FACE")
+                extra = None
+            else:
+                verts, faces = wall_mesh(pts[level, phase])
+                me = _mesh(f"LV {which}", verts, faces, units_per_mm)
+                extra = len(verts) - S * N          # the apex vertex takes its slice's mean
 
-            def per_vertex(a):
-                a = np.asarray(a, float).reshape(S * N)
-                return np.concatenate([a, np.full(extra, np.nanmean(a[-N:]))])
-            for name in PARAMETERS:
-                if name == "thickness":
-                    _float_attr(me, "thickness", per_vertex(params.thickness[level, phase]), "POINT")
-                    for ph in range(params.thickness.shape[1]):
-                        _float_attr(me, f"thickness_p{ph:02d}", per_vertex(params.thickness[level, ph]), "POINT")
-                else:
-                    _float_attr(me, name, per_vertex(getattr(params, name)[level]), "POINT")
-            _color_attr(me, "parameter_color", colormap.colors(per_vertex(values), lo, hi, range_name,
-                                                              mapping, steps), "POINT")
+                def per_vertex(a):
+                    a = np.asarray(a, float).reshape(S * N)
+                    return np.concatenate([a, np.full(extra, np.nanmean(a[-N:]) if np.isfinite(a[-N:]).any()
+                                                      else np.nan)])
+                for key, v in values.items():
+                    _float_attr(me, key, per_vertex(v), "POINT")
+                _color_attr(me, "parameter_color",
+                            colormap.colors(per_vertex(values[shown]), lo, hi, range_name, mapping, steps), "POINT")
+            made.append(me)
             obj = bpy.data.objects.new(f"LV {which}", me)
             made.append(obj)
-            _shape_keys(obj, pts[level], phase, extra, units_per_mm)
+            if extra is not None:
+                _shape_keys(obj, pts[level], phase, extra, units_per_mm)
+            obj["volumina_ranges"] = json.dumps(ranges)
+            obj["volumina_levels"] = L
             objs[which] = obj
-        v, f, fs, fl, fk = bullseye_mesh(S, N, 1, radius=60.0)
+        v, f, fs, fl, fk = bullseye_mesh(S, N, L if stress_bands else 1, radius=60.0)
         me = _mesh("LV bull's-eye", v, f, units_per_mm)
         made.append(me)
-        for name in PARAMETERS:
-            arr = parameter_values(params, name, level, phase)
-            _float_attr(me, name, arr[fs, fk], "FACE")
-        _color_attr(me, "parameter_color", colormap.colors(values[fs, fk], lo, hi, range_name, mapping, steps),
-                    "FACE")
+        for key, vals in values.items():
+            lv_of = lambda k: int(k.rsplit("_l", 1)[1]) if "_l" in k else 0  # noqa: E731
+            if stress_bands:
+                if not key.endswith("_l0"):
+                    continue
+                plain = key[:-3]
+                stack = np.stack([values[f"{plain}_l{lv}"] for lv in range(L)])
+                _float_attr(me, plain, stack[fl, fs, fk], "FACE")
+                means = np.stack([aha.segment_means(values[f"{plain}_l{lv}"], seg) for lv in range(L)])
+                _float_attr(me, plain + "_aha", means[fl, seg[fs, fk] - 1], "FACE")
+            else:
+                _float_attr(me, key, vals[fs, fk], "FACE")
+                _float_attr(me, key + "_aha", aha.segment_means(vals, seg)[seg[fs, fk] - 1], "FACE")
+            del lv_of
+        _float_attr(me, "aha_segment", seg[fs, fk].astype(float), "FACE")
+        face_vals = (np.stack([values[attr_name(parameter, lv, phase, L)] for lv in range(L)])[fl, fs, fk]
+                     if stress_bands else values[shown][fs, fk])
+        _color_attr(me, "parameter_color", colormap.colors(face_vals, lo, hi, range_name, mapping, steps), "FACE")
         bull = bpy.data.objects.new("LV bull's-eye", me)
         made.append(bull)
-        mat = mapping_material("Volumina LV", parameter, lo, hi, range_name, mapping, steps)
+        bull["volumina_ranges"] = json.dumps(ranges)
+        bull["volumina_levels"] = L
+        bull["volumina_bands"] = bool(stress_bands)
+        objs["epicardium"]["volumina_bands"] = bool(stress_bands)
+        bull.location = (0.12, 0.0, 0.0)
+        lens = None
+        if lens_parameter:
+            empty = bpy.data.objects.new("LV lens", None)
+            made.append(empty)
+            empty.empty_display_type = "SPHERE"
+            empty.scale = (0.02,) * 3
+            empty.location = bull.location
+            llo, lhi = ranges[lens_parameter]
+            lens = dict(empty=empty, attribute=attr_name(lens_parameter, level, phase, 1 if stress_bands else L),
+                        lo=llo, hi=lhi, range_name="dark-yellow")
+            objs["lens"] = empty
+        shown_attr = attr_name(parameter, level, phase, 1 if stress_bands else L)
+        mat = cardiac_material("Volumina LV", shown_attr, lo, hi, range_name, mapping, steps, lens=lens)
         made.append(mat)
         for o in (objs["epicardium"], bull):
             o.data.materials.append(mat)
-        for o in (*objs.values(), bull):
-            context.collection.objects.link(o)
-        bull.location = (0.12, 0.0, 0.0)
         objs["bullseye"] = bull
+        for o in objs.values():
+            context.collection.objects.link(o)
         return objs
     except BaseException:
         for block in reversed(made):
@@ -179,7 +202,10 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
                     bpy.types.Material: bpy.data.materials}
             for kind, where in coll.items():
                 if isinstance(block, kind):
-                    where.remove(block)
+                    try:
+                        where.remove(block)
+                    except ReferenceError:
+                        pass
         raise
 
 
@@ -249,6 +275,10 @@ class VOLUMINA_OT_build_lv(bpy.types.Operator):
     level: bpy.props.IntProperty(name="Stress level", default=0, min=0)
     phase: bpy.props.IntProperty(name="Phase", default=0, min=0)
     points: bpy.props.IntProperty(name="Points per contour", default=128, min=16, max=1024)
+    stress_bands: bpy.props.BoolProperty(name="Stress bands", default=False,
+                                         description="One sub-band per stress level on every slice band")
+    lens_parameter: bpy.props.EnumProperty(name="Lens", items=[("NONE", "No lens", "")] + [
+        (p, p.capitalize(), f"Show {p} inside the lens") for p in PARAMETERS], default="NONE")
 
     def execute(self, context):
         from ..core.cardiac.parameters import wall_parameters
@@ -265,7 +295,8 @@ class VOLUMINA_OT_build_lv(bpy.types.Operator):
                 complete = [ph for ph in range(study.phases) if not np.isnan(params.thickness[0, ph]).all()]
                 phase = complete[0] if complete else 0
             build_lv(context, study, params, self.parameter, self.level, phase, self.color_range,
-                     self.mapping, self.steps)
+                     self.mapping, self.steps, stress_bands=self.stress_bands,
+                     lens_parameter=None if self.lens_parameter == "NONE" else self.lens_parameter)
         except VoluminaError as err:
             self.report({"ERROR"}, f"Volumina: {err}")
             return {"CANCELLED"}

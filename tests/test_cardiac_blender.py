@@ -104,3 +104,26 @@ def test_bad_folder_builds_nothing(scene, bl, tmp_path):
     with pytest.raises(RuntimeError, match="no DICOM files"):
         bl.ops.volumina.build_lv(source="SUNNYBROOK", folder=str(tmp_path))
     assert (set(bl.data.objects.keys()), set(bl.data.meshes.keys())) == before
+
+
+def test_stress_bands_and_lens(scene, bl, tmp_path):
+    """5D phantom: every bull's-eye ring holds one sub-band per stress level (the
+    hypokinetic region loses thickening under stress); inside the lens the second
+    parameter shows with the second range (green appears; red-blue has none)."""
+    objs = build(bl, slices=6, points=32, levels=2, stress_bands=True, lens_parameter="speed")
+    bull = objs["bull's-eye"]
+    assert len(bull.data.polygons) == 6 * 2 * 32
+    th = attr(bull.data, "thickening").reshape(12, 32)         # rings: slice-major, level-minor
+    hypo = slice(6, 10)                                        # points near 90 degrees of 32
+    assert th[2 * 3 + 1, hypo].mean() < th[2 * 3, hypo].mean()   # slice 4: level 2 below level 1
+    assert th[2 * 3 + 1, 20:28].mean() > th[2 * 3, 20:28].mean()  # normal wall: more under stress
+    nodes = bull.data.materials[0].node_tree.nodes
+    assert nodes["Lens"].object == bl.data.objects["LV lens"]
+    assert nodes["Lens parameter"].attribute_name == "speed"
+    for name in ("epicardium", "endocardium"):
+        objs[name].hide_render = True
+    px = render_top(bl, "BLENDER_EEVEE", bull, tmp_path / "lens.exr")
+    centre = px[30:34, 30:34, :3].reshape(-1, 3).mean(axis=0)      # inside the 20 mm lens
+    rim = px[32, 6:9, :3].mean(axis=0)                             # 50 mm out, outside it
+    green = lambda c: c[1] / max(c.sum(), 1e-6)  # noqa: E731  (share of green)
+    assert green(centre) > 0.15 and green(rim) < 0.05, (centre, rim)
