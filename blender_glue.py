@@ -5,12 +5,12 @@ import bpy
 
 from . import properties
 from .operators import cardiac, classify, import_study, render, tree_edit
-from .panels import classify_panel, study_panel
+from .panels import cardiac_panel, classify_panel, study_panel
 
 _CLASSES = (*import_study.CLASSES, *render.CLASSES, *classify.CLASSES, *tree_edit.CLASSES,
             *cardiac.CLASSES,
             *study_panel.CLASSES,
-            *classify_panel.CLASSES)
+            *classify_panel.CLASSES, *cardiac_panel.CLASSES)
 _cli_handle = None
 
 

@@ -83,8 +83,49 @@ class VoluminaRenderSettings(bpy.types.PropertyGroup):
                                     description="High-pass kernel parameter m")
 
 
+def _update_cardiac(self, context):
+    from .operators.cardiac import refresh_cardiac
+    refresh_cardiac(context)
+
+
+def _cardiac_items():
+    from .core.cardiac.colormap import RANGES
+    return [(r, r, f"Color range '{r}'") for r in RANGES]
+
+
+CARDIAC_PARAMETERS = [("thickness", "Thickness", "Wall thickness on the centerline normal (mm)"),
+                      ("thickening", "Thickening", "Max - min thickness over the cycle, Eq. 4.1 (mm)"),
+                      ("mmt", "Moment of max. thickness", "Phases from the median phase of maximum thickness"),
+                      ("speed", "Speed", "Centerline distance per phase over the cycle, Eq. 4.2 (mm/phase)")]
+
+
+class VoluminaCardiac(bpy.types.PropertyGroup):
+    """What the LV and bull's-eye show (thesis 4.3); edits the materials, recomputes nothing."""
+    parameter: bpy.props.EnumProperty(name="Parameter", items=CARDIAC_PARAMETERS, default="thickening",
+                                      update=_update_cardiac)
+    mapping: bpy.props.EnumProperty(name="Mapping", items=[
+        ("LINEAR", "Linear", "Colors interpolated over the value range"),
+        ("DISCRETE", "Discrete", "N colors sampled from the range"),
+        ("SMOOTHSTEP", "Smooth step", "Hermite step between p_left and p_right")],
+        default="LINEAR", update=_update_cardiac)
+    color_range: bpy.props.EnumProperty(name="Colors", items=_cardiac_items(), update=_update_cardiac)
+    steps: bpy.props.IntProperty(name="Colors", default=5, min=2, max=32, update=_update_cardiac)
+    p_left: bpy.props.FloatProperty(name="p left", default=1.0, update=_update_cardiac)
+    p_right: bpy.props.FloatProperty(name="p right", default=3.0, update=_update_cardiac)
+    level: bpy.props.IntProperty(name="Stress level", default=0, min=0, update=_update_cardiac)
+    phase: bpy.props.IntProperty(name="Phase", default=0, min=0, update=_update_cardiac)
+    aha_segments: bpy.props.BoolProperty(name="AHA segments", default=False, update=_update_cardiac,
+                                         description="The bull's-eye shows the 17 segment means")
+    lens_parameter: bpy.props.EnumProperty(name="Lens", items=[("NONE", "None", "")] + CARDIAC_PARAMETERS,
+                                           default="NONE", update=_update_cardiac)
+    lens_range: bpy.props.EnumProperty(name="Lens colors", items=_cardiac_items(), default="dark-yellow",
+                                       update=_update_cardiac)
+
+
 def register():
     bpy.utils.register_class(VoluminaStudy)
+    bpy.utils.register_class(VoluminaCardiac)
+    bpy.types.Scene.volumina_cardiac = bpy.props.PointerProperty(type=VoluminaCardiac)
     bpy.utils.register_class(VoluminaRenderSettings)
     bpy.types.Scene.volumina_render = bpy.props.PointerProperty(type=VoluminaRenderSettings)
     bpy.types.Object.volumina = bpy.props.PointerProperty(type=VoluminaStudy)
@@ -93,6 +134,8 @@ def register():
 
 
 def unregister():
+    del bpy.types.Scene.volumina_cardiac
+    bpy.utils.unregister_class(VoluminaCardiac)
     del bpy.types.Scene.volumina_render
     bpy.utils.unregister_class(VoluminaRenderSettings)
     del bpy.types.Scene.volumina_quality

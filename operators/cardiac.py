@@ -190,8 +190,11 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
         shown_attr = attr_name(parameter, level, phase, 1 if stress_bands else L)
         mat = cardiac_material("Volumina LV", shown_attr, lo, hi, range_name, mapping, steps, lens=lens)
         made.append(mat)
-        for o in (objs["epicardium"], bull):
-            o.data.materials.append(mat)
+        objs["epicardium"].data.materials.append(mat)
+        bull_mat = mat.copy()               # its own: the bull's-eye may show AHA segment means
+        bull_mat.name = "Volumina LV bull's-eye"
+        made.append(bull_mat)
+        bull.data.materials.append(bull_mat)
         objs["bullseye"] = bull
         for o in objs.values():
             context.collection.objects.link(o)
@@ -207,6 +210,42 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
                     except ReferenceError:
                         pass
         raise
+
+
+def refresh_cardiac(context) -> None:
+    """Follow the Cardiac panel: the materials read the chosen parameter (of the chosen
+    stress level and phase) through the chosen mapping and colors; the walls move to the
+    phase (its frame). Nothing is recomputed."""
+    s = context.scene.volumina_cardiac
+    wall, bull = bpy.data.objects.get("LV epicardium"), bpy.data.objects.get("LV bull's-eye")
+    if wall is None or bull is None:
+        return
+    ranges = json.loads(wall.get("volumina_ranges", "{}"))
+    levels = int(wall.get("volumina_levels", 1))
+    banded = bool(wall.get("volumina_bands", False))
+    level = min(s.level, levels - 1)
+    phases = max(1, len([k for k in wall.data.attributes.keys() if k.startswith("thickness_p")]) // (
+        1 if banded else levels))
+    phase = min(s.phase, phases - 1)
+    name = attr_name(s.parameter, level, phase, 1 if banded else levels)
+    lo, hi = ranges.get(s.parameter, (0.0, 1.0))
+    from ..shaders.cardiac_material import set_mapping, set_ramp
+    for obj, suffix in ((wall, ""), (bull, "_aha" if s.aha_segments else "")):
+        mat = obj.data.materials[0]
+        nodes = mat.node_tree.nodes
+        nodes["Parameter"].attribute_name = name + suffix
+        set_mapping(nodes["Mapping"], lo, hi, s.mapping.lower(), s.steps,
+                    s.p_left if s.mapping == "SMOOTHSTEP" else None,
+                    s.p_right if s.mapping == "SMOOTHSTEP" else None)
+        set_ramp(nodes["Color range"], s.color_range)
+        if "Lens parameter" in nodes and s.lens_parameter != "NONE":
+            nodes["Lens parameter"].attribute_name = attr_name(s.lens_parameter, level, phase,
+                                                               1 if banded else levels) + suffix
+            llo, lhi = ranges.get(s.lens_parameter, (0.0, 1.0))
+            set_mapping(nodes["Lens mapping"], llo, lhi, "linear")
+            set_ramp(nodes["Lens colors"], s.lens_range)
+    if wall.data.shape_keys is not None:
+        context.scene.frame_set(phase + 1)
 
 
 def _slices_of(params, keep):

@@ -127,3 +127,37 @@ def test_stress_bands_and_lens(scene, bl, tmp_path):
     rim = px[32, 6:9, :3].mean(axis=0)                             # 50 mm out, outside it
     green = lambda c: c[1] / max(c.sum(), 1e-6)  # noqa: E731  (share of green)
     assert green(centre) > 0.15 and green(rim) < 0.05, (centre, rim)
+
+
+def test_cardiac_panel_settings_drive_the_materials(scene, bl):
+    from volumina.panels.cardiac_panel import VOLUMINA_PT_cardiac
+    objs = build(bl, lens_parameter="thickness")
+    s = bl.context.scene.volumina_cardiac
+    wall = objs["epicardium"].data.materials[0].node_tree.nodes
+    bull = objs["bull's-eye"].data.materials[0].node_tree.nodes
+    try:
+        s.parameter, s.mapping, s.steps = "speed", "DISCRETE", 4
+        assert wall["Parameter"].attribute_name == "speed"
+        assert wall["Mapping"].interpolation_type == "STEPPED" and wall["Mapping"].inputs["Steps"].default_value == 3
+        s.aha_segments = True
+        assert bull["Parameter"].attribute_name == "speed_aha" and wall["Parameter"].attribute_name == "speed"
+        s.parameter, s.phase = "thickness", 3
+        assert wall["Parameter"].attribute_name == "thickness_p03" and bl.context.scene.frame_current == 4
+        s.color_range = "blue-white-red"
+        assert len(wall["Color range"].color_ramp.elements) == 3
+        s.lens_parameter = "mmt"
+        assert wall["Lens parameter"].attribute_name == "mmt"
+        aha_vals = attr(objs["bull's-eye"].data, "thickening_aha")
+        assert len(np.unique(np.round(aha_vals, 6))) <= 17
+    finally:
+        s.parameter, s.mapping, s.phase, s.aha_segments, s.lens_parameter = "thickening", "LINEAR", 0, False, "NONE"
+        s.color_range = "red-blue"
+    drawn = []
+    layout = type("L", (), {})()
+    for name in ("column", "row", "box"):
+        setattr(layout, name, lambda *a, **k: layout)
+    layout.prop = lambda owner, name, **k: drawn.append(name)
+    layout.operator = lambda *a, **k: drawn.append(a[0])
+    layout.label = lambda **k: None
+    VOLUMINA_PT_cardiac.draw(type("P", (), {"layout": layout})(), bl.context)
+    assert {"volumina.build_lv", "parameter", "mapping", "color_range", "level", "phase", "lens_parameter"} <= set(drawn)
