@@ -98,7 +98,78 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--max-voxels", type=int, default=256 ** 3)
     d.add_argument("--filter", default="tent")
     _add_render_args(d, 256, 0)
+    f = sub.add_parser("cardiac-figure", help="a color-coded left ventricle, its bull's-eye plot and "
+                       "a legend from segmented short-axis MRI (or the phantom), as one image")
+    src = f.add_mutually_exclusive_group()
+    src.add_argument("--phantom", action="store_true", help="the synthetic LV (default)")
+    src.add_argument("--sunnybrook", metavar="DIR", help="a Sunnybrook case folder (dicom/, i-contours/, o-contours/)")
+    src.add_argument("--contours", metavar="FILE", help="Volumina's .json/.npz contours (core/cardiac/io_volumina.py)")
+    src.add_argument("--labels", metavar="FILE", help="a NIfTI label map (3D or 4D)")
+    f.add_argument("--convention", choices=("acdc", "mnms"), default="acdc",
+                   help="label numbers: acdc (1 RV, 2 myocardium, 3 LV) or mnms (1 LV, 2 myocardium, 3 RV)")
+    f.add_argument("--parameter", choices=("thickness", "thickening", "mmt", "speed"), default="thickening")
+    f.add_argument("--mapping", choices=("linear", "discrete", "smoothstep"), default="linear")
+    f.add_argument("--range", dest="color_range", default="red-blue", help="color range: red-blue, "
+                   "blue-white-red, blue-orange, dark-yellow")
+    f.add_argument("--steps", type=int, default=5, help="colors of the discrete mapping")
+    f.add_argument("--lens", choices=("thickness", "thickening", "mmt", "speed"),
+                   help="a second parameter shown inside a lens on the bull's-eye")
+    f.add_argument("--stress-bands", action="store_true", help="one sub-band per stress level (5D studies)")
+    f.add_argument("--levels", type=int, default=1, help="phantom stress levels")
+    f.add_argument("--level", type=int, default=0)
+    f.add_argument("--phase", type=int, default=-1, help="phase shown (default: the first complete one)")
+    f.add_argument("--points", type=int, default=128, help="points per contour")
+    f.add_argument("--engine", choices=("cycles", "eevee"), default="eevee")
+    f.add_argument("--size", type=int, default=900, help="figure width (height is half)")
+    f.add_argument("--out", default="cardiac.png")
     return parser
+
+
+def _cardiac_figure(args) -> str:
+    import bpy
+    import numpy as np
+    from .core.cardiac.parameters import wall_parameters
+    from .core.cardiac.phantom import PhantomSpec, lv_phantom
+    from .operators.cardiac import build_lv
+    from .operators.cardiac_figure import compose_figure, render_figure
+    if args.sunnybrook:
+        from .core.cardiac.io_sunnybrook import read_sunnybrook
+        study = read_sunnybrook(args.sunnybrook)
+    elif args.contours:
+        from .core.cardiac.io_volumina import read_study
+        study = read_study(args.contours)
+    elif args.labels:
+        from .core.cardiac.io_masks import read_label_nifti
+        study = read_label_nifti(args.labels, args.convention)
+    else:
+        if args.levels < 1:
+            raise VoluminaError("--levels must be at least 1")
+        study = lv_phantom(PhantomSpec(levels=args.levels))[0]
+    params = wall_parameters(study, points=args.points)
+    for note in params.notes:
+        print(f"volumina: note: {note}", flush=True)
+    phase = args.phase
+    if phase < 0:
+        complete = [ph for ph in range(study.phases)
+                    if np.isfinite(params.thickness[0, ph]).sum() >= 2 * args.points]
+        phase = complete[0] if complete else 0
+    if not 0 <= args.level < study.levels or not 0 <= phase < study.phases:
+        raise VoluminaError(f"the study has {study.levels} stress level(s) and {study.phases} phases "
+                            "(counted from 0)")
+    objs = build_lv(bpy.context, study, params, args.parameter, args.level, phase, args.color_range,
+                    args.mapping, args.steps, stress_bands=args.stress_bands, lens_parameter=args.lens)
+    import json
+    lo, hi = json.loads(objs["epicardium"]["volumina_ranges"])[args.parameter]
+    from .operators.cardiac_figure import most_deviant_angle
+    from .operators.cardiac import attr_name
+    shown = getattr(params, args.parameter)[args.level] if args.parameter != "thickness" else \
+        params.thickness[args.level, phase]
+    del attr_name
+    compose_figure(bpy.context, objs, study, args.parameter, lo, hi, args.lens,
+                   facing_deg=most_deviant_angle(shown))
+    path = render_figure(bpy.context, args.out, ENGINES[args.engine], args.size)
+    print(f"volumina: cardiac figure ({args.parameter}) -> {path}", flush=True)
+    return path
 
 
 def _call(op, **kwargs):
@@ -209,6 +280,8 @@ def run(argv) -> list[str]:
     """Parse and run; returns the written image paths. Raises VoluminaError on bad input."""
     args = build_parser().parse_args(argv)
     _clear_scene()
+    if args.command == "cardiac-figure":
+        return [_cardiac_figure(args)]
     if args.command == "render":
         obj = _load(args, args.preset)
         if args.tf:
@@ -225,9 +298,24 @@ def run(argv) -> list[str]:
             paths.append(_render(engine, os.path.join(args.out, f"{preset}_{engine}.png"), args))
     obj.volumina.preset = DEMO_PRESETS[0]
     paths.append(_gallery(args))
+    paths.append(_demo_cardiac(args))
     for p in paths:
         print(p)
     return paths
+
+
+def _demo_cardiac(args):
+    """The phantom's thickening figure, in a scene of its own (the study stays as it was)."""
+    import bpy
+    scene = bpy.data.scenes.new("Volumina cardiac demo")
+    window_scene = bpy.context.window.scene if bpy.context.window else None
+    with bpy.context.temp_override(scene=scene):
+        fig = build_parser().parse_args(["cardiac-figure", "--phantom", "--size", str(max(args.size * 3, 600)),
+                                         "--out", os.path.join(args.out, "cardiac_phantom.png")])
+        path = _cardiac_figure(fig)
+    if window_scene is not None:
+        bpy.context.window.scene = window_scene
+    return path
 
 
 GALLERY = (("ray-cast", {}), ("outlines", {"outline": 2.0}), ("post-processed", {"post": ["highpass:m=1"]}),

@@ -24,11 +24,11 @@ UNITS = {"thickness": "mm", "thickening": "mm", "mmt": "phases", "speed": "mm/ph
 
 
 def _mesh(name, verts, faces, units_per_mm):
-    """A mesh from vertices (n, 3) mm and faces (m, 4) (a repeated last-but-one vertex
-    marks a triangle)."""
+    """A mesh from vertices (n, 3) mm and faces (m, 4) (a repeated vertex marks a triangle)."""
     faces = np.asarray(faces)
-    tri = faces[:, 1] == faces[:, 2]
-    loops = [f[[0, 1, 3]] if t else f for f, t in zip(faces, tri)]
+    # a repeated vertex marks a triangle: keep each corner once, in order
+    loops = [f[np.r_[True, f[1:] != f[:-1]] & np.r_[np.ones(len(f) - 1, bool), f[-1] != f[0]]]
+             if len(set(f)) < 4 else f for f in faces]
     sizes = np.array([len(l) for l in loops])
     me = bpy.data.meshes.new(name)
     me.vertices.add(len(verts))

@@ -161,3 +161,32 @@ def test_cardiac_panel_settings_drive_the_materials(scene, bl):
     layout.label = lambda **k: None
     VOLUMINA_PT_cardiac.draw(type("P", (), {"layout": layout})(), bl.context)
     assert {"volumina.build_lv", "parameter", "mapping", "color_range", "level", "phase", "lens_parameter"} <= set(drawn)
+
+
+def test_cli_cardiac_figure_and_bad_input(tmp_path):
+    import os
+    import subprocess
+    import sys
+    from conftest import ROOT
+
+    def run(*args):
+        return subprocess.run([sys.executable, os.path.join(ROOT, "tools", "cli.py"), "cardiac-figure", *args],
+                              capture_output=True, text=True, timeout=600)
+    out = tmp_path / "fig.png"
+    ok = run("--phantom", "--parameter", "speed", "--mapping", "discrete", "--lens", "thickening",
+             "--size", "320", "--points", "64", "--out", str(out))
+    assert ok.returncode == 0, ok.stderr[-2000:]
+    img = bl_image_size(out)
+    assert img == (320, 160)
+    missing = run("--sunnybrook", str(tmp_path / "nothing"), "--out", str(tmp_path / "x.png"))
+    assert missing.returncode == 2 and "no DICOM files" in missing.stderr
+    bad = run("--phantom", "--range", "rainbow", "--out", str(tmp_path / "y.png"))
+    assert bad.returncode == 2 and "color range" in bad.stderr
+    assert not (tmp_path / "x.png").exists() and not (tmp_path / "y.png").exists()
+
+
+def bl_image_size(path):
+    import struct
+    with open(path, "rb") as f:
+        head = f.read(24)
+    return struct.unpack(">II", head[16:24])

@@ -36,18 +36,24 @@ def wall_mesh(points3: np.ndarray, apex_cap: bool = True):
 
 
 def bullseye_mesh(slices: int, points: int, levels: int = 1, radius: float = 1.0):
-    """(vertices (V, 3) with z = 0, quad faces (S * L * N, 4), face slice (F,), face level
-    (F,), face point (F,)): base slice outermost, apex at the centre, angle 2 pi k / N."""
+    """(vertices (V, 3) with z = 0, faces (S * L * N, 4) (the innermost ring's are
+    triangles, their last vertex repeated), face slice (F,), face level (F,), face point
+    (F,)): base slice outermost, apex at the centre, angle 2 pi k / N."""
     rings = slices * levels
     r = radius * (1 - np.arange(rings + 1) / rings)
     ang = 2 * np.pi * (np.arange(points) - 0.5) / points    # point k's face centred on its angle
     verts = np.stack([np.outer(r, np.cos(ang)).ravel(), np.outer(r, np.sin(ang)).ravel(),
                       np.zeros((rings + 1) * points)], axis=1)
+    verts = np.concatenate([verts[:rings * points], [[0.0, 0.0, 0.0]]])   # the apex: one vertex
+    centre = rings * points
     k = np.arange(points)
     faces, fs, fl, fk = [], [], [], []
     for ring in range(rings):
         a, b = ring * points, (ring + 1) * points
-        faces.append(np.stack([a + k, a + (k + 1) % points, b + (k + 1) % points, b + k], axis=1))
+        if ring == rings - 1:                       # the innermost ring: triangles to the centre
+            faces.append(np.stack([a + k, a + (k + 1) % points, np.full(points, centre), np.full(points, centre)], axis=1))
+        else:
+            faces.append(np.stack([a + k, a + (k + 1) % points, b + (k + 1) % points, b + k], axis=1))
         fs.append(np.full(points, ring // levels))
         fl.append(np.full(points, ring % levels))
         fk.append(k)
