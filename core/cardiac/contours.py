@@ -110,17 +110,20 @@ def periodic_spline(points: np.ndarray, samples: int) -> np.ndarray:
     return ((1 - t) * p0 + t * p1 + ((1 - t) ** 3 - (1 - t)) / 6 * m0 + (t ** 3 - t) / 6 * m1)
 
 
-def resample(p: np.ndarray, count: int, centre=None, reference_angle: float = 0.0,
-             dense: int = 8) -> np.ndarray:
+def resample(p: np.ndarray, count, centre=None, reference_angle: float = 0.0,
+             dense: int = 4):
     """``count`` points equally spaced along the closed contour(s) (..., n, 2) (the polygon
     is first smoothed by the periodic spline at ``dense`` x the points), counter-clockwise,
     starting where the ray from ``centre`` (default: the contour's centroid) at
     ``reference_angle`` (radians, in the slice's x-y axes) crosses it. That start point is
-    what makes point k the same wall position in every phase and slice."""
+    what makes point k the same wall position in every phase and slice. ``count`` may be a
+    tuple: one resampling per count, from the same spline."""
     p = counter_clockwise(np.asarray(p, float))
     fine = periodic_spline(p, p.shape[-2] * dense)
     c = fine.mean(axis=-2) if centre is None else np.asarray(centre, float)
     start = ray_hit(fine, c, np.array([np.cos(reference_angle), np.sin(reference_angle)]))
+    if isinstance(count, tuple):
+        return tuple(_arc_resample(fine, start, n) for n in count)
     return _arc_resample(fine, start, count)
 
 
