@@ -121,6 +121,8 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--points", type=int, default=128, help="points per contour")
     f.add_argument("--engine", choices=("cycles", "eevee"), default="eevee")
     f.add_argument("--size", type=int, default=900, help="figure width (height is half)")
+    f.add_argument("--export-mesh", metavar="FILE", help="also write the closed epicardium of the shown "
+                   "phase (patient mm) as .stl, .ply or .obj (trimesh)")
     f.add_argument("--out", default="cardiac.png")
     return parser
 
@@ -145,6 +147,8 @@ def _cardiac_figure(args) -> str:
         if args.levels < 1:
             raise VoluminaError("--levels must be at least 1")
         study = lv_phantom(PhantomSpec(levels=args.levels))[0]
+    if args.export_mesh and os.path.splitext(args.export_mesh)[1].lower() not in (".stl", ".ply", ".obj"):
+        raise VoluminaError("--export-mesh writes .stl, .ply or .obj files")
     params = wall_parameters(study, points=args.points)
     for note in params.notes:
         print(f"volumina: note: {note}", flush=True)
@@ -156,6 +160,15 @@ def _cardiac_figure(args) -> str:
     if not 0 <= args.level < study.levels or not 0 <= phase < study.phases:
         raise VoluminaError(f"the study has {study.levels} stress level(s) and {study.phases} phases "
                             "(counted from 0)")
+    if args.export_mesh:
+        from .core.cardiac.geometry import to_trimesh, wall_mesh
+        pts = params.epi_points[args.level, phase]
+        pts = pts[~np.isnan(pts).any(axis=(1, 2))]
+        if len(pts) < 2:
+            raise VoluminaError(f"phase {phase} has epicardia on fewer than two slices: no mesh to export")
+        os.makedirs(os.path.dirname(os.path.abspath(args.export_mesh)), exist_ok=True)
+        to_trimesh(*wall_mesh(pts, apex_cap=True, base_cap=True)).export(args.export_mesh)
+        print(f"volumina: epicardium mesh -> {os.path.abspath(args.export_mesh)}", flush=True)
     objs = build_lv(bpy.context, study, params, args.parameter, args.level, phase, args.color_range,
                     args.mapping, args.steps, stress_bands=args.stress_bands, lens_parameter=args.lens)
     import json

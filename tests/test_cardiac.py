@@ -163,9 +163,13 @@ def test_meshes_and_bullseye(phantom):
     study, _, p = phantom
     verts, faces = wall_mesh(p.epi_points[0, 0])
     assert verts.shape == (10 * 128 + 1, 3) and faces.shape == (9 * 128 + 128, 4)
-    import trimesh
-    tm = trimesh.Trimesh(verts, np.concatenate([faces[:, :3], faces[:, [0, 2, 3]]]), process=False)
-    assert tm.is_volume is False or tm.area > 0
+    from volumina.core.cardiac.geometry import to_trimesh
+    closed = to_trimesh(*wall_mesh(p.epi_points[0, 0], apex_cap=True, base_cap=True))
+    assert closed.is_watertight and closed.is_winding_consistent
+    # the closed epicardium encloses about the volume of its slices' areas times spacing
+    area = np.mean([abs(C.signed_area(C.resample(study.epi[0][0][s], 256))) for s in range(10)])
+    assert closed.volume == pytest.approx(area * 9 * 8.0, rel=0.15)
+    assert not to_trimesh(verts, faces).is_watertight                    # open at the base
     v, f, fs, fl, fk = bullseye_mesh(10, 128, levels=2)
     assert f.shape == (10 * 2 * 128, 4) and fs.max() == 9 and fl.max() == 1
     r = np.linalg.norm(v[:, :2], axis=1)

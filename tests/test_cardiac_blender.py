@@ -174,8 +174,10 @@ def test_cli_cardiac_figure_and_bad_input(tmp_path):
                               capture_output=True, text=True, timeout=600)
     out = tmp_path / "fig.png"
     ok = run("--phantom", "--parameter", "speed", "--mapping", "discrete", "--lens", "thickening",
-             "--size", "320", "--points", "64", "--out", str(out))
+             "--size", "320", "--points", "64", "--export-mesh", str(tmp_path / "lv.ply"), "--out", str(out))
     assert ok.returncode == 0, ok.stderr[-2000:]
+    import trimesh
+    assert trimesh.load(str(tmp_path / "lv.ply")).is_watertight
     img = bl_image_size(out)
     assert img == (320, 160)
     missing = run("--sunnybrook", str(tmp_path / "nothing"), "--out", str(tmp_path / "x.png"))

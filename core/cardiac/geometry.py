@@ -15,13 +15,15 @@ from __future__ import annotations
 import numpy as np
 
 
-def wall_mesh(points3: np.ndarray, apex_cap: bool = True):
-    """(vertices (S*N [+1], 3), quad faces (F, 4) [, cap triangles as quads with a repeated
-    vertex]) from one phase's (S, N, 3) resampled contour points."""
+def wall_mesh(points3: np.ndarray, apex_cap: bool = True, base_cap: bool = False):
+    """(vertices (S*N [+1] [+1], 3), quad faces (F, 4), caps as triangles written as quads
+    with a repeated vertex) from one phase's (S, N, 3) resampled contour points. The apex
+    vertex (when capped) comes right after the contour points, then the base centre."""
     S, N, _ = points3.shape
     verts = points3.reshape(-1, 3)
     k = np.arange(N)
-    quads = [np.stack([s * N + k, s * N + (k + 1) % N, (s + 1) * N + (k + 1) % N, (s + 1) * N + k], axis=1)
+    # counter-clockwise contours stacked from base to apex: this corner order faces outwards
+    quads = [np.stack([s * N + k, (s + 1) * N + k, (s + 1) * N + (k + 1) % N, s * N + (k + 1) % N], axis=1)
              for s in range(S - 1)]
     faces = np.concatenate(quads) if quads else np.zeros((0, 4), int)
     if apex_cap and S >= 2:
@@ -30,9 +32,33 @@ def wall_mesh(points3: np.ndarray, apex_cap: bool = True):
         apex = last.mean(axis=0) + 0.5 * step
         verts = np.concatenate([verts, apex[None]])
         a = len(verts) - 1
-        tris = np.stack([(S - 1) * N + k, np.full(N, a), np.full(N, a), (S - 1) * N + (k + 1) % N], axis=1)
+        tris = np.stack([(S - 1) * N + (k + 1) % N, (S - 1) * N + k, np.full(N, a), np.full(N, a)], axis=1)
         faces = np.concatenate([faces, tris])
+    if base_cap and S >= 2:
+        verts = np.concatenate([verts, points3[0].mean(axis=0)[None]])
+        c = len(verts) - 1
+        tris = np.stack([k, (k + 1) % N, np.full(N, c), np.full(N, c)], axis=1)
+        faces = np.concatenate([faces, tris])
+    if S >= 2:
+        # the order above faces outwards when the contours turn counter-clockwise about
+        # the direction opposite to the base -> apex progression; otherwise reverse it
+        c0 = points3[0].mean(axis=0)
+        turn = np.cross(points3[0] - c0, np.roll(points3[0], -1, axis=0) - c0).sum(axis=0)
+        if turn @ (points3[-1].mean(axis=0) - c0) > 0:
+            faces = faces[:, ::-1]
     return verts, faces
+
+
+def to_trimesh(verts: np.ndarray, faces: np.ndarray):
+    """The mesh as a triangulated trimesh.Trimesh (normals, checks, STL/PLY/OBJ export)."""
+    import trimesh
+    tris = []
+    for f in np.asarray(faces):
+        corners = [int(v) for i, v in enumerate(f) if i == 0 or v != f[i - 1]]
+        if len(corners) > 1 and corners[-1] == corners[0]:
+            corners.pop()
+        tris += [[corners[0], corners[i], corners[i + 1]] for i in range(1, len(corners) - 1)]
+    return trimesh.Trimesh(vertices=np.asarray(verts, float), faces=np.array(tris), process=False)
 
 
 def bullseye_mesh(slices: int, points: int, levels: int = 1, radius: float = 1.0):
