@@ -178,6 +178,7 @@ def test_meshes_and_bullseye(phantom):
 
 @pytest.mark.parametrize("endo, epi, message", [
     (circle(20, n=6), circle(28), "at least 8"),
+    (circle(20, n=90)[:60], circle(28), "looks open"),          # two thirds of the way round
     (circle(30), circle(28), "not inside"),
     (np.array([[0, 0], [10, 10], [10, 0], [0, 10], [5, -3], [12, 4], [3, 12], [-2, 5]], float),
      circle(40), "crosses itself"),

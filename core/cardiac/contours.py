@@ -11,6 +11,7 @@ import numpy as np
 from ..errors import ParameterError
 
 MIN_POINTS = 8
+OPEN_GAP = 10.0     # a closing gap this many times the median point spacing: an open contour
 
 
 def check_contour(points, what: str = "contour") -> np.ndarray:
@@ -30,6 +31,11 @@ def check_contour(points, what: str = "contour") -> np.ndarray:
     if len(p) < MIN_POINTS:
         raise ParameterError(f"{what}: a contour needs at least {MIN_POINTS} distinct points, "
                              f"got {len(p)}")
+    steps = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    gap = float(np.linalg.norm(p[-1] - p[0]))
+    if gap > OPEN_GAP * float(np.median(steps)):
+        raise ParameterError(f"{what}: the contour looks open: {gap:.3g} between its last and first "
+                             f"point, {np.median(steps):.3g} between neighbours; draw it all the way round")
     if abs(signed_area(p)) < 1e-9:
         raise ParameterError(f"{what}: the contour encloses no area (its points lie on a line)")
     if self_intersects(p):
