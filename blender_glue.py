@@ -4,13 +4,13 @@ from __future__ import annotations
 import bpy
 
 from . import properties
-from .operators import cardiac, classify, import_study, render, tree_edit
-from .panels import cardiac_panel, classify_panel, study_panel
+from .operators import assess, cardiac, classify, import_study, render, tree_edit
+from .panels import assess_panel, cardiac_panel, classify_panel, study_panel
 
 _CLASSES = (*import_study.CLASSES, *render.CLASSES, *classify.CLASSES, *tree_edit.CLASSES,
-            *cardiac.CLASSES,
+            *cardiac.CLASSES, *assess.CLASSES,
             *study_panel.CLASSES,
-            *classify_panel.CLASSES, *cardiac_panel.CLASSES)
+            *classify_panel.CLASSES, *cardiac_panel.CLASSES, *assess_panel.CLASSES)
 _cli_handle = None
 
 
@@ -32,6 +32,7 @@ def unregister():
         bpy.utils.unregister_cli_command(_cli_handle)
         _cli_handle = None
     bpy.types.TOPBAR_MT_file_import.remove(import_study.menu_import)
+    assess.free_previews()
     for cls in reversed(_CLASSES):
         bpy.utils.unregister_class(cls)
     properties.unregister()

@@ -98,6 +98,34 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--max-voxels", type=int, default=256 ** 3)
     d.add_argument("--filter", default="tent")
     _add_render_args(d, 256, 0)
+    a = sub.add_parser("assess", help="a graph slider: how much the image changes along a parameter "
+                       "(thesis 5.5.1-5.5.2), rendered with the GPU ray caster")
+    _add_study_args(a)
+    a.add_argument("--preset", choices=tuple(TF_PRESETS), default="ct-bone")
+    a.add_argument("--param", default="step_size", help="step_size, opacity_scale, outline, tf_x, tf_opacity")
+    a.add_argument("--point", type=int, default=1, help="control point for tf_x / tf_opacity")
+    a.add_argument("--samples", type=int, default=128)
+    a.add_argument("--sub", nargs=2, type=float, metavar=("LO", "HI"), help="analyse this sub-range only")
+    a.add_argument("--size", type=int, default=128, help="render size of each sample image")
+    a.add_argument("--batch", type=int, default=16, help="images rendered (and held) at a time")
+    a.add_argument("--metric", default="delta_e", help="delta_e, ciede2000, rms, snr, rgb, subtract")
+    a.add_argument("--out", default="graph.png", help="graph slider picture (plain above, rescaled below)")
+    a.add_argument("--json", metavar="FILE", help="write the samples, changes and rescaled slider")
+    st = sub.add_parser("stability", help="a transfer-function control point's stability map, arrows "
+                        "and shape (thesis 5.5.3)")
+    _add_study_args(st)
+    st.add_argument("--preset", choices=tuple(TF_PRESETS), default="ct-bone")
+    st.add_argument("--point", type=int, default=1, help="opacity control point")
+    st.add_argument("--grid", nargs=2, type=int, default=(16, 16), metavar=("NX", "NY"))
+    st.add_argument("--sub-x", nargs=2, type=float, metavar=("LO", "HI"))
+    st.add_argument("--sub-y", nargs=2, type=float, metavar=("LO", "HI"))
+    st.add_argument("--arrows", type=int, default=12, help="radial samples for arrows and shape (0: none)")
+    st.add_argument("--radius", nargs=2, type=float, default=None, metavar=("DX", "DOPACITY"))
+    st.add_argument("--size", type=int, default=96)
+    st.add_argument("--batch", type=int, default=16)
+    st.add_argument("--metric", default="delta_e")
+    st.add_argument("--out", default="stability.png")
+    st.add_argument("--json", metavar="FILE")
     f = sub.add_parser("cardiac-figure", help="a color-coded left ventricle, its bull's-eye plot and "
                        "a legend from segmented short-axis MRI (or the phantom), as one image")
     src = f.add_mutually_exclusive_group()
@@ -183,6 +211,69 @@ def _cardiac_figure(args) -> str:
     path = render_figure(bpy.context, args.out, ENGINES[args.engine], args.size)
     print(f"volumina: cardiac figure ({args.parameter}) -> {path}", flush=True)
     return path
+
+
+def _write_json(path, doc):
+    import json
+    import tempfile
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(doc, f, indent=1)
+    os.replace(tmp, path)
+
+
+def _assess(args) -> list[str]:
+    import bpy
+    import numpy as np
+    from .core.assess import analysis, draw, slider
+    from .core.io.png import write_png
+    from .operators.assess import Target
+    obj = _load(args, args.preset)
+    param = args.param if args.command == "assess" else "tf_x"
+    t0 = time.time()
+    target = Target(bpy.context, obj, param, args.point, args.size)
+    if args.command == "assess":
+        lo, hi = target.domain()
+        res = analysis.analyze_slider(target.render_values, lo, hi, args.samples, args.sub, args.batch,
+                                      args.metric)
+        w = 512
+        plain = draw.graph_slider(res.values, res.profile, slider.linear(res.values[0], res.values[-1]), w, 64,
+                                  cursor=target.current())
+        auto = draw.graph_slider(res.values, res.profile, res.rescaled, w, 64, cursor=target.current())
+        write_png(args.out, np.concatenate([plain, np.zeros((6, w, 4)) + (0, 0, 0, 1), auto]))
+        doc = {"param": param, "point": args.point, "metric": args.metric, "values": res.values.tolist(),
+               "change": res.profile.tolist(), "rescaled_positions": res.rescaled.positions.tolist(),
+               "rescaled_values": res.rescaled.values.tolist(), "seconds": time.time() - t0}
+        print(f"volumina: {param}: {len(res.values)} samples in {time.time() - t0:.1f} s -> "
+              f"{os.path.abspath(args.out)}", flush=True)
+    else:
+        tf = target.tf
+        xs = [p[0] for p in tf.opacity_points]
+        x_dom = (min(xs), max(xs))
+        nx, ny = args.grid
+        st = analysis.stability_map(target.render_tfs, tf, args.point, x_dom, nx, ny, args.sub_x, args.sub_y,
+                                    args.batch, args.metric)
+        tips = shape = None
+        ch = []
+        if args.arrows:
+            radius = args.radius or ((x_dom[1] - x_dom[0]) * 0.08, 0.15)
+            tips, ch = analysis.arrows(target.render_tfs, tf, args.point, radius, args.arrows, args.batch,
+                                       args.metric)
+            shape = tips
+        full = args.sub_x is None and args.sub_y is None
+        pic = draw.tf_editor(tf, x_dom, 512, 320, stability=st.change if full else None, point=args.point,
+                             arrows=tips, shape=shape)
+        write_png(args.out, pic)
+        doc = {"point": args.point, "metric": args.metric, "grid": st.grid.tolist(), "change": st.change.tolist(),
+               "arrow_tips": None if tips is None else np.asarray(tips).tolist(),
+               "arrow_change": np.asarray(ch).tolist(), "seconds": time.time() - t0}
+        print(f"volumina: stability of point {args.point}: {nx}x{ny} map in {time.time() - t0:.1f} s -> "
+              f"{os.path.abspath(args.out)}", flush=True)
+    if args.json:
+        _write_json(args.json, doc)
+    return [os.path.abspath(args.out)]
 
 
 def _call(op, **kwargs):
@@ -295,6 +386,8 @@ def run(argv) -> list[str]:
     _clear_scene()
     if args.command == "cardiac-figure":
         return [_cardiac_figure(args)]
+    if args.command in ("assess", "stability"):
+        return _assess(args)
     if args.command == "render":
         obj = _load(args, args.preset)
         if args.tf:

@@ -122,8 +122,38 @@ class VoluminaCardiac(bpy.types.PropertyGroup):
                                        update=_update_cardiac)
 
 
+def _update_assess_slider(self, context):
+    if self.guard:
+        return
+    from .operators.assess import current_map, set_parameter, stored_result
+    from .operators.study_object import active_study
+    stored = stored_result(context.scene)
+    obj = active_study(context)
+    if stored is None or obj is None:
+        return
+    param, point, result = stored
+    set_parameter(context, obj, param, point, float(current_map(self, result).value(self.position)))
+
+
+class VoluminaAssess(bpy.types.PropertyGroup):
+    """The graph slider of the last analysis (thesis 5.5): dragging ``position`` sets the
+    analysed parameter through the chosen scaling."""
+    position: bpy.props.FloatProperty(name="Slider", min=0.0, max=1.0, default=0.5, subtype="FACTOR",
+                                      update=_update_assess_slider)
+    scaling: bpy.props.EnumProperty(name="Scaling", items=[
+        ("LINEAR", "Linear", "The parameter's own scale"),
+        ("CLAMPED", "Clamped", "The clamps' sub-range stretched over the slider (Fig. 5.6)"),
+        ("AUTOMATIC", "Automatic", "Sub-regions sized by the change inside them (Fig. 5.7)")],
+        default="AUTOMATIC")
+    clamp_low: bpy.props.FloatProperty(name="Clamp low", default=0.0)
+    clamp_high: bpy.props.FloatProperty(name="Clamp high", default=1.0)
+    guard: bpy.props.BoolProperty(default=False, options={"HIDDEN", "SKIP_SAVE"})
+
+
 def register():
     bpy.utils.register_class(VoluminaStudy)
+    bpy.utils.register_class(VoluminaAssess)
+    bpy.types.Scene.volumina_assess = bpy.props.PointerProperty(type=VoluminaAssess)
     bpy.utils.register_class(VoluminaCardiac)
     bpy.types.Scene.volumina_cardiac = bpy.props.PointerProperty(type=VoluminaCardiac)
     bpy.utils.register_class(VoluminaRenderSettings)
@@ -134,6 +164,8 @@ def register():
 
 
 def unregister():
+    del bpy.types.Scene.volumina_assess
+    bpy.utils.unregister_class(VoluminaAssess)
     del bpy.types.Scene.volumina_cardiac
     bpy.utils.unregister_class(VoluminaCardiac)
     del bpy.types.Scene.volumina_render

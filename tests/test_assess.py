@@ -176,10 +176,12 @@ def test_pictures_have_the_parts_they_show():
     v = np.linspace(0, 1, 33)
     prof = np.exp(-((v[:-1] - 0.5) / 0.05) ** 2)
     auto = slider.automatic(v, prof)
-    img = draw.graph_slider(v, prof, auto, 200, 40, cursor=0.5)
-    band = (img[:28, :, 0] > 0.9) & (img[:28, :, 1] > 0.6)
-    thick = band.sum(axis=0)
-    assert thick[100] > 3 * max(thick[5], 1)                 # thickest where the change is
+    def band(img):
+        return ((img[:28, :, 0] > 0.9) & (img[:28, :, 1] > 0.6)).sum(axis=0)
+    plain = band(draw.graph_slider(v, prof, slider.linear(0, 1), 200, 40, cursor=0.5))
+    assert plain[100] > 3 * max(plain[5], 1)                  # thickest where the change is
+    even = band(draw.graph_slider(v, prof, auto, 200, 40, cursor=0.5))
+    assert even[20:180].min() > 0.5 * even[20:180].max()      # rescaled: about even
     tf = TF([(0, 0), (0.5, 0.8), (1, 0.2)], [(0, (1, 1, 1)), (1, (1, 1, 1))])
     m = draw.tf_editor(tf, (0, 1), 120, 80, stability=np.array([[0, 1], [0, 1]]), point=1,
                        arrows=[[0.6, 0.8]], shape=[[0.4, 0.7], [0.6, 0.7], [0.6, 0.9], [0.4, 0.9]])

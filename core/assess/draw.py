@@ -73,16 +73,18 @@ def polygon(img, pts, color, alpha=0.35, outline=None):
 
 def graph_slider(values, profile, slider_map=None, width: int = 256, height: int = 48,
                  cursor=None) -> np.ndarray:
-    """Fig. 5.4b: above the slider a band whose thickness at each position is the change
-    to the next sample; below it the slider with red markers where the rescaled slider puts
-    its sub-region bounds (Fig. 5.7), and the cursor."""
+    """Fig. 5.4b: above the slider a band whose thickness at each position is the change a
+    cursor move there makes (the change to the next sample per unit of slider length, so a
+    rescaled slider's band evens out); below it the slider with red markers at (up to 16
+    of) the rescaled slider's sub-region bounds (Fig. 5.7), and the cursor."""
     v = np.asarray(values, float)
     d = np.asarray(profile, float)
     img = canvas(height, width)
     graph_h = int(height * 0.7)
     mid = graph_h / 2
-    thick = d / max(d.max(), 1e-300) * (graph_h / 2 - 2)
     pos = (slider_map.position(v) if slider_map is not None else (v - v[0]) / (v[-1] - v[0])) * (width - 1)
+    density = d / np.maximum(np.diff(pos), 1e-9)
+    thick = density / max(density.max(), 1e-300) * (graph_h / 2 - 2)
     centres = 0.5 * (pos[:-1] + pos[1:])
     col = np.interp(np.arange(width), centres, thick)
     for x in range(width):
@@ -91,7 +93,8 @@ def graph_slider(values, profile, slider_map=None, width: int = 256, height: int
     bar = int(height * 0.82)
     img[bar - 1:bar + 2, :, :3] = 0.7
     if slider_map is not None and len(slider_map.positions) > 2:
-        for s in slider_map.positions:
+        knots = slider_map.positions
+        for s in knots[np.linspace(0, len(knots) - 1, min(len(knots), 17)).round().astype(int)]:
             x = int(round(s * (width - 1)))
             img[bar - 4:bar + 5, x, :3] = (0.9, 0.1, 0.1)
     if cursor is not None:

@@ -31,6 +31,16 @@ def profile(render_batch, samples, k: int = 16, metric: str = "delta_e", progres
             on_batch=None, **metric_options) -> np.ndarray:
     """Change between consecutive samples (n - 1 values). The last image of a batch is kept
     for the next comparison and counts towards the next batch's k."""
+    result = None
+    for fraction, result in profile_steps(render_batch, samples, k, metric, on_batch, **metric_options):
+        _tick(progress, fraction, 1.0)
+    return result
+
+
+def profile_steps(render_batch, samples, k: int = 16, metric: str = "delta_e", on_batch=None,
+                  **metric_options):
+    """:func:`profile` one batch at a time: yields (fraction done, changes so far); a modal
+    Blender operator steps it between events, so the user can cancel."""
     samples = list(samples)
     _batches(k)
     if len(samples) < 2:
@@ -50,8 +60,7 @@ def profile(render_batch, samples, k: int = 16, metric: str = "delta_e", progres
         prev = seq[-1].copy()
         del imgs, seq
         i += take
-        _tick(progress, min(i, len(samples)), len(samples))
-    return np.array(out)
+        yield min(i, len(samples)) / len(samples), np.array(out)
 
 
 def to_reference(render_batch, reference_sample, samples, k: int = 16, metric: str = "delta_e",
