@@ -242,7 +242,7 @@ def _assess(args) -> list[str]:
         plain = draw.graph_slider(res.values, res.profile, slider.linear(res.values[0], res.values[-1]), w, 64,
                                   cursor=target.current())
         auto = draw.graph_slider(res.values, res.profile, res.rescaled, w, 64, cursor=target.current())
-        write_png(args.out, np.concatenate([plain, np.zeros((6, w, 4)) + (0, 0, 0, 1), auto]))
+        write_png(args.out, np.concatenate([plain, np.zeros((6, w, 4)) + (0, 0, 0, 1), auto]), linear=False)
         doc = {"param": param, "point": args.point, "metric": args.metric, "values": res.values.tolist(),
                "change": res.profile.tolist(), "rescaled_positions": res.rescaled.positions.tolist(),
                "rescaled_values": res.rescaled.values.tolist(), "seconds": time.time() - t0}
@@ -265,7 +265,7 @@ def _assess(args) -> list[str]:
         full = args.sub_x is None and args.sub_y is None
         pic = draw.tf_editor(tf, x_dom, 512, 320, stability=st.change if full else None, point=args.point,
                              arrows=tips, shape=shape)
-        write_png(args.out, pic)
+        write_png(args.out, pic, linear=False)
         doc = {"point": args.point, "metric": args.metric, "grid": st.grid.tolist(), "change": st.change.tolist(),
                "arrow_tips": None if tips is None else np.asarray(tips).tolist(),
                "arrow_change": np.asarray(ch).tolist(), "seconds": time.time() - t0}
@@ -405,9 +405,49 @@ def run(argv) -> list[str]:
     obj.volumina.preset = DEMO_PRESETS[0]
     paths.append(_gallery(args))
     paths.append(_demo_cardiac(args))
+    paths += _demo_assess(args, obj)
     for p in paths:
         print(p)
     return paths
+
+
+def _demo_assess(args, obj):
+    """Thesis chapter 5 on the CT head: graph sliders for the step size and for an opacity
+    control point, plain and automatically rescaled, and a control point's stability map
+    with arrows and shape, as labelled figures."""
+    import bpy
+    import numpy as np
+    from .core.assess import analysis, draw, slider
+    from .operators.assess import Target
+    from .operators.figure_board import render_board
+    bpy.context.view_layer.objects.active = obj
+    out = []
+    for param, point, title, axis in (("step_size", 0, "Step size", "step size, 0.25 to 4 voxels"),
+                                      ("tf_opacity", 2, "Opacity of control point 2", "opacity, 0 to 1")):
+        target = Target(bpy.context, obj, param, point, 96)
+        res = analysis.analyze_slider(target.render_values, *target.domain(), samples=64, k=16)
+        plain = draw.graph_slider(res.values, res.profile, slider.linear(res.values[0], res.values[-1]),
+                                  420, 70, cursor=target.current())
+        auto = draw.graph_slider(res.values, res.profile, res.rescaled, 420, 70, cursor=target.current())
+        out.append(render_board([(plain, f"{title}: plain graph slider", axis + " (white: current)", ""),
+                                 (auto, f"{title}: rescaled automatically", "equal moves, equal change "
+                                  "(red: sub-region bounds)", "")],
+                                os.path.join(args.out, f"assess_{param}.png")))
+    target = Target(bpy.context, obj, "tf_x", 2, 80)
+    tf = target.tf
+    xs = [p[0] for p in tf.opacity_points]
+    st = analysis.stability_map(target.render_tfs, tf, 2, (min(xs), max(xs)), 12, 12, k=16)
+    tips, _ = analysis.arrows(target.render_tfs, tf, 2, ((max(xs) - min(xs)) * 0.08, 0.15), 12, k=13)
+    x0, y0 = tf.opacity_points[2]
+    full = draw.tf_editor(tf, (min(xs), max(xs)), 420, 260, stability=st.change, point=2)
+    near = draw.tf_editor(tf, (min(xs), max(xs)), 420, 260, point=2, arrows=tips, shape=tips)
+    out.append(render_board([(full, f"Stability of control point 2 ({x0:.0f} HU, {y0:.2f})",
+                              "data value, -3024 to 3071 HU (blue stable, red unstable)", "opacity"),
+                             (near, "Arrows and shape: change for moves around it",
+                              "longer arrow: more change in that direction", "opacity")],
+                            os.path.join(args.out, "assess_stability.png")))
+    del np
+    return out
 
 
 def _demo_cardiac(args):
