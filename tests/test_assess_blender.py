@@ -1,0 +1,102 @@
+"""Assessment inside Blender: the Analyze operator on the GPU, the panel's rescaled slider
+driving the real property, the command line, and bad input leaving values unchanged."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+
+
+def load(bpy):
+    assert bpy.ops.volumina.load_sample(sample="phantom", phantom_size=40, preset="ct-bone") == {"FINISHED"}
+    return bpy.context.view_layer.objects.active
+
+
+def test_analyze_then_drag_the_rescaled_slider(scene, bl):
+    from volumina.operators.assess import stored_result
+    from volumina.panels.assess_panel import VOLUMINA_PT_assess
+    obj = load(bl)
+    settings = bl.context.scene.volumina_render
+    before = settings.step_voxels
+    assert bl.ops.volumina.analyze_parameter(param="step_size", samples=24, size=32, batch=6) == {"FINISHED"}
+    assert settings.step_voxels == before                       # analysing changes nothing
+    param, point, res = stored_result(bl.context.scene)
+    assert param == "step_size" and len(res.values) == 24 and len(res.profile) == 23
+    assert np.all(res.profile >= 0) and res.profile.max() > 0
+    s = bl.context.scene.volumina_assess
+    s.scaling = "AUTOMATIC"
+    s.position = 0.25
+    assert settings.step_voxels == pytest.approx(float(res.rescaled.value(0.25)))
+    s.scaling, s.clamp_low, s.clamp_high = "CLAMPED", 1.0, 2.0
+    s.position = 0.0
+    assert settings.step_voxels == pytest.approx(1.0)
+    s.position = 1.0
+    assert settings.step_voxels == pytest.approx(2.0)
+    settings.step_voxels = before
+    # the opacity scale lives on the study: the slider drives that property
+    assert bl.ops.volumina.analyze_parameter(param="opacity_scale", samples=8, size=32, batch=4) == {"FINISHED"}
+    s.scaling = "LINEAR"
+    s.position = 0.5
+    assert obj.volumina.opacity_scale == pytest.approx(0.5 * (0.05 + 4.0))
+    obj.volumina.opacity_scale = 1.0
+    drawn = []
+    layout = type("L", (), {})()
+    for name in ("row", "column", "box"):
+        setattr(layout, name, lambda *a, **k: layout)
+    layout.prop = lambda owner, name, **k: drawn.append(name)
+    layout.operator = lambda idname, **k: drawn.append(idname) or type("P", (), {})()
+    layout.label = lambda **k: None
+    layout.template_icon = lambda **k: drawn.append(("icon", k["icon_value"]))
+    VOLUMINA_PT_assess.draw(type("P", (), {"layout": layout})(), bl.context)
+    assert "volumina.analyze_parameter" in drawn and "position" in drawn
+    # the graph picture went into a preview (background Blender hands out no icon ids)
+    from volumina.operators import assess
+    pv = assess._previews["graph_slider"]
+    assert tuple(pv.image_size) == (256, 48) and any(isinstance(d, tuple) for d in drawn)
+    px = np.array(pv.image_pixels_float[:]).reshape(48, 256, 4)
+    assert (px[..., 0] > 0.9).sum() > 100                     # the band is drawn
+
+
+def test_bad_input_is_reported_and_nothing_changes(scene, bl):
+    obj = load(bl)
+    before = json.dumps(obj.volumina.preset)
+    with pytest.raises(RuntimeError, match="no control point 9"):
+        bl.ops.volumina.analyze_parameter(param="tf_x", point=9, samples=8)
+    with pytest.raises(RuntimeError, match="trees"):
+        bl.ops.volumina.analyze_parameter(param="threshold", samples=8)
+    assert json.dumps(obj.volumina.preset) == before
+    bl.data.objects.remove(obj)
+    with pytest.raises(RuntimeError, match="no Volumina study"):
+        bl.ops.volumina.analyze_parameter(param="step_size", samples=8)
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, os.path.join(ROOT, "tools", "cli.py"), *args],
+                          capture_output=True, text=True, timeout=600)
+
+
+def test_cli_assess_and_stability(tmp_path):
+    ok = run_cli("assess", "--sample", "phantom", "--phantom-size", "32", "--param", "opacity_scale",
+                 "--samples", "12", "--size", "32", "--batch", "4", "--out", str(tmp_path / "g.png"),
+                 "--json", str(tmp_path / "g.json"))
+    assert ok.returncode == 0, ok.stderr[-2000:]
+    doc = json.loads((tmp_path / "g.json").read_text())
+    assert len(doc["values"]) == 12 and len(doc["change"]) == 11 and doc["rescaled_positions"][-1] == 1.0
+    ok = run_cli("stability", "--sample", "phantom", "--phantom-size", "32", "--point", "2", "--grid", "3", "3",
+                 "--arrows", "4", "--size", "24", "--batch", "4", "--out", str(tmp_path / "s.png"),
+                 "--json", str(tmp_path / "s.json"))
+    assert ok.returncode == 0, ok.stderr[-2000:]
+    doc = json.loads((tmp_path / "s.json").read_text())
+    assert np.asarray(doc["change"]).shape == (3, 3) and len(doc["arrow_tips"]) == 4
+    for args, msg in ((("--samples", "0"), "positive whole"), (("--sub", "5", "9"), "outside the domain"),
+                      (("--param", "preset"), "not a parameter")):
+        bad = run_cli("assess", "--sample", "phantom", "--phantom-size", "24", *args, "--out", str(tmp_path / "x.png"))
+        assert bad.returncode == 2 and msg in bad.stderr, bad.stderr[-500:]
+    bad = run_cli("stability", "--sample", "phantom", "--phantom-size", "24", "--point", "12", "--out",
+                  str(tmp_path / "y.png"))
+    assert bad.returncode == 2 and "no control point 12" in bad.stderr
+    assert not (tmp_path / "x.png").exists() and not (tmp_path / "y.png").exists()
