@@ -5,7 +5,7 @@
 #   ./volumina.sh test [pytest args]    run the test suite
 #   ./volumina.sh render ...            the command line (see --help)
 #   ./volumina.sh build                 build the extension zip into build/
-#   ./volumina.sh bench [ingest|fields|render|cardiac]   run a benchmark, write BENCHMARKS.md
+#   ./volumina.sh bench [ingest|fields|render|cardiac|assess]   run a benchmark, write BENCHMARKS.md
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 cd "$root"
@@ -66,8 +66,8 @@ case "$job" in
     build)  exec "$venv/bin/python" tools/build_extension.py "$@" ;;
     bench)  which="${1:-render}"; [ $# -gt 0 ] && shift
             case "$which" in
-                ingest|fields|render|cardiac) exec "$venv/bin/python" "bench/bench_$which.py" "$@" ;;
-                *) echo "volumina: bench takes ingest, fields, render or cardiac" >&2; exit 2 ;;
+                ingest|fields|render|cardiac|assess) exec "$venv/bin/python" "bench/bench_$which.py" "$@" ;;
+                *) echo "volumina: bench takes ingest, fields, render, cardiac or assess" >&2; exit 2 ;;
             esac ;;
     setup)  sample_data ;;
     *)      exec "$venv/bin/python" tools/cli.py "$job" "$@" ;;
