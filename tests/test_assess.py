@@ -98,7 +98,7 @@ def test_automatic_rescaling_evens_out_the_change_and_clamps_are_exact():
     plain = slider.step_changes(slider.linear(0, 1), change, 64)
     rescaled = slider.step_changes(a.rescaled, change, 64)
     cv_plain, cv_auto = slider.coefficient_of_variation(plain), slider.coefficient_of_variation(rescaled)
-    # measured: 4.3 -> 0.36 (12x)
+    # measured: 2.66 -> 0.097 (27x fewer), and [0.4, 0.6] gets 97 % of the slider
     assert cv_auto < cv_plain / 5, (cv_plain, cv_auto)
     share = a.rescaled.position(0.6) - a.rescaled.position(0.4)
     assert share > 0.8                                        # the active interval gets the slider
