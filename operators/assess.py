@@ -189,18 +189,38 @@ def analysis_picture(result: analysis.SliderAnalysis, rescaled: bool, current=No
     return draw.graph_slider(result.values, result.profile, m, width, height, cursor=current)
 
 
+def analysis_key(scene) -> str:
+    """What an analysis depends on: the study (its grids, transfer function, opacity), the
+    camera and the render settings. A stored result whose key differs is stale."""
+    from .study_object import active_study
+    obj = active_study(bpy.context)
+    cam = scene.camera
+    parts = [obj.name if obj else "", obj.data.filepath if obj else "", obj.volumina.preset if obj else "",
+             str(obj.get("volumina_tree", "")) if obj else "",
+             str(np.round(np.array(cam.matrix_world), 6).tolist()) if cam else "",
+             f"{cam.data.type}:{cam.data.angle:.6f}:{cam.data.ortho_scale:.6f}" if cam else "",
+             str(scene.volumina_render.shaded), str(scene.volumina_render.use_outline)]
+    import hashlib
+    return hashlib.sha1("|".join(parts).encode()).hexdigest()
+
+
 def store_result(scene, param, point, result: analysis.SliderAnalysis) -> None:
     scene["volumina_assess"] = json.dumps({
         "param": param, "point": point, "values": result.values.tolist(),
         "profile": result.profile.tolist(), "positions": result.rescaled.positions.tolist(),
-        "knots": result.rescaled.values.tolist(), "metric": result.metric})
+        "knots": result.rescaled.values.tolist(), "metric": result.metric, "key": analysis_key(scene)})
 
 
 def stored_result(scene):
+    """The last graph-slider analysis, or None when there is none or the study, camera or
+    transfer function changed since (a stale result is dropped)."""
     raw = scene.get("volumina_assess")
     if not raw:
         return None
     d = json.loads(raw)
+    if d.get("key") != analysis_key(scene):
+        del scene["volumina_assess"]
+        return None
     res = analysis.SliderAnalysis(np.array(d["values"]), np.array(d["profile"]),
                                   slider.SliderMap(np.array(d["positions"]), np.array(d["knots"])), d["metric"])
     return d["param"], d["point"], res
@@ -316,4 +336,69 @@ class VOLUMINA_OT_analyze_parameter(bpy.types.Operator):
         return {"CANCELLED"}
 
 
-CLASSES = (VOLUMINA_OT_analyze_parameter,)
+def store_stability(scene, tf, point, st, tips) -> None:
+    scene["volumina_stability"] = json.dumps({
+        "tf": tf.to_dict(), "point": point, "grid": st.grid.tolist(), "change": st.change.tolist(),
+        "tips": None if tips is None else np.asarray(tips).tolist(), "key": analysis_key(scene)})
+
+
+def stored_stability(scene):
+    raw = scene.get("volumina_stability")
+    if not raw:
+        return None
+    d = json.loads(raw)
+    if d.get("key") != analysis_key(scene):
+        del scene["volumina_stability"]
+        return None
+    from ..core.transfer import TransferFunction1D
+    return TransferFunction1D.from_dict(d["tf"]), d["point"], np.array(d["change"]), \
+        (None if d["tips"] is None else np.array(d["tips"]))
+
+
+def stability_picture(stored, width=256, height=160):
+    tf, point, change, tips = stored
+    xs = [p[0] for p in tf.opacity_points]
+    return draw.tf_editor(tf, (min(xs), max(xs)), width, height, stability=change, point=point,
+                          arrows=tips, shape=tips)
+
+
+class VOLUMINA_OT_analyze_stability(bpy.types.Operator):
+    """Map how much the image changes when a transfer-function control point moves
+    (stability map, arrows and shape)"""
+    bl_idname = "volumina.analyze_stability"
+    bl_label = "Stability Map"
+    bl_options = {"REGISTER"}
+
+    point: bpy.props.IntProperty(name="Control point", default=1, min=0)
+    grid: bpy.props.IntProperty(name="Grid", default=12, min=2, max=64)
+    arrows: bpy.props.IntProperty(name="Arrows", default=12, min=0, max=64)
+    size: bpy.props.IntProperty(name="Image size", default=64, min=16, max=512)
+    batch: bpy.props.IntProperty(name="Batch", default=16, min=2, max=256)
+
+    def execute(self, context):
+        from .study_object import active_study
+        wm = context.window_manager
+        wm.progress_begin(0.0, 1.0)
+        try:
+            obj = active_study(context)
+            if obj is None:
+                raise VoluminaError("there is no Volumina study in the scene; import one or load a sample first")
+            target = Target(context, obj, "tf_x", self.point, self.size)
+            tf = target.tf
+            xs = [p[0] for p in tf.opacity_points]
+            st = analysis.stability_map(target.render_tfs, tf, self.point, (min(xs), max(xs)), self.grid,
+                                        self.grid, k=self.batch, progress=lambda f: wm.progress_update(0.8 * f))
+            tips = None
+            if self.arrows:
+                tips, _ = analysis.arrows(target.render_tfs, tf, self.point, ((max(xs) - min(xs)) * 0.08, 0.15),
+                                          self.arrows, k=min(self.batch, self.arrows + 1))
+            store_stability(context.scene, tf, self.point, st, tips)
+        except VoluminaError as err:
+            self.report({"ERROR"}, f"Volumina: {err}")
+            return {"CANCELLED"}
+        finally:
+            wm.progress_end()
+        return {"FINISHED"}
+
+
+CLASSES = (VOLUMINA_OT_analyze_parameter, VOLUMINA_OT_analyze_stability)

@@ -13,7 +13,8 @@ class VOLUMINA_PT_assess(VoluminaSidebar, bpy.types.Panel):
 
     def draw(self, context):
         from ..core.errors import VoluminaError
-        from ..operators.assess import analysis_picture, current_map, preview_icon, stored_result
+        from ..operators.assess import (analysis_picture, current_map, preview_icon, stability_picture,
+                                        stored_result, stored_stability)
         layout = self.layout
         row = layout.row(align=True)
         for param, label in (("step_size", "Step"), ("opacity_scale", "Opacity"), ("outline", "Outline")):
@@ -23,6 +24,11 @@ class VOLUMINA_PT_assess(VoluminaSidebar, bpy.types.Panel):
         op.param = "tf_x"
         op = row.operator("volumina.analyze_parameter", text="Point opacity")
         op.param = "tf_opacity"
+        layout.operator("volumina.analyze_stability", text="Stability map", icon="LIGHTPROBE_GRID")
+        stab = stored_stability(context.scene)
+        if stab is not None:
+            layout.label(text=f"Control point {stab[1]}: blue stable, red unstable")
+            layout.template_icon(icon_value=preview_icon("stability", stability_picture(stab)), scale=8.0)
         stored = stored_result(context.scene)
         if stored is None:
             layout.label(text="Analyze a parameter to see its graph slider", icon="INFO")

@@ -100,3 +100,26 @@ def test_cli_assess_and_stability(tmp_path):
                   str(tmp_path / "y.png"))
     assert bad.returncode == 2 and "no control point 12" in bad.stderr
     assert not (tmp_path / "x.png").exists() and not (tmp_path / "y.png").exists()
+
+
+def test_stability_in_the_panel_and_results_go_stale(scene, bl):
+    from volumina.operators import assess
+    obj = load(bl)
+    assert bl.ops.volumina.analyze_stability(point=2, grid=3, arrows=4, size=24, batch=4) == {"FINISHED"}
+    stab = assess.stored_stability(bl.context.scene)
+    assert stab is not None and stab[2].shape == (3, 3) and stab[3].shape == (4, 2)
+    assert bl.ops.volumina.analyze_parameter(param="step_size", samples=6, size=24, batch=3) == {"FINISHED"}
+    assert assess.stored_result(bl.context.scene) is not None
+    from volumina.panels.assess_panel import VOLUMINA_PT_assess
+    icons = []
+    layout = type("L", (), {})()
+    for name in ("row", "column", "box"):
+        setattr(layout, name, lambda *a, **k: layout)
+    layout.prop = layout.label = lambda *a, **k: None
+    layout.operator = lambda idname, **k: type("P", (), {})()
+    layout.template_icon = lambda **k: icons.append(k)
+    VOLUMINA_PT_assess.draw(type("P", (), {"layout": layout})(), bl.context)
+    assert len(icons) == 2 and tuple(assess._previews["stability"].image_size) == (256, 160)
+    obj.volumina.preset = "ct-aaa"                     # another transfer function: both are stale
+    assert assess.stored_result(bl.context.scene) is None
+    assert assess.stored_stability(bl.context.scene) is None
