@@ -4,11 +4,11 @@ from __future__ import annotations
 import bpy
 
 from . import properties
-from .operators import assess, cardiac, classify, import_study, render, tree_edit
+from .operators import assess, cardiac, classify, component_edit, import_study, render, tree_edit
 from .panels import assess_panel, cardiac_panel, classify_panel, study_panel
 
 _CLASSES = (*import_study.CLASSES, *render.CLASSES, *classify.CLASSES, *tree_edit.CLASSES,
-            *cardiac.CLASSES, *assess.CLASSES,
+            *cardiac.CLASSES, *assess.CLASSES, *component_edit.CLASSES,
             *study_panel.CLASSES,
             *classify_panel.CLASSES, *cardiac_panel.CLASSES, *assess_panel.CLASSES)
 _cli_handle = None

@@ -150,7 +150,25 @@ class VoluminaAssess(bpy.types.PropertyGroup):
     guard: bpy.props.BoolProperty(default=False, options={"HIDDEN", "SKIP_SAVE"})
 
 
+class VoluminaTFPoint(bpy.types.PropertyGroup):
+    value: bpy.props.FloatProperty(name="Value", description="Where on the field's axis")
+    opacity: bpy.props.FloatProperty(name="Opacity", min=0.0, max=1.0, subtype="FACTOR")
+
+
+class VoluminaComponentEdit(bpy.types.PropertyGroup):
+    """The component being edited in the Classification panel (operators/component_edit.py)."""
+    index: bpy.props.IntProperty(default=-1)
+    field: bpy.props.StringProperty()
+    lo: bpy.props.FloatProperty()
+    hi: bpy.props.FloatProperty()
+    points: bpy.props.CollectionProperty(type=VoluminaTFPoint)
+    active: bpy.props.IntProperty(default=0)
+
+
 def register():
+    bpy.utils.register_class(VoluminaTFPoint)
+    bpy.utils.register_class(VoluminaComponentEdit)
+    bpy.types.Scene.volumina_component_edit = bpy.props.PointerProperty(type=VoluminaComponentEdit)
     bpy.utils.register_class(VoluminaStudy)
     bpy.utils.register_class(VoluminaAssess)
     bpy.types.Scene.volumina_assess = bpy.props.PointerProperty(type=VoluminaAssess)
@@ -164,6 +182,9 @@ def register():
 
 
 def unregister():
+    del bpy.types.Scene.volumina_component_edit
+    bpy.utils.unregister_class(VoluminaComponentEdit)
+    bpy.utils.unregister_class(VoluminaTFPoint)
     del bpy.types.Scene.volumina_assess
     bpy.utils.unregister_class(VoluminaAssess)
     del bpy.types.Scene.volumina_cardiac

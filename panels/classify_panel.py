@@ -50,11 +50,51 @@ class VOLUMINA_PT_classification(VoluminaSidebar, bpy.types.Panel):
             down = row.operator("volumina.move_component", text="", icon="TRIA_DOWN")
             down.index, down.offset = i, 1
             row.operator("volumina.remove_component", text="", icon="X").index = i
+            if node.get("type") == "component":
+                row.operator("volumina.edit_component", text="", icon="GREASEPENCIL").index = i
         box.operator("volumina.add_component", icon="ADD")
+        e = context.scene.volumina_component_edit
+        if 0 <= e.index < len(items) and items[e.index].get("type") == "component" \
+                and items[e.index].get("field") == e.field:
+            draw_component_editor(context, layout, obj, e)
         nodes = mat.node_tree.nodes
         for name in mat["volumina_tunables"]:
             if name in nodes:
                 box.prop(nodes[name].inputs[1], "default_value", text=name)
 
 
-CLASSES = (VOLUMINA_PT_classification,)
+
+def draw_component_editor(context, layout, obj, e):
+    """The edited component: histogram of its field, Color Ramp, opacity points, Apply."""
+    from ..core.errors import VoluminaError
+    from ..operators.assess import preview_icon
+    from ..operators.component_edit import component_histogram, ramp_node
+    box = layout.box()
+    box.label(text=f"Component {e.index + 1} on {e.field.replace('_', ' ')}: {e.lo:.4g} to {e.hi:.4g}",
+              icon="GREASEPENCIL")
+    try:
+        box.template_icon(icon_value=preview_icon("histogram", component_histogram(obj, e.field, e.lo, e.hi)),
+                          scale=3.0)
+    except VoluminaError as err:
+        box.label(text=str(err), icon="ERROR")
+    box.template_color_ramp(ramp_node(), "color_ramp", expand=True)
+    row = box.row()
+    row.template_list("VOLUMINA_UL_points", "", e, "points", e, "active", rows=4)
+    col = row.column(align=True)
+    col.operator("volumina.component_point", text="", icon="ADD").action = "ADD"
+    col.operator("volumina.component_point", text="", icon="REMOVE").action = "REMOVE"
+    box.operator("volumina.apply_component", icon="CHECKMARK")
+
+
+
+
+class VOLUMINA_UL_points(bpy.types.UIList):
+    """Opacity control points: value and opacity side by side."""
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
+        row = layout.row(align=True)
+        row.prop(item, "value", text="")
+        row.prop(item, "opacity", text="")
+
+
+CLASSES = (VOLUMINA_UL_points, VOLUMINA_PT_classification)

@@ -436,3 +436,59 @@ class _Layout:
 
     def prop(self, *args, **kw):
         pass
+
+
+def test_component_editor_edits_points_and_colors_over_a_histogram(scene, bl):
+    """Edit a component with native widgets: its points as a list, its colors as a Color
+    Ramp, over the histogram of its field; Apply writes them into the tree."""
+    bpy = bl
+    from volumina.operators import assess
+    from volumina.operators.component_edit import ramp_node
+    from volumina.panels.classify_panel import VOLUMINA_PT_classification
+    assert bpy.ops.volumina.load_sample(sample="phantom", phantom_size=24) == {"FINISHED"}
+    obj = bpy.context.view_layer.objects.active
+    assert bpy.ops.volumina.add_component(field="gradient_magnitude", join="sum", weight=0.5) == {"FINISHED"}
+    assert bpy.ops.volumina.edit_component(index=1) == {"FINISHED"}
+    e = bpy.context.scene.volumina_component_edit
+    tree = json.loads(obj["volumina_tree"])
+    tf = tree["inputs"][1]["tf"]
+    assert [(p.value, p.opacity) for p in e.points] == [tuple(p) for p in tf["opacity_points"]]
+    e.points[1].opacity = 0.25
+    assert bpy.ops.volumina.component_point(action="ADD") == {"FINISHED"}
+    ramp = ramp_node().color_ramp
+    ramp.elements[0].color = (0.0, 1.0, 0.0, 1.0)
+    assert bpy.ops.volumina.apply_component() == {"FINISHED"}
+    new_tf = json.loads(obj["volumina_tree"])["inputs"][1]["tf"]
+    pts = new_tf["opacity_points"]
+    assert len(pts) == 3 and pts[2][1] == pytest.approx(0.25)          # the edited opacity
+    assert pts[1][0] == pytest.approx(0.5 * (pts[0][0] + pts[2][0]))   # the added point: halfway
+    assert new_tf["color_stops"][0][1] == pytest.approx([0.0, 1.0, 0.0])
+    assert json.loads(obj["volumina_tree"])["weights"] == [1.0, 0.5]      # the weights stay
+    # the panel draws the editor with the histogram of the component's field
+    layout = _LayoutExt()
+    VOLUMINA_PT_classification.draw(type("Panel", (), {"layout": layout})(), bpy.context)
+    assert {"icon", "ramp", "list"} <= set(layout.labels)
+    assert tuple(assess._previews["histogram"].image_size) == (256, 48)
+    hist = np.array(assess._previews["histogram"].image_pixels_float[:]).reshape(48, 256, 4)
+    assert (hist[..., 2] > 0.7).sum() > 200                    # bars were drawn
+    # a broken edit (two points at one value) is refused and the tree stays
+    before = obj["volumina_tree"]
+    e.points[0].value = e.points[1].value
+    with pytest.raises(RuntimeError, match="share a value"):
+        bpy.ops.volumina.apply_component()
+    assert obj["volumina_tree"] == before
+
+
+class _LayoutExt(_Layout):
+    def box(self, **kw):
+        return _LayoutExt(self.root)
+    row = column = box
+
+    def template_icon(self, **kw):
+        self.root.labels.append("icon")
+
+    def template_color_ramp(self, *a, **kw):
+        self.root.labels.append("ramp")
+
+    def template_list(self, *a, **kw):
+        self.root.labels.append("list")
