@@ -78,7 +78,6 @@ def main():
     args = ap.parse_args()
     import bootstrap
     bootstrap.load_package()
-    import numpy as np
     from volumina.core.cardiac import contours as C
     from volumina.core.cardiac import parameters as W
     from volumina.core.cardiac.geometry import bullseye_mesh, wall_mesh

@@ -28,7 +28,6 @@ def main() -> None:
     import bootstrap
     bootstrap.load_package()
     import bpy
-    import numpy as np
     import volumina
     from volumina.core import raycast as R
     from volumina.operators.classify import study_volume

@@ -15,7 +15,6 @@ import bpy
 import numpy as np
 
 from ..core import raycast as R
-from ..core import transfer_tree as tt
 from ..core.assess import analysis, draw, slider
 from ..core.assess.parameters import move_point, set_threshold
 from ..core.errors import ParameterError, VoluminaError

@@ -1,7 +1,6 @@
 """Multidimensional transfer functions rendered by Cycles and EEVEE agree with the NumPy
 evaluation of the same tree (emission-only model, orthographic camera)."""
 import json
-import os
 
 import numpy as np
 import pytest

@@ -1,7 +1,6 @@
 """Volumina's own renderers inside Blender (scene camera, panel settings, command line), the
 slab transmittance of Cycles and EEVEE against the analytic value, and compositor
 post-processing against core.enhance."""
-import math
 import os
 import subprocess
 import sys
