@@ -215,13 +215,12 @@ def _cardiac_figure(args) -> str:
 
 def _write_json(path, doc):
     import json
-    import tempfile
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(doc, f, indent=1)
-    os.replace(tmp, path)
+    from .core.io.atomic import write_atomically
+
+    def write(tmp):
+        with open(tmp, "w") as f:
+            json.dump(doc, f, indent=1)
+    write_atomically(path, write, ".json.tmp")
 
 
 def _assess(args) -> list[str]:

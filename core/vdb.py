@@ -116,20 +116,13 @@ def write_grids(path: str, grids: dict, matrix, metadata: dict | None = None) ->
     """Write ``grids`` ({name: (array (z, y, x), convert or None, background)}) into one
     ``.vdb`` at ``path``, atomically. Returns ``path``."""
     vdb = _openvdb()
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".volumina-", suffix=".vdb", dir=folder)
-    os.close(fd)
-    try:
+    from .io.atomic import write_atomically
+
+    def write(tmp):
         built = build_grids(grids, matrix)
         vdb.write(tmp, built, metadata=dict(metadata or {}))
         del built
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-    return path
+    return write_atomically(path, write, ".vdb")
 
 
 def density_domain(volume: Volume) -> tuple[float, float]:

@@ -17,6 +17,7 @@ import numpy as np
 from ..core import raycast as R
 from ..core.assess import analysis, draw, slider
 from ..core.assess.parameters import move_point, set_threshold
+from ..core.assess.parameters import thresholds as _thresholds
 from ..core.errors import ParameterError, VoluminaError
 
 SIMPLE = {"step_size": (0.25, 4.0), "opacity_scale": (0.05, 4.0), "outline": (0.5, 10.0)}
@@ -30,17 +31,7 @@ PARAM_ITEMS = [("step_size", "Step size", "Ray-casting step (voxels)"),
 
 
 def lens_threshold_index(tree) -> int:
-    found = []
-
-    def walk(n):
-        if n.get("type") == "threshold":
-            found.append(n)
-            walk(n["below"])
-            walk(n["above"])
-        for c in n.get("inputs", []):
-            walk(c)
-    walk(tree)
-    for i, n in enumerate(found):
+    for i, n in enumerate(_thresholds(tree)):
         if n["field"] == "distance":
             return i
     raise ParameterError("the study's transfer function has no lens (a threshold on distance)")
@@ -138,20 +129,6 @@ class Target:
     def render_tfs(self, tfs):
         return self.caster.render_batch([self.View(self.camera, tf=t, **self.base) for t in tfs],
                                         self.size, self.size)
-
-
-def _thresholds(tree):
-    out = []
-
-    def walk(n):
-        if n.get("type") == "threshold":
-            out.append(n)
-            walk(n["below"])
-            walk(n["above"])
-        for c in n.get("inputs", []):
-            walk(c)
-    walk(tree)
-    return out
 
 
 def set_parameter(context, obj, param, point, value) -> None:

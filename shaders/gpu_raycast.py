@@ -288,7 +288,7 @@ class GPURayCaster:
         with open(_FRAG) as f:
             frag = f.read().replace("//@CLASSIFY@", classify_src)
         info.vertex_source(_VERT)
-        info.fragment_source(_PARAM_NAMES + frag)
+        info.fragment_source(_PARAM_NAMES + camera_glsl() + frag)
         try:
             return gpu.shader.create_from_info(info)
         except Exception as err:  # the driver's compile log: a bug here, not the user's input
@@ -471,6 +471,11 @@ _PARAM_NAMES = """
 #define th(j) P.th4[(j) / 4][(j) % 4]
 #define w(j) P.w4[(j) / 4][(j) % 4]
 """
+
+
+def camera_glsl() -> str:
+    with open(os.path.join(os.path.dirname(__file__), "glsl", "camera_ray.glsl")) as f:
+        return f.read()
 
 
 def _check_camera(volume, camera):

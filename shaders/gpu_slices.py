@@ -17,7 +17,7 @@ from ..core.camera import Camera, check_image_size
 from ..core.errors import ParameterError, VoluminaError
 from ..core.transfer import TransferFunction1D
 from ..core.volume import Volume
-from .gpu_raycast import TILE_LIMIT, _check_camera, _half_extent, _texture, gpu_module
+from .gpu_raycast import TILE_LIMIT, _check_camera, _half_extent, _texture, camera_glsl, gpu_module
 
 MODES = ("axis", "view")
 MAX_SLICES = 4096
@@ -95,7 +95,7 @@ class GPUSliceRenderer:
         info.fragment_out(0, "VEC4", "frag_color")
         info.vertex_source("void main() { gl_Position = vec4(pos, 0.0, 1.0); }")
         with open(_FRAG) as f:
-            info.fragment_source(_NAMES + f.read())
+            info.fragment_source(_NAMES + camera_glsl() + f.read())
         try:
             self.shader = gpu.shader.create_from_info(info)
         except Exception as err:  # the driver's compile log: a bug here, not the user's input

@@ -32,9 +32,8 @@ def move_point(tf: TransferFunction1D, index: int, x: float | None = None,
                               shading=tf.shading)
 
 
-def set_threshold(tree: dict, index: int, value: float) -> dict:
-    """A copy of ``tree`` whose threshold node number ``index`` (depth-first) is ``value``."""
-    out = copy.deepcopy(tree)
+def thresholds(tree: dict) -> list:
+    """The tree's threshold nodes, depth first (the order of their numbers)."""
     found = []
 
     def walk(n):
@@ -44,7 +43,14 @@ def set_threshold(tree: dict, index: int, value: float) -> dict:
             walk(n["above"])
         for c in n.get("inputs", []):
             walk(c)
-    walk(out)
+    walk(tree)
+    return found
+
+
+def set_threshold(tree: dict, index: int, value: float) -> dict:
+    """A copy of ``tree`` whose threshold node number ``index`` (depth-first) is ``value``."""
+    out = copy.deepcopy(tree)
+    found = thresholds(out)
     if not 0 <= index < len(found):
         raise ParameterError(f"there is no threshold {index}; the tree has {len(found)}")
     found[index]["threshold"] = float(value)

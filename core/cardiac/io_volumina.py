@@ -19,29 +19,14 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 
 import numpy as np
 
 from ..errors import VolumeReadError
+from ..io.atomic import write_atomically
 from .study import CardiacStudy
 
 FORMAT = "volumina-cardiac"
-
-
-def _atomic(path, write):
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-    return path
 
 
 def write_study(study: CardiacStudy, path: str) -> str:
@@ -56,7 +41,7 @@ def write_study(study: CardiacStudy, path: str) -> str:
         def write(tmp):
             with open(tmp, "w") as f:
                 json.dump(doc, f)
-        return _atomic(path, write)
+        return write_atomically(path, write)
     if path.endswith(".npz"):
         arrays = {"planes": study.planes, "times_ms": study.times, "name": np.array(study.name),
                   "shape": np.array([study.levels, study.phases, study.slices])}
@@ -70,7 +55,7 @@ def write_study(study: CardiacStudy, path: str) -> str:
         def write(tmp):
             with open(tmp, "wb") as f:
                 np.savez_compressed(f, **arrays)
-        return _atomic(path, write)
+        return write_atomically(path, write)
     raise VolumeReadError(f"write cardiac studies as .json or .npz, not '{os.path.basename(path)}'")
 
 

@@ -7,15 +7,14 @@ written here; it only writes. Linear radiance is encoded with the sRGB transfer 
 """
 from __future__ import annotations
 
-import os
 import struct
-import tempfile
 import warnings
 import zlib
 
 import numpy as np
 
 from ..errors import ParameterError
+from .atomic import write_atomically
 
 
 def to_srgb8(image: np.ndarray, linear: bool = True) -> np.ndarray:
@@ -44,18 +43,10 @@ def write_png(path: str, image: np.ndarray, linear: bool = True) -> str:
     color_type = 6 if c == 4 else 2
     data = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, color_type, 0, 0, 0))
             + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".png.tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
+    def write(tmp):
+        with open(tmp, "wb") as f:
             f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-    return path
+    return write_atomically(path, write, ".png.tmp")
 
 
 def read_png(path: str) -> np.ndarray:

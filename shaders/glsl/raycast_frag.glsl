@@ -70,16 +70,8 @@ vec3 light_and_outline(vec3 rgb, vec4 gk, vec3 view)
 
 void main()
 {
-  vec2 ndc = (gl_FragCoord.xy - tile.xy) / tile.zw * 2.0 - 1.0;
   vec3 origin, dir;
-  if (projection == 0) {
-    origin = (cam_to_world * vec4(ndc * half_extent, 0.0, 1.0)).xyz;
-    dir = normalize(-cam_to_world[2].xyz);
-  }
-  else {
-    origin = cam_to_world[3].xyz;
-    dir = normalize(mat3(cam_to_world) * vec3(ndc * half_extent, -1.0));
-  }
+  camera_ray(origin, dir);
   vec3 o = (world_to_index * vec4(origin, 1.0)).xyz;
   vec3 d = mat3(world_to_index) * dir;
   vec3 t0 = (vec3(-0.5) - o) / d;

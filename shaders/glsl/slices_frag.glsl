@@ -15,16 +15,8 @@ vec4 lut_lookup(float v)
 
 void main()
 {
-  vec2 ndc = (gl_FragCoord.xy - tile.xy) / tile.zw * 2.0 - 1.0;
   vec3 origin, dir;
-  if (projection == 0) {
-    origin = (cam_to_world * vec4(ndc * half_extent, 0.0, 1.0)).xyz;
-    dir = normalize(-cam_to_world[2].xyz);
-  }
-  else {
-    origin = cam_to_world[3].xyz;
-    dir = normalize(mat3(cam_to_world) * vec3(ndc * half_extent, -1.0));
-  }
+  camera_ray(origin, dir);
   float facing = dot(plane.xyz, dir);
   if (abs(facing) < 1e-8) {
     discard;
