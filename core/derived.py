@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from . import distance as D
 from . import fields as F
 from .errors import ParameterError
@@ -29,7 +31,19 @@ class FieldOptions:
 
 def compute_fields(volume, names, options: FieldOptions | None = None, progress=None) -> dict:
     """{name: float32 (z, y, x), or (3, z, y, x) for a vector field} for each requested
-    field name (labels excluded: they come with the study)."""
+    field name (labels excluded: they come with the study). A time series gets its fields
+    frame by frame: (t, z, y, x) and (t, 3, z, y, x), every frame on the same grid."""
+    if volume.is_time_series:
+        from .volume import Volume
+        frames = []
+        n = volume.data.shape[0]
+        for t in range(n):
+            one = Volume(volume.data[t], spacing=volume.spacing, origin=volume.origin,
+                         direction=volume.direction, modality=volume.modality, unit=volume.unit,
+                         labels=volume.labels, name=volume.name)
+            step = (lambda f, what, t=t: progress((t + f) / n, f"frame {t + 1}/{n}: {what}")) if progress else None
+            frames.append(compute_fields(one, names, options, step))
+        return {k: np.stack([f[k] for f in frames]) for k in frames[0]}
     o = options or FieldOptions()
     out = {}
     names = [n for n in dict.fromkeys(names) if n != "scalar" and not n.startswith("label:")]

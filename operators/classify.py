@@ -30,15 +30,41 @@ def _dense(grid, shape, dtype=np.float32) -> np.ndarray:
     return full
 
 
-def _study_grids(obj) -> dict:
+def frame_files(obj) -> list[str]:
+    """The study's .vdb files: one, or one per frame of a sequence (stem_0001.vdb, ...)."""
     data = obj.data
-    if data.is_sequence:
-        raise VoluminaError("derived fields and Volumina's own renderers work on single-frame "
-                            "studies; this one is a time series")
-    grids = vdb.read_grids(bpy.path.abspath(data.filepath))["grids"]
+    first = bpy.path.abspath(data.filepath)
+    if not data.is_sequence:
+        return [first]
+    head, tail = first[:-len("0001.vdb")], first[-len("0001.vdb"):]
+    if not tail.startswith("0001"):
+        raise VoluminaError(f"the sequence's first file {first} is not numbered _0001.vdb")
+    return [f"{head}{t + 1:04d}.vdb" for t in range(obj.volumina.frames)]
+
+
+def _study_grids(obj) -> dict:
+    """The grids of a single-frame study (Volumina's own renderers read one frame)."""
+    if obj.data.is_sequence:
+        raise VoluminaError("Volumina's own renderers and the assessment read single-frame studies; "
+                            "this one is a time series (render it with Cycles or EEVEE)")
+    grids = vdb.read_grids(bpy.path.abspath(obj.data.filepath))["grids"]
     if "value" not in grids:
         raise VoluminaError("this volume has no 'value' grid; import it with Volumina")
     return grids
+
+
+def study_time_series(obj) -> Volume:
+    """A sequence study read back frame by frame (t, z, y, x), with its frame times."""
+    frames = []
+    for path in frame_files(obj):
+        grids = vdb.read_grids(path)["grids"]
+        if "value" not in grids:
+            raise VoluminaError(f"{path} has no 'value' grid; import the study with Volumina")
+        frames.append(study_volume(obj, grids))
+    v0 = frames[0]
+    return Volume(data=np.stack([f.data for f in frames]), spacing=v0.spacing, origin=v0.origin,
+                  direction=v0.direction, modality=v0.modality, unit=v0.unit, name=v0.name,
+                  labels=v0.labels)
 
 
 def study_volume(obj, grids: dict | None = None) -> Volume:
@@ -111,7 +137,7 @@ def attach_fields(context, obj, names, options: FieldOptions | None = None) -> d
     wm = context.window_manager
     wm.progress_begin(0.0, 1.0)
     try:
-        volume = study_volume(obj)
+        volume = study_time_series(obj) if obj.data.is_sequence else study_volume(obj)
         keep = {k: None for k in json.loads(obj.get("volumina_fields", "{}"))}
         wanted = list(dict.fromkeys([*keep, *names]))
         arrays = compute_fields(volume, wanted, options, progress=progress_reporter(wm))

@@ -183,3 +183,37 @@ def test_import_with_a_label_map_attaches_label_grids(scene, bl, tmp_path):
     obj = bl.context.view_layer.objects.active
     assert json.loads(obj["volumina_labels"]) == {"label 2": "label_1"}
     assert "label_1" in {g.name for g in obj.data.grids}
+
+
+def test_fields_of_a_time_series_are_computed_frame_by_frame(scene, bl, tmp_path):
+    """A moving sphere over 3 frames: each frame's file gets that frame's gradient
+    magnitude (core computes them frame by frame; the sequence's files are rewritten)."""
+    from volumina.core import fields as F
+    from volumina.core.derived import compute_fields
+    from volumina.core.io import write_nifti
+    from volumina.core.volume import Volume
+    from volumina.core import vdb
+    from volumina.operators.classify import frame_files
+    g = np.arange(24)
+    z, y, x = np.meshgrid(g, g, g, indexing="ij")
+    frames = np.stack([np.where((z - 12) ** 2 + (y - 12) ** 2 + (x - 8 - 4 * t) ** 2 < 25, 200.0, 0.0)
+                       for t in range(3)]).astype(np.float32)
+    cine = Volume(data=frames, times=[0, 40, 80])
+    core = compute_fields(cine, ["gradient_magnitude"])["gradient_magnitude"]
+    assert core.shape == (3, 24, 24, 24)
+    for t in range(3):
+        np.testing.assert_allclose(core[t], F.gradient_magnitude(Volume(frames[t]), method="sobel27"), rtol=1e-6)
+    path = tmp_path / "cine.nii.gz"
+    write_nifti(cine, str(path))
+    assert bl.ops.volumina.import_volume(filepath=str(path)) == {"FINISHED"}
+    obj = bl.context.view_layer.objects.active
+    assert bl.ops.volumina.compute_fields(fields={"gradient_magnitude"}) == {"FINISHED"}
+    files = frame_files(obj)
+    assert len(files) == 3 and all(os.path.isfile(f) for f in files)
+    peaks = []
+    for t, f in enumerate(files):
+        grid = vdb.read_grids(f)["grids"]["gradient_magnitude"]
+        a = grid["array"]
+        peaks.append(np.unravel_index(np.argmax(a), a.shape)[2] + grid["origin_index"][2])
+        assert a.max() == pytest.approx(core[t].max(), rel=1e-5)
+    assert peaks[0] < peaks[1] < peaks[2]                 # the field moves with the sphere
