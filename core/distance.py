@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import ParameterError
+from .parallel import on_every_core
 from .fields import _rows
 from .volume import Volume
 
@@ -152,7 +153,8 @@ def squared_edt(feature: np.ndarray, spacing, return_nearest: bool = False):
     pass is a running nearest index; y and z use the lower envelope of parabolas).
     With ``return_nearest``, also the flat index of that nearest feature voxel (the
     feature transform; int32, or int64 beyond 2^31 voxels).
-    Memory: the float32 output (and the index array) plus one chunk of lines at a time."""
+    Memory: the float32 output (and the index array) plus one chunk of lines per core.
+    Chunks of lines run on every core."""
     nearest = None
     if return_nearest:
         nearest = np.empty(feature.shape, np.int32 if feature.size < (1 << 31) else np.int64)
@@ -164,16 +166,18 @@ def squared_edt(feature: np.ndarray, spacing, return_nearest: bool = False):
         moved_n = None if nearest is None else np.moveaxis(nearest, axis, -1)
         other = moved.shape[:-1]
         rows_per = max(1, LINES_PER_CHUNK_ELEMENTS // max(1, n * int(np.prod(other[1:]))))
-        for a0 in range(0, other[0], rows_per):
+
+        def chunk(a0, moved=moved, moved_n=moved_n, n=n, s2=s2, rows_per=rows_per):
             block = moved[a0:a0 + rows_per]
             lines = np.ascontiguousarray(block).reshape(-1, n) / s2
-            if nearest is None:
+            if moved_n is None:
                 out = _edt_lines(lines)
             else:
                 nblock = moved_n[a0:a0 + rows_per]
                 out, lab = _edt_lines(lines, np.ascontiguousarray(nblock).reshape(-1, n))
                 nblock[...] = lab.reshape(nblock.shape)
             block[...] = (np.minimum(out, _BIG) * s2).reshape(block.shape)
+        on_every_core(chunk, range(0, other[0], rows_per))
     return (d, nearest) if return_nearest else d
 
 

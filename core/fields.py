@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import ParameterError
+from .parallel import on_every_core
 from .volume import Volume
 
 SLAB_BYTES = 32 << 20
@@ -96,13 +97,16 @@ def gradient(vol, spacing=None, method: str = "central", units: str = "mm") -> n
     out = np.empty((3, *arr.shape), np.float32)
     if method == "central":
         rows = _rows(arr.shape)
-        for z0 in range(0, arr.shape[0], rows):
-            _central_into(out[:, z0:z0 + rows], arr, z0, min(arr.shape[0], z0 + rows), scale)
+        on_every_core(lambda z0: _central_into(out[:, z0:z0 + rows], arr, z0, min(arr.shape[0], z0 + rows), scale),
+                      range(0, arr.shape[0], rows))
         return out
-    for z0, z1, y0, y1 in _halo_blocks(arr.shape):   # 27 neighbours: blocks with a halo
+
+    def block(b):                                     # 27 neighbours: blocks with a halo
+        z0, z1, y0, y1 = b
         g = _gradient_padded(_padded(arr, z0, z1, y0, y1, 1), method)
         g *= scale[:, None, None, None]
         out[:, z0:z1, y0:y1] = g
+    on_every_core(block, _halo_blocks(arr.shape))
     return out
 
 
@@ -133,11 +137,13 @@ def gradient_magnitude(vol, spacing=None, method: str = "central", units: str = 
     arr, sp = _as_array(vol, spacing)
     out = np.empty(arr.shape, np.float32)
     rows = _rows(arr.shape)
-    for z0 in range(0, arr.shape[0], rows):
+
+    def slab(z0):
         z1 = min(arr.shape[0], z0 + rows)
         g = gradient(arr[max(0, z0 - 1):z1 + 1], sp, method, units)
         g = g[:, z0 - max(0, z0 - 1):][:, :z1 - z0]
         out[z0:z1] = np.sqrt(np.einsum("i...,i...->...", g, g))
+    on_every_core(slab, range(0, arr.shape[0], rows))
     return out
 
 
@@ -179,32 +185,46 @@ def world_normals(volume: Volume, method: str = "central") -> np.ndarray:
     return out
 
 
-def _neighbour_angles(vol, spacing, method):
-    """Per slab: the dot products of unit gradients at x +- e_i (one voxel) for the three
-    axes and where all six are defined, block by block (see _halo_blocks). Yields
-    ((z slice, y slice), dots (3, nz, ny, x), valid). Each data block is padded by two
-    voxels (edge) so its gradient has the one-voxel ring the neighbours need."""
+def _block_angles(arr, sp, method, eps, z0, z1, y0, y1):
+    """For one block: the dot products (3, nz, ny, x) of unit gradients at x +- e_i (one
+    voxel) for the three axes, and where all six are defined. The data block is padded by
+    two voxels (edge) so its gradient has the one-voxel ring the neighbours need."""
+    scale = (1.0 / sp).astype(np.float32)[:, None, None, None]
+    g = _gradient_padded(_padded(arr, z0, z1, y0, y1, 2), method)     # one-voxel ring left
+    g *= scale
+    n, ok = _normalize(g, eps)
+    dots = np.empty((3, z1 - z0, y1 - y0, arr.shape[2]), np.float32)
+    valid = np.ones(dots.shape[1:], bool)
+    core = (slice(1, -1),) * 3
+    tmp = np.empty(dots.shape[1:], np.float32)
+    for axis in range(3):
+        lo_, hi_ = list(core), list(core)
+        lo_[axis], hi_[axis] = slice(0, -2), slice(2, None)
+        lo_, hi_ = tuple(lo_), tuple(hi_)
+        d = dots[axis]
+        np.multiply(n[(0, *lo_)], n[(0, *hi_)], out=d)
+        for c in (1, 2):
+            np.multiply(n[(c, *lo_)], n[(c, *hi_)], out=tmp)
+            d += tmp
+        valid &= ok[lo_]
+        valid &= ok[hi_]
+    np.clip(dots, -1.0, 1.0, out=dots)
+    return dots, valid
+
+
+def _each_block(vol, spacing, method, work):
+    """Run ``work(block slices, dots, valid)`` for every block, on every core (NumPy
+    releases the GIL in its loops; blocks write disjoint parts of the output)."""
     arr, sp = _as_array(vol, spacing)
     if method not in _METHODS:
         raise ParameterError(f"unknown gradient method '{method}'; choose {' or '.join(_METHODS)}")
     eps = _direction_eps(arr, sp)
-    scale = (1.0 / sp).astype(np.float32)[:, None, None, None]
-    for z0, z1, y0, y1 in _halo_blocks(arr.shape):
-        g = _gradient_padded(_padded(arr, z0, z1, y0, y1, 2), method)     # one-voxel ring left
-        g *= scale
-        n, ok = _normalize(g, eps)
-        dots = np.empty((3, z1 - z0, y1 - y0, arr.shape[2]), np.float32)
-        valid = np.ones(dots.shape[1:], bool)
-        core = (slice(1, -1),) * 3
-        for axis in range(3):
-            lo_, hi_ = list(core), list(core)
-            lo_[axis], hi_[axis] = slice(0, -2), slice(2, None)
-            lo_, hi_ = tuple(lo_), tuple(hi_)
-            np.einsum("i...,i...->...", n[(slice(None), *lo_)], n[(slice(None), *hi_)], out=dots[axis])
-            valid &= ok[lo_]
-            valid &= ok[hi_]
-        np.clip(dots, -1.0, 1.0, out=dots)
-        yield (slice(z0, z1), slice(y0, y1)), dots, valid
+
+    def one(b):
+        z0, z1, y0, y1 = b
+        dots, valid = _block_angles(arr, sp, method, eps, z0, z1, y0, y1)
+        work((slice(z0, z1), slice(y0, y1)), dots, valid)
+    on_every_core(one, _halo_blocks(arr.shape))
 
 
 def flatness(vol, spacing=None, method: str = "central") -> np.ndarray:
@@ -213,8 +233,10 @@ def flatness(vol, spacing=None, method: str = "central") -> np.ndarray:
     they bend (0 where the field has no gradient), so it measures flatness, not curvature."""
     arr, _ = _as_array(vol, spacing)
     out = np.zeros(arr.shape, np.float32)
-    for block, dots, valid in _neighbour_angles(vol, spacing, method):
+
+    def work(block, dots, valid):
         out[block] = np.sqrt(np.einsum("i...,i...->...", dots, dots)) * valid
+    _each_block(vol, spacing, method, work)
     return out
 
 
@@ -224,18 +246,23 @@ def curvature(vol, spacing=None, method: str = "central", units: str = "mm") -> 
         kappa = sqrt(sum_i (theta_i / (2 d_i))^2) / sqrt(2),
     which for equal d is ||theta|| / (2 sqrt(2) d), to first order 1/r on a sphere of radius
     r in any orientation and 0 on a plane. d_i is one voxel (in mm for 'mm' units, so kappa
-    is in 1/mm; in 1/voxel otherwise). 0 where a neighbour has no gradient direction."""
+    is in 1/mm; in 1/voxel otherwise). 0 where a neighbour has no gradient direction.
+    Blocks run on every core."""
     arr, sp = _as_array(vol, spacing)
     d = (sp if units == "mm" else np.ones(3)).astype(np.float32)
     weight = (1.0 / (8.0 * d * d)).astype(np.float32)   # (theta / 2d)^2 / 2
     out = np.zeros(arr.shape, np.float32)
-    for block, dots, valid in _neighbour_angles(vol, spacing, method):
+
+    def work(block, dots, valid):
         theta = np.arccos(dots, out=dots)
         theta *= theta
-        k2 = np.einsum("i,i...->...", weight, theta)
+        k2 = theta[0] * weight[0]
+        k2 += theta[1] * weight[1]
+        k2 += theta[2] * weight[2]
         np.sqrt(k2, out=k2)
         k2 *= valid
         out[block] = k2
+    _each_block(vol, spacing, method, work)
     return out
 
 

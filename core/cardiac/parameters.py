@@ -16,13 +16,12 @@ distance between the crossings of the centerline normal with the epi- and endoca
 """
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import ParameterError
+from ..parallel import on_every_core
 from . import contours as C
 from .study import CardiacStudy
 
@@ -137,10 +136,7 @@ def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle: flo
         return chunk, t, d, it, line, r_epi, r_endo
 
     # NumPy releases the GIL in its array loops: batches run on every core
-    chunks = [keys[b0:b0 + BATCH] for b0 in range(0, len(keys), BATCH)]
-    workers = min(len(chunks), os.cpu_count() or 1) or 1
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        results = list(pool.map(measure, chunks))
+    results = on_every_core(measure, [keys[b0:b0 + BATCH] for b0 in range(0, len(keys), BATCH)])
     for chunk, t, d, it, line, r_epi, r_endo in results:
         for j, (lv, ph, s) in enumerate(chunk):
             thick[lv, ph, s], near[lv, ph, s], iters[lv, ph, s] = t[j], d[j], it[j]
