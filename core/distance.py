@@ -76,6 +76,14 @@ def distance_to_plane(volume: Volume, point_mm, normal) -> np.ndarray:
 
 _BIG = np.float32(1e30)
 LINES_PER_CHUNK_ELEMENTS = 1 << 21
+MIN_CHUNK_ELEMENTS = 1 << 15
+
+
+def _chunk_elements(shape) -> int:
+    """Elements per chunk of lines: at most LINES_PER_CHUNK_ELEMENTS, and no more than
+    1/16 of the volume, so the chunks in flight (about ten float64/int64 arrays each, one
+    per core) stay well under a copy of a small volume."""
+    return int(min(LINES_PER_CHUNK_ELEMENTS, max(MIN_CHUNK_ELEMENTS, int(np.prod(shape)) // 16)))
 
 
 def _edt_lines(g: np.ndarray, labels: np.ndarray | None = None):
@@ -130,7 +138,7 @@ def _feature_distance_x(feature: np.ndarray, s2: np.float32, nearest: np.ndarray
     n = feature.shape[-1]
     out = np.empty(feature.shape, np.float32)
     idx = np.arange(n, dtype=np.int32)
-    rows = max(1, LINES_PER_CHUNK_ELEMENTS // max(1, feature.shape[1] * n))
+    rows = max(1, _chunk_elements(feature.shape) // max(1, feature.shape[1] * n))
     for z0 in range(0, feature.shape[0], rows):
         f = feature[z0:z0 + rows]
         left = np.maximum.accumulate(np.where(f, idx, np.int32(-(1 << 30))), axis=-1)
@@ -165,7 +173,7 @@ def squared_edt(feature: np.ndarray, spacing, return_nearest: bool = False):
         moved = np.moveaxis(d, axis, -1)        # a view; chunks of it are copied and written back
         moved_n = None if nearest is None else np.moveaxis(nearest, axis, -1)
         other = moved.shape[:-1]
-        rows_per = max(1, LINES_PER_CHUNK_ELEMENTS // max(1, n * int(np.prod(other[1:]))))
+        rows_per = max(1, _chunk_elements(d.shape) // max(1, n * int(np.prod(other[1:]))))
 
         def chunk(a0, moved=moved, moved_n=moved_n, n=n, s2=s2, rows_per=rows_per):
             block = moved[a0:a0 + rows_per]
@@ -222,16 +230,16 @@ def _mesh_arrays(vertices, faces):
     return v, f.astype(np.int64)
 
 
-def _box_voxels(lo: np.ndarray, size: np.ndarray):
+def _box_voxels(lo: np.ndarray, size: np.ndarray, pairs: int = TRIANGLE_CHUNK_PAIRS):
     """For triangles with integer index boxes (corner ``lo``, extent ``size``, (m, k)):
-    chunks of about TRIANGLE_CHUNK_PAIRS (triangle, voxel) pairs, as (triangle of each
-    pair, [index arrays of the voxel, one per axis])."""
+    chunks of about ``pairs`` (triangle, voxel) pairs, as (triangle of each pair, [index
+    arrays of the voxel, one per axis])."""
     count = size.prod(axis=1)
     order = np.flatnonzero(count)
     start = 0
     while start < len(order):
         csum = np.cumsum(count[order[start:]])
-        stop = start + max(1, int(np.searchsorted(csum, TRIANGLE_CHUNK_PAIRS)))
+        stop = start + max(1, int(np.searchsorted(csum, pairs)))
         ids = order[start:stop]
         start = stop
         n = count[ids]
@@ -257,23 +265,27 @@ def _band_closest_points(volume: Volume, tris: np.ndarray, band_mm: float):
     hi = np.clip(np.floor(tri_idx.max(axis=1) + pad), -1, shape - 1).astype(np.int64)
     size = np.maximum(hi - lo + 1, 0)
     m2w = volume.index_to_world()
-    found_idx, found_d2, found_cp = [], [], []
-    for tri_of, (iz, iy, ix) in _box_voxels(lo, size):
+    best_idx = np.zeros(0, np.int64)
+    best_d2 = np.zeros(0)
+    best_cp = np.zeros((0, 3))
+    # closest_point's temporaries are ~500 bytes per pair: chunks stay under 1/8 of a copy
+    pairs = int(min(TRIANGLE_CHUNK_PAIRS, max(1 << 12, int(np.prod(volume.shape)) // 128)))
+    for tri_of, (iz, iy, ix) in _box_voxels(lo, size, pairs):
         pts = np.stack([iz, iy, ix, np.ones_like(iz)], axis=1).astype(np.float64) @ m2w[:3].T
         cp = closest_point(tris[tri_of], pts)
         d2 = ((pts - cp) ** 2).sum(axis=1)
         keep = d2 <= band_mm * band_mm
-        found_idx.append(((iz * shape[1] + iy) * shape[2] + ix)[keep])
-        found_d2.append(d2[keep])
-        found_cp.append(cp[keep])
-    if not found_idx:
-        return np.zeros(0, np.int64), np.zeros((0, 3))
-    idx, d2, cp = np.concatenate(found_idx), np.concatenate(found_d2), np.concatenate(found_cp)
-    order = np.lexsort((d2, idx))                  # per voxel, the nearest triangle first
-    idx, cp = idx[order], cp[order]
-    first = np.ones(len(idx), bool)
-    first[1:] = idx[1:] != idx[:-1]
-    return idx[first], cp[first]
+        # merge into the running best per voxel (bounded by the band's size, not by the
+        # number of triangle boxes that reach it)
+        idx = np.concatenate([best_idx, ((iz * shape[1] + iy) * shape[2] + ix)[keep]])
+        d2 = np.concatenate([best_d2, d2[keep]])
+        cp = np.concatenate([best_cp, cp[keep]])
+        order = np.lexsort((d2, idx))                  # per voxel, the nearest triangle first
+        idx, d2, cp = idx[order], d2[order], cp[order]
+        first = np.ones(len(idx), bool)
+        first[1:] = idx[1:] != idx[:-1]
+        best_idx, best_d2, best_cp = idx[first], d2[first], cp[first]
+    return best_idx, best_cp
 
 
 def _inside_by_parity(volume: Volume, tris: np.ndarray) -> np.ndarray:
@@ -345,14 +357,12 @@ def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = T
     feature.reshape(-1)[band_idx] = True
     out, nearest = squared_edt(feature, sp, return_nearest=True)
     del feature
-    # nearest band voxel -> its rank in band_idx (one int32 map, freed before the last pass)
-    rank = np.full(int(np.prod(volume.shape)), -1, np.int32)
-    rank[band_idx] = np.arange(band_idx.size, dtype=np.int32)
+    # nearest band voxel -> its rank in band_idx (sorted), chunk by chunk: no map the size
+    # of the volume
     flat = nearest.reshape(-1)
     step = 1 << 22
     for i in range(0, flat.size, step):
-        flat[i:i + step] = rank[flat[i:i + step]]
-    del rank
+        flat[i:i + step] = np.searchsorted(band_idx, flat[i:i + step])
     band_cp = band_cp.astype(np.float32)
     rows = _rows(volume.shape, copies=24)
     nz, ny, nx = volume.shape
