@@ -15,7 +15,7 @@ import bpy
 import numpy as np
 
 from ..core.cardiac import aha, colormap
-from ..core.cardiac.geometry import banded_wall_mesh, bullseye_mesh, wall_mesh
+from ..core.cardiac.geometry import aha_plot_mesh, banded_wall_mesh, bullseye_mesh, wall_mesh
 from ..core.errors import VoluminaError
 from ..shaders.cardiac_material import cardiac_material
 
@@ -171,6 +171,17 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
         _color_attr(me, "parameter_color", colormap.colors(face_vals, lo, hi, range_name, mapping, steps), "FACE")
         bull = bpy.data.objects.new("LV bull's-eye", me)
         made.append(bull)
+        # the AHA 17-segment plot: its own flat mesh, one mean per segment
+        av, af, aseg = aha_plot_mesh(radius=60.0)
+        ame = _mesh("LV AHA plot", av, af, units_per_mm)
+        made.append(ame)
+        for key, vals in values.items():
+            means = aha.segment_means(vals, seg)
+            _float_attr(ame, key, means[aseg - 1], "FACE")
+        _float_attr(ame, "aha_segment", aseg.astype(float), "FACE")
+        aha_obj = bpy.data.objects.new("LV AHA plot", ame)
+        made.append(aha_obj)
+        aha_obj.location = (0.25, 0.0, 0.0)
         bull["volumina_ranges"] = json.dumps(ranges)
         bull["volumina_levels"] = L
         bull["volumina_bands"] = bool(stress_bands)
@@ -195,6 +206,11 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
         bull_mat.name = "Volumina LV bull's-eye"
         made.append(bull_mat)
         bull.data.materials.append(bull_mat)
+        aha_mat = cardiac_material("Volumina LV AHA plot", attr_name(parameter, level, phase, L), lo, hi,
+                                   range_name, mapping, steps)
+        made.append(aha_mat)
+        aha_obj.data.materials.append(aha_mat)
+        objs["aha"] = aha_obj
         objs["bullseye"] = bull
         for o in objs.values():
             context.collection.objects.link(o)
@@ -230,7 +246,11 @@ def refresh_cardiac(context) -> None:
     name = attr_name(s.parameter, level, phase, 1 if banded else levels)
     lo, hi = ranges.get(s.parameter, (0.0, 1.0))
     from ..shaders.cardiac_material import set_mapping, set_ramp
-    for obj, suffix in ((wall, ""), (bull, "_aha" if s.aha_segments else "")):
+    targets = [(wall, ""), (bull, "_aha" if s.aha_segments else "")]
+    aha_plot = bpy.data.objects.get("LV AHA plot")
+    if aha_plot is not None:
+        targets.append((aha_plot, ""))
+    for obj, suffix in targets:
         mat = obj.data.materials[0]
         nodes = mat.node_tree.nodes
         nodes["Parameter"].attribute_name = name + suffix
@@ -238,6 +258,8 @@ def refresh_cardiac(context) -> None:
                     s.p_left if s.mapping == "SMOOTHSTEP" else None,
                     s.p_right if s.mapping == "SMOOTHSTEP" else None)
         set_ramp(nodes["Color range"], s.color_range)
+        if obj is aha_plot and banded:
+            nodes["Parameter"].attribute_name = attr_name(s.parameter, level, phase, levels)
         if "Lens parameter" in nodes and s.lens_parameter != "NONE":
             nodes["Lens parameter"].attribute_name = attr_name(s.lens_parameter, level, phase,
                                                                1 if banded else levels) + suffix

@@ -83,6 +83,8 @@ def compose_figure(context, objs, study, parameter, lo, hi, lens_parameter=None,
     for key in ("epicardium", "endocardium"):
         _upright(objs[key], study.planes, facing_deg)
     objs["endocardium"].hide_render = True           # inside the epicardium: not seen
+    if "aha" in objs:
+        objs["aha"].hide_render = True               # the figure shows the continuous map
     bull = objs["bullseye"]
     bull.rotation_euler = (math.pi / 2, 0.0, 0.0)
     bull.location = (0.13, 0.0, 0.0)

@@ -192,3 +192,21 @@ def bl_image_size(path):
     with open(path, "rb") as f:
         head = f.read(24)
     return struct.unpack(">II", head[16:24])
+
+
+def test_aha_plot_has_17_segments_with_their_means(scene, bl):
+    from volumina.core.cardiac import aha
+    objs = build(bl, slices=8, points=48)
+    plot = bl.data.objects["LV AHA plot"]
+    seg = attr(plot.data, "aha_segment").astype(int)
+    assert set(np.unique(seg)) == set(range(1, 18))
+    vals = attr(plot.data, "thickening")
+    means = {k: np.unique(np.round(vals[seg == k], 6)) for k in range(1, 18)}
+    assert all(len(m) == 1 for m in means.values())          # one value per segment
+    wall = objs["bull's-eye"].data
+    per_face = attr(wall, "thickening").reshape(8, 48)
+    want = aha.segment_means(per_face, aha.segments(8, 48))
+    np.testing.assert_allclose([means[k][0] for k in range(1, 18)], want, rtol=1e-5)
+    # the hypokinetic sector (around 90 degrees: anteroseptal/inferoseptal, mid) is lowest
+    assert int(np.argmin(want[6:12])) + 7 in (8, 9)
+    assert plot.data.materials[0].node_tree.nodes["Parameter"].attribute_name == "thickening"

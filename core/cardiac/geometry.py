@@ -107,3 +107,32 @@ def banded_wall_mesh(points3_by_level: np.ndarray):
         fl.append(np.full(N, r % L))
         fk.append(k)
     return verts, np.concatenate(faces), np.concatenate(fl), np.concatenate(fs), np.concatenate(fk)
+
+
+def aha_plot_mesh(radius: float = 1.0, samples: int = 16):
+    """The AHA 17-segment plot as a flat mesh: rings basal (outer), mid, apical and the apex
+    disk (segment 17), 6 + 6 + 4 sectors laid out as core.cardiac.aha numbers them (angle
+    from the reference direction, counter-clockwise). Returns (vertices (V, 3), faces (F, 4)
+    with repeated vertices for triangles, face segment (F,)). Each sector is ``samples``
+    faces wide so the rings stay round."""
+    from .aha import segments
+    rings = [(1.0, 0.75, 6, 0), (0.75, 0.5, 6, 6), (0.5, 0.25, 4, 12)]   # outer, inner, count, offset
+    verts, faces, seg = [], [], []
+    n = samples * 12                            # angular resolution shared by every ring
+    ang = 2 * np.pi * np.arange(n) / n
+    seg_of = segments(4, n)                     # rows: basal, mid, apical, apex (4 slices)
+    for ring, (r_out, r_in, _, _) in enumerate(rings):
+        base = len(verts)
+        for r in (r_out, r_in):
+            verts += [(radius * r * np.cos(a), radius * r * np.sin(a), 0.0) for a in ang]
+        k = np.arange(n)
+        faces += [(base + i, base + (i + 1) % n, base + n + (i + 1) % n, base + n + i) for i in k]
+        # a face's segment is its start angle's (faces are bounded by the sector edges)
+        seg += list(seg_of[ring, (k + 0) % n] if ring < 2 else seg_of[2, k])
+    centre = len(verts)
+    verts.append((0.0, 0.0, 0.0))
+    base = len(verts)
+    verts += [(radius * 0.25 * np.cos(a), radius * 0.25 * np.sin(a), 0.0) for a in ang]
+    faces += [(base + i, base + (i + 1) % n, centre, centre) for i in range(n)]
+    seg += [17] * n
+    return np.array(verts), np.array(faces), np.array(seg)
