@@ -75,6 +75,20 @@ class Outline:
             raise ParameterError(f"unknown outline mode '{self.mode}'; use 'sharp' or 'smooth'")
 
 
+@dataclass(frozen=True)
+class Preclassified:
+    """Colors and opacities already assigned per voxel (pre-classification, 3.1.1), e.g. the
+    'pre_color' / 'pre_sigma' grids Blender renders: color (z, y, x, 3) in [0, 1] and
+    opacity per mm (z, y, x)."""
+    color: np.ndarray
+    opacity: np.ndarray
+
+    @classmethod
+    def from_extinction(cls, color, sigma_per_mm) -> "Preclassified":
+        """From an extinction grid (1/mm): opacity per mm = 1 - exp(-sigma)."""
+        return cls(np.asarray(color, np.float32), (-np.expm1(-np.asarray(sigma_per_mm, np.float64))).astype(np.float32))
+
+
 @dataclass
 class RenderResult:
     image: np.ndarray          # (height, width, 4) float32: RGB reaching the eye, A = 1 - T
@@ -165,11 +179,19 @@ class _Classifier:
     """What to reconstruct at each sample and how to turn it into (color, opacity per mm),
     plus the per-block test for empty-space skipping."""
 
-    def __init__(self, volume, tf, tree, fields, classification, lut_size):
+    def __init__(self, volume, tf, tree, fields, classification, lut_size, pre=None):
         data = volume.frame(0)
         self.labels = []            # (name, flat uint8) reconstructed with 'nearest'
         self.block_source = None    # (array, lut opacity, domain) or (alpha array, None, None)
-        if classification == "post" and tf is not None:
+        if pre is not None:
+            color, alpha = np.asarray(pre.color, np.float32), np.asarray(pre.opacity, np.float32)
+            if color.shape != (*data.shape, 3) or alpha.shape != data.shape:
+                raise ParameterError(f"pre-classified colors {color.shape} and opacities {alpha.shape} "
+                                     f"must match the volume {data.shape} (+3 color channels)")
+            self.arrays = [np.ascontiguousarray(color[..., c] * alpha) for c in range(3)] + [alpha]
+            self.names, self.kind = ["r", "g", "b", "a"], "pre"
+            self.block_source = (alpha, None, None)
+        elif classification == "post" and tf is not None:
             self.domain = _domain(data)
             self.lut = tf.lut(lut_size, self.domain)
             self.arrays, self.names = [data], ["scalar"]
@@ -270,9 +292,10 @@ def _world_gradient(volume: Volume, fields) -> np.ndarray:
 
 # --- the ray caster ---------------------------------------------------------------------
 
-def _check(volume, tf, tree, step_voxels, model, filter, classification, opacity_scale):
-    if (tf is None) == (tree is None):
-        raise ParameterError("give exactly one of a 1D transfer function (tf=) or a tree (tree=)")
+def _check(volume, tf, tree, step_voxels, model, filter, classification, opacity_scale, pre=None):
+    if sum(x is not None for x in (tf, tree, pre)) != 1:
+        raise ParameterError("give exactly one of a 1D transfer function (tf=), a tree (tree=) or "
+                             "pre-classified colors (preclassified=)")
     if tf is not None and not isinstance(tf, TransferFunction1D):
         raise ParameterError("tf must be a TransferFunction1D")
     if tree is not None:
@@ -313,19 +336,20 @@ def render(volume: Volume, camera: Camera, width: int, height: int, *, tf=None, 
            model="emission-absorption", opacity_scale=1.0, background=(0.0, 0.0, 0.0),
            shading: Shading | None = None, outline: Outline | None = None,
            early_termination: float | None = 1e-3, skip_empty=True, lut_size=LUT_SIZE,
-           visibility=False) -> RenderResult:
+           visibility=False, preclassified: Preclassified | None = None) -> RenderResult:
     """Ray cast ``volume`` seen by ``camera`` into a (height, width, 4) image.
 
-    ``tf`` (TransferFunction1D on the data) or ``tree`` (core.transfer_tree, its fields in
-    ``fields`` by name, labels from the study); ``fields`` may also hold 'gradient'
+    ``tf`` (TransferFunction1D on the data), ``tree`` (core.transfer_tree, its fields in
+    ``fields`` by name, labels from the study) or ``preclassified`` (colors and opacities
+    per voxel, interpolated as pre-classification); ``fields`` may also hold 'gradient'
     ((3, z, y, x), world components) and 'curvature' (1/mm) for shading and outlines,
     else they are computed here. ``visibility=True`` also returns the mean per-sample
     visibility a (1 - A) of the samples falling in each voxel (nearest voxel)."""
-    _check(volume, tf, tree, step_voxels, model, filter, classification, opacity_scale)
+    _check(volume, tf, tree, step_voxels, model, filter, classification, opacity_scale, preclassified)
     check_image_size(width, height)
     if early_termination is not None and not 0 <= early_termination < 1:
         raise ParameterError("early_termination is a transmittance in [0, 1)")
-    cls = _Classifier(volume, tf, tree, fields, classification, lut_size)
+    cls = _Classifier(volume, tf, tree, fields, classification, lut_size, preclassified)
     shape = volume.shape
     origins, dirs, o, d, t_in, t_out, hit = ray_segments(volume, camera, width, height)
     ds = float(step_voxels) * float(min(volume.spacing))

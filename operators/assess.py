@@ -56,7 +56,7 @@ class Target:
         context.view_layer.update()
         grids = _study_grids(obj)
         volume = study_volume(obj, grids)
-        self.tf, self.tree, fields = classification_of(obj, volume, grids)
+        self.tf, self.tree, fields, pre = classification_of(obj, volume, grids)
         if param in ("tf_x", "tf_opacity") and self.tf is None:
             raise ParameterError("control points belong to 1D transfer functions; this study uses a tree")
         if param in ("threshold", "lens_radius") and self.tree is None:
@@ -64,7 +64,8 @@ class Target:
         s = scene.volumina_render
         self.outline = R.Outline(s.outline_thickness, s.outline_mode.lower()) if (s.use_outline or param == "outline") else None
         self.caster = GPURayCaster(volume, tf=self.tf, tree=self.tree, fields=fields,
-                                   model="shaded" if s.shaded else "emission-absorption", outline=self.outline)
+                                   model="shaded" if s.shaded else "emission-absorption", outline=self.outline,
+                                   preclassified=pre)
         self.camera = study_camera(scene, obj)
         self.size = int(size)
         self.base = dict(step_voxels=s.step_voxels, opacity_scale=obj.volumina.opacity_scale,

@@ -83,14 +83,29 @@ def _live_distance(tree, volume):
     return d, empty
 
 
+def _dense_vector(grid, shape):
+    """A vector grid read by core.vdb.read_grids as a full (z, y, x, 3) array."""
+    full = np.zeros((*shape, 3), np.float32)
+    z0, y0, x0 = grid["origin_index"]
+    a = np.moveaxis(grid["array"], 0, -1)
+    full[z0:z0 + a.shape[0], y0:y0 + a.shape[1], x0:x0 + a.shape[2]] = a
+    return full
+
+
 def classification_of(obj, volume, grids):
-    """(tf, tree, fields) the study's material renders with."""
+    """(tf, tree, fields, preclassified) the study's material renders with (one of tf,
+    tree, preclassified is set)."""
     mat = obj.data.materials[0] if obj.data.materials else None
     if mat is None or "volumina_tree" not in obj:
-        return tf_preset(obj.volumina.preset), None, {}
-    if "volumina_tunables" not in mat:
-        raise VoluminaError("this study is pre-classified for Cycles/EEVEE; for Volumina's "
-                            "renderers apply its transfer function post-classified")
+        return tf_preset(obj.volumina.preset), None, {}, None
+    if "volumina_tunables" not in mat:       # pre-classified: the baked grids themselves
+        if "pre_color" not in grids or "pre_sigma" not in grids:
+            raise VoluminaError("this pre-classified study lacks its 'pre_color'/'pre_sigma' grids; "
+                                "classify it again")
+        from .classify import _dense
+        color = _dense_vector(grids["pre_color"], volume.shape)
+        sigma = _dense(grids["pre_sigma"], volume.shape)
+        return None, None, {}, R.Preclassified.from_extinction(color, sigma)
     from ..shaders.tree_material import tree_with_current_values
     tree = tree_with_current_values(mat, json.loads(obj["volumina_tree"]))
     names = [f for f in tt.fields_used(tree) if f != "distance" or not _live_distance(tree, volume)]
@@ -104,7 +119,7 @@ def classification_of(obj, volume, grids):
             fields["distance"] = distance_to_plane(volume, point, np.array(m.to_3x3().col[2]))
         else:
             fields["distance"] = distance_to_point(volume, point)
-    return None, tree, fields
+    return None, tree, fields, None
 
 
 def render_volumina(context, obj, engine: str, filepath: str, size: int) -> str:
@@ -113,7 +128,7 @@ def render_volumina(context, obj, engine: str, filepath: str, size: int) -> str:
     settings = scene.volumina_render
     grids = _study_grids(obj)
     volume = study_volume(obj, grids)
-    tf, tree, fields = classification_of(obj, volume, grids)
+    tf, tree, fields, pre = classification_of(obj, volume, grids)
     camera = study_camera(scene, obj)
     shading_src = (tf.shading if tf is not None else {}) or {}
     shading = R.Shading(ambient=shading_src.get("ambient", 0.1), diffuse=shading_src.get("diffuse", 0.9),
@@ -124,7 +139,7 @@ def render_volumina(context, obj, engine: str, filepath: str, size: int) -> str:
     kw = dict(step_voxels=settings.step_voxels, opacity_scale=obj.volumina.opacity_scale,
               background=_background(scene))
     if engine == "VOLUMINA_GPU" and settings.slice_mode != "NONE":
-        if tf is None:
+        if tf is None:    # trees and pre-classified studies
             raise VoluminaError("slice stacks draw 1D transfer functions; choose a preset or ray casting")
         from ..shaders.gpu_slices import GPUSliceRenderer
         image = GPUSliceRenderer(volume, tf).render(
@@ -133,11 +148,11 @@ def render_volumina(context, obj, engine: str, filepath: str, size: int) -> str:
     elif engine == "VOLUMINA_GPU":
         from ..shaders.gpu_raycast import GPURayCaster
         caster = GPURayCaster(volume, tf=tf, tree=tree, fields=fields, model=model, shading=shading,
-                              outline=outline)
+                              outline=outline, preclassified=pre)
         image = caster.render(camera, size, size, **kw)
     elif engine == "VOLUMINA_REF":
         image = R.render(volume, camera, size, size, tf=tf, tree=tree, fields=fields, model=model,
-                         shading=shading, outline=outline, **kw).image
+                         shading=shading, outline=outline, preclassified=pre, **kw).image
     else:
         raise VoluminaError(f"'{engine}' is not a Volumina renderer ({', '.join(VOLUMINA_ENGINES)})")
     image = image.copy()

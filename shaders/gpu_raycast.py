@@ -184,8 +184,9 @@ class GPURayCaster:
                  fields: dict | None = None, classification: str = "post",
                  model: str = "emission-absorption", shading: R.Shading | None = None,
                  outline: R.Outline | None = None, early_termination: float | None = 1e-3,
-                 skip_empty: bool = True, lut_size: int = R.LUT_SIZE):
-        R._check(volume, tf, tree, 1.0, model, "trilinear", classification, 1.0)
+                 skip_empty: bool = True, lut_size: int = R.LUT_SIZE,
+                 preclassified: R.Preclassified | None = None):
+        R._check(volume, tf, tree, 1.0, model, "trilinear", classification, 1.0, preclassified)
         if early_termination is not None and not 0 <= early_termination < 1:
             raise ParameterError("early_termination is a transmittance in [0, 1)")
         self.gpu = gpu = gpu_module()
@@ -215,8 +216,8 @@ class GPURayCaster:
                 samplers.append((_sampler_name(name), "FLOAT_3D"))
             self.domains = [R._domain(self._field_array(n, fields)) for n in self._component_fields(tree)]
             self.tf_kind = "tree"
-        elif classification == "pre":
-            cls = R._Classifier(volume, tf, None, None, "pre", lut_size)
+        elif classification == "pre" or preclassified is not None:
+            cls = R._Classifier(volume, tf, None, None, "pre", lut_size, preclassified)
             rgba = np.stack(cls.arrays, axis=-1)
             self.textures["pre_rgba"] = _texture(gpu, rgba, "RGBA32F", True)
             samplers.append(("pre_rgba", "FLOAT_3D"))

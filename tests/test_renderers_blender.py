@@ -286,3 +286,26 @@ def test_render_panel_offers_the_renderers_outlines_and_post(scene, bl):
     assert props.engine == "VOLUMINA_GPU"
     from volumina.operators.render import ENGINE_ITEMS
     assert {item[0] for item in ENGINE_ITEMS} == {"CYCLES", "BLENDER_EEVEE", "VOLUMINA_GPU", "VOLUMINA_REF"}
+
+
+def test_volumina_engines_render_pre_classified_studies(scene, bl, tmp_path):
+    """The baked pre_color / pre_sigma grids render in Volumina's engines too, and look
+    like the same tree post-classified."""
+    from volumina.core import transfer_tree as tt
+    from volumina.operators.classify import apply_tree, apply_tree_preclassified
+    from volumina.operators.render import render_study
+    obj = load_phantom(bl)
+    bone = TransferFunction1D([(-3000, 0), (250, 0), (600, 0.8), (4000, 0.8)],
+                              [(-3000, (0.9, 0.85, 0.7)), (4000, (1, 1, 1))])
+    tree = tt.component("scalar", bone)
+    apply_tree_preclassified(bl.context, obj, tree)
+    pre = {e: png_pixels(bl, render_study(bl.context, str(tmp_path / f"pre_{e}.png"), e, 48))
+           for e in ("VOLUMINA_GPU", "VOLUMINA_REF")}
+    d = np.abs(pre["VOLUMINA_GPU"] - pre["VOLUMINA_REF"])[..., :3]
+    assert d.mean() < 0.5 and np.percentile(d, 99) <= 4
+    apply_tree(bl.context, obj, tree)
+    post = png_pixels(bl, render_study(bl.context, str(tmp_path / "post.png"), "VOLUMINA_REF", 48))
+    bg = post[0, 0, :3]
+    cover = lambda im: (np.abs(im[..., :3] - bg).max(axis=2) > 20).mean()  # noqa: E731
+    assert cover(pre["VOLUMINA_REF"]) > 0.1
+    assert abs(cover(pre["VOLUMINA_REF"]) - cover(post)) < 0.1 * cover(post) + 0.02
