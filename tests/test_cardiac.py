@@ -77,6 +77,12 @@ def test_equations_4_1_and_4_2_on_hand_made_sequences():
     seq = np.array([[1, 3, 2, 1], [1, 1, 1, 5], [2, 4, 1, 0]], float).T[None, :, None, :]  # (1, 4, 1, 3)
     phase, dev = W.moment_of_maximum_thickness(seq)
     assert list(phase[0, 0]) == [1, 3, 1] and list(dev[0, 0]) == [0, 2, 0]
+    # round the cycle: most points peak in the last of 10 phases, one in the first
+    ten = np.zeros((1, 10, 1, 5))
+    ten[0, 9, 0, :4] = 1.0
+    ten[0, 0, 0, 4] = 1.0
+    _, dev = W.moment_of_maximum_thickness(ten)
+    assert list(dev[0, 0]) == [0, 0, 0, 0, 1]                # one phase late, not nine early
 
 
 @pytest.fixture(scope="module")

@@ -170,13 +170,18 @@ def wall_thickening(thickness: np.ndarray) -> np.ndarray:
 
 def moment_of_maximum_thickness(thickness: np.ndarray):
     """4.2.3: the phase of maximum thickness per point, and its deviation from the median
-    of those phases over the whole data set (per stress level), in phases."""
+    of those phases over the whole data set (per stress level), in phases. The phases form
+    a cycle, so the deviation is taken round it, in (-P/2, P/2]: a point peaking in the
+    first phase while the wall peaks in the last is one phase late, not P - 1 early."""
+    P = thickness.shape[1]
     t = np.where(np.isnan(thickness), -np.inf, thickness)
     phase = np.argmax(t, axis=1).astype(float)                 # (L, S, N)
     phase[np.isnan(thickness).any(axis=1)] = np.nan
     flat = phase.reshape(phase.shape[0], -1)
     median = np.array([np.median(r[~np.isnan(r)]) if np.any(~np.isnan(r)) else np.nan for r in flat])
-    return phase, phase - median[:, None, None]
+    dev = phase - median[:, None, None]
+    dev = -(np.mod(-dev + P / 2.0, P) - P / 2.0)               # into (-P/2, P/2]
+    return phase, dev
 
 
 def wall_speed(centerline: np.ndarray) -> np.ndarray:
