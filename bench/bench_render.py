@@ -30,7 +30,7 @@ def main() -> None:
     import bpy
     import volumina
     from volumina.core import raycast as R
-    from volumina.operators.classify import study_volume
+    from volumina.operators.study_read import study_volume
     from volumina.operators.render import render_study
     from volumina.operators.volumina_render import study_camera
     from volumina.shaders.gpu_raycast import GPURayCaster, View

@@ -41,7 +41,7 @@ class Target:
     """What one analysis renders: the caster, camera, base settings and the parameter."""
 
     def __init__(self, context, obj, param: str, point: int = 0, size: int = 128):
-        from .classify import _study_grids, study_volume
+        from .study_read import study_grids, study_volume
         from .render import frame_study
         from .volumina_render import _background, classification_of, study_camera
         from ..shaders.gpu_raycast import GPURayCaster, View
@@ -54,7 +54,7 @@ class Target:
             context.view_layer.update()
             frame_study(scene, obj)
         context.view_layer.update()
-        grids = _study_grids(obj)
+        grids = study_grids(obj)
         volume = study_volume(obj, grids)
         self.tf, self.tree, fields, pre = classification_of(obj, volume, grids)
         if param in ("tf_x", "tf_opacity") and self.tf is None:

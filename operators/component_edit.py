@@ -12,7 +12,8 @@ from ..core import transfer_tree as tt
 from ..core.assess.draw import canvas
 from ..core.errors import VoluminaError
 from ..core.transfer import TransferFunction1D
-from .classify import apply_tree, attached_fields, study_fields, study_volume
+from .classify import apply_tree, attached_fields
+from .study_read import study_fields, study_volume
 from .study_object import active_study
 from .tree_edit import current_tree
 

@@ -21,7 +21,7 @@ from ..core.enhance import post_process
 from ..core.errors import VoluminaError
 from ..core.io.png import write_png
 from ..core.transfer import preset as tf_preset
-from .classify import _study_grids, study_fields, study_volume
+from .study_read import study_fields, study_grids, study_volume
 
 VOLUMINA_ENGINES = ("VOLUMINA_GPU", "VOLUMINA_REF")
 
@@ -102,7 +102,7 @@ def classification_of(obj, volume, grids):
         if "pre_color" not in grids or "pre_sigma" not in grids:
             raise VoluminaError("this pre-classified study lacks its 'pre_color'/'pre_sigma' grids; "
                                 "classify it again")
-        from .classify import _dense
+        from .study_read import _dense
         color = _dense_vector(grids["pre_color"], volume.shape)
         sigma = _dense(grids["pre_sigma"], volume.shape)
         return None, None, {}, R.Preclassified.from_extinction(color, sigma)
@@ -126,7 +126,7 @@ def render_volumina(context, obj, engine: str, filepath: str, size: int) -> str:
     """Render ``obj`` from the scene camera with a Volumina engine and write a PNG."""
     scene = context.scene
     settings = scene.volumina_render
-    grids = _study_grids(obj)
+    grids = study_grids(obj)
     volume = study_volume(obj, grids)
     tf, tree, fields, pre = classification_of(obj, volume, grids)
     camera = study_camera(scene, obj)

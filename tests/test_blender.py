@@ -193,7 +193,7 @@ def test_fields_of_a_time_series_are_computed_frame_by_frame(scene, bl, tmp_path
     from volumina.core.io import write_nifti
     from volumina.core.volume import Volume
     from volumina.core import vdb
-    from volumina.operators.classify import frame_files
+    from volumina.operators.study_read import frame_files
     g = np.arange(24)
     z, y, x = np.meshgrid(g, g, g, indexing="ij")
     frames = np.stack([np.where((z - 12) ** 2 + (y - 12) ** 2 + (x - 8 - 4 * t) ** 2 < 25, 200.0, 0.0)
