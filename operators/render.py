@@ -157,6 +157,11 @@ class VOLUMINA_OT_render_study(bpy.types.Operator):
         except VoluminaError as err:
             self.report({"ERROR"}, f"Volumina: {err}")
             return {"CANCELLED"}
+        if self.engine in ("VOLUMINA_GPU", "VOLUMINA_REF"):
+            # Blender's render window does not show our engines' images: keep the result as
+            # an image datablock to open in an Image Editor
+            img = bpy.data.images.load(path, check_existing=True)
+            img.reload()
         self.report({"INFO"}, f"Volumina: rendered {path}")
         return {"FINISHED"}
 

@@ -309,3 +309,11 @@ def test_volumina_engines_render_pre_classified_studies(scene, bl, tmp_path):
     cover = lambda im: (np.abs(im[..., :3] - bg).max(axis=2) > 20).mean()  # noqa: E731
     assert cover(pre["VOLUMINA_REF"]) > 0.1
     assert abs(cover(pre["VOLUMINA_REF"]) - cover(post)) < 0.1 * cover(post) + 0.02
+
+
+def test_render_operator_keeps_a_volumina_image_to_look_at(scene, bl, tmp_path):
+    load_phantom(bl)
+    path = str(tmp_path / "op.png")
+    assert bl.ops.volumina.render_study(filepath=path, engine="VOLUMINA_GPU", size=32) == {"FINISHED"}
+    shown = [i for i in bl.data.images if bl.path.abspath(i.filepath) == path]
+    assert shown and tuple(shown[0].size) == (32, 32)
