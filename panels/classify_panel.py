@@ -57,10 +57,16 @@ class VOLUMINA_PT_classification(VoluminaSidebar, bpy.types.Panel):
         if 0 <= e.index < len(items) and items[e.index].get("type") == "component" \
                 and items[e.index].get("field") == e.field:
             draw_component_editor(context, layout, obj, e)
+        from .study_panel import analyze
         nodes = mat.node_tree.nodes
+        n_threshold = 0
         for name in mat["volumina_tunables"]:
             if name in nodes:
-                box.prop(nodes[name].inputs[1], "default_value", text=name)
+                row = box.row(align=True)
+                row.prop(nodes[name].inputs[1], "default_value", text=name)
+                if name.startswith("Threshold"):
+                    analyze(row, "threshold", n_threshold)
+                    n_threshold += 1
 
 
 

@@ -13,6 +13,13 @@ class VoluminaSidebar:
     bl_category = "Volumina"
 
 
+def analyze(layout, param: str, point: int = 0) -> None:
+    """The small Analyze button next to a parameter (thesis 5.5: the graph slider shows in
+    the Assess panel)."""
+    op = layout.operator("volumina.analyze_parameter", text="", icon="GRAPH")
+    op.param, op.point = param, point
+
+
 class VOLUMINA_PT_study(VoluminaSidebar, bpy.types.Panel):
     bl_label = "Study"
     bl_idname = "VOLUMINA_PT_study"
@@ -37,7 +44,9 @@ class VOLUMINA_PT_study(VoluminaSidebar, bpy.types.Panel):
         box = layout.box()
         box.label(text="Classification", icon="NODE_MATERIAL")
         box.prop(s, "preset", text="")
-        box.prop(s, "opacity_scale")
+        row = box.row(align=True)
+        row.prop(s, "opacity_scale")
+        analyze(row, "opacity_scale")
 
 
 class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
@@ -55,6 +64,7 @@ class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
         else:
             row = layout.row(align=True)
             row.prop(s, "step_voxels")
+            analyze(row, "step_size")
             row.prop(s, "shaded", toggle=True)
             if s.renderer == "VOLUMINA_GPU":
                 row = layout.row(align=True)
@@ -65,7 +75,9 @@ class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
         box.prop(s, "use_outline")
         if s.use_outline:
             col = box.column(align=True)
-            col.prop(s, "outline_thickness")
+            row = col.row(align=True)
+            row.prop(s, "outline_thickness")
+            analyze(row, "outline")
             col.row(align=True).prop(s, "outline_mode", expand=True)
             col.prop(s, "outline_color")
         box = layout.box()

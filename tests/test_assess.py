@@ -204,3 +204,13 @@ def test_symmetric_ramp_and_function_give_a_symmetric_map():
     st = analysis.stability_map(render, tf, 2, (-100, 100), nx=5, ny=3, sub_x=(-30, 30), sub_y=(0.3, 0.7), k=8)
     np.testing.assert_allclose(st.change, st.change[:, ::-1], rtol=1e-4, atol=1e-6)
     assert st.change[:, 0].min() > st.change[1, 2] + 0.1     # moving it changes the image
+
+
+def test_thresholds_are_numbered_like_the_panel_sliders():
+    """Nested thresholds: the inner one (a child) comes first, as the material's sliders."""
+    from volumina.core.assess.parameters import thresholds
+    leaf = {"type": "component", "field": "scalar", "tf": TF([(0, 0), (1, 1)], [(0, (1, 1, 1)), (1, (1, 1, 1))]).to_dict()}
+    inner = {"type": "threshold", "field": "scalar", "threshold": 1.0, "below": leaf, "above": leaf}
+    outer = {"type": "threshold", "field": "scalar", "threshold": 2.0, "below": inner, "above": leaf}
+    assert [t["threshold"] for t in thresholds(outer)] == [1.0, 2.0]
+    assert set_threshold(outer, 1, 5.0)["threshold"] == 5.0

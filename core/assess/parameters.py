@@ -33,14 +33,15 @@ def move_point(tf: TransferFunction1D, index: int, x: float | None = None,
 
 
 def thresholds(tree: dict) -> list:
-    """The tree's threshold nodes, depth first (the order of their numbers)."""
+    """The tree's threshold nodes in the order of their numbers: children before their
+    parent (post-order), the order of the material's 'Threshold N' sliders."""
     found = []
 
     def walk(n):
         if n.get("type") == "threshold":
-            found.append(n)
             walk(n["below"])
             walk(n["above"])
+            found.append(n)
         for c in n.get("inputs", []):
             walk(c)
     walk(tree)
@@ -48,7 +49,7 @@ def thresholds(tree: dict) -> list:
 
 
 def set_threshold(tree: dict, index: int, value: float) -> dict:
-    """A copy of ``tree`` whose threshold node number ``index`` (depth-first) is ``value``."""
+    """A copy of ``tree`` whose threshold number ``index`` (see :func:`thresholds`) is ``value``."""
     out = copy.deepcopy(tree)
     found = thresholds(out)
     if not 0 <= index < len(found):
