@@ -143,10 +143,10 @@ def set_parameter(context, obj, param, point, value) -> None:
         scene.volumina_render.outline_thickness = float(value)
     elif param in ("threshold", "lens_radius"):
         mat = obj.data.materials[0]
-        tunables = mat.get("volumina_tunables", {})
-        key = [k for k in tunables.keys() if k.startswith("Threshold")]
-        if point < len(key):
-            mat.node_tree.nodes[key[point]].inputs[1].default_value = float(value)
+        names = [str(k) for k in mat.get("volumina_tunables", []) if str(k).startswith("Threshold")]
+        if not 0 <= point < len(names):
+            raise VoluminaError(f"the material has no threshold {point}; rebuild its transfer function")
+        mat.node_tree.nodes[names[point]].inputs[1].default_value = float(value)
     else:
         raise VoluminaError("control points are edited in the transfer function; the analysis shows "
                             "where to move them")

@@ -123,3 +123,23 @@ def test_stability_in_the_panel_and_results_go_stale(scene, bl):
     obj.volumina.preset = "ct-aaa"                     # another transfer function: both are stale
     assert assess.stored_result(bl.context.scene) is None
     assert assess.stored_stability(bl.context.scene) is None
+
+
+def test_threshold_analysis_drives_the_material_slider(scene, bl):
+    from volumina.core import transfer_tree as tt
+    from volumina.core.transfer import preset
+    from volumina.operators.assess import stored_result
+    from volumina.operators.classify import apply_tree
+    obj = load(bl)
+    tree = tt.thresholded("scalar", 250.0, tt.component("scalar", preset("ct-skin-bone")),
+                          tt.component("scalar", preset("ct-bone")))
+    apply_tree(bl.context, obj, tree)
+    assert bl.ops.volumina.analyze_parameter(param="threshold", point=0, samples=8, size=24, batch=4) == {"FINISHED"}
+    _, _, res = stored_result(bl.context.scene)
+    s = bl.context.scene.volumina_assess
+    s.scaling = "LINEAR"
+    s.position = 0.25
+    mat = obj.data.materials[0]
+    name = [n for n in mat["volumina_tunables"] if n.startswith("Threshold")][0]
+    lo, hi = float(res.values[0]), float(res.values[-1])
+    assert mat.node_tree.nodes[name].inputs[1].default_value == pytest.approx(lo + 0.25 * (hi - lo), rel=1e-5)
