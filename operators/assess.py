@@ -132,8 +132,10 @@ class Target:
                                         self.size, self.size)
 
 
-def set_parameter(context, obj, param, point, value) -> None:
-    """Write an analysed parameter's value back to Blender (what the rescaled slider does)."""
+def set_parameter(context, obj, param, point, value) -> bool:
+    """Write an analysed parameter's value back to Blender (what the rescaled slider does).
+    Control points of the 1D presets are not editable properties: for those the slider only
+    shows the value to move the point to (returns False)."""
     scene = context.scene
     if param == "step_size":
         scene.volumina_render.step_voxels = float(value)
@@ -148,8 +150,8 @@ def set_parameter(context, obj, param, point, value) -> None:
             raise VoluminaError(f"the material has no threshold {point}; rebuild its transfer function")
         mat.node_tree.nodes[names[point]].inputs[1].default_value = float(value)
     else:
-        raise VoluminaError("control points are edited in the transfer function; the analysis shows "
-                            "where to move them")
+        return False
+    return True
 
 
 def current_map(settings, result: analysis.SliderAnalysis) -> slider.SliderMap:

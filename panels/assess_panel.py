@@ -49,7 +49,8 @@ class VOLUMINA_PT_assess(VoluminaSidebar, bpy.types.Panel):
         layout.template_icon(icon_value=preview_icon("graph_slider", picture), scale=6.0)
         layout.prop(s, "position", slider=True)
         if m is not None:
-            layout.label(text=f"value {float(m.value(s.position)):.4g}")
+            hint = " (move the point there in its editor)" if param.startswith("tf_") else ""
+            layout.label(text=f"value {float(m.value(s.position)):.4g}{hint}")
 
 
 CLASSES = (VOLUMINA_PT_assess,)
