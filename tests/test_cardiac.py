@@ -165,6 +165,20 @@ def test_color_mappings():
         colormap.color_range("rainbow")
 
 
+def test_phantom_with_an_odd_number_of_phases():
+    study, truth = lv_phantom(PhantomSpec(phases=15, slices=6, points=128))
+    p = W.wall_parameters(study.validate(), points=64)
+    tr = {k: v[..., ::2] for k, v in truth.items()}
+    assert study.phases == 15 and not p.notes
+    # with an odd count end-systole falls between two phases of (nearly) equal thickness:
+    # the measured peak (and so the median) may take either; the 4-phase delay of the
+    # dyssynchronous core still shows against the normal wall, to within that phase
+    core, normal = tr["dyssynchronous"] > 0.9, tr["dyssynchronous"] == 0
+    assert abs((p.mmt[core].mean() - p.mmt[normal].mean()) - 4) <= 1
+    assert np.abs(p.mmt - tr["peak_deviation"]).max() <= 2
+    assert np.nanmean(np.abs(p.thickening - tr["thickening"])) < 0.05
+
+
 def test_meshes_and_bullseye(phantom):
     study, _, p = phantom
     verts, faces = wall_mesh(p.epi_points[0, 0])

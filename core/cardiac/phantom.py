@@ -64,15 +64,15 @@ class PhantomSpec:
 
 
 def lv_phantom(spec: PhantomSpec | None = None):
-    """(CardiacStudy, truth) with truth = {'thickening', 'delay', 'speed', 'hypokinetic',
-    'dyssynchronous', 'fast'} as (L, S, N) arrays at the study's own point angles
-    theta_k = 2 pi k / N (reference angle 0)."""
+    """(CardiacStudy, truth) with truth = {'thickening', 'delay', 'peak_deviation', 'speed',
+    'hypokinetic', 'dyssynchronous', 'fast'} as (L, S, N) arrays at the study's own point
+    angles theta_k = 2 pi k / N (reference angle 0); 'peak_deviation' is the moment of
+    maximum thickness the sampled phases show (equal to 'delay' in whole phases when the
+    phase count is even and the delay whole)."""
     sp = spec or PhantomSpec()
     P, S, L, n = sp.phases, sp.slices, sp.levels, sp.points
     if P < 2 or S < 1 or L < 1 or n < 8:
         raise ParameterError("the phantom needs at least 2 phases, 1 slice, 1 level and 8 points")
-    if P % 2:
-        raise ParameterError("use an even number of phases (end-systole then falls on a phase)")
     theta = 2 * np.pi * np.arange(n) / n
     z = -np.arange(S) * sp.spacing_mm
     depth = np.arange(S) / max(S - 1, 1)                   # 0 at the base, 1 at the apex slice
@@ -106,11 +106,22 @@ def lv_phantom(spec: PhantomSpec | None = None):
                 epi[lv][ph][s] = ring * (r + t)[:, None]
                 mid[ph] = r + t / 2
             truth["thickening"][lv, s] = _discrete_range(sp, dT, delay, contraction)
-            truth["delay"][lv, s] = delay
+            truth["delay"][lv, s] = delay                     # phases; see the discrete peak below
             truth["speed"][lv, s] = np.abs(np.roll(mid, -1, axis=0) - mid).sum(axis=0) / P
             truth["hypokinetic"][lv, s] = w_h
             truth["dyssynchronous"][lv, s] = w_d
             truth["fast"][lv, s] = w_f
+    # the moment of maximum thickness as the sampled phases show it (for an odd phase count
+    # end-systole falls between phases): the phase of the largest sampled thickness, from
+    # the median such phase, round the cycle
+    peak = np.zeros((L, S, n))
+    for lv in range(L):
+        for s in range(S):
+            t = np.stack([np.linalg.norm(epi[lv][ph][s], axis=1) - np.linalg.norm(endo[lv][ph][s], axis=1)
+                          for ph in range(P)])
+            peak[lv, s] = np.argmax(t, axis=0)
+    med = np.median(peak.reshape(L, -1), axis=1)[:, None, None]
+    truth["peak_deviation"] = -(np.mod(-(peak - med) + P / 2.0, P) - P / 2.0)
     planes = np.array([[[0.0, 0.0, zz], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] for zz in z])
     study = CardiacStudy(endo=endo, epi=epi, planes=planes, times=phi * sp.period_ms,
                          name="LV phantom", meta={"source": "phantom", "spec": sp})
