@@ -18,7 +18,8 @@ sys.path.insert(0, HERE)
 from measure import ROOT, replace_section, run_child, timed  # noqa: E402
 
 OPS = ("numpy.gradient (float64)", "gradient central", "gradient sobel27", "gradient magnitude",
-       "curvature", "distance to point", "distance to iso-surface", "distance to mesh", "visibility")
+       "curvature", "distance to point", "distance to iso-surface", "distance to iso-surface (GPU EDT)",
+       "distance to mesh", "distance to mesh (GPU EDT)", "visibility")
 
 
 def child(case: str, op: str, size: int) -> dict:
@@ -32,11 +33,16 @@ def child(case: str, op: str, size: int) -> dict:
     from volumina.core.transfer import PRESETS
     vol = read_inv3(ct_head_path()) if case == "ct-head" else ct_head_phantom(size)
     f64 = vol.data.astype(np.float64) if op.startswith("numpy") else None
-    if op == "distance to mesh":   # a closed sphere of 5120 triangles around the study's centre
+    if op.startswith("distance to mesh"):   # a closed sphere of 5120 triangles around the study's centre
         import trimesh
         ball = trimesh.creation.icosphere(subdivisions=4, radius=0.3 * min(np.multiply(vol.shape, vol.spacing)))
         centre = vol.index_to_world() @ np.array([*(np.array(vol.shape) - 1) / 2, 1.0])
         mesh = (ball.vertices + centre[:3], ball.faces)
+    line_pass = None
+    if op.endswith("(GPU EDT)"):    # Blender's compute-shader line passes (shaders/gpu_edt.py)
+        import bpy  # noqa: F401
+        from volumina.shaders.gpu_edt import GPULinePass
+        line_pass = GPULinePass()
     calls = {
         "numpy.gradient (float64)": lambda: np.gradient(f64, *vol.spacing),
         "gradient central": lambda: fields.gradient(vol, method="central"),
@@ -46,6 +52,8 @@ def child(case: str, op: str, size: int) -> dict:
         "distance to point": lambda: distance.distance_to_point(vol, (0.0, 0.0, 0.0)),
         "distance to iso-surface": lambda: distance.distance_to_isosurface(vol, 300.0),
         "distance to mesh": lambda: distance.distance_to_mesh(vol, *mesh),
+        "distance to iso-surface (GPU EDT)": lambda: distance.distance_to_isosurface(vol, 300.0, line_pass=line_pass),
+        "distance to mesh (GPU EDT)": lambda: distance.distance_to_mesh(vol, *mesh, line_pass=line_pass),
         "visibility": lambda: fields.visibility(vol, PRESETS["ct-bone"].opacity, (0.3, 1.0, -0.2)),
     }
     result = timed(calls[op])

@@ -27,6 +27,7 @@ class FieldOptions:
     mesh_signed: bool | None = None           # negative inside; None: when the mesh is closed
     view_direction: tuple = (0.0, 1.0, 0.0)   # visibility: world direction the camera looks
     visibility_preset: str = "ct-bone"        # opacity used to accumulate visibility
+    line_pass: object = None                  # a faster exact EDT line pass (distance.squared_edt)
 
 
 def compute_fields(volume, names, options: FieldOptions | None = None, progress=None) -> dict:
@@ -62,11 +63,11 @@ def compute_fields(volume, names, options: FieldOptions | None = None, progress=
             elif o.distance_kind == "plane":
                 out[name] = D.distance_to_plane(volume, o.distance_point, o.distance_normal)
             elif o.distance_kind == "isosurface":
-                out[name] = D.distance_to_isosurface(volume, o.iso_value)
+                out[name] = D.distance_to_isosurface(volume, o.iso_value, line_pass=o.line_pass)
             elif o.distance_kind == "mesh":
                 if o.mesh is None:
                     raise ParameterError("distance to a mesh needs the mesh (vertices, faces)")
-                out[name] = D.distance_to_mesh(volume, *o.mesh, signed=o.mesh_signed)
+                out[name] = D.distance_to_mesh(volume, *o.mesh, signed=o.mesh_signed, line_pass=o.line_pass)
             else:
                 raise ParameterError(f"unknown distance kind '{o.distance_kind}' "
                                      "(point, plane, isosurface or mesh)")

@@ -155,20 +155,25 @@ def _feature_distance_x(feature: np.ndarray, s2: np.float32, nearest: np.ndarray
     return out
 
 
-def squared_edt(feature: np.ndarray, spacing, return_nearest: bool = False):
+def squared_edt(feature: np.ndarray, spacing, return_nearest: bool = False, line_pass=None):
     """Exact squared Euclidean distance (mm^2, float32) from every voxel centre to the
     nearest voxel centre where ``feature`` is True, separable over the three axes (the x
     pass is a running nearest index; y and z use the lower envelope of parabolas).
     With ``return_nearest``, also the flat index of that nearest feature voxel (the
     feature transform; int32, or int64 beyond 2^31 voxels).
     Memory: the float32 output (and the index array) plus one chunk of lines per core.
-    Chunks of lines run on every core."""
+    Chunks of lines run on every core. ``line_pass(d, axis, s2, nearest)`` may replace the
+    y and z passes (in place, the same result): Blender's GPU compute shader
+    (shaders/gpu_edt.py) is one; core never needs it."""
     nearest = None
     if return_nearest:
         nearest = np.empty(feature.shape, np.int32 if feature.size < (1 << 31) else np.int64)
     d = _feature_distance_x(feature, np.float32(float(spacing[2]) ** 2), nearest)
     for axis in (1, 0):
         s2 = np.float32(float(spacing[axis]) ** 2)
+        if line_pass is not None:
+            line_pass(d, axis, float(s2), nearest)
+            continue
         n = d.shape[axis]
         moved = np.moveaxis(d, axis, -1)        # a view; chunks of it are copied and written back
         moved_n = None if nearest is None else np.moveaxis(nearest, axis, -1)
@@ -189,7 +194,7 @@ def squared_edt(feature: np.ndarray, spacing, return_nearest: bool = False):
     return (d, nearest) if return_nearest else d
 
 
-def distance_to_isosurface(volume: Volume, iso: float) -> np.ndarray:
+def distance_to_isosurface(volume: Volume, iso: float, line_pass=None) -> np.ndarray:
     """Signed distance (mm, float32) to the iso-surface ``value == iso``: positive outside
     (below iso), negative inside. Exact Euclidean distance to the nearest voxel centre of
     the other side, less half the spacing along that direction's axis, so the surface is
@@ -201,10 +206,10 @@ def distance_to_isosurface(volume: Volume, iso: float) -> np.ndarray:
                              f"(range {volume.value_range()}); choose a value inside it")
     sp = np.asarray(volume.spacing, float)
     half = 0.5 * float(np.min(sp))
-    out = squared_edt(inside, sp)                     # outside voxels: to the nearest inside
+    out = squared_edt(inside, sp, line_pass=line_pass)   # outside voxels: to the nearest inside
     np.sqrt(out, out=out)
     out -= np.float32(half)
-    in_d = squared_edt(~inside, sp)                   # inside voxels: to the nearest outside
+    in_d = squared_edt(~inside, sp, line_pass=line_pass)  # inside voxels: to the nearest outside
     np.sqrt(in_d, out=in_d)
     in_d -= np.float32(half)
     np.negative(in_d, out=in_d)
@@ -323,7 +328,8 @@ def _inside_by_parity(volume: Volume, tris: np.ndarray) -> np.ndarray:
     return toggles.view(bool)
 
 
-def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = True) -> np.ndarray:
+def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = True,
+                     line_pass=None) -> np.ndarray:
     """Distance (mm, float32) from every voxel centre to a triangle mesh given in world mm
     (the study's LPS frame): negative inside when ``signed`` (the mesh must then be
     closed), unsigned when False, and signed exactly when the mesh is closed for None.
@@ -355,7 +361,7 @@ def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = T
                              "check that it is placed in the study's space")
     feature = np.zeros(volume.shape, bool)
     feature.reshape(-1)[band_idx] = True
-    out, nearest = squared_edt(feature, sp, return_nearest=True)
+    out, nearest = squared_edt(feature, sp, return_nearest=True, line_pass=line_pass)
     del feature
     # nearest band voxel -> its rank in band_idx (sorted), chunk by chunk: no map the size
     # of the volume

@@ -49,6 +49,22 @@ def grid_names(obj) -> dict:
             **{f"label:{n}": g for n, g in json.loads(obj.get("volumina_labels", "{}")).items()}}
 
 
+def _with_gpu_edt(options: FieldOptions | None, names) -> FieldOptions:
+    """The options with the GPU distance-transform pass (shaders/gpu_edt.py) when a distance
+    to an iso-surface or a mesh is wanted and Blender's gpu module works here; the NumPy
+    pass otherwise (same results)."""
+    import dataclasses
+    o = options or FieldOptions()
+    if "distance" not in names or o.distance_kind not in ("isosurface", "mesh") or o.line_pass is not None:
+        return o
+    from ..shaders.gpu_raycast import GPUUnavailable
+    try:
+        from ..shaders.gpu_edt import GPULinePass
+        return dataclasses.replace(o, line_pass=GPULinePass())
+    except GPUUnavailable:
+        return o
+
+
 def attach_fields(context, obj, names, options: FieldOptions | None = None) -> dict:
     """Compute ``names`` and rewrite the object's grids with them (cached by content).
     Nothing on the object changes unless every step succeeds."""
@@ -61,6 +77,7 @@ def attach_fields(context, obj, names, options: FieldOptions | None = None) -> d
         volume = study_time_series(obj) if obj.data.is_sequence else study_volume(obj)
         keep = {k: None for k in json.loads(obj.get("volumina_fields", "{}"))}
         wanted = list(dict.fromkeys([*keep, *names]))
+        options = _with_gpu_edt(options, wanted)
         arrays = compute_fields(volume, wanted, options, progress=progress_reporter(wm))
         manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm), extra=arrays)
     finally:
@@ -120,7 +137,8 @@ def apply_tree_preclassified(context, obj, tree: dict, options: FieldOptions | N
     wm.progress_begin(0.0, 1.0)
     try:
         volume = study_volume(obj)
-        fields = compute_fields(volume, sorted(tt.grid_fields(tree)), options)
+        names = sorted(tt.grid_fields(tree))
+        fields = compute_fields(volume, names, _with_gpu_edt(options, names))
         fields["scalar"] = volume.data
         fields.update({f"label:{n}": m for n, m in volume.labels.items()})
         color, sigma = tt.preclassify(tree, fields)
