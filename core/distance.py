@@ -168,6 +168,8 @@ def squared_edt(feature: np.ndarray, spacing, return_nearest: bool = False, line
     nearest = None
     if return_nearest:
         nearest = np.empty(feature.shape, np.int32 if feature.size < (1 << 31) else np.int64)
+    # the x pass stays here even with a line_pass: a running nearest index is cheaper than
+    # any envelope (measured: the GPU envelope along x was slower at 256^3 and 512^3)
     d = _feature_distance_x(feature, np.float32(float(spacing[2]) ** 2), nearest)
     for axis in (1, 0):
         s2 = np.float32(float(spacing[axis]) ** 2)

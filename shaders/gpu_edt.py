@@ -19,14 +19,15 @@ GROUP = 8
 BIG = 1e20
 
 _SRC = """
-// lines along texel axis LINE_AXIS (1: y, 2: z) of img; the invocation's two other
-// coordinates pick the line
+// lines along texel axis LINE_AXIS (0: x, 1: y, 2: z) of img; the invocation's two other
+// coordinates (a, b), in texel-axis order, pick the line
 void main()
 {
   ivec2 gid = ivec2(gl_GlobalInvocationID.xy);
   ivec3 size = imageSize(img);
   int a = gid.x, b = gid.y;
-  int na = size.x, nb = (LINE_AXIS == 1) ? size.z : size.y;
+  int na = (LINE_AXIS == 0) ? size.y : size.x;
+  int nb = (LINE_AXIS == 2) ? size.y : size.z;
   if (a >= na || b >= nb) {
     return;
   }
@@ -99,7 +100,7 @@ class GPULinePass:
                 info.define("LABELS", "1")
             info.define("LINE_AXIS", str(line_axis))
             info.define("NL", str(n))
-            at = ("ivec3(a, q, b)" if line_axis == 1 else "ivec3(a, b, q)")
+            at = {0: "ivec3(q, a, b)", 1: "ivec3(a, q, b)", 2: "ivec3(a, b, q)"}[line_axis]
             info.define("at(a, b, q)", at)
             info.local_group_size(GROUP, GROUP, 1)
             info.compute_source(_SRC)
@@ -110,18 +111,18 @@ class GPULinePass:
         return self._shaders[key]
 
     def __call__(self, d: np.ndarray, axis: int, s2: float, nearest: np.ndarray | None = None) -> None:
-        """In place: d[...] = min over the line along array ``axis`` (0: z, 1: y) of
+        """In place: d[...] = min over the line along array ``axis`` (0: z, 1: y, 2: x) of
         d[p] + s2 (q - p)^2, and ``nearest`` follows the minimiser."""
-        if axis not in (0, 1):
-            raise ValueError("the GPU pass runs along the z or y array axis")
+        if axis not in (0, 1, 2):
+            raise ValueError("array axes are 0 (z), 1 (y) and 2 (x)")
         gpu = self.gpu
         n = d.shape[axis]
-        other = d.shape[1 - axis] if axis == 0 else d.shape[0]      # the axis slabs cut
+        other = d.shape[1] if axis == 0 else d.shape[0]             # the axis slabs cut
         # slabs of at most 1/16 of the volume: a slab lives four times over (array, upload
         # buffer, texture, read-back), so that stays a quarter of a float32 copy
         slab = min(SLAB_ELEMENTS, max(1 << 16, d.size // 16))
-        per = max(1, slab // max(1, n * d.shape[2]))
-        shader = self._shader(2 if axis == 0 else 1, n, nearest is not None)
+        per = max(1, slab // max(1, d.size // other))
+        shader = self._shader({0: 2, 1: 1, 2: 0}[axis], n, nearest is not None)
         for s0 in range(0, other, per):
             s1 = min(other, s0 + per)
             sl = (slice(None), slice(s0, s1)) if axis == 0 else (slice(s0, s1),)
@@ -137,8 +138,8 @@ class GPULinePass:
                 ltex = gpu.types.GPUTexture(size, format="RG32F",
                                             data=gpu.types.Buffer("FLOAT", pair.size, pair.ravel()))
                 shader.image("lab", ltex)
-            na = size[0]
-            nb = size[2] if axis == 1 else size[1]
+            na = size[1] if axis == 2 else size[0]
+            nb = size[1] if axis == 0 else size[2]
             gpu.compute.dispatch(shader, -(-na // GROUP), -(-nb // GROUP), 1)
             out = np.asarray(tex.read(), np.float32).reshape(block.shape)
             d[sl] = np.minimum(out, BIG) * np.float32(s2)
