@@ -375,6 +375,7 @@ class GPURayCaster:
             with offscreen.bind():
                 fb = gpu.state.active_framebuffer_get()
                 fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+                reset_draw_state(gpu)
                 sh = self.shader
                 sh.bind()
                 for name, tex in self.textures.items():
@@ -477,6 +478,17 @@ _PARAM_NAMES = """
 def camera_glsl() -> str:
     with open(os.path.join(os.path.dirname(__file__), "glsl", "camera_ray.glsl")) as f:
         return f.read()
+
+
+def reset_draw_state(gpu) -> None:
+    """The GL state our full-screen passes assume, whatever Blender's own drawing (EEVEE,
+    the viewport) left behind in the shared context: no blending, depth test, culling or
+    scissor."""
+    gpu.state.blend_set("NONE")
+    gpu.state.depth_test_set("NONE")
+    gpu.state.depth_mask_set(False)
+    gpu.state.face_culling_set("NONE")
+    gpu.state.scissor_test_set(False)
 
 
 def _check_camera(volume, camera):

@@ -17,7 +17,8 @@ from ..core.camera import Camera, check_image_size
 from ..core.errors import ParameterError, VoluminaError
 from ..core.transfer import TransferFunction1D
 from ..core.volume import Volume
-from .gpu_raycast import TILE_LIMIT, _check_camera, _half_extent, _texture, camera_glsl, gpu_module
+from .gpu_raycast import (TILE_LIMIT, _check_camera, _half_extent, _texture, camera_glsl, gpu_module,
+                          reset_draw_state)
 
 MODES = ("axis", "view")
 MAX_SLICES = 4096
@@ -124,6 +125,7 @@ class GPUSliceRenderer:
             with offscreen.bind():
                 fb = gpu.state.active_framebuffer_get()
                 fb.clear(color=(*(float(c) for c in background), 0.0))
+                reset_draw_state(gpu)
                 gpu.state.blend_set("ALPHA_PREMULT")
                 gpu.state.viewport_set(0, 0, width, height)
                 sh.bind()

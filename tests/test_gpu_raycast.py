@@ -156,3 +156,19 @@ def test_slice_stacks_converge_to_the_ray_caster(gpu_rc, head, mode):
         slicer.render(cam, 64, 64, slices=0, mode=mode)
     with pytest.raises(ParameterError, match="slicing"):
         slicer.render(cam, 64, 64, slices=8, mode="diagonal")
+
+
+def test_gl_state_left_by_other_drawing_does_not_change_the_image(gpu_rc, head):
+    """Blender's own drawing (EEVEE, the viewport) shares the GL context: blending, depth
+    test or culling left on must not leak into the ray caster's passes."""
+    import gpu
+    caster = gpu_rc.GPURayCaster(head, classification="pre", tf=preset("ct-bone"))
+    clean = caster.render(front_camera(), 32, 32)
+    gpu.state.blend_set("ALPHA")
+    gpu.state.face_culling_set("BACK")
+    try:
+        dirty = caster.render(front_camera(), 32, 32)
+    finally:
+        gpu.state.blend_set("NONE")
+        gpu.state.face_culling_set("NONE")
+    np.testing.assert_allclose(dirty, clean, atol=1e-6)
