@@ -87,6 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="focal point / point on the plane, world mm (LPS)")
     r.add_argument("--normal", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 1.0))
     r.add_argument("--iso", type=float, default=300.0, help="iso value for --distance isosurface")
+    r.add_argument("--gpu-edt", action="store_true", help="exact distances to iso-surfaces and meshes "
+                   "with a GPU compute shader (same results, faster; experimental)")
     r.add_argument("--engine", choices=tuple(ENGINES), default="cycles",
                    help="cycles, eevee, volumina-gpu (GLSL ray caster) or volumina-ref (NumPy)")
     _add_render_args(r, 512, 0)
@@ -318,7 +320,7 @@ def _classify(obj, args):
         raise VoluminaError(f"cannot read --tf '{args.tf}': {err.strerror}") from err
     opts = FieldOptions(gradient_method=args.gradient, distance_kind=args.distance,
                         distance_point=tuple(args.point), distance_normal=tuple(args.normal),
-                        iso_value=args.iso, visibility_preset=args.preset)
+                        iso_value=args.iso, visibility_preset=args.preset, gpu_edt=args.gpu_edt)
     if args.distance == "mesh" and "distance" in tt.grid_fields(tree):
         if not args.mesh:
             raise VoluminaError("--distance mesh needs --mesh PATH")

@@ -28,6 +28,7 @@ class FieldOptions:
     view_direction: tuple = (0.0, 1.0, 0.0)   # visibility: world direction the camera looks
     visibility_preset: str = "ct-bone"        # opacity used to accumulate visibility
     line_pass: object = None                  # a faster exact EDT line pass (distance.squared_edt)
+    gpu_edt: bool = False                     # Blender glue: use the GPU line pass (opt-in)
 
 
 def compute_fields(volume, names, options: FieldOptions | None = None, progress=None) -> dict:

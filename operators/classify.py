@@ -50,12 +50,15 @@ def grid_names(obj) -> dict:
 
 
 def _with_gpu_edt(options: FieldOptions | None, names) -> FieldOptions:
-    """The options with the GPU distance-transform pass (shaders/gpu_edt.py) when a distance
-    to an iso-surface or a mesh is wanted and Blender's gpu module works here; the NumPy
-    pass otherwise (same results)."""
+    """The options with the GPU distance-transform pass (shaders/gpu_edt.py) when asked for
+    (``gpu_edt``), a distance to an iso-surface or a mesh is wanted and Blender's gpu module
+    works here; the NumPy pass otherwise (same results). Opt-in: with Mesa 22.3 llvmpipe,
+    after these compute dispatches the GLSL ray caster's later renders in the same process
+    were now and then wrong (not understood yet; seen in the test suite, not in isolation)."""
     import dataclasses
     o = options or FieldOptions()
-    if "distance" not in names or o.distance_kind not in ("isosurface", "mesh") or o.line_pass is not None:
+    if (not o.gpu_edt or "distance" not in names or o.distance_kind not in ("isosurface", "mesh")
+            or o.line_pass is not None):
         return o
     from ..shaders.gpu_raycast import GPUUnavailable
     try:
@@ -221,6 +224,10 @@ class VOLUMINA_OT_compute_fields(bpy.types.Operator):
     distance_point: bpy.props.FloatVectorProperty(name="Point (mm)", size=3)
     distance_normal: bpy.props.FloatVectorProperty(name="Normal", size=3, default=(0, 0, 1))
     iso_value: bpy.props.FloatProperty(name="Iso value", default=300.0)
+    gpu_edt: bpy.props.BoolProperty(
+        name="GPU distance transform", default=False,
+        description="Compute exact distances to iso-surfaces and meshes with a GPU compute shader "
+                    "(same results, about 4x faster; experimental, see operators/classify.py)")
 
     def execute(self, context):
         obj = active_study(context)
@@ -231,7 +238,7 @@ class VOLUMINA_OT_compute_fields(bpy.types.Operator):
             opts = FieldOptions(gradient_method=self.gradient_method, distance_kind=self.distance_kind,
                                 distance_point=tuple(self.distance_point),
                                 distance_normal=tuple(self.distance_normal), iso_value=self.iso_value,
-                                visibility_preset=obj.volumina.preset)
+                                visibility_preset=obj.volumina.preset, gpu_edt=self.gpu_edt)
             if "visibility" in self.fields:
                 opts.view_direction = camera_direction(context.scene)
             if "distance" in self.fields and self.distance_kind == "mesh":

@@ -71,27 +71,48 @@ def test_unsigned_distance_of_an_open_mesh_and_errors():
         distance.distance_to_mesh(vol, square + 1000.0, faces, signed=False)
 
 
-def test_gpu_line_pass_gives_the_same_distances(bl):
+GPU_EDT_CHECK = r"""
+import sys
+sys.path.insert(0, "tools")
+import bootstrap
+bootstrap.load_package()
+import numpy as np
+import bpy  # noqa: F401
+import trimesh
+from volumina.core import distance as D
+from volumina.core.volume import Volume
+from volumina.shaders.gpu_edt import GPULinePass
+lp = GPULinePass()
+rng = np.random.default_rng(4)
+feat = rng.uniform(size=(21, 34, 18)) < 0.02
+sp = np.array([1.5, 1.0, 0.8])
+a, na = D.squared_edt(feat, sp, True)
+b, nb = D.squared_edt(feat, sp, True, line_pass=lp)
+np.testing.assert_allclose(a, b, rtol=1e-6)                    # float32 rounding only
+here = np.stack(np.indices(feat.shape), axis=-1)
+dist = lambda n: (((np.stack(np.unravel_index(n, feat.shape), axis=-1) - here) * sp) ** 2).sum(-1)
+np.testing.assert_allclose(dist(na), dist(nb), rtol=1e-6)      # ties may pick another voxel
+vol = Volume(np.zeros((24, 24, 24), np.float32))
+ball = trimesh.creation.icosphere(subdivisions=3, radius=7.0)
+v = np.asarray(ball.vertices) + 11.5
+np.testing.assert_allclose(D.distance_to_mesh(vol, v, ball.faces, line_pass=lp),
+                           D.distance_to_mesh(vol, v, ball.faces), atol=1e-5)
+iso = Volume(np.where(rng.uniform(size=(20, 24, 28)) < 0.3, 500.0, 0.0).astype(np.float32), spacing=(2, 1, 1))
+np.testing.assert_allclose(D.distance_to_isosurface(iso, 250.0, line_pass=lp),
+                           D.distance_to_isosurface(iso, 250.0), atol=1e-5)
+print("same")
+"""
+
+
+def test_gpu_line_pass_gives_the_same_distances():
     """Blender's compute-shader pass (shaders/gpu_edt.py) against the NumPy one: the same
-    squared distances, the same nearest voxels up to ties, for iso-surfaces and meshes."""
-    import trimesh
-    from volumina.core import distance as D
-    from volumina.shaders.gpu_edt import GPULinePass
-    lp = GPULinePass()
-    rng = np.random.default_rng(4)
-    feat = rng.uniform(size=(21, 34, 18)) < 0.02
-    a, na = D.squared_edt(feat, (1.5, 1.0, 0.8), True)
-    b, nb = D.squared_edt(feat, (1.5, 1.0, 0.8), True, line_pass=lp)
-    np.testing.assert_allclose(a, b, rtol=1e-6)                  # float32 rounding only
-    flat_a = np.stack(np.unravel_index(na, feat.shape), axis=-1)
-    flat_b = np.stack(np.unravel_index(nb, feat.shape), axis=-1)
-    sp = np.array([1.5, 1.0, 0.8])
-    here = np.stack(np.indices(feat.shape), axis=-1)
-    da = (((flat_a - here) * sp) ** 2).sum(-1)
-    db = (((flat_b - here) * sp) ** 2).sum(-1)
-    np.testing.assert_allclose(da, db, rtol=1e-6)                # ties may pick another voxel
-    vol = Volume(np.zeros((24, 24, 24), np.float32), spacing=(1.0, 1.0, 1.0))
-    ball = trimesh.creation.icosphere(subdivisions=3, radius=7.0)
-    v = np.asarray(ball.vertices) + 11.5
-    np.testing.assert_allclose(D.distance_to_mesh(vol, v, ball.faces, line_pass=lp),
-                               D.distance_to_mesh(vol, v, ball.faces), atol=1e-5)
+    squared distances, the same nearest voxels up to ties, for iso-surfaces and meshes.
+    In a process of its own: after compute dispatches, llvmpipe has now and then spoiled
+    later GLSL renders in the same process (see operators/classify._with_gpu_edt)."""
+    import os
+    import subprocess
+    import sys
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    r = subprocess.run([sys.executable, "-c", GPU_EDT_CHECK], cwd=root, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0 and "same" in r.stdout, r.stderr[-2000:]
