@@ -203,11 +203,7 @@ class _Classifier:
             self.arrays, self.names = [], []
             for name in names:
                 if name.startswith("label:"):
-                    key = name[6:]
-                    if key not in volume.labels:
-                        raise ParameterError(f"the transfer function reads label '{key}', which the "
-                                             f"study does not have (has: {', '.join(volume.labels) or 'none'})")
-                    self.labels.append((name, volume.labels[key]))
+                    self.labels.append((name, label_mask(volume, name)))
                 else:
                     self.arrays.append(data if name == "scalar" else _field(fields, name, data.shape))
                     self.names.append(name)
@@ -251,6 +247,15 @@ class _Classifier:
         i1 = np.clip(np.ceil((hi - domain[0]) * scale), 0, n - 1).astype(np.intp)
         nonzero = np.concatenate([[0], np.cumsum(lut_a > 0)])
         return nonzero[i1 + 1] - nonzero[i0] > 0
+
+
+def label_mask(volume: Volume, name: str) -> np.ndarray:
+    """The study's mask for field 'label:<key>', or a clear error naming the labels it has."""
+    key = name[6:]
+    if key not in volume.labels:
+        raise ParameterError(f"the transfer function reads label '{key}', which the study does not "
+                             f"have (has: {', '.join(volume.labels) or 'none'})")
+    return volume.labels[key]
 
 
 def _field(fields, name, shape):

@@ -205,11 +205,7 @@ class GPURayCaster:
             self.n_tf, self.n_th, self.n_w = n_tf, n_th, n_w
             for name in names:
                 if name.startswith("label:"):
-                    key = name[6:]
-                    if key not in volume.labels:
-                        raise ParameterError(f"the transfer function reads label '{key}', which the study "
-                                             f"does not have (has: {', '.join(volume.labels) or 'none'})")
-                    arr, linear = volume.labels[key], False
+                    arr, linear = R.label_mask(volume, name), False
                 else:
                     arr, linear = (data if name == "scalar" else R._field(fields, name, data.shape)), True
                 self.textures[_sampler_name(name)] = _texture(gpu, arr, "R32F", linear)
