@@ -272,27 +272,45 @@ def _band_closest_points(volume: Volume, tris: np.ndarray, band_mm: float):
     hi = np.clip(np.floor(tri_idx.max(axis=1) + pad), -1, shape - 1).astype(np.int64)
     size = np.maximum(hi - lo + 1, 0)
     m2w = volume.index_to_world()
-    best_idx = np.zeros(0, np.int64)
-    best_d2 = np.zeros(0)
-    best_cp = np.zeros((0, 3))
-    # closest_point's temporaries are ~500 bytes per pair: chunks stay under 1/8 of a copy
-    pairs = int(min(TRIANGLE_CHUNK_PAIRS, max(1 << 12, int(np.prod(volume.shape)) // 128)))
-    for tri_of, (iz, iy, ix) in _box_voxels(lo, size, pairs):
-        pts = np.stack([iz, iy, ix, np.ones_like(iz)], axis=1).astype(np.float64) @ m2w[:3].T
-        cp = closest_point(tris[tri_of], pts)
-        d2 = ((pts - cp) ** 2).sum(axis=1)
-        keep = d2 <= band_mm * band_mm
-        # merge into the running best per voxel (bounded by the band's size, not by the
-        # number of triangle boxes that reach it)
-        idx = np.concatenate([best_idx, ((iz * shape[1] + iy) * shape[2] + ix)[keep]])
-        d2 = np.concatenate([best_d2, d2[keep]])
-        cp = np.concatenate([best_cp, cp[keep]])
-        order = np.lexsort((d2, idx))                  # per voxel, the nearest triangle first
+    best = (np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 3)))
+    pending, pending_n = [], 0
+
+    def merge(best, pending):
+        """Per voxel, keep the nearest triangle's point (one sort over all candidates)."""
+        idx = np.concatenate([best[0]] + [p[0] for p in pending])
+        d2 = np.concatenate([best[1]] + [p[1] for p in pending])
+        cp = np.concatenate([best[2]] + [p[2] for p in pending])
+        order = np.lexsort((d2, idx))
         idx, d2, cp = idx[order], d2[order], cp[order]
         first = np.ones(len(idx), bool)
         first[1:] = idx[1:] != idx[:-1]
-        best_idx, best_d2, best_cp = idx[first], d2[first], cp[first]
-    return best_idx, best_cp
+        return idx[first], d2[first], cp[first]
+
+    # closest_point's temporaries are ~500 bytes per pair: chunks stay under 1/8 of a copy
+    pairs = int(min(TRIANGLE_CHUNK_PAIRS, max(1 << 12, int(np.prod(volume.shape)) // 128)))
+    normals = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    for tri_of, (iz, iy, ix) in _box_voxels(lo, size, pairs):
+        pts = np.stack([iz, iy, ix, np.ones_like(iz)], axis=1).astype(np.float64) @ m2w[:3].T
+        # a voxel farther than the band from a triangle's plane is farther from the triangle:
+        # skip the exact closest point for it (most of each triangle's box)
+        near_plane = np.abs(np.einsum("ij,ij->i", pts - tris[tri_of, 0], normals[tri_of])) <= band_mm
+        tri_of, pts = tri_of[near_plane], pts[near_plane]
+        iz, iy, ix = iz[near_plane], iy[near_plane], ix[near_plane]
+        if not len(pts):
+            continue
+        cp = closest_point(tris[tri_of], pts)
+        d2 = ((pts - cp) ** 2).sum(axis=1)
+        keep = d2 <= band_mm * band_mm
+        pending.append((((iz * shape[1] + iy) * shape[2] + ix)[keep], d2[keep], cp[keep]))
+        pending_n += int(keep.sum())
+        # merge now and then: the candidates stay within a few times the band's size, and
+        # the sorting is amortised over many chunks
+        if pending_n > max(2 * len(best[0]), pairs):
+            best, pending, pending_n = merge(best, pending), [], 0
+    if pending:
+        best = merge(best, pending)
+    return best[0], best[2]
 
 
 def _inside_by_parity(volume: Volume, tris: np.ndarray) -> np.ndarray:
