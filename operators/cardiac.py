@@ -216,15 +216,8 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
             context.collection.objects.link(o)
         return objs
     except BaseException:
-        for block in reversed(made):
-            coll = {bpy.types.Object: bpy.data.objects, bpy.types.Mesh: bpy.data.meshes,
-                    bpy.types.Material: bpy.data.materials}
-            for kind, where in coll.items():
-                if isinstance(block, kind):
-                    try:
-                        where.remove(block)
-                    except ReferenceError:
-                        pass
+        from .study_object import remove_made
+        remove_made(made)
         raise
 
 

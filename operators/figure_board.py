@@ -115,17 +115,8 @@ def render_board(panels, path: str, pixels_per_unit: float = 100 / UNIT) -> str:
             bpy.ops.render.render(write_still=True, scene=scene.name)
         return os.path.abspath(path)
     finally:
+        from .study_object import remove_made
         bpy.data.scenes.remove(made_scene)
-        kinds = ((bpy.types.Object, bpy.data.objects), (bpy.types.Mesh, bpy.data.meshes),
-                 (bpy.types.Material, bpy.data.materials), (bpy.types.Curve, bpy.data.curves),
-                 (bpy.types.Camera, bpy.data.cameras), (bpy.types.World, bpy.data.worlds))
-        for block in reversed(made):
-            for kind, coll in kinds:
-                if isinstance(block, kind):
-                    try:
-                        coll.remove(block)
-                    except ReferenceError:
-                        pass
-                    break
+        remove_made(made)
         for img in [i for i in bpy.data.images if i.name.startswith("panel ")]:
             bpy.data.images.remove(img)

@@ -90,8 +90,7 @@ def create_study_object(context, volume, preset: str = "ct-bone", opacity_scale:
         context.collection.objects.link(obj)
         return obj
     except BaseException:
-        for block in reversed(made):
-            _remove(block)
+        remove_made(made)
         raise
     finally:
         wm.progress_end()
@@ -102,8 +101,13 @@ def _ambient(tf) -> float:
 
 
 def _remove(block) -> None:
+    """Remove one datablock this add-on made (objects, volumes, meshes, curves, materials,
+    images, cameras, lights, worlds); one already gone with its owner is skipped."""
     coll = {bpy.types.Object: bpy.data.objects, bpy.types.Volume: bpy.data.volumes,
-            bpy.types.Material: bpy.data.materials, bpy.types.Image: bpy.data.images}
+            bpy.types.Mesh: bpy.data.meshes, bpy.types.Curve: bpy.data.curves,
+            bpy.types.Material: bpy.data.materials, bpy.types.Image: bpy.data.images,
+            bpy.types.Camera: bpy.data.cameras, bpy.types.Light: bpy.data.lights,
+            bpy.types.World: bpy.data.worlds}
     for kind, where in coll.items():
         if isinstance(block, kind):
             try:
@@ -111,6 +115,12 @@ def _remove(block) -> None:
             except ReferenceError:
                 return  # already gone with its owner (a material's image, say)
             return
+
+
+def remove_made(blocks) -> None:
+    """Undo a half-finished build: remove ``blocks``, the last made first."""
+    for block in reversed(list(blocks)):
+        _remove(block)
 
 
 def refresh_material(obj, preset_changed: bool = False) -> None:
