@@ -124,12 +124,8 @@ def compose_figure(context, objs, study, parameter, lo, hi, lens_parameter=None,
     for o in (*texts, cam, sun):
         scene.collection.objects.link(o)
     scene.camera = cam
-    if scene.world is None:
-        scene.world = bpy.data.worlds.new("Volumina World")
-    bg = scene.world.node_tree.nodes.get("Background")
-    if bg is not None:
-        bg.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
-        bg.inputs["Strength"].default_value = 0.6
+    from .render import set_world_background
+    set_world_background(scene, (1.0, 1.0, 1.0), 0.6)
     return cam
 
 

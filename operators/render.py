@@ -57,13 +57,18 @@ def frame_study(scene, obj, fov_deg: float = 30.0):
     sun.data.energy = 4.0
     key = Vector((-0.4, -1.0, 0.8)).normalized()
     sun.rotation_euler = (-key).to_track_quat("-Z", "Y").to_euler()
+    set_world_background(scene, (0.02, 0.02, 0.025), 1.0)
+    return cam, (distance - radius, distance + radius)
+
+
+def set_world_background(scene, color, strength: float) -> None:
+    """The world's background color and strength (a world is made when the scene has none)."""
     if scene.world is None:
         scene.world = bpy.data.worlds.new("Volumina World")
     bg = scene.world.node_tree.nodes.get("Background")
     if bg is not None:
-        bg.inputs["Color"].default_value = (0.02, 0.02, 0.025, 1.0)
-        bg.inputs["Strength"].default_value = 1.0
-    return cam, (distance - radius, distance + radius)
+        bg.inputs["Color"].default_value = (*color, 1.0)
+        bg.inputs["Strength"].default_value = strength
 
 
 def render_study(context, filepath: str, engine: str = "CYCLES", size: int = 512,

@@ -388,18 +388,14 @@ class GPURayCaster:
                     + (0.0 if self.outline is None else 1.0 + (self.outline.mode == "smooth"),),
                     "dom": self.domains[:self.n_tf] if self.tf_kind != "pre" else [],
                 }
-                ubo = None   # freed with its last reference
-                for b, v in enumerate(views):
-                    x0, y0 = (b % ncols) * width, (b // ncols) * height
-                    gpu.state.viewport_set(x0, y0, width, height)
-                    data = self._pack(static, v, b, len(views), nbz, (x0, y0, width, height))
-                    if ubo is None:
-                        ubo = gpu.types.GPUUniformBuf(data)
-                        sh.uniform_block("P", ubo)
-                    else:
-                        ubo.update(data)
-                    self.batch.draw(sh)
+                def params():     # (not "blocks": that name holds the bound block texture)
+                    for b, v in enumerate(views):
+                        x0, y0 = (b % ncols) * width, (b // ncols) * height
+                        gpu.state.viewport_set(x0, y0, width, height)
+                        yield self._pack(static, v, b, len(views), nbz, (x0, y0, width, height))
+                ubo = draw_each(gpu, sh, self.batch, params())
                 px = np.array(fb.read_color(0, 0, tw, th, 4, 0, "FLOAT"), np.float32).reshape(th, tw, 4)
+                del ubo
         finally:
             offscreen.free()
         images = []
@@ -474,6 +470,21 @@ _PARAM_NAMES = """
 def camera_glsl() -> str:
     with open(os.path.join(os.path.dirname(__file__), "glsl", "camera_ray.glsl")) as f:
         return f.read()
+
+
+def draw_each(gpu, shader, batch, blocks):
+    """Draw ``batch`` once per parameter block (bytes for the shader's uniform block 'P'),
+    reusing one uniform buffer. Returns the buffer: keep it until the pixels are read, the
+    driver may run the draws only then (freed earlier, they read garbage: seen on llvmpipe)."""
+    ubo = None
+    for data in blocks:
+        if ubo is None:
+            ubo = gpu.types.GPUUniformBuf(data)
+            shader.uniform_block("P", ubo)
+        else:
+            ubo.update(data)
+        batch.draw(shader)
+    return ubo
 
 
 def reset_draw_state(gpu) -> None:

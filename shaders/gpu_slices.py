@@ -17,8 +17,8 @@ from ..core.camera import Camera, check_image_size
 from ..core.errors import ParameterError, VoluminaError
 from ..core.transfer import TransferFunction1D
 from ..core.volume import Volume
-from .gpu_raycast import (TILE_LIMIT, _check_camera, _half_extent, _texture, camera_glsl, gpu_module,
-                          reset_draw_state)
+from .gpu_raycast import (TILE_LIMIT, _check_camera, _half_extent, _texture, camera_glsl, draw_each,
+                          gpu_module, reset_draw_state)
 
 MODES = ("axis", "view")
 MAX_SLICES = 4096
@@ -131,19 +131,14 @@ class GPUSliceRenderer:
                 sh.bind()
                 sh.uniform_sampler("f_scalar", self.scalar)
                 sh.uniform_sampler("lut0", self.lut)
-                ubo = None
-                for normal, offset, spacing in planes:
-                    tail = np.array([hx, hy, float(camera.projection == "perspective"), spacing,
-                                     *normal, offset, opacity_scale, *self.domain, 0.0], np.float32)
-                    data = np.concatenate([head, tail]).tobytes()
-                    if ubo is None:
-                        ubo = gpu.types.GPUUniformBuf(data)
-                        sh.uniform_block("P", ubo)
-                    else:
-                        ubo.update(data)
-                    self.batch.draw(sh)
+                ubo = draw_each(gpu, sh, self.batch, (
+                    np.concatenate([head, np.array([hx, hy, float(camera.projection == "perspective"), spacing,
+                                                    *normal, offset, opacity_scale, *self.domain, 0.0],
+                                                   np.float32)]).tobytes()
+                    for normal, offset, spacing in planes))
                 gpu.state.blend_set("NONE")
                 px = np.array(fb.read_color(0, 0, width, height, 4, 0, "FLOAT"), np.float32)
+                del ubo
         finally:
             offscreen.free()
         return px.reshape(height, width, 4)[::-1].copy()
