@@ -2,16 +2,17 @@
 point, a plane, an iso-surface of the data and a triangle mesh, float32 on the study's grid.
 
 Point and plane distances are affine in the voxel index and computed in slabs; iso-surface
-and mesh distances use an exact separable Euclidean distance transform (Felzenszwalb &
-Huttenlocher) over the voxel grid, the mesh one carrying each voxel's nearest exact surface
-point along (a feature transform) so that it is exact near the surface and accurate far away.
+and mesh distances use the exact Euclidean distance transform of core/edt.py over the voxel
+grid, the mesh one carrying each voxel's nearest exact surface point along (a feature
+transform) so that it is exact near the surface and accurate far away.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .errors import ParameterError
+from .edt import squared_edt
 from .parallel import on_every_core
+from .errors import ParameterError
 from .fields import _rows
 from .volume import Volume
 
@@ -72,128 +73,6 @@ def distance_to_plane(volume: Volume, point_mm, normal) -> np.ndarray:
         z1 = min(volume.shape[0], z0 + rows)
         out[z0:z1] = np.einsum("i...,i...->...", _world_slab(volume, z0, z1) - p, n)
     return out
-
-
-_BIG = np.float32(1e30)
-LINES_PER_CHUNK_ELEMENTS = 1 << 21
-MIN_CHUNK_ELEMENTS = 1 << 15
-
-
-def _chunk_elements(shape) -> int:
-    """Elements per chunk of lines: at most LINES_PER_CHUNK_ELEMENTS, and no more than
-    1/16 of the volume, so the chunks in flight (about ten float64/int64 arrays each, one
-    per core) stay well under a copy of a small volume."""
-    return int(min(LINES_PER_CHUNK_ELEMENTS, max(MIN_CHUNK_ELEMENTS, int(np.prod(shape)) // 16)))
-
-
-def _edt_lines(g: np.ndarray, labels: np.ndarray | None = None):
-    """Exact 1D squared distance transform (Felzenszwalb & Huttenlocher 2012) of many lines
-    at once: d[l, q] = min_p (q - p)^2 + g[l, p]. ``g`` is (L, n) with _BIG where there is
-    no feature. The lower envelope is built for all lines together, one q at a time, with
-    flat indices (one ``take`` per lookup instead of 2D fancy indexing). With ``labels``
-    (L, n), also returns labels[l, argmin p] (the feature transform)."""
-    L, n = g.shape
-    gf = g.astype(np.float64).ravel()
-    base = np.arange(L, dtype=np.int64) * n          # start of each line in v and g
-    zbase = np.arange(L, dtype=np.int64) * (n + 1)   # start of each line in z
-    v = np.zeros(L * n, np.int64)
-    z = np.empty(L * (n + 1))
-    z[zbase], z[zbase + 1] = -np.inf, np.inf
-    k = np.zeros(L, np.int64)
-    for q in range(1, n):
-        fq = gf[base + q] + q * q
-        vk = v[base + k]
-        s = (fq - (gf[base + vk] + vk * vk)) / (2.0 * (q - vk))
-        pending = np.flatnonzero(s <= z[zbase + k])
-        while pending.size:
-            k[pending] -= 1
-            vp = v[base[pending] + k[pending]]
-            s[pending] = (fq[pending] - (gf[base[pending] + vp] + vp * vp)) / (2.0 * (q - vp))
-            pending = pending[s[pending] <= z[zbase[pending] + k[pending]]]
-        k += 1
-        v[base + k] = q
-        z[zbase + k] = s
-        z[zbase + k + 1] = np.inf
-    d = np.empty((L, n), np.float32)
-    lab_in = None if labels is None else labels.ravel()
-    lab_out = None if labels is None else np.empty((L, n), labels.dtype)
-    k[:] = 0
-    for q in range(n):
-        ahead = np.flatnonzero(z[zbase + k + 1] < q)
-        while ahead.size:
-            k[ahead] += 1
-            ahead = ahead[z[zbase[ahead] + k[ahead] + 1] < q]
-        vk = v[base + k]
-        d[:, q] = (q - vk) ** 2 + gf[base + vk]
-        if lab_out is not None:
-            lab_out[:, q] = lab_in[base + vk]
-    return d if labels is None else (d, lab_out)
-
-
-def _feature_distance_x(feature: np.ndarray, s2: np.float32, nearest: np.ndarray | None = None):
-    """First (x) pass for a binary feature: squared distance to the nearest feature voxel
-    on the same x line, by running max/min of feature indices (no per-voxel loop). With
-    ``nearest`` (an int array shaped like ``feature``), writes the flat index of that
-    feature voxel into it (-1 where the line has none)."""
-    n = feature.shape[-1]
-    out = np.empty(feature.shape, np.float32)
-    idx = np.arange(n, dtype=np.int32)
-    rows = max(1, _chunk_elements(feature.shape) // max(1, feature.shape[1] * n))
-    for z0 in range(0, feature.shape[0], rows):
-        f = feature[z0:z0 + rows]
-        left = np.maximum.accumulate(np.where(f, idx, np.int32(-(1 << 30))), axis=-1)
-        right = np.minimum.accumulate(np.where(f, idx, np.int32(1 << 30))[..., ::-1], axis=-1)[..., ::-1]
-        gap_l, gap_r = idx - left, right - idx
-        gap = np.minimum(gap_l, gap_r).astype(np.float32)
-        found = gap < (1 << 29)
-        out[z0:z0 + rows] = np.where(found, gap * gap * s2, _BIG)
-        if nearest is not None:
-            x = np.where(gap_l <= gap_r, left, right).astype(nearest.dtype)
-            line = (np.arange(z0, z0 + f.shape[0], dtype=nearest.dtype)[:, None] * feature.shape[1]
-                    + np.arange(feature.shape[1], dtype=nearest.dtype)[None, :]) * n
-            nearest[z0:z0 + rows] = np.where(found, line[..., None] + x, -1)
-    return out
-
-
-def squared_edt(feature: np.ndarray, spacing, return_nearest: bool = False, line_pass=None):
-    """Exact squared Euclidean distance (mm^2, float32) from every voxel centre to the
-    nearest voxel centre where ``feature`` is True, separable over the three axes (the x
-    pass is a running nearest index; y and z use the lower envelope of parabolas).
-    With ``return_nearest``, also the flat index of that nearest feature voxel (the
-    feature transform; int32, or int64 beyond 2^31 voxels).
-    Memory: the float32 output (and the index array) plus one chunk of lines per core.
-    Chunks of lines run on every core. ``line_pass(d, axis, s2, nearest)`` may replace the
-    y and z passes (in place, the same result): Blender's GPU compute shader
-    (shaders/gpu_edt.py) is one; core never needs it."""
-    nearest = None
-    if return_nearest:
-        nearest = np.empty(feature.shape, np.int32 if feature.size < (1 << 31) else np.int64)
-    # the x pass stays here even with a line_pass: a running nearest index is cheaper than
-    # any envelope (measured: the GPU envelope along x was slower at 256^3 and 512^3)
-    d = _feature_distance_x(feature, np.float32(float(spacing[2]) ** 2), nearest)
-    for axis in (1, 0):
-        s2 = np.float32(float(spacing[axis]) ** 2)
-        if line_pass is not None:
-            line_pass(d, axis, float(s2), nearest)
-            continue
-        n = d.shape[axis]
-        moved = np.moveaxis(d, axis, -1)        # a view; chunks of it are copied and written back
-        moved_n = None if nearest is None else np.moveaxis(nearest, axis, -1)
-        other = moved.shape[:-1]
-        rows_per = max(1, _chunk_elements(d.shape) // max(1, n * int(np.prod(other[1:]))))
-
-        def chunk(a0, moved=moved, moved_n=moved_n, n=n, s2=s2, rows_per=rows_per):
-            block = moved[a0:a0 + rows_per]
-            lines = np.ascontiguousarray(block).reshape(-1, n) / s2
-            if moved_n is None:
-                out = _edt_lines(lines)
-            else:
-                nblock = moved_n[a0:a0 + rows_per]
-                out, lab = _edt_lines(lines, np.ascontiguousarray(nblock).reshape(-1, n))
-                nblock[...] = lab.reshape(nblock.shape)
-            block[...] = (np.minimum(out, _BIG) * s2).reshape(block.shape)
-        on_every_core(chunk, range(0, other[0], rows_per))
-    return (d, nearest) if return_nearest else d
 
 
 def distance_to_isosurface(volume: Volume, iso: float, line_pass=None) -> np.ndarray:
@@ -313,6 +192,29 @@ def _band_closest_points(volume: Volume, tris: np.ndarray, band_mm: float):
     return best[0], best[2]
 
 
+def _shifted(a: np.ndarray, z0: int, z1: int, axis: int, step: int) -> np.ndarray:
+    """a[z0:z1] with every voxel replaced by its neighbour ``step`` along ``axis`` (the
+    voxel itself on the grid's border)."""
+    if axis == 0:
+        idx = np.clip(np.arange(z0, z1) + step, 0, a.shape[0] - 1)
+        return a[idx]
+    block = a[z0:z1]
+    out = np.empty_like(block)
+    src = [slice(None)] * 3
+    dst = [slice(None)] * 3
+    if step > 0:
+        src[axis], dst[axis] = slice(1, None), slice(None, -1)
+        edge = -1
+    else:
+        src[axis], dst[axis] = slice(None, -1), slice(1, None)
+        edge = 0
+    out[tuple(dst)] = block[tuple(src)]
+    e = [slice(None)] * 3
+    e[axis] = edge
+    out[tuple(e)] = block[tuple(e)]
+    return out
+
+
 def _inside_by_parity(volume: Volume, tris: np.ndarray) -> np.ndarray:
     """Voxel centres inside a closed mesh: along every x line of the grid, the number of
     surface crossings before a voxel is odd. Each triangle is projected onto the (z, y)
@@ -381,34 +283,35 @@ def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = T
                              "check that it is placed in the study's space")
     feature = np.zeros(volume.shape, bool)
     feature.reshape(-1)[band_idx] = True
-    out, nearest = squared_edt(feature, sp, return_nearest=True, line_pass=line_pass)
+    # the nearest band voxel as its rank in band_idx (sorted flat indices = the feature's
+    # C order), so its surface point is band_cp[rank]
+    out, nearest = squared_edt(feature, sp, return_nearest="rank", line_pass=line_pass)
     del feature
-    # nearest band voxel -> its rank in band_idx (sorted), chunk by chunk: no map the size
-    # of the volume
-    flat = nearest.reshape(-1)
-    step = 1 << 22
-    for i in range(0, flat.size, step):
-        flat[i:i + step] = np.searchsorted(band_idx, flat[i:i + step])
     band_cp = band_cp.astype(np.float32)
-    rows = _rows(volume.shape, copies=24)
-    nz, ny, nx = volume.shape
-    for z0 in range(0, nz, rows):
+    nz = volume.shape[0]
+    rows = _rows(volume.shape, copies=16)
+
+    def slab(z0):
         z1 = min(nz, z0 + rows)
-        world = _world_slab(volume, z0, z1).astype(np.float32)
-        best = None
-        # the nearest band voxel's surface point, and those of the six neighbours' nearest
-        # band voxels: the neighbours catch most cases where the grid's nearest band voxel
-        # is not the one whose surface point is nearest
-        for dz, dy, dx in ((0, 0, 0), (-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), (0, 0, -1), (0, 0, 1)):
-            iz = np.clip(np.arange(z0, z1) + dz, 0, nz - 1)[:, None, None]
-            iy = np.clip(np.arange(ny) + dy, 0, ny - 1)[None, :, None]
-            ix = np.clip(np.arange(nx) + dx, 0, nx - 1)[None, None, :]
-            cp = band_cp[nearest[iz, iy, ix]]                                 # (n, y, x, 3)
-            diff = world - np.moveaxis(cp, -1, 0)
-            d = np.sqrt(np.einsum("i...,i...->...", diff, diff))
-            best = d if best is None else np.minimum(best, d, out=best)
+        own = nearest[z0:z1]
+        world = np.moveaxis(_world_slab(volume, z0, z1).astype(np.float32), 0, -1)   # (n, y, x, 3)
+        best = np.linalg.norm(world - band_cp[own], axis=-1)
+        # the surface points of the six neighbours' nearest band voxels too: they catch
+        # most cases where the grid's nearest band voxel is not the one whose surface
+        # point is nearest. Only where a neighbour's band voxel differs from the voxel's own.
+        for axis in (0, 1, 2):
+            for step in (-1, 1):
+                nb = _shifted(nearest, z0, z1, axis, step)
+                diff = np.flatnonzero(nb != own)
+                if not diff.size:
+                    continue
+                w = world.reshape(-1, 3)[diff]
+                d = np.linalg.norm(w - band_cp[nb.reshape(-1)[diff]], axis=-1)
+                b = best.reshape(-1)
+                b[diff] = np.minimum(b[diff], d)
         out[z0:z1] = best
-    del nearest
+    on_every_core(slab, range(0, nz, rows))
+    nearest = None   # noqa: F841 (free the feature transform before the parity pass)
     if signed:
         np.negative(out, out=out, where=_inside_by_parity(volume, tris))
     return out
