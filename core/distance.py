@@ -264,7 +264,9 @@ def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = T
     transform (squared_edt with return_nearest) finds the nearest of those band voxels,
     and the distance is to that voxel's closest surface point: exact for convex shapes,
     and in general off by far less than a voxel. Large triangles are first split (trimesh)
-    to edges of about two voxels so their bounding boxes stay small."""
+    to edges of at most eight voxels: their bounding boxes stay small, and the band's
+    closest points are computed about four times per band voxel (measured fastest: edges of
+    two voxels meant 20 triangle-voxel pairs per band voxel and a band four times slower)."""
     import trimesh
     v, f = _mesh_arrays(vertices_mm, faces)
     mesh = trimesh.Trimesh(v, f, process=False)
@@ -274,7 +276,7 @@ def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = T
         raise ParameterError("the mesh is not closed (it has holes or open edges), so it has no "
                              "inside: close it, or ask for the unsigned distance (signed=False)")
     sp = np.asarray(volume.spacing, float)
-    v2, f2 = trimesh.remesh.subdivide_to_size(v, f, max_edge=2.0 * float(sp.min()), max_iter=12)
+    v2, f2 = trimesh.remesh.subdivide_to_size(v, f, max_edge=8.0 * float(sp.min()), max_iter=12)
     tris = v2[f2]
     band = MESH_BAND_VOXELS * float(sp.max())
     band_idx, band_cp = _band_closest_points(volume, tris, band)
@@ -287,29 +289,36 @@ def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = T
     # C order), so its surface point is band_cp[rank]
     out, nearest = squared_edt(feature, sp, return_nearest="rank", line_pass=line_pass)
     del feature
-    band_cp = band_cp.astype(np.float32)
+    cp = [np.ascontiguousarray(band_cp[:, i], np.float32) for i in range(3)]   # x, y, z apart
     nz = volume.shape[0]
     rows = _rows(volume.shape, copies=16)
 
     def slab(z0):
         z1 = min(nz, z0 + rows)
         own = nearest[z0:z1]
-        world = np.moveaxis(_world_slab(volume, z0, z1).astype(np.float32), 0, -1)   # (n, y, x, 3)
-        best = np.linalg.norm(world - band_cp[own], axis=-1)
+        world = np.empty((3,) + own.shape, np.float32)               # voxel centres, mm
+        for r in range(3):
+            _affine_slab(volume, z0, z1, r, 0.0, world[r])
+        best = np.zeros(own.shape, np.float32)                         # squared, until the end
+        for w, c in zip(world, cp):
+            best += (w - c[own]) ** 2
         # the surface points of the six neighbours' nearest band voxels too: they catch
         # most cases where the grid's nearest band voxel is not the one whose surface
         # point is nearest. Only where a neighbour's band voxel differs from the voxel's own.
+        flat_best = best.reshape(-1)
+        flat_world = world.reshape(3, -1)
         for axis in (0, 1, 2):
             for step in (-1, 1):
                 nb = _shifted(nearest, z0, z1, axis, step)
                 diff = np.flatnonzero(nb != own)
                 if not diff.size:
                     continue
-                w = world.reshape(-1, 3)[diff]
-                d = np.linalg.norm(w - band_cp[nb.reshape(-1)[diff]], axis=-1)
-                b = best.reshape(-1)
-                b[diff] = np.minimum(b[diff], d)
-        out[z0:z1] = best
+                k = nb.reshape(-1)[diff]
+                d2 = np.zeros(diff.size, np.float32)
+                for w, c in zip(flat_world, cp):
+                    d2 += (w[diff] - c[k]) ** 2
+                flat_best[diff] = np.minimum(flat_best[diff], d2)
+        np.sqrt(best, out=out[z0:z1])
     on_every_core(slab, range(0, nz, rows))
     nearest = None   # noqa: F841 (free the feature transform before the parity pass)
     if signed:
