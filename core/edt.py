@@ -34,16 +34,16 @@ MIN_CHUNK_ELEMENTS = 1 << 15
 
 
 def _chunk_elements(shape) -> int:
-    """Elements per chunk: at most CHUNK_ELEMENTS and no more than 1/32 of the volume, so
-    the chunks in flight (one per core, about 9 floats per voxel with the stack records and
-    the feature transform) stay near half a float32 copy of the volume."""
-    return int(min(CHUNK_ELEMENTS, max(MIN_CHUNK_ELEMENTS, int(np.prod(shape)) // 8)))
+    """Elements per chunk: at most CHUNK_ELEMENTS and no more than 1/16 of the volume, so
+    the chunks in flight (one per core, about 6 floats per voxel with the stack records, 8
+    with the feature transform) stay under a float32 copy of the volume."""
+    return int(min(CHUNK_ELEMENTS, max(MIN_CHUNK_ELEMENTS, int(np.prod(shape)) // 16)))
 
 
 def envelope_pass(G: np.ndarray, labels: np.ndarray | None = None, records: np.ndarray | None = None):
     """The exact 1D transform of every lane of ``G`` (n positions x L lanes, float32, BIG
-    where there is no feature): returns d with d[q, l] = min_p (q - p)^2 + G[p, l], and with
-    ``labels`` (n, L) also labels[argmin p, l]. ``records`` is an optional flat float32
+    where there is no feature), in place: G[q, l] becomes min_p (q - p)^2 + G[p, l]; returns
+    G, and with ``labels`` (n, L) also a new array of labels[argmin p, l]. ``records`` is an optional flat float32
     scratch array of at least 4 n L elements to reuse between calls."""
     n, L = G.shape
     if records is None or records.size < 4 * n * L:
@@ -90,7 +90,7 @@ def envelope_pass(G: np.ndarray, labels: np.ndarray | None = None, records: np.n
         np.copyto(tv, fq, where=fin)
         np.copyto(tf, gq, where=fin)
         np.copyto(tz, s, where=fin)
-    out = np.empty_like(G)
+    out = G      # the top-down reading needs only T and R: G's rows can take the result
     lab_out = None if labels is None else np.empty_like(labels)
     lab_flat = None if labels is None else labels.reshape(-1)
     lanes = None if labels is None else np.arange(L, dtype=np.intp)
@@ -175,7 +175,10 @@ def _pass_along(d: np.ndarray, axis: int, s2: np.float32, nearest: np.ndarray | 
             return
         if getattr(local, "records", None) is None or local.records.size < 4 * n * busy.size:
             local.records = np.empty(4 * n * busy.size, np.float32)
-        g = np.take(G, busy, axis=1)             # C order (G[:, busy] is not: rows would be strided)
+        if busy.size == G.shape[1] and not np.may_share_memory(G, d):
+            g = G                                # y: G is already our own copy
+        else:
+            g = np.take(G, busy, axis=1)         # C order (G[:, busy] is not: rows would be strided)
         g /= s2
         if nview is None:
             res = envelope_pass(g, records=local.records)
@@ -187,7 +190,8 @@ def _pass_along(d: np.ndarray, axis: int, s2: np.float32, nearest: np.ndarray | 
                 nview[...] = N.reshape(nview.shape)
         np.minimum(res, BIG, out=res)
         res *= s2
-        G[:, busy] = res
+        if res is not G:
+            G[:, busy] = res
         if not np.may_share_memory(G, d):
             view[...] = G.reshape(view.shape)
     on_every_core(chunk, range(0, other, per))

@@ -46,7 +46,7 @@ def test_envelope_pass_is_the_lower_envelope_of_parabolas():
     g = np.where(rng.random((n, lanes)) < 0.15, rng.random((n, lanes)) * 400, edt.BIG).astype(np.float32)
     g[0, :100] = edt.BIG                        # no feature at the first position
     labels = np.arange(n * lanes, dtype=np.int32).reshape(n, lanes)
-    d, lab = edt.envelope_pass(g, labels)
+    d, lab = edt.envelope_pass(g.copy(), labels)
     q, p = np.arange(n)[:, None, None], np.arange(n)[None, :, None]
     cost = (q - p) ** 2 + g[None].astype(np.float64)          # (q, p, lane)
     ref = cost.min(axis=1)
