@@ -88,7 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--normal", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 1.0))
     r.add_argument("--iso", type=float, default=300.0, help="iso value for --distance isosurface")
     r.add_argument("--gpu-edt", action="store_true", help="exact distances to iso-surfaces and meshes "
-                   "with a GPU compute shader (same results, faster; experimental)")
+                   "with a GPU compute shader (same results; for hardware GPUs)")
     r.add_argument("--engine", choices=tuple(ENGINES), default="cycles",
                    help="cycles, eevee, volumina-gpu (GLSL ray caster) or volumina-ref (NumPy)")
     _add_render_args(r, 512, 0)

@@ -52,9 +52,9 @@ def grid_names(obj) -> dict:
 def _with_gpu_edt(options: FieldOptions | None, names) -> FieldOptions:
     """The options with the GPU distance-transform pass (shaders/gpu_edt.py) when asked for
     (``gpu_edt``), a distance to an iso-surface or a mesh is wanted and Blender's gpu module
-    works here; the NumPy pass otherwise (same results). Opt-in: with Mesa 22.3 llvmpipe,
-    after these compute dispatches the GLSL ray caster's later renders in the same process
-    were now and then wrong (not understood yet; seen in the test suite, not in isolation)."""
+    works here; the NumPy pass otherwise (same results). Opt-in: on this project's
+    software OpenGL (llvmpipe) it is no faster than core/edt.py, and it is untested on
+    hardware drivers."""
     import dataclasses
     o = options or FieldOptions()
     if (not o.gpu_edt or "distance" not in names or o.distance_kind not in ("isosurface", "mesh")
@@ -227,7 +227,7 @@ class VOLUMINA_OT_compute_fields(bpy.types.Operator):
     gpu_edt: bpy.props.BoolProperty(
         name="GPU distance transform", default=False,
         description="Compute exact distances to iso-surfaces and meshes with a GPU compute shader "
-                    "(same results, about 4x faster; experimental, see operators/classify.py)")
+                    "(same results; for hardware GPUs: on software OpenGL no faster than the CPU)")
 
     def execute(self, context):
         obj = active_study(context)

@@ -1,11 +1,11 @@
 """The exact distance transform's line passes (the lower envelope of parabolas, Felzenszwalb
 & Huttenlocher) as a compute shader on Blender's ``gpu`` module: one invocation per line,
-the same algorithm as core/distance.py's ``_edt_lines``, in slabs so memory stays bounded.
+the same algorithm as core/edt.py's ``envelope_pass``, in slabs so memory stays bounded.
 
-core/distance.squared_edt takes it as ``line_pass`` (core itself never imports gpu); the
-Blender glue hands it in when the gpu module works (operators/classify.py). Results equal
-the NumPy passes (tested bit for bit on random features); on this 2-core machine's
-llvmpipe a 256^3 pass takes about 0.25 s against 4 s in NumPy.
+core/edt.squared_edt takes it as ``line_pass`` (core itself never imports gpu); the
+Blender glue hands it in when asked (operators/classify.py). Results equal the NumPy passes
+(tested on random features, iso-surfaces and meshes). On this 2-core machine's llvmpipe
+it is now about as fast as core/edt.py (BENCHMARKS.md); it is meant for hardware GPUs.
 """
 from __future__ import annotations
 
@@ -17,6 +17,11 @@ from .gpu_raycast import gpu_module
 SLAB_ELEMENTS = 1 << 23           # voxels per uploaded slab (32 MB of float32)
 GROUP = 8
 BIG = 1e20
+# Compiled passes live as long as the process. Freeing a compute shader spoilt a later
+# GLSL render (measured: after a GPULinePass was freed, a post-classified render and then
+# a pre-classified one, the second came out wrong; with the shaders kept, right). Blender
+# seems to keep something keyed by the freed shader; there are at most a few of these.
+_SHADERS: dict = {}
 
 _SRC = """
 // lines along texel axis LINE_AXIS (0: x, 1: y, 2: z) of img; the invocation's two other
@@ -86,7 +91,7 @@ class GPULinePass:
 
     def __init__(self):
         self.gpu = gpu_module()
-        self._shaders = {}
+        self._shaders = _SHADERS
 
     def _shader(self, line_axis: int, n: int, labels: bool):
         key = (line_axis, n, labels)
