@@ -11,17 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.errors import VoluminaError
-from .gpu_raycast import gpu_module
+from .gpu_raycast import compiled, gpu_module
 
 SLAB_ELEMENTS = 1 << 23           # voxels per uploaded slab (32 MB of float32)
 GROUP = 8
 BIG = 1e20
-# Compiled passes live as long as the process. Freeing a compute shader spoilt a later
-# GLSL render (measured: after a GPULinePass was freed, a post-classified render and then
-# a pre-classified one, the second came out wrong; with the shaders kept, right). Blender
-# seems to keep something keyed by the freed shader; there are at most a few of these.
-_SHADERS: dict = {}
 
 _SRC = """
 // lines along texel axis LINE_AXIS (0: x, 1: y, 2: z) of img; the invocation's two other
@@ -91,12 +85,11 @@ class GPULinePass:
 
     def __init__(self):
         self.gpu = gpu_module()
-        self._shaders = _SHADERS
 
     def _shader(self, line_axis: int, n: int, labels: bool):
-        key = (line_axis, n, labels)
-        if key not in self._shaders:
-            gpu = self.gpu
+        gpu = self.gpu
+
+        def make_info():
             info = gpu.types.GPUShaderCreateInfo()
             info.image(0, "R32F", "FLOAT_3D", "img", qualifiers={"READ", "WRITE"})
             if labels:
@@ -109,11 +102,9 @@ class GPULinePass:
             info.define("at(a, b, q)", at)
             info.local_group_size(GROUP, GROUP, 1)
             info.compute_source(_SRC)
-            try:
-                self._shaders[key] = gpu.shader.create_from_info(info)
-            except Exception as err:   # the driver's compile log: a bug here, not the user's
-                raise VoluminaError(f"the GPU distance-transform shader did not compile: {err}") from err
-        return self._shaders[key]
+            return info
+        return compiled(gpu, ("edt", line_axis, n, labels), make_info, "GPU distance-transform",
+                        quad=False)[0]
 
     def __call__(self, d: np.ndarray, axis: int, s2: float, nearest: np.ndarray | None = None) -> None:
         """In place: d[...] = min over the line along array ``axis`` (0: z, 1: y, 2: x) of

@@ -163,6 +163,30 @@ def tree_glsl(tree: dict):
 
 # --- the caster -------------------------------------------------------------------------
 
+# Every shader is compiled once per source and kept, with its full-screen quad, for the
+# process. Freeing shaders spoilt later renders: after some shaders were freed, a new one
+# could draw with another's state (measured: a pre-classified render after a compute pass
+# and a post-classified render were freed came out wrong, max error 1.0; with shaders kept,
+# right). It also saves recompiling when a batch of casters shares one tree shape.
+_COMPILED: dict = {}
+
+
+def compiled(gpu, key, make_info, what: str, quad: bool = True):
+    """(shader, full-screen quad batch or None) for ``key``, compiling ``make_info()`` the
+    first time. ``what`` names the shader in the error a failed compile raises."""
+    if key not in _COMPILED:
+        try:
+            shader = gpu.shader.create_from_info(make_info())
+        except Exception as err:  # the driver's compile log: a bug here, not the user's input
+            raise VoluminaError(f"the {what} shader did not compile: {err}") from err
+        batch = None
+        if quad:
+            from gpu_extras.batch import batch_for_shader
+            batch = batch_for_shader(shader, "TRI_STRIP", {"pos": ((-1, -1), (1, -1), (-1, 1), (1, 1))})
+        _COMPILED[key] = (shader, batch)
+    return _COMPILED[key]
+
+
 def _texture(gpu, array: np.ndarray, fmt: str, linear: bool):
     a = np.ascontiguousarray(array, np.float32)
     spatial = a.shape[:-1] if fmt.startswith("RGBA") else a.shape   # channels last
@@ -249,9 +273,7 @@ class GPURayCaster:
         self._block_data = None
         if self.skip_empty:
             self._block_lo, self._block_hi = R._block_bounds(data, R.BLOCK)
-        self.shader = self._compile(src)
-        from gpu_extras.batch import batch_for_shader
-        self.batch = batch_for_shader(self.shader, "TRI_STRIP", {"pos": ((-1, -1), (1, -1), (-1, 1), (1, 1))})
+        self.shader, self.batch = self._compile(src)
 
     def _component_fields(self, tree):
         out = []
@@ -274,22 +296,24 @@ class GPURayCaster:
 
     def _compile(self, classify_src):
         gpu = self.gpu
-        info = gpu.types.GPUShaderCreateInfo()
-        info.vertex_in(0, "VEC2", "pos")
-        for slot, (name, kind) in enumerate(self.samplers):
-            info.sampler(slot, kind, name)
-        info.typedef_source(_params_struct(self.n_tf, self.n_th, self.n_w))
-        info.uniform_buf(0, "RayParams", "P")
-        info.define("BLOCK", str(R.BLOCK))
-        info.fragment_out(0, "VEC4", "frag_color")
         with open(_FRAG) as f:
-            frag = f.read().replace("//@CLASSIFY@", classify_src)
-        info.vertex_source(_VERT)
-        info.fragment_source(_PARAM_NAMES + camera_glsl() + frag)
-        try:
-            return gpu.shader.create_from_info(info)
-        except Exception as err:  # the driver's compile log: a bug here, not the user's input
-            raise VoluminaError(f"the GPU ray-casting shader did not compile: {err}") from err
+            frag = _PARAM_NAMES + camera_glsl() + f.read().replace("//@CLASSIFY@", classify_src)
+        struct = _params_struct(self.n_tf, self.n_th, self.n_w)
+
+        def make_info():
+            info = gpu.types.GPUShaderCreateInfo()
+            info.vertex_in(0, "VEC2", "pos")
+            for slot, (name, kind) in enumerate(self.samplers):
+                info.sampler(slot, kind, name)
+            info.typedef_source(struct)
+            info.uniform_buf(0, "RayParams", "P")
+            info.define("BLOCK", str(R.BLOCK))
+            info.fragment_out(0, "VEC4", "frag_color")
+            info.vertex_source(_VERT)
+            info.fragment_source(frag)
+            return info
+        key = ("raycast", tuple(self.samplers), struct, R.BLOCK, frag)
+        return compiled(gpu, key, make_info, "GPU ray-casting")
 
     # -- per batch ----------------------------------------------------------------------
 

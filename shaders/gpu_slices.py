@@ -14,10 +14,10 @@ import numpy as np
 
 from ..core import raycast as R
 from ..core.camera import Camera, check_image_size
-from ..core.errors import ParameterError, VoluminaError
+from ..core.errors import ParameterError
 from ..core.transfer import TransferFunction1D
 from ..core.volume import Volume
-from .gpu_raycast import (TILE_LIMIT, _check_camera, _half_extent, _texture, camera_glsl, draw_each,
+from .gpu_raycast import (TILE_LIMIT, _check_camera, _half_extent, _texture, camera_glsl, compiled, draw_each,
                           gpu_module, reset_draw_state)
 
 MODES = ("axis", "view")
@@ -87,22 +87,21 @@ class GPUSliceRenderer:
         self.domain = R._domain(data)
         self.scalar = _texture(gpu, data, "R32F", True)
         self.lut = _texture(gpu, tf.lut(lut_size, self.domain)[None], "RGBA32F", True)
-        info = gpu.types.GPUShaderCreateInfo()
-        info.vertex_in(0, "VEC2", "pos")
-        info.sampler(0, "FLOAT_3D", "f_scalar")
-        info.sampler(1, "FLOAT_2D", "lut0")
-        info.typedef_source(_STRUCT)
-        info.uniform_buf(0, "SliceParams", "P")
-        info.fragment_out(0, "VEC4", "frag_color")
-        info.vertex_source("void main() { gl_Position = vec4(pos, 0.0, 1.0); }")
         with open(_FRAG) as f:
-            info.fragment_source(_NAMES + camera_glsl() + f.read())
-        try:
-            self.shader = gpu.shader.create_from_info(info)
-        except Exception as err:  # the driver's compile log: a bug here, not the user's input
-            raise VoluminaError(f"the slice shader did not compile: {err}") from err
-        from gpu_extras.batch import batch_for_shader
-        self.batch = batch_for_shader(self.shader, "TRI_STRIP", {"pos": ((-1, -1), (1, -1), (-1, 1), (1, 1))})
+            frag = _NAMES + camera_glsl() + f.read()
+
+        def make_info():
+            info = gpu.types.GPUShaderCreateInfo()
+            info.vertex_in(0, "VEC2", "pos")
+            info.sampler(0, "FLOAT_3D", "f_scalar")
+            info.sampler(1, "FLOAT_2D", "lut0")
+            info.typedef_source(_STRUCT)
+            info.uniform_buf(0, "SliceParams", "P")
+            info.fragment_out(0, "VEC4", "frag_color")
+            info.vertex_source("void main() { gl_Position = vec4(pos, 0.0, 1.0); }")
+            info.fragment_source(frag)
+            return info
+        self.shader, self.batch = compiled(gpu, ("slices", _STRUCT, frag), make_info, "slice")
 
     def render(self, camera: Camera, width: int, height: int, slices: int = 64, mode: str = "axis",
                opacity_scale: float = 1.0, background=(0.0, 0.0, 0.0)) -> np.ndarray:
