@@ -165,8 +165,8 @@ def _band_closest_points(volume: Volume, tris: np.ndarray, band_mm: float):
         first[1:] = idx[1:] != idx[:-1]
         return idx[first], d2[first], cp[first]
 
-    # closest_point's temporaries are ~500 bytes per pair: chunks stay under 1/8 of a copy
-    pairs = int(min(TRIANGLE_CHUNK_PAIRS, max(1 << 12, int(np.prod(volume.shape)) // 128)))
+    # closest_point's temporaries are ~500 bytes per pair: chunks stay under 1/32 of a copy
+    pairs = int(min(TRIANGLE_CHUNK_PAIRS, max(1 << 12, int(np.prod(volume.shape)) // 512)))
     normals = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
     for tri_of, (iz, iy, ix) in _box_voxels(lo, size, pairs):
@@ -235,7 +235,9 @@ def _inside_by_parity(volume: Volume, tris: np.ndarray) -> np.ndarray:
     size = np.maximum(hi - lo + 1, 0)
     toggles = np.zeros(volume.shape, np.uint8)
     flat = toggles.reshape(-1)
-    for tri, (qz, qy) in _box_voxels(lo, size):
+    # chunks of (triangle, line) pairs scaled to the volume: ~80 bytes of temporaries each
+    pairs = int(min(TRIANGLE_CHUNK_PAIRS, max(1 << 12, int(np.prod(volume.shape)) // 128)))
+    for tri, (qz, qy) in _box_voxels(lo, size, pairs):
         pz, py = qz + eps_z, qy + eps_y
         # barycentric weights of the line's (z, y) in the projected triangle
         w_b = ((pz - a[tri, 0]) * (c[tri, 1] - a[tri, 1]) - (py - a[tri, 1]) * (c[tri, 0] - a[tri, 0])) / area2[tri]
@@ -283,6 +285,9 @@ def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = T
     if band_idx.size == 0:
         raise ParameterError("the mesh does not come within a voxel of the study's grid: "
                              "check that it is placed in the study's space")
+    # the sign first, while little else is allocated (afterwards the allocator's free lists
+    # are fragmented by the transform's chunks and the peak grew by a copy)
+    inside = _inside_by_parity(volume, tris) if signed else None
     feature = np.zeros(volume.shape, bool)
     feature.reshape(-1)[band_idx] = True
     # the nearest band voxel as its rank in band_idx (sorted flat indices = the feature's
@@ -291,7 +296,7 @@ def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = T
     del feature
     cp = [np.ascontiguousarray(band_cp[:, i], np.float32) for i in range(3)]   # x, y, z apart
     nz = volume.shape[0]
-    rows = _rows(volume.shape, copies=16)
+    rows = _rows(volume.shape, copies=48, min_rows=1)     # ~60 bytes of temporaries per voxel
 
     def slab(z0):
         z1 = min(nz, z0 + rows)
@@ -322,5 +327,5 @@ def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = T
     on_every_core(slab, range(0, nz, rows))
     nearest = None   # noqa: F841 (free the feature transform before the parity pass)
     if signed:
-        np.negative(out, out=out, where=_inside_by_parity(volume, tris))
+        np.negative(out, out=out, where=inside)
     return out

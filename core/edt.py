@@ -18,7 +18,9 @@ the volume (no transposes: a row is one position of every lane). What keeps that
   answer and skip the envelope.
 
 Measured (bench/bench_fields.py): about 25 ns per voxel per pass on one core, 3-4x faster
-than a lane-by-lane stack in (L, n) layout.
+than the earlier (L, n) layout with a second index pass, and 5.7x faster than SciPy's
+compiled distance_transform_edt on the 512^3 phantom (timed once by hand; SciPy is not a
+dependency).
 """
 from __future__ import annotations
 
@@ -194,7 +196,11 @@ def _pass_along(d: np.ndarray, axis: int, s2: np.float32, nearest: np.ndarray | 
             G[:, busy] = res
         if not np.may_share_memory(G, d):
             view[...] = G.reshape(view.shape)
-    on_every_core(chunk, range(0, other, per))
+    # one thread: the envelope is thousands of small NumPy calls, held back by the GIL
+    # (measured on 2 cores: threads were no faster, at 256^3 slower, and each thread's
+    # allocator arena kept its freed chunks, a copy of the CT head more at the peak)
+    for a0 in range(0, other, per):
+        chunk(a0)
 
 
 def squared_edt(feature: np.ndarray, spacing, return_nearest: bool | str = False, line_pass=None):
