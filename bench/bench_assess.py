@@ -27,8 +27,6 @@ def main():
     ap.add_argument("--eevee", type=int, default=3, help="EEVEE renders timed for the extrapolation")
     ap.add_argument("--no-write-md", action="store_true")
     args = ap.parse_args()
-    import bootstrap
-    bootstrap.load_package()
     import bpy
     import volumina
     from volumina.core.assess import analysis

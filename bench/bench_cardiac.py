@@ -76,8 +76,6 @@ def main():
     ap.add_argument("--loop-pairs", type=int, default=4, help="contour pairs timed with the loop")
     ap.add_argument("--no-write-md", action="store_true")
     args = ap.parse_args()
-    import bootstrap
-    bootstrap.load_package()
     from volumina.core.cardiac import contours as C
     from volumina.core.cardiac import parameters as W
     from volumina.core.cardiac.geometry import bullseye_mesh, wall_mesh

@@ -23,9 +23,7 @@ OPS = ("numpy.gradient (float64)", "gradient central", "gradient sobel27", "grad
 
 
 def child(case: str, op: str, size: int) -> dict:
-    import bootstrap
     import numpy as np
-    bootstrap.load_package()
     from volumina.core import distance, fields
     from volumina.core.io import ct_head_phantom
     from volumina.core.io.inv3 import read_inv3
@@ -73,8 +71,6 @@ def main() -> int:
         case, op, size = args.child
         print(json.dumps(child(case, op, int(size))))
         return 0
-    import bootstrap
-    bootstrap.load_package()
     from volumina.core.io.samples import ct_head_path
     cases = (["ct-head"] if ct_head_path() else []) + [f"phantom-{args.size}"]
     ops = args.ops.split(",")

@@ -23,12 +23,10 @@ from measure import ROOT, replace_section, run_child, timed  # noqa: E402
 
 
 def child(case: str, mode: str, size: int) -> dict:
-    import bootstrap
     import bpy
     bpy.utils.expose_bundled_modules()
     import numpy as np
     import openvdb
-    bootstrap.load_package()
     from volumina.core import vdb
     from volumina.core.io import ct_head_phantom
     from volumina.core.io.samples import ct_head_path
@@ -69,8 +67,6 @@ def main() -> int:
         case, mode, size = args.child
         print(json.dumps(child(case, mode, int(size))))
         return 0
-    import bootstrap
-    bootstrap.load_package()
     from volumina.core.io.samples import ct_head_path
     cases = (["ct-head"] if ct_head_path() else []) + [f"phantom-{args.size}"]
     rows = []

@@ -25,8 +25,6 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[128, 256])
     ap.add_argument("--no-write-md", action="store_true")
     args = ap.parse_args()
-    import bootstrap
-    bootstrap.load_package()
     import bpy
     import volumina
     from volumina.core import raycast as R

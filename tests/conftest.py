@@ -1,27 +1,36 @@
-"""Test set-up: load the repository as the package ``volumina``; Blender tests share one
-registered bpy session on an empty factory scene, with the cache in a temporary folder."""
+"""Test set-up. Tests are grouped by layer: core/ (NumPy only, no bpy), blender/ (the bpy
+module in background mode) and gpu/ (Blender's gpu module: software OpenGL here); the
+markers 'blender' and 'gpu' follow the folders. Blender tests share one registered bpy
+session on an empty factory scene, with the cache in a temporary folder."""
 import os
 import sys
 
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "tools"))
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import bootstrap  # noqa: E402
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))   # tests/helpers
 
-bootstrap.load_package()
+from helpers.paths import ROOT  # noqa: E402
 
-SHARED = os.path.join(ROOT, "..", "shared")
-SUNNYBROOK = os.path.join(SHARED, "data", "sunnybrook", "SC-HF-I-2", "dicom")
+sys.path.insert(0, ROOT)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        parts = os.path.relpath(str(item.fspath), os.path.dirname(__file__)).split(os.sep)
+        if parts[0] == "blender":
+            item.add_marker(pytest.mark.blender)
+        elif parts[0] == "gpu":
+            item.add_marker(pytest.mark.blender)
+            item.add_marker(pytest.mark.gpu)
 
 
 @pytest.fixture(scope="session")
 def bl(tmp_path_factory):
     """The bpy module with Volumina registered (once per test session)."""
     os.environ["VOLUMINA_CACHE"] = str(tmp_path_factory.mktemp("cache"))
-    import bpy
-    import volumina
+    import bpy  # noqa: PLC0415 -- only Blender tests pay for importing Blender
+
+    import volumina  # noqa: PLC0415
     volumina.register()
     yield bpy
     volumina.unregister()
@@ -41,9 +50,7 @@ def scene(bl):
 
 
 @pytest.fixture(scope="session")
-def openvdb():
+def openvdb(bl):
     """Blender's bundled OpenVDB module (made importable by bpy)."""
-    import bpy
-    bpy.utils.expose_bundled_modules()
-    import openvdb as vdb
+    import openvdb as vdb  # noqa: PLC0415
     return vdb

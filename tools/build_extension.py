@@ -15,6 +15,7 @@ import sys
 import tomllib
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PACKAGE = os.path.join(ROOT, "volumina")     # the extension: its manifest lives here
 
 
 def blender_scripts() -> str:
@@ -39,11 +40,11 @@ def valid_tags_json(scripts: str, out_dir: str) -> str:
 
 
 def fetch_wheels() -> None:
-    with open(os.path.join(ROOT, "blender_manifest.toml"), "rb") as f:
+    with open(os.path.join(PACKAGE, "blender_manifest.toml"), "rb") as f:
         wheels = tomllib.load(f)["wheels"]
-    folder = os.path.join(ROOT, "wheels")
+    folder = os.path.join(PACKAGE, "wheels")
     os.makedirs(folder, exist_ok=True)
-    missing = [w for w in wheels if not os.path.isfile(os.path.join(ROOT, w))]
+    missing = [w for w in wheels if not os.path.isfile(os.path.join(PACKAGE, w))]
     if not missing:
         return
     specs = []
@@ -52,7 +53,7 @@ def fetch_wheels() -> None:
         specs.append(f"{name.replace('_', '-')}=={version}")
     subprocess.run([sys.executable, "-m", "pip", "download", "-q", "--no-deps",
                     "--only-binary=:all:", "-d", folder, *specs], check=True)
-    still = [w for w in wheels if not os.path.isfile(os.path.join(ROOT, w))]
+    still = [w for w in wheels if not os.path.isfile(os.path.join(PACKAGE, w))]
     if still:
         sys.exit(f"build: pip did not produce {still}")
 
@@ -66,8 +67,8 @@ def main(argv=None) -> int:
     tool = os.path.join(scripts, "addons_core", "bl_pkg", "cli", "blender_ext.py")
     tags = valid_tags_json(scripts, args.output_dir)
     fetch_wheels()
-    subprocess.run([sys.executable, tool, "validate", "--valid-tags", tags, ROOT], check=True)
-    subprocess.run([sys.executable, tool, "build", "--source-dir", ROOT, "--output-dir",
+    subprocess.run([sys.executable, tool, "validate", "--valid-tags", tags, PACKAGE], check=True)
+    subprocess.run([sys.executable, tool, "build", "--source-dir", PACKAGE, "--output-dir",
                     args.output_dir, "--valid-tags", tags], check=True)  # pure-Python wheels: one zip fits all platforms
     zips = sorted(os.path.join(args.output_dir, z) for z in os.listdir(args.output_dir)
                   if z.endswith(".zip"))

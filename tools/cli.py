@@ -3,22 +3,16 @@
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def main() -> int:
-    import bootstrap
-    args = sys.argv[1:]
-    if not args or args[0] in ("-h", "--help") and len(args) == 1:
-        volumina = bootstrap.load_package()
-        from volumina import cli  # noqa: E402 -- no Blender needed for help
-        cli.build_parser().print_help()
-        return 0
-    import bpy  # noqa: F401 -- the Blender module; slow to import, so only when rendering
-    volumina = bootstrap.load_package()
-    volumina.register()
+    import bpy  # noqa: F401 -- the Blender module: Volumina's command line runs inside it
+
+    import volumina
     from volumina import cli
-    return cli.main(args)
+    volumina.register()
+    return cli.main(sys.argv[1:])
 
 
 if __name__ == "__main__":

@@ -1,0 +1,202 @@
+"""The LV and bull's-eye in Blender: attributes, colors, shape keys, editable mapping, a
+small render per engine, and clean failure."""
+import struct
+
+import numpy as np
+import pytest
+import trimesh
+from helpers.cli import run_cli
+from helpers.layout import draw_panel
+
+from volumina.core.cardiac import aha, colormap
+from volumina.panels.cardiac_panel import VOLUMINA_PT_cardiac
+
+
+def build(bpy, **kw):
+    args = dict(phases=8, slices=6, points=32, parameter="thickening", color_range="red-blue")
+    args.update(kw)
+    assert bpy.ops.volumina.build_lv(**args) == {"FINISHED"}
+    return {k: bpy.data.objects[f"LV {k}"] for k in ("epicardium", "endocardium", "bull's-eye")}
+
+
+def attr(me, name):
+    a = me.attributes[name]
+    out = np.empty(len(a.data), np.float32)
+    a.data.foreach_get("value", out)
+    return out
+
+
+def test_lv_meshes_carry_parameters_colors_and_shape_keys(scene, bl):
+    objs = build(bl)
+    epi, bull = objs["epicardium"], objs["bull's-eye"]
+    me = epi.data
+    assert len(me.vertices) == 6 * 32 + 1 and len(me.polygons) == 5 * 32 + 32
+    th = attr(me, "thickening")
+    assert th.shape == (len(me.vertices),) and np.isfinite(th).all()
+    lo, hi = float(th[:-1].min()), float(th[:-1].max())
+    col = np.empty(len(me.vertices) * 4, np.float32)
+    me.color_attributes["parameter_color"].data.foreach_get("color", col)
+    want = colormap.colors(th, lo, hi, "red-blue")
+    np.testing.assert_allclose(col.reshape(-1, 4)[:-1, :3], want[:-1], atol=1e-5)
+    assert {f"thickness_p{p:02d}" for p in range(8)} <= set(me.attributes.keys())
+    keys = me.shape_keys
+    assert keys is not None and not keys.use_relative and len(keys.key_blocks) == 9
+    co = lambda k: np.array([v.co[:] for v in keys.key_blocks[k].data])  # noqa: E731
+    moved = np.linalg.norm(co("phase 01") - co("phase 05"), axis=1)
+    assert moved.max() > 0.002                               # > 2 mm between diastole and systole
+    assert keys.animation_data is not None                    # eval_time keyframed over the cycle
+    assert len(bull.data.polygons) == 6 * 32 and len(attr(bull.data, "thickening")) == 6 * 32
+    nodes = epi.data.materials[0].node_tree.nodes
+    assert nodes["Parameter"].attribute_name == "thickening"
+    assert nodes["Mapping"].interpolation_type == "LINEAR" and len(nodes["Color range"].color_ramp.elements) == 2
+
+
+def render_top(bpy, engine, obj, path):
+    sc = bpy.context.scene
+    cam = bpy.data.objects.new("Top", bpy.data.cameras.new("Top"))
+    sc.collection.objects.link(cam)
+    cam.data.type, cam.data.ortho_scale = "ORTHO", 0.13
+    cam.location = (obj.location.x, obj.location.y, 1.0)
+    if sc.world is None:
+        sc.world = bpy.data.worlds.new("World")
+    saved = [(sc, "camera", sc.camera), (sc.render, "engine", sc.render.engine),
+             (sc.render, "resolution_x", sc.render.resolution_x), (sc.render, "resolution_y", sc.render.resolution_y),
+             (sc.render, "resolution_percentage", sc.render.resolution_percentage),
+             (sc.render.image_settings, "file_format", sc.render.image_settings.file_format),
+             (sc.view_settings, "view_transform", sc.view_settings.view_transform),
+             (sc.cycles, "samples", sc.cycles.samples), (sc.eevee, "taa_render_samples", sc.eevee.taa_render_samples),
+             (sc.render, "filepath", sc.render.filepath)]
+    try:
+        sc.camera, sc.render.engine = cam, engine
+        sc.render.resolution_x = sc.render.resolution_y = 64
+        sc.render.resolution_percentage = 100
+        sc.render.image_settings.file_format = "OPEN_EXR"
+        sc.view_settings.view_transform = "Standard"
+        sc.cycles.samples, sc.eevee.taa_render_samples = 4, 4
+        sc.render.filepath = str(path)
+        bpy.ops.render.render(write_still=True)
+    finally:
+        for o, a, v in saved:
+            setattr(o, a, v)
+        bpy.data.objects.remove(cam)
+    img = bpy.data.images.load(str(path))
+    px = np.array(img.pixels[:], np.float32).reshape(64, 64, 4)[::-1]
+    bpy.data.images.remove(img)
+    return px
+
+
+@pytest.mark.parametrize("engine", ["CYCLES", "BLENDER_EEVEE"])
+def test_bullseye_render_shows_the_hypokinetic_region_in_blue(scene, bl, tmp_path, engine):
+    """Red-blue thickening (red high): the phantom's hypokinetic sector (centred at 90
+    degrees, slices 3-7) renders blue, the normal wall opposite (180 degrees) red."""
+    objs = build(bl, slices=8, points=64)
+    for name in ("epicardium", "endocardium"):
+        objs[name].hide_render = True
+    px = render_top(bl, engine, objs["bull's-eye"], tmp_path / "bull.exr")
+
+    def at(angle_deg, radius_mm):
+        dx = radius_mm * np.cos(np.radians(angle_deg)) * 0.001
+        dy = radius_mm * np.sin(np.radians(angle_deg)) * 0.001
+        col, row = int(32 + dx / 0.13 * 64), int(32 - dy / 0.13 * 64)
+        return px[row - 1:row + 2, col - 1:col + 2, :3].reshape(-1, 3).mean(axis=0)
+    ring = 60 * (1 - 4.5 / 8)                      # slice 5's ring radius, mm
+    hypo, normal = at(90, ring), at(180, ring)
+    assert hypo[2] > 2 * hypo[0] + 0.02, hypo
+    assert normal[0] > 2 * normal[2] + 0.02, normal
+
+
+def test_bad_folder_builds_nothing(scene, bl, tmp_path):
+    before = set(bl.data.objects.keys()), set(bl.data.meshes.keys())
+    with pytest.raises(RuntimeError, match="no DICOM files"):
+        bl.ops.volumina.build_lv(source="sunnybrook", path=str(tmp_path))
+    assert (set(bl.data.objects.keys()), set(bl.data.meshes.keys())) == before
+
+
+def test_stress_bands_and_lens(scene, bl, tmp_path):
+    """5D phantom: every bull's-eye ring holds one sub-band per stress level (the
+    hypokinetic region loses thickening under stress); inside the lens the second
+    parameter shows with the second range (green appears; red-blue has none)."""
+    objs = build(bl, slices=6, points=32, levels=2, stress_bands=True, lens_parameter="speed")
+    bull = objs["bull's-eye"]
+    assert len(bull.data.polygons) == 6 * 2 * 32
+    th = attr(bull.data, "thickening").reshape(12, 32)         # rings: slice-major, level-minor
+    hypo = slice(6, 10)                                        # points near 90 degrees of 32
+    assert th[2 * 3 + 1, hypo].mean() < th[2 * 3, hypo].mean()   # slice 4: level 2 below level 1
+    assert th[2 * 3 + 1, 20:28].mean() > th[2 * 3, 20:28].mean()  # normal wall: more under stress
+    nodes = bull.data.materials[0].node_tree.nodes
+    assert nodes["Lens"].object == bl.data.objects["LV lens"]
+    assert nodes["Lens parameter"].attribute_name == "speed"
+    for name in ("epicardium", "endocardium"):
+        objs[name].hide_render = True
+    px = render_top(bl, "BLENDER_EEVEE", bull, tmp_path / "lens.exr")
+    centre = px[30:34, 30:34, :3].reshape(-1, 3).mean(axis=0)      # inside the 20 mm lens
+    rim = px[32, 6:9, :3].mean(axis=0)                             # 50 mm out, outside it
+    green = lambda c: c[1] / max(c.sum(), 1e-6)  # noqa: E731  (share of green)
+    assert green(centre) > 0.15 and green(rim) < 0.05, (centre, rim)
+
+
+def test_cardiac_panel_settings_drive_the_materials(scene, bl):
+    objs = build(bl, lens_parameter="thickness")
+    s = bl.context.scene.volumina_cardiac
+    wall = objs["epicardium"].data.materials[0].node_tree.nodes
+    bull = objs["bull's-eye"].data.materials[0].node_tree.nodes
+    try:
+        s.parameter, s.mapping, s.steps = "speed", "discrete", 4
+        assert wall["Parameter"].attribute_name == "speed"
+        assert wall["Mapping"].interpolation_type == "STEPPED" and wall["Mapping"].inputs["Steps"].default_value == 3
+        s.aha_segments = True
+        assert bull["Parameter"].attribute_name == "speed_aha" and wall["Parameter"].attribute_name == "speed"
+        s.parameter, s.phase = "thickness", 3
+        assert wall["Parameter"].attribute_name == "thickness_p03" and bl.context.scene.frame_current == 4
+        s.color_range = "blue-white-red"
+        assert len(wall["Color range"].color_ramp.elements) == 3
+        s.lens_parameter = "mmt"
+        assert wall["Lens parameter"].attribute_name == "mmt"
+        aha_vals = attr(objs["bull's-eye"].data, "thickening_aha")
+        assert len(np.unique(np.round(aha_vals, 6))) <= 17
+    finally:
+        s.parameter, s.mapping, s.phase, s.aha_segments, s.lens_parameter = "thickening", "linear", 0, False, "NONE"
+        s.color_range = "red-blue"
+    layout = draw_panel(VOLUMINA_PT_cardiac, bl.context)
+    drawn = [op for op, _ in layout.ops] + [name for name, _ in layout.props]
+    assert {"volumina.build_lv", "parameter", "mapping", "color_range", "level", "phase", "lens_parameter"} <= set(drawn)
+
+
+def test_cli_cardiac_figure_and_bad_input(tmp_path):
+    def run(*args):
+        return run_cli("cardiac-figure", *args)
+    out = tmp_path / "fig.png"
+    ok = run("--phantom", "--parameter", "speed", "--mapping", "discrete", "--lens", "thickening",
+             "--size", "320", "--points", "64", "--export-mesh", str(tmp_path / "lv.ply"), "--out", str(out))
+    assert ok.returncode == 0, ok.stderr[-2000:]
+    assert trimesh.load(str(tmp_path / "lv.ply")).is_watertight
+    img = bl_image_size(out)
+    assert img == (320, 160)
+    missing = run("--sunnybrook", str(tmp_path / "nothing"), "--out", str(tmp_path / "x.png"))
+    assert missing.returncode == 2 and "no DICOM files" in missing.stderr
+    bad = run("--phantom", "--range", "rainbow", "--out", str(tmp_path / "y.png"))
+    assert bad.returncode == 2 and "invalid choice: 'rainbow'" in bad.stderr
+    assert not (tmp_path / "x.png").exists() and not (tmp_path / "y.png").exists()
+
+
+def bl_image_size(path):
+    with open(path, "rb") as f:
+        head = f.read(24)
+    return struct.unpack(">II", head[16:24])
+
+
+def test_aha_plot_has_17_segments_with_their_means(scene, bl):
+    objs = build(bl, slices=8, points=48)
+    plot = bl.data.objects["LV AHA plot"]
+    seg = attr(plot.data, "aha_segment").astype(int)
+    assert set(np.unique(seg)) == set(range(1, 18))
+    vals = attr(plot.data, "thickening")
+    means = {k: np.unique(np.round(vals[seg == k], 6)) for k in range(1, 18)}
+    assert all(len(m) == 1 for m in means.values())          # one value per segment
+    wall = objs["bull's-eye"].data
+    per_face = attr(wall, "thickening").reshape(8, 48)
+    want = aha.segment_means(per_face, aha.segments(8, 48))
+    np.testing.assert_allclose([means[k][0] for k in range(1, 18)], want, rtol=1e-5)
+    # the hypokinetic sector (around 90 degrees: anteroseptal/inferoseptal, mid) is lowest
+    assert int(np.argmin(want[6:12])) + 7 in (8, 9)
+    assert plot.data.materials[0].node_tree.nodes["Parameter"].attribute_name == "thickening"

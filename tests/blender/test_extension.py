@@ -1,0 +1,48 @@
+"""Packaging: the manifest passes Blender's validator, the build bundles the wheels, and the
+zip installs, imports a study and disables twice in a fresh Blender."""
+import os
+import subprocess
+import sys
+import zipfile
+
+import pytest
+from helpers.paths import ROOT
+
+from volumina.core.io import ct_head_phantom, write_nifti
+
+
+@pytest.fixture(scope="module")
+def built_zip(tmp_path_factory):
+    out = tmp_path_factory.mktemp("build")
+    run = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "build_extension.py"),
+                          "--output-dir", str(out)], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout + run.stderr
+    zips = [line for line in run.stdout.splitlines() if line.endswith(".zip") and os.path.isfile(line)]
+    assert len(zips) == 1
+    return zips[0]
+
+
+def test_zip_holds_the_extension_and_its_wheels(built_zip):
+    names = zipfile.ZipFile(built_zip).namelist()
+    assert "blender_manifest.toml" in names and "__init__.py" in names
+    assert "core/vdb.py" in names and "operators/import_study.py" in names
+    wheels = {n.split("/")[-1].split("-")[0] for n in names if n.endswith(".whl")}
+    assert wheels >= {"colour_science", "trimesh", "pydicom", "nibabel", "pynrrd"}
+    assert not any(n.startswith(("tests/", ".venv/", "bench/", "tools/", "wheels/README")) for n in names)
+    assert not any(n.endswith((".pyc", ".sh", "README.md", "pyproject.toml")) for n in names)
+
+
+def test_installs_imports_and_disables_twice(built_zip, tmp_path):
+    study = tmp_path / "head.nii.gz"
+    write_nifti(ct_head_phantom(24), str(study))
+    env = {**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "user")}
+    env.pop("VOLUMINA_CACHE", None)  # the installed extension must use its user directory
+    run = subprocess.run([sys.executable, os.path.join(ROOT, "tests", "helpers", "install_check.py"),
+                          built_zip, str(study)], capture_output=True, text=True, timeout=600,
+                         env=env, cwd=str(tmp_path))
+    out = run.stdout + run.stderr
+    assert run.returncode == 0, out
+    checks = [line for line in run.stdout.splitlines() if line.startswith("CHECK")]
+    assert [c.split()[1] for c in checks] == ["import", "disabled", "import", "disabled"], out
+    assert str(tmp_path / "user") in checks[0]
+    assert "Traceback" not in out

@@ -1,0 +1,266 @@
+"""Cardiac wall parameters (thesis 4.2) against known answers: analytic walls, the phantom's
+regions, hand-made sequences, and the real Sunnybrook study."""
+import os
+
+import numpy as np
+import pytest
+
+from helpers.paths import SHARED
+from volumina.core.cardiac import aha, colormap
+from volumina.core.cardiac import contours as C
+from volumina.core.cardiac import parameters as W
+from volumina.core.cardiac.geometry import bullseye_mesh, wall_mesh
+from volumina.core.cardiac.phantom import PhantomSpec, lv_phantom
+from volumina.core.cardiac.study import CardiacStudy
+from volumina.core.errors import ParameterError
+
+PLANE = np.array([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]])
+SUNNYBROOK = os.path.join(SHARED, "data", "sunnybrook", "SC-HF-I-2")
+
+
+def circle(r, c=(0.0, 0.0), n=90):
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    return np.stack([c[0] + r * np.cos(t), c[1] + r * np.sin(t)], axis=1)
+
+
+def one(endo, epi, points=128):
+    st = CardiacStudy(endo=[[[endo]]], epi=[[[epi]]], planes=PLANE).validate()
+    return W.wall_parameters(st, points=points)
+
+
+def test_concentric_circles_give_r2_minus_r1_everywhere():
+    p = one(circle(20), circle(28))
+    t = p.thickness[0, 0, 0]
+    assert np.all(np.abs(t - 8.0) < 0.08)                 # 1 %
+    assert np.all(np.abs(p.thickness_nearest[0, 0, 0] - 8.0) < 0.08)
+    assert 1 <= p.iterations[0, 0, 0] <= 5
+
+
+def test_offset_circles_and_ellipse_match_the_analytic_normal_thickness():
+    # offset circles: the centerline is near-circular, the normal thickness is the radial gap
+    # between the two circles along the (near-radial) normal: 8 + d cos(theta) to first order
+    p = one(circle(20, (1.0, 0.0), n=200), circle(28, n=200), points=256)
+    t = p.thickness[0, 0, 0]
+    assert t.min() == pytest.approx(7.0, abs=0.1) and t.max() == pytest.approx(9.0, abs=0.1)
+    # an ellipse and its exact outward offset by 5 mm: thickness 5 everywhere
+    a = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    ell = np.stack([30 * np.cos(a), 18 * np.sin(a)], axis=1)
+    epi = ell + 5 * C.outward_normals(C.counter_clockwise(ell))
+    t = one(ell, epi, points=256).thickness[0, 0, 0]
+    assert np.abs(t - 5.0).max() < 0.05
+
+
+def kidney(n=400):
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    r = 26 - 8 * np.exp(-np.angle(np.exp(1j * (a - np.pi / 2))) ** 2 / 0.3)
+    epi = C.counter_clockwise(np.stack([r * np.cos(a), r * np.sin(a)], axis=1))
+    return epi - 6 * C.outward_normals(epi), epi
+
+
+def test_concave_wall_index_matching_fails_but_the_centerline_is_right():
+    endo, epi = kidney()
+    p = one(endo, epi, points=128)
+    assert np.abs(p.thickness[0, 0, 0] - 6.0).max() < 0.03
+    centre = C.counter_clockwise(endo).mean(axis=0)
+    naive = W.index_thickness(C.resample(epi, 128, centre), C.resample(endo, 128, centre))
+    assert np.abs(naive - 6.0).max() > 0.5                # points of equal index are not opposite
+
+
+def test_equations_4_1_and_4_2_on_hand_made_sequences():
+    thick = np.array([5.0, 6.5, 9.0, 7.0])[None, :, None, None]        # (L, P, S, N)
+    assert W.wall_thickening(thick)[0, 0, 0] == pytest.approx(4.0)
+    # a point going round a unit square's corners: 4 sides of 1 mm over 4 phases, closed
+    square = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)[None, :, None, None, :]
+    assert W.wall_speed(square)[0, 0, 0] == pytest.approx(1.0)
+    back_and_forth = np.array([[0, 0, 0], [3, 0, 0]], float)[None, :, None, None, :]
+    assert W.wall_speed(back_and_forth)[0, 0, 0] == pytest.approx(3.0)   # 3 there, 3 back, /2
+    seq = np.array([[1, 3, 2, 1], [1, 1, 1, 5], [2, 4, 1, 0]], float).T[None, :, None, :]  # (1, 4, 1, 3)
+    phase, dev = W.moment_of_maximum_thickness(seq)
+    assert list(phase[0, 0]) == [1, 3, 1] and list(dev[0, 0]) == [0, 2, 0]
+    # round the cycle: most points peak in the last of 10 phases, one in the first
+    ten = np.zeros((1, 10, 1, 5))
+    ten[0, 9, 0, :4] = 1.0
+    ten[0, 0, 0, 4] = 1.0
+    _, dev = W.moment_of_maximum_thickness(ten)
+    assert list(dev[0, 0]) == [0, 0, 0, 0, 1]                # one phase late, not nine early
+
+
+@pytest.fixture(scope="module")
+def phantom():
+    study, truth = lv_phantom(PhantomSpec(phases=20, slices=10, levels=2, points=256))
+    return study.validate(), truth, W.wall_parameters(study, points=128)
+
+
+def test_phantom_abnormal_regions_are_recovered(phantom):
+    study, truth, p = phantom
+    tr = {k: v[..., ::2] for k, v in truth.items()}          # 128 of the 256 drawn points
+    assert not p.notes and np.all(p.iterations >= 1)
+    # measured: thickening mean error 0.011 mm (max 0.26 at region edges), speed 0.027 mm
+    # per phase (max 0.19), moment of maximum thickness exact in region cores
+    assert np.nanmean(np.abs(p.thickening - tr["thickening"])) < 0.05
+    assert np.nanmax(np.abs(p.thickening - tr["thickening"])) < 0.5
+    assert np.nanmean(np.abs(p.speed - tr["speed"])) < 0.06
+    assert np.nanmean(np.abs(p.mmt - tr["delay"])) < 0.1
+    normal = (tr["hypokinetic"] == 0) & (tr["dyssynchronous"] == 0) & (tr["fast"] == 0)
+    for lv in range(2):
+        n_, h = normal[lv], tr["hypokinetic"][lv] > 0.9
+        assert p.thickening[lv][h].max() < 0.5 * p.thickening[lv][n_].min()   # hypokinetic
+    core = tr["dyssynchronous"] > 0.9
+    assert np.all(p.mmt[core] == 4) and np.all(p.mmt[normal] == 0)          # 4 phases late
+    fast = tr["fast"] > 0.9
+    assert p.speed[fast].min() > 1.5 * p.speed[normal].max()
+    # stress: normal thickening grows at level 2, the hypokinetic region loses more
+    assert p.thickening[1][normal[1]].mean() > p.thickening[0][normal[0]].mean() + 0.5
+
+
+def test_sunnybrook_end_diastolic_thickness_is_plausible():
+    """Real contours (heart failure with infarction). Measured, centerline / nearest (mm):
+    slices 3-11 means 7.64 8.10 7.31 7.81 7.97 7.66 6.35 6.00 7.30; overall 7.35 / 7.30.
+    Published healthy end-diastolic range roughly 5-8 mm (DESIGN.md)."""
+    from volumina.core.cardiac.io_sunnybrook import read_sunnybrook
+    if not os.path.isdir(SUNNYBROOK):
+        pytest.skip("the Sunnybrook study is not beside the repository (../shared/data/sunnybrook)")
+    st = read_sunnybrook(SUNNYBROOK)
+    assert (st.levels, st.phases, st.slices) == (1, 20, 13)
+    p = W.wall_parameters(st, points=128)
+    ed = 19                                   # the epicardia are drawn at this phase only
+    per_slice = np.nanmean(p.thickness[0, ed], axis=1)
+    drawn = ~np.isnan(per_slice)
+    assert drawn.sum() == 9
+    assert np.all((per_slice[drawn] > 4.5) & (per_slice[drawn] < 10.0))
+    overall, nearest = np.nanmean(p.thickness[0, ed]), np.nanmean(p.thickness_nearest[0, ed])
+    assert 6.0 < overall < 9.0 and abs(overall - nearest) < 0.3
+    assert overall == pytest.approx(7.35, abs=0.05)       # regression of the measured value
+    # end-systole has endocardia only: thickness there, and thickening, are not computed
+    assert np.isnan(p.thickness[0, 6]).all() and np.isnan(p.thickening).all()
+    assert any("every phase" in n for n in p.notes)
+
+
+def test_aha_segments_and_means():
+    seg = aha.segments(10, 360)
+    assert set(np.unique(seg)) == set(range(1, 18))
+    assert seg[0, 359] == 1 and seg[0, 1] == 2 and seg[0, 61] == 3     # 1 ends at the reference
+    assert seg[4, 1] == 8 and seg[7, 0] == 13 and seg[7, 60] == 14 and seg[9, 0] == 17
+    vals = np.broadcast_to(np.arange(10.0)[:, None], (10, 360))
+    means = aha.segment_means(vals, seg)
+    assert means[16] == 9 and means[0] < means[6] < means[12]
+
+
+def test_color_mappings():
+    v = np.array([0.0, 2.5, 5.0, 7.5, 10.0])
+    assert np.allclose(colormap.position(v, 0, 10), [0, 0.25, 0.5, 0.75, 1])
+    assert np.allclose(colormap.position(v, 0, 10, "discrete", steps=3), [0, 0, 0.5, 1, 1])
+    s = colormap.position(v, 0, 10, "smoothstep", p_left=2.5, p_right=7.5)
+    assert np.allclose(s, [0, 0, 0.5, 1, 1])
+    assert np.allclose(colormap.position(v, 0, 10, "smoothstep", p_left=5, p_right=5), [0, 0, 1, 1, 1])
+    rb = colormap.colors(v, 0, 10, "red-blue")
+    assert np.allclose(rb[0], [0, 0, 1]) and np.allclose(rb[-1], [1, 0, 0])
+    # the perceptual range: lightness rises steadily (Oklab L), colors stay in gamut
+    stops = colormap.color_range("dark-yellow")
+    import colour
+    lab = colour.XYZ_to_Oklab(colour.RGB_to_XYZ(stops, colour.RGB_COLOURSPACES["sRGB"],
+                                                apply_cctf_encoding=False))
+    assert np.all(np.diff(lab[:, 0]) > 0) and stops.min() >= 0 and stops.max() <= 1
+    with pytest.raises(ParameterError, match="color range"):
+        colormap.color_range("rainbow")
+
+
+def test_phantom_with_an_odd_number_of_phases():
+    study, truth = lv_phantom(PhantomSpec(phases=15, slices=6, points=128))
+    p = W.wall_parameters(study.validate(), points=64)
+    tr = {k: v[..., ::2] for k, v in truth.items()}
+    assert study.phases == 15 and not p.notes
+    # with an odd count end-systole falls between two phases of (nearly) equal thickness:
+    # the measured peak (and so the median) may take either; the 4-phase delay of the
+    # dyssynchronous core still shows against the normal wall, to within that phase
+    core, normal = tr["dyssynchronous"] > 0.9, tr["dyssynchronous"] == 0
+    assert abs((p.mmt[core].mean() - p.mmt[normal].mean()) - 4) <= 1
+    assert np.abs(p.mmt - tr["peak_deviation"]).max() <= 2
+    assert np.nanmean(np.abs(p.thickening - tr["thickening"])) < 0.05
+
+
+def test_meshes_and_bullseye(phantom):
+    study, _, p = phantom
+    verts, faces = wall_mesh(p.epi_points[0, 0])
+    assert verts.shape == (10 * 128 + 1, 3) and faces.shape == (9 * 128 + 128, 4)
+    from volumina.core.cardiac.geometry import to_trimesh
+    closed = to_trimesh(*wall_mesh(p.epi_points[0, 0], apex_cap=True, base_cap=True))
+    assert closed.is_watertight and closed.is_winding_consistent
+    # the closed epicardium encloses about the volume of its slices' areas times spacing
+    area = np.mean([abs(C.signed_area(C.resample(study.epi[0][0][s], 256))) for s in range(10)])
+    assert closed.volume == pytest.approx(area * 9 * 8.0, rel=0.15)
+    assert not to_trimesh(verts, faces).is_watertight                    # open at the base
+    v, f, fs, fl, fk = bullseye_mesh(10, 128, levels=2)
+    assert f.shape == (10 * 2 * 128, 4) and fs.max() == 9 and fl.max() == 1
+    r = np.linalg.norm(v[:, :2], axis=1)
+    assert r.max() == pytest.approx(1.0) and r.min() == pytest.approx(0.0)
+
+
+@pytest.mark.parametrize("endo, epi, message", [
+    (circle(20, n=6), circle(28), "at least 8"),
+    (circle(20, n=90)[:60], circle(28), "looks open"),          # two thirds of the way round
+    (circle(30), circle(28), "not inside"),
+    (np.array([[0, 0], [10, 10], [10, 0], [0, 10], [5, -3], [12, 4], [3, 12], [-2, 5]], float),
+     circle(40), "crosses itself"),
+    (np.where(np.arange(90)[:, None] == 3, np.nan, circle(20)), circle(28), "finite"),
+])
+def test_bad_contours_are_clear_errors(endo, epi, message):
+    with pytest.raises(ParameterError, match=message):
+        CardiacStudy(endo=[[[endo]]], epi=[[[epi]]], planes=PLANE).validate()
+
+
+def test_differing_slice_counts_are_refused():
+    with pytest.raises(ParameterError, match="slice counts"):
+        CardiacStudy(endo=[[[circle(20)], [circle(20), circle(20)]]],
+                     epi=[[[circle(28)], [circle(28), circle(28)]]], planes=PLANE)
+
+
+def test_volumina_json_and_npz_round_trip(tmp_path, phantom):
+    from volumina.core.cardiac.io_volumina import read_study, write_study
+    study, _, _ = phantom
+    small = CardiacStudy(endo=[[ph[:3] for ph in lev[:4]] for lev in study.endo],
+                         epi=[[ph[:3] for ph in lev[:4]] for lev in study.epi],
+                         planes=study.planes[:3], times=study.times[:4], name="small")
+    small.epi[0][1][2] = None                                  # a missing contour survives too
+    for ext in ("json", "npz"):
+        back = read_study(write_study(small, str(tmp_path / f"lv.{ext}")))
+        assert (back.levels, back.phases, back.slices) == (2, 4, 3) and back.name == "small"
+        assert back.epi[0][1][2] is None
+        np.testing.assert_allclose(back.endo[1][3][2], small.endo[1][3][2])
+        np.testing.assert_allclose(back.planes, small.planes)
+    assert not [p for p in tmp_path.iterdir() if p.suffix == ".tmp"]
+    (tmp_path / "bad.json").write_text('{"format": "other"}')
+    from volumina.core.errors import VolumeReadError
+    with pytest.raises(VolumeReadError, match="not a Volumina cardiac file"):
+        read_study(str(tmp_path / "bad.json"))
+
+
+def annulus_labels(r_in=20.0, r_out=30.0, n=96, slices=3, frames=2, lv=3, myo=2, empty_slice=None):
+    y, x = np.mgrid[:n, :n]
+    r = np.hypot(y - (n - 1) / 2, x - (n - 1) / 2)
+    lab = np.zeros((n, n, slices, frames), np.int16)        # NIfTI order x, y, z, t
+    lab[(r < r_out)] = myo
+    lab[(r < r_in)] = lv
+    if empty_slice is not None:
+        lab[:, :, empty_slice] = 0
+    return lab
+
+
+def test_label_masks_give_contours_and_thickness(tmp_path):
+    import nibabel as nib
+    from volumina.core.cardiac.io_masks import read_label_nifti
+    path = str(tmp_path / "seg.nii.gz")
+    affine = np.diag([1.25, 1.25, 8.0, 1.0])
+    nib.save(nib.Nifti1Image(annulus_labels(empty_slice=2), affine), path)
+    st = read_label_nifti(path, "acdc")
+    assert (st.phases, st.slices) == (2, 3)
+    assert st.meta["missing"] == [(0, 2), (1, 2)]           # the slice without myocardium
+    p = W.wall_parameters(st, points=128)
+    t = p.thickness[0, :, :2]
+    # 10 pixels of 1.25 mm; the traced boundary is the mask's, within half a pixel
+    assert abs(np.mean(t) - 12.5) < 0.4 and np.abs(t - 12.5).max() < 1.0
+    assert np.isnan(p.thickness[0, :, 2]).all() and p.notes
+    # the other convention finds no LV cavity with these labels... and says which to try
+    nib.save(nib.Nifti1Image(annulus_labels(lv=3, myo=5), affine), path)
+    with pytest.raises(ParameterError, match="convention"):
+        read_label_nifti(path, "mnms")

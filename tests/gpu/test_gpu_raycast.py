@@ -1,0 +1,233 @@
+"""The GLSL ray caster (Blender's gpu module, offscreen) against the NumPy reference and the
+analytic slab. Tolerances: the GPU filters in its own float arithmetic and composites in
+float32; early termination is tested per step there and per chunk of steps in NumPy (both
+bounded by the 1e-3 transmittance threshold)."""
+import math
+import sys
+
+import numpy as np
+import pytest
+
+from volumina.core import fields as F
+from volumina.core import transfer_tree as tt
+from volumina.core import raycast as R
+from volumina.core.camera import Camera
+from volumina.core.errors import ParameterError
+from volumina.core.io.phantom import ct_head_phantom
+from volumina.core.transfer import TransferFunction1D as TF
+from volumina.core.transfer import preset
+from volumina.core.volume import Volume
+
+MAX_DIFF = 3e-3     # largest pixel difference GPU vs NumPy (measured: 1e-3, 3e-5 without
+MEAN_DIFF = 3e-4    # early termination); mean (measured: 3e-5)
+# Lit and outlined samples use normals, whose direction is ill-conditioned where the
+# gradient nearly vanishes (inside the phantom's constant tissues): a few pixels differ more.
+MAX_DIFF_NORMALS = 1e-2   # measured: 6.6e-3 on 12 of 16384 values
+
+
+@pytest.fixture(scope="module")
+def gpu_rc(bl):
+    from volumina.shaders import gpu_raycast
+    return gpu_raycast
+
+
+@pytest.fixture(scope="module")
+def head():
+    return ct_head_phantom(64)
+
+
+def front_camera(scale=260.0, **kw):
+    return Camera.look_at((0, -600, 0), (0, 0, 0), up=(0, 0, 1), scale_mm=scale, **kw)
+
+
+def assert_agree(gpu_img, ref_img, max_diff=MAX_DIFF):
+    d = np.abs(gpu_img - ref_img)
+    assert d.max() < max_diff and d.mean() < MEAN_DIFF, (d.max(), d.mean())
+
+
+@pytest.mark.parametrize("kwargs", [
+    {}, {"model": "shaded"}, {"model": "absorption", "background": (1.0, 1.0, 1.0)},
+    {"model": "emission"}, {"classification": "pre"},
+    {"outline": R.Outline(3.0, "smooth")}, {"outline": R.Outline(3.0, "sharp")},
+])
+def test_gpu_matches_the_numpy_reference(gpu_rc, head, kwargs):
+    kw = dict(kwargs)
+    background = kw.pop("background", (0.0, 0.0, 0.0))
+    tf = preset("ct-bone")
+    if kw.get("model") == "emission":
+        tf = preset("ct-aaa")   # emission only: keep the sum of a bounded
+    cam = front_camera()
+    caster = gpu_rc.GPURayCaster(head, tf=tf, **kw)
+    gpu_img = caster.render(cam, 64, 64, background=background)
+    ref = R.render(head, cam, 64, 64, tf=tf, background=background, **kw).image
+    assert ref[..., 3].max() > 0.5 or kw.get("model") == "emission"
+    normals = kw.get("model") == "shaded" or "outline" in kw
+    assert_agree(gpu_img, ref, MAX_DIFF_NORMALS if normals else MAX_DIFF)
+
+
+def test_gpu_perspective_and_a_tree_match_the_reference(gpu_rc, head):
+    gm = F.gradient_magnitude(head)
+    tree = {"type": "threshold", "field": "gradient_magnitude", "threshold": 20.0,
+            "below": {"type": "component", "field": "scalar", "tf": preset("ct-skin-bone").to_dict()},
+            "above": {"type": "sum", "weights": [0.5, 1.0], "inputs": [
+                {"type": "component", "field": "scalar", "tf": preset("ct-bone").to_dict()},
+                {"type": "component", "field": "gradient_magnitude",
+                 "tf": TF([(0, 0), (400, 0.8)], [(0, (0, 0, 1)), (400, (0, 1, 0))]).to_dict()}]}}
+    cam = Camera.look_at((300, -500, 100), (0, 0, 0), up=(0, 0, 1), projection="perspective",
+                         fov=math.radians(35))
+    caster = gpu_rc.GPURayCaster(head, tree=tree, fields={"gradient_magnitude": gm})
+    gpu_img = caster.render(cam, 48, 40)
+    ref = R.render(head, cam, 48, 40, tree=tree, fields={"gradient_magnitude": gm}).image
+    assert gpu_img.shape == (40, 48, 4) and ref[..., 3].max() > 0.5
+    # the tree's components are 4096-entry look-ups on the GPU, exact functions in NumPy
+    d = np.abs(gpu_img - ref)
+    assert d.max() < 2e-2 and d.mean() < 1e-3, (d.max(), d.mean())
+
+
+def test_a_batch_equals_its_images_rendered_one_by_one(gpu_rc, head):
+    caster = gpu_rc.GPURayCaster(head, tf=preset("ct-bone"))
+    views = [gpu_rc.View(front_camera(), step_voxels=1.0),
+             gpu_rc.View(front_camera(200.0), step_voxels=0.5, opacity_scale=0.3),
+             gpu_rc.View(Camera.look_at((600, 0, 0), (0, 0, 0), up=(0, 0, 1), scale_mm=260.0),
+                         tf=preset("ct-skin-bone"))]
+    batch = caster.render_batch(views, 32, 32)
+    assert batch.shape == (3, 32, 32, 4)
+    for v, img in zip(views, batch):
+        single = caster.render(v.camera, 32, 32, step_voxels=v.step_voxels,
+                               opacity_scale=v.opacity_scale, tf=v.tf)
+        np.testing.assert_allclose(img, single, atol=1e-6)
+        ref = R.render(head, v.camera, 32, 32, tf=v.tf or preset("ct-bone"),
+                       step_voxels=v.step_voxels, opacity_scale=v.opacity_scale).image
+        assert_agree(img, ref)
+    assert np.abs(batch[0] - batch[1]).max() > 0.1 and np.abs(batch[0] - batch[2]).max() > 0.1
+
+
+def test_gpu_slab_matches_exp_minus_sigma_l(gpu_rc):
+    v = Volume(np.ones((40, 8, 8), np.float32), spacing=(1.5, 1.0, 1.0))
+    alpha = 0.05
+    tf = TF([(0, alpha), (2, alpha)], [(0, (1, 0.5, 0.25)), (2, (1, 0.5, 0.25))])
+    lo, hi = v.world_extent()
+    c = (lo + hi) / 2
+    cam = Camera.look_at(c + [0, 0, 300], c, up=(0, 1, 0), scale_mm=6.0)
+    t = math.exp(math.log(1 - alpha) * 60.0)
+    for model, want in (("emission-absorption", 1 - t), ("absorption", t)):
+        img = gpu_rc.GPURayCaster(v, tf=tf, model=model).render(cam, 4, 4, step_voxels=0.37,
+                                                               background=(1.0, 1.0, 1.0))
+        np.testing.assert_allclose(img[..., 0], want + (t if model != "absorption" else 0), rtol=2e-5)
+
+
+def test_gpu_bad_input_is_a_clear_error(gpu_rc, head):
+    caster = gpu_rc.GPURayCaster(head, tf=preset("ct-bone"))
+    cam = front_camera()
+    with pytest.raises(ParameterError, match="step size"):
+        caster.render(cam, 16, 16, step_voxels=0.0)
+    with pytest.raises(ParameterError, match="step size"):
+        caster.render(cam, 16, 16, step_voxels=-2.0)
+    with pytest.raises(ParameterError, match="empty"):
+        caster.render(cam, 0, 16)
+    with pytest.raises(ParameterError, match="exceeds"):
+        caster.render(cam, 100000, 16)
+    with pytest.raises(ParameterError, match="inside the volume"):
+        caster.render(Camera.look_at((0, 0, 0), (0, 1, 0), projection="perspective"), 16, 16)
+    with pytest.raises(ParameterError, match="no camera ray"):
+        caster.render(Camera.look_at((0, -600, 0), (0, -1000, 0), scale_mm=100.0), 16, 16)
+    tree = {"type": "component", "field": "curvature", "tf": preset("ct-bone").to_dict()}
+    with pytest.raises(ParameterError, match="curvature"):
+        gpu_rc.GPURayCaster(head, tree=tree)
+
+
+def test_without_the_gpu_module_the_error_says_what_to_use(gpu_rc, monkeypatch):
+    from volumina.shaders import gpu_common
+    monkeypatch.setitem(sys.modules, "gpu", None)   # import gpu -> ImportError
+    with pytest.raises(gpu_common.GPUUnavailable, match="volumina-ref"):
+        gpu_common.gpu_module()
+
+
+@pytest.mark.parametrize("mode", ["axis", "view"])
+def test_slice_stacks_converge_to_the_ray_caster(gpu_rc, head, mode):
+    """Fig. 2.8: few slices show as slices; many approach the ray-cast image."""
+    from volumina.shaders.gpu_slices import GPUSliceRenderer
+    tf = preset("ct-bone")
+    cam = Camera.look_at((250, -500, 200), (0, 0, 0), up=(0, 0, 1), scale_mm=300.0)
+    ref = R.render(head, cam, 64, 64, tf=tf, early_termination=None).image
+    slicer = GPUSliceRenderer(head, tf)
+    errors = [np.abs(slicer.render(cam, 64, 64, slices=n, mode=mode) - ref).mean() for n in (4, 16, 64, 256)]
+    assert all(b < a for a, b in zip(errors, errors[1:])), errors
+    assert errors[0] > 5 * errors[-1] and errors[-1] < 0.012, errors
+    with pytest.raises(ParameterError, match="slice count"):
+        slicer.render(cam, 64, 64, slices=0, mode=mode)
+    with pytest.raises(ParameterError, match="slicing"):
+        slicer.render(cam, 64, 64, slices=8, mode="diagonal")
+
+
+def test_gl_state_left_by_other_drawing_does_not_change_the_image(gpu_rc, head):
+    """Blender's own drawing (EEVEE, the viewport) shares the GL context: blending, depth
+    test or culling left on must not leak into the ray caster's passes."""
+    import gpu
+    caster = gpu_rc.GPURayCaster(head, classification="pre", tf=preset("ct-bone"))
+    clean = caster.render(front_camera(), 32, 32)
+    gpu.state.blend_set("ALPHA")
+    gpu.state.face_culling_set("BACK")
+    try:
+        dirty = caster.render(front_camera(), 32, 32)
+    finally:
+        gpu.state.blend_set("NONE")
+        gpu.state.face_culling_set("NONE")
+    np.testing.assert_allclose(dirty, clean, atol=1e-6)
+
+
+def _component(field, points, color):
+    return {"type": "component", "field": field,
+            "tf": TF(points, [(points[0][0], color), (points[-1][0], color)]).to_dict()}
+
+
+BONE = _component("scalar", [(-1024, 0.0), (200, 0.0), (700, 0.6), (3000, 0.6)], (0.95, 0.9, 0.8))
+SOFT = _component("scalar", [(-1024, 0.0), (-200, 0.0), (50, 0.08), (3000, 0.08)], (0.9, 0.45, 0.35))
+EDGE = _component("gradient_magnitude", [(0, 0.0), (30, 0.0), (300, 0.5), (2000, 0.5)], (0.3, 0.6, 1.0))
+CURVE = {"type": "field", "field": "curvature"}
+NESTED_TREES = {
+    # Eq. 3.11's own shape: product(sum(Tf_d, Tf_g; w_d, w_g), curvature; w_k)
+    "sum-in-product": {"type": "product", "weight": 3.0, "inputs": [
+        {"type": "sum", "weights": [0.2, 1.0], "inputs": [BONE, EDGE]}, CURVE]},
+    "product-in-sum": {"type": "sum", "weights": [0.7, 1.6], "inputs": [
+        SOFT, {"type": "product", "weight": 2.5, "inputs": [BONE, EDGE]}]},
+    "threshold-in-sum": {"type": "sum", "weights": [1.8, 0.3], "inputs": [
+        {"type": "threshold", "field": "scalar", "threshold": 150.0, "below": SOFT, "above": BONE}, EDGE]},
+    "max-min-weighted": {"type": "max", "inputs": [
+        {"type": "sum", "weights": [0.4], "inputs": [BONE]},
+        {"type": "min", "inputs": [{"type": "sum", "weights": [2.0, 0.5], "inputs": [SOFT, EDGE]}, BONE]}]},
+    "three-deep": {"type": "sum", "weights": [0.25, 1.5], "inputs": [
+        {"type": "product", "weight": 1.7, "inputs": [
+            {"type": "threshold", "field": "gradient_magnitude", "threshold": 80.0,
+             "below": {"type": "sum", "weights": [0.6, 2.2], "inputs": [SOFT, BONE]}, "above": EDGE},
+            {"type": "sum", "weights": [0.9, 0.1], "inputs": [BONE, SOFT]}]},
+        SOFT]},
+}
+
+
+@pytest.fixture(scope="module")
+def head_fields(head):
+    return {"gradient_magnitude": F.gradient_magnitude(head), "curvature": np.clip(F.curvature(head), 0, 1)}
+
+
+@pytest.mark.parametrize("classification", ["post", "pre"])
+@pytest.mark.parametrize("name", list(NESTED_TREES))
+def test_nested_weighted_trees_match_the_reference(gpu_rc, head, head_fields, name, classification):
+    """Every weight and threshold lands in its own slot, whatever the nesting (the GLSL
+    generator and the packer number them from core/transfer_tree.py's one walk)."""
+    tree = NESTED_TREES[name]
+    cam = front_camera()
+    caster = gpu_rc.GPURayCaster(head, tree=tree, fields=head_fields, classification=classification)
+    gpu_img = caster.render(cam, 48, 48)
+    ref = R.render(head, cam, 48, 48, tree=tree, fields=head_fields, classification=classification).image
+    assert ref[..., 3].max() > 0.2, ref[..., 3].max()
+    assert_agree(gpu_img, ref)
+    # and each number matters: another weight or threshold changes both images alike
+    for kind in ("weight", "threshold"):
+        for t in tt.tunables(tree, kind):
+            moved = tt.set_tunable(tree, kind, t.number, t.value * 0.5 + (40.0 if kind == "threshold" else 0.0))
+            if classification == "pre":
+                break   # baked per caster; the post-classified run checks every slot
+            g = caster.render(cam, 24, 24, tree=moved)
+            r = R.render(head, cam, 24, 24, tree=moved, fields=head_fields).image
+            assert_agree(g, r)

@@ -1,0 +1,79 @@
+"""A stand-in for Blender's UILayout that records what a panel's draw() puts in it (panels
+cannot be drawn headless): labels, operators with their properties, props, templates and
+sub-layouts, so a test can read a panel's outline."""
+
+
+class LayoutRecorder:
+    def __init__(self, root=None, kind="panel"):
+        self.root = root or self
+        self.kind = kind
+        if root is None:
+            self.labels, self.ops, self.props, self.templates = [], [], [], []
+        self.use_property_split = False
+        self.use_property_decorate = True
+        self.enabled = True
+        self.active = True
+        self.alert = False
+        self.scale_y = 1.0
+
+    def _child(self, kind):
+        return LayoutRecorder(self.root, kind)
+
+    def box(self, **kw):
+        return self._child("box")
+
+    def row(self, **kw):
+        return self._child("row")
+
+    def column(self, **kw):
+        return self._child("column")
+
+    def split(self, **kw):
+        return self._child("split")
+
+    def grid_flow(self, **kw):
+        return self._child("grid")
+
+    def panel(self, idname, **kw):
+        return self._child("header"), self._child("body")
+
+    def label(self, text="", **kw):
+        self.root.labels.append(text)
+
+    def separator(self, **kw):
+        pass
+
+    def operator(self, idname, **kw):
+        props = type("Props", (), {})()
+        props.text = kw.get("text")
+        self.root.ops.append((idname, props))
+        return props
+
+    def prop(self, data, name, **kw):
+        self.root.props.append((name, kw.get("text")))
+
+    def prop_search(self, data, name, *args, **kw):
+        self.root.props.append((name, kw.get("text")))
+
+    def template_icon(self, **kw):
+        self.root.templates.append("icon")
+
+    def template_color_ramp(self, *a, **kw):
+        self.root.templates.append("ramp")
+
+    def template_list(self, *a, **kw):
+        self.root.templates.append("list")
+
+    def template_preview(self, *a, **kw):
+        self.root.templates.append("preview")
+
+
+def draw_panel(panel_class, context):
+    """A LayoutRecorder holding what ``panel_class.draw`` drew (or nothing when its poll
+    says no)."""
+    layout = LayoutRecorder()
+    if hasattr(panel_class, "poll") and not panel_class.poll(context):
+        return None
+    panel = type("Panel", (), {"layout": layout})()
+    panel_class.draw(panel, context)
+    return layout

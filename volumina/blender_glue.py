@@ -1,0 +1,47 @@
+"""Registration of everything Blender sees: properties, operators, panels, the import menu,
+the command line (``blender -c volumina``) and the handler that drops stale analyses."""
+from __future__ import annotations
+
+import bpy
+
+from . import cli, properties
+from .operators import assess, cardiac, classify, import_study, render, tree_edit
+from .panels import assess_panel, cardiac_panel, classify_panel, study_panel
+from .services import assessment, previews
+
+_CLASSES = (*import_study.CLASSES, *render.CLASSES, *classify.CLASSES, *tree_edit.CLASSES,
+            *cardiac.CLASSES, *assess.CLASSES,
+            *study_panel.CLASSES, *classify_panel.CLASSES, *cardiac_panel.CLASSES, *assess_panel.CLASSES)
+_cli_handle = None
+
+
+@bpy.app.handlers.persistent
+def _drop_stale_analyses(scene, depsgraph=None):
+    assessment.drop_stale(bpy.context)
+
+
+def register():
+    global _cli_handle
+    # The bpy module keeps Blender's bundled openvdb off sys.path until asked (core/vdb.py).
+    bpy.utils.expose_bundled_modules()
+    properties.register()
+    for cls in _CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.TOPBAR_MT_file_import.append(import_study.menu_import)
+    bpy.app.handlers.depsgraph_update_post.append(_drop_stale_analyses)
+    _cli_handle = bpy.utils.register_cli_command("volumina", cli.blender_command)
+
+
+def unregister():
+    global _cli_handle
+    if _cli_handle is not None:
+        bpy.utils.unregister_cli_command(_cli_handle)
+        _cli_handle = None
+    if _drop_stale_analyses in bpy.app.handlers.depsgraph_update_post:
+        bpy.app.handlers.depsgraph_update_post.remove(_drop_stale_analyses)
+    bpy.types.TOPBAR_MT_file_import.remove(import_study.menu_import)
+    assessment.clear_results()
+    previews.free()
+    for cls in reversed(_CLASSES):
+        bpy.utils.unregister_class(cls)
+    properties.unregister()

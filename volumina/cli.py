@@ -1,0 +1,442 @@
+"""Volumina's command line, the same in plain Python (bpy module) and in Blender:
+
+    python tools/cli.py render --sample ct-head --preset ct-bone --engine cycles --out head.png
+    blender -b -c volumina render --input study.nii.gz --engine eevee --out study.png
+
+Each command turns its arguments into the same service calls the UI's operators make
+(services/), so the two cannot disagree. Choices come from core's vocabularies. Exit
+codes: 0 done, 2 bad input (one line on stderr says why), 1 an unexpected failure.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import bpy
+import numpy as np
+
+from .core.assess import draw, slider
+from .core.assess.compare import METRICS
+from .core.assess.parameters import ASSESSABLE
+from .core.cardiac.colormap import MAPPINGS, RANGES
+from .core.cardiac.io_masks import CONVENTIONS
+from .core.cardiac.parameters import PARAMETERS
+from .core.derived import DISTANCE_KINDS, GRADIENT_METHODS
+from .core.engines import ENGINES
+from .core.enhance import parse_post
+from .core.errors import VoluminaError
+from .core.io.atomic import write_atomically
+from .core.io.mesh import read_mesh
+from .core.io.png import read_png, write_png
+from .core.io.samples import SAMPLES
+from .core.raycast import OUTLINE_MODES
+from .core.resample import DOWNSAMPLE_FILTERS
+from .core.transfer import PRESETS
+from .core import transfer_tree as tt
+from .services import assessment, classification
+from .services.cardiac import CardiacSource
+from .services.cardiac_figure import FigureOptions, cardiac_figure
+from .services.figure_board import render_board
+from .services.framing import frame_study
+from .services.ingest import DEFAULT_BUDGET, ImportOptions, import_study, load_sample
+from .services.render import render_study
+from .services.study import Study
+from .services.volumina_engines import set_post
+from .shaders.render_presets import QUALITY
+
+DEMO_PRESETS = ("ct-bone", "ct-skin-bone")
+DEMO_ENGINES = ("cycles", "eevee", "volumina-gpu")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, like every other bad input
+        raise VoluminaError(f"{self.prog}: {message} (see --help)")
+
+
+def _add_study_args(p):
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--input", metavar="PATH", help="study: DICOM folder/file, .nii(.gz), "
+                     ".nrrd, .inv3, .npy/.npz, or raw (with --raw-shape)")
+    src.add_argument("--sample", choices=SAMPLES.names(),
+                     help="built-in sample (ct-head falls back to the phantom when not installed)")
+    p.add_argument("--series", metavar="UID", help="DICOM SeriesInstanceUID when a folder holds several")
+    p.add_argument("--raw-shape", nargs=3, type=int, metavar=("Z", "Y", "X"))
+    p.add_argument("--raw-dtype", default="int16")
+    p.add_argument("--spacing", nargs=3, type=float, metavar=("Z", "Y", "X"),
+                   help="voxel spacing in mm (raw and .npy files)")
+    p.add_argument("--max-voxels", type=int, default=DEFAULT_BUDGET,
+                   help="downsample larger studies to this many voxels (default 256^3)")
+    p.add_argument("--filter", default="tent", choices=DOWNSAMPLE_FILTERS.names(),
+                   help="reconstruction filter for downsampling")
+    p.add_argument("--labels", metavar="PATH", help="segmentation label map on the same grid "
+                   "(fields 'label:label N' in --tf trees)")
+    p.add_argument("--isotropic", action="store_true",
+                   help="resample onto cubic voxels of the finest spacing first")
+    p.add_argument("--phantom-size", type=int, default=128)
+
+
+def _add_render_args(p, size, samples):
+    p.add_argument("--size", type=int, default=size, help=f"image width and height (default {size})")
+    p.add_argument("--outline", type=float, metavar="T", help="outlines of thickness T mm (Eq. 3.12)")
+    p.add_argument("--outline-mode", choices=OUTLINE_MODES, default="smooth")
+    p.add_argument("--post", action="append", metavar="FILTER", help="post-processing: highpass:m=0.5, "
+                   "blur, sharpen or emboss (every engine; Cycles/EEVEE through the compositor)")
+    p.add_argument("--step", type=float, default=1.0, help="ray-casting step in voxels (Volumina engines)")
+    p.add_argument("--slices", type=int, metavar="N", help="volumina-gpu: draw N textured slices "
+                   "instead of ray casting (the object-order methods of thesis 2.4.1)")
+    p.add_argument("--slice-mode", choices=("axis", "view"), default="axis")
+    p.add_argument("--unshaded", action="store_true", help="no gradient lighting (Volumina engines)")
+    p.add_argument("--samples", type=int, default=samples,
+                   help="render samples (default: the quality preset's)")
+    p.add_argument("--quality", choices=QUALITY.names(), default="preview")
+
+
+def _add_cardiac_source(p):
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--phantom", action="store_true", help="the synthetic LV (default)")
+    src.add_argument("--sunnybrook", metavar="DIR", help="a Sunnybrook case folder (dicom/, i-contours/, o-contours/)")
+    src.add_argument("--contours", metavar="FILE", help="Volumina's .json/.npz contours (core/cardiac/io_volumina.py)")
+    src.add_argument("--labels", metavar="FILE", help="a NIfTI label map (3D or 4D)")
+    p.add_argument("--convention", choices=CONVENTIONS.names(), default="acdc",
+                   help="label numbers: acdc (1 RV, 2 myocardium, 3 LV) or mnms (1 LV, 2 myocardium, 3 RV)")
+    p.add_argument("--levels", type=int, default=1, help="phantom stress levels")
+    p.add_argument("--points", type=int, default=128, help="points per contour")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="volumina", description="Volumina: CT/MRI volume rendering in Blender")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    r = sub.add_parser("render", help="render one study to an image")
+    _add_study_args(r)
+    r.add_argument("--preset", choices=PRESETS.names(), default="ct-bone", help="transfer-function preset")
+    r.add_argument("--tf", metavar="JSON", help="multidimensional transfer function (a "
+                   "core/transfer_tree.py tree); its fields are computed first")
+    r.add_argument("--gradient", choices=GRADIENT_METHODS.names(), default="sobel27",
+                   help="gradient stencil for gradient magnitude and curvature fields")
+    r.add_argument("--distance", choices=DISTANCE_KINDS.names(), default="point",
+                   help="what the 'distance' field measures to")
+    r.add_argument("--mesh", metavar="PATH", help="mesh for --distance mesh (STL/PLY/OBJ, world "
+                   "mm LPS); signed (negative inside) when it is closed")
+    r.add_argument("--point", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 0.0),
+                   help="focal point / point on the plane, world mm (LPS)")
+    r.add_argument("--normal", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 1.0))
+    r.add_argument("--iso", type=float, default=300.0, help="iso value for --distance isosurface")
+    r.add_argument("--gpu-edt", action="store_true", help="exact distances to iso-surfaces and meshes "
+                   "with a GPU compute shader (same results; for hardware GPUs)")
+    r.add_argument("--engine", choices=ENGINES.names(), default="cycles",
+                   help="cycles, eevee, volumina-gpu (GLSL ray caster) or volumina-ref (NumPy)")
+    _add_render_args(r, 512, 0)
+    r.add_argument("--out", default="volumina.png", help="output PNG")
+    d = sub.add_parser("demo", help="render the sample CT head with two presets in Cycles, EEVEE and "
+                       "Volumina's GPU ray caster, and a gallery of outlines, post-processing and slices")
+    d.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+    d.add_argument("--phantom-size", type=int, default=128)
+    d.add_argument("--max-voxels", type=int, default=DEFAULT_BUDGET)
+    d.add_argument("--filter", default="tent", choices=DOWNSAMPLE_FILTERS.names())
+    _add_render_args(d, 256, 0)
+    a = sub.add_parser("assess", help="a graph slider: how much the image changes along a parameter "
+                       "(thesis 5.5.1-5.5.2), rendered with the GPU ray caster")
+    _add_study_args(a)
+    a.add_argument("--preset", choices=PRESETS.names(), default="ct-bone")
+    a.add_argument("--param", default="step_size", choices=ASSESSABLE.names())
+    a.add_argument("--point", type=int, default=1, help="control point, threshold or weight (from 0)")
+    a.add_argument("--samples", type=int, default=128)
+    a.add_argument("--sub", nargs=2, type=float, metavar=("LO", "HI"), help="analyse this sub-range only")
+    a.add_argument("--size", type=int, default=128, help="render size of each sample image")
+    a.add_argument("--batch", type=int, default=16, help="images rendered (and held) at a time")
+    a.add_argument("--metric", default="delta_e", choices=METRICS.names())
+    a.add_argument("--out", default="graph.png", help="graph slider picture (plain above, rescaled below)")
+    a.add_argument("--json", metavar="FILE", help="write the samples, changes and rescaled slider")
+    st = sub.add_parser("stability", help="a transfer-function control point's stability map, arrows "
+                        "and shape (thesis 5.5.3)")
+    _add_study_args(st)
+    st.add_argument("--preset", choices=PRESETS.names(), default="ct-bone")
+    st.add_argument("--point", type=int, default=1, help="opacity control point")
+    st.add_argument("--grid", nargs=2, type=int, default=(16, 16), metavar=("NX", "NY"))
+    st.add_argument("--sub-x", nargs=2, type=float, metavar=("LO", "HI"))
+    st.add_argument("--sub-y", nargs=2, type=float, metavar=("LO", "HI"))
+    st.add_argument("--arrows", type=int, default=12, help="radial samples for arrows and shape (0: none)")
+    st.add_argument("--radius", nargs=2, type=float, default=None, metavar=("DX", "DOPACITY"))
+    st.add_argument("--size", type=int, default=96)
+    st.add_argument("--batch", type=int, default=16)
+    st.add_argument("--metric", default="delta_e", choices=METRICS.names())
+    st.add_argument("--out", default="stability.png")
+    st.add_argument("--json", metavar="FILE")
+    f = sub.add_parser("cardiac-figure", help="a color-coded left ventricle, its bull's-eye plot and "
+                       "a legend from segmented short-axis MRI (or the phantom), as one image")
+    _add_cardiac_source(f)
+    f.add_argument("--parameter", choices=PARAMETERS.names(), default="thickening")
+    f.add_argument("--mapping", choices=MAPPINGS.names(), default="linear")
+    f.add_argument("--range", dest="color_range", default="red-blue", choices=RANGES.names(), help="color range")
+    f.add_argument("--steps", type=int, default=5, help="colors of the discrete mapping")
+    f.add_argument("--lens", choices=PARAMETERS.names(), help="a second parameter shown inside a lens on the "
+                   "bull's-eye")
+    f.add_argument("--stress-bands", action="store_true", help="one sub-band per stress level (5D studies)")
+    f.add_argument("--level", type=int, default=1, help="stress level shown (from 1)")
+    f.add_argument("--phase", type=int, default=0, help="phase shown, from 1 (default: the first complete one)")
+    f.add_argument("--engine", choices=("cycles", "eevee"), default="eevee")
+    f.add_argument("--size", type=int, default=900, help="figure width (height is half)")
+    f.add_argument("--export-mesh", metavar="FILE", help="also write the closed epicardium of the shown "
+                   "phase (patient mm) as .stl, .ply or .obj (trimesh)")
+    f.add_argument("--out", default="cardiac.png")
+    return parser
+
+
+def cardiac_source(args) -> CardiacSource:
+    """The cardiac source an argument set names (the phantom by default)."""
+    for kind in ("sunnybrook", "contours", "labels"):
+        if getattr(args, kind, None):
+            return CardiacSource(kind, os.path.abspath(getattr(args, kind)), args.convention)
+    return CardiacSource("phantom", levels=args.levels)
+
+
+def _cardiac_figure(args) -> str:
+    options = FigureOptions(parameter=args.parameter, mapping=args.mapping, color_range=args.color_range,
+                            steps=args.steps, lens=args.lens, stress_bands=args.stress_bands, level=args.level - 1,
+                            phase=None if args.phase == 0 else args.phase - 1, points=args.points,
+                            engine=ENGINES.value(args.engine), size=args.size, export_mesh=args.export_mesh)
+    path, notes, mesh = cardiac_figure(bpy.context, cardiac_source(args), args.out, options)
+    for note in notes:
+        print(f"volumina: note: {note}", flush=True)
+    if mesh:
+        print(f"volumina: epicardium mesh -> {mesh}", flush=True)
+    print(f"volumina: cardiac figure ({args.parameter}) -> {path}", flush=True)
+    return path
+
+
+def _write_json(path, doc):
+    def write(tmp):
+        with open(tmp, "w") as f:
+            json.dump(doc, f, indent=1)
+    write_atomically(path, write, ".json.tmp")
+
+
+def _assess(args) -> list[str]:
+    study = _load(args, args.preset)
+    t0 = time.time()
+    if args.command == "assess":
+        job = assessment.SliderJob(bpy.context, study, args.param, args.point, args.samples, args.batch, args.size,
+                                   args.metric, args.sub)
+        res = job.run()
+        current = job.target.current()
+        w = 512
+        plain = draw.graph_slider(res.values, res.profile, slider.linear(res.values[0], res.values[-1]), w, 64,
+                                  cursor=current)
+        auto = draw.graph_slider(res.values, res.profile, res.rescaled, w, 64, cursor=current)
+        write_png(args.out, np.concatenate([plain, np.zeros((6, w, 4)) + (0, 0, 0, 1), auto]), linear=False)
+        doc = {"param": args.param, "point": args.point, "metric": args.metric, "values": res.values.tolist(),
+               "change": res.profile.tolist(), "rescaled_positions": res.rescaled.positions.tolist(),
+               "rescaled_values": res.rescaled.values.tolist(), "seconds": time.time() - t0}
+        print(f"volumina: {args.param}: {len(res.values)} samples in {time.time() - t0:.1f} s -> "
+              f"{os.path.abspath(args.out)}", flush=True)
+    else:
+        target, st, tips, changes = assessment.stability(
+            bpy.context, study, args.point, tuple(args.grid), args.arrows, args.size, args.batch, args.metric,
+            args.sub_x, args.sub_y, tuple(args.radius) if args.radius else None)
+        tf = target.tf
+        xs = [p[0] for p in tf.opacity_points]
+        full = args.sub_x is None and args.sub_y is None
+        pic = draw.tf_editor(tf, (min(xs), max(xs)), 512, 320, stability=st.change if full else None,
+                             point=args.point, arrows=tips, shape=tips)
+        write_png(args.out, pic, linear=False)
+        doc = {"point": args.point, "metric": args.metric, "grid": st.grid.tolist(), "change": st.change.tolist(),
+               "arrow_tips": None if tips is None else np.asarray(tips).tolist(),
+               "arrow_change": np.asarray(changes).tolist(), "seconds": time.time() - t0}
+        print(f"volumina: stability of point {args.point}: {args.grid[0]}x{args.grid[1]} map in "
+              f"{time.time() - t0:.1f} s -> {os.path.abspath(args.out)}", flush=True)
+    if args.json:
+        _write_json(args.json, doc)
+    return [os.path.abspath(args.out)]
+
+
+def _load(args, preset) -> Study:
+    options = ImportOptions(preset=preset, max_voxels=args.max_voxels, resample_filter=args.filter,
+                            isotropic=getattr(args, "isotropic", False))
+    if getattr(args, "sample", None) or not getattr(args, "input", None):
+        obj, _ = load_sample(bpy.context, getattr(args, "sample", None) or "ct-head", args.phantom_size, options)
+        return Study(obj)
+    options.series_uid = args.series
+    if args.raw_shape:
+        options.raw_shape, options.raw_dtype = tuple(args.raw_shape), args.raw_dtype
+    if args.spacing:
+        options.spacing = tuple(args.spacing)
+    if args.labels:
+        options.label_map = os.path.abspath(args.labels)
+    obj, _ = import_study(bpy.context, os.path.abspath(args.input), options)
+    return Study(obj)
+
+
+def _classify(study: Study, args) -> None:
+    tree = classification.read_tree_file(args.tf)
+    if "visibility" in tt.fields_used(tree):
+        bpy.context.view_layer.update()
+        frame_study(bpy.context.scene, study.obj)   # bake visibility for the camera that renders
+        bpy.context.view_layer.update()
+    opts = classification.field_options(
+        bpy.context, study, tree, gradient_method=args.gradient, distance_kind=args.distance,
+        distance_point=tuple(args.point), distance_normal=tuple(args.normal), iso_value=args.iso,
+        gpu_edt=args.gpu_edt)
+    if args.distance == "mesh" and "distance" in tt.grid_fields(tree):
+        if not args.mesh:
+            raise VoluminaError("--distance mesh needs --mesh PATH")
+        opts.mesh = read_mesh(args.mesh)
+    classification.apply_tree(bpy.context, study, tree, options=opts)
+
+
+def _clear_scene():
+    """Start from an empty scene, but only when no saved file is open: the startup scene's
+    cube, light and camera go; a user's own .blend is never touched."""
+    if bpy.data.filepath:
+        return
+    for obj in list(bpy.context.scene.objects):
+        bpy.data.objects.remove(obj)
+
+
+def _apply_render_settings(args):
+    s = bpy.context.scene.volumina_render
+    posts = args.post or []
+    for spec in posts:
+        parse_post(spec)       # every spec checked before anything renders
+    if len(posts) > 1:
+        raise VoluminaError("--post takes one filter per render here; chain them on the image afterwards")
+    set_post(s, posts[0] if posts else None)
+    s.use_outline = args.outline is not None
+    if args.outline is not None:
+        if not args.outline > 0:
+            raise VoluminaError("--outline T needs a positive thickness in mm")
+        s.outline_thickness = args.outline
+        s.outline_mode = args.outline_mode.upper()
+    if not args.step > 0:
+        raise VoluminaError("--step must be a positive number of voxels")
+    s.step_voxels = args.step
+    s.shaded = not args.unshaded
+    if args.slices is not None and not 1 <= args.slices <= 4096:
+        raise VoluminaError("--slices takes a whole number from 1 to 4096")
+    s.slice_mode = "NONE" if args.slices is None else args.slice_mode.upper()
+    if args.slices is not None:
+        s.slice_count = args.slices
+
+
+def _render(engine, out, args):
+    _apply_render_settings(args)
+    t = time.time()
+    path = render_study(bpy.context, os.path.abspath(out), engine, args.size, args.samples, args.quality)
+    print(f"volumina: {engine} render {args.size}px in {time.time() - t:.1f} s -> {path}", flush=True)
+    return path
+
+
+def run(argv) -> list[str]:
+    """Parse and run; returns the written image paths. Raises VoluminaError on bad input."""
+    args = build_parser().parse_args(argv)
+    _clear_scene()
+    if args.command == "cardiac-figure":
+        return [_cardiac_figure(args)]
+    if args.command in ("assess", "stability"):
+        return _assess(args)
+    if args.command == "render":
+        study = _load(args, args.preset)
+        if args.tf:
+            _classify(study, args)
+        return [_render(args.engine, args.out, args)]
+    return _demo(args)
+
+
+def _demo(args) -> list[str]:
+    args.sample, args.input = "ct-head", None
+    study = _load(args, DEMO_PRESETS[0])
+    print(f"volumina: demo study is the {study.sample or 'sample'}", flush=True)
+    paths = []
+    for preset in DEMO_PRESETS:
+        study.settings.preset = preset
+        for engine in DEMO_ENGINES:
+            paths.append(_render(engine, os.path.join(args.out, f"{preset}_{engine}.png"), args))
+    study.settings.preset = DEMO_PRESETS[0]
+    paths.append(_gallery(args))
+    paths.append(_demo_cardiac(args))
+    paths += _demo_assess(args, study)
+    for p in paths:
+        print(p)
+    return paths
+
+
+def _demo_assess(args, study: Study):
+    """Thesis chapter 5 on the CT head: graph sliders for the step size and for an opacity
+    control point, plain and automatically rescaled, and a control point's stability map
+    with arrows and shape, as labelled figures."""
+    bpy.context.view_layer.objects.active = study.obj
+    out = []
+    for param, point, title, axis in (("step_size", 0, "Step size", "step size, 0.25 to 4 voxels"),
+                                      ("tf_opacity", 2, "Opacity of control point 2", "opacity, 0 to 1")):
+        job = assessment.SliderJob(bpy.context, study, param, point, samples=64, batch=16, size=96)
+        res = job.run()
+        current = job.target.current()
+        plain = draw.graph_slider(res.values, res.profile, slider.linear(res.values[0], res.values[-1]),
+                                  420, 70, cursor=current)
+        auto = draw.graph_slider(res.values, res.profile, res.rescaled, 420, 70, cursor=current)
+        out.append(render_board([(plain, f"{title}: plain graph slider", axis + " (white: current)", ""),
+                                 (auto, f"{title}: rescaled automatically", "equal moves, equal change "
+                                  "(red: sub-region bounds)", "")],
+                                os.path.join(args.out, f"assess_{param}.png")))
+    target, st, tips, _ = assessment.stability(bpy.context, study, 2, (12, 12), 12, 80, 16)
+    tf = target.tf
+    xs = [p[0] for p in tf.opacity_points]
+    x0, y0 = tf.opacity_points[2]
+    full = draw.tf_editor(tf, (min(xs), max(xs)), 420, 260, stability=st.change, point=2)
+    near = draw.tf_editor(tf, (min(xs), max(xs)), 420, 260, point=2, arrows=tips, shape=tips)
+    out.append(render_board([(full, f"Stability of control point 2 ({x0:.0f} HU, {y0:.2f})",
+                              "data value, -3024 to 3071 HU (blue stable, red unstable)", "opacity"),
+                             (near, "Arrows and shape: change for moves around it",
+                              "longer arrow: more change in that direction", "opacity")],
+                            os.path.join(args.out, "assess_stability.png")))
+    return out
+
+
+def _demo_cardiac(args):
+    """The phantom's thickening figure, in a scene of its own (the study stays as it was)."""
+    scene = bpy.data.scenes.new("Volumina cardiac demo")
+    window_scene = bpy.context.window.scene if bpy.context.window else None
+    with bpy.context.temp_override(scene=scene):
+        fig = build_parser().parse_args(["cardiac-figure", "--phantom", "--size", str(max(args.size * 3, 600)),
+                                         "--out", os.path.join(args.out, "cardiac_phantom.png")])
+        path = _cardiac_figure(fig)
+    if window_scene is not None:
+        bpy.context.window.scene = window_scene
+    return path
+
+
+GALLERY = (("ray-cast", {}), ("outlines", {"outline": 2.0}), ("post-processed", {"post": ["highpass:m=1"]}),
+           ("12-slices", {"slices": 12}))
+
+
+def _gallery(args):
+    """The GPU ray caster's image next to outlines, post-processing and a slice stack with
+    few slices (thesis Fig. 2.8, 3.17, 3.19), side by side in one PNG."""
+    images = []
+    for name, overrides in GALLERY:
+        a = argparse.Namespace(**{**vars(args), **overrides})
+        path = _render("volumina-gpu", os.path.join(args.out, f"gallery_{name}.png"), a)
+        images.append(read_png(path))
+    out = os.path.join(args.out, "gallery.png")
+    write_png(out, np.concatenate(images, axis=1))
+    _apply_render_settings(args)    # the scene's settings back to the command's own
+    return os.path.abspath(out)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        run(argv)
+    except SystemExit as done:  # --help
+        return int(done.code or 0)
+    except VoluminaError as err:
+        print(f"volumina: error: {err}", file=sys.stderr, flush=True)
+        return 2
+    return 0
+
+
+def blender_command(argv) -> int:
+    """Handler for ``blender -c volumina ...`` (bpy.utils.register_cli_command)."""
+    return main(argv)

@@ -1,0 +1,106 @@
+"""Color mappings of cardiac parameters (thesis 4.3, Fig. 4.5-4.6), identical in core and in
+Blender's materials (Attribute -> Map Range -> Color Ramp).
+
+A color range is a list of stops in linear RGB joined linearly, exactly what a Color Ramp
+in RGB/linear mode draws. 'red-blue' is the thesis's (blue low, red high, linear in RGB);
+the perceptual ranges are sampled at 17 stops from a path that is straight in Oklab
+(colour-science), so equal steps in value are near-equal steps in perceived color, with
+lightness monotonic. Mappings turn a value p into a position t in [0, 1] on the range:
+- linear:     t = (p - lo) / (hi - lo), clamped;
+- discrete N: t = floor(u N) / (N - 1) with u the linear position (N colors sampled from
+  the range; Blender's Map Range 'Stepped' with N - 1 steps computes the same);
+- smoothstep: u = (p - p_left) / (p_right - p_left) clamped, t = u^2 (3 - 2u) (Hermite;
+  p_left = p_right gives a step at p_left).
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..vocabulary import Term, Vocabulary
+
+MAPPINGS = Vocabulary("color mapping", [
+    Term("linear", "Linear", "Colors interpolated over the value range"),
+    Term("discrete", "Discrete", "N colors sampled from the range, one per band of values"),
+    Term("smoothstep", "Smooth step", "A Hermite step between two values (p left, p right)"),
+])
+PERCEPTUAL_STOPS = 17
+_SRGB_ENDS = {
+    "blue-orange": ((0.12, 0.23, 0.60), (0.99, 0.62, 0.20)),     # Oklab-straight, diverging-free
+    "dark-yellow": ((0.05, 0.05, 0.25), (0.99, 0.95, 0.35)),     # sequential, lightness rising
+}
+
+
+def _colour():
+    with warnings.catch_warnings():       # colour-science warns that matplotlib is absent
+        warnings.simplefilter("ignore")
+        import colour
+    return colour
+
+
+def _oklab_range(srgb_lo, srgb_hi, n=PERCEPTUAL_STOPS) -> np.ndarray:
+    colour = _colour()
+    lin = colour.cctf_decoding(np.array([srgb_lo, srgb_hi]), function="sRGB")
+    xyz = colour.RGB_to_XYZ(lin, colour.RGB_COLOURSPACES["sRGB"], apply_cctf_encoding=False)
+    lab = colour.XYZ_to_Oklab(xyz)
+    path = lab[0] + np.linspace(0, 1, n)[:, None] * (lab[1] - lab[0])
+    rgb = colour.XYZ_to_RGB(colour.Oklab_to_XYZ(path), colour.RGB_COLOURSPACES["sRGB"],
+                            apply_cctf_decoding=False)
+    return np.clip(rgb, 0.0, 1.0)
+
+
+def color_range(name: str) -> np.ndarray:
+    """(k, 3) linear-RGB stops, equally spaced over t in [0, 1]."""
+    if name == "red-blue":
+        return np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    if name == "blue-white-red":
+        return np.array([[0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [1.0, 0.0, 0.0]])
+    if name in _SRGB_ENDS:
+        return _oklab_range(*_SRGB_ENDS[name])
+    raise ParameterError(f"unknown color range '{name}'; choose {', '.join(RANGES)}")
+
+
+RANGES = Vocabulary("color range", [
+    Term("red-blue", "Red-blue", "The thesis's: blue low, red high, linear in RGB"),
+    Term("blue-white-red", "Blue-white-red", "Diverging: blue low, white in the middle, red high"),
+    Term("blue-orange", "Blue-orange", "Perceptual (straight in Oklab), lightness rising"),
+    Term("dark-yellow", "Dark-yellow", "Perceptual sequential: dark blue to yellow"),
+])
+
+
+def position(values, lo: float, hi: float, mapping: str = "linear", steps: int = 5,
+             p_left: float | None = None, p_right: float | None = None) -> np.ndarray:
+    """Position t in [0, 1] on the color range for each value (NaN stays NaN)."""
+    p = np.asarray(values, float)
+    if mapping not in MAPPINGS:
+        raise ParameterError(f"unknown mapping '{mapping}'; choose {', '.join(MAPPINGS)}")
+    if not (np.isfinite(lo) and np.isfinite(hi)) or hi <= lo:
+        raise ParameterError(f"the value range must be finite with lo < hi, got [{lo}, {hi}]")
+    if mapping == "smoothstep":
+        pl = lo if p_left is None else float(p_left)
+        pr = hi if p_right is None else float(p_right)
+        if pr < pl:
+            raise ParameterError("smooth step needs p_left <= p_right")
+        if pr == pl:
+            return np.where(np.isnan(p), np.nan, (p >= pl).astype(float))
+        u = np.clip((p - pl) / (pr - pl), 0.0, 1.0)
+        return u * u * (3.0 - 2.0 * u)
+    u = np.clip((p - lo) / (hi - lo), 0.0, 1.0)
+    if mapping == "discrete":
+        if int(steps) < 2:
+            raise ParameterError("a discrete mapping needs at least 2 colors")
+        n = int(steps)
+        return np.minimum(np.floor(u * n) / (n - 1), 1.0)
+    return u
+
+
+def colors(values, lo, hi, range_name: str = "red-blue", mapping: str = "linear", steps: int = 5,
+           p_left=None, p_right=None, nan_color=(0.5, 0.5, 0.5)) -> np.ndarray:
+    """(..., 3) linear RGB for the values: the range's stops joined linearly at t."""
+    t = position(values, lo, hi, mapping, steps, p_left, p_right)
+    stops = color_range(range_name)
+    x = np.linspace(0.0, 1.0, len(stops))
+    out = np.stack([np.interp(np.nan_to_num(t), x, stops[:, c]) for c in range(3)], axis=-1)
+    return np.where(np.isnan(t)[..., None], np.asarray(nan_color, float), out)

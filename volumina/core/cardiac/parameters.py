@@ -1,0 +1,207 @@
+"""Left-ventricle wall parameters of thesis 4.2: wall thickness on the iterative centerline
+(4.2.1), thickening (Eq. 4.1), moment of maximum thickness (4.2.3), wall speed (Eq. 4.2).
+
+Correspondence across phases and slices: every contour is resampled to ``points`` equally
+spaced points, counter-clockwise in the slice plane, starting where the ray from the LV
+centre (the endocardium's centroid in that phase) at ``reference_angle`` crosses it. Point k
+is therefore the same wall position (the same fraction of the way round from the reference
+direction, e.g. the anterior RV insertion) in every phase, and parameters are arrays
+(level, [phase,] slice, point).
+
+Centerline (4.2.1): C1 = means of each epicardial point and its nearest endocardial point,
+C2 = the same from the endocardium, each a periodic cubic spline resampled as above; then
+again with C1 and C2 as the contours, until C1 and C2 are within ``tolerance`` mm of each
+other (the iterations used are returned; the thesis found 3 enough). Thickness is the
+distance between the crossings of the centerline normal with the epi- and endocardium.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..parallel import on_every_core
+from ..vocabulary import Term, Vocabulary
+from . import contours as C
+from .study import CardiacStudy
+
+BATCH = 32          # contour pairs per vectorised step (keeps the n x n temporaries small)
+
+# The parameters a person can show: label (a figure's title), description and unit.
+PARAMETERS = Vocabulary("cardiac parameter", [
+    Term("thickness", "Wall thickness", "Wall thickness on the centerline normal (thesis 4.2.1)", "mm"),
+    Term("thickening", "Wall thickening", "Maximum minus minimum thickness over the cycle (Eq. 4.1)", "mm"),
+    Term("mmt", "Moment of maximum thickness", "Phases from the median phase of maximum thickness (4.2.3)",
+         "phases"),
+    Term("speed", "Wall speed", "Centerline distance travelled per phase over the cycle (Eq. 4.2)", "mm/phase"),
+])
+
+
+@dataclass
+class WallParameters:
+    points: int
+    thickness: np.ndarray            # (L, P, S, N) mm on the centerline normal; NaN: no contours
+    thickness_nearest: np.ndarray    # (L, P, S, N) mm, epicardial point to nearest endocardium
+    centerline: np.ndarray           # (L, P, S, N, 3) patient mm
+    epi_points: np.ndarray           # (L, P, S, N, 3) the resampled epicardium (mesh vertices)
+    endo_points: np.ndarray          # (L, P, S, N, 3) the resampled endocardium
+    iterations: np.ndarray           # (L, P, S) centerline iterations (0: not computed)
+    thickening: np.ndarray           # (L, S, N) mm, Eq. 4.1
+    max_phase: np.ndarray            # (L, S, N) phase index of maximum thickness
+    mmt: np.ndarray                  # (L, S, N) phases from the median phase of maximum thickness
+    speed: np.ndarray                # (L, S, N) mm per phase, Eq. 4.2
+    notes: list = field(default_factory=list)   # what could not be computed, and why
+
+
+def centerline_pairs(epi: np.ndarray, endo: np.ndarray, centre: np.ndarray, angle: float,
+                     tolerance: float = 1e-2, max_iterations: int = 20):
+    """The iterative centerline of (B, N, 2) resampled epi/endo contour pairs; returns
+    (centerline (B, N, 2), iterations (B,), final gap (B,) mm)."""
+    c1, c2 = epi, endo
+    n = epi.shape[-2]
+    window = None                 # nearest vertices by one matrix product over all points
+    iters = np.zeros(len(epi), int)
+    gap = np.full(len(epi), np.inf)
+    active = np.ones(len(epi), bool)
+    for it in range(1, max_iterations + 1):
+        a = np.nonzero(active)[0]
+        if a.size == 0:
+            break
+        m1 = 0.5 * (c1[a] + C.nearest_points(c1[a], c2[a], window))
+        m2 = 0.5 * (c2[a] + C.nearest_points(c2[a], c1[a], window))
+        new1 = _respline(m1, n, centre[a], angle)
+        new2 = _respline(m2, n, centre[a], angle)
+        # C1 and C2 are resampled from the same reference ray with the same count: at
+        # convergence their points pair up, so the pointwise gap bounds the distance
+        g = np.linalg.norm(new1 - new2, axis=-1).max(axis=-1)
+        c1[a], c2[a] = new1, new2
+        gap[a], iters[a] = g, it
+        active[a] = g > tolerance
+    return 0.5 * (c1 + c2), iters, gap
+
+
+def _respline(points, n, centre, angle):
+    """A periodic cubic spline through the means, resampled from the reference ray."""
+    fine = C.periodic_spline(points, n * 4)
+    start = C.ray_hit(fine, centre, np.array([np.cos(angle), np.sin(angle)]))
+    return C._arc_resample(fine, start, n)
+
+
+def normal_thickness(centre_line, epi_fine, endo_fine):
+    """Distance between the crossings of each centerline normal with the epicardium
+    (outward) and the endocardium (inward); (B, N)."""
+    normals = C.outward_normals(centre_line)
+    w = 8      # edges tried either side of the corresponding one first (the rest if none crosses)
+    out = C.line_hits(centre_line, normals, epi_fine, window=w, side=0)[..., 0]
+    inn = C.line_hits(centre_line, normals, endo_fine, window=w, side=1)[..., 1]
+    return out - inn
+
+
+def _resampled(contours, counts, centres, angle):
+    """Resample a list of (n_i, 2) contours to each of ``counts`` points (one spline per
+    contour); batched per point count."""
+    outs = tuple(np.empty((len(contours), n, 2)) for n in counts)
+    by_len = {}
+    for i, c in enumerate(contours):
+        by_len.setdefault(len(c), []).append(i)
+    for _, idx in by_len.items():
+        stack = np.stack([contours[i] for i in idx])
+        for out, r in zip(outs, C.resample(stack, tuple(counts), centre=centres[idx], reference_angle=angle)):
+            out[idx] = r
+    return outs
+
+
+def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle: float = 0.0,
+                    tolerance: float = 1e-2, max_iterations: int = 20) -> WallParameters:
+    """All 4.2 parameters of ``study`` (validated contours). Thickening, moment of maximum
+    thickness and speed need both contours in every phase; where a slice lacks them the
+    values are NaN and ``notes`` says so."""
+    if points < 8:
+        raise ParameterError("use at least 8 points per contour")
+    L, P, S, N = study.levels, study.phases, study.slices, int(points)
+    thick = np.full((L, P, S, N), np.nan)
+    near = np.full((L, P, S, N), np.nan)
+    centre3 = np.full((L, P, S, N, 3), np.nan)
+    epi3, endo3 = centre3.copy(), centre3.copy()
+    iters = np.zeros((L, P, S), int)
+    keys = [(lv, ph, s) for lv in range(L) for ph in range(P) for s in range(S)
+            if study.epi[lv][ph][s] is not None and study.endo[lv][ph][s] is not None]
+    notes = []
+    missing = [(lv, ph, s) for lv in range(L) for ph in range(P) for s in range(S)
+               if study.epi[lv][ph][s] is None or study.endo[lv][ph][s] is None]
+    if missing:
+        notes.append(f"{len(missing)} of {L * P * S} contour pairs lack an epicardium or "
+                     "endocardium: thickness is NaN there")
+    def measure(chunk):
+        endo = [study.endo[lv][ph][s] for lv, ph, s in chunk]
+        epi = [study.epi[lv][ph][s] for lv, ph, s in chunk]
+        centres = np.stack([C.counter_clockwise(e).mean(axis=0) for e in endo])
+        r_endo, fine_endo = _resampled(endo, (N, 2 * N), centres, reference_angle)
+        r_epi, fine_epi = _resampled(epi, (N, 2 * N), centres, reference_angle)
+        line, it, _ = centerline_pairs(r_epi.copy(), r_endo.copy(), centres, reference_angle,
+                                       tolerance, max_iterations)
+        t = normal_thickness(line, fine_epi, fine_endo)
+        d = np.linalg.norm(r_epi - C.nearest_points(r_epi, r_endo), axis=-1)
+        return chunk, t, d, it, line, r_epi, r_endo
+
+    # NumPy releases the GIL in its array loops: batches run on every core
+    results = on_every_core(measure, [keys[b0:b0 + BATCH] for b0 in range(0, len(keys), BATCH)])
+    for chunk, t, d, it, line, r_epi, r_endo in results:
+        for j, (lv, ph, s) in enumerate(chunk):
+            thick[lv, ph, s], near[lv, ph, s], iters[lv, ph, s] = t[j], d[j], it[j]
+            centre3[lv, ph, s] = study.to_patient(s, line[j])
+            epi3[lv, ph, s] = study.to_patient(s, r_epi[j])
+            endo3[lv, ph, s] = study.to_patient(s, r_endo[j])
+    complete = ~np.isnan(thick).any(axis=(1, 3))            # (L, S): every phase measured
+    if P < 2:
+        notes.append("one phase only: thickening, moment of maximum thickness and speed need a cycle")
+    elif not complete.all():
+        bad = [f"level {lv + 1} slice {s + 1}" for lv, s in zip(*np.nonzero(~complete))]
+        notes.append("thickening, moment of maximum thickness and speed need both contours in "
+                     f"every phase; not computed for {len(bad)} slice(s): {', '.join(bad[:6])}"
+                     + (" ..." if len(bad) > 6 else ""))
+    with np.errstate(invalid="ignore"):
+        thickening = wall_thickening(thick)
+        max_phase, mmt = moment_of_maximum_thickness(thick)
+        speed = wall_speed(centre3)
+    if P < 2:
+        thickening[:] = mmt[:] = speed[:] = np.nan
+    return WallParameters(points=N, thickness=thick, thickness_nearest=near, centerline=centre3,
+                          epi_points=epi3, endo_points=endo3,
+                          iterations=iters, thickening=thickening, max_phase=max_phase, mmt=mmt,
+                          speed=speed, notes=notes)
+
+
+def wall_thickening(thickness: np.ndarray) -> np.ndarray:
+    """Eq. 4.1: max_i WT_i - min_i WT_i over the phases (axis 1 of (L, P, S, N))."""
+    return np.max(thickness, axis=1) - np.min(thickness, axis=1)
+
+
+def moment_of_maximum_thickness(thickness: np.ndarray):
+    """4.2.3: the phase of maximum thickness per point, and its deviation from the median
+    of those phases over the whole data set (per stress level), in phases. The phases form
+    a cycle, so the deviation is taken round it, in (-P/2, P/2]: a point peaking in the
+    first phase while the wall peaks in the last is one phase late, not P - 1 early."""
+    P = thickness.shape[1]
+    t = np.where(np.isnan(thickness), -np.inf, thickness)
+    phase = np.argmax(t, axis=1).astype(float)                 # (L, S, N)
+    phase[np.isnan(thickness).any(axis=1)] = np.nan
+    flat = phase.reshape(phase.shape[0], -1)
+    median = np.array([np.median(r[~np.isnan(r)]) if np.any(~np.isnan(r)) else np.nan for r in flat])
+    dev = phase - median[:, None, None]
+    dev = -(np.mod(-dev + P / 2.0, P) - P / 2.0)               # into (-P/2, P/2]
+    return phase, dev
+
+
+def wall_speed(centerline: np.ndarray) -> np.ndarray:
+    """Eq. 4.2: the distance a centerline point travels over the cycle (the last phase
+    back to the first closes it) divided by the number of phases; (L, P, S, N, 3) ->
+    (L, S, N) mm per phase."""
+    step = np.roll(centerline, -1, axis=1) - centerline
+    return np.linalg.norm(step, axis=-1).sum(axis=1) / centerline.shape[1]
+
+
+def index_thickness(epi: np.ndarray, endo: np.ndarray) -> np.ndarray:
+    """The naive method 4.2.1 warns against: distance between points of equal index."""
+    return np.linalg.norm(epi - endo, axis=-1)

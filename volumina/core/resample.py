@@ -1,0 +1,129 @@
+"""Resampling with the reconstruction filters of thesis 2.1.2.
+
+Filters (x in input voxels): box (Eq. 2.3, T = 1/2), tent (Eq. 2.4, T = 1: trilinear),
+cubic B-spline (approximating, support 2), and sinc (Eq. 2.2) windowed by a Lanczos window
+of 3 lobes. When the grid gets coarser by a factor f the kernel is stretched by f so it also
+low-passes (anti-aliasing); weights are normalised to sum to one and the edge voxels are
+repeated past the border. Filtering is separable: in-plane per z slice, then along z in slabs,
+so temporary memory stays at a few slices beyond the input and output.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ParameterError
+from .vocabulary import Term, Vocabulary
+from .volume import Volume
+
+
+def box(x):
+    return (np.abs(x) < 0.5).astype(float)
+
+
+def tent(x):
+    return np.clip(1.0 - np.abs(x), 0.0, None)
+
+
+def cubic_bspline(x):
+    a = np.abs(x)
+    return np.where(a < 1, (4 - 6 * a**2 + 3 * a**3) / 6,
+                    np.where(a < 2, (2 - a) ** 3 / 6, 0.0))
+
+
+def windowed_sinc(x, lobes: int = 3):
+    return np.where(np.abs(x) < lobes, np.sinc(x) * np.sinc(x / lobes), 0.0)
+
+
+# Downsampling filters (thesis 2.1.2): value = (kernel, support in input samples).
+DOWNSAMPLE_FILTERS = Vocabulary("downsampling filter", [
+    Term("box", "Box", "Nearest-neighbour box filter (blocky)", value=(box, 0.5)),
+    Term("tent", "Tent", "Linear (tent) filter: smooth and fast", value=(tent, 1.0)),
+    Term("bspline", "B-spline", "Cubic B-spline: smoother, no ringing", value=(cubic_bspline, 2.0)),
+    Term("sinc", "Windowed sinc", "Lanczos-3: sharpest, may ring at edges", value=(windowed_sinc, 3.0)),
+])
+
+
+def weight_matrix(n_in: int, n_out: int, filter: str = "tent") -> np.ndarray:
+    """(n_out, n_in) float32 weights taking n_in samples to n_out over the same extent."""
+    kernel, support = DOWNSAMPLE_FILTERS.value(filter)
+    scale = n_in / n_out
+    stretch = max(1.0, scale)
+    centres = (np.arange(n_out) + 0.5) * scale - 0.5
+    reach = int(np.ceil(support * stretch)) + 1
+    offsets = np.arange(-reach, reach + 1)
+    idx = np.floor(centres)[:, None].astype(int) + offsets[None, :]
+    w = kernel((idx - centres[:, None]) / stretch)
+    W = np.zeros((n_out, n_in))
+    np.add.at(W, (np.repeat(np.arange(n_out), idx.shape[1]), np.clip(idx, 0, n_in - 1).ravel()),
+              w.ravel())
+    W /= W.sum(axis=1, keepdims=True)
+    return W.astype(np.float32)
+
+
+def resample_array(data: np.ndarray, shape, filter: str = "tent", slab: int = 16) -> np.ndarray:
+    """Resample a (z, y, x) array to ``shape`` over the same extent. Returns float32.
+    Memory: output plus one in-plane-resampled copy (float32) plus a slab."""
+    nz, ny, nx = data.shape
+    oz, oy, ox = (int(s) for s in shape)
+    if min(oz, oy, ox) < 1:
+        raise ParameterError(f"resampled shape must be positive, got {shape}")
+    wy, wx, wz = weight_matrix(ny, oy, filter), weight_matrix(nx, ox, filter), weight_matrix(nz, oz, filter)
+    plane = np.empty((nz, oy, ox), dtype=np.float32)
+    for z in range(nz):
+        plane[z] = wy @ data[z].astype(np.float32, copy=False) @ wx.T
+    out = np.empty((oz, oy, ox), dtype=np.float32)
+    for y0 in range(0, oy, slab):
+        block = plane[:, y0:y0 + slab, :]
+        out[:, y0:y0 + slab, :] = np.tensordot(wz, block, axes=(1, 0))
+    return out
+
+
+def _nearest(mask: np.ndarray, shape) -> np.ndarray:
+    idx = [np.clip(np.round((np.arange(o) + 0.5) * n / o - 0.5).astype(int), 0, n - 1)
+           for n, o in zip(mask.shape, shape)]
+    return mask[np.ix_(*idx)]
+
+
+def resample(volume: Volume, shape, filter: str = "tent") -> Volume:
+    """Resample ``volume`` onto a grid of ``shape`` (z, y, x) covering the same extent.
+    Labels follow by nearest neighbour."""
+    old = np.asarray(volume.shape, dtype=float)
+    new = np.asarray(shape, dtype=float)
+    spacing = np.asarray(volume.spacing) * old / new
+    shift = (0.5 * old / new - 0.5) * np.asarray(volume.spacing)  # first new centre, old axes
+    origin = volume.origin + volume.direction @ shift
+    if volume.is_time_series:
+        data = np.stack([resample_array(f, shape, filter) for f in volume.data])
+    else:
+        data = resample_array(volume.data, shape, filter)
+    return Volume(data=data, spacing=tuple(spacing), origin=origin, direction=volume.direction,
+                  modality=volume.modality, unit=volume.unit, times=volume.times,
+                  labels={k: _nearest(v, shape) for k, v in volume.labels.items()},
+                  name=volume.name, meta={**volume.meta, "resampled": filter})
+
+
+def resample_isotropic(volume: Volume, spacing_mm: float | None = None,
+                       filter: str = "tent") -> Volume:
+    """Resample onto (nearly) isotropic voxels of ``spacing_mm`` (default: the finest
+    spacing). The extent is kept exactly, so each spacing is rounded to fit a whole number
+    of voxels."""
+    target = float(spacing_mm or min(volume.spacing))
+    if target <= 0:
+        raise ParameterError("isotropic spacing must be positive")
+    shape = [max(1, int(round(n * s / target))) for n, s in zip(volume.shape, volume.spacing)]
+    return resample(volume, shape, filter)
+
+
+def fit_to_budget(volume: Volume, max_voxels: int, filter: str = "tent") -> Volume:
+    """Downsample uniformly so the spatial grid holds at most ``max_voxels`` voxels; a volume
+    already within the budget is returned unchanged."""
+    n = int(np.prod(volume.shape))
+    if max_voxels < 8:
+        raise ParameterError(f"a voxel budget of {max_voxels} is too small (at least 8)")
+    if n <= max_voxels:
+        return volume
+    f = (n / max_voxels) ** (1 / 3)
+    shape = [max(2, int(s / f)) for s in volume.shape]
+    while int(np.prod(shape)) > max_voxels:
+        shape[int(np.argmax(shape))] -= 1
+    return resample(volume, shape, filter)

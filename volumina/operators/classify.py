@@ -1,0 +1,101 @@
+"""Derived fields and multidimensional transfer functions (load, save) on a study."""
+from __future__ import annotations
+
+import bpy
+
+from ..core.derived import DISTANCE_KINDS, GRADIENT_METHODS
+from ..core.transfer_tree import FIELDS
+from ..services import classification as C
+from ..services.study import Study
+from ..shaders.tree_material import MODELS
+from .common import NeedsStudy, VoluminaOperator
+
+FIELD_ITEMS = [*FIELDS.enum_items([f for f in FIELDS if f != "scalar"]),
+               ("normal", "Normal", "Unit gradient vectors as a vector grid 'normal', for shading and outlines")]
+
+
+class VOLUMINA_OT_compute_fields(NeedsStudy, VoluminaOperator, bpy.types.Operator):
+    """Compute derived fields (gradient magnitude, curvature, distance, visibility) and attach them as grids"""
+    bl_idname = "volumina.compute_fields"
+    bl_label = "Compute Fields"
+    bl_options = {"REGISTER", "UNDO"}
+
+    fields: bpy.props.EnumProperty(name="Fields", items=FIELD_ITEMS, options={"ENUM_FLAG"},
+                                   default={"gradient_magnitude"})
+    gradient_method: bpy.props.EnumProperty(name="Gradient", items=GRADIENT_METHODS.enum_items(), default="sobel27")
+    distance_kind: bpy.props.EnumProperty(name="Distance to", items=DISTANCE_KINDS.enum_items(), default="point")
+    mesh_object: bpy.props.StringProperty(name="Mesh", description="Mesh object for distance to a mesh")
+    distance_point: bpy.props.FloatVectorProperty(name="Point (mm)", size=3)
+    distance_normal: bpy.props.FloatVectorProperty(name="Normal", size=3, default=(0, 0, 1))
+    iso_value: bpy.props.FloatProperty(name="Iso value", default=300.0)
+    gpu_edt: bpy.props.BoolProperty(
+        name="GPU distance transform", default=False,
+        description="Compute exact distances to iso-surfaces and meshes with a GPU compute shader "
+                    "(same results; for hardware GPUs: on software OpenGL no faster than the CPU)")
+
+    def run(self, context):
+        study = Study.require(context)
+        opts = C.field_options(context, study, self.fields, gradient_method=self.gradient_method,
+                               distance_kind=self.distance_kind, distance_point=tuple(self.distance_point),
+                               distance_normal=tuple(self.distance_normal), iso_value=self.iso_value,
+                               gpu_edt=self.gpu_edt)
+        if "distance" in self.fields and self.distance_kind == "mesh":
+            opts.mesh = C.mesh_in_study_space(context, study, bpy.data.objects.get(self.mesh_object))
+        ranges = C.attach_fields(context, study, sorted(self.fields), opts)
+        return f"fields {', '.join(sorted(ranges))}"
+
+    def invoke(self, context, event):
+        return context.window_manager.invoke_props_dialog(self)
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        for name in ("fields", "gradient_method", "distance_kind"):
+            layout.prop(self, name)
+        kind = self.distance_kind
+        if kind in ("point", "plane"):
+            layout.prop(self, "distance_point")
+        if kind == "plane":
+            layout.prop(self, "distance_normal")
+        if kind == "isosurface":
+            layout.prop(self, "iso_value")
+        if kind == "mesh":
+            layout.prop_search(self, "mesh_object", context.scene, "objects")
+        layout.prop(self, "gpu_edt")
+
+
+class VOLUMINA_OT_load_transfer_tree(NeedsStudy, VoluminaOperator, bpy.types.Operator):
+    """Classify the study with a multidimensional transfer function from a JSON file"""
+    bl_idname = "volumina.load_transfer_tree"
+    bl_label = "Load Transfer Function"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: bpy.props.StringProperty(subtype="FILE_PATH")
+    model: bpy.props.EnumProperty(name="Optical model", items=MODELS.enum_items(), default="emission-absorption")
+
+    def run(self, context):
+        study = Study.require(context)
+        tree = C.read_tree_file(bpy.path.abspath(self.filepath))
+        C.apply_tree(context, study, tree, self.model, C.field_options(context, study, tree))
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+
+class VOLUMINA_OT_save_transfer_tree(NeedsStudy, VoluminaOperator, bpy.types.Operator):
+    """Save the study's multidimensional transfer function, with its current weights and thresholds, as JSON"""
+    bl_idname = "volumina.save_transfer_tree"
+    bl_label = "Save Transfer Function"
+
+    filepath: bpy.props.StringProperty(subtype="FILE_PATH", default="//transfer_function.json")
+
+    def run(self, context):
+        return f"saved {C.save_tree(Study.require(context), bpy.path.abspath(self.filepath))}"
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+
+CLASSES = (VOLUMINA_OT_compute_fields, VOLUMINA_OT_load_transfer_tree, VOLUMINA_OT_save_transfer_tree)

@@ -1,0 +1,78 @@
+"""File > Import > Volume study (Volumina), and the sample-data operator."""
+from __future__ import annotations
+
+import os
+
+import bpy
+from bpy_extras.io_utils import ImportHelper
+
+from ..core.io.samples import SAMPLES
+from ..core.resample import DOWNSAMPLE_FILTERS
+from ..core.transfer import PRESETS
+from ..services.ingest import DEFAULT_BUDGET, ImportOptions, import_study, load_sample
+from .common import VoluminaOperator
+
+
+class VOLUMINA_OT_import_volume(VoluminaOperator, bpy.types.Operator, ImportHelper):
+    """Import a CT/MRI study (DICOM folder or file, NIfTI, NRRD, InVesalius, NumPy, raw)"""
+    bl_idname = "volumina.import_volume"
+    bl_label = "Import Volume Study"
+    bl_options = {"REGISTER", "UNDO", "PRESET"}
+
+    filter_glob: bpy.props.StringProperty(
+        default="*.dcm;*.nii;*.nii.gz;*.nrrd;*.nhdr;*.inv3;*.npy;*.npz;*.raw", options={"HIDDEN"})
+    directory: bpy.props.StringProperty(subtype="DIR_PATH", options={"HIDDEN", "SKIP_SAVE"})
+    preset: bpy.props.EnumProperty(name="Transfer function", items=PRESETS.enum_items(), default="ct-bone")
+    max_voxels: bpy.props.IntProperty(
+        name="Voxel budget", default=DEFAULT_BUDGET, min=8,
+        description="Larger studies are downsampled to fit this many voxels")
+    resample_filter: bpy.props.EnumProperty(name="Filter", items=DOWNSAMPLE_FILTERS.enum_items(), default="tent")
+    isotropic: bpy.props.BoolProperty(
+        name="Isotropic voxels", default=False,
+        description="Resample onto cubic voxels of the finest spacing (before the budget)")
+    series_uid: bpy.props.StringProperty(
+        name="Series UID", description="DICOM: which series to read when a folder holds several")
+    raw_shape: bpy.props.IntVectorProperty(name="Raw shape (z, y, x)", size=3, default=(0, 0, 0))
+    raw_dtype: bpy.props.StringProperty(name="Raw dtype", default="int16")
+    spacing: bpy.props.FloatVectorProperty(name="Spacing (z, y, x) mm", size=3,
+                                           default=(1.0, 1.0, 1.0), min=1e-6)
+    label_map: bpy.props.StringProperty(
+        name="Label map", subtype="FILE_PATH",
+        description="Optional segmentation on the same grid (integer labels, 0 = background)")
+
+    def run(self, context):
+        path = self.filepath or self.directory
+        if path and not os.path.exists(path) and self.directory:
+            path = self.directory  # a DICOM folder chosen without a file
+        raw = tuple(self.raw_shape) if all(self.raw_shape) else None
+        options = ImportOptions(
+            preset=self.preset, max_voxels=self.max_voxels, resample_filter=self.resample_filter,
+            isotropic=self.isotropic, series_uid=self.series_uid or None, raw_shape=raw, raw_dtype=self.raw_dtype,
+            spacing=tuple(self.spacing) if raw or path.lower().endswith(".npy") else None,
+            label_map=bpy.path.abspath(self.label_map) if self.label_map else None)
+        return import_study(context, path or "", options)[1]
+
+
+class VOLUMINA_OT_load_sample(VoluminaOperator, bpy.types.Operator):
+    """Load sample data: the CT head when installed (Debian invesalius-examples), else a phantom"""
+    bl_idname = "volumina.load_sample"
+    bl_label = "Load Sample Study"
+    bl_options = {"REGISTER", "UNDO"}
+
+    sample: bpy.props.EnumProperty(name="Sample", items=SAMPLES.enum_items(), default="ct-head")
+    phantom_size: bpy.props.IntProperty(name="Phantom size", default=128, min=8, max=512)
+    preset: bpy.props.EnumProperty(name="Transfer function", items=PRESETS.enum_items(), default="ct-bone")
+    max_voxels: bpy.props.IntProperty(name="Voxel budget", default=DEFAULT_BUDGET, min=8)
+    resample_filter: bpy.props.EnumProperty(name="Filter", items=DOWNSAMPLE_FILTERS.enum_items(), default="tent")
+
+    def run(self, context):
+        options = ImportOptions(preset=self.preset, max_voxels=self.max_voxels, resample_filter=self.resample_filter)
+        return load_sample(context, self.sample, self.phantom_size, options)[1]
+
+
+def menu_import(self, context):
+    self.layout.operator(VOLUMINA_OT_import_volume.bl_idname, text="Volume study (Volumina)")
+    self.layout.operator(VOLUMINA_OT_load_sample.bl_idname, text="Volume sample (Volumina)")
+
+
+CLASSES = (VOLUMINA_OT_import_volume, VOLUMINA_OT_load_sample)

@@ -1,0 +1,42 @@
+"""The Cardiac sidebar panel: build the LV, then choose what it shows (draw only)."""
+from __future__ import annotations
+
+import bpy
+
+from .study_panel import VoluminaSidebar
+
+
+class VOLUMINA_PT_cardiac(VoluminaSidebar, bpy.types.Panel):
+    bl_label = "Cardiac"
+    bl_idname = "VOLUMINA_PT_cardiac"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.operator("volumina.build_lv", icon="MESH_UVSPHERE")
+        if bpy.data.objects.get("LV epicardium") is None:
+            layout.label(text="No left ventricle in the scene", icon="INFO")
+            return
+        s = context.scene.volumina_cardiac
+        col = layout.column(align=True)
+        col.prop(s, "parameter")
+        col.prop(s, "mapping")
+        if s.mapping == "discrete":
+            col.prop(s, "steps")
+        elif s.mapping == "smoothstep":
+            row = col.row(align=True)
+            row.prop(s, "p_left")
+            row.prop(s, "p_right")
+        col.prop(s, "color_range")
+        row = layout.row(align=True)
+        row.prop(s, "level")
+        row.prop(s, "phase")
+        layout.prop(s, "aha_segments")
+        box = layout.box()
+        box.prop(s, "lens_parameter")
+        if s.lens_parameter != "NONE":
+            box.prop(s, "lens_range")
+            if bpy.data.objects.get("LV lens") is None:
+                box.label(text="Build with a lens to get the 'LV lens' Empty", icon="INFO")
+
+
+CLASSES = (VOLUMINA_PT_cardiac,)

@@ -1,0 +1,315 @@
+"""Cardiac studies in Blender: reading any supported source, the wall parameters, and the LV
+wall and bull's-eye plot as meshes carrying them as attributes, colored by materials whose
+mapping stays editable (Attribute -> Map Range -> Color Ramp), animated over the cycle by
+shape keys. The Build operator, the panel's properties and the command line call these.
+
+Attributes: on the walls one float per vertex and parameter ('thickness' of the shown
+phase and 'thickness_pNN' per phase, 'thickening', 'mmt', 'speed'), on the bull's-eye one
+float per face; 'parameter_color' holds the core mapping's colors of the current choice
+(the material computes the same from the attribute, so either can be shown).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, replace
+
+import bpy
+import numpy as np
+
+from ..core.cardiac import aha, colormap
+from ..core.cardiac.geometry import aha_plot_mesh, banded_wall_mesh, bullseye_mesh, wall_mesh
+from ..core.cardiac.io_masks import read_label_nifti
+from ..core.cardiac.io_sunnybrook import read_sunnybrook
+from ..core.cardiac.io_volumina import read_study
+from ..core.cardiac.parameters import PARAMETERS, wall_parameters
+from ..core.cardiac.phantom import PhantomSpec, lv_phantom
+from ..core.errors import VoluminaError
+from ..shaders.cardiac_material import cardiac_material, set_mapping, set_ramp
+from ..core.vocabulary import Term, Vocabulary
+from .blender_data import Made
+from .meshes import float_attribute, color_attribute, mesh_from_arrays
+
+SOURCES = Vocabulary("cardiac source", [
+    Term("phantom", "Phantom", "The synthetic LV with a hypokinetic, a dyssynchronous and a fast region"),
+    Term("sunnybrook", "Sunnybrook case", "A Sunnybrook case folder (dicom/, i-contours/, o-contours/)"),
+    Term("contours", "Volumina contours", "Volumina's .json / .npz contours (core/cardiac/io_volumina.py)"),
+    Term("labels", "Label map", "A NIfTI label map, 3D or 4D (choose its label convention)"),
+])
+
+
+@dataclass
+class CardiacSource:
+    """Where a cardiac study comes from: ``kind`` (SOURCES) and its path; the phantom's
+    shape; a label map's convention."""
+    kind: str = "phantom"
+    path: str = ""
+    convention: str = "acdc"
+    phases: int = 20
+    slices: int = 10
+    levels: int = 1
+
+
+def load_cardiac(source: CardiacSource):
+    """The CardiacStudy of ``source`` (checked)."""
+    SOURCES[source.kind]
+    if source.kind == "phantom":
+        if not 1 <= source.levels <= 8:
+            raise VoluminaError("the phantom has 1 to 8 stress levels")
+        study = lv_phantom(PhantomSpec(phases=source.phases, slices=source.slices, levels=source.levels))[0]
+    elif not source.path:
+        raise VoluminaError(f"a {SOURCES[source.kind].label.lower()} needs its path")
+    elif source.kind == "sunnybrook":
+        study = read_sunnybrook(source.path)
+    elif source.kind == "contours":
+        study = read_study(source.path)
+    else:
+        study = read_label_nifti(source.path, source.convention)
+    return study.validate()
+
+
+def default_phase(study, params, points: int) -> int:
+    """The phase shown when none is asked for: the first one whose contours are complete
+    on at least two slices (end-diastole for Sunnybrook, where epicardia exist only there)."""
+    complete = [ph for ph in range(study.phases) if np.isfinite(params.thickness[0, ph]).sum() >= 2 * points]
+    return complete[0] if complete else 0
+
+
+def study_parameters(source: CardiacSource, points: int = 128):
+    """(study, WallParameters) of a source."""
+    study = load_cardiac(source)
+    return study, wall_parameters(study, points=points)
+
+
+def attr_name(param: str, level: int = 0, phase: int | None = None, levels: int = 1) -> str:
+    """Attribute names: 'thickening', 'thickness_p03', with '_l1' for stress level 1 when
+    the study has several; '<name>_aha' holds the AHA segment means on the bull's-eye."""
+    base = f"thickness_p{phase:02d}" if param == "thickness" and phase is not None else param
+    return base if levels == 1 else f"{base}_l{level}"
+
+
+def all_values(params, levels):
+    """{attribute name: (S, N) values} for every parameter, level and phase."""
+    out = {}
+    for lv in range(levels):
+        for ph in range(params.thickness.shape[1]):
+            out[attr_name("thickness", lv, ph, levels)] = params.thickness[lv, ph]
+        for name in PARAMETERS.names()[1:]:
+            out[attr_name(name, lv, None, levels)] = getattr(params, name)[lv]
+    return out
+
+
+def _ranges(values: dict) -> dict:
+    """A shared range per parameter (all levels and phases), so colors compare across them."""
+    groups = {}
+    for k, v in values.items():
+        groups.setdefault(k.split("_")[0], []).append(v)
+    out = {}
+    for g, vs in groups.items():
+        finite = np.concatenate([np.ravel(v)[np.isfinite(np.ravel(v))] for v in vs])
+        out[g] = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+        if out[g][1] <= out[g][0]:
+            out[g] = (out[g][0], out[g][0] + 1.0)
+    return out
+
+
+def build_lv(context, study, params, parameter="thickening", level=0, phase=0, range_name="red-blue",
+             mapping="linear", steps=5, units_per_mm=0.001, stress_bands=False, lens_parameter=None):
+    """Add 'LV epicardium', 'LV endocardium' and "LV bull's-eye" (and a 'LV lens' Empty when
+    ``lens_parameter`` is given); every datablock is removed again if anything fails.
+    ``stress_bands`` (studies with several stress levels): each slice's band on the
+    epicardium and each bull's-eye ring split into one sub-band per level."""
+    with Made() as made:
+        keep = ~np.isnan(params.epi_points[level, phase]).any(axis=(1, 2)) & \
+            ~np.isnan(params.endo_points[level, phase]).any(axis=(1, 2))
+        if keep.sum() < 2:
+            raise VoluminaError(f"phase {phase + 1} has both contours on fewer than two slices; pick "
+                                "another phase (end-diastole for Sunnybrook)")
+        if stress_bands and study.levels < 2:
+            raise VoluminaError("stress bands need a study with several stress levels")
+        params = _slices_of(params, keep)
+        L = study.levels
+        values = all_values(params, L)
+        ranges = _ranges(values)
+        PARAMETERS[parameter]
+        shown = attr_name(parameter, level, phase, L)
+        if not np.isfinite(values[shown]).any():
+            raise VoluminaError(f"{parameter} could not be computed for this study: "
+                                + "; ".join(params.notes or ["no values"]))
+        lo, hi = ranges[parameter]
+        S, N = values[shown].shape
+        objs = {}
+        seg = aha.segments(S, N)
+        for which, pts in (("epicardium", params.epi_points), ("endocardium", params.endo_points)):
+            if stress_bands and which == "epicardium":
+                verts, faces, fl, fs, fk = banded_wall_mesh(pts[:, phase])
+                me = mesh_from_arrays(f"LV {which}", verts, faces, units_per_mm)
+                for key, v in values.items():
+                    if key.endswith("_l0"):
+                        plain = key[:-3]
+                        stack = np.stack([values[f"{plain}_l{lv}"] for lv in range(L)])
+                        float_attribute(me, plain, stack[fl, fs, fk], "FACE")
+                extra = None
+            else:
+                verts, faces = wall_mesh(pts[level, phase])
+                me = mesh_from_arrays(f"LV {which}", verts, faces, units_per_mm)
+                extra = len(verts) - S * N          # the apex vertex takes its slice's mean
+
+                def per_vertex(a):
+                    a = np.asarray(a, float).reshape(S * N)
+                    return np.concatenate([a, np.full(extra, np.nanmean(a[-N:]) if np.isfinite(a[-N:]).any()
+                                                      else np.nan)])
+                for key, v in values.items():
+                    float_attribute(me, key, per_vertex(v), "POINT")
+                color_attribute(me, "parameter_color",
+                            colormap.colors(per_vertex(values[shown]), lo, hi, range_name, mapping, steps), "POINT")
+            made.append(me)
+            obj = bpy.data.objects.new(f"LV {which}", me)
+            made.append(obj)
+            if extra is not None:
+                _shape_keys(obj, pts[level], phase, extra, units_per_mm)
+            obj["volumina_ranges"] = json.dumps(ranges)
+            obj["volumina_levels"] = L
+            objs[which] = obj
+        v, f, fs, fl, fk = bullseye_mesh(S, N, L if stress_bands else 1, radius=60.0)
+        me = mesh_from_arrays("LV bull's-eye", v, f, units_per_mm)
+        made.append(me)
+        for key, vals in values.items():
+            lv_of = lambda k: int(k.rsplit("_l", 1)[1]) if "_l" in k else 0  # noqa: E731
+            if stress_bands:
+                if not key.endswith("_l0"):
+                    continue
+                plain = key[:-3]
+                stack = np.stack([values[f"{plain}_l{lv}"] for lv in range(L)])
+                float_attribute(me, plain, stack[fl, fs, fk], "FACE")
+                means = np.stack([aha.segment_means(values[f"{plain}_l{lv}"], seg) for lv in range(L)])
+                float_attribute(me, plain + "_aha", means[fl, seg[fs, fk] - 1], "FACE")
+            else:
+                float_attribute(me, key, vals[fs, fk], "FACE")
+                float_attribute(me, key + "_aha", aha.segment_means(vals, seg)[seg[fs, fk] - 1], "FACE")
+            del lv_of
+        float_attribute(me, "aha_segment", seg[fs, fk].astype(float), "FACE")
+        face_vals = (np.stack([values[attr_name(parameter, lv, phase, L)] for lv in range(L)])[fl, fs, fk]
+                     if stress_bands else values[shown][fs, fk])
+        color_attribute(me, "parameter_color", colormap.colors(face_vals, lo, hi, range_name, mapping, steps), "FACE")
+        bull = bpy.data.objects.new("LV bull's-eye", me)
+        made.append(bull)
+        # the AHA 17-segment plot: its own flat mesh, one mean per segment
+        av, af, aseg = aha_plot_mesh(radius=60.0)
+        ame = mesh_from_arrays("LV AHA plot", av, af, units_per_mm)
+        made.append(ame)
+        for key, vals in values.items():
+            means = aha.segment_means(vals, seg)
+            float_attribute(ame, key, means[aseg - 1], "FACE")
+        float_attribute(ame, "aha_segment", aseg.astype(float), "FACE")
+        aha_obj = bpy.data.objects.new("LV AHA plot", ame)
+        made.append(aha_obj)
+        aha_obj.location = (0.25, 0.0, 0.0)
+        bull["volumina_ranges"] = json.dumps(ranges)
+        bull["volumina_levels"] = L
+        bull["volumina_bands"] = bool(stress_bands)
+        objs["epicardium"]["volumina_bands"] = bool(stress_bands)
+        bull.location = (0.12, 0.0, 0.0)
+        lens = None
+        if lens_parameter:
+            empty = bpy.data.objects.new("LV lens", None)
+            made.append(empty)
+            empty.empty_display_type = "SPHERE"
+            empty.scale = (0.02,) * 3
+            empty.location = bull.location
+            llo, lhi = ranges[lens_parameter]
+            lens = dict(empty=empty, attribute=attr_name(lens_parameter, level, phase, 1 if stress_bands else L),
+                        lo=llo, hi=lhi, range_name="dark-yellow")
+            objs["lens"] = empty
+        shown_attr = attr_name(parameter, level, phase, 1 if stress_bands else L)
+        mat = cardiac_material("Volumina LV", shown_attr, lo, hi, range_name, mapping, steps, lens=lens)
+        made.append(mat)
+        objs["epicardium"].data.materials.append(mat)
+        bull_mat = mat.copy()               # its own: the bull's-eye may show AHA segment means
+        bull_mat.name = "Volumina LV bull's-eye"
+        made.append(bull_mat)
+        bull.data.materials.append(bull_mat)
+        aha_mat = cardiac_material("Volumina LV AHA plot", attr_name(parameter, level, phase, L), lo, hi,
+                                   range_name, mapping, steps)
+        made.append(aha_mat)
+        aha_obj.data.materials.append(aha_mat)
+        objs["aha"] = aha_obj
+        objs["bullseye"] = bull
+        for o in objs.values():
+            context.collection.objects.link(o)
+        return objs
+
+
+def refresh_cardiac(context) -> None:
+    """Follow the Cardiac panel: the materials read the chosen parameter (of the chosen
+    stress level and phase) through the chosen mapping and colors; the walls move to the
+    phase (its frame). Nothing is recomputed."""
+    s = context.scene.volumina_cardiac
+    wall, bull = bpy.data.objects.get("LV epicardium"), bpy.data.objects.get("LV bull's-eye")
+    if wall is None or bull is None:
+        return
+    ranges = json.loads(wall.get("volumina_ranges", "{}"))
+    levels = int(wall.get("volumina_levels", 1))
+    banded = bool(wall.get("volumina_bands", False))
+    level = min(s.level, levels - 1)
+    phases = max(1, len([k for k in wall.data.attributes.keys() if k.startswith("thickness_p")]) // (
+        1 if banded else levels))
+    phase = min(s.phase, phases - 1)
+    name = attr_name(s.parameter, level, phase, 1 if banded else levels)
+    lo, hi = ranges.get(s.parameter, (0.0, 1.0))
+    targets = [(wall, ""), (bull, "_aha" if s.aha_segments else "")]
+    aha_plot = bpy.data.objects.get("LV AHA plot")
+    if aha_plot is not None:
+        targets.append((aha_plot, ""))
+    for obj, suffix in targets:
+        mat = obj.data.materials[0]
+        nodes = mat.node_tree.nodes
+        nodes["Parameter"].attribute_name = name + suffix
+        set_mapping(nodes["Mapping"], lo, hi, s.mapping, s.steps,
+                    s.p_left if s.mapping == "smoothstep" else None,
+                    s.p_right if s.mapping == "smoothstep" else None)
+        set_ramp(nodes["Color range"], s.color_range)
+        if obj is aha_plot and banded:
+            nodes["Parameter"].attribute_name = attr_name(s.parameter, level, phase, levels)
+        if "Lens parameter" in nodes and s.lens_parameter != "NONE":
+            nodes["Lens parameter"].attribute_name = attr_name(s.lens_parameter, level, phase,
+                                                               1 if banded else levels) + suffix
+            llo, lhi = ranges.get(s.lens_parameter, (0.0, 1.0))
+            set_mapping(nodes["Lens mapping"], llo, lhi, "linear")
+            set_ramp(nodes["Lens colors"], s.lens_range)
+    if wall.data.shape_keys is not None:
+        context.scene.frame_set(phase + 1)
+
+
+def _slices_of(params, keep):
+    """The parameters restricted to the slices ``keep`` (a bool per slice)."""
+    return replace(params, thickness=params.thickness[:, :, keep],
+                   thickness_nearest=params.thickness_nearest[:, :, keep],
+                   centerline=params.centerline[:, :, keep], epi_points=params.epi_points[:, :, keep],
+                   endo_points=params.endo_points[:, :, keep], iterations=params.iterations[:, :, keep],
+                   thickening=params.thickening[:, keep], max_phase=params.max_phase[:, keep],
+                   mmt=params.mmt[:, keep], speed=params.speed[:, keep])
+
+
+def _shape_keys(obj, pts_by_phase, shown, extra, units_per_mm):
+    """One absolute shape key per phase, 'eval_time' keyframed over the scene's frames
+    1..P so the wall moves through the cycle on the timeline."""
+    P = pts_by_phase.shape[0]
+    if np.isnan(pts_by_phase).any():
+        return                                   # phases without contours: no animation
+    obj.shape_key_add(name="Basis", from_mix=False)
+    for ph in range(P):
+        key = obj.shape_key_add(name=f"phase {ph + 1:02d}", from_mix=False)
+        pts = pts_by_phase[ph].reshape(-1, 3)
+        if extra:
+            step = pts_by_phase[ph][-1].mean(axis=0) - pts_by_phase[ph][-2].mean(axis=0)
+            pts = np.concatenate([pts, (pts_by_phase[ph][-1].mean(axis=0) + 0.5 * step)[None]])
+        key.data.foreach_set("co", (pts * units_per_mm).astype(np.float32).ravel())
+    keys = obj.data.shape_keys
+    keys.use_relative = False
+    blocks = keys.key_blocks
+    for ph in range(P):
+        keys.eval_time = blocks[f"phase {ph + 1:02d}"].frame
+        keys.keyframe_insert("eval_time", frame=ph + 1)
+    keys.eval_time = blocks[f"phase {shown + 1:02d}"].frame
+
+

@@ -1,0 +1,286 @@
+"""Classifying a study: its 1D preset or multidimensional transfer function (a tree), the
+derived fields a tree reads (computed and attached as grids), and what each renderer
+needs to draw the same classification (Cycles/EEVEE through the material, Volumina's ray
+casters through arrays). Every change leaves the previous material in place if it fails.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+from mathutils import Vector
+
+from ..core import raycast as R
+from ..core import transfer_tree as tt
+from ..core import vdb
+from ..core.derived import FieldOptions, compute_fields
+from ..core.distance import distance_in_frame
+from ..core.errors import VoluminaError
+from ..core.io.atomic import write_atomically
+from ..core.transfer import TransferFunction1D
+from ..core.transfer import preset as tf_preset
+from ..shaders.gpu_common import GPUUnavailable
+from ..shaders.gpu_edt import GPULinePass
+from ..shaders.tree_material import build_preclassified_material, build_tree_material, tree_with_current_values
+from ..shaders.volume_material import MATERIAL_LUT_SIZE, build_volume_material, set_density_scale, set_lut
+from .blender_data import progress_reporter
+from .ingest import ambient_of
+from .study import Study, cache_dir
+
+MAX_TREE_FILE_BYTES = 4 << 20     # a transfer-function JSON file is small; anything larger is not one
+
+
+def _with_gpu_edt(options: FieldOptions | None, names) -> FieldOptions:
+    """The options with the GPU distance-transform pass (shaders/gpu_edt.py) when asked for
+    (``gpu_edt``), a distance to an iso-surface or a mesh is wanted and Blender's gpu module
+    works here; the NumPy pass otherwise (same results). Opt-in: on this project's
+    software OpenGL (llvmpipe) it is no faster than core/edt.py, and it is untested on
+    hardware drivers."""
+    o = options or FieldOptions()
+    if (not o.gpu_edt or "distance" not in names or o.distance_kind not in ("isosurface", "mesh")
+            or o.line_pass is not None):
+        return o
+    try:
+        return dataclasses.replace(o, line_pass=GPULinePass())
+    except GPUUnavailable:
+        return o
+
+
+def attach_fields(context, study: Study, names, options: FieldOptions | None = None) -> dict:
+    """Compute ``names`` and rewrite the study's grids with them (cached by content); the
+    fields already attached are kept. Nothing on the object changes unless every step
+    succeeds. Returns the study's field ranges."""
+    names = [n for n in names if n != "scalar" and not n.startswith("label:")]
+    if not names:
+        return study.ranges()
+    wm = context.window_manager
+    wm.progress_begin(0.0, 1.0)
+    try:
+        volume = study.time_series()
+        wanted = list(dict.fromkeys([*study.fields, *names]))
+        options = _with_gpu_edt(options, wanted)
+        arrays = compute_fields(volume, wanted, options, progress=progress_reporter(wm))
+        manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm), extra=arrays)
+    finally:
+        wm.progress_end()
+    study.repoint(manifest["files"][0])
+    study.fields = manifest["ranges"]
+    return study.ranges()
+
+
+# --- the 1D preset and the opacity scale (the panel's properties follow these) -----------
+
+def apply_preset(study: Study) -> None:
+    """The study renders its 1D preset: the 1D material gets the preset's table, or
+    replaces a tree or pre-classified material (whose tree is then forgotten)."""
+    s = study.settings
+    tf = tf_preset(s.preset)
+    lut = tf.lut(MATERIAL_LUT_SIZE, study.domain)
+    mat = study.material
+    if mat is not None and "Transfer function" in mat.node_tree.nodes:
+        set_lut(mat, lut)
+        set_density_scale(mat, s.opacity_scale)
+    else:
+        study.material = build_volume_material(f"Volumina {study.name}", lut, s.opacity_scale, ambient_of(tf))
+    study.tree = None
+
+
+def apply_opacity_scale(study: Study) -> None:
+    """The material follows the study's opacity scale: one socket, nothing rebuilt."""
+    if study.material is not None:
+        set_density_scale(study.material, study.settings.opacity_scale)
+
+
+# --- trees ---------------------------------------------------------------------------------
+
+def check_live_empties(tree: dict) -> None:
+    """A tree whose Empties were deleted is an error, not a silent change of the image."""
+    missing = sorted(n for n in tt.live_empties(tree) if bpy.data.objects.get(n) is None)
+    if missing:
+        raise VoluminaError(f"the Empty {', '.join(repr(m) for m in missing)} that drives a "
+                            "distance cut or lens no longer exists; add it back or load another "
+                            "transfer function")
+
+
+def current_tree(study: Study) -> dict | None:
+    """The study's tree with the weights and thresholds as its material's sockets hold
+    them now (the panel's sliders edit and animate those), or None for a 1D preset."""
+    tree = study.tree
+    mat = study.material
+    if tree is None or mat is None or "volumina_tunables" not in mat:
+        return tree
+    return tree_with_current_values(mat, tree)
+
+
+def is_preclassified(study: Study) -> bool:
+    mat = study.material
+    return study.tree is not None and mat is not None and "volumina_tunables" not in mat
+
+
+def apply_tree(context, study: Study, tree: dict, model: str = "emission-absorption",
+               options: FieldOptions | None = None, opacity_scale: float | None = None):
+    """Classify the study with a multidimensional transfer function, computing the fields
+    it needs first. The previous material stays if anything fails."""
+    tt.validate(tree)
+    ranges = study.ranges()
+    missing = [f for f in tt.fields_used(tree) if f.startswith("label:") and f not in ranges]
+    if missing:
+        have = [f for f in ranges if f.startswith("label:")]
+        raise VoluminaError(f"the study has no {', '.join(missing)} (its labels: "
+                            f"{', '.join(have) or 'none'}); import a study with that segmentation")
+    check_live_empties(tree)
+    need = [f for f in tt.grid_fields(tree) if f not in ranges]
+    ranges = attach_fields(context, study, need, options) if need else ranges
+    scale = study.settings.opacity_scale if opacity_scale is None else opacity_scale
+    mat = build_tree_material(f"Volumina tree {study.name}", tree, ranges, scale, model,
+                              grid_names=study.grid_names(), study=study.obj)
+    study.material = mat
+    study.tree = tree
+    return mat
+
+
+def apply_tree_preclassified(context, study: Study, tree: dict, options: FieldOptions | None = None,
+                             opacity_scale: float | None = None):
+    """Pre-classification (3.1.1): evaluate ``tree`` in NumPy at the data's resolution and
+    bake color and extinction into grids; the material then only reads them."""
+    tt.validate(tree)
+    if tt.live_empties(tree):
+        raise VoluminaError("live Empty distances exist only in the shader: use post-classification")
+    wm = context.window_manager
+    wm.progress_begin(0.0, 1.0)
+    try:
+        volume = study.volume()
+        names = sorted(tt.grid_fields(tree))
+        fields = compute_fields(volume, names, _with_gpu_edt(options, names))
+        fields.update({n: R.field_array(volume, fields, n) for n in tt.fields_used(tree) if n not in fields})
+        color, sigma = tt.preclassify(tree, fields)
+        manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm),
+                                    extra={"pre_color": color, "pre_sigma": sigma})
+    finally:
+        wm.progress_end()
+    study.repoint(manifest["files"][0])
+    scale = study.settings.opacity_scale if opacity_scale is None else opacity_scale
+    study.material = build_preclassified_material(f"Volumina pre {study.name}", scale)
+    study.fields = {}
+    study.tree = tree
+    return study.material
+
+
+def read_tree_file(path: str) -> dict:
+    """A transfer-function tree from a JSON file, or a clear error."""
+    try:
+        if os.path.getsize(path) > MAX_TREE_FILE_BYTES:
+            raise VoluminaError(f"'{path}' is larger than a transfer-function file can be "
+                                f"({MAX_TREE_FILE_BYTES >> 20} MB); choose its JSON file")
+        with open(path, "rb") as f:
+            raw = f.read()
+    except OSError as err:
+        raise VoluminaError(f"cannot read '{path}': {err.strerror}") from err
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise VoluminaError(f"'{path}' is not a text file (not UTF-8 JSON); choose a "
+                            "transfer-function .json file") from err
+    return tt.from_json(text)
+
+
+def save_tree(study: Study, path: str) -> str:
+    """Write the study's tree, with its current weights and thresholds, as JSON."""
+    tree = current_tree(study)
+    if tree is None:
+        raise VoluminaError("the study has no multidimensional transfer function to save")
+    text = tt.to_json(tree)
+
+    def write(tmp):
+        with open(tmp, "w") as f:
+            f.write(text)
+    try:
+        return write_atomically(path, write, ".json.tmp")
+    except OSError as err:
+        raise VoluminaError(f"cannot write '{path}': {err.strerror}") from err
+
+
+def field_options(context, study: Study, tree_or_fields, **kw) -> FieldOptions:
+    """FieldOptions for computing fields of ``study`` (a tree, or field names): the
+    study's preset for visibility, the scene camera's direction when visibility is wanted."""
+    names = tt.fields_used(tree_or_fields) if isinstance(tree_or_fields, dict) else set(tree_or_fields)
+    opts = FieldOptions(visibility_preset=study.settings.preset, **kw)
+    if "visibility" in names:
+        opts.view_direction = camera_direction(context.scene)
+    return opts
+
+
+def mesh_in_study_space(context, study: Study, mesh_obj) -> tuple:
+    """(vertices (n, 3) mm, faces (m, 3)) of ``mesh_obj`` as evaluated (modifiers applied),
+    in the study's own space (its grids' world mm), triangulated."""
+    if mesh_obj is None or mesh_obj.type != "MESH":
+        raise VoluminaError("distance to a mesh needs a mesh object: pick one in 'Mesh'")
+    evaluated = mesh_obj.evaluated_get(context.evaluated_depsgraph_get())
+    mesh = evaluated.to_mesh()
+    try:
+        mesh.calc_loop_triangles()
+        verts = np.empty(len(mesh.vertices) * 3)
+        mesh.vertices.foreach_get("co", verts)
+        faces = np.empty(len(mesh.loop_triangles) * 3, np.int64)
+        mesh.loop_triangles.foreach_get("vertices", faces)
+    finally:
+        evaluated.to_mesh_clear()
+    if faces.size == 0:
+        raise VoluminaError(f"the mesh '{mesh_obj.name}' has no faces")
+    m = np.array(study.obj.matrix_world.inverted() @ mesh_obj.matrix_world)
+    verts = verts.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
+    return verts, faces.reshape(-1, 3)
+
+
+def camera_direction(scene) -> tuple:
+    """The world direction the scene camera looks along."""
+    if scene.camera is None:
+        raise VoluminaError("the scene has no active camera to bake visibility for")
+    d = scene.camera.matrix_world.to_3x3() @ Vector((0.0, 0.0, -1.0))
+    return tuple(d.normalized())
+
+
+# --- what Volumina's ray casters render ------------------------------------------------------
+
+@dataclass
+class Classification:
+    """One of ``tf``, ``tree``, ``preclassified`` is set; ``fields`` holds the arrays a tree
+    reads (live Empty distances included, measured as the material measures them)."""
+    tf: TransferFunction1D | None = None
+    tree: dict | None = None
+    fields: dict = dataclasses.field(default_factory=dict)
+    preclassified: R.Preclassified | None = None
+
+
+def live_distance_field(study: Study, volume, tree: dict):
+    """The 'distance' array of a tree's live Empty, as Cycles and EEVEE compute it in the
+    shader (core.distance.distance_in_frame: the Empty's whole transform, the study
+    object's current transform), or None when the tree follows no Empty."""
+    live = tt.live_nodes(tree)
+    if not live:
+        return None
+    if len({(d["empty"], d.get("kind", "point")) for d in live}) > 1:
+        raise VoluminaError("Volumina's renderers follow one live Empty per transfer function")
+    check_live_empties(tree)
+    empty = bpy.data.objects[live[0]["empty"]]
+    to_frame = np.array(empty.matrix_world.inverted() @ study.obj.matrix_world)
+    return distance_in_frame(volume, to_frame, live[0].get("kind", "point"), study.units_per_mm)
+
+
+def for_renderers(study: Study, volume) -> Classification:
+    """What the study's material renders, as arrays for core.raycast and the GPU caster."""
+    mat = study.material
+    if mat is None or study.tree is None:
+        return Classification(tf=tf_preset(study.settings.preset))
+    if is_preclassified(study):
+        color, sigma = study.preclassified_arrays()
+        return Classification(preclassified=R.Preclassified.from_extinction(color, sigma))
+    tree = current_tree(study)
+    fields = study.field_arrays(tt.grid_fields(tree) - {"distance"} if tt.live_nodes(tree) else tt.grid_fields(tree))
+    live = live_distance_field(study, volume, tree)
+    if live is not None:
+        fields["distance"] = live
+    return Classification(tree=tree, fields=fields)

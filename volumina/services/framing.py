@@ -1,0 +1,101 @@
+"""Framing a study: its true extent in the scene, and a camera and key light aimed at it.
+
+The extent is the study's own voxel box (voxel centres at whole indices, the box from -0.5
+to n - 0.5 on each axis) through its grid transform and the object's world matrix, not
+Blender's bounding box, which rounds a volume up to 8-voxel leaves (a 25-slice study
+framed by that box sits visibly off centre).
+"""
+from __future__ import annotations
+
+import math
+
+import bpy
+import numpy as np
+from mathutils import Matrix, Vector
+
+from ..core.errors import VoluminaError
+
+VIEW_DIRECTION = Vector((0.55, -1.0, 0.3)).normalized()  # from the study toward the camera
+CAMERA_NAME, LIGHT_NAME = "Volumina Camera", "Volumina Key Light"
+
+
+def study_corners(obj) -> np.ndarray:
+    """(8, 3) world corners of the study's voxel box."""
+    data = obj.data
+    if not data.grids.is_loaded:
+        data.grids.load()
+    grid = data.grids.get("value") or data.grids.get("density") or (data.grids[0] if len(data.grids) else None)
+    if grid is None:
+        raise VoluminaError(f"the study '{obj.name}' has no grids loaded; import it again")
+    nx, ny, nz = obj.volumina.dims
+    index_to_object = np.array(grid.matrix_object)
+    # VDB index (i, j, k) is the array's (z, y, x) (core/vdb.py)
+    corners = np.array([[i, j, k, 1.0] for i in (-0.5, nz - 0.5) for j in (-0.5, ny - 0.5) for k in (-0.5, nx - 0.5)])
+    world = np.array(obj.matrix_world) @ index_to_object @ corners.T
+    return world[:3].T
+
+
+def world_bounds(obj):
+    """(lo, hi) world corners of the study's axis-aligned extent."""
+    c = study_corners(obj)
+    return Vector(c.min(axis=0)), Vector(c.max(axis=0))
+
+
+def frame_study(scene, obj, fov_deg: float = 30.0):
+    """Aim a "Volumina Camera" and a key light at ``obj``, fitting its voxel box. Returns
+    the camera and the (near, far) distances that enclose the study."""
+    corners = [Vector(c) for c in study_corners(obj)]
+    lo = Vector([min(c[i] for c in corners) for i in range(3)])
+    hi = Vector([max(c[i] for c in corners) for i in range(3)])
+    centre, radius = (lo + hi) / 2, (hi - lo).length / 2
+    cam = bpy.data.objects.get(CAMERA_NAME)
+    if cam is None or cam.type != "CAMERA":
+        cam = bpy.data.objects.new(CAMERA_NAME, bpy.data.cameras.new(CAMERA_NAME))
+    if cam.name not in scene.collection.objects:
+        scene.collection.objects.link(cam)
+    cam.data.angle = math.radians(fov_deg)
+    rot = (-VIEW_DIRECTION).to_track_quat("-Z", "Y")
+    # Closest distance at which all eight corners fit the (square) frame, centred on the box
+    right, up = rot @ Vector((1, 0, 0)), rot @ Vector((0, 1, 0))
+    tan_half = math.tan(cam.data.angle / 2) / 1.06          # 6 % margin
+    distance = 0.0
+    for c in corners:
+        rel = c - centre
+        towards = rel.dot(VIEW_DIRECTION)
+        spread = max(abs(rel.dot(right)), abs(rel.dot(up)))
+        distance = max(distance, towards + spread / tan_half)
+    cam.matrix_world = Matrix.Translation(centre + VIEW_DIRECTION * distance) @ rot.to_matrix().to_4x4()
+    cam.data.clip_start = distance * 0.01
+    cam.data.clip_end = distance * 4
+    scene.camera = cam
+    sun = bpy.data.objects.get(LIGHT_NAME)
+    if sun is None or sun.type != "LIGHT":
+        sun = bpy.data.objects.new(LIGHT_NAME, bpy.data.lights.new(LIGHT_NAME, "SUN"))
+    if sun.name not in scene.collection.objects:
+        scene.collection.objects.link(sun)
+    sun.data.energy = 4.0
+    key = Vector((-0.4, -1.0, 0.8)).normalized()
+    sun.rotation_euler = (-key).to_track_quat("-Z", "Y").to_euler()
+    set_world_background(scene, (0.02, 0.02, 0.025), 1.0)
+    return cam, (distance - radius, distance + radius)
+
+
+def set_world_background(scene, color, strength: float) -> None:
+    """The world's background color and strength (a world is made when the scene has none)."""
+    if scene.world is None:
+        scene.world = bpy.data.worlds.new("Volumina World")
+    bg = scene.world.node_tree.nodes.get("Background")
+    if bg is not None:
+        bg.inputs["Color"].default_value = (*color, 1.0)
+        bg.inputs["Strength"].default_value = strength
+
+
+def world_background(scene) -> tuple:
+    """The world's background radiance (color times strength), black without a world."""
+    world = scene.world
+    node = world.node_tree.nodes.get("Background") if world and world.node_tree else None
+    if node is None:
+        return (0.0, 0.0, 0.0)
+    c = node.inputs["Color"].default_value
+    k = node.inputs["Strength"].default_value
+    return (c[0] * k, c[1] * k, c[2] * k)

@@ -1,0 +1,138 @@
+"""Bringing a study into Blender: read it (core/io), fit it to the voxel budget, write its
+grids into the content-keyed cache and add a volume object with its material. The import
+operator, the sample operator and the command line all come here."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import bpy
+
+from ..core import vdb
+from ..core.errors import VoluminaError
+from ..core.io import attach_label_map, read_volume
+from ..core.io.samples import load_sample as read_sample
+from ..core.resample import fit_to_budget, resample_isotropic
+from ..core.transfer import preset as tf_preset
+from ..shaders.volume_material import MATERIAL_LUT_SIZE, build_volume_material
+from .blender_data import Made, progress_reporter
+from .study import Study, cache_dir
+
+DEFAULT_BUDGET = 256 ** 3
+
+
+@dataclass
+class ImportOptions:
+    """How a study is read and fitted; the import dialog and the CLI fill the same fields."""
+    preset: str = "ct-bone"
+    max_voxels: int = DEFAULT_BUDGET
+    resample_filter: str = "tent"
+    isotropic: bool = False
+    series_uid: str | None = None
+    raw_shape: tuple | None = None
+    raw_dtype: str = "int16"
+    spacing: tuple | None = None       # raw and .npy files
+    label_map: str | None = None
+
+
+def ambient_of(tf) -> float:
+    """The emission term of the volume material for a preset (its shading's ambient)."""
+    return 0.25 if not tf.shading else 2.5 * tf.shading.get("ambient", 0.1)
+
+
+def create_study_object(context, volume, preset: str = "ct-bone", opacity_scale: float = 1.0,
+                        mm_to_units: float = 0.001):
+    """Write (or reuse) the study's grids and add a volume object with its material to the
+    active collection. On any failure every datablock made here is removed again."""
+    tf = tf_preset(preset)  # fails before anything is made
+    if not mm_to_units > 0:
+        raise VoluminaError("units per mm must be positive")
+    wm = context.window_manager
+    wm.progress_begin(0.0, 1.0)
+    try:
+        with Made() as made:
+            manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm))
+            data = bpy.data.volumes.new(volume.name)
+            made.append(data)
+            data.filepath = manifest["files"][0]
+            # Density and step size in object space: the object's units are the grid's
+            # millimetres, so extinction stays per mm whatever the scene scale.
+            data.render.space = "OBJECT"
+            data.grids.load()  # checks the first file; a sequence's frames load per scene frame
+            if not data.grids.is_loaded or "density" not in {g.name for g in data.grids}:
+                raise VoluminaError(f"Blender could not load the written grids: "
+                                    f"{data.grids.error_message or 'no density grid'}")
+            if len(manifest["files"]) > 1:
+                data.is_sequence = True
+                data.frame_start = 1   # scene frame f shows file _000f
+                data.frame_duration = len(manifest["files"])
+                data.sequence_mode = "REPEAT"
+            obj = bpy.data.objects.new(volume.name, data)
+            made.append(obj)
+            obj.scale = (mm_to_units,) * 3
+            s = obj.volumina
+            s.is_study = True
+            s.source = volume.meta.get("source", "")
+            s.modality, s.unit = volume.modality, volume.unit
+            s.dims = tuple(reversed(volume.shape))
+            s.frames = len(manifest["files"])
+            s.spacing = tuple(reversed(volume.spacing))
+            s.value_min, s.value_max = manifest["domain"]
+            s.mm_to_units = mm_to_units
+            study = Study(obj)
+            study.labels = manifest.get("labels", {})
+            s.preset = preset              # no material yet, so these updates rebuild nothing
+            s.opacity_scale = opacity_scale
+            mat = build_volume_material(f"Volumina {obj.name}", tf.lut(MATERIAL_LUT_SIZE, manifest["domain"]),
+                                        opacity_scale, ambient_of(tf))
+            made.append(mat)
+            made.append(mat.node_tree.nodes["Transfer function"].image)
+            data.materials.append(mat)
+            context.collection.objects.link(obj)
+            return obj
+    finally:
+        wm.progress_end()
+
+
+def _fit_and_add(context, volume, options: ImportOptions):
+    """The shared tail: isotropic resampling, the voxel budget, the object, selection.
+    Returns (object, a one-line summary)."""
+    original = volume.shape
+    if options.isotropic and len(set(volume.spacing)) > 1:
+        volume = resample_isotropic(volume, filter=options.resample_filter)
+    volume = fit_to_budget(volume, options.max_voxels, options.resample_filter)
+    obj = create_study_object(context, volume, preset=options.preset)
+    for other in context.view_layer.objects:
+        if other is not None:          # (objects removed a moment ago, until the next update)
+            other.select_set(False)
+    obj.select_set(True)
+    context.view_layer.objects.active = obj
+    note = "" if volume.shape == original else f", resampled from {original[::-1]}"
+    return obj, f"{obj.name} {volume.shape[::-1]} voxels{note}"
+
+
+def import_study(context, path: str, options: ImportOptions | None = None):
+    """Read the study at ``path`` (a DICOM file or folder, NIfTI, NRRD, InVesalius, NumPy
+    or raw) with its optional label map and add it. Returns (object, summary)."""
+    options = options or ImportOptions()
+    if not path:
+        raise VoluminaError("choose a study file or a DICOM folder")
+    wm = context.window_manager
+    wm.progress_begin(0.0, 1.0)
+    try:
+        volume = read_volume(path, series_uid=options.series_uid or None, raw_shape=options.raw_shape,
+                             raw_dtype=options.raw_dtype, progress=progress_reporter(wm),
+                             spacing=options.spacing)
+        if options.label_map:
+            attach_label_map(volume, options.label_map)
+    finally:
+        wm.progress_end()
+    return _fit_and_add(context, volume, options)
+
+
+def load_sample(context, name: str = "ct-head", phantom_size: int = 128, options: ImportOptions | None = None):
+    """Add a sample study: the CT head when installed, else the phantom. Returns
+    (object, summary)."""
+    volume = read_sample(name, phantom_size)
+    obj, summary = _fit_and_add(context, volume, options or ImportOptions())
+    Study(obj).sample = volume.meta["sample"]
+    return obj, summary

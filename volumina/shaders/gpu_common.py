@@ -1,0 +1,130 @@
+"""What every GLSL pass on Blender's ``gpu`` module shares (the ray caster, the slice stacks,
+the distance transform): initialising the module, compiling and keeping shaders, making
+textures from arrays, drawing a full-screen quad once per parameter block, the GL state
+the passes assume, and the camera-ray code and checks."""
+from __future__ import annotations
+
+import atexit
+import math
+import os
+
+import numpy as np
+
+from ..core import raycast as R
+from ..core.camera import Camera
+from ..core.errors import ParameterError, VoluminaError
+
+TILE_LIMIT = 4096          # offscreen side used for one batch of tiles
+
+
+class GPUUnavailable(VoluminaError):
+    """Blender's gpu module cannot draw here."""
+
+
+def gpu_module():
+    """The initialised ``gpu`` module, or a clear error."""
+    try:
+        import bpy  # noqa: F401  (with the bpy module, gpu is importable once bpy is)
+        import gpu
+    except ImportError as err:
+        raise GPUUnavailable("Blender's gpu module is not available in this Python; run inside "
+                             "Blender or with the bpy module, or use the volumina-ref engine") from err
+    try:
+        gpu.init()
+    except (SystemError, RuntimeError) as err:
+        raise GPUUnavailable(f"the GPU could not be initialised ({err}); use the volumina-ref "
+                             "engine (NumPy) instead") from err
+    return gpu
+
+
+# Every shader is compiled once per source and kept, with its full-screen quad, for the
+# process. Freeing shaders spoilt later renders: after some shaders were freed, a new one
+# could draw with another's state (measured: a pre-classified render after a compute pass
+# and a post-classified render were freed came out wrong, max error 1.0; with shaders kept,
+# right). It also saves recompiling when a batch of casters shares one tree shape.
+_COMPILED: dict = {}
+
+
+@atexit.register
+def _release_compiled() -> None:
+    """Free the kept shaders while Blender's GPU context still exists (atexit runs before
+    the interpreter tears its modules down; freed later, they crash the exit)."""
+    _COMPILED.clear()
+
+
+def compiled(gpu, key, make_info, what: str, quad: bool = True):
+    """(shader, full-screen quad batch or None) for ``key``, compiling ``make_info()`` the
+    first time. ``what`` names the shader in the error a failed compile raises."""
+    if key not in _COMPILED:
+        try:
+            shader = gpu.shader.create_from_info(make_info())
+        except Exception as err:  # the driver's compile log: a bug here, not the user's input
+            raise VoluminaError(f"the {what} shader did not compile: {err}") from err
+        batch = None
+        if quad:
+            from gpu_extras.batch import batch_for_shader
+            batch = batch_for_shader(shader, "TRI_STRIP", {"pos": ((-1, -1), (1, -1), (-1, 1), (1, 1))})
+        _COMPILED[key] = (shader, batch)
+    return _COMPILED[key]
+
+
+def texture(gpu, array: np.ndarray, fmt: str, linear: bool):
+    a = np.ascontiguousarray(array, np.float32)
+    spatial = a.shape[:-1] if fmt.startswith("RGBA") else a.shape   # channels last
+    size = tuple(int(n) for n in reversed(spatial))
+    try:
+        tex = gpu.types.GPUTexture(size, format=fmt, data=gpu.types.Buffer("FLOAT", a.size, a.ravel()))
+    except (ValueError, RuntimeError, SystemError) as err:
+        raise ParameterError(f"the GPU refused a {'x'.join(map(str, size))} texture ({err}); "
+                             "downsample the study (--max-voxels)") from err
+    tex.filter_mode(linear)
+    tex.extend_mode("EXTEND")
+    return tex
+
+
+def camera_glsl() -> str:
+    with open(os.path.join(os.path.dirname(__file__), "glsl", "camera_ray.glsl")) as f:
+        return f.read()
+
+
+def draw_each(gpu, shader, batch, blocks):
+    """Draw ``batch`` once per parameter block (bytes for the shader's uniform block 'P'),
+    reusing one uniform buffer. Returns the buffer: keep it until the pixels are read, the
+    driver may run the draws only then (freed earlier, they read garbage: seen on llvmpipe)."""
+    ubo = None
+    for data in blocks:
+        if ubo is None:
+            ubo = gpu.types.GPUUniformBuf(data)
+            shader.uniform_block("P", ubo)
+        else:
+            ubo.update(data)
+        batch.draw(shader)
+    return ubo
+
+
+def reset_draw_state(gpu) -> None:
+    """The GL state our full-screen passes assume, whatever Blender's own drawing (EEVEE,
+    the viewport) left behind in the shared context: no blending, depth test, culling or
+    scissor."""
+    gpu.state.blend_set("NONE")
+    gpu.state.depth_test_set("NONE")
+    gpu.state.depth_mask_set(False)
+    gpu.state.face_culling_set("NONE")
+    gpu.state.scissor_test_set(False)
+
+
+def check_camera(volume, camera):
+    """The reference's checks (camera inside the volume, nothing in view), on a coarse grid
+    of rays: cheap, and the same messages."""
+    R.ray_segments(volume, camera, 33, 33)
+
+
+def gl_matrix(m) -> list:
+    """Column-major flat list, as GLSL's mat4 expects."""
+    return [float(x) for x in np.asarray(m, float).T.ravel()]
+
+
+def half_extent(cam: Camera, width, height):
+    hx, hy = (0.5, 0.5 * height / width) if width >= height else (0.5 * width / height, 0.5)
+    f = cam.scale_mm if cam.projection == "ortho" else 2 * math.tan(cam.fov / 2)
+    return (hx * f, hy * f)

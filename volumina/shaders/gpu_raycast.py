@@ -1,0 +1,379 @@
+"""Volumina's GPU ray caster: the model of core/raycast.py in GLSL on Blender's ``gpu`` module,
+rendering offscreen into arrays, several images per call.
+
+Fields are 3D float textures sampled with the hardware's trilinear filter (labels with
+nearest), transfer functions 2D look-up textures with one row per image of a batch (linear
+filter along the row), so one upload serves a whole batch: every image may have its own
+camera, step size, opacity scale, transfer function (or tree of the same shape: its
+components' functions, thresholds and weights) and outline thickness. The tree becomes
+GLSL once per shape (:func:`tree_glsl`); nothing is evaluated from strings at run time but
+the shader source the tree's node types select.
+
+Differences from the NumPy reference (measured in tests/test_gpu_raycast.py): float32
+compositing and the GPU's filtering arithmetic; early termination is tested per step (the
+reference per chunk of steps); no per-sample visibility output (that is the reference's).
+Live Empty distances are not evaluated here: pass the distance field.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core import fields as F
+from ..core import raycast as R
+from ..core import transfer_tree as tt
+from ..core.camera import Camera, check_image_size
+from ..core.errors import ParameterError
+from ..core.transfer import TransferFunction1D
+from ..core.volume import Volume
+from .gpu_common import (TILE_LIMIT, camera_glsl, check_camera, compiled, draw_each, gpu_module, half_extent,
+                         reset_draw_state, texture)
+
+MODEL_IDS = {"absorption": 0, "emission": 1, "emission-absorption": 2, "shaded": 3}
+MAX_SAMPLERS = 16
+_FRAG = os.path.join(os.path.dirname(__file__), "glsl", "raycast_frag.glsl")
+_VERT = "void main() { gl_Position = vec4(pos, 0.0, 1.0); }"
+
+
+@dataclass
+class View:
+    """One image of a batch: what may differ between images sharing the caster's textures."""
+    camera: Camera
+    step_voxels: float = 1.0
+    opacity_scale: float = 1.0
+    tf: TransferFunction1D | None = None        # 1D casters
+    tree: dict | None = None                    # tree casters: same shape as the caster's
+    outline_thickness_mm: float | None = None   # None: the caster's
+    background: tuple = (0.0, 0.0, 0.0)
+    extra: dict = field(default_factory=dict)
+
+
+# --- tree -> GLSL -----------------------------------------------------------------------
+
+def glsl_names(field_names) -> dict:
+    """{field name: GLSL sampler identifier}: unique ASCII names for any field names
+    (labels may be named 'Máscara 1' or differ only in punctuation), the one place they are
+    made. The identifier keeps the name's ASCII letters and digits, so shader logs read."""
+    out = {}
+    for i, name in enumerate(dict.fromkeys(field_names)):
+        ascii_part = "".join(ch if ch.isascii() and ch.isalnum() else "_" for ch in name)
+        out[name] = f"f{i}_{ascii_part}"[:60]
+    return out
+
+
+def tree_glsl(tree: dict):
+    """(GLSL classify(), field names in sampler order, number of components, thresholds,
+    weights). Components, thresholds and weights are numbered by core/transfer_tree.py's
+    canonical order (``numbers``), the order the packer fills them in."""
+    lines = []
+    fields_ = list(dict.fromkeys(node["field"] for _, node in tt.walk(tree) if "field" in node))
+    sampler = glsl_names(fields_)
+    numbering = tt.numbers(tree)
+
+    def value(fname):
+        return f"texture({sampler[fname]}, tc).r"
+
+    def emit(path, node):
+        var = "n_" + "_".join(map(str, path)) if path else "n_root"
+        kind = node["type"]
+        num = numbering[path]
+        kids = [emit((*path, i), c) for i, c in enumerate(tt.children(node))]
+        if kind == "component":
+            j = num["component"][0]
+            lines.append(f"vec4 {var} = lut_lookup(lut{j}, {value(node['field'])}, P.dom{j}_4.xy, lut_row);")
+        elif kind == "field":
+            lines.append(f"vec4 {var} = vec4(1.0, 1.0, 1.0, clamp({value(node['field'])}, 0.0, 1.0));")
+        elif kind == "threshold":
+            j = num["threshold"][0]
+            lines.append(f"vec4 {var} = ({value(node['field'])} < th({j})) ? {kids[0]} : {kids[1]};")
+        elif kind == "sum":
+            ws = [f"w({j})" for j in num["weight"]]
+            total = " + ".join(f"{w} * {k}.a" for w, k in zip(ws, kids))
+            mix_ = " + ".join(f"{w} * {k}.a * {k}.rgb" for w, k in zip(ws, kids))
+            lines.append(f"float {var}_t = {total};")
+            lines.append(f"vec4 {var} = vec4(({mix_}) / max({var}_t, 1e-12), clamp({var}_t, 0.0, 1.0));")
+        elif kind == "product":
+            prod = " * ".join(f"{k}.a" for k in kids)
+            lines.append(f"vec4 {var} = vec4({kids[0]}.rgb, clamp(w({num['weight'][0]}) * {prod}, 0.0, 1.0));")
+        else:
+            cmp_ = "<" if kind == "min" else ">"
+            lines.append(f"vec4 {var} = {kids[0]};")
+            for k in kids[1:]:
+                lines.append(f"if ({k}.a {cmp_} {var}.a) {{ {var} = {k}; }}")
+        return var
+
+    root = emit((), tree)
+    body = "\n  ".join(lines)
+    src = f"vec4 classify(vec3 p)\n{{\n  vec3 tc = tex_coord(p);\n  {body}\n  return {root};\n}}\n"
+    return (src, fields_, len(tt.components(tree)), len(tt.tunables(tree, "threshold")),
+            len(tt.tunables(tree, "weight")))
+
+
+# --- the caster -------------------------------------------------------------------------
+
+class GPURayCaster:
+    """Textures and a compiled shader for one study, transfer-function shape and model."""
+
+    def __init__(self, volume: Volume, *, tf: TransferFunction1D | None = None, tree: dict | None = None,
+                 fields: dict | None = None, classification: str = "post",
+                 model: str = "emission-absorption", shading: R.Shading | None = None,
+                 outline: R.Outline | None = None, early_termination: float | None = 1e-3,
+                 skip_empty: bool = True, lut_size: int = R.RAYCAST_LUT_SIZE,
+                 preclassified: R.Preclassified | None = None):
+        R.check_arguments(volume, tf, tree, 1.0, model, "trilinear", classification, 1.0, preclassified)
+        if early_termination is not None and not 0 <= early_termination < 1:
+            raise ParameterError("early_termination is a transmittance in [0, 1)")
+        self.gpu = gpu = gpu_module()
+        self.volume, self.model, self.classification = volume, model, classification
+        self.shading = shading or R.Shading()
+        self.outline = outline
+        self.ert = 0.0 if early_termination is None else float(early_termination)
+        self.lut_size = int(lut_size)
+        self.max_size = int(gpu.capabilities.max_texture_size_get())
+        data = volume.frame(0)
+        self.textures = {}   # uniform name -> texture
+        samplers = []        # (name, GLSL type)
+        if tree is not None and classification == "post":
+            self.shape = tt.shape(tree)
+            src, names, n_tf, n_th, n_w = tree_glsl(tree)
+            self.n_tf, self.n_th, self.n_w = n_tf, n_th, n_w
+            for name, sampler in glsl_names(names).items():
+                arr = R.field_array(volume, fields, name)
+                self.textures[sampler] = texture(gpu, arr, "R32F", not name.startswith("label:"))
+                samplers.append((sampler, "FLOAT_3D"))
+            self.domains = [R.value_domain(R.field_array(volume, fields, c["field"])) for c in tt.components(tree)]
+            self.tf_kind = "tree"
+        elif classification == "pre" or preclassified is not None:
+            cls = R.Classifier(volume, tf, tree, fields, "pre", lut_size, preclassified)
+            rgba = np.stack(cls.arrays, axis=-1)
+            self.textures["pre_rgba"] = texture(gpu, rgba, "RGBA32F", True)
+            samplers.append(("pre_rgba", "FLOAT_3D"))
+            src = ("vec4 classify(vec3 p)\n{\n  vec4 s = texture(pre_rgba, tex_coord(p));\n"
+                   "  return vec4(max(s.rgb / max(s.a, 1e-12), 0.0), s.a);\n}\n")
+            self.n_tf = self.n_th = self.n_w = 0
+            self.tf_kind, self.pre_tf = "pre", tf
+        else:
+            self.textures["f_scalar"] = texture(gpu, data, "R32F", True)
+            samplers.append(("f_scalar", "FLOAT_3D"))
+            self.domains = [R.value_domain(data)]
+            src = ("vec4 classify(vec3 p)\n{\n  return lut_lookup(lut0, texture(f_scalar, tex_coord(p)).r, "
+                   "P.dom0_4.xy, lut_row);\n}\n")
+            self.n_tf, self.n_th, self.n_w = 1, 0, 0
+            self.tf_kind = "lut"
+        self.base_tf, self.base_tree = tf, tree
+        self.skip_empty = skip_empty and self.tf_kind == "lut"
+        samplers += [(f"lut{j}", "FLOAT_2D") for j in range(self.n_tf)]
+        if model == "shaded" or outline is not None:
+            g = R.world_gradient(volume, fields)
+            k = (np.asarray(fields["curvature"], np.float32) if fields and "curvature" in fields
+                 else F.curvature(data, volume.spacing) if outline is not None else np.zeros(data.shape, np.float32))
+            self.textures["grad_k"] = texture(gpu, np.stack([g[0], g[1], g[2], k], axis=-1), "RGBA32F", True)
+        else:   # the shader declares it either way; a 1-texel stand-in
+            self.textures["grad_k"] = texture(gpu, np.zeros((1, 1, 1, 4)), "RGBA32F", False)
+        samplers.append(("grad_k", "FLOAT_3D"))
+        samplers.append(("blocks", "FLOAT_3D"))
+        if len(samplers) > MAX_SAMPLERS:
+            raise ParameterError(f"this transfer function needs {len(samplers)} textures, more than the "
+                                 f"{MAX_SAMPLERS} a shader may read; use fewer components or fields")
+        self.samplers = samplers
+        self._block_data = None
+        if self.skip_empty:
+            self._block_lo, self._block_hi = R.block_bounds(data, R.BLOCK)
+        self.shader, self.batch = self._compile(src)
+
+    def _compile(self, classify_src):
+        gpu = self.gpu
+        with open(_FRAG) as f:
+            frag = _PARAM_NAMES + camera_glsl() + f.read().replace("//@CLASSIFY@", classify_src)
+        struct = _params_struct(self.n_tf, self.n_th, self.n_w)
+
+        def make_info():
+            info = gpu.types.GPUShaderCreateInfo()
+            info.vertex_in(0, "VEC2", "pos")
+            for slot, (name, kind) in enumerate(self.samplers):
+                info.sampler(slot, kind, name)
+            info.typedef_source(struct)
+            info.uniform_buf(0, "RayParams", "P")
+            info.define("BLOCK", str(R.BLOCK))
+            info.fragment_out(0, "VEC4", "frag_color")
+            info.vertex_source(_VERT)
+            info.fragment_source(frag)
+            return info
+        key = ("raycast", tuple(self.samplers), struct, R.BLOCK, frag)
+        return compiled(gpu, key, make_info, "GPU ray-casting")
+
+    # -- per batch ----------------------------------------------------------------------
+
+    def _check_view(self, v: View):
+        if not (np.isfinite(v.step_voxels) and v.step_voxels > 0):
+            raise ParameterError(f"the step size must be a positive number of voxels, got {v.step_voxels}")
+        if not (np.isfinite(v.opacity_scale) and v.opacity_scale >= 0):
+            raise ParameterError("the opacity scale must be a non-negative number")
+        if v.tree is not None:
+            if self.tf_kind != "tree" or tt.shape(v.tree) != self.shape:
+                raise ParameterError("a batch's trees must have the same shape as the caster's tree")
+            tt.validate(v.tree)
+        if v.tf is not None and self.tf_kind != "lut":
+            raise ParameterError("per-image 1D transfer functions need a post-classified 1D caster")
+
+    def _luts(self, views):
+        """One 2D texture per component: row b is image b's look-up table."""
+        rows = [[] for _ in range(self.n_tf)]
+        for v in views if self.n_tf else ():
+            if self.tf_kind == "lut":
+                tfs = [v.tf or self.base_tf]
+            else:
+                tfs = [TransferFunction1D.from_dict(c["tf"]) for c in tt.components(v.tree or self.base_tree)]
+            for j, tf in enumerate(tfs):
+                rows[j].append(tf.lut(self.lut_size, self.domains[j]))
+        return [texture(self.gpu, np.stack(r), "RGBA32F", True) for r in rows]
+
+    def _blocks(self, views):
+        if not self.skip_empty:
+            return texture(self.gpu, np.zeros((1, 1, 1)), "R32F", False)
+        layers = []
+        lo, hi = self._block_lo, self._block_hi
+        dom = self.domains[0]
+        for v in views:
+            a = (v.tf or self.base_tf).lut(self.lut_size, dom)[:, 3]
+            layers.append(R.visible_blocks(lo, hi, a, dom).astype(np.float32))
+        return texture(self.gpu, np.concatenate(layers, axis=0), "R32F", False)
+
+    def render(self, camera: Camera, width: int, height: int, **view) -> np.ndarray:
+        """One (height, width, 4) float32 image; ``view`` as the fields of :class:`View`."""
+        return self.render_batch([View(camera=camera, **view)], width, height)[0]
+
+    def render_batch(self, views, width: int, height: int) -> np.ndarray:
+        """(len(views), height, width, 4) float32, rows from the top like core.raycast."""
+        check_image_size(width, height, limit=min(self.max_size, TILE_LIMIT))
+        views = list(views)
+        if not views:
+            raise ParameterError("a batch needs at least one view")
+        for v in views:
+            self._check_view(v)
+            check_camera(self.volume, v.camera)
+        cols = max(1, TILE_LIMIT // width)
+        per = cols * max(1, TILE_LIMIT // height)
+        out = np.empty((len(views), height, width, 4), np.float32)
+        for b0 in range(0, len(views), per):
+            group = views[b0:b0 + per]
+            out[b0:b0 + len(group)] = self._draw(group, width, height, cols)
+        return out
+
+    def _draw(self, views, width, height, cols):
+        gpu = self.gpu
+        luts, blocks = self._luts(views), self._blocks(views)
+        ncols = min(cols, len(views))
+        nrows = math.ceil(len(views) / ncols)
+        tw, th = ncols * width, nrows * height
+        vol = self.volume
+        m = np.linalg.inv(vol.index_to_world())
+        w2i = m.copy()
+        w2i[:3] = m[[2, 1, 0]]                       # (z, y, x) -> texture (x, y, z)
+        shape_xyz = tuple(float(s) for s in reversed(vol.shape))
+        nbz = self._block_lo.shape[0] if self.skip_empty else 0
+        offscreen = gpu.types.GPUOffScreen(tw, th, format="RGBA32F")
+        try:
+            with offscreen.bind():
+                fb = gpu.state.active_framebuffer_get()
+                fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+                reset_draw_state(gpu)
+                sh = self.shader
+                sh.bind()
+                for name, tex in self.textures.items():
+                    sh.uniform_sampler(name, tex)
+                for j, tex in enumerate(luts):
+                    sh.uniform_sampler(f"lut{j}", tex)
+                sh.uniform_sampler("blocks", blocks)
+                s = self.shading
+                static = {
+                    "world_to_index": w2i, "vol_shape": shape_xyz,
+                    "shading": (s.ambient, s.diffuse, s.specular, s.shininess),
+                    "light": tuple(s.light or (0.0, 0.0, 1.0)) + (float(s.light is not None),),
+                    "outline": tuple(self.outline.color if self.outline else (0.0, 0.0, 0.0))
+                    + (0.0 if self.outline is None else 1.0 + (self.outline.mode == "smooth"),),
+                    "dom": self.domains[:self.n_tf] if self.tf_kind != "pre" else [],
+                }
+                def params():     # (not "blocks": that name holds the bound block texture)
+                    for b, v in enumerate(views):
+                        x0, y0 = (b % ncols) * width, (b // ncols) * height
+                        gpu.state.viewport_set(x0, y0, width, height)
+                        yield self._pack(static, v, b, len(views), nbz, (x0, y0, width, height))
+                ubo = draw_each(gpu, sh, self.batch, params())
+                px = np.array(fb.read_color(0, 0, tw, th, 4, 0, "FLOAT"), np.float32).reshape(th, tw, 4)
+                del ubo
+        finally:
+            offscreen.free()
+        images = []
+        for b in range(len(views)):
+            x0, y0 = (b % ncols) * width, (b // ncols) * height
+            images.append(px[y0:y0 + height, x0:x0 + width][::-1])
+        return np.stack(images)
+
+
+    def _pack(self, static, v: View, b, n, nbz, tile) -> bytes:
+        """The RayParams block (std140: every member a vec4 or mat4) for image ``b``."""
+        cam = v.camera
+        hx, hy = half_extent(cam, tile[2], tile[3])
+        t = v.outline_thickness_mm if v.outline_thickness_mm is not None else (
+            self.outline.thickness_mm if self.outline else 1.0)
+        rows = [np.asarray(cam.camera_to_world, np.float32).T, np.asarray(static["world_to_index"], np.float32).T]
+        vecs = [tile, (*static["vol_shape"], 0.0),
+                (hx, hy, float(cam.projection == "perspective"), float(v.step_voxels) * float(min(self.volume.spacing))),
+                (float(v.opacity_scale), self.ert, (b + 0.5) / n, float(b * nbz)),
+                (*(float(c) for c in v.background), float(MODEL_IDS[self.model])),
+                static["shading"], static["light"], static["outline"],
+                (float(t), float(self.skip_empty), 0.0, 0.0)]
+        vecs += [(lo, hi, 0.0, 0.0) for lo, hi in static["dom"]]
+        if self.tf_kind == "tree":
+            tree = v.tree or self.base_tree
+            for kind, count in (("threshold", self.n_th), ("weight", self.n_w)):
+                values = [t.value for t in tt.tunables(tree, kind)]
+                padded = list(values) + [0.0] * (-len(values) % 4)
+                vecs += [tuple(padded[i:i + 4]) for i in range(0, max(count, 0), 4)]
+        block = np.concatenate([r.ravel() for r in rows] + [np.asarray(vecs, np.float32).ravel()])
+        return block.astype(np.float32).tobytes()
+
+
+# The parameter block: mat4s and vec4s only, so std140 packs it with no padding.
+def _params_struct(n_tf, n_th, n_w) -> str:
+    members = ["mat4 cam_to_world;", "mat4 world_to_index;", "vec4 tile;", "vec4 vol_shape4;",
+               "vec4 camera4;", "vec4 opacity4;", "vec4 background4;", "vec4 shading;", "vec4 light4;",
+               "vec4 outline4;", "vec4 outline_t4;"]
+    members += [f"vec4 dom{j}_4;" for j in range(n_tf)]
+    if n_th:
+        members.append(f"vec4 th4[{(n_th + 3) // 4}];")
+    if n_w:
+        members.append(f"vec4 w4[{(n_w + 3) // 4}];")
+    return "struct RayParams {\n  " + "\n  ".join(members) + "\n};\n"
+
+
+_PARAM_NAMES = """
+#define cam_to_world P.cam_to_world
+#define world_to_index P.world_to_index
+#define tile P.tile
+#define vol_shape P.vol_shape4.xyz
+#define half_extent P.camera4.xy
+#define projection int(P.camera4.z)
+#define step_mm P.camera4.w
+#define opacity_scale P.opacity4.x
+#define ert P.opacity4.y
+#define lut_row P.opacity4.z
+#define block_layer int(P.opacity4.w)
+#define background P.background4.rgb
+#define model int(P.background4.w)
+#define shading P.shading
+#define light_dir P.light4.xyz
+#define use_light int(P.light4.w)
+#define outline_color P.outline4.rgb
+#define outline_mode int(P.outline4.w)
+#define outline_t P.outline_t4.x
+#define use_blocks int(P.outline_t4.y)
+#define th(j) P.th4[(j) / 4][(j) % 4]
+#define w(j) P.w4[(j) / 4][(j) % 4]
+"""
+
+

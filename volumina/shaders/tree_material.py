@@ -1,0 +1,292 @@
+"""Multidimensional transfer functions (core/transfer_tree.py) as volume node trees, the
+same in Cycles and EEVEE.
+
+Each component reads its field's grid with an Attribute node, maps the field's range onto a
+1D LUT image (nearest texel, see volume_material.MATERIAL_LUT_SIZE) and yields (color, opacity);
+operators become Math / Vector Math / Mix nodes with the semantics of transfer_tree; the
+root's opacity becomes extinction -ln(1 - a) per mm. Two optical models:
+- 'emission-absorption': Principled Volume density = extinction * scale, color and emission
+  as in volume_material;
+- 'emission': no absorption; emission = color * opacity * scale (for exact comparisons with
+  the NumPy look-up: a slab of thickness L renders color * opacity * scale * L).
+"""
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from ..core import transfer_tree as tt
+from ..core.errors import ParameterError
+from ..core.transfer import TransferFunction1D
+from ..core.vocabulary import Term, Vocabulary
+from .volume_material import DENSITY_SCALE, MATERIAL_LUT_SIZE, MIN_TRANSMISSION, lut_image
+
+MODELS = Vocabulary("optical model", [
+    Term("emission-absorption", "Emission-absorption", "Absorbing, glowing, scattering volume (for pictures)"),
+    Term("emission", "Emission only", "Glow only, nothing absorbed (for exact comparisons with the NumPy look-up)"),
+])
+SOCKET_KINDS = ("weight", "threshold")   # tunables held by node sockets (points live in LUTs)
+
+
+class _Builder:
+    def __init__(self, mat, tree=None, ranges=None, grid_names=None, study=None, units_per_mm=0.001):
+        self.study, self.units_per_mm = study, units_per_mm
+        self.tree = tree
+        self.numbers = tt.numbers(tree) if tree else {}
+        self.labels = {(t.kind, t.number): t.label for t in tt.tunables(tree)} if tree else {}
+        self.nodes, self.links = mat.node_tree.nodes, mat.node_tree.links
+        self.ranges, self.grid_names = ranges or {}, grid_names or {}
+        self.mat_name = mat.name
+        self.count = 0
+        self.tunables = []   # node names of the weights and thresholds, in canonical order
+
+    def node(self, kind, **props):
+        n = self.nodes.new(kind)
+        self.count += 1
+        n.location = (-200 * (self.count % 8), -150 * (self.count // 8))
+        for k, v in props.items():
+            setattr(n, k, v)
+        return n
+
+    def math(self, op, a, b=None, c=None):
+        n = self.node("ShaderNodeMath", operation=op)
+        for i, v in enumerate((a, b, c)):
+            if v is None:
+                continue
+            if isinstance(v, bpy.types.NodeSocket):
+                self.links.new(v, n.inputs[i])
+            else:
+                n.inputs[i].default_value = float(v)
+        return n.outputs[0]
+
+    def tunable(self, socket, kind, number):
+        """Name the node holding weight or threshold ``number`` (core/transfer_tree.py's
+        numbering) by its label ('Weight 1', 'Threshold 2') so the panel can show (and the
+        user animate) its input, and the tree be read back with its value."""
+        node = socket.node
+        node.name = node.label = self.labels[(kind, number)]
+        return socket
+
+    def attribute(self, field):
+        grid = self.grid_names.get(field, field)
+        n = self.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=grid,
+                      label=f"Field {field}")
+        return n.outputs["Fac"]
+
+    def mix_color(self, fac, a, b):
+        """a where fac = 0, b where fac = 1."""
+        n = self.node("ShaderNodeMix", data_type="RGBA", clamp_factor=True)
+        self.links.new(fac, n.inputs["Factor"])
+        self.links.new(a, n.inputs[6])
+        self.links.new(b, n.inputs[7])
+        return n.outputs[2]
+
+    def scale_color(self, color, s):
+        n = self.node("ShaderNodeVectorMath", operation="SCALE")
+        self.links.new(color, n.inputs[0])
+        self.links.new(s, n.inputs["Scale"])
+        return n.outputs[0]
+
+    def add_color(self, a, b):
+        n = self.node("ShaderNodeVectorMath", operation="ADD")
+        self.links.new(a, n.inputs[0])
+        self.links.new(b, n.inputs[1])
+        return n.outputs[0]
+
+    def build(self, path=()):
+        node = tt.node_at(self.tree, path)
+        num = self.numbers[path]
+        kind = node["type"]
+        parts = [self.build((*path, i)) for i in range(len(tt.children(node)))]
+        if kind == "component":
+            return self.component(node)
+        if kind == "field":
+            white = self.node("ShaderNodeRGB")
+            white.outputs[0].default_value = (1, 1, 1, 1)
+            return white.outputs[0], self.math("MINIMUM", self.math("MAXIMUM", self.attribute(node["field"]), 0.0), 1.0)
+        if kind == "threshold":
+            (bc, ba), (ac, aa) = parts
+            source = self.live_distance(node["live"]) if "live" in node else self.attribute(node["field"])
+            low = self.tunable(self.math("LESS_THAN", source, node["threshold"]), "threshold", num["threshold"][0])
+            alpha = self.math("ADD", aa, self.math("MULTIPLY", low, self.math("SUBTRACT", ba, aa)))
+            return self.mix_color(low, ac, bc), alpha
+        if kind == "sum":
+            weights = node.get("weights", [1.0] * len(parts))
+            total, color = None, None
+            for (c, a), w, number in zip(parts, weights, num["weight"]):
+                wa = self.tunable(self.math("MULTIPLY", a, w), "weight", number)
+                total = wa if total is None else self.math("ADD", total, wa)
+                wc = self.scale_color(c, wa)
+                color = wc if color is None else self.add_color(color, wc)
+            inv = self.math("DIVIDE", 1.0, self.math("MAXIMUM", total, 1e-12))
+            return self.scale_color(color, inv), self.math("MINIMUM", total, 1.0)
+        if kind == "product":
+            alpha = parts[0][1]
+            for _, a in parts[1:]:
+                alpha = self.math("MULTIPLY", alpha, a)
+            weighted = self.tunable(self.math("MULTIPLY", alpha, node.get("weight", 1.0)), "weight", num["weight"][0])
+            return parts[0][0], self.math("MINIMUM", weighted, 1.0)
+        color, alpha = parts[0]
+        for c, a in parts[1:]:   # min / max fold: keep the running pick unless the next wins
+            op = "LESS_THAN" if kind == "min" else "GREATER_THAN"
+            wins = self.math(op, a, alpha)
+            color = self.mix_color(wins, color, c)
+            alpha = self.math("MINIMUM" if kind == "min" else "MAXIMUM", alpha, a)
+        return color, alpha
+
+    def density_scale(self, socket, scale):
+        """``socket`` times the opacity scale, in the node the scale slider edits."""
+        out = self.math("MULTIPLY", socket, float(scale))
+        out.node.name = out.node.label = DENSITY_SCALE
+        return out
+
+    def study_units_per_mm(self):
+        """The study object's current world scale (Blender units per mm), live: a driver
+        on its world-space X scale (the study is scaled uniformly), so scaling the study
+        keeps live distances in mm. Without a study object, the fixed ``units_per_mm``."""
+        value = self.node("ShaderNodeValue", label="Study units per mm")
+        value.outputs[0].default_value = self.units_per_mm
+        if self.study is not None:
+            fc = value.outputs[0].driver_add("default_value")
+            fc.driver.type = "AVERAGE"
+            var = fc.driver.variables.new()
+            var.type = "TRANSFORMS"
+            target = var.targets[0]
+            target.id = self.study
+            target.transform_type = "SCALE_X"
+            target.transform_space = "WORLD_SPACE"
+        return value.outputs[0]
+
+    def live_distance(self, live):
+        """Distance in mm from the shading point to an Empty, computed in the shader: to its
+        origin ('point') or signed to its local XY plane ('plane'), in the Empty's own space
+        (its whole transform, scale included) divided by the study's world units per mm, as
+        core.distance.distance_in_frame computes it for Volumina's engines. Moving the Empty
+        moves the cut with no recompute (the interactive clipping of Fig. 3.8)."""
+        empty = bpy.data.objects.get(live.get("empty", ""))
+        if empty is None:
+            raise ParameterError(f"the Empty '{live.get('empty')}' driving the distance does not exist")
+        tc = self.node("ShaderNodeTexCoord", object=empty, label=f"Empty {empty.name}")
+        if live.get("kind", "point") == "plane":
+            sep = self.node("ShaderNodeSeparateXYZ")
+            self.links.new(tc.outputs["Object"], sep.inputs[0])
+            local = sep.outputs["Z"]
+        else:
+            length = self.node("ShaderNodeVectorMath", operation="LENGTH")
+            self.links.new(tc.outputs["Object"], length.inputs[0])
+            local = length.outputs["Value"]
+        return self.math("DIVIDE", local, self.study_units_per_mm())
+
+    def component(self, node):
+        field = node["field"]
+        tf = TransferFunction1D.from_dict(node["tf"])
+        if "live" in node:
+            source = self.live_distance(node["live"])
+        elif field in self.ranges:
+            source = self.attribute(field)
+        else:
+            raise ParameterError(f"field '{field}' is not attached to this volume; compute it first")
+        # The LUT spans the function's own control points; beyond them it is constant,
+        # exactly like TransferFunction1D itself.
+        xs = [x for x, _ in tf.opacity_points] + [x for x, _ in tf.color_stops]
+        lo, hi = min(xs), max(xs)
+        hi = hi if hi > lo else lo + 1.0
+        lut = tf.lut(MATERIAL_LUT_SIZE, (lo, hi))
+        t = self.math("MULTIPLY_ADD", source, 1.0 / (hi - lo), -lo / (hi - lo))
+        t = self.math("MINIMUM", self.math("MAXIMUM", t, 0.0), 1.0)
+        t = self.math("MULTIPLY_ADD", t, (MATERIAL_LUT_SIZE - 1) / MATERIAL_LUT_SIZE, 0.5 / MATERIAL_LUT_SIZE)
+        uv = self.node("ShaderNodeCombineXYZ")
+        uv.inputs["Y"].default_value = 0.5
+        self.links.new(t, uv.inputs["X"])
+        img = lut_image(f"{self.mat_name} LUT {self.count}", lut)
+        tex = self.node("ShaderNodeTexImage", image=img, interpolation="Closest", extension="EXTEND",
+                        label=f"TF {field}")
+        self.links.new(uv.outputs[0], tex.inputs["Vector"])
+        return tex.outputs["Color"], tex.outputs["Alpha"]
+
+
+def build_tree_material(name: str, tree: dict, ranges: dict, density_per_mm: float = 1.0,
+                        model: str = "emission-absorption", ambient: float = 0.25,
+                        grid_names: dict | None = None, study=None,
+                        units_per_mm: float = 0.001) -> bpy.types.Material:
+    """Material ``name`` evaluating ``tree``; ``ranges`` lists the fields attached as grids
+    (their (min, max)), ``grid_names`` maps field names to grid names ('scalar' reads
+    'value'); live Empty distances are measured in mm of the ``study`` object's current
+    scale (``units_per_mm`` when no study is given). The opacity scale is the socket of the
+    node 'Density scale' (:func:`volume_material.set_density_scale`), so changing it
+    rebuilds nothing. The tree is validated first; a failure leaves no material behind
+    (an existing one is left as it was)."""
+    tt.validate(tree)
+    MODELS[model]      # an unknown model lists the choices
+    names = {"scalar": "value", **(grid_names or {})}
+    for live in tt.live_nodes(tree):
+        if bpy.data.objects.get(live["empty"]) is None:
+            raise ParameterError(f"the Empty '{live['empty']}' driving the distance does not exist")
+    for node in tt.components(tree):
+        if "live" not in node and node["field"] not in ranges:
+            raise ParameterError(f"field '{node['field']}' is not attached to this volume; compute it first")
+    existed = name in bpy.data.materials
+    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    old_images = [n.image for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage" and n.image]
+    mat.node_tree.nodes.clear()
+    b = _Builder(mat, tree, ranges, names, study, units_per_mm)
+    try:
+        color, alpha = b.build()
+    except BaseException:
+        if not existed:
+            bpy.data.materials.remove(mat)
+        raise
+    for img in old_images:
+        if img.users == 0:
+            bpy.data.images.remove(img)
+    mat["volumina_tunables"] = [t.label for t in tt.tunables(tree) if t.kind in SOCKET_KINDS]
+    mat["volumina_model"] = model
+    vol = b.node("ShaderNodeVolumePrincipled")
+    vol.inputs["Density Attribute"].default_value = ""
+    out = b.node("ShaderNodeOutputMaterial")
+    out.location = (400, 0)
+    vol.location = (200, 0)
+    b.links.new(vol.outputs[0], out.inputs["Volume"])
+    b.links.new(color, vol.inputs["Emission Color"])
+    if model == "emission":
+        vol.inputs["Density"].default_value = 0.0
+        b.links.new(b.density_scale(alpha, density_per_mm), vol.inputs["Emission Strength"])
+    else:
+        floor = b.math("MAXIMUM", b.math("SUBTRACT", 1.0, alpha), MIN_TRANSMISSION)
+        sigma = b.density_scale(b.math("MULTIPLY", b.math("LOGARITHM", floor, float(np.e)), -1.0), density_per_mm)
+        b.links.new(sigma, vol.inputs["Density"])
+        b.links.new(color, vol.inputs["Color"])
+        b.links.new(b.math("MULTIPLY", sigma, ambient), vol.inputs["Emission Strength"])
+    return mat
+
+
+def tree_with_current_values(mat, tree: dict) -> dict:
+    """``tree`` with the weights and thresholds currently set on the material's nodes (the
+    panel edits and animates those sockets directly)."""
+    nodes = mat.node_tree.nodes
+    for kind in SOCKET_KINDS:
+        found = tt.tunables(tree, kind)
+        values = [float(nodes[t.label].inputs[1].default_value) if t.label in nodes else None for t in found]
+        tree = tt.with_tunables(tree, kind, values)
+    return tree
+
+
+def build_preclassified_material(name: str, density_per_mm: float = 1.0,
+                                 ambient: float = 0.25) -> bpy.types.Material:
+    """Pre-classification (3.1.1): color and extinction were baked into the grids
+    'pre_color' (vector) and 'pre_sigma' (per mm); the shader only reads them."""
+    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    mat.node_tree.nodes.clear()
+    b = _Builder(mat)
+    color = b.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name="pre_color",
+                   label="Pre-classified color").outputs["Color"]
+    sigma = b.density_scale(b.attribute("pre_sigma"), density_per_mm)
+    vol = b.node("ShaderNodeVolumePrincipled")
+    vol.inputs["Density Attribute"].default_value = ""
+    out = b.node("ShaderNodeOutputMaterial")
+    b.links.new(vol.outputs[0], out.inputs["Volume"])
+    b.links.new(sigma, vol.inputs["Density"])
+    b.links.new(color, vol.inputs["Color"])
+    b.links.new(color, vol.inputs["Emission Color"])
+    b.links.new(b.math("MULTIPLY", sigma, ambient), vol.inputs["Emission Strength"])
+    return mat
