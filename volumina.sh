@@ -62,7 +62,9 @@ job="${1:-demo}"
 setup
 case "$job" in
     demo)   sample_data; exec "$venv/bin/python" tools/cli.py demo "$@" ;;
-    test)   sample_data; exec "$venv/bin/python" -m pytest -q tests "$@" ;;
+    test)   sample_data
+            "$venv/bin/python" -m ruff check --quiet . || { echo "volumina: ruff found problems (above)" >&2; exit 1; }
+            exec "$venv/bin/python" -m pytest -q tests "$@" ;;
     build)  exec "$venv/bin/python" tools/build_extension.py "$@" ;;
     bench)  which="${1:-render}"; [ $# -gt 0 ] && shift
             case "$which" in

@@ -28,17 +28,19 @@ def main():
     ap.add_argument("--no-write-md", action="store_true")
     args = ap.parse_args()
     import bpy
+
     import volumina
     from volumina.core.assess import analysis
-    from volumina.operators.assess import Target
-    from volumina.operators.render import render_study
+    from volumina.services.assessment import Target
+    from volumina.services.render import render_study
+    from volumina.services.study import Study
     volumina.register()
     for obj in list(bpy.data.objects):
         bpy.data.objects.remove(obj)
     bpy.ops.volumina.load_sample(sample="ct-head", preset="ct-bone")
-    obj = bpy.context.view_layer.objects.active
+    obj = Study(bpy.context.view_layer.objects.active)
     out = tempfile.mkdtemp()
-    render_study(bpy.context, os.path.join(out, "warm.png"), "BLENDER_EEVEE", args.size)   # frames the camera, compiles
+    render_study(bpy.context, os.path.join(out, "warm.png"), "eevee", args.size)   # frames the camera, compiles
     t = time.perf_counter()
     target = Target(bpy.context, obj, "step_size", 0, args.size)
     setup = time.perf_counter() - t
@@ -55,7 +57,7 @@ def main():
     eevee = []
     for i in range(args.eevee):
         t = time.perf_counter()
-        render_study(bpy.context, os.path.join(out, f"e{i}.png"), "BLENDER_EEVEE", args.size, frame=False)
+        render_study(bpy.context, os.path.join(out, f"e{i}.png"), "eevee", args.size, frame=False)
         eevee.append(time.perf_counter() - t)
     e = sum(eevee) / len(eevee)
     volumina.unregister()

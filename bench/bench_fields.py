@@ -24,6 +24,7 @@ OPS = ("numpy.gradient (float64)", "gradient central", "gradient sobel27", "grad
 
 def child(case: str, op: str, size: int) -> dict:
     import numpy as np
+
     from volumina.core import distance, fields
     from volumina.core.io import ct_head_phantom
     from volumina.core.io.inv3 import read_inv3
@@ -39,6 +40,7 @@ def child(case: str, op: str, size: int) -> dict:
     line_pass = None
     if op.endswith("(GPU EDT)"):    # Blender's compute-shader line passes (shaders/gpu_edt.py)
         import bpy  # noqa: F401
+
         from volumina.shaders.gpu_edt import GPULinePass
         line_pass = GPULinePass()
     calls = {

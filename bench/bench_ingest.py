@@ -27,10 +27,11 @@ def child(case: str, mode: str, size: int) -> dict:
     bpy.utils.expose_bundled_modules()
     import numpy as np
     import openvdb
+
     from volumina.core import vdb
     from volumina.core.io import ct_head_phantom
-    from volumina.core.io.samples import ct_head_path
     from volumina.core.io.inv3 import read_inv3
+    from volumina.core.io.samples import ct_head_path
     vol = read_inv3(ct_head_path()) if case == "ct-head" else ct_head_phantom(size)
     data = vol.data.astype(np.float32) if mode == "bare" else vol.data  # bare starts from float32
     out = tempfile.mkdtemp(prefix="volumina-bench-")

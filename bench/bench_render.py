@@ -26,20 +26,21 @@ def main() -> None:
     ap.add_argument("--no-write-md", action="store_true")
     args = ap.parse_args()
     import bpy
+
     import volumina
     from volumina.core import raycast as R
-    from volumina.operators.study_read import study_volume
-    from volumina.operators.render import render_study
-    from volumina.operators.volumina_render import study_camera
-    from volumina.shaders.gpu_raycast import GPURayCaster, View
     from volumina.core.transfer import preset
+    from volumina.services.render import render_study
+    from volumina.services.study import Study
+    from volumina.services.volumina_engines import study_camera
+    from volumina.shaders.gpu_raycast import GPURayCaster, View
 
     volumina.register()
     for obj in list(bpy.data.objects):
         bpy.data.objects.remove(obj)
     bpy.ops.volumina.load_sample(sample="ct-head", preset="ct-bone")
-    obj = bpy.context.view_layer.objects.active
-    volume = study_volume(obj)
+    study = Study(bpy.context.view_layer.objects.active)
+    volume = study.volume()
     tf = preset("ct-bone")
     out = tempfile.mkdtemp()
     rows = []
@@ -48,10 +49,10 @@ def main() -> None:
         eevee = []
         for i in range(2):
             t = time.perf_counter()
-            render_study(bpy.context, os.path.join(out, f"e{size}_{i}.png"), "BLENDER_EEVEE", size)
+            render_study(bpy.context, os.path.join(out, f"e{size}_{i}.png"), "eevee", size)
             eevee.append(time.perf_counter() - t)
         bpy.context.view_layer.update()
-        cam = study_camera(bpy.context.scene, obj)
+        cam = study_camera(bpy.context.scene, study)
         views = [View(cam, opacity_scale=0.5 + i / args.batch) for i in range(args.batch)]
         caster.render_batch(views[:2], size, size)                  # warm-up
         t = time.perf_counter()

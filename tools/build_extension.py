@@ -68,8 +68,9 @@ def main(argv=None) -> int:
     tags = valid_tags_json(scripts, args.output_dir)
     fetch_wheels()
     subprocess.run([sys.executable, tool, "validate", "--valid-tags", tags, PACKAGE], check=True)
+    # pure-Python wheels: one zip fits all platforms
     subprocess.run([sys.executable, tool, "build", "--source-dir", PACKAGE, "--output-dir",
-                    args.output_dir, "--valid-tags", tags], check=True)  # pure-Python wheels: one zip fits all platforms
+                    args.output_dir, "--valid-tags", tags], check=True)
     zips = sorted(os.path.join(args.output_dir, z) for z in os.listdir(args.output_dir)
                   if z.endswith(".zip"))
     for z in zips:

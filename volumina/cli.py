@@ -18,6 +18,7 @@ import time
 import bpy
 import numpy as np
 
+from .core import transfer_tree as tt
 from .core.assess import draw, slider
 from .core.assess.compare import METRICS
 from .core.assess.parameters import ASSESSABLE
@@ -35,7 +36,6 @@ from .core.io.samples import SAMPLES
 from .core.raycast import OUTLINE_MODES
 from .core.resample import DOWNSAMPLE_FILTERS
 from .core.transfer import PRESETS
-from .core import transfer_tree as tt
 from .services import assessment, classification
 from .services.cardiac import CardiacSource
 from .services.cardiac_figure import FigureOptions, cardiac_figure

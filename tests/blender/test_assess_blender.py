@@ -7,12 +7,15 @@ import pytest
 from helpers.cli import run_cli
 from helpers.layout import draw_panel
 
+from volumina.core import raycast as R
 from volumina.core import transfer_tree as tt
-from volumina.core.transfer import preset
+from volumina.core.assess import sweep
+from volumina.core.transfer import TransferFunction1D, preset
 from volumina.panels.assess_panel import VOLUMINA_PT_assess
 from volumina.services import assessment, previews
 from volumina.services.classification import apply_tree
 from volumina.services.study import Study
+from volumina.services.volumina_engines import caster_setup
 
 
 def load(bpy):
@@ -121,3 +124,35 @@ def test_threshold_analysis_drives_the_material_slider(scene, bl):
     name = [n for n in mat["volumina_tunables"] if n.startswith("Threshold")][0]
     lo, hi = float(res.values[0]), float(res.values[-1])
     assert mat.node_tree.nodes[name].inputs[1].default_value == pytest.approx(lo + 0.25 * (hi - lo), rel=1e-5)
+
+
+def test_a_nested_weight_changes_the_image_as_the_reference_renders_it(scene, bl):
+    """Eq. 3.11's shape: a weight of the sum inside the product, assessed through the GPU
+    caster, against the same sweep rendered by the NumPy reference."""
+    obj = load(bl)
+    bone = tt.component("scalar", TransferFunction1D([(-1000, 0), (200, 0), (700, 0.6), (1300, 0.6)],
+                                                     [(-1000, (0.95, 0.9, 0.8)), (1300, (1, 1, 1))]))
+    soft = tt.component("scalar", TransferFunction1D([(-1000, 0), (-200, 0), (50, 0.08), (1300, 0.08)],
+                                                     [(-1000, (0.9, 0.45, 0.35)), (1300, (0.9, 0.45, 0.35))]))
+    tree = {"type": "product", "weight": 3.0, "inputs": [
+        {"type": "sum", "weights": [0.2, 1.0], "inputs": [bone, soft]}, soft]}
+    study = Study(obj)
+    apply_tree(bl.context, study, tree)
+    settings = bl.context.scene.volumina_render
+    settings.shaded = False
+    try:
+        job = assessment.SliderJob(bl.context, study, "weight", point=1, samples=6, batch=3, size=32)
+        assert job.target.current() == pytest.approx(0.2)       # weight 2: the sum's first
+        gpu = job.run()
+        setup = caster_setup(bl.context.scene, study)
+
+        def reference(values):
+            return np.stack([R.render(setup.volume, setup.camera, 32, 32, tree=tt.set_tunable(tree, "weight", 1, v),
+                                      model=setup.model, step_voxels=setup.step_voxels,
+                                      opacity_scale=setup.opacity_scale, background=setup.background).image
+                             for v in values])
+        ref = sweep.profile(reference, list(gpu.values), 3)
+    finally:
+        settings.shaded = True
+    assert ref.max() > 0.5                                       # the weight matters
+    np.testing.assert_allclose(gpu.profile, ref, rtol=0.05, atol=0.02)

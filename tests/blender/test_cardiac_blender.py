@@ -159,7 +159,8 @@ def test_cardiac_panel_settings_drive_the_materials(scene, bl):
         s.color_range = "red-blue"
     layout = draw_panel(VOLUMINA_PT_cardiac, bl.context)
     drawn = [op for op, _ in layout.ops] + [name for name, _ in layout.props]
-    assert {"volumina.build_lv", "parameter", "mapping", "color_range", "level", "phase", "lens_parameter"} <= set(drawn)
+    want = {"volumina.build_lv", "parameter", "mapping", "color_range", "level", "phase", "lens_parameter"}
+    assert want <= set(drawn)
 
 
 def test_cli_cardiac_figure_and_bad_input(tmp_path):

@@ -1,5 +1,6 @@
 """Multidimensional transfer functions rendered by Cycles and EEVEE agree with the NumPy
 evaluation of the same tree (emission-only model, orthographic camera)."""
+import itertools
 import json
 
 import numpy as np
@@ -63,6 +64,9 @@ def render_ortho(bpy, obj, engine, path):
                 (sc.view_settings, "view_transform", "Standard"),
                 (sc.world.node_tree.nodes["Background"].inputs["Strength"], "default_value", 0.0),
                 (sc.cycles, "samples", 64), (sc.cycles, "use_denoising", False),
+                # every Cycles volume setting fixed, so earlier renders cannot change this one
+                (sc.cycles, "volume_biased", True), (sc.cycles, "volume_step_rate", 1.0),
+                (sc.cycles, "volume_bounces", 0), (sc.cycles, "volume_max_steps", 1024),
                 (sc.eevee, "taa_render_samples", 16), (sc.eevee, "use_volume_custom_range", True),
                 (sc.eevee, "volumetric_start", 0.04), (sc.eevee, "volumetric_end", 0.06),
                 (sc.eevee, "volumetric_tile_size", "1"), (sc.eevee, "volumetric_samples", 64),
@@ -121,6 +125,64 @@ def test_thresholded_tree_over_two_ramps_matches_numpy(scene, bl, tmp_path, engi
     compare(px, expect, engine)
 
 
+def _ramp_component(field, points, c0, c1):
+    return tt.component(field, TransferFunction1D(points, [(points[0][0], c0), (points[-1][0], c1)]))
+
+
+RAMP_A = _ramp_component("scalar", [(0, 0.1), (1, 0.9)], (1, 0, 0), (1, 1, 0))
+RAMP_B = _ramp_component("distance", [(0, 0.8), (N - 1, 0.1)], (0, 0, 1), (0, 1, 1))
+RAMP_C = _ramp_component("scalar", [(0, 0.5), (0.5, 0.1), (1, 0.6)], (0, 1, 0), (0.5, 1, 0.5))
+# Measured with bpy 5.2.3 here (mean / max absolute error): EEVEE 0.012-0.017 / 0.06-0.10,
+# Cycles (ray marching, 64 samples, no denoising) 0.03 / 0.2 on the threshold tree. Any wrong
+# numbering of the weights that changes the image is at least 0.086 off in the mean. (Cycles'
+# ray marching renders the emission-only distance ramp alone 0.07-0.09 too bright in blue,
+# whatever the tree around it, while null scattering and EEVEE match: an engine matter, not
+# the tree's numbering, so Cycles is checked on the tree where that ramp is weighted down.)
+NESTED_TOLERANCE = {"CYCLES": (0.065, 0.45), "BLENDER_EEVEE": (0.025, 0.15)}
+NESTED_RAMP_TREES = {
+    "sum-in-product": {"type": "product", "weight": 3.0, "inputs": [
+        {"type": "sum", "weights": [0.2, 1.0], "inputs": [RAMP_A, RAMP_B]}, RAMP_C]},
+    "threshold-in-sum": {"type": "sum", "weights": [1.8, 0.3], "inputs": [
+        {"type": "threshold", "field": "distance", "threshold": 30.0, "below": RAMP_A, "above": RAMP_C}, RAMP_B]},
+    "product-in-sum": {"type": "sum", "weights": [0.7, 1.6], "inputs": [
+        RAMP_A, {"type": "product", "weight": 2.5, "inputs": [RAMP_B, RAMP_C]}]},
+}
+
+
+@pytest.mark.parametrize("engine, name", [("BLENDER_EEVEE", n) for n in NESTED_RAMP_TREES]
+                         + [("CYCLES", "threshold-in-sum")])
+def test_nested_weighted_trees_in_the_material_match_numpy(scene, bl, tmp_path, engine, name):
+    """Weights and thresholds of nested operators reach the node tree in core's numbering:
+    a scalar ramp along x and a distance ramp along y, the emission model, against
+    transfer_tree.evaluate of the same tree."""
+    obj, x = ramp_study(bl)
+    tree = NESTED_RAMP_TREES[name]
+    opts = FieldOptions(distance_kind="plane", distance_point=(0, 0, 0), distance_normal=(0, 1, 0))
+    apply_tree(bl.context, Study(obj), tree, "emission", opts, opacity_scale=1.0 / DEPTH)
+    labels = [t.label for t in tt.tunables(tree) if t.kind in ("weight", "threshold")]
+    assert list(obj.data.materials[0]["volumina_tunables"]) == labels
+    yy, xx = np.meshgrid(np.arange(N)[::-1], x, indexing="ij")   # image rows: +y at the top
+    color, alpha = tt.evaluate(tree, {"scalar": xx, "distance": yy.astype(float)})
+    expect = color * alpha[..., None]
+    px = render_ortho(bl, obj, engine, tmp_path / f"{name}.exr")
+    edge = np.abs(yy - 30.0) < 2.0 if "threshold" in name else np.zeros_like(yy, bool)
+    px[edge] = expect[edge]                               # a voxel's interpolation either side of the cut
+    inner = (slice(4, -4), slice(3, -3))
+    err = np.abs(px[inner] - expect[inner])
+    mean_tol, max_tol = NESTED_TOLERANCE[engine]
+    assert err.mean() < mean_tol and err.max() < max_tol, (engine, err.mean(), err.max())
+    # and no other numbering of the weights fits: each permutation that changes the image
+    # is further from the render than the tree's own (a slot mix-up is what this guards)
+    w = [t.value for t in tt.tunables(tree, "weight")]
+    for perm in itertools.permutations(range(len(w))):
+        c2, a2 = tt.evaluate(tt.with_tunables(tree, "weight", [w[i] for i in perm]),
+                             {"scalar": xx, "distance": yy.astype(float)})
+        other = (c2 * a2[..., None])[inner]
+        if np.abs(other - expect[inner]).mean() > 0.02:
+            assert np.abs(px[inner] - other).mean() > 1.5 * err.mean(), perm
+
+
+
 SKIN, BONE = (1.0, 0.55, 0.4), (0.95, 0.93, 0.85)
 
 
@@ -175,7 +237,8 @@ def test_empty_drives_a_live_cut_and_its_deletion_is_reported(scene, bl, tmp_pat
     empty = bpy.data.objects.new("Cut", None)
     bpy.context.scene.collection.objects.link(empty)
     # the Empty's local XY plane is the cut; its +Z side (world up) is kept
-    bone = tt.component("scalar", TransferFunction1D.from_dict(one_d([[-3000, 0], [200, 0], [600, 1], [4000, 1]], BONE)))
+    bone = tt.component("scalar", TransferFunction1D.from_dict(
+        one_d([[-3000, 0], [200, 0], [600, 1], [4000, 1]], BONE)))
     keep = {"type": "component", "field": "distance", "live": {"empty": "Cut", "kind": "plane"},
             "tf": one_d([[-1, 0], [1, 1]], (1, 1, 1))}        # keep what lies on the +Z side
     apply_tree(bpy.context, Study(obj), {"type": "product", "inputs": [bone, keep]}, opacity_scale=1.0)
@@ -303,7 +366,8 @@ def test_segmentation_labels_get_their_own_transfer_function(scene, bl, tmp_path
     assert "label_1" in grids["grids"] and grids["metadata"]["volumina_label_1"] == "tumour"
     lg = grids["grids"]["label_1"]
     assert lg["origin_index"] == (8, 8, 4) and lg["array"].shape == (16, 16, 10) and lg["array"].min() == 1
-    tree = tt.component("label:tumour", TransferFunction1D([(0, 0), (0.5, 0), (1, 1)], [(0, (1, 0, 0)), (1, (1, 0, 0))]))
+    red = [(0, (1, 0, 0)), (1, (1, 0, 0))]
+    tree = tt.component("label:tumour", TransferFunction1D([(0, 0), (0.5, 0), (1, 1)], red))
     apply_tree(bpy.context, Study(obj), tree)
     bpy.context.scene.render.film_transparent = True
     out = tmp_path / "seg.png"
@@ -318,10 +382,14 @@ def test_segmentation_labels_get_their_own_transfer_function(scene, bl, tmp_path
         apply_tree(bpy.context, Study(obj), tt.component("label:liver", TransferFunction1D([(0, 0)], [(0, (1, 1, 1))])))
 
 
-@pytest.mark.parametrize("engine", ["CYCLES", "BLENDER_EEVEE"])
-def test_lens_driven_by_an_empty_reveals_the_inside(scene, bl, tmp_path, engine):
-    """Fig. 3.16 (tests/lens_render.py: what is rendered and measured)."""
-    check_lens(measure_lens(bl, ENGINE_NAMES[engine], str(tmp_path)))
+@pytest.mark.parametrize("engine, scale", [("cycles", 0.001), ("eevee", 0.001), ("volumina-gpu", 0.001),
+                                           ("cycles", 0.01), ("volumina-gpu", 0.01), ("volumina-ref", 0.01)])
+def test_lens_driven_by_an_empty_reveals_the_inside(scene, bl, tmp_path, engine, scale):
+    """Fig. 3.16 (tests/helpers/lens_render.py: what is rendered and measured), in every
+    engine, with the study object at its import scale and scaled x10: the lens's radius
+    stays in the study's millimetres everywhere (the Empty's transform and the study's
+    current transform are what count)."""
+    check_lens(measure_lens(bl, engine, str(tmp_path), study_scale=scale))
 
 
 def check_lens(m):

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from volumina.core import raycast as R
-from volumina.core.assess import analysis, compare, draw, sampler, slider, sweep
 from volumina.core import transfer_tree as tt
+from volumina.core.assess import analysis, compare, draw, sampler, slider, sweep
 from volumina.core.assess.parameters import move_point
 from volumina.core.camera import Camera
 from volumina.core.errors import ParameterError
@@ -209,7 +209,8 @@ def test_symmetric_ramp_and_function_give_a_symmetric_map():
 
 def test_thresholds_are_numbered_like_the_panel_sliders():
     """Nested thresholds: the canonical order is pre-order, the outer one first."""
-    leaf = {"type": "component", "field": "scalar", "tf": TF([(0, 0), (1, 1)], [(0, (1, 1, 1)), (1, (1, 1, 1))]).to_dict()}
+    white = [(0, (1, 1, 1)), (1, (1, 1, 1))]
+    leaf = {"type": "component", "field": "scalar", "tf": TF([(0, 0), (1, 1)], white).to_dict()}
     inner = {"type": "threshold", "field": "scalar", "threshold": 1.0, "below": leaf, "above": leaf}
     outer = {"type": "threshold", "field": "scalar", "threshold": 2.0, "below": inner, "above": leaf}
     assert [t.value for t in tt.tunables(outer, "threshold")] == [2.0, 1.0]

@@ -4,8 +4,8 @@ import os
 
 import numpy as np
 import pytest
-
 from helpers.paths import SHARED
+
 from volumina.core.cardiac import aha, colormap
 from volumina.core.cardiac import contours as C
 from volumina.core.cardiac import parameters as W
@@ -248,6 +248,7 @@ def annulus_labels(r_in=20.0, r_out=30.0, n=96, slices=3, frames=2, lv=3, myo=2,
 
 def test_label_masks_give_contours_and_thickness(tmp_path):
     import nibabel as nib
+
     from volumina.core.cardiac.io_masks import read_label_nifti
     path = str(tmp_path / "seg.nii.gz")
     affine = np.diag([1.25, 1.25, 8.0, 1.0])

@@ -5,9 +5,9 @@ import numpy as np
 import pydicom
 import pytest
 from helpers.dicom_factory import write_series
+from helpers.paths import SUNNYBROOK
 from pydicom.uid import generate_uid
 
-from helpers.paths import SUNNYBROOK
 from volumina.core.errors import VolumeReadError
 from volumina.core.io import read_dicom, read_volume
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from volumina.core.errors import ParameterError, VolumeDataError, VolumeReadError
-from volumina.core.io import read_volume, read_raw, write_nifti, ct_head_phantom
+from volumina.core.io import ct_head_phantom, read_raw, read_volume, write_nifti
 from volumina.core.io.samples import ct_head_path
 from volumina.core.volume import Volume
 

@@ -2,8 +2,17 @@
 import numpy as np
 import pytest
 
-from volumina.core.resample import (DOWNSAMPLE_FILTERS, box, cubic_bspline, fit_to_budget, resample,
-                                    resample_array, resample_isotropic, tent, weight_matrix)
+from volumina.core.resample import (
+    DOWNSAMPLE_FILTERS,
+    box,
+    cubic_bspline,
+    fit_to_budget,
+    resample,
+    resample_array,
+    resample_isotropic,
+    tent,
+    weight_matrix,
+)
 from volumina.core.volume import Volume
 
 

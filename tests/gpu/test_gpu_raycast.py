@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from volumina.core import fields as F
-from volumina.core import transfer_tree as tt
 from volumina.core import raycast as R
+from volumina.core import transfer_tree as tt
 from volumina.core.camera import Camera
 from volumina.core.errors import ParameterError
 from volumina.core.io.phantom import ct_head_phantom
@@ -231,3 +231,25 @@ def test_nested_weighted_trees_match_the_reference(gpu_rc, head, head_fields, na
             g = caster.render(cam, 24, 24, tree=moved)
             r = R.render(head, cam, 24, 24, tree=moved, fields=head_fields).image
             assert_agree(g, r)
+
+
+def test_label_names_any_person_gives_become_distinct_glsl_names(gpu_rc):
+    """InVesalius names masks like 'Máscara 1'; names may differ only in punctuation.
+    Each gets its own sampler, and the image is the reference's."""
+    names = ["Máscara 1", "Máscara-1", "label:x", "a b"]
+    ids = gpu_rc.glsl_names(names)
+    assert len(set(ids.values())) == len(names) and all(i.isascii() and i.isidentifier() for i in ids.values())
+    data = np.zeros((24, 24, 24), np.float32)
+    first = np.zeros(data.shape, np.uint8)
+    second = np.zeros(data.shape, np.uint8)
+    first[4:12, 6:18, 6:18] = 1
+    second[12:20, 6:18, 6:18] = 1
+    vol = Volume(data, labels={"Máscara 1": first, "Máscara-1": second})
+    tree = {"type": "sum", "weights": [1.0, 0.5], "inputs": [
+        _component("label:Máscara 1", [(0, 0.0), (1, 0.7)], (1.0, 0.1, 0.1)),
+        _component("label:Máscara-1", [(0, 0.0), (1, 0.7)], (0.1, 0.2, 1.0))]}
+    cam = Camera.look_at((0, -200, 0), (0, 0, 0), up=(0, 0, 1), scale_mm=30.0)
+    gpu_img = gpu_rc.GPURayCaster(vol, tree=tree).render(cam, 32, 32)
+    ref = R.render(vol, cam, 32, 32, tree=tree).image
+    assert ref[..., 0].max() > 0.3 and ref[..., 2].max() > 0.3       # both structures show
+    assert_agree(gpu_img, ref)

@@ -21,13 +21,13 @@ from volumina.services.study import Study
 
 def measure(bpy, engine: str, folder: str, study_scale: float = 0.001) -> dict:
     """Render the lens study with ``engine`` (a core.engines name), the study object scaled
-    to ``study_scale`` units per mm."""
+    by the user (after it was built and classified) to ``study_scale`` units per mm."""
     n = 40
     z, y, x = np.mgrid[:n, :n, :n] - (n - 1) / 2
     r = np.sqrt(z * z + y * y + x * x)
     data = np.where(r < 8, 500.0, np.where(r < 18, 100.0, 0.0)).astype(np.float32)
     obj = create_study_object(bpy.context, Volume(data=data, spacing=(1.0, 1.0, 1.0), name="lens study"),
-                              "ct-bone", mm_to_units=study_scale)
+                              "ct-bone")
     shell = tt.component("scalar", TransferFunction1D([(0, 0), (50, 0), (60, 0.6), (150, 0.6), (160, 0), (600, 0)],
                                                       [(0, (1, 1, 1)), (600, (1, 1, 1))]))
     core = tt.component("scalar", TransferFunction1D([(0, 0), (300, 0), (400, 0.9), (600, 0.9)],
@@ -37,6 +37,7 @@ def measure(bpy, engine: str, folder: str, study_scale: float = 0.001) -> dict:
     apply_tree(bpy.context, Study(obj), tt.lens(shell, core, radius_mm=30.0, context_scale=0.02, empty="Lens"),
                opacity_scale=1.0)
     baked = "distance" in json.loads(obj.get("volumina_fields", "{}"))
+    obj.scale = (study_scale,) * 3          # as a user scales the study in the scene
     bpy.context.scene.render.film_transparent = True
 
     def redness(location, tag):

@@ -20,6 +20,8 @@ MAX_IMAGE_SIZE = 16384
 
 @dataclass(frozen=True)
 class Camera:
+    """A camera in world mm: ``view`` (world -> camera), orthographic (``scale_mm`` across) or perspective (``fov``
+    radians)."""
     view: np.ndarray                 # 4x4 world mm -> camera
     projection: str = "ortho"
     scale_mm: float = 250.0          # orthographic: view width along the larger image side
@@ -38,7 +40,7 @@ class Camera:
             raise ParameterError("a perspective camera needs a field of view between 0 and 180 degrees")
 
     @classmethod
-    def look_at(cls, eye, target, up=(0.0, 0.0, 1.0), **kwargs) -> "Camera":
+    def look_at(cls, eye, target, up=(0.0, 0.0, 1.0), **kwargs) -> Camera:
         """A camera at ``eye`` looking at ``target`` (world mm) with ``up`` roughly up."""
         eye, target, up = (np.asarray(v, float) for v in (eye, target, up))
         f = target - eye
@@ -57,6 +59,7 @@ class Camera:
 
     @property
     def camera_to_world(self) -> np.ndarray:
+        """The inverse of ``view``: camera -> world mm."""
         return np.linalg.inv(self.view)
 
     @property
@@ -89,6 +92,7 @@ class Camera:
 
 
 def check_image_size(width, height, limit: int = MAX_IMAGE_SIZE) -> None:
+    """Refuse image sizes that are not whole, positive and at most ``limit`` pixels."""
     if not all(isinstance(v, (int, np.integer)) for v in (width, height)):
         raise ParameterError("image width and height must be whole numbers of pixels")
     if width < 1 or height < 1:

@@ -9,10 +9,11 @@ import numpy as np
 from . import distance as D
 from . import fields as F
 from .errors import ParameterError
-from .transfer import PRESETS, preset
 from .fields import GRADIENT_METHODS  # noqa: F401  (re-exported: the options name it)
+from .transfer import PRESETS, preset
 from .transfer_tree import FIELDS
 from .vocabulary import Term, Vocabulary
+from .volume import Volume
 
 # Vector fields: attached as vector grids for shaders (not transfer-function inputs).
 VECTOR_FIELDS = ("normal",)
@@ -26,6 +27,7 @@ DISTANCE_KINDS = Vocabulary("distance", [
 
 @dataclass
 class FieldOptions:
+    """How derived fields are computed (gradient stencil, what distances measure to, visibility)."""
     gradient_method: str = "sobel27"          # 'central' (Eq. 3.4) or 'sobel27'
     distance_kind: str = "point"              # 'point', 'plane', 'isosurface' or 'mesh'
     distance_point: tuple = (0.0, 0.0, 0.0)   # world mm (focal point, or a point on the plane)
@@ -44,7 +46,6 @@ def compute_fields(volume, names, options: FieldOptions | None = None, progress=
     field name (labels excluded: they come with the study). A time series gets its fields
     frame by frame: (t, z, y, x) and (t, 3, z, y, x), every frame on the same grid."""
     if volume.is_time_series:
-        from .volume import Volume
         frames = []
         n = volume.data.shape[0]
         for t in range(n):

@@ -9,11 +9,13 @@ transform) so that it is exact near the surface and accurate far away.
 from __future__ import annotations
 
 import numpy as np
+import trimesh
+from trimesh.triangles import closest_point
 
 from .edt import squared_edt
-from .parallel import on_every_core
 from .errors import ParameterError
 from .fields import _rows
+from .parallel import on_every_core
 from .volume import Volume
 
 
@@ -180,7 +182,6 @@ def _band_closest_points(volume: Volume, tris: np.ndarray, band_mm: float):
     """For every voxel within ``band_mm`` of the triangles (world mm, (m, 3, 3)): its flat
     index and its exact closest point on the surface, found from each triangle's bounding
     box in index space (the triangles are small, see distance_to_mesh)."""
-    from trimesh.triangles import closest_point
     w2i = np.linalg.inv(volume.index_to_world())
     shape = np.array(volume.shape)
     pad = band_mm / np.asarray(volume.spacing, float)              # band in voxels per axis
@@ -307,7 +308,6 @@ def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = T
     to edges of at most eight voxels: their bounding boxes stay small, and the band's
     closest points are computed about four times per band voxel (measured fastest: edges of
     two voxels meant 20 triangle-voxel pairs per band voxel and a band four times slower)."""
-    import trimesh
     v, f = _mesh_arrays(vertices_mm, faces)
     mesh = trimesh.Trimesh(v, f, process=False)
     if signed is None:

@@ -30,6 +30,7 @@ POST_FILTERS = Vocabulary("post-processing filter", [
 
 
 def highpass_kernel(m: float) -> np.ndarray:
+    """The thesis's 3x3 high-pass kernel with parameter m (3.2.2)."""
     if not np.isfinite(m):
         raise ParameterError("the high-pass parameter m must be a finite number")
     k = np.full((3, 3), -m / 8.0, np.float32)
@@ -80,6 +81,7 @@ def enhance_details(image: np.ndarray, m: float) -> np.ndarray:
 
 
 def apply_kernel(image: np.ndarray, name: str) -> np.ndarray:
+    """One of the 3x3 kernels ('blur', 'sharpen', 'emboss') on the image's colors, clipped."""
     kernels = {"blur": BLUR, "sharpen": SHARPEN, "emboss": EMBOSS}
     if name not in kernels:
         raise ParameterError(f"unknown kernel '{name}'; choose {', '.join(kernels)}")

@@ -13,8 +13,9 @@ import numpy as np
 
 from .errors import ParameterError
 from .parallel import on_every_core
-from .volume import Volume
+from .transfer import extinction
 from .vocabulary import Term, Vocabulary
+from .volume import Volume
 
 SLAB_BYTES = 32 << 20
 MIN_ROWS = 4  # a slab's halo is recomputed: thin slabs would redo most of the work
@@ -128,8 +129,11 @@ def _central_into(out, arr, z0, z1, scale):
         if n == 1:
             o[...] = 0.0
             continue
-        take = lambda a, b: c[(slice(None),) * axis + (slice(a, b),)]  # noqa: E731
-        put = lambda a, b: o[(slice(None),) * (axis - 1) + (slice(None), slice(a, b))]  # noqa: E731
+        def take(a, b, axis=axis):
+            return c[(slice(None),) * axis + (slice(a, b),)]
+
+        def put(a, b, axis=axis, o=o):
+            return o[(slice(None),) * (axis - 1) + (slice(None), slice(a, b))]
         np.subtract(take(2, None), take(0, -2), out=put(1, -1))
         np.subtract(take(1, 2), take(0, 1), out=put(0, 1))
         np.subtract(take(n - 1, n), take(n - 2, n - 1), out=put(n - 1, n))
@@ -315,7 +319,6 @@ def visibility(volume: Volume, opacity, view_direction) -> np.ndarray:
         a_v = 1 - exp(-sigma_v L),   A_v = 1 - exp(-depth in front of v).
     Rays entering through the side faces start with zero depth. Memory: the output and
     two slices."""
-    from .transfer import extinction
     data = volume.frame(0)
     d = np.asarray(view_direction, float)
     if not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:

@@ -34,8 +34,8 @@ from . import fields as F
 from . import transfer_tree as tt
 from .camera import Camera, check_image_size
 from .errors import ParameterError
-from .vocabulary import Term, Vocabulary
 from .transfer import TransferFunction1D
+from .vocabulary import Term, Vocabulary
 from .volume import Volume
 
 MODELS = Vocabulary("optical model", [
@@ -93,13 +93,14 @@ class Preclassified:
     opacity: np.ndarray
 
     @classmethod
-    def from_extinction(cls, color, sigma_per_mm) -> "Preclassified":
+    def from_extinction(cls, color, sigma_per_mm) -> Preclassified:
         """From an extinction grid (1/mm): opacity per mm = 1 - exp(-sigma)."""
         return cls(np.asarray(color, np.float32), (-np.expm1(-np.asarray(sigma_per_mm, np.float64))).astype(np.float32))
 
 
 @dataclass
 class RenderResult:
+    """A ray-cast image with the work it took (and optionally per-voxel visibility)."""
     image: np.ndarray          # (height, width, 4) float32: RGB reaching the eye, A = 1 - T
     positions: int             # sample positions inside the volume along all rays
     samples: int               # of those, the ones reconstructed and classified
@@ -232,6 +233,7 @@ class Classifier:
             self.block_source = (alpha, None, None)
 
     def classify(self, values: dict):
+        """(color (m, 3), opacity per mm (m,)) of the reconstructed sample values."""
         if self.kind == "lut":
             rgba = lut_lookup(self.lut, self.domain, values["scalar"])
             return rgba[:, :3], rgba[:, 3]
@@ -321,6 +323,7 @@ def world_gradient(volume: Volume, fields) -> np.ndarray:
 # --- the ray caster ---------------------------------------------------------------------
 
 def check_arguments(volume, tf, tree, step_voxels, model, filter, classification, opacity_scale, pre=None):
+    """Refuse impossible render arguments with a message saying which and why."""
     if sum(x is not None for x in (tf, tree, pre)) != 1:
         raise ParameterError("give exactly one of a 1D transfer function (tf=), a tree (tree=) or "
                              "pre-classified colors (preclassified=)")

@@ -17,20 +17,24 @@ from .volume import Volume
 
 
 def box(x):
+    """The box filter kernel."""
     return (np.abs(x) < 0.5).astype(float)
 
 
 def tent(x):
+    """The tent (linear) filter kernel."""
     return np.clip(1.0 - np.abs(x), 0.0, None)
 
 
 def cubic_bspline(x):
+    """The cubic B-spline filter kernel."""
     a = np.abs(x)
     return np.where(a < 1, (4 - 6 * a**2 + 3 * a**3) / 6,
                     np.where(a < 2, (2 - a) ** 3 / 6, 0.0))
 
 
 def windowed_sinc(x, lobes: int = 3):
+    """The Lanczos-windowed sinc kernel with ``lobes`` lobes."""
     return np.where(np.abs(x) < lobes, np.sinc(x) * np.sinc(x / lobes), 0.0)
 
 

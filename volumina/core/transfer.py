@@ -75,10 +75,12 @@ class TransferFunction1D:
             raise ParameterError("color stops need three components (r, g, b)")
 
     def opacity(self, x) -> np.ndarray:
+        """Opacity per mm at data values ``x`` (Catmull-Rom, Eq. 3.2, clamped to [0, 1])."""
         xs, ys = zip(*self.opacity_points)
         return np.clip(catmull_rom(xs, ys, x), 0.0, 1.0)
 
     def color(self, x) -> np.ndarray:
+        """Linear RGB at data values ``x`` (stops joined linearly)."""
         xs = [v for v, _ in self.color_stops]
         rgb = np.array([c for _, c in self.color_stops])
         x = np.asarray(x, dtype=float)
@@ -115,12 +117,14 @@ class TransferFunction1D:
                                   name=self.name, shading=self.shading)
 
     def to_dict(self) -> dict:
+        """The function as a JSON-ready dict."""
         return {"name": self.name, "opacity_points": [list(p) for p in self.opacity_points],
                 "color_stops": [[x, list(c)] for x, c in self.color_stops],
                 "shading": self.shading}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "TransferFunction1D":
+    def from_dict(cls, d: dict) -> TransferFunction1D:
+        """A function from :meth:`to_dict`'s form (checked)."""
         try:
             return cls(opacity_points=d["opacity_points"], color_stops=d["color_stops"],
                        name=d.get("name", ""), shading=d.get("shading", {}))
@@ -128,10 +132,12 @@ class TransferFunction1D:
             raise ParameterError(f"not a transfer function: {err}") from err
 
     def to_json(self) -> str:
+        """The function as JSON text."""
         return json.dumps(self.to_dict())
 
     @classmethod
-    def from_json(cls, text: str) -> "TransferFunction1D":
+    def from_json(cls, text: str) -> TransferFunction1D:
+        """A function from JSON text (checked)."""
         try:
             return cls.from_dict(json.loads(text))
         except json.JSONDecodeError as err:
@@ -177,7 +183,8 @@ _SLICER = {
 
 
 PRESETS = Vocabulary("transfer-function preset", [
-    Term("ct-bone", "CT bone", "3D Slicer's CT-Bone: opaque bone over faint soft tissue (HU)", value=_SLICER["ct-bone"]),
+    Term("ct-bone", "CT bone", "3D Slicer's CT-Bone: opaque bone over faint soft tissue (HU)",
+         value=_SLICER["ct-bone"]),
     Term("ct-skin-bone", "CT skin + bone", "Translucent skin and soft tissue over an opaque skull (HU)",
          value=_SLICER["ct-skin-bone"]),
     Term("ct-aaa", "CT vessels (AAA)", "3D Slicer's CT-AAA: contrast-filled vessels and bone (HU)",

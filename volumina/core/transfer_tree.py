@@ -340,11 +340,13 @@ def _eval(node, fields):
 
 
 def to_json(tree: dict) -> str:
+    """The (validated) tree as indented JSON text."""
     validate(tree)
     return json.dumps(tree, indent=1)
 
 
 def from_json(text: str) -> dict:
+    """A tree from JSON text, validated; bad JSON is a ParameterError."""
     try:
         tree = json.loads(text)
     except json.JSONDecodeError as err:
@@ -354,6 +356,7 @@ def from_json(text: str) -> dict:
 
 
 def component(field: str, tf: TransferFunction1D) -> dict:
+    """A component node: the 1D function ``tf`` on field ``field``."""
     return {"type": "component", "field": field, "tf": tf.to_dict()}
 
 

@@ -24,11 +24,12 @@ import json
 import os
 import shutil
 import tempfile
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
 from .errors import VoluminaError
+from .io.atomic import write_atomically
 from .volume import Volume
 
 FORMAT_VERSION = 2  # bump when what a cached entry holds changes (2: (z, y, x) grid index)
@@ -116,7 +117,6 @@ def write_grids(path: str, grids: dict, matrix, metadata: dict | None = None) ->
     """Write ``grids`` ({name: (array (z, y, x), convert or None, background)}) into one
     ``.vdb`` at ``path``, atomically. Returns ``path``."""
     vdb = _openvdb()
-    from .io.atomic import write_atomically
 
     def write(tmp):
         built = build_grids(grids, matrix)
@@ -133,6 +133,7 @@ def density_domain(volume: Volume) -> tuple[float, float]:
 
 
 def study_metadata(volume: Volume, domain) -> dict:
+    """The metadata Volumina writes into a study's .vdb (domain, modality, unit, name)."""
     return {"volumina_domain_min": float(domain[0]), "volumina_domain_max": float(domain[1]),
             "volumina_modality": volume.modality, "volumina_unit": volume.unit,
             "volumina_name": volume.name}

@@ -26,6 +26,7 @@ AXIAL = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
 
 @dataclass
 class Volume:
+    """A study: voxels (z, y, x) or (t, z, y, x), spacing (mm), origin and direction (LPS), modality, unit, labels."""
     data: np.ndarray
     spacing: tuple[float, float, float] = (1.0, 1.0, 1.0)
     origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -66,9 +67,11 @@ class Volume:
 
     @property
     def is_time_series(self) -> bool:
+        """Whether the data has a time axis first."""
         return self.data.ndim == 4
 
     def frame(self, t: int) -> np.ndarray:
+        """The (z, y, x) array of frame ``t`` (the data itself when it has no time axis)."""
         return self.data[t] if self.is_time_series else self.data
 
     def index_to_world(self) -> np.ndarray:
@@ -87,6 +90,7 @@ class Volume:
         return world[:, :3].min(axis=0), world[:, :3].max(axis=0)
 
     def value_range(self) -> tuple[float, float]:
+        """(min, max) of the data."""
         return float(self.data.min()), float(self.data.max())
 
 

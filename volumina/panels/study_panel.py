@@ -4,7 +4,6 @@ from __future__ import annotations
 import bpy
 
 from ..core.engines import BLENDER_ENGINES
-
 from ..services.study import active_study
 
 

@@ -306,7 +306,8 @@ class SliderJob:
 
     def steps(self):
         changes = None
-        for fraction, changes in self._steps:
+        for fraction, changes_so_far in self._steps:
+            changes = changes_so_far
             yield fraction
         self.result = analysis.SliderAnalysis(self.values, changes, slider.automatic(self.values, changes),
                                               self.metric)

@@ -24,10 +24,10 @@ from ..core.cardiac.io_volumina import read_study
 from ..core.cardiac.parameters import PARAMETERS, wall_parameters
 from ..core.cardiac.phantom import PhantomSpec, lv_phantom
 from ..core.errors import VoluminaError
-from ..shaders.cardiac_material import cardiac_material, set_mapping, set_ramp
 from ..core.vocabulary import Term, Vocabulary
+from ..shaders.cardiac_material import cardiac_material, set_mapping, set_ramp
 from .blender_data import Made
-from .meshes import float_attribute, color_attribute, mesh_from_arrays
+from .meshes import color_attribute, float_attribute, mesh_from_arrays
 
 SOURCES = Vocabulary("cardiac source", [
     Term("phantom", "Phantom", "The synthetic LV with a hypokinetic, a dyssynchronous and a fast region"),
@@ -143,7 +143,7 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
             if stress_bands and which == "epicardium":
                 verts, faces, fl, fs, fk = banded_wall_mesh(pts[:, phase])
                 me = mesh_from_arrays(f"LV {which}", verts, faces, units_per_mm)
-                for key, v in values.items():
+                for key in values:
                     if key.endswith("_l0"):
                         plain = key[:-3]
                         stack = np.stack([values[f"{plain}_l{lv}"] for lv in range(L)])
@@ -154,14 +154,14 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
                 me = mesh_from_arrays(f"LV {which}", verts, faces, units_per_mm)
                 extra = len(verts) - S * N          # the apex vertex takes its slice's mean
 
-                def per_vertex(a):
+                def per_vertex(a, extra=extra):
                     a = np.asarray(a, float).reshape(S * N)
                     return np.concatenate([a, np.full(extra, np.nanmean(a[-N:]) if np.isfinite(a[-N:]).any()
                                                       else np.nan)])
                 for key, v in values.items():
                     float_attribute(me, key, per_vertex(v), "POINT")
                 color_attribute(me, "parameter_color",
-                            colormap.colors(per_vertex(values[shown]), lo, hi, range_name, mapping, steps), "POINT")
+                                colormap.colors(per_vertex(values[shown]), lo, hi, range_name, mapping, steps), "POINT")
             made.append(me)
             obj = bpy.data.objects.new(f"LV {which}", me)
             made.append(obj)

@@ -20,6 +20,7 @@ from ..core.errors import VoluminaError
 from .cardiac import CardiacSource, build_lv, default_phase, study_parameters
 from .framing import set_world_background
 from .meshes import float_attribute, mesh_from_arrays
+
 FIGURE_OBJECTS = ("LV figure camera", "LV figure light", "LV legend", "LV legend title",
                   "LV legend low", "LV legend high", "LV legend lens")
 

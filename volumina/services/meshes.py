@@ -14,7 +14,7 @@ def mesh_from_arrays(name, verts, faces, units_per_mm):
     # a repeated vertex marks a triangle: keep each corner once, in order
     loops = [f[np.r_[True, f[1:] != f[:-1]] & np.r_[np.ones(len(f) - 1, bool), f[-1] != f[0]]]
              if len(set(f)) < 4 else f for f in faces]
-    sizes = np.array([len(l) for l in loops])
+    sizes = np.array([len(loop) for loop in loops])
     me = bpy.data.meshes.new(name)
     me.vertices.add(len(verts))
     me.vertices.foreach_set("co", (np.asarray(verts, np.float32) * units_per_mm).ravel())

@@ -29,8 +29,17 @@ from ..core.camera import Camera, check_image_size
 from ..core.errors import ParameterError
 from ..core.transfer import TransferFunction1D
 from ..core.volume import Volume
-from .gpu_common import (TILE_LIMIT, camera_glsl, check_camera, compiled, draw_each, gpu_module, half_extent,
-                         reset_draw_state, texture)
+from .gpu_common import (
+    TILE_LIMIT,
+    camera_glsl,
+    check_camera,
+    compiled,
+    draw_each,
+    gpu_module,
+    half_extent,
+    reset_draw_state,
+    texture,
+)
 
 MODEL_IDS = {"absorption": 0, "emission": 1, "emission-absorption": 2, "shaded": 3}
 MAX_SAMPLERS = 16
@@ -322,7 +331,8 @@ class GPURayCaster:
             self.outline.thickness_mm if self.outline else 1.0)
         rows = [np.asarray(cam.camera_to_world, np.float32).T, np.asarray(static["world_to_index"], np.float32).T]
         vecs = [tile, (*static["vol_shape"], 0.0),
-                (hx, hy, float(cam.projection == "perspective"), float(v.step_voxels) * float(min(self.volume.spacing))),
+                (hx, hy, float(cam.projection == "perspective"),
+                 float(v.step_voxels) * float(min(self.volume.spacing))),
                 (float(v.opacity_scale), self.ert, (b + 0.5) / n, float(b * nbz)),
                 (*(float(c) for c in v.background), float(MODEL_IDS[self.model])),
                 static["shading"], static["light"], static["outline"],

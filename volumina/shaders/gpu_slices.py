@@ -17,8 +17,17 @@ from ..core.camera import Camera, check_image_size
 from ..core.errors import ParameterError
 from ..core.transfer import TransferFunction1D
 from ..core.volume import Volume
-from .gpu_common import (TILE_LIMIT, check_camera, half_extent, texture, camera_glsl, compiled, draw_each,
-                          gpu_module, reset_draw_state)
+from .gpu_common import (
+    TILE_LIMIT,
+    camera_glsl,
+    check_camera,
+    compiled,
+    draw_each,
+    gpu_module,
+    half_extent,
+    reset_draw_state,
+    texture,
+)
 
 MODES = ("axis", "view")
 MAX_SLICES = 4096

@@ -14,6 +14,7 @@ from .parameters import move_point
 
 @dataclass
 class SliderAnalysis:
+    """A graph slider's analysis: sampled values, the change between neighbours, the rescaling."""
     values: np.ndarray          # sampled parameter values (n)
     profile: np.ndarray         # change to the next sample (n - 1)
     rescaled: slider.SliderMap  # automatic rescaling
@@ -32,6 +33,7 @@ def analyze_slider(render_values, lo, hi, samples=128, sub=None, k=16, metric="d
 
 @dataclass
 class StabilityAnalysis:
+    """A control point's stability map over a grid of its positions (thesis 5.5.3)."""
     grid: np.ndarray            # (ny, nx, 2) control-point positions (x, opacity)
     change: np.ndarray          # (ny, nx) change to the current image
     point: int

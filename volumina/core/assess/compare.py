@@ -21,6 +21,7 @@ import warnings
 
 import numpy as np
 
+from ..colour_science import colour
 from ..errors import ParameterError
 from ..vocabulary import Term, Vocabulary
 
@@ -35,16 +36,8 @@ METRICS = Vocabulary("image metric", [
 ALPHA_EPS = 1e-3
 
 
-def _colour():
-    with warnings.catch_warnings():       # colour-science warns that matplotlib is absent
-        warnings.simplefilter("ignore")
-        import colour
-    return colour
-
-
 def to_lab(rgb: np.ndarray, encoded: bool = False) -> np.ndarray:
     """Linear (or sRGB-encoded) RGB -> CIELAB, D65."""
-    colour = _colour()
     space = colour.RGB_COLOURSPACES["sRGB"]
     xyz = colour.RGB_to_XYZ(np.clip(rgb, 0.0, None), space, apply_cctf_decoding=encoded)
     d65 = colour.CCS_ILLUMINANTS["CIE 1931 2 Degree Standard Observer"]["D65"]
@@ -94,7 +87,6 @@ def difference(a, b, metric: str = "delta_e", blur: bool = True, background=None
     if blur and metric in ("delta_e", "ciede2000"):
         ra, rb = low_pass(ra), low_pass(rb)
     if metric in ("delta_e", "ciede2000"):
-        colour = _colour()
         la, lb = to_lab(ra, encoded), to_lab(rb, encoded)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

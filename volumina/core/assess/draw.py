@@ -34,6 +34,7 @@ def bilinear(values: np.ndarray, height: int, width: int) -> np.ndarray:
 
 
 def canvas(height: int, width: int, color=(0.12, 0.12, 0.13)) -> np.ndarray:
+    """An opaque (height, width, 4) picture filled with ``color``."""
     if height < 8 or width < 8:
         raise ParameterError("pictures need at least 8 x 8 pixels")
     img = np.empty((height, width, 4))

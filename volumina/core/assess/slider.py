@@ -28,6 +28,7 @@ def change_profile(differences) -> np.ndarray:
 
 @dataclass
 class SliderMap:
+    """A slider's mapping: positions in [0, 1] to parameter values, piecewise linear."""
     positions: np.ndarray     # slider positions in [0, 1] of the knots
     values: np.ndarray        # parameter values at the knots (increasing)
 
@@ -41,6 +42,7 @@ class SliderMap:
 
 
 def linear(lo: float, hi: float) -> SliderMap:
+    """The plain slider: [0, 1] onto [lo, hi]."""
     if not hi > lo:
         raise ParameterError(f"a slider needs lo < hi, got [{lo}, {hi}]")
     return SliderMap(np.array([0.0, 1.0]), np.array([float(lo), float(hi)]))
@@ -79,5 +81,6 @@ def step_changes(slider: SliderMap, change_at, steps: int = 64) -> np.ndarray:
 
 
 def coefficient_of_variation(x) -> float:
+    """std / mean of ``x`` (0 when the mean is not positive): how uneven the changes are."""
     x = np.asarray(x, float)
     return float(x.std() / x.mean()) if x.mean() > 0 else 0.0

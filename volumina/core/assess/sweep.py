@@ -31,10 +31,11 @@ def profile(render_batch, samples, k: int = 16, metric: str = "delta_e", progres
             on_batch=None, **metric_options) -> np.ndarray:
     """Change between consecutive samples (n - 1 values). The last image of a batch is kept
     for the next comparison and counts towards the next batch's k."""
-    result = None
-    for fraction, result in profile_steps(render_batch, samples, k, metric, on_batch, **metric_options):
+    changes = None
+    for fraction, changes_so_far in profile_steps(render_batch, samples, k, metric, on_batch, **metric_options):
         _tick(progress, fraction, 1.0)
-    return result
+        changes = changes_so_far
+    return changes
 
 
 def profile_steps(render_batch, samples, k: int = 16, metric: str = "delta_e", on_batch=None,

@@ -14,10 +14,9 @@ lightness monotonic. Mappings turn a value p into a position t in [0, 1] on the 
 """
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
+from ..colour_science import colour
 from ..errors import ParameterError
 from ..vocabulary import Term, Vocabulary
 
@@ -33,15 +32,7 @@ _SRGB_ENDS = {
 }
 
 
-def _colour():
-    with warnings.catch_warnings():       # colour-science warns that matplotlib is absent
-        warnings.simplefilter("ignore")
-        import colour
-    return colour
-
-
 def _oklab_range(srgb_lo, srgb_hi, n=PERCEPTUAL_STOPS) -> np.ndarray:
-    colour = _colour()
     lin = colour.cctf_decoding(np.array([srgb_lo, srgb_hi]), function="sRGB")
     xyz = colour.RGB_to_XYZ(lin, colour.RGB_COLOURSPACES["sRGB"], apply_cctf_encoding=False)
     lab = colour.XYZ_to_Oklab(xyz)

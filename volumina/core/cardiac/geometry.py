@@ -13,6 +13,9 @@ sub-band l.
 from __future__ import annotations
 
 import numpy as np
+import trimesh
+
+from .aha import segments
 
 
 def wall_mesh(points3: np.ndarray, apex_cap: bool = True, base_cap: bool = False):
@@ -51,7 +54,6 @@ def wall_mesh(points3: np.ndarray, apex_cap: bool = True, base_cap: bool = False
 
 def to_trimesh(verts: np.ndarray, faces: np.ndarray):
     """The mesh as a triangulated trimesh.Trimesh (normals, checks, STL/PLY/OBJ export)."""
-    import trimesh
     tris = []
     for f in np.asarray(faces):
         corners = [int(v) for i, v in enumerate(f) if i == 0 or v != f[i - 1]]
@@ -77,7 +79,8 @@ def bullseye_mesh(slices: int, points: int, levels: int = 1, radius: float = 1.0
     for ring in range(rings):
         a, b = ring * points, (ring + 1) * points
         if ring == rings - 1:                       # the innermost ring: triangles to the centre
-            faces.append(np.stack([a + k, a + (k + 1) % points, np.full(points, centre), np.full(points, centre)], axis=1))
+            tip = np.full(points, centre)
+            faces.append(np.stack([a + k, a + (k + 1) % points, tip, tip], axis=1))
         else:
             faces.append(np.stack([a + k, a + (k + 1) % points, b + (k + 1) % points, b + k], axis=1))
         fs.append(np.full(points, ring // levels))
@@ -115,7 +118,6 @@ def aha_plot_mesh(radius: float = 1.0, samples: int = 16):
     from the reference direction, counter-clockwise). Returns (vertices (V, 3), faces (F, 4)
     with repeated vertices for triangles, face segment (F,)). Each sector is ``samples``
     faces wide so the rings stay round."""
-    from .aha import segments
     rings = [(1.0, 0.75, 6, 0), (0.75, 0.5, 6, 6), (0.5, 0.25, 4, 12)]   # outer, inner, count, offset
     verts, faces, seg = [], [], []
     n = samples * 12                            # angular resolution shared by every ring

@@ -10,6 +10,7 @@ what they could not compute).
 """
 from __future__ import annotations
 
+import nibabel as nib
 import numpy as np
 
 from ..errors import ParameterError, VolumeReadError
@@ -109,7 +110,6 @@ def study_from_labels(labels: np.ndarray, spacing, planes: np.ndarray, times=Non
 def read_label_nifti(path: str, convention: str = "acdc") -> CardiacStudy:
     """A NIfTI label map (x, y, z[, t]) as a cardiac study (slices along z, base first as
     stored)."""
-    import nibabel as nib
     try:
         img = nib.load(path)
         data = np.asarray(img.dataobj)

@@ -15,14 +15,17 @@ import os
 import re
 
 import numpy as np
+import pydicom
 
 from ..errors import VolumeReadError
+from .contours import signed_area
 from .study import CardiacStudy
 
 _NAME = re.compile(r"IM-\d+-(\d+)-([io])contour-manual\.txt$")
 
 
 def read_contour_file(path: str) -> np.ndarray:
+    """One Sunnybrook contour file: (n, 2) points (column, row in pixels)."""
     try:
         pts = np.loadtxt(path, dtype=float, ndmin=2)
     except (OSError, ValueError) as err:
@@ -34,7 +37,6 @@ def read_contour_file(path: str) -> np.ndarray:
 
 def read_sunnybrook(folder: str) -> CardiacStudy:
     """A study from a Sunnybrook case folder holding ``dicom/``, ``i-contours/``, ``o-contours/``."""
-    import pydicom
     dicom_dir = os.path.join(folder, "dicom")
     files = sorted(glob.glob(os.path.join(dicom_dir, "*.dcm")))
     if not files:
@@ -60,7 +62,7 @@ def read_sunnybrook(folder: str) -> CardiacStudy:
     if len(counts) != 1:
         raise VolumeReadError(f"slices have differing phase counts ({sorted(counts)}) in {dicom_dir}")
     phase_of = {}
-    for s, ns in per_slice.items():
+    for ns in per_slice.values():
         for rank, n in enumerate(sorted(ns, key=lambda n: float(headers[n].TriggerTime))):
             phase_of[n] = rank
     P, S = counts.pop(), len(levels)
@@ -102,7 +104,6 @@ def read_sunnybrook(folder: str) -> CardiacStudy:
 
 def _base_to_apex(endo, S):
     """Slice order from base to apex: the end with the larger contoured cavity first."""
-    from .contours import signed_area
     areas = np.full(S, np.nan)
     for s in range(S):
         a = [abs(signed_area(ph[s])) for ph in endo if ph[s] is not None]

@@ -30,6 +30,7 @@ FORMAT = "volumina-cardiac"
 
 
 def write_study(study: CardiacStudy, path: str) -> str:
+    """Write ``study`` as Volumina's .json or .npz contours (the format above)."""
     if path.endswith(".json"):
         doc = {"format": FORMAT, "version": 1, "name": study.name,
                "times_ms": [float(t) for t in study.times], "planes": study.planes.tolist(),
@@ -60,6 +61,7 @@ def write_study(study: CardiacStudy, path: str) -> str:
 
 
 def read_study(path: str) -> CardiacStudy:
+    """Read Volumina's .json or .npz contours into a CardiacStudy (checked)."""
     if not os.path.isfile(path):
         raise VolumeReadError(f"no such file: {path}")
     try:

@@ -40,6 +40,7 @@ PARAMETERS = Vocabulary("cardiac parameter", [
 
 @dataclass
 class WallParameters:
+    """Every wall parameter of a study, per stress level, phase, slice and contour point."""
     points: int
     thickness: np.ndarray            # (L, P, S, N) mm on the centerline normal; NaN: no contours
     thickness_nearest: np.ndarray    # (L, P, S, N) mm, epicardial point to nearest endocardium

@@ -31,11 +31,13 @@ from .study import CardiacStudy
 
 @dataclass
 class Region:
+    """A region of the phantom's wall: an angular sector over a range of slices."""
     centre_deg: float
     width_deg: float
     slices: tuple = (0, 10 ** 6)      # first and last slice index (inclusive)
 
     def weight(self, theta, s):
+        """How much of the region's effect applies at wall angle ``theta`` on slice ``s`` (0 to 1)."""
         d = np.angle(np.exp(1j * (theta - np.radians(self.centre_deg))))
         half = np.radians(self.width_deg) / 2
         w = np.where(np.abs(d) < half, 0.5 * (1 + np.cos(np.pi * d / half)), 0.0)
@@ -44,6 +46,7 @@ class Region:
 
 @dataclass
 class PhantomSpec:
+    """The phantom's shape and motion: phases, slices, stress levels and its special regions."""
     phases: int = 20
     slices: int = 10
     levels: int = 1

@@ -18,6 +18,7 @@ from .contours import check_contour, inside
 
 @dataclass
 class CardiacStudy:
+    """Short-axis contours of a cardiac study, per stress level, phase and slice, with the slice planes."""
     endo: list                    # [level][phase][slice] -> (n, 2) mm or None
     epi: list
     planes: np.ndarray            # (slices, 3, 3): origin, u, v per slice (patient mm)
@@ -49,14 +50,17 @@ class CardiacStudy:
 
     @property
     def levels(self) -> int:
+        """Number of stress levels."""
         return len(self.endo)
 
     @property
     def phases(self) -> int:
+        """Number of phases of the cardiac cycle."""
         return len(self.endo[0])
 
     @property
     def slices(self) -> int:
+        """Number of short-axis slices, base to apex."""
         return len(self.endo[0][0])
 
     def to_patient(self, s: int, points2d: np.ndarray) -> np.ndarray:
@@ -65,7 +69,7 @@ class CardiacStudy:
         p = np.asarray(points2d, float)
         return o + p[..., :1] * u + p[..., 1:2] * v
 
-    def validate(self) -> "CardiacStudy":
+    def validate(self) -> CardiacStudy:
         """Check every contour (closed, simple, >= 8 points, finite) and that each
         endocardium lies inside its epicardium; raises with the slice and phase."""
         for lv in range(self.levels):

@@ -63,6 +63,7 @@ def read_numpy(path: str, spacing=None) -> Volume:
 
 
 def write_npz(volume: Volume, path: str) -> None:
+    """Write a Volume (data, geometry, labels, times) as Volumina's .npz."""
     labels = {f"label_{k}": v for k, v in volume.labels.items()}
     extra = {"times": volume.times} if volume.times is not None else {}
     np.savez_compressed(path, data=volume.data, spacing=np.asarray(volume.spacing),

@@ -33,6 +33,7 @@ def _check_members(tar: tarfile.TarFile, path: str) -> dict[str, tarfile.TarInfo
 
 
 def read_inv3(path: str) -> Volume:
+    """Read an InVesalius project (.inv3: a gzip tar of main.plist, matrix.dat and masks)."""
     try:
         tar = tarfile.open(path, "r:*")
     except FileNotFoundError as err:

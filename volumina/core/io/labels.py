@@ -5,6 +5,7 @@ import numpy as np
 
 from ..errors import VolumeReadError
 from ..volume import Volume
+from .read import read_volume
 
 MAX_LABELS = 64
 
@@ -12,7 +13,6 @@ MAX_LABELS = 64
 def attach_label_map(volume: Volume, path: str, names: dict | None = None) -> Volume:
     """Read a label map (integer values, 0 = background) on the study's grid and add one
     mask per label value to ``volume.labels`` ('label 1', ... or ``names[value]``)."""
-    from . import read_volume
     labels = read_volume(path)
     if labels.shape != volume.shape:
         raise VolumeReadError(

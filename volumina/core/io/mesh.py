@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
+import trimesh
 
 from ..errors import VolumeReadError
 
@@ -12,7 +13,6 @@ from ..errors import VolumeReadError
 def read_mesh(path: str) -> tuple[np.ndarray, np.ndarray]:
     """(vertices (n, 3) float64 mm, faces (m, 3) int64) of the mesh (or all meshes of a
     scene, concatenated) in ``path``."""
-    import trimesh
     if not os.path.isfile(path):
         raise VolumeReadError(f"mesh file '{path}' does not exist")
     try:

@@ -5,8 +5,10 @@ LPS+ (see core/volume.py), so the axes are reversed and x, y negated here, once.
 """
 from __future__ import annotations
 
-import numpy as np
+import os
+
 import nibabel as nib
+import numpy as np
 
 from ..errors import VolumeReadError
 from ..volume import Volume
@@ -16,6 +18,7 @@ _TIME_TO_MS = {"sec": 1000.0, "msec": 1.0, "usec": 1e-3, "unknown": 1.0}
 
 
 def read_nifti(path: str) -> Volume:
+    """Read a NIfTI study (.nii or .nii.gz), converting its RAS geometry to LPS."""
     try:
         img = nib.load(path)
         arr = np.asanyarray(img.dataobj)
@@ -59,7 +62,6 @@ def write_nifti(volume: Volume, path: str) -> None:
 
 
 def _stem(path: str) -> str:
-    import os
     name = os.path.basename(path)
     for ext in (".nii.gz", ".nii", ".nrrd", ".nhdr"):
         if name.endswith(ext):

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
 import nrrd
+import numpy as np
 
 from ..errors import VolumeReadError
 from ..volume import Volume
@@ -19,6 +19,7 @@ _SPACE_TO_LPS = {
 
 
 def read_nrrd(path: str) -> Volume:
+    """Read a NRRD study (.nrrd or .nhdr), converting its space to LPS."""
     try:
         arr, header = nrrd.read(path, index_order="C")  # arr[z, y, x] (and t first if 4D)
     except FileNotFoundError as err:

@@ -8,20 +8,17 @@ written here; it only writes. Linear radiance is encoded with the sRGB transfer 
 from __future__ import annotations
 
 import struct
-import warnings
 import zlib
 
 import numpy as np
 
+from ..colour_science import colour
 from ..errors import ParameterError
 from .atomic import write_atomically
 
 
 def to_srgb8(image: np.ndarray, linear: bool = True) -> np.ndarray:
     """(h, w, 3|4) float in [0, 1] -> uint8, RGB sRGB-encoded when ``linear``, alpha kept."""
-    with warnings.catch_warnings():   # colour-science warns that matplotlib is absent
-        warnings.simplefilter("ignore")
-        import colour
     img = np.clip(np.nan_to_num(np.asarray(image, np.float64)), 0.0, 1.0)
     if img.ndim != 3 or img.shape[2] not in (3, 4):
         raise ParameterError(f"an image must be (height, width, 3 or 4), got {img.shape}")

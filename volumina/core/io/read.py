@@ -1,0 +1,47 @@
+"""Reading a study from a path: the reader is picked from the file name (or the DICOM
+magic number), each format's own options passed on."""
+from __future__ import annotations
+
+import os
+
+from ..errors import VolumeReadError
+from .arrays import read_numpy, read_raw
+from .dicom import read_dicom
+from .inv3 import read_inv3
+from .nifti import read_nifti
+from .nrrd_io import read_nrrd
+
+SUPPORTED_EXTENSIONS = (".dcm", ".nii", ".nii.gz", ".nrrd", ".nhdr", ".inv3", ".npy", ".npz", ".raw")
+
+
+def read_volume(path: str, series_uid: str | None = None, raw_shape=None, raw_dtype=None,
+                spacing=None, progress=None):
+    """Read a study from ``path``: a DICOM folder or file, NIfTI, NRRD, InVesalius project,
+    NumPy file, or a raw file (which needs ``raw_shape``, ``raw_dtype`` and ``spacing``)."""
+    path = os.path.expanduser(path)
+    if not os.path.exists(path):
+        raise VolumeReadError(f"'{path}' does not exist")
+    low = path.lower()
+    if os.path.isdir(path) or low.endswith((".dcm", ".ima")):
+        return read_dicom(path, series_uid=series_uid, progress=progress)
+    if low.endswith((".nii", ".nii.gz")):
+        return read_nifti(path)
+    if low.endswith((".nrrd", ".nhdr")):
+        return read_nrrd(path)
+    if low.endswith(".inv3"):
+        return read_inv3(path)
+    if low.endswith((".npy", ".npz")):
+        return read_numpy(path, spacing=spacing)
+    if raw_shape is not None:
+        return read_raw(path, raw_shape, raw_dtype or "int16", spacing or (1.0, 1.0, 1.0))
+    if _looks_like_dicom(path):
+        return read_dicom(path, series_uid=series_uid, progress=progress)
+    raise VolumeReadError(
+        f"'{path}': unknown file type; Volumina reads DICOM folders/files, .nii(.gz), .nrrd, "
+        ".inv3, .npy/.npz, and raw files given their shape, dtype and spacing")
+
+
+def _looks_like_dicom(path: str) -> bool:
+    with open(path, "rb") as f:
+        f.seek(128)
+        return f.read(4) == b"DICM"
