@@ -115,8 +115,10 @@ def test_phantom_abnormal_regions_are_recovered(phantom):
 
 def test_sunnybrook_end_diastolic_thickness_is_plausible():
     """Real contours (heart failure with infarction). Measured, centerline / nearest (mm):
-    slices 3-11 means 7.64 8.10 7.31 7.81 7.97 7.66 6.35 6.00 7.30; overall 7.35 / 7.30.
-    Published healthy end-diastolic range roughly 5-8 mm (DESIGN.md)."""
+    slices 3-11 means 7.64 8.10 7.30 7.81 7.98 7.65 6.36 5.99 7.26; overall 7.34 / 7.22
+    (before the local normal search and the symmetric nearest-point thickness: 7.35 / 7.30;
+    slice 11 changed most, 7.30 -> 7.26). Published healthy end-diastolic range roughly
+    5-8 mm (DESIGN.md)."""
     from volumina.core.cardiac.io_sunnybrook import read_sunnybrook
     if not os.path.isdir(SUNNYBROOK):
         pytest.skip("the Sunnybrook study is not beside the repository (../shared/data/sunnybrook)")
@@ -130,17 +132,20 @@ def test_sunnybrook_end_diastolic_thickness_is_plausible():
     assert np.all((per_slice[drawn] > 4.5) & (per_slice[drawn] < 10.0))
     overall, nearest = np.nanmean(p.thickness[0, ed]), np.nanmean(p.thickness_nearest[0, ed])
     assert 6.0 < overall < 9.0 and abs(overall - nearest) < 0.3
-    assert overall == pytest.approx(7.35, abs=0.05)       # regression of the measured value
+    assert overall == pytest.approx(7.34, abs=0.05)       # regression of the measured value
     # end-systole has endocardia only: thickness there, and thickening, are not computed
     assert np.isnan(p.thickness[0, 6]).all() and np.isnan(p.thickening).all()
     assert any("every phase" in n for n in p.notes)
 
 
 def test_aha_segments_and_means():
-    seg = aha.segments(10, 360)
+    seg = aha.segments(10, 360, rings=aha.slice_rings(10, apex_cap=True))
     assert set(np.unique(seg)) == set(range(1, 18))
     assert seg[0, 359] == 1 and seg[0, 1] == 2 and seg[0, 61] == 3     # 1 ends at the reference
     assert seg[4, 1] == 8 and seg[7, 0] == 13 and seg[7, 60] == 14 and seg[9, 0] == 17
+    assert 17 not in aha.segments(10, 360)                             # no cap: no apex segment
+    # thirds by position: slices crowded at the base stay basal
+    assert list(aha.slice_rings(6, positions=[0, 2, 4, 6, 30, 60])) == [0, 0, 0, 0, 1, 2]
     vals = np.broadcast_to(np.arange(10.0)[:, None], (10, 360))
     means = aha.segment_means(vals, seg)
     assert means[16] == 9 and means[0] < means[6] < means[12]
@@ -199,7 +204,6 @@ def test_meshes_and_bullseye(phantom):
 @pytest.mark.parametrize("endo, epi, message", [
     (circle(20, n=6), circle(28), "at least 8"),
     (circle(20, n=90)[:60], circle(28), "looks open"),          # two thirds of the way round
-    (circle(30), circle(28), "not inside"),
     (np.array([[0, 0], [10, 10], [10, 0], [0, 10], [5, -3], [12, 4], [3, 12], [-2, 5]], float),
      circle(40), "crosses itself"),
     (np.where(np.arange(90)[:, None] == 3, np.nan, circle(20)), circle(28), "finite"),
@@ -265,3 +269,141 @@ def test_label_masks_give_contours_and_thickness(tmp_path):
     nib.save(nib.Nifti1Image(annulus_labels(lv=3, myo=5), affine), path)
     with pytest.raises(ParameterError, match="convention"):
         read_label_nifti(path, "mnms")
+
+
+def polar(radii):
+    t = 2 * np.pi * np.arange(len(radii)) / len(radii)
+    return np.stack([radii * np.cos(t), radii * np.sin(t)], axis=1)
+
+
+def test_touching_contours_give_zero_there_and_the_truth_elsewhere():
+    """Concentric circles of 20 and 28 mm whose endocardium bulges onto the epicardium over
+    20 degrees (real at the base): thickness 0 on the touching arc (never the far wall,
+    56 mm across), 8 mm where the wall is concentric."""
+    deg = np.arange(720) / 2.0
+    d = np.abs(np.angle(np.exp(1j * np.radians(deg - 90.0)), deg=True))       # from 90 degrees
+    r = np.where(d < 10, 28.0, np.where(d < 30, 28.0 - 8.0 * (d - 10) / 20, 20.0))
+    st = CardiacStudy(endo=[[[polar(r)]]], epi=[[[circle(28, n=720)]]], planes=PLANE).validate()
+    p = W.wall_parameters(st, points=360, reference_angle=0.0)
+    t = p.thickness[0, 0, 0]
+    k = np.arange(360)                                   # point k at about k degrees
+    assert np.abs(t[np.abs(k - 90) < 6]).max() < 0.3
+    far = np.abs(np.angle(np.exp(1j * np.radians(k - 90.0)), deg=True)) > 50    # 20 degrees past the bulge
+    assert np.abs(t[far] - 8.0).max() < 0.01
+    assert t.max() < 9.0 and p.fallback[0, 0, 0] > 0      # fell back on the arc, and said so
+    assert any("nearest-point thickness" in n for n in p.notes)
+
+
+def test_slight_crossings_touch_and_real_crossings_leave_the_slice_out():
+    epi = circle(28, n=180)
+    ok = polar(np.where(np.abs(np.arange(180) - 45) < 4, 28.6, 20.0))   # 0.6 mm out on 7 points
+    swapped = circle(30)                                                # wholly outside
+    st = CardiacStudy(endo=[[[ok, swapped]]], epi=[[[epi, circle(28)]]], planes=np.repeat(PLANE, 2, axis=0),
+                      sources={("endo", 0, 0, 1): "b.txt", ("epi", 0, 0, 1): "b-epi.txt"}).validate()
+    assert st.endo[0][0][1] is None and st.epi[0][0][1] is None          # the crossing pair is out
+    assert any("left out phase 1, slice 2 (b.txt, b-epi.txt)" in n for n in st.notes)
+    assert any("taken as touching" in n for n in st.notes)
+    assert np.all(np.linalg.norm(st.endo[0][0][0], axis=1) <= 28.0 + 1e-6)  # moved onto the epicardium
+    p = W.wall_parameters(st, points=90, reference_angle=0.0)
+    assert np.isfinite(p.thickness[0, 0, 0]).all() and np.isnan(p.thickness[0, 0, 1]).all()
+
+
+def test_self_touching_and_empty_contours_are_refused(tmp_path):
+    """A lobed contour pinched so that two parts meet (no crossing) is not a wall."""
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    x, y = 20 * np.cos(t), 12 * np.sin(2 * t)                 # a figure-eight meets itself at the centre
+    eight = np.stack([x, np.abs(y) * np.sign(np.sin(t))], axis=1)
+    with pytest.raises(ParameterError, match="touches itself|crosses itself"):
+        CardiacStudy(endo=[[[eight]]], epi=[[[circle(40)]]], planes=PLANE).validate()
+    from volumina.core.cardiac.io_sunnybrook import read_contour_file
+    from volumina.core.errors import VoluminaError
+    empty = tmp_path / "IM-0001-0001-icontour-manual.txt"
+    empty.write_text("\n")
+    with pytest.raises(VoluminaError, match="is empty"):
+        read_contour_file(str(empty))
+
+
+def test_truncated_and_empty_volumina_files_are_one_line_errors(tmp_path):
+    from volumina.core.cardiac.io_volumina import read_study, write_study
+    from volumina.core.errors import VoluminaError
+    study, _ = lv_phantom(PhantomSpec(phases=2, slices=3, points=16))
+    good = tmp_path / "lv.npz"
+    write_study(study, str(good))
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(good.read_bytes()[:200])
+    for path, message in ((cut, "not a valid Volumina cardiac file"), (tmp_path / "none.json", "no such file")):
+        with pytest.raises(VoluminaError, match=message) as err:
+            read_study(str(path))
+        assert "\n" not in str(err.value)
+    (tmp_path / "e.json").write_text("")
+    with pytest.raises(VoluminaError, match="is empty"):
+        read_study(str(tmp_path / "e.json"))
+    back = read_study(str(good))
+    assert back.sources[("endo", 0, 1, 2)] == "lv.npz:endo_0_1_2"
+
+
+def test_rv_insertion_from_a_label_map_places_segment_1():
+    """A label map with the RV wrapped round the septum at the image's left (screen 180
+    degrees, so its insertions at 120 and 240; image up is anterior): point 0 lands on the
+    anterior insertion, and the septum follows clockwise on screen (sign -1 in x-y)."""
+    from volumina.core.cardiac.io_masks import study_from_labels
+    n = 96
+    yy, xx = np.mgrid[:n, :n].astype(float)
+    cx = cy = 48.0
+    r = np.hypot(xx - cx, yy - cy)
+    screen = np.degrees(np.arctan2(-(yy - cy), xx - cx)) % 360
+    lab = np.zeros((n, n), int)
+    lab[r < 26] = 2                                         # myocardium (ACDC 2)
+    lab[r < 18] = 3                                         # LV cavity (ACDC 3)
+    lab[(r >= 26) & (r < 36) & (np.abs(screen - 180) < 60)] = 1     # the RV round the septum
+    planes = np.array([[[0.0, 0.0, -8.0 * z], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] for z in range(3)])
+    st = study_from_labels(np.stack([lab] * 3)[None], (1.0, 1.0), planes)
+    o = st.meta["orientation"]
+    assert "RV insertion" in o.source and o.septum_sign == -1
+    np.testing.assert_allclose(np.degrees(o.reference) % 360, 360 - 120, atol=6)   # screen 120 = x-y -120
+    p = W.wall_parameters(st, points=72)
+    seg = aha.segments(3, 72, p.septum_sign, aha.slice_rings_of(st))
+    centre = np.stack([np.cos(p.reference[0]), np.sin(p.reference[0])])
+    assert seg[0, 0] == 2 and seg[0, -1] == 2 and seg[0, 1] == 1   # point 0 on the 1|2 boundary, septum clockwise
+    assert np.degrees(np.arctan2(-centre[1], centre[0])) % 360 == pytest.approx(120, abs=6)
+
+
+def test_percent_thickening_is_exact_on_the_phantom():
+    """Concentric walls (the phantom without its special regions): WT_ED = thickness,
+    WT_ES = thickness + thickening, so the percent is 100 x thickening / thickness."""
+    from volumina.core.cardiac import report as RPT
+    spec = PhantomSpec(phases=12, slices=4, points=64, hypokinetic=None, dyssynchronous=None, fast=None)
+    study, _ = lv_phantom(spec)
+    p = W.wall_parameters(study, points=64)
+    ed, es, _ = RPT.ed_es(study)
+    assert (ed, es) == (0, 6)                               # relaxed at phase 1, contracted at 7
+    want = 100.0 * spec.thickening_mm / spec.thickness_mm
+    np.testing.assert_allclose(RPT.percent_thickening(p, ed, es)[0], want, atol=0.2)
+    doc = RPT.report(study, p)
+    assert doc["phases"] == {"ed": 1, "es": 7} and set(doc) == set(RPT.SCHEMA_KEYS)
+    assert doc["overall"]["thickening_percent"] == pytest.approx(want, abs=0.2)
+
+
+@pytest.mark.parametrize("case", ["SC-HF-I-2", "SC-HF-I-4", "SC-HF-I-5"])
+def test_every_sunnybrook_case_reads_whole_and_stays_local(case):
+    """The three real cases (SC-HF-I-5's basal endocardium crosses its epicardium by up to
+    about 1 mm): each reads, each slice's thickest point is a wall the nearest-point method
+    sees too (not a far-wall run), and the report has ED/ES and per-slice values.
+    Measured: per-slice max / median at most 2.03 (SC-HF-I-2 slice 8: 14.1 mm where the
+    nearest-point thickness is 13.8 mm: a thick wall)."""
+    from volumina.core.cardiac.io_sunnybrook import read_sunnybrook
+    from volumina.core.cardiac.report import report
+    folder = os.path.join(SHARED, "data", "sunnybrook", case)
+    if not os.path.isdir(folder):
+        pytest.skip("the Sunnybrook studies are not beside the repository (../shared/data/sunnybrook)")
+    st = read_sunnybrook(folder)
+    p = W.wall_parameters(st, points=128)
+    doc = report(st, p)
+    ed = doc["phases"]["ed"] - 1
+    t, near = p.thickness[0, ed], p.thickness_nearest[0, ed]
+    drawn = np.isfinite(t).all(axis=1)
+    assert drawn.sum() >= 8
+    assert np.all(np.nanmax(t[drawn], axis=1) <= 1.15 * np.nanmax(near[drawn], axis=1) + 0.5)
+    assert np.all(np.nanmax(t[drawn], axis=1) < 2.1 * np.nanmedian(t[drawn], axis=1))
+    assert 6.0 < doc["overall"]["ed_thickness_mm"] < 8.5
+    assert doc["overall"]["thickening_percent"] is None and any("end-systole" in n for n in doc["notes"])

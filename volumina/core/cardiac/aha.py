@@ -1,8 +1,9 @@
 """AHA 17-segment model (Cerqueira et al. 2002) on Volumina's wall points.
 
-Slices run from base to apex; with four or more slices the most apical one is the apex
-(segment 17) and the others split into thirds: basal (1-6), mid (7-12), apical (13-16);
-with fewer, there is no apex segment and the thirds take all slices. Angles are measured
+Slices run from base to apex. They split into thirds of the long axis by their positions:
+basal (1-6), mid (7-12), apical (13-16); the most apical slice is the apex (segment 17) only
+when it is a true apical cap: its cavity at most ``APEX_CAP_FRACTION`` of the largest
+slice's (:func:`slice_rings_of`). Without positions the thirds follow the slice order. Angles are measured
 from the reference direction (the anterior RV insertion, between segments 1 and 2) towards
 the septum (``septum_sign`` +1: counter-clockwise in the slice plane): basal and mid rings
 are 6 x 60 degrees, segment 1 (anterior) just before the reference, 2 (anteroseptal) just
@@ -19,22 +20,53 @@ NAMES = ["basal anterior", "basal anteroseptal", "basal inferoseptal", "basal in
          "apical anterior", "apical septal", "apical inferior", "apical lateral", "apex"]
 
 
-def slice_rings(slices: int) -> np.ndarray:
-    """Ring per slice: 0 basal, 1 mid, 2 apical, 3 apex."""
-    apex = slices >= 4
-    body = slices - 1 if apex else slices
-    ring = np.minimum((np.arange(body) * 3) // max(body, 1), 2)
-    return np.concatenate([ring, [3]]) if apex else ring
+APEX_CAP_FRACTION = 0.15
+RINGS = ("basal", "mid", "apical", "apex")
 
 
-def segments(slices: int, points: int, septum_sign: int = 1) -> np.ndarray:
+def slice_rings(slices: int, positions=None, apex_cap: bool = False) -> np.ndarray:
+    """Ring per slice: 0 basal, 1 mid, 2 apical, 3 apex. ``positions`` (mm along the long
+    axis, base first) make the thirds thirds of length; ``apex_cap`` makes the last slice
+    the apex segment."""
+    body = slices - 1 if apex_cap and slices >= 2 else slices
+    if positions is None or body < 2:
+        ring = np.minimum((np.arange(body) * 3) // max(body, 1), 2)
+    else:
+        pos = np.abs(np.asarray(positions, float)[:body] - positions[0])
+        d = float(np.median(np.diff(pos))) if body > 1 else 1.0
+        f = (pos + d / 2) / (pos[-1] + d)
+        ring = np.minimum(np.floor(3 * f).astype(int), 2)
+    return np.concatenate([ring, [3]]) if body < slices else ring
+
+
+def slice_rings_of(study) -> np.ndarray:
+    """The rings of a CardiacStudy's slices: thirds by position along the slices' normal,
+    and an apex segment when the last slice is a true apical cap (its largest cavity at
+    most APEX_CAP_FRACTION of the largest slice's)."""
+    o = study.planes[:, 0]
+    n = np.cross(study.planes[0, 1], study.planes[0, 2])
+    positions = (o - o[0]) @ n
+    areas = np.zeros(study.slices)
+    for s in range(study.slices):
+        for lv in range(study.levels):
+            for ph in range(study.phases):
+                c = study.endo[lv][ph][s]
+                if c is not None:
+                    x, y = c[:, 0], c[:, 1]
+                    areas[s] = max(areas[s], abs(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+    cap = study.slices >= 4 and areas.max() > 0 and areas[-1] <= APEX_CAP_FRACTION * areas.max()
+    return slice_rings(study.slices, positions, cap)
+
+
+def segments(slices: int, points: int, septum_sign: int = 1, rings=None) -> np.ndarray:
     """(slices, points) AHA segment numbers 1-17 for points k at angle 2 pi k / points
-    from the reference direction."""
+    from the reference direction; ``rings`` per slice (:func:`slice_rings_of`), else by
+    slice order without an apex segment."""
     deg = (np.degrees(2 * np.pi * np.arange(points) / points) * septum_sign) % 360.0
     six = 1 + ((np.floor((deg + 60.0) / 60.0).astype(int)) % 6)           # 1..6
     four = 13 + ((np.floor((deg + 75.0) / 90.0).astype(int)) % 4)          # 13..16
     out = np.empty((slices, points), int)
-    for s, ring in enumerate(slice_rings(slices)):
+    for s, ring in enumerate(slice_rings(slices) if rings is None else rings):
         out[s] = six if ring == 0 else six + 6 if ring == 1 else four if ring == 2 else 17
     return out
 

@@ -12,6 +12,7 @@ from ..errors import ParameterError
 
 MIN_POINTS = 8
 OPEN_GAP = 10.0     # a closing gap this many times the median point spacing: an open contour
+TOUCH_FRACTION = 0.05   # two non-neighbouring parts closer than this many point spacings touch
 
 
 def check_contour(points, what: str = "contour") -> np.ndarray:
@@ -40,6 +41,9 @@ def check_contour(points, what: str = "contour") -> np.ndarray:
         raise ParameterError(f"{what}: the contour encloses no area (its points lie on a line)")
     if self_intersects(p):
         raise ParameterError(f"{what}: the contour crosses itself; redraw it as a simple loop")
+    if self_touches(p):
+        raise ParameterError(f"{what}: the contour touches itself (a figure-eight or pinched loop); "
+                             "redraw it as one simple loop round the wall")
     return p
 
 
@@ -53,12 +57,7 @@ def self_intersects(p: np.ndarray) -> bool:
     """Do two non-adjacent edges of the closed polygon cross? A contour whose angle around
     its centroid turns steadily one way, once, is simple (the usual LV contour: checked in
     O(n)); others get the O(n^2) edge test, in blocks."""
-    d_angle = np.angle(np.exp(1j * np.diff(np.arctan2(*(np.roll(p, -1, axis=0) - p.mean(axis=0)).T[::-1]))))
-    step = np.angle(np.exp(1j * (np.arctan2(*(p - p.mean(axis=0)).T[::-1]))))
-    turns = np.diff(np.concatenate([step, step[:1]]))
-    turns = np.angle(np.exp(1j * turns))
-    del d_angle
-    if (np.all(turns > 0) or np.all(turns < 0)) and abs(abs(turns.sum()) - 2 * np.pi) < 1e-6:
+    if _star_shaped(p):
         return False
     a, b = p, np.roll(p, -1, axis=0)
     n = len(p)
@@ -76,6 +75,36 @@ def self_intersects(p: np.ndarray) -> bool:
         far = (gap > 1) & (gap < n - 1)
         hit = far & (denom != 0) & (t > 1e-9) & (t < 1 - 1e-9) & (u > 1e-9) & (u < 1 - 1e-9)
         if np.any(hit):
+            return True
+    return False
+
+
+def _star_shaped(p: np.ndarray) -> bool:
+    """Does the angle round the centroid turn steadily one way, once? (Then the polygon is
+    simple: it neither crosses nor touches itself.)"""
+    step = np.angle(np.exp(1j * (np.arctan2(*(p - p.mean(axis=0)).T[::-1]))))
+    turns = np.angle(np.exp(1j * np.diff(np.concatenate([step, step[:1]]))))
+    return bool((np.all(turns > 0) or np.all(turns < 0)) and abs(abs(turns.sum()) - 2 * np.pi) < 1e-6)
+
+
+def self_touches(p: np.ndarray, fraction: float = TOUCH_FRACTION) -> bool:
+    """Does a vertex come within ``fraction`` of the median point spacing of an edge that is
+    not one of its own two (a pinched or figure-eight loop whose parts meet without
+    crossing)? Star-shaped contours cannot; others are tested vertex against edge."""
+    if _star_shaped(p):
+        return False
+    n = len(p)
+    a, e = p, np.roll(p, -1, axis=0) - p
+    tol = fraction * float(np.median(np.linalg.norm(e, axis=1)))
+    ee = np.maximum(np.sum(e * e, axis=1), 1e-300)
+    for i0 in range(0, n, 256):
+        v = p[i0:i0 + 256, None, :]                                     # (b, 1, 2)
+        t = np.clip(np.sum((v - a[None]) * e[None], axis=-1) / ee[None], 0.0, 1.0)
+        d = np.linalg.norm(v - (a[None] + t[..., None] * e[None]), axis=-1)   # (b, n)
+        i = np.arange(i0, min(n, i0 + 256))[:, None]
+        j = np.arange(n)[None, :]
+        own = (j == i) | (j == (i - 1) % n) | (j == (i + 1) % n) | (j == (i - 2) % n)
+        if np.any((d < tol) & ~own):
             return True
     return False
 
@@ -121,19 +150,21 @@ def resample(p: np.ndarray, count, centre=None, reference_angle: float = 0.0,
     """``count`` points equally spaced along the closed contour(s) (..., n, 2) (the polygon
     is first smoothed by the periodic spline at ``dense`` x the points), counter-clockwise,
     starting where the ray from ``centre`` (default: the contour's centroid) at
-    ``reference_angle`` (radians, in the slice's x-y axes) crosses it. That start point is
+    ``reference_angle`` (radians, in the slice's x-y axes; one per contour or one for all)
+    crosses it. That start point is
     what makes point k the same wall position in every phase and slice. ``count`` may be a
     tuple: one resampling per count, from the same spline."""
     p = counter_clockwise(np.asarray(p, float))
     fine = periodic_spline(p, p.shape[-2] * dense)
     c = fine.mean(axis=-2) if centre is None else np.asarray(centre, float)
-    start = ray_hit(fine, c, np.array([np.cos(reference_angle), np.sin(reference_angle)]))
+    a = np.asarray(reference_angle, float)
+    start = ray_hit(fine, c, np.stack([np.cos(a), np.sin(a)], axis=-1))
     if isinstance(count, tuple):
-        return tuple(_arc_resample(fine, start, n) for n in count)
-    return _arc_resample(fine, start, count)
+        return tuple(arc_resample(fine, start, n) for n in count)
+    return arc_resample(fine, start, count)
 
 
-def _arc_resample(fine, start, count):
+def arc_resample(fine, start, count):
     """Equal arc-length samples of closed polylines starting at parameter ``start``
     (segment index + fraction), batched."""
     seg = np.roll(fine, -1, axis=-2) - fine
@@ -226,21 +257,22 @@ def nearest_points(points: np.ndarray, poly: np.ndarray, window: int | None = No
 
 
 def line_hits(points: np.ndarray, normals: np.ndarray, poly: np.ndarray, window: int | None = None,
-              side: int | None = None) -> np.ndarray:
+              side: int | None = None, everywhere: bool = True) -> np.ndarray:
     """Signed distance s along each line p + s n (points, normals (..., m, 2)) to its
     crossing with the closed polyline (..., n, 2) nearest to p, on the positive side
     (s > 0) and the negative side (s < 0): returns (..., m, 2) as (s_pos, s_neg), NaN when
     the line misses that side. With ``window``, point i only tries the polyline's edges
     within +-window of index i * n / m (contours resampled from the same reference ray
     correspond that way); lines that find nothing there (on ``side``: 0 positive, 1
-    negative, None both) try every edge."""
+    negative, None both) try every edge, unless ``everywhere`` is False (then they stay
+    NaN: a local crossing or none, never the far wall)."""
     m, n = points.shape[-2], poly.shape[-2]
     if window is not None and 2 * window < n:
         centre = np.rint(np.arange(m) * n / m).astype(int)
         idx = (centre[:, None] + np.arange(-window, window)[None, :]) % n        # (m, 2w)
         out = _hits(points, normals, poly[..., idx, :], np.roll(poly, -1, axis=-2)[..., idx, :])
         miss = np.isnan(out if side is None else out[..., side:side + 1]).any(axis=-1)
-        if np.any(miss):            # only the lines that missed try every edge
+        if everywhere and np.any(miss):      # only the lines that missed try every edge
             lead = np.nonzero(miss)
             polys = np.broadcast_to(poly, miss.shape[:-1] + poly.shape[-2:])[lead[:-1]]
             full = _hits(points[lead][:, None], normals[lead][:, None], polys[:, None],

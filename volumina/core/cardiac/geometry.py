@@ -122,7 +122,7 @@ def aha_plot_mesh(radius: float = 1.0, samples: int = 16):
     verts, faces, seg = [], [], []
     n = samples * 12                            # angular resolution shared by every ring
     ang = 2 * np.pi * np.arange(n) / n
-    seg_of = segments(4, n)                     # rows: basal, mid, apical, apex (4 slices)
+    seg_of = segments(4, n, rings=[0, 1, 2, 3])   # rows: basal, mid, apical, apex
     for ring, (r_out, r_in, _, _) in enumerate(rings):
         base = len(verts)
         for r in (r_out, r_in):

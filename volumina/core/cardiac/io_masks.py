@@ -15,6 +15,7 @@ import numpy as np
 
 from ..errors import ParameterError, VolumeReadError
 from ..vocabulary import Term, Vocabulary
+from .orientation import from_rv_contact
 from .study import CardiacStudy
 
 CONVENTIONS = Vocabulary("label convention", [
@@ -102,9 +103,49 @@ def study_from_labels(labels: np.ndarray, spacing, planes: np.ndarray, times=Non
             for target, mask in ((endo, cav), (epi, wall)):
                 px = largest_contour(mask)
                 target[t][z] = np.stack([px[:, 0] * col_mm, px[:, 1] * row_mm], axis=1)
+    sources = {(k, 0, t, z): f"{name} frame {t + 1} slice {z + 1}" for t in range(T) for z in range(Z)
+               for k in ("endo", "epi")}
+    orientation = _rv_orientation(lab, c, endo, epi, (row_mm, col_mm), planes)
     study = CardiacStudy(endo=[endo], epi=[epi], planes=planes, times=times, name=name,
-                         meta={"source": "labels", "convention": convention, "missing": missing})
+                         meta={"source": "labels", "convention": convention, "missing": missing,
+                               **({"orientation": orientation} if orientation else {})},
+                         sources=sources)
     return study.validate()
+
+
+RV_CONTACT_PX = 2      # the RV counts as touching an epicardial point within this many pixels
+
+
+def _dilate(mask: np.ndarray, r: int) -> np.ndarray:
+    out = mask.copy()
+    p = np.pad(mask, r)
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            out |= p[r + dy:r + dy + mask.shape[0], r + dx:r + dx + mask.shape[1]]
+    return out
+
+
+def _rv_orientation(lab, c, endo, epi, spacing, planes):
+    """The anterior RV insertion per slice (orientation.from_rv_contact) from the frame
+    with the largest LV cavity, or None without an RV label."""
+    rv = lab == c["rv"]
+    if not rv.any():
+        return None
+    row_mm, col_mm = spacing
+    t = int(np.argmax((lab == c["lv"]).sum(axis=(1, 2, 3))))
+    pts, near, centres = [], [], []
+    for z in range(lab.shape[1]):
+        e, n = epi[t][z], endo[t][z]
+        if e is None or n is None or not rv[t, z].any():
+            pts.append(None), near.append(None), centres.append(None)
+            continue
+        grown = _dilate(rv[t, z], RV_CONTACT_PX)
+        col = np.clip(np.rint(e[:, 0] / col_mm).astype(int), 0, grown.shape[1] - 1)
+        row = np.clip(np.rint(e[:, 1] / row_mm).astype(int), 0, grown.shape[0] - 1)
+        pts.append(e)
+        near.append(grown[row, col])
+        centres.append(n.mean(axis=0))
+    return from_rv_contact(pts, near, planes, centres)
 
 
 def read_label_nifti(path: str, convention: str = "acdc") -> CardiacStudy:

@@ -22,14 +22,25 @@ from .contours import signed_area
 from .study import CardiacStudy
 
 _NAME = re.compile(r"IM-\d+-(\d+)-([io])contour-manual\.txt$")
+MAX_CONTOUR_BYTES = 4 << 20
 
 
 def read_contour_file(path: str) -> np.ndarray:
     """One Sunnybrook contour file: (n, 2) points (column, row in pixels)."""
     try:
-        pts = np.loadtxt(path, dtype=float, ndmin=2)
-    except (OSError, ValueError) as err:
-        raise VolumeReadError(f"cannot read contour file {path}: {err}") from err
+        with open(path, "rb") as f:
+            raw = f.read(MAX_CONTOUR_BYTES + 1)
+    except OSError as err:
+        raise VolumeReadError(f"cannot read contour file {path}: {err.strerror}") from err
+    if len(raw) > MAX_CONTOUR_BYTES:
+        raise VolumeReadError(f"{path} is larger than a contour file can be ({MAX_CONTOUR_BYTES >> 20} MB)")
+    if not raw.strip():
+        raise VolumeReadError(f"the contour file {path} is empty; it should hold one 'x y' pair per line")
+    try:
+        pts = np.loadtxt(raw.decode("ascii").splitlines(), dtype=float, ndmin=2)
+    except (UnicodeDecodeError, ValueError) as err:
+        raise VolumeReadError(f"{path} is not a contour file (one 'x y' pair of numbers per line): "
+                              f"{str(err).splitlines()[0]}") from err
     if pts.shape[1] != 2:
         raise VolumeReadError(f"{path}: each line must hold two numbers (x y), found {pts.shape[1]}")
     return pts
@@ -43,8 +54,14 @@ def read_sunnybrook(folder: str) -> CardiacStudy:
         raise VolumeReadError(f"no DICOM files in {dicom_dir}")
     headers = {}
     for f in files:
-        ds = pydicom.dcmread(f, stop_before_pixels=True)
-        headers[int(ds.InstanceNumber)] = ds
+        try:
+            ds = pydicom.dcmread(f, stop_before_pixels=True)
+            headers[int(ds.InstanceNumber)] = ds
+            float(ds.TriggerTime), ds.ImagePositionPatient, ds.ImageOrientationPatient, ds.PixelSpacing
+        except (pydicom.errors.InvalidDicomError, AttributeError, OSError, ValueError, TypeError) as err:
+            raise VolumeReadError(f"{f} is not a usable cine MRI image ({type(err).__name__}: "
+                                  f"{str(err).splitlines()[0] if str(err) else 'missing header'}); "
+                                  "a Sunnybrook case folder holds the series' DICOM files only") from err
     any_ds = next(iter(headers.values()))
     iop = np.array(any_ds.ImageOrientationPatient, float)
     row_dir, col_dir = iop[:3], iop[3:]
@@ -70,6 +87,7 @@ def read_sunnybrook(folder: str) -> CardiacStudy:
              for ph in range(P)]
     endo = [[None] * S for _ in range(P)]
     epi = [[None] * S for _ in range(P)]
+    files = {}
     found = 0
     for kind, sub in (("i", "i-contours"), ("o", "o-contours")):
         for path in sorted(glob.glob(os.path.join(folder, sub, "*.txt"))):
@@ -85,6 +103,7 @@ def read_sunnybrook(folder: str) -> CardiacStudy:
             mm = np.stack([px[:, 0] * col_mm, px[:, 1] * row_mm], axis=1)
             target = endo if kind == "i" else epi
             target[phase_of[inst]][slice_of[inst]] = mm
+            files[("endo" if kind == "i" else "epi", phase_of[inst], slice_of[inst])] = os.path.basename(path)
             found += 1
     if not found:
         raise VolumeReadError(f"no contour files (IM-...-icontour-manual.txt) under {folder}")
@@ -96,10 +115,13 @@ def read_sunnybrook(folder: str) -> CardiacStudy:
     endo = [[ph[s] for s in order] for ph in endo]
     epi = [[ph[s] for s in order] for ph in epi]
     planes = planes[order]
+    rank = {s: i for i, s in enumerate(order)}
+    sources = {(kind, 0, ph, rank[s]): name for (kind, ph, s), name in files.items()}
     return CardiacStudy(endo=[endo], epi=[epi], planes=planes, times=np.array(times),
                         name=os.path.basename(os.path.normpath(folder)),
                         meta={"source": "sunnybrook", "folder": folder,
-                              "slice_depth_mm": [float(levels[s]) for s in order]}).validate()
+                              "slice_depth_mm": [float(levels[s]) for s in order]},
+                        sources=sources).validate()
 
 
 def _base_to_apex(endo, S):

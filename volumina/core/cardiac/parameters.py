@@ -13,6 +13,18 @@ C2 = the same from the endocardium, each a periodic cubic spline resampled as ab
 again with C1 and C2 as the contours, until C1 and C2 are within ``tolerance`` mm of each
 other (the iterations used are returned; the thesis found 3 enough). Thickness is the
 distance between the crossings of the centerline normal with the epi- and endocardium.
+
+Real walls touch, bend and fold, so the crossings are searched locally: only the contour
+edges near the corresponding point (``NORMAL_WINDOW`` either side), and a crossing pair
+counts only if the thickness it gives is at most ``FALLBACK_FACTOR`` times the nearest-point
+thickness there plus ``FALLBACK_MARGIN_MM`` (an oblique normal is longer than the wall, a far-wall hit far
+longer). Where no such pair is found the point takes its nearest-point thickness and is
+counted (``fallback``; the notes say how many). The nearest-point thickness is symmetric:
+the mean, per centerline point, of the epicardial point's distance to the endocardium and
+the endocardial point's distance to the epicardium.
+
+The reference direction (point 0, where AHA segment 1 begins: the anterior RV insertion)
+comes per slice from core/cardiac/orientation.py unless ``reference_angle`` is given.
 """
 from __future__ import annotations
 
@@ -24,9 +36,12 @@ from ..errors import ParameterError
 from ..parallel import on_every_core
 from ..vocabulary import Term, Vocabulary
 from . import contours as C
+from .orientation import orientation_of
 from .study import CardiacStudy
 
 BATCH = 32          # contour pairs per vectorised step (keeps the n x n temporaries small)
+NORMAL_WINDOW = 16  # fine-contour edges (of 2 x points) tried either side of the corresponding one
+FALLBACK_FACTOR, FALLBACK_MARGIN_MM = 1.5, 1.0
 
 # The parameters a person can show: label (a figure's title), description and unit.
 PARAMETERS = Vocabulary("cardiac parameter", [
@@ -52,6 +67,9 @@ class WallParameters:
     max_phase: np.ndarray            # (L, S, N) phase index of maximum thickness
     mmt: np.ndarray                  # (L, S, N) phases from the median phase of maximum thickness
     speed: np.ndarray                # (L, S, N) mm per phase, Eq. 4.2
+    fallback: np.ndarray | None = None   # (L, P, S) points that took the nearest-point thickness
+    reference: np.ndarray | None = None  # (S,) reference angle per slice (radians, slice plane)
+    septum_sign: int = 1                 # +1: the septum lies counter-clockwise of the reference
     notes: list = field(default_factory=list)   # what could not be computed, and why
 
 
@@ -71,8 +89,9 @@ def centerline_pairs(epi: np.ndarray, endo: np.ndarray, centre: np.ndarray, angl
             break
         m1 = 0.5 * (c1[a] + C.nearest_points(c1[a], c2[a], window))
         m2 = 0.5 * (c2[a] + C.nearest_points(c2[a], c1[a], window))
-        new1 = _respline(m1, n, centre[a], angle)
-        new2 = _respline(m2, n, centre[a], angle)
+        ang = np.broadcast_to(np.asarray(angle, float), (len(epi),))[a]
+        new1 = _respline(m1, n, centre[a], ang)
+        new2 = _respline(m2, n, centre[a], ang)
         # C1 and C2 are resampled from the same reference ray with the same count: at
         # convergence their points pair up, so the pointwise gap bounds the distance
         g = np.linalg.norm(new1 - new2, axis=-1).max(axis=-1)
@@ -82,53 +101,75 @@ def centerline_pairs(epi: np.ndarray, endo: np.ndarray, centre: np.ndarray, angl
     return 0.5 * (c1 + c2), iters, gap
 
 
+def _direction(angle):
+    """Unit direction(s) (..., 2) of angle(s) in the slice plane."""
+    a = np.asarray(angle, float)
+    return np.stack([np.cos(a), np.sin(a)], axis=-1)
+
+
 def _respline(points, n, centre, angle):
     """A periodic cubic spline through the means, resampled from the reference ray."""
     fine = C.periodic_spline(points, n * 4)
-    start = C.ray_hit(fine, centre, np.array([np.cos(angle), np.sin(angle)]))
-    return C._arc_resample(fine, start, n)
+    start = C.ray_hit(fine, centre, _direction(angle))
+    return C.arc_resample(fine, start, n)
 
 
-def normal_thickness(centre_line, epi_fine, endo_fine):
-    """Distance between the crossings of each centerline normal with the epicardium
-    (outward) and the endocardium (inward); (B, N)."""
+def normal_thickness(centre_line, epi_fine, endo_fine, nearest):
+    """Distance between the local crossings of each centerline normal with the epicardium
+    (outward) and the endocardium (inward), (B, N); where none is found, or the pair is
+    implausibly long for the wall (see the module docstring), ``nearest`` (B, N) instead.
+    Returns (thickness, fell back (B, N) bool)."""
     normals = C.outward_normals(centre_line)
-    w = 8      # edges tried either side of the corresponding one first (the rest if none crosses)
-    out = C.line_hits(centre_line, normals, epi_fine, window=w, side=0)[..., 0]
-    inn = C.line_hits(centre_line, normals, endo_fine, window=w, side=1)[..., 1]
-    return out - inn
+    out = C.line_hits(centre_line, normals, epi_fine, window=NORMAL_WINDOW, side=0, everywhere=False)[..., 0]
+    inn = C.line_hits(centre_line, normals, endo_fine, window=NORMAL_WINDOW, side=1, everywhere=False)[..., 1]
+    t = out - inn
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(t) | (t > FALLBACK_FACTOR * nearest + FALLBACK_MARGIN_MM)
+    return np.where(bad, nearest, t), bad
 
 
-def _resampled(contours, counts, centres, angle):
+def symmetric_nearest_thickness(epi, endo):
+    """Per corresponding point pair (..., N, 2): the mean of the epicardial point's distance
+    to the endocardium and the endocardial point's distance to the epicardium."""
+    d1 = np.linalg.norm(epi - C.nearest_points(epi, endo), axis=-1)
+    d2 = np.linalg.norm(endo - C.nearest_points(endo, epi), axis=-1)
+    return 0.5 * (d1 + d2)
+
+
+def _resampled(contours, counts, centres, angles):
     """Resample a list of (n_i, 2) contours to each of ``counts`` points (one spline per
-    contour); batched per point count."""
+    contour, from its own reference angle); batched per point count."""
     outs = tuple(np.empty((len(contours), n, 2)) for n in counts)
     by_len = {}
     for i, c in enumerate(contours):
         by_len.setdefault(len(c), []).append(i)
     for _, idx in by_len.items():
         stack = np.stack([contours[i] for i in idx])
-        for out, r in zip(outs, C.resample(stack, tuple(counts), centre=centres[idx], reference_angle=angle)):
+        for out, r in zip(outs, C.resample(stack, tuple(counts), centre=centres[idx], reference_angle=angles[idx])):
             out[idx] = r
     return outs
 
 
-def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle: float = 0.0,
+def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle=None,
                     tolerance: float = 1e-2, max_iterations: int = 20) -> WallParameters:
     """All 4.2 parameters of ``study`` (validated contours). Thickening, moment of maximum
     thickness and speed need both contours in every phase; where a slice lacks them the
-    values are NaN and ``notes`` says so."""
-    if points < 8:
-        raise ParameterError("use at least 8 points per contour")
+    values are NaN and ``notes`` says so. ``reference_angle`` (radians, one or one per
+    slice): where point 0 lies; None takes the study's orientation (orientation.py)."""
+    if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or not 8 <= points <= 4096:
+        raise ParameterError(f"use 8 to 4096 points per contour, not {points}")
     L, P, S, N = study.levels, study.phases, study.slices, int(points)
+    orient = orientation_of(study)
+    ref = orient.reference if reference_angle is None else np.broadcast_to(np.asarray(reference_angle, float), (S,))
     thick = np.full((L, P, S, N), np.nan)
     near = np.full((L, P, S, N), np.nan)
     centre3 = np.full((L, P, S, N, 3), np.nan)
     epi3, endo3 = centre3.copy(), centre3.copy()
     iters = np.zeros((L, P, S), int)
+    fallback = np.zeros((L, P, S), int)
     keys = [(lv, ph, s) for lv in range(L) for ph in range(P) for s in range(S)
             if study.epi[lv][ph][s] is not None and study.endo[lv][ph][s] is not None]
-    notes = []
+    notes = list(study.notes)
     missing = [(lv, ph, s) for lv in range(L) for ph in range(P) for s in range(S)
                if study.epi[lv][ph][s] is None or study.endo[lv][ph][s] is None]
     if missing:
@@ -137,20 +178,22 @@ def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle: flo
     def measure(chunk):
         endo = [study.endo[lv][ph][s] for lv, ph, s in chunk]
         epi = [study.epi[lv][ph][s] for lv, ph, s in chunk]
+        angles = ref[[s for _, _, s in chunk]]
         centres = np.stack([C.counter_clockwise(e).mean(axis=0) for e in endo])
-        r_endo, fine_endo = _resampled(endo, (N, 2 * N), centres, reference_angle)
-        r_epi, fine_epi = _resampled(epi, (N, 2 * N), centres, reference_angle)
-        line, it, _ = centerline_pairs(r_epi.copy(), r_endo.copy(), centres, reference_angle,
+        r_endo, fine_endo = _resampled(endo, (N, 2 * N), centres, angles)
+        r_epi, fine_epi = _resampled(epi, (N, 2 * N), centres, angles)
+        line, it, _ = centerline_pairs(r_epi.copy(), r_endo.copy(), centres, angles,
                                        tolerance, max_iterations)
-        t = normal_thickness(line, fine_epi, fine_endo)
-        d = np.linalg.norm(r_epi - C.nearest_points(r_epi, r_endo), axis=-1)
-        return chunk, t, d, it, line, r_epi, r_endo
+        d = symmetric_nearest_thickness(r_epi, r_endo)
+        t, fell = normal_thickness(line, fine_epi, fine_endo, d)
+        return chunk, t, d, fell, it, line, r_epi, r_endo
 
     # NumPy releases the GIL in its array loops: batches run on every core
     results = on_every_core(measure, [keys[b0:b0 + BATCH] for b0 in range(0, len(keys), BATCH)])
-    for chunk, t, d, it, line, r_epi, r_endo in results:
+    for chunk, t, d, fell, it, line, r_epi, r_endo in results:
         for j, (lv, ph, s) in enumerate(chunk):
             thick[lv, ph, s], near[lv, ph, s], iters[lv, ph, s] = t[j], d[j], it[j]
+            fallback[lv, ph, s] = int(fell[j].sum())
             centre3[lv, ph, s] = study.to_patient(s, line[j])
             epi3[lv, ph, s] = study.to_patient(s, r_epi[j])
             endo3[lv, ph, s] = study.to_patient(s, r_endo[j])
@@ -168,10 +211,16 @@ def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle: flo
         speed = wall_speed(centre3)
     if P < 2:
         thickening[:] = mmt[:] = speed[:] = np.nan
+    if fallback.any():
+        worst = sorted(((int(fallback[k]), k) for k in zip(*np.nonzero(fallback))), reverse=True)
+        notes.append(f"{int(fallback.sum())} point(s) took the nearest-point thickness (no local crossing "
+                     "of the centerline normal): " + ", ".join(f"{n} at {study.where(*k)}" for n, k in worst[:4])
+                     + (" ..." if len(worst) > 4 else ""))
     return WallParameters(points=N, thickness=thick, thickness_nearest=near, centerline=centre3,
                           epi_points=epi3, endo_points=endo3,
                           iterations=iters, thickening=thickening, max_phase=max_phase, mmt=mmt,
-                          speed=speed, notes=notes)
+                          speed=speed, fallback=fallback, reference=ref, septum_sign=orient.septum_sign,
+                          notes=notes)
 
 
 def wall_thickening(thickness: np.ndarray) -> np.ndarray:

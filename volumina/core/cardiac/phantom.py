@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ParameterError
+from .orientation import Orientation
 from .study import CardiacStudy
 
 
@@ -126,8 +127,9 @@ def lv_phantom(spec: PhantomSpec | None = None):
     med = np.median(peak.reshape(L, -1), axis=1)[:, None, None]
     truth["peak_deviation"] = -(np.mod(-(peak - med) + P / 2.0, P) - P / 2.0)
     planes = np.array([[[0.0, 0.0, zz], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] for zz in z])
+    orientation = Orientation(np.zeros(S), 1, "the phantom's reference direction (where segment 1 begins)")
     study = CardiacStudy(endo=endo, epi=epi, planes=planes, times=phi * sp.period_ms,
-                         name="LV phantom", meta={"source": "phantom", "spec": sp})
+                         name="LV phantom", meta={"source": "phantom", "spec": sp, "orientation": orientation})
     return study, truth
 
 

@@ -4,7 +4,16 @@ endocardial and epicardial contour, plus each slice's plane in patient millimetr
 Contours are kept in 2D slice-plane millimetres (x along the plane's ``u`` axis, y along
 ``v``); ``planes[s]`` holds the plane's origin, u and v (unit vectors) in patient LPS mm, so
 a contour point (x, y) sits at origin + x u + y v. Slices are ordered from base to apex.
-A missing contour is None (Sunnybrook has epicardia at end-diastole only).
+A missing contour is None (Sunnybrook has epicardia at end-diastole only). ``sources``
+names where each contour came from (a file, a JSON index, a label-map slice), so every
+message can say it; people read levels, phases and slices numbered from 1.
+
+Real contours are not tidy (:meth:`CardiacStudy.validate`): an endocardium touching its
+epicardium is real anatomy (the wall is thin there); a few hand-drawn points just outside
+the epicardium (by at most ``CROSSING_TOLERANCE_MM``, on at most ``CROSSING_SPAN`` of the
+points) are moved onto it, i.e. treated as touching; a larger crossing (contours of
+different slices paired, or swapped) leaves that slice of that phase out, with a note
+naming its files, and the rest of the study is used.
 """
 from __future__ import annotations
 
@@ -13,7 +22,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ParameterError
-from .contours import check_contour, inside
+from .contours import check_contour, inside, nearest_points
+
+CROSSING_TOLERANCE_MM = 1.5   # about a pixel of cine MRI: hand-drawn points this far out touch
+CROSSING_SPAN = 0.25          # ... on at most this share of the endocardium's points
 
 
 @dataclass
@@ -25,6 +37,8 @@ class CardiacStudy:
     times: np.ndarray | None = None   # (phases,) ms from the R wave
     name: str = "cardiac study"
     meta: dict = field(default_factory=dict)
+    sources: dict = field(default_factory=dict)   # ("endo" | "epi", level, phase, slice) -> str
+    notes: list = field(default_factory=list)     # what reading and checking changed or left out
 
     def __post_init__(self):
         self.planes = np.asarray(self.planes, float)
@@ -69,19 +83,52 @@ class CardiacStudy:
         p = np.asarray(points2d, float)
         return o + p[..., :1] * u + p[..., 1:2] * v
 
+    def where(self, lv: int, ph: int, s: int, kind: str | None = None) -> str:
+        """'phase 3, slice 2' (level too when there are several), with the contour files."""
+        parts = ([f"level {lv + 1}"] if self.levels > 1 else []) + [f"phase {ph + 1}", f"slice {s + 1}"]
+        files = [self.sources[(k, lv, ph, s)] for k in ((kind,) if kind else ("endo", "epi"))
+                 if (k, lv, ph, s) in self.sources]
+        return ", ".join(parts) + (f" ({', '.join(files)})" if files else "")
+
     def validate(self) -> CardiacStudy:
-        """Check every contour (closed, simple, >= 8 points, finite) and that each
-        endocardium lies inside its epicardium; raises with the slice and phase."""
+        """Check every contour (closed, simple, not touching itself, >= 8 points, finite;
+        an error names its source) and how each endocardium lies in its epicardium (see the
+        module's docstring: touching is kept, slight crossings become touching, real
+        crossings leave the pair out with a note). Returns the study."""
         for lv in range(self.levels):
             for ph in range(self.phases):
                 for s in range(self.slices):
-                    where = f"level {lv + 1}, phase {ph + 1}, slice {s + 1}"
                     endo, epi = self.endo[lv][ph][s], self.epi[lv][ph][s]
                     if endo is not None:
-                        self.endo[lv][ph][s] = endo = check_contour(endo, f"endocardium at {where}")
+                        self.endo[lv][ph][s] = endo = check_contour(
+                            endo, f"endocardium at {self.where(lv, ph, s, 'endo')}")
                     if epi is not None:
-                        self.epi[lv][ph][s] = epi = check_contour(epi, f"epicardium at {where}")
-                    if endo is not None and epi is not None and not np.all(inside(endo, epi)):
-                        raise ParameterError(f"the endocardium at {where} is not inside the "
-                                             "epicardium; check that the two contours are not swapped")
+                        self.epi[lv][ph][s] = epi = check_contour(
+                            epi, f"epicardium at {self.where(lv, ph, s, 'epi')}")
+                    if endo is not None and epi is not None:
+                        self._pair(lv, ph, s, endo, epi)
         return self
+
+    def _pair(self, lv, ph, s, endo, epi) -> None:
+        out = ~inside(endo, epi)
+        if not out.any():
+            return
+        near = nearest_points(endo[out], epi)
+        depth = np.linalg.norm(endo[out] - near, axis=1)
+        on = depth < 1e-6                    # on the epicardium: touching, nothing to do
+        idx = np.flatnonzero(out)[~on]
+        out[np.flatnonzero(out)[on]] = False
+        near, depth = near[~on], depth[~on]
+        if not out.any():
+            return
+        if depth.max() <= CROSSING_TOLERANCE_MM and out.mean() <= CROSSING_SPAN:
+            fixed = endo.copy()
+            fixed[idx] = near
+            self.endo[lv][ph][s] = fixed
+            self.notes.append(f"{out.sum()} endocardial point(s) at {self.where(lv, ph, s)} lay outside the "
+                              f"epicardium by up to {depth.max():.2f} mm; taken as touching it")
+            return
+        self.endo[lv][ph][s] = self.epi[lv][ph][s] = None
+        self.notes.append(f"left out {self.where(lv, ph, s)}: the endocardium crosses the epicardium "
+                          f"({out.sum()} of {len(endo)} points outside, by up to {depth.max():.1f} mm); "
+                          "are the two contours of the same slice and phase?")

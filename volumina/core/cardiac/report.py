@@ -1,0 +1,168 @@
+"""A cardiac report people can check: end-diastole and end-systole, per-slice thickness,
+AHA segment means, the clinical values beside the thesis's, and every note.
+
+End-diastole (ED) and end-systole (ES) are the study's own when it says (``ed_phase`` /
+``es_phase`` in its meta, numbered from 1), else the phases of largest and smallest cavity
+volume (the endocardial areas times the slice spacing, over the phases contoured on as
+many slices as the fullest one). Percent systolic wall thickening is (WT_ES - WT_ED) /
+WT_ED x 100 per wall point (thickness on the centerline normal); the thesis's thickening
+(Eq. 4.1) is the maximum minus the minimum over the whole cycle, in mm. The moment of
+maximum thickness is given in phases, and in ms when the study has phase times.
+
+Schema (values not computable are null, and a note says why)::
+
+    {"study": name, "level": 1,
+     "phases": {"ed": i, "es": j},                              numbered from 1, or null
+     "orientation": {"source": "...", "septum_sign": +1 | -1},
+     "slices": [{"slice": 1, "position_mm", "ed_thickness_mm", "ed_thickness_nearest_mm",
+                 "ed_thickness_max_mm", "es_thickness_mm", "es_thickness_nearest_mm",
+                 "fallback_points"}, ...],                      base to apex
+     "aha": {"1": {"name", "ed_thickness_mm", "thickening_mm", "thickening_percent",
+                   "mmt_phases", "mmt_ms", "speed_mm_per_phase"}, ... "17": ...},
+     "overall": {"ed_thickness_mm", "ed_thickness_nearest_mm", "es_thickness_mm",
+                 "thickening_mm", "thickening_percent"},
+     "notes": [...]}
+
+A figure adds ``"legend": {"colors": [[r, g, b] sRGB 0-255 as drawn], "ticks": [...]}``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import aha
+from .contours import signed_area
+from .orientation import orientation_of
+
+SCHEMA_KEYS = ("study", "level", "phases", "orientation", "slices", "aha", "overall", "notes")
+
+
+def _num(x, digits: int = 3):
+    """A JSON number (rounded), or None for NaN / missing."""
+    if x is None:
+        return None
+    x = float(x)
+    return None if not math.isfinite(x) else round(x, digits) + 0.0
+
+
+def _mean(a):
+    a = np.asarray(a, float)
+    return float(np.nanmean(a)) if np.isfinite(a).any() else float("nan")
+
+
+def slice_positions(study) -> np.ndarray:
+    """Distance (mm) of each slice from the basal one along the slices' normal."""
+    o = study.planes[:, 0]
+    n = np.cross(study.planes[0, 1], study.planes[0, 2])
+    return np.abs((o - o[0]) @ n)
+
+
+def cavity_volumes(study, level: int = 0) -> np.ndarray:
+    """(phases,) cavity volume in ml (endocardial areas x slice spacing); NaN for phases
+    contoured on fewer slices than the fullest phase."""
+    pos = slice_positions(study)
+    spacing = float(np.median(np.diff(pos))) if len(pos) > 1 else 1.0
+    counts = np.array([sum(c is not None for c in study.endo[level][ph]) for ph in range(study.phases)])
+    out = np.full(study.phases, np.nan)
+    for ph in range(study.phases):
+        if counts[ph] and counts[ph] == counts.max():
+            out[ph] = sum(abs(signed_area(c)) for c in study.endo[level][ph] if c is not None) * spacing / 1000.0
+    return out
+
+
+def ed_es(study, level: int = 0):
+    """(ed, es) phase indices from 0 (None where unknown) and a note on how they were found."""
+    meta = study.meta
+    if meta.get("ed_phase") and meta.get("es_phase"):
+        return int(meta["ed_phase"]) - 1, int(meta["es_phase"]) - 1, "ED and ES as the study gives them"
+    vol = cavity_volumes(study, level)
+    if np.isfinite(vol).sum() < 2:
+        return None, None, "ED and ES unknown: the endocardium is contoured in fewer than two phases"
+    ed, es = int(np.nanargmax(vol)), int(np.nanargmin(vol))
+    return ed, es, (f"ED = phase {ed + 1} ({vol[ed]:.0f} ml) and ES = phase {es + 1} ({vol[es]:.0f} ml): "
+                    "the largest and smallest cavity")
+
+
+def percent_thickening(params, ed: int | None, es: int | None) -> np.ndarray:
+    """(L, S, N) (WT_ES - WT_ED) / WT_ED x 100; NaN where either is missing."""
+    L, _, S, N = params.thickness.shape
+    if ed is None or es is None:
+        return np.full((L, S, N), np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t_ed, t_es = params.thickness[:, ed], params.thickness[:, es]
+        return np.where(t_ed > 0, (t_es - t_ed) / t_ed * 100.0, np.nan)
+
+
+def report(study, params, level: int = 0) -> dict:
+    """The report of ``study`` and its WallParameters (see the module docstring)."""
+    notes = list(params.notes)
+    ed, es, how = ed_es(study, level)
+    notes.append(how)
+    pos = slice_positions(study)
+    t, tn = params.thickness[level], params.thickness_nearest[level]
+    fb = params.fallback[level] if params.fallback is not None else np.zeros(t.shape[:2], int)
+    slices = []
+    for s in range(study.slices):
+        row = {"slice": s + 1, "position_mm": _num(pos[s], 2)}
+        for key, ph in (("ed", ed), ("es", es)):
+            vals = t[ph, s] if ph is not None else np.full(params.points, np.nan)
+            near = tn[ph, s] if ph is not None else np.full(params.points, np.nan)
+            row[f"{key}_thickness_mm"] = _num(_mean(vals))
+            row[f"{key}_thickness_nearest_mm"] = _num(_mean(near))
+            if key == "ed":
+                row["ed_thickness_max_mm"] = _num(np.nanmax(vals) if np.isfinite(vals).any() else None)
+        row["fallback_points"] = int(sum(fb[ph, s] for ph in (ed, es) if ph is not None))
+        slices.append(row)
+    pct = percent_thickening(params, ed, es)[level]
+    for what, have in (("ES thickness", es is not None and np.isfinite(t[es]).any()),
+                       ("percent thickening", np.isfinite(pct).any())):
+        if not have:
+            notes.append(f"{what} not computed: the study has no epicardium at end-systole"
+                         if ed is not None else f"{what} not computed: ED/ES unknown")
+    rings = aha.slice_rings_of(study)
+    seg = aha.segments(study.slices, params.points, params.septum_sign, rings)
+    if 3 not in rings:
+        notes.append("no apical cap among the slices: segment 17 (apex) is not shown")
+    interval = float(np.median(np.diff(study.times))) if study.phases > 1 else float("nan")
+    per_segment = {
+        "ed_thickness_mm": aha.segment_means(t[ed], seg) if ed is not None else np.full(17, np.nan),
+        "thickening_mm": aha.segment_means(params.thickening[level], seg),
+        "thickening_percent": aha.segment_means(pct, seg),
+        "mmt_phases": aha.segment_means(params.mmt[level], seg),
+        "speed_mm_per_phase": aha.segment_means(params.speed[level], seg),
+    }
+    per_segment["mmt_ms"] = per_segment["mmt_phases"] * interval
+    segments = {str(k + 1): {"name": aha.NAMES[k], **{key: _num(v[k]) for key, v in per_segment.items()}}
+                for k in range(17)}
+    overall = {"ed_thickness_mm": _num(_mean(t[ed]) if ed is not None else None),
+               "ed_thickness_nearest_mm": _num(_mean(tn[ed]) if ed is not None else None),
+               "es_thickness_mm": _num(_mean(t[es]) if es is not None else None),
+               "thickening_mm": _num(_mean(params.thickening[level])),
+               "thickening_percent": _num(_mean(pct))}
+    return {"study": study.name, "level": level + 1,
+            "phases": {"ed": None if ed is None else ed + 1, "es": None if es is None else es + 1},
+            "orientation": {"source": orientation_source(study), "septum_sign": int(params.septum_sign)},
+            "slices": slices, "aha": segments, "overall": overall, "notes": notes}
+
+
+def orientation_source(study) -> str:
+    """How segment 1 was placed, as a sentence."""
+    return orientation_of(study).source
+
+
+def format_table(doc: dict) -> str:
+    """The report as text: phases, one line per slice, the overall values and the notes."""
+    def f(x, unit=""):
+        return "-" if x is None else f"{x:.2f}{unit}"
+    ph = doc["phases"]
+    lines = [f"{doc['study']}: ED = phase {ph['ed'] or '-'}, ES = phase {ph['es'] or '-'}; "
+             f"{doc['orientation']['source']}",
+             "slice  position  ED thickness  ED nearest  ED max   ES thickness  ES nearest  fallbacks",
+             *(f"{r['slice']:>5}  {f(r['position_mm'], ' mm'):>8}  {f(r['ed_thickness_mm']):>12}  "
+               f"{f(r['ed_thickness_nearest_mm']):>10}  {f(r['ed_thickness_max_mm']):>6}   "
+               f"{f(r['es_thickness_mm']):>12}  {f(r['es_thickness_nearest_mm']):>10}  {r['fallback_points']:>9}"
+               for r in doc["slices"]),
+             "overall: " + ", ".join(f"{k.replace('_', ' ')} {f(v)}" for k, v in doc["overall"].items()),
+             *(f"note: {n}" for n in doc["notes"])]
+    return "\n".join(lines)
