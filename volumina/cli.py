@@ -25,6 +25,8 @@ from .core.assess.parameters import ASSESSABLE
 from .core.cardiac.colormap import MAPPINGS, RANGES
 from .core.cardiac.io_masks import CONVENTIONS
 from .core.cardiac.parameters import PARAMETERS
+from .core.cardiac.report import format_table
+from .core.cardiac.report import report as cardiac_report
 from .core.derived import DISTANCE_KINDS, GRADIENT_METHODS
 from .core.engines import ENGINES
 from .core.enhance import parse_post
@@ -37,7 +39,7 @@ from .core.raycast import OUTLINE_MODES
 from .core.resample import DOWNSAMPLE_FILTERS
 from .core.transfer import PRESETS
 from .services import assessment, classification
-from .services.cardiac import CardiacSource
+from .services.cardiac import CardiacSource, study_parameters
 from .services.cardiac_figure import FigureOptions, cardiac_figure
 from .services.figure_board import render_board
 from .services.framing import frame_study
@@ -104,6 +106,9 @@ def _add_cardiac_source(p):
                    help="label numbers: acdc (1 RV, 2 myocardium, 3 LV) or mnms (1 LV, 2 myocardium, 3 RV)")
     p.add_argument("--levels", type=int, default=1, help="phantom stress levels")
     p.add_argument("--points", type=int, default=128, help="points per contour")
+    p.add_argument("--septum-angle", type=float, metavar="DEG", help="where the septum lies, degrees "
+                   "counter-clockwise from the image's +x as displayed (default 180: the image's left); "
+                   "label maps with an RV label find it themselves")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -168,7 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
     f = sub.add_parser("cardiac-figure", help="a color-coded left ventricle, its bull's-eye plot and "
                        "a legend from segmented short-axis MRI (or the phantom), as one image")
     _add_cardiac_source(f)
-    f.add_argument("--parameter", choices=PARAMETERS.names(), default="thickening")
+    f.add_argument("--parameter", choices=PARAMETERS.names(), help="what the colors show (default: "
+                   "thickening when the study has every phase, else end-diastolic thickness)")
     f.add_argument("--mapping", choices=MAPPINGS.names(), default="linear")
     f.add_argument("--range", dest="color_range", default="red-blue", choices=RANGES.names(), help="color range")
     f.add_argument("--steps", type=int, default=5, help="colors of the discrete mapping")
@@ -176,35 +182,73 @@ def build_parser() -> argparse.ArgumentParser:
                    "bull's-eye")
     f.add_argument("--stress-bands", action="store_true", help="one sub-band per stress level (5D studies)")
     f.add_argument("--level", type=int, default=1, help="stress level shown (from 1)")
-    f.add_argument("--phase", type=int, default=0, help="phase shown, from 1 (default: the first complete one)")
+    f.add_argument("--phase", type=int, default=0, help="phase shown, from 1 (default: end-diastole)")
     f.add_argument("--engine", choices=("cycles", "eevee"), default="eevee")
-    f.add_argument("--size", type=int, default=900, help="figure width (height is half)")
+    f.add_argument("--size", type=int, default=1200, help="figure width in pixels (the height is half)")
+    f.add_argument("--dpi", type=int, default=150, help="print resolution written into the PNG")
+    f.add_argument("--no-aha-grid", action="store_true", help="no 17-segment lines and numbers")
+    f.add_argument("--background", type=_rgb, default=(1.0, 1.0, 1.0), metavar="R,G,B",
+                   help="background color, 0-1 each (default white)")
+    f.add_argument("--transparent", action="store_true", help="a transparent background")
     f.add_argument("--export-mesh", metavar="FILE", help="also write the closed epicardium of the shown "
                    "phase (patient mm) as .stl, .ply or .obj (trimesh)")
+    f.add_argument("--report", metavar="FILE", help="also write the report (JSON, as cardiac-report)")
+    f.add_argument("--animate", metavar="OUT.mp4", help="a video of the beating LV over the cycle instead of "
+                   "a still")
     f.add_argument("--out", default="cardiac.png")
+    rp = sub.add_parser("cardiac-report", help="end-diastole and end-systole, per-slice wall thickness, AHA "
+                        "segment means and notes of a cardiac study, as a table or JSON")
+    _add_cardiac_source(rp)
+    rp.add_argument("--json", metavar="FILE", help="write the report as JSON instead of printing a table")
     return parser
+
+
+def _rgb(text: str) -> tuple:
+    try:
+        rgb = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        rgb = ()
+    if len(rgb) != 3 or not all(0.0 <= v <= 1.0 for v in rgb):
+        raise argparse.ArgumentTypeError(f"'{text}' is not R,G,B with each from 0 to 1")
+    return rgb
 
 
 def cardiac_source(args) -> CardiacSource:
     """The cardiac source an argument set names (the phantom by default)."""
     for kind in ("sunnybrook", "contours", "labels"):
         if getattr(args, kind, None):
-            return CardiacSource(kind, os.path.abspath(getattr(args, kind)), args.convention)
-    return CardiacSource("phantom", levels=args.levels)
+            return CardiacSource(kind, os.path.abspath(getattr(args, kind)), args.convention,
+                                 septum_angle=args.septum_angle)
+    return CardiacSource("phantom", levels=args.levels, septum_angle=args.septum_angle)
 
 
 def _cardiac_figure(args) -> str:
-    options = FigureOptions(parameter=args.parameter, mapping=args.mapping, color_range=args.color_range,
-                            steps=args.steps, lens=args.lens, stress_bands=args.stress_bands, level=args.level - 1,
-                            phase=None if args.phase == 0 else args.phase - 1, points=args.points,
-                            engine=ENGINES.value(args.engine), size=args.size, export_mesh=args.export_mesh)
-    path, notes, mesh = cardiac_figure(bpy.context, cardiac_source(args), args.out, options)
-    for note in notes:
+    options = FigureOptions(
+        parameter=args.parameter, mapping=args.mapping, color_range=args.color_range, steps=args.steps,
+        lens=args.lens, stress_bands=args.stress_bands, level=args.level - 1,
+        phase=None if args.phase == 0 else args.phase - 1, points=args.points, engine=ENGINES.value(args.engine),
+        size=args.size, dpi=args.dpi, aha_grid=not args.no_aha_grid, background=tuple(args.background),
+        transparent=args.transparent, export_mesh=args.export_mesh, report=args.report, animate=args.animate)
+    result = cardiac_figure(bpy.context, cardiac_source(args), args.animate or args.out, options)
+    for note in result.notes:
         print(f"volumina: note: {note}", flush=True)
-    if mesh:
-        print(f"volumina: epicardium mesh -> {mesh}", flush=True)
-    print(f"volumina: cardiac figure ({args.parameter}) -> {path}", flush=True)
-    return path
+    if result.mesh:
+        print(f"volumina: epicardium mesh -> {result.mesh}", flush=True)
+    if args.report:
+        print(f"volumina: report -> {os.path.abspath(args.report)}", flush=True)
+    print(f"volumina: cardiac figure -> {result.path}", flush=True)
+    return result.path
+
+
+def _cardiac_report(args) -> list[str]:
+    study, params = study_parameters(cardiac_source(args), args.points)
+    doc = cardiac_report(study, params)
+    if args.json:
+        _write_json(args.json, doc)
+        print(f"volumina: cardiac report -> {os.path.abspath(args.json)}", flush=True)
+        return [os.path.abspath(args.json)]
+    print(format_table(doc), flush=True)
+    return []
 
 
 def _write_json(path, doc):
@@ -334,6 +378,8 @@ def run(argv) -> list[str]:
     _clear_scene()
     if args.command == "cardiac-figure":
         return [_cardiac_figure(args)]
+    if args.command == "cardiac-report":
+        return _cardiac_report(args)
     if args.command in ("assess", "stability"):
         return _assess(args)
     if args.command == "render":
@@ -399,7 +445,7 @@ def _demo_cardiac(args):
     scene = bpy.data.scenes.new("Volumina cardiac demo")
     window_scene = bpy.context.window.scene if bpy.context.window else None
     with bpy.context.temp_override(scene=scene):
-        fig = build_parser().parse_args(["cardiac-figure", "--phantom", "--size", str(max(args.size * 3, 600)),
+        fig = build_parser().parse_args(["cardiac-figure", "--phantom", "--size", str(max(args.size * 5, 1200)),
                                          "--out", os.path.join(args.out, "cardiac_phantom.png")])
         path = _cardiac_figure(fig)
     if window_scene is not None:

@@ -94,8 +94,9 @@ class VoluminaCardiac(bpy.types.PropertyGroup):
     steps: bpy.props.IntProperty(name="Colors", default=5, min=2, max=32, update=_update_cardiac)
     p_left: bpy.props.FloatProperty(name="p left", default=1.0, update=_update_cardiac)
     p_right: bpy.props.FloatProperty(name="p right", default=3.0, update=_update_cardiac)
-    level: bpy.props.IntProperty(name="Stress level", default=0, min=0, update=_update_cardiac)
-    phase: bpy.props.IntProperty(name="Phase", default=0, min=0, update=_update_cardiac)
+    level: bpy.props.IntProperty(name="Stress level", default=1, min=1, update=_update_cardiac)
+    phase: bpy.props.IntProperty(name="Phase", default=1, min=1, update=_update_cardiac,
+                                 description="The phase shown, numbered from 1 (its frame on the timeline)")
     aha_segments: bpy.props.BoolProperty(name="AHA segments", default=False, update=_update_cardiac,
                                          description="The bull's-eye shows the 17 segment means")
     lens_parameter: bpy.props.EnumProperty(name="Lens", items=[("NONE", "None", "No second parameter")]

@@ -1,5 +1,6 @@
 """The LV and bull's-eye in Blender: attributes, colors, shape keys, editable mapping, a
 small render per engine, and clean failure."""
+import json
 import struct
 
 import numpy as np
@@ -9,6 +10,7 @@ from helpers.cli import run_cli
 from helpers.layout import draw_panel
 
 from volumina.core.cardiac import aha, colormap
+from volumina.core.cardiac.phantom import PhantomSpec, lv_phantom
 from volumina.panels.cardiac_panel import VOLUMINA_PT_cardiac
 
 
@@ -33,7 +35,8 @@ def test_lv_meshes_carry_parameters_colors_and_shape_keys(scene, bl):
     assert len(me.vertices) == 6 * 32 + 1 and len(me.polygons) == 5 * 32 + 32
     th = attr(me, "thickening")
     assert th.shape == (len(me.vertices),) and np.isfinite(th).all()
-    lo, hi = float(th[:-1].min()), float(th[:-1].max())
+    lo, hi = json.loads(epi["volumina_ranges"])["thickening"]      # the legend's nice range
+    assert lo <= np.percentile(th, 2) and np.percentile(th, 98) <= hi
     col = np.empty(len(me.vertices) * 4, np.float32)
     me.color_attributes["parameter_color"].data.foreach_get("color", col)
     want = colormap.colors(th, lo, hi, "red-blue")
@@ -95,8 +98,9 @@ def test_bullseye_render_shows_the_hypokinetic_region_in_blue(scene, bl, tmp_pat
     px = render_top(bl, engine, objs["bull's-eye"], tmp_path / "bull.exr")
 
     def at(angle_deg, radius_mm):
-        dx = radius_mm * np.cos(np.radians(angle_deg)) * 0.001
-        dy = radius_mm * np.sin(np.radians(angle_deg)) * 0.001
+        plot = 120.0 + angle_deg          # AHA layout: the reference at 120 degrees, septum towards 180
+        dx = radius_mm * np.cos(np.radians(plot)) * 0.001
+        dy = radius_mm * np.sin(np.radians(plot)) * 0.001
         col, row = int(32 + dx / 0.13 * 64), int(32 - dy / 0.13 * 64)
         return px[row - 1:row + 2, col - 1:col + 2, :3].reshape(-1, 3).mean(axis=0)
     ring = 60 * (1 - 4.5 / 8)                      # slice 5's ring radius, mm
@@ -146,7 +150,7 @@ def test_cardiac_panel_settings_drive_the_materials(scene, bl):
         assert wall["Mapping"].interpolation_type == "STEPPED" and wall["Mapping"].inputs["Steps"].default_value == 3
         s.aha_segments = True
         assert bull["Parameter"].attribute_name == "speed_aha" and wall["Parameter"].attribute_name == "speed"
-        s.parameter, s.phase = "thickness", 3
+        s.parameter, s.phase = "thickness", 4                   # phases numbered from 1
         assert wall["Parameter"].attribute_name == "thickness_p03" and bl.context.scene.frame_current == 4
         s.color_range = "blue-white-red"
         assert len(wall["Color range"].color_ramp.elements) == 3
@@ -155,7 +159,7 @@ def test_cardiac_panel_settings_drive_the_materials(scene, bl):
         aha_vals = attr(objs["bull's-eye"].data, "thickening_aha")
         assert len(np.unique(np.round(aha_vals, 6))) <= 17
     finally:
-        s.parameter, s.mapping, s.phase, s.aha_segments, s.lens_parameter = "thickening", "linear", 0, False, "NONE"
+        s.parameter, s.mapping, s.phase, s.aha_segments, s.lens_parameter = "thickening", "linear", 1, False, "NONE"
         s.color_range = "red-blue"
     layout = draw_panel(VOLUMINA_PT_cardiac, bl.context)
     drawn = [op for op, _ in layout.ops] + [name for name, _ in layout.props]
@@ -196,7 +200,8 @@ def test_aha_plot_has_17_segments_with_their_means(scene, bl):
     assert all(len(m) == 1 for m in means.values())          # one value per segment
     wall = objs["bull's-eye"].data
     per_face = attr(wall, "thickening").reshape(8, 48)
-    want = aha.segment_means(per_face, aha.segments(8, 48))
+    study, _ = lv_phantom(PhantomSpec(phases=8, slices=8, points=48))
+    want = aha.segment_means(per_face, aha.segments(8, 48, 1, aha.slice_rings_of(study)))
     np.testing.assert_allclose([means[k][0] for k in range(1, 18)], want, rtol=1e-5)
     # the hypokinetic sector (around 90 degrees: anteroseptal/inferoseptal, mid) is lowest
     assert int(np.argmin(want[6:12])) + 7 in (8, 9)

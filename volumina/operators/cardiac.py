@@ -6,7 +6,9 @@ import bpy
 from ..core.cardiac.colormap import MAPPINGS, RANGES
 from ..core.cardiac.io_masks import CONVENTIONS
 from ..core.cardiac.parameters import PARAMETERS
-from ..services.cardiac import SOURCES, CardiacSource, build_lv, default_phase, study_parameters
+from ..core.engines import BLENDER_ENGINES, ENGINES
+from ..services.cardiac import SOURCES, CardiacSource, build_lv, default_parameter, default_phase, study_parameters
+from ..services.cardiac_figure import FigureOptions, figure_of_scene
 from .common import VoluminaOperator
 
 
@@ -20,7 +22,9 @@ class VOLUMINA_OT_build_lv(VoluminaOperator, bpy.types.Operator):
     path: bpy.props.StringProperty(name="Path", subtype="FILE_PATH",
                                    description="The Sunnybrook case folder, contour file or label map")
     convention: bpy.props.EnumProperty(name="Labels", items=CONVENTIONS.enum_items(), default="acdc")
-    parameter: bpy.props.EnumProperty(name="Parameter", items=PARAMETERS.enum_items(), default="thickening")
+    parameter: bpy.props.EnumProperty(name="Parameter", items=[("AUTO", "What the study gives",
+                                                                 "Thickening, else end-diastolic thickness")]
+                                      + PARAMETERS.enum_items(), default="AUTO")
     mapping: bpy.props.EnumProperty(name="Mapping", items=MAPPINGS.enum_items(), default="linear")
     color_range: bpy.props.EnumProperty(name="Colors", items=RANGES.enum_items(), default="red-blue")
     steps: bpy.props.IntProperty(name="Colors (discrete)", default=5, min=2, max=32)
@@ -35,16 +39,26 @@ class VOLUMINA_OT_build_lv(VoluminaOperator, bpy.types.Operator):
                                          description="One sub-band per stress level on every slice band")
     lens_parameter: bpy.props.EnumProperty(name="Lens", items=[("NONE", "No lens", "No second parameter")]
                                            + PARAMETERS.enum_items(), default="NONE")
+    use_septum_angle: bpy.props.BoolProperty(name="Septum direction", default=False,
+                                             description="Say where the septum lies (contours without an RV)")
+    septum_angle: bpy.props.FloatProperty(name="Septum angle", default=180.0, min=-360.0, max=360.0,
+                                          description="Degrees counter-clockwise from the image's +x as displayed "
+                                                      "(180: the image's left)")
 
     def run(self, context):
         source = CardiacSource(self.source, bpy.path.abspath(self.path), self.convention, self.phases,
-                               self.slices, self.levels)
+                               self.slices, self.levels, self.septum_angle if self.use_septum_angle else None)
         study, params = study_parameters(source, self.points)
         phase = default_phase(study, params, self.points) if self.phase == 0 else self.phase - 1
-        build_lv(context, study, params, self.parameter, self.level - 1, phase, self.color_range, self.mapping,
+        parameter, why = default_parameter(params) if self.parameter == "AUTO" else (self.parameter, None)
+        build_lv(context, study, params, parameter, self.level - 1, phase, self.color_range, self.mapping,
                  self.steps, stress_bands=self.stress_bands,
                  lens_parameter=None if self.lens_parameter == "NONE" else self.lens_parameter)
-        for note in params.notes:
+        s = context.scene.volumina_cardiac      # the panel shows what was built
+        s.parameter, s.mapping, s.color_range, s.steps = parameter, self.mapping, self.color_range, self.steps
+        s.phase, s.level = phase + 1, self.level
+        s.lens_parameter = self.lens_parameter
+        for note in ([why] if why else []) + params.notes:
             self.report({"WARNING"}, f"Volumina: {note}")
         return f"left ventricle of phase {phase + 1}"
 
@@ -69,6 +83,44 @@ class VOLUMINA_OT_build_lv(VoluminaOperator, bpy.types.Operator):
             layout.prop(self, "steps")
         for name in ("phase", "level", "stress_bands", "lens_parameter", "points"):
             layout.prop(self, name)
+        if self.source != "labels":
+            row = layout.row()
+            row.prop(self, "use_septum_angle")
+            sub = row.row()
+            sub.enabled = self.use_septum_angle
+            sub.prop(self, "septum_angle", text="")
 
 
-CLASSES = (VOLUMINA_OT_build_lv,)
+class VOLUMINA_OT_render_cardiac_figure(VoluminaOperator, bpy.types.Operator):
+    """Render a patient-education figure of the left ventricle as the Cardiac panel shows it"""
+    bl_idname = "volumina.render_cardiac_figure"
+    bl_label = "Render Figure"
+    bl_options = {"REGISTER"}
+
+    filepath: bpy.props.StringProperty(name="Output", subtype="FILE_PATH", default="//lv_figure.png")
+    engine: bpy.props.EnumProperty(name="Engine", items=ENGINES.enum_items(BLENDER_ENGINES), default="eevee")
+    size: bpy.props.IntProperty(name="Width", default=1200, min=64, max=8192, description="Pixels; height is half")
+    dpi: bpy.props.IntProperty(name="DPI", default=150, min=30, max=2400)
+    aha_grid: bpy.props.BoolProperty(name="AHA segments", default=True, description="17-segment lines and numbers")
+    animate: bpy.props.BoolProperty(name="Animate the cycle (MP4)", default=False)
+
+    @classmethod
+    def poll(cls, context):
+        return bpy.data.objects.get("LV epicardium") is not None
+
+    def run(self, context):
+        path = bpy.path.abspath(self.filepath)
+        if self.animate and not path.lower().endswith(".mp4"):
+            path = path.rsplit(".", 1)[0] + ".mp4"
+        out = figure_of_scene(context, path, FigureOptions(
+            engine=ENGINES.value(self.engine), size=self.size, dpi=self.dpi, aha_grid=self.aha_grid,
+            animate=path if self.animate else None))
+        if not self.animate:
+            bpy.data.images.load(out, check_existing=True).reload()
+        return f"figure {out}"
+
+    def invoke(self, context, event):
+        return context.window_manager.invoke_props_dialog(self)
+
+
+CLASSES = (VOLUMINA_OT_build_lv, VOLUMINA_OT_render_cardiac_figure)

@@ -31,6 +31,7 @@ class VOLUMINA_PT_cardiac(VoluminaSidebar, bpy.types.Panel):
         row.prop(s, "level")
         row.prop(s, "phase")
         layout.prop(s, "aha_segments")
+        layout.operator("volumina.render_cardiac_figure", icon="RENDER_STILL")
         box = layout.box()
         box.prop(s, "lens_parameter")
         if s.lens_parameter != "NONE":

@@ -21,14 +21,18 @@ from ..core.cardiac.geometry import aha_plot_mesh, banded_wall_mesh, bullseye_me
 from ..core.cardiac.io_masks import read_label_nifti
 from ..core.cardiac.io_sunnybrook import read_sunnybrook
 from ..core.cardiac.io_volumina import read_study
+from ..core.cardiac.orientation import orientation_of
 from ..core.cardiac.parameters import PARAMETERS, wall_parameters
 from ..core.cardiac.phantom import PhantomSpec, lv_phantom
+from ..core.cardiac.report import ed_es
 from ..core.errors import VoluminaError
+from ..core.ticks import nice_ticks, robust_range
 from ..core.vocabulary import Term, Vocabulary
 from ..shaders.cardiac_material import cardiac_material, set_mapping, set_ramp
 from .blender_data import Made
 from .meshes import color_attribute, float_attribute, mesh_from_arrays
 
+LV_INFO = "volumina_lv"       # on the epicardium: the study's name, phases, ED/ES, orientation
 SOURCES = Vocabulary("cardiac source", [
     Term("phantom", "Phantom", "The synthetic LV with a hypokinetic, a dyssynchronous and a fast region"),
     Term("sunnybrook", "Sunnybrook case", "A Sunnybrook case folder (dicom/, i-contours/, o-contours/)"),
@@ -47,15 +51,18 @@ class CardiacSource:
     phases: int = 20
     slices: int = 10
     levels: int = 1
+    septum_angle: float | None = None   # degrees as displayed (core/cardiac/orientation.py)
 
 
 def load_cardiac(source: CardiacSource):
-    """The CardiacStudy of ``source`` (checked)."""
+    """The CardiacStudy of ``source`` (read and checked; a septum angle given is recorded
+    where the study has no RV to orient it by)."""
     SOURCES[source.kind]
     if source.kind == "phantom":
-        if not 1 <= source.levels <= 8:
-            raise VoluminaError("the phantom has 1 to 8 stress levels")
+        if not 1 <= source.levels <= 8 or not 2 <= source.phases <= 200 or not 2 <= source.slices <= 64:
+            raise VoluminaError("the phantom has 1 to 8 stress levels, 2 to 200 phases and 2 to 64 slices")
         study = lv_phantom(PhantomSpec(phases=source.phases, slices=source.slices, levels=source.levels))[0]
+        study.validate()
     elif not source.path:
         raise VoluminaError(f"a {SOURCES[source.kind].label.lower()} needs its path")
     elif source.kind == "sunnybrook":
@@ -64,20 +71,45 @@ def load_cardiac(source: CardiacSource):
         study = read_study(source.path)
     else:
         study = read_label_nifti(source.path, source.convention)
-    return study.validate()
+    if source.septum_angle is not None:
+        if "orientation" in study.meta:
+            study.notes.append("the septum angle given was not used: the study's RV insertions place segment 1")
+        else:
+            study.meta["septum_angle_deg"] = float(source.septum_angle)
+            study.meta["septum_angle_from"] = "as given"
+    return study
 
 
 def default_phase(study, params, points: int) -> int:
-    """The phase shown when none is asked for: the first one whose contours are complete
-    on at least two slices (end-diastole for Sunnybrook, where epicardia exist only there)."""
+    """The phase shown when none is asked for: end-diastole when both contours exist there
+    on at least two slices, else the first phase where they do (Sunnybrook has epicardia
+    at end-diastole only)."""
     complete = [ph for ph in range(study.phases) if np.isfinite(params.thickness[0, ph]).sum() >= 2 * points]
+    ed, _, _ = ed_es(study)
+    if ed is not None and ed in complete:
+        return ed
     return complete[0] if complete else 0
+
+
+def default_parameter(params) -> tuple[str, str | None]:
+    """(parameter, note): thickening when the study gives it, else wall thickness (with a
+    note saying why)."""
+    if np.isfinite(params.thickening).any():
+        return "thickening", None
+    return "thickness", ("wall thickening needs both contours in every phase, which this study lacks: "
+                         "showing wall thickness")
 
 
 def study_parameters(source: CardiacSource, points: int = 128):
     """(study, WallParameters) of a source."""
     study = load_cardiac(source)
     return study, wall_parameters(study, points=points)
+
+
+def phase_name(study, phase: int) -> str:
+    """'end-diastole', 'end-systole' or 'phase N' for a person to read."""
+    ed, es, _ = ed_es(study)
+    return "end-diastole" if phase == ed else "end-systole" if phase == es else f"phase {phase + 1}"
 
 
 def attr_name(param: str, level: int = 0, phase: int | None = None, levels: int = 1) -> str:
@@ -99,16 +131,17 @@ def all_values(params, levels):
 
 
 def _ranges(values: dict) -> dict:
-    """A shared range per parameter (all levels and phases), so colors compare across them."""
+    """A shared color range per parameter (all levels and phases, so colors compare across
+    them): the 2nd to 98th percentile widened to nice ticks (core/ticks.py), so one
+    outlier never stretches the legend."""
     groups = {}
     for k, v in values.items():
-        groups.setdefault(k.split("_")[0], []).append(v)
+        groups.setdefault(k.split("_")[0], []).append(np.ravel(v))
     out = {}
     for g, vs in groups.items():
-        finite = np.concatenate([np.ravel(v)[np.isfinite(np.ravel(v))] for v in vs])
-        out[g] = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
-        if out[g][1] <= out[g][0]:
-            out[g] = (out[g][0], out[g][0] + 1.0)
+        span = robust_range(np.concatenate(vs))
+        lo, hi, _ = nice_ticks(*(span or (0.0, 1.0)))
+        out[g] = (lo, hi)
     return out
 
 
@@ -117,7 +150,9 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
     """Add 'LV epicardium', 'LV endocardium' and "LV bull's-eye" (and a 'LV lens' Empty when
     ``lens_parameter`` is given); every datablock is removed again if anything fails.
     ``stress_bands`` (studies with several stress levels): each slice's band on the
-    epicardium and each bull's-eye ring split into one sub-band per level."""
+    epicardium and each bull's-eye ring split into one sub-band per level. The bull's-eye
+    is laid out as AHA's (anterior at the top, septum on the left). Returns the objects."""
+    rings_all = aha.slice_rings_of(study)
     with Made() as made:
         keep = ~np.isnan(params.epi_points[level, phase]).any(axis=(1, 2)) & \
             ~np.isnan(params.endo_points[level, phase]).any(axis=(1, 2))
@@ -127,6 +162,7 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
         if stress_bands and study.levels < 2:
             raise VoluminaError("stress bands need a study with several stress levels")
         params = _slices_of(params, keep)
+        rings = rings_all[keep]
         L = study.levels
         values = all_values(params, L)
         ranges = _ranges(values)
@@ -138,7 +174,7 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
         lo, hi = ranges[parameter]
         S, N = values[shown].shape
         objs = {}
-        seg = aha.segments(S, N)
+        seg = aha.segments(S, N, params.septum_sign, rings)
         for which, pts in (("epicardium", params.epi_points), ("endocardium", params.endo_points)):
             if stress_bands and which == "epicardium":
                 verts, faces, fl, fs, fk = banded_wall_mesh(pts[:, phase])
@@ -170,7 +206,8 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
             obj["volumina_ranges"] = json.dumps(ranges)
             obj["volumina_levels"] = L
             objs[which] = obj
-        v, f, fs, fl, fk = bullseye_mesh(S, N, L if stress_bands else 1, radius=60.0)
+        v, f, fs, fl, fk = bullseye_mesh(S, N, L if stress_bands else 1, radius=60.0,
+                                         septum_sign=params.septum_sign)
         me = mesh_from_arrays("LV bull's-eye", v, f, units_per_mm)
         made.append(me)
         for key, vals in values.items():
@@ -234,9 +271,21 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
         aha_obj.data.materials.append(aha_mat)
         objs["aha"] = aha_obj
         objs["bullseye"] = bull
+        ed, es, _ = ed_es(study)
+        objs["epicardium"][LV_INFO] = json.dumps({
+            "study": study.name, "phases": study.phases, "levels": L, "phase": phase, "level": level,
+            "ed": ed, "es": es, "parameter": parameter, "rings": [int(r) for r in rings],
+            "septum_sign": int(params.septum_sign), "orientation": orientation_of(study).source,
+            "phase_ms": float(np.median(np.diff(study.times))) if study.phases > 1 else None,
+            "notes": list(params.notes)})
         for o in objs.values():
             context.collection.objects.link(o)
         return objs
+
+
+def lv_info(wall) -> dict:
+    """What build_lv recorded on the epicardium about its study (for figures)."""
+    return json.loads(wall.get(LV_INFO, "{}"))
 
 
 def refresh_cardiac(context) -> None:
@@ -250,10 +299,10 @@ def refresh_cardiac(context) -> None:
     ranges = json.loads(wall.get("volumina_ranges", "{}"))
     levels = int(wall.get("volumina_levels", 1))
     banded = bool(wall.get("volumina_bands", False))
-    level = min(s.level, levels - 1)
+    level = min(max(s.level, 1), levels) - 1          # the panel counts from 1
     phases = max(1, len([k for k in wall.data.attributes.keys() if k.startswith("thickness_p")]) // (
         1 if banded else levels))
-    phase = min(s.phase, phases - 1)
+    phase = min(max(s.phase, 1), phases) - 1
     name = attr_name(s.parameter, level, phase, 1 if banded else levels)
     lo, hi = ranges.get(s.parameter, (0.0, 1.0))
     targets = [(wall, ""), (bull, "_aha" if s.aha_segments else "")]

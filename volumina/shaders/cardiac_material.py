@@ -6,12 +6,26 @@ shows with its own range. On the flat bull's-eye the sphere cuts a circle.
 
 Node names ('Parameter', 'Mapping', 'Color range', and 'Lens parameter', 'Lens mapping',
 'Lens colors', 'Lens') are what the panel edits.
+
+Shading (``SHADINGS``): 'lit' (a Principled BSDF, for working in the scene), 'unlit' (the
+color map's colors exactly, as emission: bull's-eye plots and legends), 'shape' (the
+color times a Lambert factor from a fixed light, as emission: the surface reads as a
+shape while every color keeps its hue and saturation; for figures).
 """
 from __future__ import annotations
 
 import bpy
 
 from ..core.cardiac import colormap
+from ..core.vocabulary import Term, Vocabulary
+
+SHADINGS = Vocabulary("surface shading", [
+    Term("lit", "Lit", "Principled BSDF: lights and the world shade it"),
+    Term("unlit", "Unlit", "The color map's colors exactly (emission)"),
+    Term("shape", "Shape", "Colors darkened by a fixed light for shape, hue kept (emission)"),
+])
+SHAPE_LIGHT = (-0.45, -0.75, 0.5)      # world direction towards the figure's light
+SHAPE_AMBIENT = 0.55                   # the darkest a surface facing away gets
 
 
 def _ramp(nt, name, range_name):
@@ -62,9 +76,11 @@ def _chain(nt, prefix, attribute, lo, hi, range_name, mapping, steps, p_left, p_
 
 
 def cardiac_material(name, attribute, lo, hi, range_name="red-blue", mapping="linear", steps=5,
-                     p_left=None, p_right=None, lens=None):
-    """``lens``: None or dict(empty=Object, attribute=, lo=, hi=, range_name=, mapping=, steps=)."""
-    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+                     p_left=None, p_right=None, lens=None, shading="lit"):
+    """``lens``: None or dict(empty=Object, attribute=, lo=, hi=, range_name=, mapping=, steps=);
+    ``shading`` one of SHADINGS."""
+    SHADINGS[shading]
+    mat = bpy.data.materials.new(name)      # each LV and figure its own (a second does not restyle the first)
     nt = mat.node_tree
     nt.nodes.clear()
     color = _chain(nt, "", attribute, lo, hi, range_name, mapping, steps, p_left, p_right)
@@ -88,11 +104,49 @@ def cardiac_material(name, attribute, lo, hi, range_name="red-blue", mapping="li
         nt.links.new(color, [s for s in mix.inputs if s.identifier == "A_Color"][0])
         nt.links.new(inner, [s for s in mix.inputs if s.identifier == "B_Color"][0])
         color = [s for s in mix.outputs if s.identifier == "Result_Color"][0]
-    bsdf = nt.nodes.new("ShaderNodeBsdfPrincipled")
     out = nt.nodes.new("ShaderNodeOutputMaterial")
-    nt.links.new(color, bsdf.inputs["Base Color"])
-    nt.links.new(color, bsdf.inputs["Emission Color"])
-    bsdf.inputs["Emission Strength"].default_value = 0.5
-    bsdf.inputs["Roughness"].default_value = 0.6
-    nt.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    if shading == "lit":
+        bsdf = nt.nodes.new("ShaderNodeBsdfPrincipled")
+        nt.links.new(color, bsdf.inputs["Base Color"])
+        nt.links.new(color, bsdf.inputs["Emission Color"])
+        bsdf.inputs["Emission Strength"].default_value = 0.5
+        bsdf.inputs["Roughness"].default_value = 0.6
+        nt.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+        return mat
+    if shading == "shape":
+        color = _shape_shaded(nt, color)
+    em = nt.nodes.new("ShaderNodeEmission")
+    em.name = em.label = "Figure color"
+    em.inputs["Strength"].default_value = 1.0
+    nt.links.new(color, em.inputs["Color"])
+    nt.links.new(em.outputs["Emission"], out.inputs["Surface"])
     return mat
+
+
+def _shape_shaded(nt, color):
+    """color x (ambient + (1 - ambient) max(0, n . l)): one factor for all three channels."""
+    geo = nt.nodes.new("ShaderNodeNewGeometry")
+    light = nt.nodes.new("ShaderNodeCombineXYZ")
+    for axis, v in zip("XYZ", SHAPE_LIGHT):
+        light.inputs[axis].default_value = v
+    norm = nt.nodes.new("ShaderNodeVectorMath")
+    norm.operation = "NORMALIZE"
+    nt.links.new(light.outputs[0], norm.inputs[0])
+    dot = nt.nodes.new("ShaderNodeVectorMath")
+    dot.operation = "DOT_PRODUCT"
+    nt.links.new(geo.outputs["Normal"], dot.inputs[0])
+    nt.links.new(norm.outputs[0], dot.inputs[1])
+    lam = nt.nodes.new("ShaderNodeMath")
+    lam.operation, lam.use_clamp = "ABSOLUTE", True          # two-sided: the wall is open at the base
+    nt.links.new(dot.outputs["Value"], lam.inputs[0])
+    factor = nt.nodes.new("ShaderNodeMath")
+    factor.operation = "MULTIPLY_ADD"
+    factor.name = factor.label = "Shape light"
+    factor.inputs[1].default_value = 1.0 - SHAPE_AMBIENT
+    factor.inputs[2].default_value = SHAPE_AMBIENT
+    nt.links.new(lam.outputs[0], factor.inputs[0])
+    scale = nt.nodes.new("ShaderNodeVectorMath")
+    scale.operation = "SCALE"
+    nt.links.new(color, scale.inputs[0])
+    nt.links.new(factor.outputs[0], scale.inputs["Scale"])
+    return scale.outputs[0]

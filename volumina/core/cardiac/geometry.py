@@ -63,13 +63,25 @@ def to_trimesh(verts: np.ndarray, faces: np.ndarray):
     return trimesh.Trimesh(vertices=np.asarray(verts, float), faces=np.array(tris), process=False)
 
 
-def bullseye_mesh(slices: int, points: int, levels: int = 1, radius: float = 1.0):
+PLOT_REFERENCE_DEG = 120.0    # the standard bull's-eye: anterior (segment 1) at the top, septum left
+
+
+def plot_angle(theta, septum_sign: int = 1):
+    """Plot angle (radians, counter-clockwise from +x, as the bull's-eye is seen) of wall
+    angle ``theta`` (radians from the reference, counter-clockwise in the slice plane):
+    the reference (the anterior RV insertion) at 120 degrees and the septum towards 180,
+    whichever way the slices turn (AHA's standard layout)."""
+    return np.radians(PLOT_REFERENCE_DEG) + septum_sign * np.asarray(theta, float)
+
+
+def bullseye_mesh(slices: int, points: int, levels: int = 1, radius: float = 1.0, septum_sign: int = 1):
     """(vertices (V, 3) with z = 0, faces (S * L * N, 4) (the innermost ring's are
     triangles, their last vertex repeated), face slice (F,), face level (F,), face point
-    (F,)): base slice outermost, apex at the centre, angle 2 pi k / N."""
+    (F,)): base slice outermost, apex at the centre, point k at :func:`plot_angle` of
+    2 pi k / N."""
     rings = slices * levels
     r = radius * (1 - np.arange(rings + 1) / rings)
-    ang = 2 * np.pi * (np.arange(points) - 0.5) / points    # point k's face centred on its angle
+    ang = plot_angle(2 * np.pi * (np.arange(points) - 0.5) / points, septum_sign)   # face k centred on its angle
     verts = np.stack([np.outer(r, np.cos(ang)).ravel(), np.outer(r, np.sin(ang)).ravel(),
                       np.zeros((rings + 1) * points)], axis=1)
     verts = np.concatenate([verts[:rings * points], [[0.0, 0.0, 0.0]]])   # the apex: one vertex
@@ -114,14 +126,14 @@ def banded_wall_mesh(points3_by_level: np.ndarray):
 
 def aha_plot_mesh(radius: float = 1.0, samples: int = 16):
     """The AHA 17-segment plot as a flat mesh: rings basal (outer), mid, apical and the apex
-    disk (segment 17), 6 + 6 + 4 sectors laid out as core.cardiac.aha numbers them (angle
-    from the reference direction, counter-clockwise). Returns (vertices (V, 3), faces (F, 4)
-    with repeated vertices for triangles, face segment (F,)). Each sector is ``samples``
+    disk (segment 17), 6 + 6 + 4 sectors laid out as core.cardiac.aha numbers them, in the
+    standard orientation of :func:`plot_angle` (anterior at the top, septum left). Returns
+    (vertices (V, 3), faces (F, 4) with repeated vertices for triangles, face segment (F,)). Each sector is ``samples``
     faces wide so the rings stay round."""
     rings = [(1.0, 0.75, 6, 0), (0.75, 0.5, 6, 6), (0.5, 0.25, 4, 12)]   # outer, inner, count, offset
     verts, faces, seg = [], [], []
     n = samples * 12                            # angular resolution shared by every ring
-    ang = 2 * np.pi * np.arange(n) / n
+    ang = plot_angle(2 * np.pi * np.arange(n) / n)
     seg_of = segments(4, n, rings=[0, 1, 2, 3])   # rows: basal, mid, apical, apex
     for ring, (r_out, r_in, _, _) in enumerate(rings):
         base = len(verts)

@@ -1,0 +1,58 @@
+"""Axis ticks people can read: 3 to 6 "nice" values (1, 2 or 5 times a power of ten) over a
+range widened outward to whole steps, labels without '-0' or float noise, and a default
+range that one outlier cannot stretch (percentiles of the data)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import ParameterError
+
+NICE_STEPS = (1.0, 2.0, 5.0, 10.0)
+
+
+def nice_ticks(lo: float, hi: float, min_ticks: int = 3, max_ticks: int = 6):
+    """(lo', hi', ticks): [lo, hi] widened to multiples of a nice step with ``min_ticks``
+    to ``max_ticks`` ticks, both ends ticks. An empty range is widened around its value."""
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ParameterError(f"ticks need a finite range, got [{lo}, {hi}]")
+    if hi < lo:
+        lo, hi = hi, lo
+    if hi - lo < 1e-12 * max(1.0, abs(lo)):
+        pad = 0.5 if lo == 0 else abs(lo) * 0.1
+        lo, hi = lo - pad, hi + pad
+    best = None
+    for exp in range(int(math.floor(math.log10(hi - lo))) - 2, int(math.floor(math.log10(hi - lo))) + 2):
+        for m in NICE_STEPS:
+            step = m * 10.0 ** exp
+            a, b = math.floor(lo / step + 1e-9) * step, math.ceil(hi / step - 1e-9) * step
+            n = int(round((b - a) / step)) + 1
+            if min_ticks <= n <= max_ticks:
+                waste = (b - a) - (hi - lo)
+                if best is None or waste < best[0] - 1e-12:
+                    best = (waste, a, b, step, n)
+    if best is None:       # (cannot happen for min_ticks <= 3 <= max_ticks; kept safe)
+        return lo, hi, [lo, hi]
+    _, a, b, step, n = best
+    ticks = [round(a + i * step, 12) for i in range(n)]
+    return ticks[0], ticks[-1], ticks
+
+
+def tick_label(value: float, ticks) -> str:
+    """``value`` with as many decimals as the tick step needs, never '-0'."""
+    step = abs(ticks[1] - ticks[0]) if len(ticks) > 1 else 1.0
+    decimals = max(0, -int(math.floor(math.log10(step) + 1e-9))) if step > 0 else 0
+    text = f"{value:.{decimals}f}"
+    return "0" if float(text) == 0 else text
+
+
+def robust_range(values, low_percentile: float = 2.0, high_percentile: float = 98.0):
+    """(lo, hi) of the finite values between two percentiles: one outlier does not stretch
+    it. None when there are no finite values."""
+    v = np.asarray(values, float).ravel()
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return None
+    lo, hi = np.percentile(v, [low_percentile, high_percentile])
+    return float(lo), float(hi)
