@@ -315,6 +315,7 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, facin
     (at ``phase``, default the one built); returns (path, legend {'colors': sRGB 0-255 as
     drawn, 'ticks'})."""
     wall, bull = objs["epicardium"], objs["bullseye"]
+    context.view_layer.update()          # world matrices of objects just made are current only after this
     info = lv_info(wall)
     if phase is not None:
         info["phase"] = min(max(phase, 0), info.get("phases", 1) - 1)
@@ -358,8 +359,8 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, facin
         if lens is not None:
             lterm = PARAMETERS[o.lens]
             lopts = FigureOptions(mapping="linear", color_range="dark-yellow")
-            _legend(fig, made, lens["attribute"], lens["lo"], lens["hi"], lopts, LEGEND_X + 0.25,
-                    f"inside the lens: {lterm.label.lower()} ({lterm.unit})")
+            _legend(fig, made, lens["attribute"], lens["lo"], lens["hi"], lopts, LEGEND_X + 0.2,
+                    f"inside the lens:\n{lterm.label.lower()}\n({lterm.unit})")
         return _render(fig, o, out, info), legend
     finally:
         for ob, matrix, mats, hidden in saved:
@@ -460,7 +461,7 @@ def _legend(fig, made, attribute, lo, hi, o, x, title):
     frame = [((x, LEGEND_Z0), (x + LEGEND_W, LEGEND_Z0)), ((x + LEGEND_W, LEGEND_Z0), (x + LEGEND_W, LEGEND_Z1)),
              ((x + LEGEND_W, LEGEND_Z1), (x, LEGEND_Z1)), ((x, LEGEND_Z1), (x, LEGEND_Z0))]
     fig.lines("legend ticks", marks + frame, 0.003)
-    fig.text(title, x + LEGEND_W / 2, LEGEND_Z1 + 0.045, 0.026, mat=fig.grey)
+    fig.text(title, x + LEGEND_W / 2, LEGEND_Z1 + 0.045 + 0.03 * title.count("\n"), 0.026, mat=fig.grey)
     srgb = to_srgb8(np.asarray(colors, float).reshape(1, -1, 3))[0]
     return {"colors": srgb.astype(int).tolist(), "ticks": [float(t) for t in shown]}
 
