@@ -46,6 +46,10 @@ def scene(bl):
                  bpy.data.lights):
         for block in list(coll):
             coll.remove(block)
+    settings = bpy.context.scene.volumina_render
+    for prop in settings.bl_rna.properties.keys():
+        if prop != "rna_type":
+            settings.property_unset(prop)           # Volumina's render settings back to their defaults
     yield bpy.context.scene
 
 

@@ -47,6 +47,7 @@ from .services.ingest import DEFAULT_BUDGET, ImportOptions, import_study, load_s
 from .services.render import render_study
 from .services.study import Study
 from .services.volumina_engines import set_post
+from .shaders.looks import LOOKS
 from .shaders.render_presets import QUALITY
 
 DEMO_PRESETS = ("ct-bone", "ct-skin-bone")
@@ -90,7 +91,13 @@ def _add_render_args(p, size, samples):
     p.add_argument("--slices", type=int, metavar="N", help="volumina-gpu: draw N textured slices "
                    "instead of ray casting (the object-order methods of thesis 2.4.1)")
     p.add_argument("--slice-mode", choices=("axis", "view"), default="axis")
-    p.add_argument("--unshaded", action="store_true", help="no gradient lighting (Volumina engines)")
+    p.add_argument("--look", choices=LOOKS.names(), default="standard", help="standard, cinematic (scattering, "
+                   "a light rig, AgX), surface (an iso-surface) or unshaded (emission-absorption only), in every "
+                   "engine")
+    p.add_argument("--unshaded", action="store_true", help="the same as --look unshaded")
+    p.add_argument("--background", type=_rgb, metavar="R,G,B", default=(0.02, 0.02, 0.025),
+                   help="background color, 0-1 each, in every engine")
+    p.add_argument("--transparent", action="store_true", help="a transparent background (PNG alpha)")
     p.add_argument("--samples", type=int, default=samples,
                    help="render samples (default: the quality preset's)")
     p.add_argument("--quality", choices=QUALITY.names(), default="preview")
@@ -356,7 +363,8 @@ def _apply_render_settings(args):
     if not args.step > 0:
         raise VoluminaError("--step must be a positive number of voxels")
     s.step_voxels = args.step
-    s.shaded = not args.unshaded
+    s.look = "unshaded" if args.unshaded else args.look
+    s.background, s.transparent = tuple(args.background), args.transparent
     if args.slices is not None and not 1 <= args.slices <= 4096:
         raise VoluminaError("--slices takes a whole number from 1 to 4096")
     s.slice_mode = "NONE" if args.slices is None else args.slice_mode.upper()

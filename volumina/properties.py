@@ -13,6 +13,7 @@ from .core.enhance import POST_FILTERS
 from .core.transfer import PRESETS
 from .services import assessment, cardiac, classification
 from .services.study import Study, is_study
+from .shaders.looks import LOOKS
 from .shaders.render_presets import QUALITY
 
 
@@ -36,6 +37,8 @@ class VoluminaStudy(bpy.types.PropertyGroup):
     spacing: bpy.props.FloatVectorProperty(name="Spacing (x, y, z) mm", size=3, precision=3)
     value_min: bpy.props.FloatProperty(name="Min")
     value_max: bpy.props.FloatProperty(name="Max")
+    value_offset: bpy.props.FloatProperty(name="Value offset", default=0.0,
+                                          description="What the 'value' grid's 0 means (core/vdb.py)")
     mm_to_units: bpy.props.FloatProperty(name="Units per mm", default=0.001)
     preset: bpy.props.EnumProperty(name="Transfer function", items=PRESETS.enum_items(), default="ct-bone",
                                    update=_update_preset)
@@ -55,9 +58,11 @@ class VoluminaRenderSettings(bpy.types.PropertyGroup):
     step_voxels: bpy.props.FloatProperty(
         name="Step (voxels)", default=1.0, min=0.01, soft_max=4.0,
         description="Ray-casting step of Volumina's renderers, in voxels of the finest spacing")
-    shaded: bpy.props.BoolProperty(
-        name="Shaded", default=True,
-        description="Light samples with gradient normals (Blinn-Phong) in Volumina's renderers")
+    look: bpy.props.EnumProperty(name="Look", items=LOOKS.enum_items(), default="standard",
+                                 description="How the study is lit and shaded, in every engine")
+    background: bpy.props.FloatVectorProperty(name="Background", subtype="COLOR", size=3, min=0.0, max=1.0,
+                                              default=(0.02, 0.02, 0.025))
+    transparent: bpy.props.BoolProperty(name="Transparent background", default=False)
     use_outline: bpy.props.BoolProperty(name="Outlines", default=False,
                                         description="Draw outlines where the view grazes surfaces")
     outline_thickness: bpy.props.FloatProperty(name="Thickness T (mm)", default=2.0, min=0.01,

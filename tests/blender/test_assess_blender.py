@@ -139,7 +139,7 @@ def test_a_nested_weight_changes_the_image_as_the_reference_renders_it(scene, bl
     study = Study(obj)
     apply_tree(bl.context, study, tree)
     settings = bl.context.scene.volumina_render
-    settings.shaded = False
+    settings.look = "unshaded"
     try:
         job = assessment.SliderJob(bl.context, study, "weight", point=1, samples=6, batch=3, size=32)
         assert job.target.current() == pytest.approx(0.2)       # weight 2: the sum's first
@@ -153,6 +153,6 @@ def test_a_nested_weight_changes_the_image_as_the_reference_renders_it(scene, bl
                              for v in values])
         ref = sweep.profile(reference, list(gpu.values), 3)
     finally:
-        settings.shaded = True
+        settings.look = "standard"
     assert ref.max() > 0.5                                       # the weight matters
     np.testing.assert_allclose(gpu.profile, ref, rtol=0.05, atol=0.02)

@@ -22,7 +22,7 @@ def load_phantom(bpy, preset="ct-bone", size=40):
 
 
 def render_pixels(bpy, path, engine, size=64, samples=8):
-    bpy.context.scene.render.film_transparent = True
+    bpy.context.scene.volumina_render.transparent = True
     render_study(bpy.context, str(path), engine, size, samples, "preview")
     img = bpy.data.images.load(str(path))
     px = np.array(img.pixels[:], dtype=np.float32).reshape(size, size, 4)
@@ -33,7 +33,7 @@ def render_pixels(bpy, path, engine, size=64, samples=8):
 def test_study_object_has_true_size_and_facts(scene, bl):
     obj = load_phantom(bl)
     assert obj.type == "VOLUME" and obj.volumina.is_study
-    assert {g.name for g in obj.data.grids} == {"density", "value"}
+    assert {g.name for g in obj.data.grids} == {"value"}
     # 240 mm field of view at 0.001 units per mm: 0.24 units across (the grid's active part
     # is a little smaller: air voxels are inactive).
     assert max(obj.dimensions) == pytest.approx(0.24, rel=0.08)
@@ -45,7 +45,7 @@ def test_material_reads_the_density_grid_through_the_lut(scene, bl):
     obj = load_phantom(bl)
     mat = obj.data.materials[0]
     nodes = mat.node_tree.nodes
-    assert nodes["Density grid"].attribute_name == "density"
+    assert nodes["Value grid"].attribute_name == "value"
     vol = next(n for n in nodes if n.bl_idname == "ShaderNodeVolumePrincipled")
     assert vol.inputs["Density Attribute"].default_value == ""
     lut = np.array(nodes["Transfer function"].image.pixels[:]).reshape(-1, 4)

@@ -202,7 +202,7 @@ def test_thresholded_function_shows_skin_and_skull_where_scalar_cannot(scene, bl
     skin_surface = tt.component("gradient_magnitude", TransferFunction1D.from_dict(
         one_d([[0, 0], [150, 0], [400, 0.06], [5000, 0.06]], SKIN)))
     thresholded = tt.thresholded("scalar", 250, skin_surface, bone)
-    bpy.context.scene.render.film_transparent = True
+    bpy.context.scene.volumina_render.transparent = True
 
     def render(tree, name):
         apply_tree(bpy.context, Study(obj), tree, opacity_scale=1.0)
@@ -243,7 +243,7 @@ def test_empty_drives_a_live_cut_and_its_deletion_is_reported(scene, bl, tmp_pat
             "tf": one_d([[-1, 0], [1, 1]], (1, 1, 1))}        # keep what lies on the +Z side
     apply_tree(bpy.context, Study(obj), {"type": "product", "inputs": [bone, keep]}, opacity_scale=1.0)
     assert "distance" not in json.loads(obj.get("volumina_fields", "{}"))   # nothing baked
-    bpy.context.scene.render.film_transparent = True
+    bpy.context.scene.volumina_render.transparent = True
     covered = []
     for z in (-0.2, 0.0, 0.2):                            # metres: below, at, above the head
         empty.location = (0.0, 0.0, z)
@@ -317,7 +317,7 @@ def test_preclassification_bakes_color_and_extinction_grids(scene, bl, tmp_path)
     z0, y0, x0 = grids["pre_sigma"]["origin_index"]
     sigma = grids["pre_sigma"]["array"][z - z0, y - y0, x - x0]
     assert sigma == pytest.approx(float(extinction(bone_tf.opacity(float(volume.data[z, y, x])))), rel=1e-4)
-    bpy.context.scene.render.film_transparent = True
+    bpy.context.scene.volumina_render.transparent = True
     alphas = []
     for name in ("pre", "post"):
         if name == "post":
@@ -369,7 +369,7 @@ def test_segmentation_labels_get_their_own_transfer_function(scene, bl, tmp_path
     red = [(0, (1, 0, 0)), (1, (1, 0, 0))]
     tree = tt.component("label:tumour", TransferFunction1D([(0, 0), (0.5, 0), (1, 1)], red))
     apply_tree(bpy.context, Study(obj), tree)
-    bpy.context.scene.render.film_transparent = True
+    bpy.context.scene.volumina_render.transparent = True
     out = tmp_path / "seg.png"
     render_study(bpy.context, str(out), ENGINE_NAMES[engine], 48, 4, "preview")
     img = bpy.data.images.load(str(out))

@@ -217,6 +217,7 @@ def test_outline_nodes_in_cycles_and_eevee_match_the_ray_caster(scene, bl, tmp_p
     sc.camera = cam
     sc.eevee.use_volume_custom_range, sc.eevee.volumetric_start, sc.eevee.volumetric_end = True, 0.25, 0.35
     s.use_outline, s.outline_mode, s.outline_color = True, "SHARP", (1.0, 0.0, 1.0)
+    s.look = "unshaded"            # the outline's own color, whatever the lights
     widths = {}
     try:
         for t in (2.0, 6.0):

@@ -23,18 +23,16 @@ def test_round_trip_names_voxel_size_and_placement(tmp_path, openvdb):
     path = vdb.write_study(vol, str(tmp_path))[0]
     back = vdb.read_grids(path)
     grids = back["grids"]
-    assert set(grids) == {"density", "value"}
+    assert set(grids) == {"value"}                        # one grid (the renderers derive the rest)
     lo, hi = vol.value_range()
-    assert back["metadata"]["volumina_domain_min"] == lo
-    for name, g in grids.items():
+    assert back["metadata"]["volumina_domain_min"] == lo == back["metadata"]["volumina_value_offset"]
+    for g in grids.values():
         z0, y0, x0 = g["origin_index"]
         arr = g["array"]
         full = np.full(vol.shape, g["background"], np.float32)
         full[z0:z0 + arr.shape[0], y0:y0 + arr.shape[1], x0:x0 + arr.shape[2]] = arr
-        expect = vol.data.astype(np.float32)
-        if name == "density":
-            expect = (expect - lo) / (hi - lo)
-        assert np.allclose(full, expect, atol=1e-6)
+        expect = vol.data.astype(np.float32) - lo         # relative to the minimum: background 0
+        assert g["background"] == 0 and np.allclose(full, expect, atol=1e-5)
         assert g["voxel_size"] == pytest.approx((2.5, 0.8, 0.6))
         # Every voxel lands where the volume's own geometry puts it.
         for (z, y, x) in [(0, 0, 0), (5, 6, 8), (2, 3, 4)]:
@@ -57,7 +55,7 @@ def test_failed_write_leaves_nothing(tmp_path, openvdb):
     def explode(slab, out):
         raise RuntimeError("disk full")
     with pytest.raises(RuntimeError):
-        vdb.write_grids(str(tmp_path / "x.vdb"), {"density": (vol.data, explode, 0.0)},
+        vdb.write_grids(str(tmp_path / "x.vdb"), {"value": (vol.data, explode, 0.0)},
                         vdb.vdb_matrix(vol))
     assert os.listdir(tmp_path) == []
 

@@ -38,7 +38,7 @@ def measure(bpy, engine: str, folder: str, study_scale: float = 0.001) -> dict:
                opacity_scale=1.0)
     baked = "distance" in json.loads(obj.get("volumina_fields", "{}"))
     obj.scale = (study_scale,) * 3          # as a user scales the study in the scene
-    bpy.context.scene.render.film_transparent = True
+    bpy.context.scene.volumina_render.transparent = True
 
     def redness(location, tag):
         empty.location = location

@@ -153,7 +153,7 @@ def extinction(opacity, unit_distance_mm: float = 1.0, max_opacity: float = 0.99
 
 # 3D Slicer's presets (presets.xml), values in HU / MR units; see DESIGN.md.
 _SLICER_SHADING = {"ambient": 0.1, "diffuse": 0.9, "specular": 0.2}
-_SLICER = {
+_SLICER = {   # (and Volumina's own, marked)
     "ct-bone": TransferFunction1D(
         opacity_points=[(-3024, 0), (-16.4458, 0), (641.385, 0.715686), (3071, 0.705882)],
         color_stops=[(-3024, (0, 0, 0)), (-16.4458, (0.729412, 0.254902, 0.301961)),
@@ -179,6 +179,13 @@ _SLICER = {
         color_stops=[(-3024, (0, 0, 0)), (-500, (0.8, 0.45, 0.35)), (120, (0.85, 0.5, 0.4)),
                      (300, (0.95, 0.92, 0.82)), (3071, (1, 1, 1))],
         name="CT skin + bone", shading=_SLICER_SHADING),
+    # Volumina's presentation bone: bone only (nothing below 150 HU), in ivory, for looks
+    # that light the volume (cinematic): no red soft-tissue haze.
+    "ct-bone-ivory": TransferFunction1D(
+        opacity_points=[(-3024, 0), (150, 0), (450, 0.55), (900, 0.85), (3071, 0.9)],
+        color_stops=[(-3024, (0.93, 0.86, 0.72)), (450, (0.93, 0.86, 0.72)), (900, (0.98, 0.95, 0.88)),
+                     (3071, (1, 1, 1))],
+        name="CT bone (ivory)", shading=_SLICER_SHADING),
 }
 
 
@@ -189,6 +196,8 @@ PRESETS = Vocabulary("transfer-function preset", [
          value=_SLICER["ct-skin-bone"]),
     Term("ct-aaa", "CT vessels (AAA)", "3D Slicer's CT-AAA: contrast-filled vessels and bone (HU)",
          value=_SLICER["ct-aaa"]),
+    Term("ct-bone-ivory", "CT bone, ivory", "Bone only, in ivory: for presentation looks (cinematic)",
+         value=_SLICER["ct-bone-ivory"]),
     Term("mr-default", "MR default", "3D Slicer's MR-Default, for MR values 0 to 1024", value=_SLICER["mr-default"]),
 ])
 

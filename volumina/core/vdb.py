@@ -32,7 +32,8 @@ from .errors import VoluminaError
 from .io.atomic import write_atomically
 from .volume import Volume
 
-FORMAT_VERSION = 2  # bump when what a cached entry holds changes (2: (z, y, x) grid index)
+FORMAT_VERSION = 3  # bump when what a cached entry holds changes (2: (z, y, x) grid index;
+#                    3: one 'value' grid relative to the study's minimum, no 'density')
 SLAB_BYTES = 8 << 20  # float32 slab: enough rows for OpenVDB's threads, small in memory
 
 
@@ -54,15 +55,14 @@ def vdb_matrix(volume: Volume) -> list[list[float]]:
     return m.tolist()
 
 
-def normalizer(lo: float, hi: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
-    """Slab function writing density in [0, 1] over [lo, hi] of a float32 slab into ``out``."""
-    scale = np.float32(1.0 / (hi - lo)) if hi > lo else np.float32(0.0)
-    offset = np.float32(-lo) * scale
+def shifter(lo: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """Slab function writing ``slab - lo`` (float32) into ``out``: the study's values
+    relative to its minimum, so the grid's background 0 means the minimum."""
+    base = np.float32(lo)
 
     def f(slab: np.ndarray, out: np.ndarray) -> np.ndarray:
-        np.multiply(slab, scale, out=out)
-        out += offset
-        np.clip(out, 0.0, 1.0, out=out)   # rounding only: lo and hi bound the data
+        np.subtract(slab, base, out=out)
+        np.maximum(out, 0.0, out=out)     # rounding only: lo bounds the data
         return out
     return f
 
@@ -126,8 +126,8 @@ def write_grids(path: str, grids: dict, matrix, metadata: dict | None = None) ->
 
 
 def density_domain(volume: Volume) -> tuple[float, float]:
-    """The value range that ``density`` spans; a constant study gets a unit-wide one so its
-    transfer function still has a domain."""
+    """The study's value range (what its transfer functions' tables span); a constant
+    study gets a unit-wide one so its transfer function still has a domain."""
     lo, hi = volume.value_range()
     return (lo, hi) if hi > lo else (lo, lo + 1.0)
 
@@ -135,6 +135,7 @@ def density_domain(volume: Volume) -> tuple[float, float]:
 def study_metadata(volume: Volume, domain) -> dict:
     """The metadata Volumina writes into a study's .vdb (domain, modality, unit, name)."""
     return {"volumina_domain_min": float(domain[0]), "volumina_domain_max": float(domain[1]),
+            "volumina_value_offset": float(domain[0]), "volumina_format": FORMAT_VERSION,
             "volumina_modality": volume.modality, "volumina_unit": volume.unit,
             "volumina_name": volume.name}
 
@@ -147,13 +148,15 @@ def label_grid_names(volume: Volume) -> dict:
 
 def write_study(volume: Volume, folder: str, stem: str = "volume", extra=None,
                 progress=None) -> list[str]:
-    """Write a study as ``density`` (values normalised to [0, 1] over the data range),
-    ``value`` (the original values), one 0/1 grid per segmentation label (see
-    :func:`label_grid_names`) and ``extra`` grids ({name: array or one per frame}).
-    A time series becomes ``stem_0001.vdb``, ``stem_0002.vdb``...; otherwise ``stem.vdb``.
-    Returns the file paths."""
+    """Write a study as one grid ``value``: the values minus the study's minimum
+    (metadata ``volumina_value_offset``), so the grid's background 0 is the minimum and
+    every renderer reads the same study outside the active voxels (air, not 0 HU); the
+    shaders add the offset back or divide by the range. Also one 0/1 grid per segmentation
+    label (see :func:`label_grid_names`) and ``extra`` grids ({name: array or one per
+    frame}). A time series becomes ``stem_0001.vdb``, ``stem_0002.vdb``...; otherwise
+    ``stem.vdb``. Returns the file paths."""
     lo, hi = density_domain(volume)
-    norm = normalizer(lo, hi)
+    shift = shifter(lo)
     matrix = vdb_matrix(volume)
     meta = study_metadata(volume, (lo, hi))
     labels = label_grid_names(volume)
@@ -162,7 +165,7 @@ def write_study(volume: Volume, folder: str, stem: str = "volume", extra=None,
     paths = []
     for t in range(n):
         frame = volume.frame(t)
-        grids = {"density": (frame, norm, 0.0), "value": (frame, None, lo)}
+        grids = {"value": (frame, shift, 0.0)}
         for name, grid in labels.items():
             grids[grid] = (volume.labels[name], None, 0.0)
         for name, arr in (extra or {}).items():
@@ -223,7 +226,7 @@ def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
                     "domain": list(density_domain(volume)), "shape": list(volume.shape),
                     "spacing": list(volume.spacing), "frames": len(paths),
                     "times": None if volume.times is None else [float(t) for t in volume.times],
-                    "grids": ["density", "value", *sorted(extra or {})],
+                    "grids": ["value", *sorted(extra or {})], "value_offset": float(density_domain(volume)[0]),
                     "labels": label_grid_names(volume),
                     "ranges": {name: [float(np.min(a)), float(np.max(a))]
                                for name, a in (extra or {}).items()}}

@@ -58,6 +58,10 @@ class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
         layout = self.layout
         s = context.scene.volumina_render
         layout.prop(s, "renderer")
+        layout.prop(s, "look")
+        row = layout.row(align=True)
+        row.prop(s, "background", text="")
+        row.prop(s, "transparent", toggle=True)
         if s.renderer in BLENDER_ENGINES:
             row = layout.row(align=True)
             row.prop(context.scene, "volumina_quality", text="")
@@ -66,7 +70,6 @@ class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
             row = layout.row(align=True)
             row.prop(s, "step_voxels")
             analyze(row, "step_size")
-            row.prop(s, "shaded", toggle=True)
             if s.renderer == "volumina-gpu":
                 row = layout.row(align=True)
                 row.prop(s, "slice_mode", text="")

@@ -181,7 +181,7 @@ def analysis_key(context) -> str:
              str(obj.get("volumina_tree", "")) if obj else "",
              str(np.round(np.array(cam.matrix_world), 6).tolist()) if cam else "",
              f"{cam.data.type}:{cam.data.angle:.6f}:{cam.data.ortho_scale:.6f}" if cam else "",
-             str(scene.volumina_render.shaded), str(scene.volumina_render.use_outline)]
+             scene.volumina_render.look, str(scene.volumina_render.use_outline)]
     return hashlib.sha1("|".join(parts).encode()).hexdigest()
 
 

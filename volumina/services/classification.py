@@ -84,7 +84,8 @@ def apply_preset(study: Study) -> None:
         set_lut(mat, lut)
         set_density_scale(mat, s.opacity_scale)
     else:
-        study.material = build_volume_material(f"Volumina {study.name}", lut, s.opacity_scale, ambient_of(tf))
+        study.material = build_volume_material(f"Volumina {study.name}", lut, s.opacity_scale, ambient_of(tf),
+                                               value_span=study.domain[1] - study.domain[0])
     study.tree = None
 
 
@@ -136,7 +137,8 @@ def apply_tree(context, study: Study, tree: dict, model: str = "emission-absorpt
     ranges = attach_fields(context, study, need, options) if need else ranges
     scale = study.settings.opacity_scale if opacity_scale is None else opacity_scale
     mat = build_tree_material(f"Volumina tree {study.name}", tree, ranges, scale, model,
-                              grid_names=study.grid_names(), study=study.obj)
+                              grid_names=study.grid_names(), study=study.obj,
+                              offsets={"scalar": study.settings.value_offset})
     study.material = mat
     study.tree = tree
     return mat

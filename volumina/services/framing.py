@@ -42,8 +42,9 @@ def world_bounds(obj):
 
 
 def frame_study(scene, obj, fov_deg: float = 30.0):
-    """Aim a "Volumina Camera" and a key light at ``obj``, fitting its voxel box. Returns
-    the camera and the (near, far) distances that enclose the study."""
+    """Aim a "Volumina Camera" at ``obj``, fitting its voxel box (the lights belong to the
+    look: services/looks.py). Returns the camera and the (near, far) distances that
+    enclose the study."""
     corners = [Vector(c) for c in study_corners(obj)]
     lo = Vector([min(c[i] for c in corners) for i in range(3)])
     hi = Vector([max(c[i] for c in corners) for i in range(3)])
@@ -68,15 +69,6 @@ def frame_study(scene, obj, fov_deg: float = 30.0):
     cam.data.clip_start = distance * 0.01
     cam.data.clip_end = distance * 4
     scene.camera = cam
-    sun = bpy.data.objects.get(LIGHT_NAME)
-    if sun is None or sun.type != "LIGHT":
-        sun = bpy.data.objects.new(LIGHT_NAME, bpy.data.lights.new(LIGHT_NAME, "SUN"))
-    if sun.name not in scene.collection.objects:
-        scene.collection.objects.link(sun)
-    sun.data.energy = 4.0
-    key = Vector((-0.4, -1.0, 0.8)).normalized()
-    sun.rotation_euler = (-key).to_track_quat("-Z", "Y").to_euler()
-    set_world_background(scene, (0.02, 0.02, 0.025), 1.0)
     return cam, (distance - radius, distance + radius)
 
 
@@ -89,13 +81,3 @@ def set_world_background(scene, color, strength: float) -> None:
         bg.inputs["Color"].default_value = (*color, 1.0)
         bg.inputs["Strength"].default_value = strength
 
-
-def world_background(scene) -> tuple:
-    """The world's background radiance (color times strength), black without a world."""
-    world = scene.world
-    node = world.node_tree.nodes.get("Background") if world and world.node_tree else None
-    if node is None:
-        return (0.0, 0.0, 0.0)
-    c = node.inputs["Color"].default_value
-    k = node.inputs["Strength"].default_value
-    return (c[0] * k, c[1] * k, c[2] * k)

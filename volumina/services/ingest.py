@@ -58,9 +58,9 @@ def create_study_object(context, volume, preset: str = "ct-bone", opacity_scale:
             # millimetres, so extinction stays per mm whatever the scene scale.
             data.render.space = "OBJECT"
             data.grids.load()  # checks the first file; a sequence's frames load per scene frame
-            if not data.grids.is_loaded or "density" not in {g.name for g in data.grids}:
+            if not data.grids.is_loaded or "value" not in {g.name for g in data.grids}:
                 raise VoluminaError(f"Blender could not load the written grids: "
-                                    f"{data.grids.error_message or 'no density grid'}")
+                                    f"{data.grids.error_message or 'no value grid'}")
             if len(manifest["files"]) > 1:
                 data.is_sequence = True
                 data.frame_start = 1   # scene frame f shows file _000f
@@ -77,13 +77,15 @@ def create_study_object(context, volume, preset: str = "ct-bone", opacity_scale:
             s.frames = len(manifest["files"])
             s.spacing = tuple(reversed(volume.spacing))
             s.value_min, s.value_max = manifest["domain"]
+            s.value_offset = manifest["value_offset"]
             s.mm_to_units = mm_to_units
             study = Study(obj)
             study.labels = manifest.get("labels", {})
             s.preset = preset              # no material yet, so these updates rebuild nothing
             s.opacity_scale = opacity_scale
-            mat = build_volume_material(f"Volumina {obj.name}", tf.lut(MATERIAL_LUT_SIZE, manifest["domain"]),
-                                        opacity_scale, ambient_of(tf))
+            lo, hi = manifest["domain"]
+            mat = build_volume_material(f"Volumina {obj.name}", tf.lut(MATERIAL_LUT_SIZE, (lo, hi)),
+                                        opacity_scale, ambient_of(tf), value_span=hi - lo)
             made.append(mat)
             made.append(mat.node_tree.nodes["Transfer function"].image)
             data.materials.append(mat)

@@ -14,7 +14,8 @@ from ..shaders.compositor import post_compositor
 from ..shaders.outline_nodes import apply_outline, remove_outline
 from ..shaders.render_presets import apply_quality, fit_eevee_range
 from .classification import attach_fields, check_live_empties
-from .framing import frame_study
+from .framing import frame_study, set_world_background
+from .looks import apply_look, place_lights
 from .study import Study
 from .volumina_engines import post_spec, render_volumina
 
@@ -68,16 +69,21 @@ def render_study(context, filepath: str, engine: str = "cycles", size: int = 512
         _, (near, far) = frame_study(scene, study.obj)
         fit_eevee_range(scene, near, far)
     context.view_layer.update()       # the camera's world matrix follows its new placement
+    settings = scene.volumina_render
     if engine not in BLENDER_ENGINES:
+        place_lights(scene, settings.look)
+        context.view_layer.update()   # the lights' world matrices follow their placement
         return write_png(path, render_volumina(context, study, engine, int(size)))
     scene.render.engine = ENGINES.value(engine)
     apply_quality(scene, quality, samples or None)
+    apply_look(context, study, settings.look)
+    set_world_background(scene, tuple(settings.background), 1.0)
+    scene.render.film_transparent = settings.transparent
     scene.volumina_quality = quality
     scene.render.resolution_x = scene.render.resolution_y = int(size)
     scene.render.resolution_percentage = 100
     scene.render.image_settings.file_format = "PNG"
     scene.render.filepath = path
-    settings = scene.volumina_render
     with post_compositor(scene, post_spec(settings)), outlined(context, study, settings):
         bpy.ops.render.render(write_still=True)
     return path

@@ -42,14 +42,15 @@ def cache_dir() -> str:
 
 
 def read_grids_cached(path: str) -> dict:
-    """core.vdb.read_grids of ``path``, read once while the file is unchanged."""
+    """core.vdb.read_grids of ``path`` ({'grids', 'metadata'}), read once while the file
+    is unchanged."""
     st = os.stat(path)
     key = (path, st.st_size, st.st_mtime_ns)
     if key not in _GRIDS_CACHE:
-        grids = vdb.read_grids(path)["grids"]
+        doc = vdb.read_grids(path)
         while len(_GRIDS_CACHE) >= _GRIDS_KEEP:
             _GRIDS_CACHE.pop(next(iter(_GRIDS_CACHE)))
-        _GRIDS_CACHE[key] = grids
+        _GRIDS_CACHE[key] = doc
     return _GRIDS_CACHE[key]
 
 
@@ -217,7 +218,7 @@ class Study:
         if not 0 <= frame < len(files):
             raise VoluminaError(f"the study has {len(files)} frame(s); there is no frame {frame + 1}")
         try:
-            grids = read_grids_cached(files[frame])
+            grids = read_grids_cached(files[frame])["grids"]
         except OSError as err:
             raise VoluminaError(f"cannot read the study's grids {files[frame]}: {err.strerror}; "
                                 "import the study again") from err
@@ -236,7 +237,8 @@ class Study:
         axes = np.array([to_world(e) for e in np.eye(3)]) - origin   # rows: z, y, x steps
         spacing = np.linalg.norm(axes, axis=1)
         s = self.settings
-        return Volume(data=dense(g, self.shape), spacing=tuple(spacing), origin=origin,
+        data = dense(g, self.shape) + np.float32(s.value_offset)     # stored relative to the minimum
+        return Volume(data=data, spacing=tuple(spacing), origin=origin,
                       direction=(axes / spacing[:, None]).T, modality=s.modality, unit=s.unit,
                       name=self.name, labels=labels)
 

@@ -17,10 +17,12 @@ from ..core import raycast as R
 from ..core.camera import Camera
 from ..core.enhance import parse_post, post_process
 from ..core.errors import VoluminaError
+from ..core.transfer import TransferFunction1D
 from ..shaders.gpu_raycast import GPURayCaster
 from ..shaders.gpu_slices import GPUSliceRenderer
 from .classification import Classification, for_renderers
-from .framing import LIGHT_NAME, world_background
+from .framing import LIGHT_NAME
+from .looks import surface_threshold
 from .study import Study
 
 
@@ -83,6 +85,7 @@ class CasterSetup:
     step_voxels: float
     opacity_scale: float
     background: tuple
+    transparent: bool = False
 
 
 def caster_setup(scene, study: Study, outline_always: bool = False) -> CasterSetup:
@@ -96,10 +99,23 @@ def caster_setup(scene, study: Study, outline_always: bool = False) -> CasterSet
                         specular=shading_src.get("specular", 0.2), light=study_light(scene, study))
     outline = (R.Outline(settings.outline_thickness, settings.outline_mode.lower(), tuple(settings.outline_color))
                if settings.use_outline or outline_always else None)
+    if settings.look == "surface" and cls.tf is not None:
+        cls = Classification(tf=surface_function(cls.tf))
     return CasterSetup(volume=volume, classification=cls, camera=study_camera(scene, study), shading=shading,
-                       outline=outline, model="shaded" if settings.shaded else "emission-absorption",
+                       outline=outline, model="emission-absorption" if settings.look == "unshaded" else "shaded",
                        step_voxels=settings.step_voxels, opacity_scale=study.settings.opacity_scale,
-                       background=world_background(scene))
+                       background=tuple(settings.background), transparent=settings.transparent)
+
+
+def surface_function(tf: TransferFunction1D) -> TransferFunction1D:
+    """The surface look in a ray caster: opaque from the look's threshold on, in the
+    surface's color (a shaded iso-surface, as near as sampling gets)."""
+    threshold, color = surface_threshold(tf)
+    xs = [x for x, _ in tf.opacity_points]
+    lo, hi = min(xs), max(xs)
+    eps = 1e-3 * (hi - lo)
+    pts = sorted({(lo, 0.0), (threshold - eps, 0.0), (threshold + eps, 1.0), (hi, 1.0)})
+    return TransferFunction1D(pts, [(lo, color), (hi, color)], name=f"{tf.name} surface")
 
 
 def gpu_caster(setup: CasterSetup) -> GPURayCaster:
@@ -131,7 +147,11 @@ def render_volumina(context, study: Study, engine: str, size: int) -> np.ndarray
     else:
         raise VoluminaError(f"'{engine}' is not one of Volumina's renderers (volumina-gpu, volumina-ref)")
     image = image.copy()
-    image[..., 3] = 1.0          # composited over the world color, like the engines' output
+    if not setup.transparent:
+        image[..., 3] = 1.0      # composited over the world color, like the engines' output
+    else:                        # the study alone (straight alpha = 1 - T), no background
+        a = image[..., 3:4]
+        image[..., :3] = (image[..., :3] - (1.0 - a) * np.asarray(setup.background, np.float32)) / np.maximum(a, 1e-6)
     spec = post_spec(settings)
     if spec:
         image = post_process(image, [spec])

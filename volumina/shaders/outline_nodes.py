@@ -96,10 +96,9 @@ def remove_outline(mat) -> None:
     if node is None:
         return
     src = node.inputs["Color"].links[0].from_socket if node.inputs["Color"].is_linked else None
-    vol = _principled(mat)
-    for sock in (vol.inputs["Color"], vol.inputs["Emission Color"]):
-        if sock.is_linked and sock.links[0].from_node == node and src is not None:
-            nt.links.new(src, sock)
+    for link in [link for link in nt.links if link.from_node == node]:
+        if src is not None:
+            nt.links.new(src, link.to_socket)
     for name in (NODE, NODE + " normal", NODE + " to camera", NODE + " view", NODE + " curvature",
                  NODE + " ortho"):
         n = nt.nodes.get(name)
@@ -118,6 +117,7 @@ def apply_outline(mat, camera_obj, thickness_mm: float, sharp: bool, color=(0.0,
         if not src_sock.is_linked:
             raise ValueError(f"material '{mat.name}' has no color input to outline")
         src = src_sock.links[0].from_socket
+        targets = [link.to_socket for link in nt.links if link.from_socket == src]   # emission, albedo
         node = nt.nodes.new("ShaderNodeGroup")
         node.name = node.label = NODE
         node.node_tree = outline_group()
@@ -137,9 +137,8 @@ def apply_outline(mat, camera_obj, thickness_mm: float, sharp: bool, color=(0.0,
         ortho = nt.nodes.new("ShaderNodeCombineXYZ")
         ortho.name = NODE + " ortho"
         ortho.inputs["Z"].default_value = -1.0
-        for sock in (vol.inputs["Color"], vol.inputs["Emission Color"]):
-            if sock.is_linked and sock.links[0].from_socket == src:
-                nt.links.new(node.outputs["Color"], sock)
+        for sock in targets:
+            nt.links.new(node.outputs["Color"], sock)
     view, ortho = nt.nodes[NODE + " view"], nt.nodes[NODE + " ortho"]
     view.object = camera_obj
     if camera_obj is not None and camera_obj.data.type == "ORTHO":

@@ -31,7 +31,10 @@ _SETTINGS = {
     "final": {
         "cycles": {"samples": 64, "volume_biased": True, "volume_step_rate": 1.0, "volume_bounces": 1,
                    "volume_max_steps": 1024, "use_denoising": True},
-        "eevee": {"taa_render_samples": 64, "volumetric_tile_size": "2",
+        # tile size 1: one froxel per pixel (tile 2 measured 0.43 of the reference caster's
+        # sharpness on the CT head at 128 px, tile 1 0.62; 64 anti-aliasing samples gave
+        # nothing over 16 at four times the time: bench/bench_fidelity.py)
+        "eevee": {"taa_render_samples": 16, "volumetric_tile_size": "1",
                   "volumetric_samples": 256, "volumetric_sample_distribution": 0.0,
                   "use_volumetric_shadows": True, "volumetric_shadow_samples": 32,
                   "volumetric_ray_depth": 1},
@@ -56,8 +59,7 @@ def apply_quality(scene, name: str, samples: int | None = None) -> None:
     if samples:
         scene.cycles.samples = int(samples)
         scene.eevee.taa_render_samples = int(samples)
-    scene.cycles.device = "CPU"
-    scene.view_settings.view_transform = "Standard"  # transfer-function colors as authored
+    scene.cycles.device = "CPU"          # (the view transform belongs to the look: shaders/looks.py)
 
 
 def fit_eevee_range(scene, near: float, far: float) -> None:

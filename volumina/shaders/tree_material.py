@@ -19,7 +19,7 @@ from ..core import transfer_tree as tt
 from ..core.errors import ParameterError
 from ..core.transfer import TransferFunction1D
 from ..core.vocabulary import Term, Vocabulary
-from .volume_material import DENSITY_SCALE, MATERIAL_LUT_SIZE, MIN_TRANSMISSION, lut_image
+from .volume_material import ALBEDO, AMBIENT, DENSITY_SCALE, MATERIAL_LUT_SIZE, MIN_TRANSMISSION, VOLUME, lut_image
 
 MODELS = Vocabulary("optical model", [
     Term("emission-absorption", "Emission-absorption", "Absorbing, glowing, scattering volume (for pictures)"),
@@ -29,8 +29,10 @@ SOCKET_KINDS = ("weight", "threshold")   # tunables held by node sockets (points
 
 
 class _Builder:
-    def __init__(self, mat, tree=None, ranges=None, grid_names=None, study=None, units_per_mm=0.001):
+    def __init__(self, mat, tree=None, ranges=None, grid_names=None, study=None, units_per_mm=0.001,
+                 offsets=None):
         self.study, self.units_per_mm = study, units_per_mm
+        self.offsets = offsets or {}
         self.tree = tree
         self.numbers = tt.numbers(tree) if tree else {}
         self.labels = {(t.kind, t.number): t.label for t in tt.tunables(tree)} if tree else {}
@@ -68,10 +70,13 @@ class _Builder:
         return socket
 
     def attribute(self, field):
+        """The field's value at the shading point (its grid, plus the grid's offset: the
+        study's values are stored relative to their minimum)."""
         grid = self.grid_names.get(field, field)
         n = self.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=grid,
                       label=f"Field {field}")
-        return n.outputs["Fac"]
+        offset = self.offsets.get(field, 0.0)
+        return self.math("ADD", n.outputs["Fac"], offset) if offset else n.outputs["Fac"]
 
     def mix_color(self, fac, a, b):
         """a where fac = 0, b where fac = 1."""
@@ -133,6 +138,28 @@ class _Builder:
             color = self.mix_color(wins, color, c)
             alpha = self.math("MINIMUM" if kind == "min" else "MAXIMUM", alpha, a)
         return color, alpha
+
+    def volume_output(self):
+        """The Principled Volume (named for the looks) wired to the material output."""
+        vol = self.node("ShaderNodeVolumePrincipled")
+        vol.name = vol.label = VOLUME
+        vol.inputs["Density Attribute"].default_value = ""
+        out = self.node("ShaderNodeOutputMaterial")
+        out.location, vol.location = (400, 0), (200, 0)
+        self.links.new(vol.outputs[0], out.inputs["Volume"])
+        return vol
+
+    def look_nodes(self, color, sigma, vol, ambient):
+        """The named 'Albedo' (scattering color) and 'Ambient' (emission) nodes a look sets."""
+        albedo = self.node("ShaderNodeVectorMath", operation="SCALE")
+        albedo.name = albedo.label = ALBEDO
+        albedo.inputs["Scale"].default_value = 1.0
+        self.links.new(color, albedo.inputs[0])
+        self.links.new(albedo.outputs[0], vol.inputs["Color"])
+        glow = self.math("MULTIPLY", sigma if sigma is not None else 0.0, ambient)
+        glow.node.name = glow.node.label = AMBIENT
+        if sigma is not None:
+            self.links.new(glow, vol.inputs["Emission Strength"])
 
     def density_scale(self, socket, scale):
         """``socket`` times the opacity scale, in the node the scale slider edits."""
@@ -208,10 +235,11 @@ class _Builder:
 def build_tree_material(name: str, tree: dict, ranges: dict, density_per_mm: float = 1.0,
                         model: str = "emission-absorption", ambient: float = 0.25,
                         grid_names: dict | None = None, study=None,
-                        units_per_mm: float = 0.001) -> bpy.types.Material:
+                        units_per_mm: float = 0.001, offsets: dict | None = None) -> bpy.types.Material:
     """Material ``name`` evaluating ``tree``; ``ranges`` lists the fields attached as grids
     (their (min, max)), ``grid_names`` maps field names to grid names ('scalar' reads
-    'value'); live Empty distances are measured in mm of the ``study`` object's current
+    'value'), ``offsets`` what to add to a grid's values ('scalar': the study's minimum, see
+    core/vdb.py); live Empty distances are measured in mm of the ``study`` object's current
     scale (``units_per_mm`` when no study is given). The opacity scale is the socket of the
     node 'Density scale' (:func:`volume_material.set_density_scale`), so changing it
     rebuilds nothing. The tree is validated first; a failure leaves no material behind
@@ -229,7 +257,7 @@ def build_tree_material(name: str, tree: dict, ranges: dict, density_per_mm: flo
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     old_images = [n.image for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage" and n.image]
     mat.node_tree.nodes.clear()
-    b = _Builder(mat, tree, ranges, names, study, units_per_mm)
+    b = _Builder(mat, tree, ranges, names, study, units_per_mm, offsets)
     try:
         color, alpha = b.build()
     except BaseException:
@@ -241,22 +269,17 @@ def build_tree_material(name: str, tree: dict, ranges: dict, density_per_mm: flo
             bpy.data.images.remove(img)
     mat["volumina_tunables"] = [t.label for t in tt.tunables(tree) if t.kind in SOCKET_KINDS]
     mat["volumina_model"] = model
-    vol = b.node("ShaderNodeVolumePrincipled")
-    vol.inputs["Density Attribute"].default_value = ""
-    out = b.node("ShaderNodeOutputMaterial")
-    out.location = (400, 0)
-    vol.location = (200, 0)
-    b.links.new(vol.outputs[0], out.inputs["Volume"])
+    vol = b.volume_output()
     b.links.new(color, vol.inputs["Emission Color"])
     if model == "emission":
         vol.inputs["Density"].default_value = 0.0
         b.links.new(b.density_scale(alpha, density_per_mm), vol.inputs["Emission Strength"])
+        b.look_nodes(color, None, vol, ambient)
     else:
         floor = b.math("MAXIMUM", b.math("SUBTRACT", 1.0, alpha), MIN_TRANSMISSION)
         sigma = b.density_scale(b.math("MULTIPLY", b.math("LOGARITHM", floor, float(np.e)), -1.0), density_per_mm)
         b.links.new(sigma, vol.inputs["Density"])
-        b.links.new(color, vol.inputs["Color"])
-        b.links.new(b.math("MULTIPLY", sigma, ambient), vol.inputs["Emission Strength"])
+        b.look_nodes(color, sigma, vol, ambient)
     return mat
 
 
@@ -281,12 +304,8 @@ def build_preclassified_material(name: str, density_per_mm: float = 1.0,
     color = b.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name="pre_color",
                    label="Pre-classified color").outputs["Color"]
     sigma = b.density_scale(b.attribute("pre_sigma"), density_per_mm)
-    vol = b.node("ShaderNodeVolumePrincipled")
-    vol.inputs["Density Attribute"].default_value = ""
-    out = b.node("ShaderNodeOutputMaterial")
-    b.links.new(vol.outputs[0], out.inputs["Volume"])
+    vol = b.volume_output()
     b.links.new(sigma, vol.inputs["Density"])
-    b.links.new(color, vol.inputs["Color"])
     b.links.new(color, vol.inputs["Emission Color"])
-    b.links.new(b.math("MULTIPLY", sigma, ambient), vol.inputs["Emission Strength"])
+    b.look_nodes(color, sigma, vol, ambient)
     return mat

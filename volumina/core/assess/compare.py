@@ -111,3 +111,14 @@ def difference(a, b, metric: str = "delta_e", blur: bool = True, background=None
     d, keep = np.broadcast_arrays(d, keep)
     n = keep.sum(axis=(-2, -1))
     return np.where(n > 0, np.where(keep, d, 0).sum(axis=(-2, -1)) / np.maximum(n, 1), 0.0)
+
+
+def sharpness(image: np.ndarray, encoded: bool = False) -> float:
+    """Mean |Laplacian| of CIELAB L* over the image (3x3 kernel, borders left out): how
+    much fine detail a render keeps (a blurred render of the same view scores lower)."""
+    img = np.asarray(image, np.float64)
+    if img.ndim != 3 or img.shape[2] < 3 or min(img.shape[:2]) < 3:
+        raise ParameterError(f"an image must be (height, width, 3+) and at least 3 x 3, got {img.shape}")
+    L = to_lab(np.clip(img[..., :3], 0.0, 1.0), encoded)[..., 0]
+    lap = 4 * L[1:-1, 1:-1] - L[:-2, 1:-1] - L[2:, 1:-1] - L[1:-1, :-2] - L[1:-1, 2:]
+    return float(np.abs(lap).mean())
