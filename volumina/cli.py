@@ -19,6 +19,7 @@ import bpy
 import numpy as np
 
 from .core import transfer_tree as tt
+from .core.anatomy import DEFAULT_VIEWS, VIEWS
 from .core.assess import draw, slider
 from .core.assess.compare import METRICS
 from .core.assess.parameters import ASSESSABLE
@@ -44,8 +45,9 @@ from .services.cardiac_figure import FigureOptions, cardiac_figure
 from .services.figure_board import render_board
 from .services.framing import frame_study
 from .services.ingest import DEFAULT_BUDGET, ImportOptions, import_study, load_sample
-from .services.render import render_study
+from .services.render import render_study, render_turntable
 from .services.study import Study
+from .services.study_figure import StudyFigureOptions, study_figure
 from .services.volumina_engines import set_post
 from .shaders.looks import LOOKS
 from .shaders.render_presets import QUALITY
@@ -79,6 +81,24 @@ def _add_study_args(p):
     p.add_argument("--isotropic", action="store_true",
                    help="resample onto cubic voxels of the finest spacing first")
     p.add_argument("--phantom-size", type=int, default=128)
+
+
+def _add_classification_args(p):
+    p.add_argument("--preset", choices=PRESETS.names(), default="ct-bone", help="transfer-function preset")
+    p.add_argument("--tf", metavar="JSON", help="multidimensional transfer function (a "
+                   "core/transfer_tree.py tree); its fields are computed first")
+    p.add_argument("--gradient", choices=GRADIENT_METHODS.names(), default="sobel27",
+                   help="gradient stencil for gradient magnitude and curvature fields")
+    p.add_argument("--distance", choices=DISTANCE_KINDS.names(), default="point",
+                   help="what the 'distance' field measures to")
+    p.add_argument("--mesh", metavar="PATH", help="mesh for --distance mesh (STL/PLY/OBJ, world "
+                   "mm LPS); signed (negative inside) when it is closed")
+    p.add_argument("--point", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 0.0),
+                   help="focal point / point on the plane, world mm (LPS)")
+    p.add_argument("--normal", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 1.0))
+    p.add_argument("--iso", type=float, default=300.0, help="iso value for --distance isosurface")
+    p.add_argument("--gpu-edt", action="store_true", help="exact distances to iso-surfaces and meshes "
+                   "with a GPU compute shader (same results; for hardware GPUs)")
 
 
 def _add_render_args(p, size, samples):
@@ -123,25 +143,30 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     r = sub.add_parser("render", help="render one study to an image")
     _add_study_args(r)
-    r.add_argument("--preset", choices=PRESETS.names(), default="ct-bone", help="transfer-function preset")
-    r.add_argument("--tf", metavar="JSON", help="multidimensional transfer function (a "
-                   "core/transfer_tree.py tree); its fields are computed first")
-    r.add_argument("--gradient", choices=GRADIENT_METHODS.names(), default="sobel27",
-                   help="gradient stencil for gradient magnitude and curvature fields")
-    r.add_argument("--distance", choices=DISTANCE_KINDS.names(), default="point",
-                   help="what the 'distance' field measures to")
-    r.add_argument("--mesh", metavar="PATH", help="mesh for --distance mesh (STL/PLY/OBJ, world "
-                   "mm LPS); signed (negative inside) when it is closed")
-    r.add_argument("--point", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 0.0),
-                   help="focal point / point on the plane, world mm (LPS)")
-    r.add_argument("--normal", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 1.0))
-    r.add_argument("--iso", type=float, default=300.0, help="iso value for --distance isosurface")
-    r.add_argument("--gpu-edt", action="store_true", help="exact distances to iso-surfaces and meshes "
-                   "with a GPU compute shader (same results; for hardware GPUs)")
+    _add_classification_args(r)
     r.add_argument("--engine", choices=ENGINES.names(), default="cycles",
                    help="cycles, eevee, volumina-gpu (GLSL ray caster) or volumina-ref (NumPy)")
     _add_render_args(r, 512, 0)
-    r.add_argument("--out", default="volumina.png", help="output PNG")
+    r.add_argument("--turntable", type=int, metavar="N", help="N frames orbiting the study once about its "
+                   "superior axis; --out names an .mp4 video or a folder of PNG frames")
+    r.add_argument("--out", default="volumina.png", help="output PNG (with --turntable: OUT.mp4 or a folder)")
+    fg = sub.add_parser("figure", help="a figure of a study for teaching and print: front, left and top views "
+                        "at one scale with orientation letters, a scale bar, the color bar, title and caption")
+    _add_study_args(fg)
+    _add_classification_args(fg)
+    fg.add_argument("--views", type=_views, default=DEFAULT_VIEWS, metavar="V,V,...",
+                    help=f"views, from {', '.join(VIEWS)} (default {','.join(DEFAULT_VIEWS)})")
+    fg.add_argument("--engine", choices=ENGINES.names(), default="cycles")
+    _add_render_args(fg, 384, 0)
+    fg.set_defaults(look=None, background=(1.0, 1.0, 1.0))
+    fg.add_argument("--dpi", type=float, default=300.0, help="print resolution written into the PNG (default 300)")
+    fg.add_argument("--title", help="title (default: the study's name)")
+    fg.add_argument("--caption", help="caption under the figure (default: what was rendered, how); "
+                    "'\\n' starts a new line")
+    fg.add_argument("--no-color-bar", action="store_true")
+    fg.add_argument("--no-scale-bar", action="store_true")
+    fg.add_argument("--no-letters", action="store_true", help="no orientation letters")
+    fg.add_argument("--out", default="figure.png", help="output PNG")
     d = sub.add_parser("demo", help="render the sample CT head with two presets in Cycles, EEVEE and "
                        "Volumina's GPU ray caster, and a gallery of outlines, post-processing and slices")
     d.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
@@ -218,6 +243,16 @@ def _rgb(text: str) -> tuple:
     if len(rgb) != 3 or not all(0.0 <= v <= 1.0 for v in rgb):
         raise argparse.ArgumentTypeError(f"'{text}' is not R,G,B with each from 0 to 1")
     return rgb
+
+
+def _views(text: str) -> tuple:
+    views = tuple(v.strip() for v in text.split(",") if v.strip())
+    for v in views:
+        if v not in VIEWS:
+            raise argparse.ArgumentTypeError(f"unknown view '{v}'; choose from {', '.join(VIEWS)}")
+    if not views:
+        raise argparse.ArgumentTypeError("name at least one view")
+    return views
 
 
 def cardiac_source(args) -> CardiacSource:
@@ -363,7 +398,7 @@ def _apply_render_settings(args):
     if not args.step > 0:
         raise VoluminaError("--step must be a positive number of voxels")
     s.step_voxels = args.step
-    s.look = "unshaded" if args.unshaded else args.look
+    s.look = "unshaded" if args.unshaded else (args.look or "standard")
     s.background, s.transparent = tuple(args.background), args.transparent
     if args.slices is not None and not 1 <= args.slices <= 4096:
         raise VoluminaError("--slices takes a whole number from 1 to 4096")
@@ -380,6 +415,31 @@ def _render(engine, out, args):
     return path
 
 
+def _figure(study: Study, args) -> str:
+    _apply_render_settings(args)
+    options = StudyFigureOptions(
+        views=tuple(args.views), engine=args.engine, quality=args.quality,
+        look="unshaded" if args.unshaded else args.look, size=args.size, samples=args.samples, dpi=args.dpi,
+        title=args.title, caption=None if args.caption is None else args.caption.replace("\\n", "\n"),
+        background=tuple(args.background), transparent=args.transparent, color_bar=not args.no_color_bar,
+        scale_bar=not args.no_scale_bar, letters=not args.no_letters)
+    t = time.time()
+    path = study_figure(bpy.context, args.out, options, study).path
+    print(f"volumina: figure of {len(options.views)} views ({args.engine}) in {time.time() - t:.1f} s -> {path}",
+          flush=True)
+    return path
+
+
+def _turntable(study: Study, args) -> str:
+    _apply_render_settings(args)
+    t = time.time()
+    path = render_turntable(bpy.context, args.out, args.turntable, args.engine, args.size, args.samples,
+                            args.quality, study)
+    print(f"volumina: turntable of {args.turntable} frames ({args.engine}) in {time.time() - t:.1f} s -> {path}",
+          flush=True)
+    return path
+
+
 def run(argv) -> list[str]:
     """Parse and run; returns the written image paths. Raises VoluminaError on bad input."""
     args = build_parser().parse_args(argv)
@@ -390,10 +450,14 @@ def run(argv) -> list[str]:
         return _cardiac_report(args)
     if args.command in ("assess", "stability"):
         return _assess(args)
-    if args.command == "render":
+    if args.command in ("render", "figure"):
         study = _load(args, args.preset)
         if args.tf:
             _classify(study, args)
+        if args.command == "figure":
+            return [_figure(study, args)]
+        if args.turntable is not None:
+            return [_turntable(study, args)]
         return [_render(args.engine, args.out, args)]
     return _demo(args)
 

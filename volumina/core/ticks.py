@@ -56,3 +56,13 @@ def robust_range(values, low_percentile: float = 2.0, high_percentile: float = 9
         return None
     lo, hi = np.percentile(v, [low_percentile, high_percentile])
     return float(lo), float(hi)
+
+
+def scale_bar_length(width: float, fraction: float = 0.3) -> float:
+    """The longest nice length (1, 2 or 5 times a power of ten) not over ``fraction`` of
+    ``width``: a scale bar's length in the width's unit."""
+    if not (math.isfinite(width) and width > 0 and 0 < fraction <= 1):
+        raise ParameterError(f"a scale bar needs a positive finite width, got {width}")
+    limit = width * fraction
+    exp = math.floor(math.log10(limit))
+    return max(m * 10.0 ** exp for m in NICE_STEPS[:3] + (10.0,) if m * 10.0 ** exp <= limit * (1 + 1e-9))

@@ -36,11 +36,9 @@ from ..core.ticks import nice_ticks, tick_label
 from ..shaders.cardiac_material import cardiac_material
 from .blender_data import Made, remove_made
 from .cardiac import CardiacSource, build_lv, default_parameter, default_phase, lv_info, study_parameters
+from .figure_scene import FigureScene
 from .meshes import float_attribute, mesh_from_arrays
 
-INK = (0.005, 0.005, 0.006)        # text and lines (linear RGB: near black on screen)
-GREY = (0.06, 0.06, 0.065)         # secondary text (a dark grey on screen)
-PAPER = (1.0, 1.0, 1.0)            # the discs under segment numbers
 BULL_X, BULL_Z, BULL_R = 0.08, -0.04, 0.29      # figure units: the frame is 2 x 1
 LV_X, LV_Z, LV_H, LV_W = -0.64, -0.05, 0.56, 0.5
 LEGEND_X, LEGEND_Z0, LEGEND_Z1, LEGEND_W = 0.56, -0.3, 0.26, 0.035
@@ -160,86 +158,6 @@ def most_deviant_angle(values: np.ndarray) -> float:
 
 # --- composing ------------------------------------------------------------------------------
 
-def _emission(name, color, made):
-    mat = bpy.data.materials.new(name)
-    made.append(mat)
-    nt = mat.node_tree
-    nt.nodes.clear()
-    em = nt.nodes.new("ShaderNodeEmission")
-    em.inputs["Color"].default_value = (*color, 1.0)
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    nt.links.new(em.outputs[0], out.inputs["Surface"])
-    return mat
-
-
-class _Figure:
-    """The figure's scene and what goes into it (every datablock recorded in ``made``)."""
-
-    def __init__(self, made, background, transparent):
-        self.made = made
-        self.scene = bpy.data.scenes.new("Volumina cardiac figure")
-        made.append(self.scene)
-        self.ink = _emission("Volumina figure ink", INK, made)
-        self.grey = _emission("Volumina figure grey", GREY, made)
-        self.paper = _emission("Volumina figure paper", PAPER, made)
-        world = bpy.data.worlds.new("Volumina figure world")
-        made.append(world)
-        world.node_tree.nodes["Background"].inputs["Color"].default_value = (*background, 1.0)
-        world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
-        self.scene.world = world
-        self.scene.render.film_transparent = transparent
-
-    def link(self, obj):
-        self.scene.collection.objects.link(obj)
-        return obj
-
-    def disc(self, name, x, z, r, y=-0.003, n=32):
-        """A filled circle (under a label), in front of the plot."""
-        a = np.linspace(0, 2 * np.pi, n, endpoint=False)
-        verts = np.concatenate([[[x, y, z]], np.stack([x + r * np.cos(a), np.full(n, y), z + r * np.sin(a)], 1)])
-        k = np.arange(n)
-        faces = np.stack([np.zeros(n, int), 1 + k, 1 + (k + 1) % n, np.zeros(n, int)], axis=1)
-        me = mesh_from_arrays(name, verts, faces, 1.0)
-        self.made.append(me)
-        me.materials.append(self.paper)
-        obj = bpy.data.objects.new(name, me)
-        self.made.append(obj)
-        return self.link(obj)
-
-    def text(self, body, x, z, size, align="CENTER", mat=None):
-        curve = bpy.data.curves.new("figure text", "FONT")
-        self.made.append(curve)
-        curve.body, curve.size, curve.align_x, curve.align_y = body, size, align, "CENTER"
-        curve.materials.append(mat or self.ink)
-        obj = bpy.data.objects.new("figure text", curve)
-        self.made.append(obj)
-        obj.location = (x, -0.005, z)
-        obj.rotation_euler = (math.pi / 2, 0.0, 0.0)          # face the camera (looking along +y)
-        return self.link(obj)
-
-    def quads(self, name, quads, mat=None):
-        """Filled quads in the x-z plane (lines, ticks), each ((x, z) * 4)."""
-        q = np.asarray(quads, float).reshape(-1, 4, 2)
-        verts = np.stack([q[..., 0], np.full(q.shape[:2], -0.002), q[..., 1]], axis=-1).reshape(-1, 3)
-        faces = np.arange(len(verts)).reshape(-1, 4)
-        me = mesh_from_arrays(name, verts, faces, 1.0)
-        self.made.append(me)
-        me.materials.append(mat or self.ink)
-        obj = bpy.data.objects.new(name, me)
-        self.made.append(obj)
-        return self.link(obj)
-
-    def lines(self, name, segments, width):
-        """Line segments ((x0, z0), (x1, z1)) drawn ``width`` wide."""
-        quads = []
-        for (x0, z0), (x1, z1) in segments:
-            d = np.array([x1 - x0, z1 - z0])
-            n = np.array([-d[1], d[0]]) / max(np.linalg.norm(d), 1e-12) * width / 2
-            p0, p1 = np.array([x0, z0]), np.array([x1, z1])
-            quads.append([p0 - n, p1 - n, p1 + n, p0 + n])
-        return self.quads(name, quads)
-
-
 def _circle(cx, cz, r, n=180):
     a = np.linspace(0, 2 * np.pi, n + 1)
     pts = np.stack([cx + r * np.cos(a), cz + r * np.sin(a)], axis=1)
@@ -327,7 +245,7 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, facin
              for ob in (wall, bull, *([objs["lens"]] if "lens" in objs else []))]
     made = Made()
     try:
-        fig = _Figure(made, o.background, o.transparent)
+        fig = FigureScene(made, o.background, o.transparent, "Volumina cardiac figure")
         lens = None
         if o.lens and "lens" in objs:
             llo, lhi = ranges[o.lens]
@@ -467,39 +385,20 @@ def _legend(fig, made, attribute, lo, hi, o, x, title):
 
 
 def _render(fig, o: FigureOptions, out: str, info) -> str:
-    scene = fig.scene
-    cam = bpy.data.objects.new("figure camera", bpy.data.cameras.new("figure camera"))
-    fig.made += [cam.data, cam]
-    cam.data.type, cam.data.ortho_scale, cam.data.sensor_fit = "ORTHO", 2.0, "HORIZONTAL"
-    cam.location = (0.0, -5.0, 0.0)
-    cam.rotation_euler = (math.pi / 2, 0.0, 0.0)          # looking along +y, z up
-    cam.data.clip_start, cam.data.clip_end = 0.1, 20.0
-    fig.link(cam)
-    scene.camera = cam
-    r = scene.render
-    r.engine = o.engine
-    r.resolution_x, r.resolution_y, r.resolution_percentage = int(o.size), int(o.size) // 2, 100
-    r.ppm_factor, r.ppm_base = float(o.dpi), 0.0254            # pixels per inch, written into the PNG
-    scene.view_settings.view_transform = "Standard"           # the color map's colors as authored
-    scene.view_settings.look = "None"
-    scene.cycles.samples, scene.cycles.use_denoising, scene.cycles.device = o.samples, False, "CPU"
-    scene.eevee.taa_render_samples = o.samples
+    fig.camera(2.0, 1.0, int(o.size), o.dpi, o.engine, o.samples)
+    scene, r = fig.scene, fig.scene.render
+    if not o.animate:
+        return fig.render_still(out)
     path = os.path.abspath(out)
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    if o.animate:
-        P = int(info.get("phases", 1))
-        scene.frame_start, scene.frame_end = 1, max(P, 1)
-        ms = info.get("phase_ms") or 50.0
-        r.fps = int(min(30, max(4, round(1000.0 / ms))))
-        r.image_settings.media_type = "VIDEO"      # (Blender 5: video formats are a media type)
-        r.image_settings.file_format = "FFMPEG"
-        r.ffmpeg.format, r.ffmpeg.codec = "MPEG4", "H264"
-        r.filepath = path
-        with bpy.context.temp_override(scene=scene):
-            bpy.ops.render.render(animation=True, scene=scene.name)
-        return path
-    r.image_settings.file_format = "PNG"
+    P = int(info.get("phases", 1))
+    scene.frame_start, scene.frame_end = 1, max(P, 1)
+    ms = info.get("phase_ms") or 50.0
+    r.fps = int(min(30, max(4, round(1000.0 / ms))))
+    r.image_settings.media_type = "VIDEO"      # (Blender 5: video formats are a media type)
+    r.image_settings.file_format = "FFMPEG"
+    r.ffmpeg.format, r.ffmpeg.codec = "MPEG4", "H264"
     r.filepath = path
     with bpy.context.temp_override(scene=scene):
-        bpy.ops.render.render(write_still=True, scene=scene.name)
+        bpy.ops.render.render(animation=True, scene=scene.name)
     return path

@@ -3,9 +3,13 @@ EEVEE through Blender's renderer with the quality presets, outlines and composit
 post-processing; Volumina's ray casters through services/volumina_engines.py."""
 from __future__ import annotations
 
+import math
 import os
+import shutil
+import tempfile
 
 import bpy
+from mathutils import Matrix, Vector
 
 from ..core.engines import BLENDER_ENGINES, ENGINES
 from ..core.errors import VoluminaError
@@ -14,7 +18,7 @@ from ..shaders.compositor import post_compositor
 from ..shaders.outline_nodes import apply_outline, remove_outline
 from ..shaders.render_presets import apply_quality, fit_eevee_range
 from .classification import attach_fields, check_live_empties
-from .framing import frame_study, set_world_background
+from .framing import frame_study, set_world_background, world_bounds
 from .looks import apply_look, place_lights
 from .study import Study
 from .volumina_engines import post_spec, render_volumina
@@ -87,3 +91,65 @@ def render_study(context, filepath: str, engine: str = "cycles", size: int = 512
     with post_compositor(scene, post_spec(settings)), outlined(context, study, settings):
         bpy.ops.render.render(write_still=True)
     return path
+
+
+def render_turntable(context, out: str, frames: int, engine: str = "cycles", size: int = 512, samples: int = 0,
+                     quality: str = "preview", study: Study | None = None, fps: int = 24) -> str:
+    """``frames`` images orbiting the study once about its superior axis (the framing
+    camera turned about the study's centre), in any engine: a folder of PNG frames at
+    ``out``, or an MP4 when ``out`` ends with .mp4 (assembled by Blender's sequencer and
+    FFmpeg, written whole). The scene's camera is the framing camera afterwards."""
+    if not 2 <= int(frames) <= 3600:
+        raise VoluminaError(f"a turntable takes 2 to 3600 frames, not {frames}")
+    study = study or Study.require(context)
+    scene = context.scene
+    context.view_layer.update()
+    cam, (near, far) = frame_study(scene, study.obj)
+    lo, hi = world_bounds(study.obj)
+    centre = (lo + hi) / 2
+    axis = (study.obj.matrix_world.to_3x3() @ Vector((0.0, 0.0, 1.0))).normalized()   # superior (LPS +z)
+    start = cam.matrix_world.copy()
+    video = out.lower().endswith(".mp4")
+    path = os.path.abspath(out)
+    folder = tempfile.mkdtemp(prefix="volumina-turntable-", dir=os.path.dirname(path)) if video else path
+    os.makedirs(folder, exist_ok=True)
+    try:
+        names = []
+        for i in range(int(frames)):
+            turn = Matrix.Rotation(2 * math.pi * i / int(frames), 4, axis)
+            cam.matrix_world = Matrix.Translation(centre) @ turn @ Matrix.Translation(-centre) @ start
+            fit_eevee_range(scene, near, far)
+            names.append(render_study(context, os.path.join(folder, f"frame_{i + 1:04d}.png"), engine, size,
+                                      samples, quality, frame=False, study=study))
+        cam.matrix_world = start
+        if not video:
+            return path
+        return _frames_to_video(names, path, size, fps)
+    finally:
+        if video:
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+def _frames_to_video(frames, path: str, size: int, fps: int) -> str:
+    """The PNG ``frames`` as an H.264 MP4 at ``path`` (a scene of its own, removed after)."""
+    scene = bpy.data.scenes.new("Volumina turntable")
+    try:
+        strips = scene.sequence_editor_create().strips
+        strip = strips.new_image("frames", frames[0], 1, 1)
+        for f in frames[1:]:
+            strip.elements.append(os.path.basename(f))
+        scene.frame_start, scene.frame_end = 1, len(frames)
+        r = scene.render
+        r.resolution_x = r.resolution_y = int(size)
+        r.resolution_percentage, r.fps = 100, int(fps)
+        r.image_settings.media_type = "VIDEO"     # (Blender 5: video formats are a media type)
+        r.image_settings.file_format = "FFMPEG"
+        r.ffmpeg.format, r.ffmpeg.codec = "MPEG4", "H264"
+        tmp = os.path.join(os.path.dirname(path), f".{os.path.basename(path)}.part.mp4")
+        r.filepath = tmp
+        with bpy.context.temp_override(scene=scene):
+            bpy.ops.render.render(animation=True, scene=scene.name)
+        os.replace(tmp, path)
+        return path
+    finally:
+        bpy.data.scenes.remove(scene)

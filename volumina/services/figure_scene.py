@@ -1,0 +1,202 @@
+"""A figure's own scene: text, lines, filled shapes and pictures in the x-z plane, seen by
+an orthographic camera looking along +y, rendered to a PNG (with its DPI) or an MP4.
+
+Everything is emission (unlit) under the Standard view transform, so a pixel shows the
+color it was given. Every datablock made is recorded in ``made`` (a blender_data.Made), so
+the caller removes the scene and all of it afterwards: the user's scene is never changed.
+Used by the cardiac figure, the study figure (orientation letters, scale bar, color bar)
+and the assessment boards.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import bpy
+import numpy as np
+
+from .meshes import mesh_from_arrays
+
+INK = (0.005, 0.005, 0.006)        # text and lines on light paper (linear RGB: near black)
+GREY = (0.06, 0.06, 0.065)         # secondary text (a dark grey on screen)
+PAPER = (1.0, 1.0, 1.0)
+LIGHT_INK = (0.85, 0.85, 0.85)     # text and lines on dark paper
+
+
+def emission(name, color, made):
+    """An unlit material of ``color`` (linear RGB)."""
+    mat = bpy.data.materials.new(name)
+    made.append(mat)
+    nt = mat.node_tree
+    nt.nodes.clear()
+    em = nt.nodes.new("ShaderNodeEmission")
+    em.inputs["Color"].default_value = (*color, 1.0)
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    nt.links.new(em.outputs[0], out.inputs["Surface"])
+    return mat
+
+
+def is_dark(color) -> bool:
+    """Whether text on ``color`` (linear RGB) should be light."""
+    r, g, b = color[:3]
+    return 0.2126 * r + 0.7152 * g + 0.0722 * b < 0.18
+
+
+class FigureScene:
+    """The figure's scene and what goes into it (every datablock recorded in ``made``)."""
+
+    def __init__(self, made, background=PAPER, transparent: bool = False, name: str = "Volumina figure"):
+        self.made = made
+        self.scene = bpy.data.scenes.new(name)
+        made.append(self.scene)
+        dark = is_dark(background)
+        self.ink = emission("Volumina figure ink", LIGHT_INK if dark else INK, made)
+        self.grey = emission("Volumina figure grey", (0.5, 0.5, 0.5) if dark else GREY, made)
+        self.paper = emission("Volumina figure paper", PAPER, made)
+        world = bpy.data.worlds.new("Volumina figure world")
+        made.append(world)
+        world.node_tree.nodes["Background"].inputs["Color"].default_value = (*background[:3], 1.0)
+        world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
+        self.scene.world = world
+        self.scene.render.film_transparent = transparent
+
+    def link(self, obj):
+        self.scene.collection.objects.link(obj)
+        return obj
+
+    def disc(self, name, x, z, r, y=-0.003, n=32, mat=None):
+        """A filled circle (under a label), in front of the plot."""
+        a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        verts = np.concatenate([[[x, y, z]], np.stack([x + r * np.cos(a), np.full(n, y), z + r * np.sin(a)], 1)])
+        k = np.arange(n)
+        faces = np.stack([np.zeros(n, int), 1 + k, 1 + (k + 1) % n, np.zeros(n, int)], axis=1)
+        me = mesh_from_arrays(name, verts, faces, 1.0)
+        self.made.append(me)
+        me.materials.append(mat or self.paper)
+        obj = bpy.data.objects.new(name, me)
+        self.made.append(obj)
+        return self.link(obj)
+
+    def text(self, body, x, z, size, align="CENTER", mat=None, rotation=0.0):
+        """Text centred vertically at (x, z); ``rotation`` (radians) turns it in the plane."""
+        curve = bpy.data.curves.new("figure text", "FONT")
+        self.made.append(curve)
+        curve.body, curve.size, curve.align_x, curve.align_y = body, size, align, "CENTER"
+        curve.materials.append(mat or self.ink)
+        obj = bpy.data.objects.new("figure text", curve)
+        self.made.append(obj)
+        obj.location = (x, -0.005, z)
+        obj.rotation_euler = (math.pi / 2, -rotation, 0.0)     # face the camera (looking along +y)
+        return self.link(obj)
+
+    def quads(self, name, quads, mat=None, y=-0.002):
+        """Filled quads in the x-z plane (lines, ticks), each ((x, z) * 4)."""
+        q = np.asarray(quads, float).reshape(-1, 4, 2)
+        verts = np.stack([q[..., 0], np.full(q.shape[:2], y), q[..., 1]], axis=-1).reshape(-1, 3)
+        faces = np.arange(len(verts)).reshape(-1, 4)
+        me = mesh_from_arrays(name, verts, faces, 1.0)
+        self.made.append(me)
+        me.materials.append(mat or self.ink)
+        obj = bpy.data.objects.new(name, me)
+        self.made.append(obj)
+        return self.link(obj)
+
+    def lines(self, name, segments, width, mat=None):
+        """Line segments ((x0, z0), (x1, z1)) drawn ``width`` wide."""
+        quads = []
+        for (x0, z0), (x1, z1) in segments:
+            d = np.array([x1 - x0, z1 - z0])
+            n = np.array([-d[1], d[0]]) / max(np.linalg.norm(d), 1e-12) * width / 2
+            p0, p1 = np.array([x0, z0]), np.array([x1, z1])
+            quads.append([p0 - n, p1 - n, p1 + n, p0 + n])
+        return self.quads(name, quads, mat)
+
+    def frame(self, name, x0, z0, x1, z1, width, mat=None):
+        """The outline of a rectangle."""
+        return self.lines(name, [((x0, z0), (x1, z0)), ((x1, z0), (x1, z1)), ((x1, z1), (x0, z1)),
+                                 ((x0, z1), (x0, z0))], width, mat)
+
+    def picture(self, name, image, x, z, width, height, y=0.0):
+        """A picture centred at (x, z), ``width`` x ``height``: ``image`` is a PNG path or an
+        (h, w, 3|4) array of display (sRGB) values in 0-1, top row first. Its pixels are
+        shown as they are (nearest texel, straight alpha over the paper)."""
+        if isinstance(image, str):
+            img = bpy.data.images.load(image, check_existing=False)
+        else:
+            arr = np.asarray(image, np.float32)
+            if arr.shape[2] == 3:
+                arr = np.concatenate([arr, np.ones(arr.shape[:2] + (1,), np.float32)], axis=2)
+            img = bpy.data.images.new(name, arr.shape[1], arr.shape[0], alpha=True, float_buffer=True)
+            img.colorspace_settings.name = "sRGB"        # the values are display colors
+            img.pixels.foreach_set(np.ascontiguousarray(arr[::-1]).ravel())
+            img.pack()
+        self.made.append(img)
+        me = bpy.data.meshes.new(name)
+        self.made.append(me)
+        hw, hh = width / 2, height / 2
+        me.from_pydata([(-hw, 0, -hh), (hw, 0, -hh), (hw, 0, hh), (-hw, 0, hh)], [], [(0, 1, 2, 3)])
+        me.uv_layers.new().data.foreach_set("uv", [0, 0, 1, 0, 1, 1, 0, 1])
+        mat = bpy.data.materials.new(name)
+        self.made.append(mat)
+        nt = mat.node_tree
+        nt.nodes.clear()
+        tex = nt.nodes.new("ShaderNodeTexImage")
+        tex.image, tex.interpolation = img, "Closest"
+        em = nt.nodes.new("ShaderNodeEmission")
+        clear = nt.nodes.new("ShaderNodeBsdfTransparent")
+        mix = nt.nodes.new("ShaderNodeMixShader")
+        out = nt.nodes.new("ShaderNodeOutputMaterial")
+        nt.links.new(tex.outputs["Color"], em.inputs["Color"])
+        nt.links.new(tex.outputs["Alpha"], mix.inputs["Fac"])
+        nt.links.new(clear.outputs[0], mix.inputs[1])
+        nt.links.new(em.outputs[0], mix.inputs[2])
+        nt.links.new(mix.outputs[0], out.inputs["Surface"])
+        mat.surface_render_method = "BLENDED"
+        me.materials.append(mat)
+        obj = bpy.data.objects.new(name, me)
+        self.made.append(obj)
+        obj.location = (x, y, z)
+        return self.link(obj)
+
+    def camera(self, width: float, height: float, res_x: int, dpi: float = 150.0, engine: str = "BLENDER_EEVEE",
+               samples: int = 16, centre=(0.0, 0.0)):
+        """An orthographic camera seeing ``width`` x ``height`` around ``centre``; the render
+        ``res_x`` pixels wide (the height follows), ``dpi`` written into the image."""
+        cam = bpy.data.objects.new("figure camera", bpy.data.cameras.new("figure camera"))
+        self.made += [cam.data, cam]
+        cam.data.type, cam.data.sensor_fit = "ORTHO", "HORIZONTAL"
+        cam.data.ortho_scale = width
+        cam.location = (centre[0], -5.0, centre[1])
+        cam.rotation_euler = (math.pi / 2, 0.0, 0.0)          # looking along +y, z up
+        cam.data.clip_start, cam.data.clip_end = 0.1, 20.0
+        self.link(cam)
+        scene = self.scene
+        scene.camera = cam
+        r = scene.render
+        r.engine = engine
+        r.resolution_x = int(res_x)
+        r.resolution_y = max(1, int(round(res_x * height / width)))
+        r.resolution_percentage = 100
+        r.ppm_factor, r.ppm_base = float(dpi), 0.0254            # pixels per inch, written into the PNG
+        scene.view_settings.view_transform = "Standard"           # colors as authored
+        scene.view_settings.look = "None"
+        scene.cycles.samples, scene.cycles.use_denoising, scene.cycles.device = samples, False, "CPU"
+        scene.eevee.taa_render_samples = samples
+        return cam
+
+    def render_still(self, path: str) -> str:
+        """Render to the PNG ``path`` (written whole: Blender's own write, then a rename)."""
+        path = os.path.abspath(path)
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        r = self.scene.render
+        r.image_settings.file_format = "PNG"
+        tmp = os.path.join(os.path.dirname(path), f".{os.path.basename(path)}.part.png")
+        r.filepath = tmp
+        try:
+            with bpy.context.temp_override(scene=self.scene):
+                bpy.ops.render.render(write_still=True, scene=self.scene.name)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+        return path

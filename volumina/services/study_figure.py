@@ -1,0 +1,325 @@
+"""A figure of a study for teaching and print: several views of it (front, left, top or
+any of core.anatomy.VIEWS), each rendered by the chosen engine through an orthographic
+camera at one shared scale, with the anatomical letters at the image edges, a scale bar
+in mm, the transfer function's color bar with value ticks and unit, a title and a
+caption, on white paper by default, at a size and DPI for print.
+
+The views are rendered through services/render.py (the same road as ``render``) with a
+camera made for them; the scene's camera and render settings are put back afterwards and
+the figure is composed in a scene of its own (services/figure_scene.py).
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+import textwrap
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+from mathutils import Matrix, Vector
+
+from ..core.anatomy import DEFAULT_VIEWS, VIEWS, edge_letters, view_axes
+from ..core.engines import ENGINES
+from ..core.errors import VoluminaError
+from ..core.io.png import to_srgb8
+from ..core.ticks import nice_ticks, scale_bar_length, tick_label
+from ..core.transfer import TransferFunction1D
+from ..core.transfer import preset as tf_preset
+from ..core.transfer_tree import components
+from ..shaders.looks import LOOKS
+from ..shaders.render_presets import QUALITY, fit_eevee_range
+from .blender_data import Made, remove_made
+from .figure_scene import FigureScene
+from .framing import study_corners
+from .render import render_study
+from .study import Study
+
+FIGURE_CAMERA = "Volumina Figure Camera"
+MARGIN = 1.12           # the views' shared width over the study's widest projected extent
+PX = 0.001              # figure units per pixel
+
+
+@dataclass
+class StudyFigureOptions:
+    """What a study figure shows and how it is printed."""
+    views: tuple = DEFAULT_VIEWS
+    engine: str = "cycles"
+    quality: str = "preview"
+    look: str | None = None          # None: cinematic for final quality, else the scene's look
+    size: int = 384                  # pixels per view
+    samples: int = 0                 # 0: the quality's own
+    dpi: float = 300.0
+    title: str | None = None         # None: the study's name
+    caption: str | None = None       # None: what was rendered, how
+    background: tuple = (1.0, 1.0, 1.0)
+    transparent: bool = False
+    color_bar: bool = True
+    scale_bar: bool = True
+    letters: bool = True
+
+
+@dataclass
+class StudyFigure:
+    """What was drawn: the PNG, and per view its name, edge letters ({'left', 'right',
+    'top', 'bottom'}) and pixel box (x0, y0, x1, y1) in the figure (rows from the top);
+    the scale (mm per view pixel) and the scale bar's length in mm."""
+    path: str
+    views: list
+    mm_per_px: float
+    scale_bar_mm: float | None = None
+
+
+def check_options(o: StudyFigureOptions) -> None:
+    """Every choice valid, before anything is rendered (one message naming the choices)."""
+    if not o.views:
+        raise VoluminaError(f"a figure needs at least one view; choose from {', '.join(VIEWS)}")
+    for v in o.views:
+        VIEWS[v]
+    ENGINES[o.engine]
+    QUALITY[o.quality]
+    if o.look is not None:
+        LOOKS[o.look]
+    if not 32 <= int(o.size) <= 4096:
+        raise VoluminaError(f"the view size {o.size} is out of range (32 to 4096 pixels per view)")
+    if not 30 <= float(o.dpi) <= 2400:
+        raise VoluminaError(f"--dpi {o.dpi} is out of range (30 to 2400)")
+
+
+class _kept_scene:
+    """The scene's camera, render output and Volumina render settings, put back on exit;
+    the figure's camera removed."""
+
+    FIELDS = ("look", "background", "transparent")
+
+    def __init__(self, scene):
+        self.scene = scene
+
+    def __enter__(self):
+        s, r = self.scene, self.scene.render
+        self.camera = s.camera
+        self.render = (r.engine, r.resolution_x, r.resolution_y, r.resolution_percentage, r.filepath,
+                       r.film_transparent)
+        self.settings = {f: getattr(s.volumina_render, f) for f in self.FIELDS}
+        self.settings["background"] = tuple(self.settings["background"])
+        return self
+
+    def __exit__(self, *exc):
+        s, r = self.scene, self.scene.render
+        s.camera = self.camera
+        (r.engine, r.resolution_x, r.resolution_y, r.resolution_percentage, r.filepath,
+         r.film_transparent) = self.render
+        for f, v in self.settings.items():
+            setattr(s.volumina_render, f, v)
+        cam = bpy.data.objects.get(FIGURE_CAMERA)
+        if cam is not None:
+            data = cam.data
+            bpy.data.objects.remove(cam)
+            bpy.data.cameras.remove(data)
+        return False
+
+
+def _figure_camera(scene):
+    cam = bpy.data.objects.get(FIGURE_CAMERA)
+    if cam is None:
+        cam = bpy.data.objects.new(FIGURE_CAMERA, bpy.data.cameras.new(FIGURE_CAMERA))
+        scene.collection.objects.link(cam)
+    cam.data.type, cam.data.sensor_fit = "ORTHO", "AUTO"
+    scene.camera = cam
+    return cam
+
+
+def view_camera(scene, study: Study, view: str, width_units: float):
+    """Aim the figure's orthographic camera at the study from ``view``, ``width_units``
+    (Blender units) across. Returns (camera, near, far, right, up) with right and up the
+    image's directions in the study's own frame (LPS)."""
+    right, up, towards = view_axes(view)
+    rot = study.obj.matrix_world.to_3x3().normalized()
+    w_right, w_up, w_towards = (rot @ Vector(v) for v in (right, up, towards))
+    corners = study_corners(study.obj)
+    centre = Vector(corners.mean(axis=0))
+    radius = float(np.linalg.norm(corners - np.array(centre), axis=1).max())
+    distance = 3.0 * radius
+    cam = _figure_camera(scene)
+    frame = Matrix((w_right, w_up, w_towards)).transposed().to_4x4()
+    cam.matrix_world = Matrix.Translation(centre + w_towards * distance) @ frame
+    cam.data.ortho_scale = width_units
+    # tight clipping: EEVEE spreads an orthographic camera's volume slices linearly
+    # between the clip distances, so a wide range leaves few slices in the study
+    cam.data.clip_start, cam.data.clip_end = (distance - radius) * 0.98, (distance + radius) * 1.02
+    return cam, distance - radius, distance + radius, right, up
+
+
+def shared_width(study: Study, views) -> float:
+    """The orthographic width (Blender units) that fits the study in every view."""
+    corners = study_corners(study.obj)
+    rot = np.array(study.obj.matrix_world.to_3x3().normalized())
+    widest = 0.0
+    for view in views:
+        right, up, _ = view_axes(view)
+        for axis in (rot @ right, rot @ up):
+            p = corners @ axis
+            widest = max(widest, float(p.max() - p.min()))
+    return widest * MARGIN
+
+
+def color_bar_function(study: Study) -> tuple[TransferFunction1D | None, str]:
+    """The 1D function a color bar shows, and what it maps: the study's preset, or a
+    tree's first component on the data value."""
+    tree = study.tree
+    if tree is None:
+        return tf_preset(study.settings.preset), "value"
+    for node in components(tree):
+        if node["field"] == "scalar":
+            return TransferFunction1D.from_dict(node["tf"]), "value"
+    return None, ""
+
+
+def value_axis(study: Study) -> str:
+    s = study.settings
+    if s.modality == "CT" or s.unit == "HU":
+        return "CT value (HU)"
+    return f"{s.modality + ' ' if s.modality else ''}value{f' ({s.unit})' if s.unit else ''}"
+
+
+def bar_range(tf: TransferFunction1D, domain) -> tuple[float, float]:
+    """The values worth showing: where the function is visible (opacity above 1 % of its
+    largest), a little wider, within the study's values."""
+    lo_d, hi_d = float(domain[0]), float(domain[1])
+    xs = np.linspace(lo_d, hi_d, 2048)
+    a = tf.opacity(xs)
+    seen = np.nonzero(a > 0.01 * max(float(a.max()), 1e-9))[0]
+    if len(seen) == 0:
+        return lo_d, hi_d
+    lo, hi = xs[seen[0]], xs[seen[-1]]
+    pad = 0.08 * (hi - lo)
+    return max(lo_d, lo - pad), min(hi_d, hi + pad)
+
+
+def study_figure(context, out: str, options: StudyFigureOptions | None = None,
+                 study: Study | None = None) -> StudyFigure:
+    """Render the figure of the active study (or ``study``) to the PNG ``out``."""
+    o = options or StudyFigureOptions()
+    check_options(o)
+    study = study or Study.require(context)
+    scene = context.scene
+    look = o.look or ("cinematic" if o.quality == "final" else scene.volumina_render.look)
+    context.view_layer.update()
+    width = shared_width(study, o.views)
+    mm_per_px = width / study.units_per_mm / int(o.size)
+    views = []
+    with tempfile.TemporaryDirectory(prefix="volumina-figure-") as tmp, _kept_scene(scene):
+        settings = scene.volumina_render
+        # views are rendered on a transparent film and laid over the figure's paper, so the
+        # background is the paper's whatever the look's view transform does to colors
+        settings.look, settings.background, settings.transparent = look, tuple(o.background), True
+        for view in o.views:
+            _, near, far, right, up = view_camera(scene, study, view, width)
+            fit_eevee_range(scene, near, far)
+            path = render_study(context, os.path.join(tmp, f"{view}.png"), o.engine, int(o.size), o.samples,
+                                o.quality, frame=False, study=study)
+            views.append((view, path, edge_letters(right, up)))
+        return _compose(study, o, look, views, mm_per_px, out)
+
+
+def _compose(study: Study, o: StudyFigureOptions, look: str, views, mm_per_px: float, out: str) -> StudyFigure:
+    made = Made()
+    try:
+        fig = FigureScene(made, o.background, o.transparent, "Volumina study figure")
+        size = int(o.size) * PX
+        text = max(14, int(o.size) // 18) * PX        # letter and label size
+        gap = 3.6 * text
+        total = len(views) * size + (len(views) + 1) * gap
+        top = size / 2 + 2.2 * text                     # the view names' line
+        x = -total / 2 + gap
+        boxes = []
+        for view, path, letters in views:
+            cx = x + size / 2
+            boxes.append((view, letters, cx - size / 2, size / 2))
+            fig.picture(f"view {view}", path, cx, 0.0, size, size)
+            fig.frame(f"view frame {view}", cx - size / 2, -size / 2, cx + size / 2, size / 2, 0.6 * PX,
+                      fig.grey)
+            fig.text(VIEWS[view].label, cx, top, text * 1.05)
+            if o.letters:
+                fig.text(letters["left"], cx - size / 2 - 0.9 * text, 0.0, text)
+                fig.text(letters["right"], cx + size / 2 + 0.9 * text, 0.0, text)
+                fig.text(letters["top"], cx, size / 2 + 0.8 * text, text)
+                fig.text(letters["bottom"], cx, -size / 2 - 0.8 * text, text)
+            x += size + gap
+        bottom = -size / 2 - 2.2 * text
+        bar_mm = None
+        if o.scale_bar:
+            bottom, bar_mm = _scale_bar(fig, -total / 2 + gap, bottom, size, mm_per_px, text)
+        tf, _ = color_bar_function(study) if o.color_bar else (None, "")
+        if tf is not None:
+            bottom = _color_bar(fig, tf, study, min(total * 0.6, 900 * PX), bottom - 1.5 * text, text)
+        title = study.name if o.title is None else o.title
+        fig.text(title, 0.0, top + 2.6 * text, text * 1.5)
+        caption = _default_caption(study, o, look) if o.caption is None else o.caption
+        if caption:
+            per_line = max(20, int(total / (0.5 * text * 0.9)))       # characters that fit the width
+            lines = [w for part in caption.splitlines() for w in (textwrap.wrap(part, per_line) or [""])]
+            for line in lines:
+                bottom -= 1.6 * text
+                fig.text(line, 0.0, bottom, text * 0.9, mat=fig.grey)
+        height_top, height_bottom = top + 4.0 * text, bottom - 1.4 * text
+        fig.camera(total, height_top - height_bottom, int(round(total / PX)), o.dpi,
+                   centre=(0.0, (height_top + height_bottom) / 2), samples=8)
+        n = int(o.size)
+        placed = [{"view": view, "letters": letters,
+                   "box": (int(round((x0 + total / 2) / PX)), int(round((height_top - z0) / PX)),
+                           int(round((x0 + total / 2) / PX)) + n, int(round((height_top - z0) / PX)) + n)}
+                  for view, letters, x0, z0 in boxes]
+        return StudyFigure(fig.render_still(out), placed, mm_per_px, bar_mm)
+    finally:
+        remove_made(made)
+
+
+def _scale_bar(fig, x0, z, size, mm_per_px, text) -> tuple[float, float]:
+    """A bar under the first view, its length a nice number of mm; returns the lowest z
+    used and the length."""
+    view_mm = size / PX * mm_per_px
+    length_mm = scale_bar_length(view_mm, 0.3)
+    length = length_mm / mm_per_px * PX
+    h = 0.35 * text
+    fig.quads("scale bar", [[(x0, z - h), (x0 + length, z - h), (x0 + length, z), (x0, z)]])
+    fig.text(f"{tick_label(length_mm, [length_mm])} mm", x0 + length + 0.4 * text, z - h / 2, text * 0.9,
+             align="LEFT")
+    return z - h, length_mm
+
+
+def _color_bar(fig, tf: TransferFunction1D, study: Study, width, z_top, text) -> float:
+    """The function's colors over the values it shows (the strip), its opacity as a line
+    above it, value ticks and the axis name below; returns the lowest z used."""
+    lo, hi = bar_range(tf, study.domain)
+    ticks = [t for t in nice_ticks(lo, hi, 4, 7)[2] if lo - 1e-9 <= t <= hi + 1e-9]
+    n = 256
+    values = np.linspace(lo, hi, n)
+    strip = to_srgb8(tf.color(values).reshape(1, n, 3)).astype(np.float32) / 255.0
+    a = tf.opacity(values)
+    a = a / max(float(a.max()), 1e-9)
+    x0, x1 = -width / 2, width / 2
+    strip_h, curve_h = 1.0 * text, 2.2 * text
+    z_strip = z_top - curve_h - 0.3 * text
+    fig.picture("color bar", np.repeat(strip, 4, axis=0), 0.0, z_strip - strip_h / 2, width, strip_h)
+    fig.frame("color bar frame", x0, z_strip - strip_h, x1, z_strip, 0.8 * PX)
+    xs = x0 + (values - lo) / (hi - lo) * width
+    zs = z_strip + 0.2 * text + a * (curve_h - 0.2 * text)
+    fig.lines("opacity curve", list(zip(zip(xs[:-1], zs[:-1]), zip(xs[1:], zs[1:]))), 1.2 * PX, fig.grey)
+    fig.text("opacity", x0 - 0.4 * text, z_strip + curve_h / 2, text * 0.8, align="RIGHT", mat=fig.grey)
+    z_tick = z_strip - strip_h
+    marks = []
+    for t in ticks:
+        xt = x0 + (t - lo) / (hi - lo) * width
+        marks.append(((xt, z_tick), (xt, z_tick - 0.4 * text)))
+        fig.text(tick_label(t, ticks), xt, z_tick - 1.0 * text, text * 0.85)
+    fig.lines("color bar ticks", marks, 0.8 * PX)
+    fig.text(value_axis(study), 0.0, z_tick - 2.3 * text, text * 0.9)
+    return z_tick - 2.3 * text
+
+
+def _default_caption(study: Study, o: StudyFigureOptions, look: str) -> str:
+    what = ("transfer-function tree" if study.tree is not None
+            else f"{tf_preset(study.settings.preset).name} preset")
+    return (f"{what}; {ENGINES[o.engine].label}, {LOOKS[look].label.lower()} look, "
+            f"orthographic views at one scale")
