@@ -98,3 +98,18 @@ def test_turntable_video(scene, bl, tmp_path):
     movie = bl.data.images.load(path)
     assert movie.source == "MOVIE" and movie.frame_duration == 5
     assert not list(tmp_path.glob("volumina-turntable-*")) and not list(tmp_path.glob(".*part*"))
+
+
+def test_ui_figure_and_turntable_leave_the_scenes_camera(scene, bl, tmp_path):
+    marked_study(bl)
+    cam = bl.data.objects.new("My camera", bl.data.cameras.new("My camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    assert bl.ops.volumina.render_study_figure(filepath=str(tmp_path / "ui.png"), views={"front", "top"},
+                                               engine="volumina-gpu", size=48, color_bar=False) == {"FINISHED"}
+    img = blender_pixels(bl, str(tmp_path / "ui.png"))
+    assert img.shape[1] > 2 * 48 and scene.camera == cam
+    assert "Volumina Figure Camera" not in bl.data.objects
+    assert bl.ops.volumina.render_turntable(filepath=str(tmp_path / "ui_turn"), frames=2, engine="volumina-gpu",
+                                            size=32) == {"FINISHED"}
+    assert len(list((tmp_path / "ui_turn").glob("frame_*.png"))) == 2 and scene.camera == cam

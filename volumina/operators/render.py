@@ -3,8 +3,11 @@ from __future__ import annotations
 
 import bpy
 
+from ..core.anatomy import DEFAULT_VIEWS, VIEWS
 from ..core.engines import ENGINES, VOLUMINA_ENGINES
-from ..services.render import render_study
+from ..services.render import render_study, render_turntable
+from ..services.study_figure import StudyFigureOptions, study_figure
+from ..shaders.looks import LOOKS
 from ..shaders.render_presets import QUALITY, apply_quality
 from .common import NeedsStudy, VoluminaOperator
 
@@ -46,4 +49,66 @@ class VOLUMINA_OT_apply_quality(VoluminaOperator, bpy.types.Operator):
         context.scene.volumina_quality = self.quality
 
 
-CLASSES = (VOLUMINA_OT_render_study, VOLUMINA_OT_apply_quality)
+class VOLUMINA_OT_render_study_figure(NeedsStudy, VoluminaOperator, bpy.types.Operator):
+    """Render a figure of the study for teaching and print: views at one scale with
+    orientation letters, a scale bar, the color bar, a title and a caption"""
+    bl_idname = "volumina.render_study_figure"
+    bl_label = "Render Figure"
+    bl_options = {"REGISTER"}
+
+    filepath: bpy.props.StringProperty(name="Output", subtype="FILE_PATH", default="//figure.png")
+    views: bpy.props.EnumProperty(name="Views", items=VIEWS.enum_items(), options={"ENUM_FLAG"},
+                                  default=set(DEFAULT_VIEWS))
+    engine: bpy.props.EnumProperty(name="Engine", items=ENGINES.enum_items(), default="cycles")
+    quality: bpy.props.EnumProperty(name="Quality", items=QUALITY.enum_items(), default="preview")
+    look: bpy.props.EnumProperty(name="Look", items=[("AUTO", "Automatic", "Cinematic for final quality, else "
+                                                      "the study's look")] + LOOKS.enum_items(), default="AUTO")
+    size: bpy.props.IntProperty(name="View size", default=384, min=32, max=4096, description="Pixels per view")
+    dpi: bpy.props.IntProperty(name="DPI", default=300, min=30, max=2400)
+    title: bpy.props.StringProperty(name="Title", description="Empty: the study's name")
+    caption: bpy.props.StringProperty(name="Caption", description="Empty: what was rendered, how")
+    color_bar: bpy.props.BoolProperty(name="Color bar", default=True)
+    scale_bar: bpy.props.BoolProperty(name="Scale bar", default=True)
+    letters: bpy.props.BoolProperty(name="Orientation letters", default=True)
+    background: bpy.props.FloatVectorProperty(name="Paper", subtype="COLOR", size=3, min=0.0, max=1.0,
+                                              default=(1.0, 1.0, 1.0))
+    transparent: bpy.props.BoolProperty(name="Transparent", default=False)
+
+    def run(self, context):
+        views = tuple(v for v in VIEWS if v in self.views)
+        fig = study_figure(context, bpy.path.abspath(self.filepath), StudyFigureOptions(
+            views=views, engine=self.engine, quality=self.quality, look=None if self.look == "AUTO" else self.look,
+            size=self.size, dpi=self.dpi, title=self.title or None, caption=self.caption or None,
+            background=tuple(self.background), transparent=self.transparent, color_bar=self.color_bar,
+            scale_bar=self.scale_bar, letters=self.letters))
+        bpy.data.images.load(fig.path, check_existing=True).reload()
+        return f"figure {fig.path}"
+
+    def invoke(self, context, event):
+        return context.window_manager.invoke_props_dialog(self)
+
+
+class VOLUMINA_OT_render_turntable(NeedsStudy, VoluminaOperator, bpy.types.Operator):
+    """Render frames orbiting the study once about its superior axis, as an MP4 or a folder of PNGs"""
+    bl_idname = "volumina.render_turntable"
+    bl_label = "Render Turntable"
+    bl_options = {"REGISTER"}
+
+    filepath: bpy.props.StringProperty(name="Output", subtype="FILE_PATH", default="//turntable.mp4",
+                                       description="An .mp4 file, or a folder for PNG frames")
+    frames: bpy.props.IntProperty(name="Frames", default=72, min=2, max=3600)
+    engine: bpy.props.EnumProperty(name="Engine", items=ENGINES.enum_items(), default="eevee")
+    quality: bpy.props.EnumProperty(name="Quality", items=QUALITY.enum_items(), default="preview")
+    size: bpy.props.IntProperty(name="Size", default=512, min=8, max=8192)
+
+    def run(self, context):
+        path = render_turntable(context, bpy.path.abspath(self.filepath), self.frames, self.engine, self.size, 0,
+                                self.quality)
+        return f"turntable {path}"
+
+    def invoke(self, context, event):
+        return context.window_manager.invoke_props_dialog(self)
+
+
+CLASSES = (VOLUMINA_OT_render_study, VOLUMINA_OT_apply_quality, VOLUMINA_OT_render_study_figure,
+           VOLUMINA_OT_render_turntable)

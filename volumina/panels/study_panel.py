@@ -91,6 +91,11 @@ class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
         op = layout.operator("volumina.render_study", icon="RENDER_STILL")
         op.engine = s.renderer
         op.quality = context.scene.volumina_quality
+        row = layout.row(align=True)
+        op = row.operator("volumina.render_study_figure", icon="IMAGE_DATA")
+        op.engine, op.quality = s.renderer, context.scene.volumina_quality
+        op = row.operator("volumina.render_turntable", icon="FILE_MOVIE")
+        op.engine, op.quality = s.renderer, context.scene.volumina_quality
 
 
 CLASSES = (VOLUMINA_PT_study, VOLUMINA_PT_render)

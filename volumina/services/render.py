@@ -98,11 +98,12 @@ def render_turntable(context, out: str, frames: int, engine: str = "cycles", siz
     """``frames`` images orbiting the study once about its superior axis (the framing
     camera turned about the study's centre), in any engine: a folder of PNG frames at
     ``out``, or an MP4 when ``out`` ends with .mp4 (assembled by Blender's sequencer and
-    FFmpeg, written whole). The scene's camera is the framing camera afterwards."""
+    FFmpeg, written whole). The scene's own camera is put back afterwards."""
     if not 2 <= int(frames) <= 3600:
         raise VoluminaError(f"a turntable takes 2 to 3600 frames, not {frames}")
     study = study or Study.require(context)
     scene = context.scene
+    own_camera = scene.camera
     context.view_layer.update()
     cam, (near, far) = frame_study(scene, study.obj)
     lo, hi = world_bounds(study.obj)
@@ -126,6 +127,7 @@ def render_turntable(context, out: str, frames: int, engine: str = "cycles", siz
             return path
         return _frames_to_video(names, path, size, fps)
     finally:
+        scene.camera = own_camera or cam
         if video:
             shutil.rmtree(folder, ignore_errors=True)
 
