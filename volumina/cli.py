@@ -36,6 +36,7 @@ from .core.io.atomic import write_atomically
 from .core.io.mesh import read_mesh
 from .core.io.png import read_png, write_png
 from .core.io.samples import SAMPLES
+from .core.labels import LABELS_PRESET
 from .core.raycast import OUTLINE_MODES
 from .core.resample import DOWNSAMPLE_FILTERS
 from .core.transfer import PRESETS
@@ -76,15 +77,20 @@ def _add_study_args(p):
                    help="downsample larger studies to this many voxels (default 256^3)")
     p.add_argument("--filter", default="tent", choices=DOWNSAMPLE_FILTERS.names(),
                    help="reconstruction filter for downsampling")
-    p.add_argument("--labels", metavar="PATH", help="segmentation label map on the same grid "
-                   "(fields 'label:label N' in --tf trees)")
+    p.add_argument("--labels", metavar="PATH", help="segmentation label map on the same grid, up to 65535 "
+                   "labels (fields 'label:<name>' or 'label:<number>' in --tf trees; names and colors from a "
+                   "table beside it: atlas.nii.txt, .lut, .ctbl, *LUT.txt, ITK-SNAP labels, or a .seg.nrrd)")
+    p.add_argument("--label-names", metavar="PATH", help="the label map's names/colors table, when it is not "
+                   "beside the map with the map's name")
     p.add_argument("--isotropic", action="store_true",
                    help="resample onto cubic voxels of the finest spacing first")
     p.add_argument("--phantom-size", type=int, default=128)
 
 
 def _add_classification_args(p):
-    p.add_argument("--preset", choices=PRESETS.names(), default="ct-bone", help="transfer-function preset")
+    p.add_argument("--preset", choices=[*PRESETS.names(), LABELS_PRESET], help="transfer-function preset "
+                   "(default: ct-bone for CT values in HU, else mr-default fitted to the study's percentile "
+                   f"window; '{LABELS_PRESET}' colors every structure of --labels from its table)")
     p.add_argument("--tf", metavar="JSON", help="multidimensional transfer function (a "
                    "core/transfer_tree.py tree); its fields are computed first")
     p.add_argument("--gradient", choices=GRADIENT_METHODS.names(), default="sobel27",
@@ -177,7 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     a = sub.add_parser("assess", help="a graph slider: how much the image changes along a parameter "
                        "(thesis 5.5.1-5.5.2), rendered with the GPU ray caster")
     _add_study_args(a)
-    a.add_argument("--preset", choices=PRESETS.names(), default="ct-bone")
+    a.add_argument("--preset", choices=PRESETS.names(), help="(default: by the study's values)")
     a.add_argument("--param", default="step_size", choices=ASSESSABLE.names())
     a.add_argument("--point", type=int, default=1, help="control point, threshold or weight (from 0)")
     a.add_argument("--samples", type=int, default=128)
@@ -190,7 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     st = sub.add_parser("stability", help="a transfer-function control point's stability map, arrows "
                         "and shape (thesis 5.5.3)")
     _add_study_args(st)
-    st.add_argument("--preset", choices=PRESETS.names(), default="ct-bone")
+    st.add_argument("--preset", choices=PRESETS.names(), help="(default: by the study's values)")
     st.add_argument("--point", type=int, default=1, help="opacity control point")
     st.add_argument("--grid", nargs=2, type=int, default=(16, 16), metavar=("NX", "NY"))
     st.add_argument("--sub-x", nargs=2, type=float, metavar=("LO", "HI"))
@@ -351,6 +357,9 @@ def _load(args, preset) -> Study:
         options.spacing = tuple(args.spacing)
     if args.labels:
         options.label_map = os.path.abspath(args.labels)
+        options.label_names = os.path.abspath(args.label_names) if args.label_names else None
+    elif args.label_names:
+        raise VoluminaError("--label-names goes with --labels (the label map it names)")
     obj, _ = import_study(bpy.context, os.path.abspath(args.input), options)
     return Study(obj)
 
@@ -451,7 +460,12 @@ def run(argv) -> list[str]:
     if args.command in ("assess", "stability"):
         return _assess(args)
     if args.command in ("render", "figure"):
-        study = _load(args, args.preset)
+        study = _load(args, None if args.preset == LABELS_PRESET else args.preset)
+        if args.preset == LABELS_PRESET:
+            if args.tf:
+                raise VoluminaError(f"--preset {LABELS_PRESET} and --tf both choose the classification; "
+                                    "give one of them")
+            classification.apply_labels(bpy.context, study)
         if args.tf:
             _classify(study, args)
         if args.command == "figure":

@@ -40,6 +40,12 @@ class VoluminaStudy(bpy.types.PropertyGroup):
     value_offset: bpy.props.FloatProperty(name="Value offset", default=0.0,
                                           description="What the 'value' grid's 0 means (core/vdb.py)")
     mm_to_units: bpy.props.FloatProperty(name="Units per mm", default=0.001)
+    absolute_values: bpy.props.BoolProperty(
+        name="Absolute values", default=True,
+        description="The values mean the same in every study (CT, HU); otherwise presets written for "
+                    "relative data fit the study's percentile window (core/value_scale.py)")
+    window: bpy.props.FloatVectorProperty(name="Percentile window", size=2,
+                                          description="The study's 0.5th and 99.5th percentiles")
     preset: bpy.props.EnumProperty(name="Transfer function", items=PRESETS.enum_items(), default="ct-bone",
                                    update=_update_preset)
     opacity_scale: bpy.props.FloatProperty(

@@ -114,3 +114,90 @@ def test_the_background_and_transparency_apply_to_every_engine(scene, bl, tmp_pa
     s.transparent = True
     clear = render(bl, tmp_path, engine, "clear")
     assert clear[:3, :3, 3].max() < 0.02 and clear[SIZE // 2 - 4:SIZE // 2 + 4, SIZE // 2 - 4:SIZE // 2 + 4, 3].min() > 0.5
+
+
+@pytest.mark.parametrize("engine", ("volumina-gpu", "cycles", "eevee"))
+def test_an_mr_study_0_to_4000_is_neither_blank_nor_washed_out(scene, bl, tmp_path, engine):
+    """MR values have no absolute scale: the default preset (MR default) fits the study's
+    percentile window, so the head shows and its brain differs from its scalp."""
+    rng = np.random.default_rng(3)
+    data = rng.normal(30.0, 10.0, (32, 48, 48)).clip(0)
+    z, y, x = np.mgrid[:32, :48, :48]
+    head = ((z - 16) / 14) ** 2 + ((y - 24) / 21) ** 2 + ((x - 24) / 19) ** 2 < 1
+    brain = ((z - 16) / 11) ** 2 + ((y - 24) / 16) ** 2 + ((x - 24) / 14) ** 2 < 1
+    data[head], data[brain] = 3200.0, 1800.0
+    obj = create_study_object(bl.context, Volume(data.astype(np.float32), spacing=(3.0, 3.0, 3.0), modality="MR"))
+    bl.context.view_layer.objects.active = obj
+    assert obj.volumina.preset == "mr-default" and not obj.volumina.absolute_values
+    bl.context.scene.volumina_render.transparent = True
+    px = render(bl, tmp_path, engine)
+    alpha = px[..., 3]
+    assert 0.15 < (alpha > 0.5).mean() < 0.8, (alpha > 0.5).mean()       # the head, not the whole frame
+    seen = px[..., :3][alpha > 0.5]
+    assert seen.std() > 0.02                                              # shading and tissue differ
+
+
+@pytest.fixture
+def aal_like(scene, bl, tmp_path):
+    """A 116-label atlas (slabs across x) with an AAL-style names file beside it, on a CT."""
+    from volumina.core.io import write_nifti
+    from volumina.services.ingest import ImportOptions, import_study
+    ct = np.full((20, 24, 116), -1000.0, np.float32)
+    ct[2:-2, 2:-2, :] = 40.0
+    seg = np.zeros(ct.shape, np.int16)
+    for i in range(116):
+        seg[2:-2, 2:-2, i] = i + 1
+    write_nifti(Volume(ct, spacing=(2.0, 2.0, 2.0)), str(tmp_path / "ct.nii.gz"))
+    write_nifti(Volume(seg, spacing=(2.0, 2.0, 2.0)), str(tmp_path / "aal.nii.gz"))
+    (tmp_path / "aal.nii.txt").write_text("".join(f"{i} Region_{i} {1000 + i}\n" for i in range(1, 117)))
+    obj, _ = import_study(bl.context, str(tmp_path / "ct.nii.gz"),
+                          ImportOptions(label_map=str(tmp_path / "aal.nii.gz")))
+    return obj
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_116_label_atlas_renders_a_structure_by_name(aal_like, bl, tmp_path, engine):
+    """'label:Region_90' shows label 90's slab alone: at the image column the front view puts
+    x = 89.5 voxels (patient left on the image's right), no other label's."""
+    study = Study(aal_like)
+    assert len(study.atlas_table()) == 116
+    tree = tt.component("label:Region_90", TransferFunction1D([(0, 0.0), (0.5, 1.0), (1, 1.0)],
+                                                             [(0, (1, 0.6, 0.2)), (1, (1, 0.6, 0.2))]))
+    apply_tree(bl.context, study, tree)
+    bl.context.scene.volumina_render.transparent = True
+    alpha = render(bl, tmp_path, engine)[..., 3]
+    cols = np.nonzero((alpha > 0.2).any(axis=0))[0]
+    # one 2 mm slab (seen obliquely: a few columns), not the 232 mm atlas (over 40 columns)
+    assert 0 < cols.size <= 10, cols
+    # the study is centred; label 90 lies 0.27 of its width toward the patient's left (+x)
+    assert cols.mean() > SIZE / 2 + 5, cols
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_labels_preset_colors_each_structure_from_its_table(scene, bl, tmp_path, engine):
+    """Three structures numbered 5, 17 and 300 (a FreeSurfer-style table beside the map:
+    red, green, blue) side by side across x: the unshaded picture shows red at the image's
+    left (patient right), green, then blue, each in its table's hue."""
+    from volumina.core.io import write_nifti
+    from volumina.services.classification import apply_labels
+    from volumina.services.ingest import ImportOptions, import_study
+    ct = np.full((16, 16, 48), -1000.0, np.float32)
+    seg = np.zeros(ct.shape, np.int16)
+    seg[4:12, 4:12, 2:16], seg[4:12, 4:12, 17:31], seg[4:12, 4:12, 32:46] = 5, 17, 300
+    write_nifti(Volume(ct, spacing=(2.0, 2.0, 2.0)), str(tmp_path / "ct.nii.gz"))
+    write_nifti(Volume(seg, spacing=(2.0, 2.0, 2.0)), str(tmp_path / "aseg.nii.gz"))
+    (tmp_path / "aseg_LUT.txt").write_text("0 Unknown 0 0 0 0\n5 Red-Thing 255 0 0 0\n17 Green-Thing 0 255 0 0\n"
+                                           "300 Blue-Thing 0 0 255 0\n")
+    obj, _ = import_study(bl.context, str(tmp_path / "ct.nii.gz"), ImportOptions(label_map=str(tmp_path / "aseg.nii.gz")))
+    bl.context.view_layer.objects.active = obj
+    apply_labels(bl.context, Study(obj))
+    s = bl.context.scene.volumina_render
+    s.look, s.transparent = "unshaded", True
+    px = render(bl, tmp_path, engine, quality="final")
+    seen = px[..., 3] > 0.5
+    rgb = px[..., :3]
+    hue = np.argmax(rgb, axis=2)                     # 0 red, 1 green, 2 blue
+    dominant = (rgb.max(axis=2) > 1.5 * np.sort(rgb, axis=2)[..., 1] + 0.02) & seen
+    cols = {c: np.nonzero(dominant & (hue == c))[1] for c in range(3)}
+    assert all(len(v) > 20 for v in cols.values()), {c: len(v) for c, v in cols.items()}
+    assert cols[0].mean() < cols[1].mean() < cols[2].mean()

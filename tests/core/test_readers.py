@@ -196,7 +196,7 @@ def test_label_volume_must_match_the_data():
         Volume(data=np.zeros((4, 5, 6)), labels={"bone": np.zeros((4, 5, 7), np.uint8)})
 
 
-def test_label_map_becomes_masks_and_must_match_the_study(tmp_path):
+def test_label_map_becomes_an_atlas_and_must_match_the_study(tmp_path):
     from volumina.core.io import attach_label_map
     vol = ct_head_phantom(16)
     seg = np.zeros(vol.shape, np.int16)
@@ -204,8 +204,8 @@ def test_label_map_becomes_masks_and_must_match_the_study(tmp_path):
     path = tmp_path / "seg.nii.gz"
     write_nifti(Volume(data=seg, spacing=vol.spacing, origin=vol.origin, direction=vol.direction), str(path))
     attach_label_map(vol, str(path))
-    assert sorted(vol.labels) == ["label 1", "label 3"]
-    assert vol.labels["label 3"].sum() == 8 and np.array_equal(vol.labels["label 1"], (seg == 1).astype(np.uint8))
+    assert sorted(vol.label_names()) == ["label 1", "label 3"]
+    assert vol.label_mask("label 3").sum() == 8 and np.array_equal(vol.label_mask("1"), (seg == 1).astype(np.uint8))
     other = tmp_path / "other.nii.gz"
     write_nifti(Volume(data=seg[:, :, :8], spacing=vol.spacing), str(other))
     with pytest.raises(VolumeReadError, match="has shape .* but the study has"):

@@ -11,7 +11,7 @@ from . import fields as F
 from .errors import ParameterError
 from .fields import GRADIENT_METHODS  # noqa: F401  (re-exported: the options name it)
 from .transfer import PRESETS, preset
-from .transfer_tree import FIELDS
+from .transfer_tree import FIELDS, is_label_field
 from .vocabulary import Term, Vocabulary
 from .volume import Volume
 
@@ -51,13 +51,13 @@ def compute_fields(volume, names, options: FieldOptions | None = None, progress=
         for t in range(n):
             one = Volume(volume.data[t], spacing=volume.spacing, origin=volume.origin,
                          direction=volume.direction, modality=volume.modality, unit=volume.unit,
-                         labels=volume.labels, name=volume.name)
+                         labels=volume.labels, atlas=volume.atlas, name=volume.name)
             step = (lambda f, what, t=t: progress((t + f) / n, f"frame {t + 1}/{n}: {what}")) if progress else None
             frames.append(compute_fields(one, names, options, step))
         return {k: np.stack([f[k] for f in frames]) for k in frames[0]}
     o = options or FieldOptions()
     out = {}
-    names = [n for n in dict.fromkeys(names) if n != "scalar" and not n.startswith("label:")]
+    names = [n for n in dict.fromkeys(names) if n != "scalar" and not is_label_field(n)]
     for i, name in enumerate(names):
         if name not in FIELDS and name not in VECTOR_FIELDS:
             raise ParameterError(f"unknown field '{name}'; choose from {', '.join([*FIELDS, *VECTOR_FIELDS])}")

@@ -213,7 +213,7 @@ class Classifier:
             self.tree, self.kind = tree, "tree"
             self.arrays, self.names = [], []
             for name in names:
-                if name.startswith("label:"):
+                if tt.is_label_field(name):
                     self.labels.append((name, label_mask(volume, name)))
                 else:
                     self.arrays.append(field_array(volume, fields, name))
@@ -269,11 +269,12 @@ def visible_blocks(lo, hi, lut_alpha, domain) -> np.ndarray:
 
 def label_mask(volume: Volume, name: str) -> np.ndarray:
     """The study's mask for field 'label:<key>', or a clear error naming the labels it has."""
-    key = name[6:]
-    if key not in volume.labels:
-        raise ParameterError(f"the transfer function reads label '{key}', which the study does not "
-                             f"have (has: {', '.join(volume.labels) or 'none'})")
-    return volume.labels[key]
+    if name == tt.LABELS_FIELD:
+        if volume.atlas is None:
+            raise ParameterError("the transfer function colors the atlas's structures ('labels'), but the "
+                                 "study has no label map; import it with one")
+        return volume.atlas.index_map()
+    return volume.label_mask(name[6:])
 
 
 def field_array(volume: Volume, fields, name: str) -> np.ndarray:
@@ -282,7 +283,7 @@ def field_array(volume: Volume, fields, name: str) -> np.ndarray:
     data = volume.frame(0)
     if name == "scalar":
         return data
-    if name.startswith("label:"):
+    if tt.is_label_field(name):
         return label_mask(volume, name)
     if not fields or name not in fields:
         raise ParameterError(f"the transfer function needs the '{name}' field; compute it first "

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import ParameterError
+from .labels import LabelAtlas
 from .vocabulary import Term, Vocabulary
 from .volume import Volume
 
@@ -103,6 +104,8 @@ def resample(volume: Volume, shape, filter: str = "tent") -> Volume:
     return Volume(data=data, spacing=tuple(spacing), origin=origin, direction=volume.direction,
                   modality=volume.modality, unit=volume.unit, times=volume.times,
                   labels={k: _nearest(v, shape) for k, v in volume.labels.items()},
+                  atlas=None if volume.atlas is None else LabelAtlas(_nearest(volume.atlas.ids, shape),
+                                                                     volume.atlas.table),
                   name=volume.name, meta={**volume.meta, "resampled": filter})
 
 

@@ -198,13 +198,39 @@ PRESETS = Vocabulary("transfer-function preset", [
          value=_SLICER["ct-aaa"]),
     Term("ct-bone-ivory", "CT bone, ivory", "Bone only, in ivory: for presentation looks (cinematic)",
          value=_SLICER["ct-bone-ivory"]),
-    Term("mr-default", "MR default", "3D Slicer's MR-Default, for MR values 0 to 1024", value=_SLICER["mr-default"]),
+    Term("mr-default", "MR default", "3D Slicer's MR-Default (written for MR values 0 to 1024), fitted to "
+         "the study's percentile window when its values have no absolute units", value=_SLICER["mr-default"]),
 ])
 
 
-def preset(name: str) -> TransferFunction1D:
-    """The preset ``name`` (see PRESETS) as a TransferFunction1D."""
+# Presets written for data without absolute units, and the value range they were written
+# for: on such a study they are fitted to its percentile window (core/value_scale.py).
+NATIVE_RANGES = {"mr-default": (0.0, 1024.0)}
+
+
+def rescaled(tf: TransferFunction1D, source: tuple, target: tuple) -> TransferFunction1D:
+    """``tf`` with every point's value mapped linearly from ``source`` (lo, hi) onto
+    ``target``; opacities per mm and colors unchanged."""
+    (a, b), (c, d) = source, target
+    if not (b > a and d > c):
+        raise ParameterError(f"a rescaled transfer function needs non-empty ranges, got {source} -> {target}")
+    k = (d - c) / (b - a)
+    return TransferFunction1D([(c + (x - a) * k, o) for x, o in tf.opacity_points],
+                              [(c + (x - a) * k, rgb) for x, rgb in tf.color_stops], tf.name, dict(tf.shading))
+
+
+def preset(name: str, window: tuple | None = None) -> TransferFunction1D:
+    """The preset ``name`` (see PRESETS) as a TransferFunction1D; with ``window`` (a study
+    without absolute units: its percentile window), a preset of NATIVE_RANGES is fitted to it."""
     if name not in PRESETS:
         raise ParameterError(f"unknown transfer-function preset '{name}'; choose one of "
                              f"{', '.join(PRESETS)}")
-    return PRESETS.value(name)
+    tf = PRESETS.value(name)
+    if window is not None and name in NATIVE_RANGES:
+        return rescaled(tf, NATIVE_RANGES[name], tuple(window))
+    return tf
+
+
+def default_preset(absolute: bool) -> str:
+    """The preset a study starts with: CT bone for absolute (HU) values, else MR default."""
+    return "ct-bone" if absolute else "mr-default"

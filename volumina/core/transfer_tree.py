@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ParameterError
+from .labels import LABELS_FIELD
 from .transfer import TransferFunction1D, extinction
 from .vocabulary import Term, Vocabulary
 
@@ -50,8 +51,14 @@ OPERATORS = Vocabulary("operator", [
 MAX_DEPTH = 32
 
 
+def is_label_field(name: str) -> bool:
+    """A segmentation field: one structure ('label:<name>', a 0/1 mask) or the atlas's
+    structure indices ('labels', core/labels.py). Renderers read them by nearest voxel."""
+    return name == LABELS_FIELD or (name.startswith("label:") and len(name) > 6)
+
+
 def _field_name_ok(name) -> bool:
-    return isinstance(name, str) and (name in FIELDS or (name.startswith("label:") and len(name) > 6))
+    return isinstance(name, str) and (name in FIELDS or is_label_field(name))
 
 
 def validate(node, _seen=None, _depth=0) -> None:
@@ -67,7 +74,7 @@ def validate(node, _seen=None, _depth=0) -> None:
     kind = node.get("type")
     if kind in ("component", "field", "threshold") and not _field_name_ok(node.get("field")):
         raise ParameterError(f"unknown field '{node.get('field')}'; use one of "
-                             f"{', '.join(FIELDS)} or 'label:<name>'")
+                             f"{', '.join(FIELDS)}, 'label:<name>' or '{LABELS_FIELD}'")
     live = node.get("live")
     if live is not None and (kind not in ("component", "threshold") or node.get("field") != "distance"
                              or not isinstance(live, dict) or not live.get("empty")

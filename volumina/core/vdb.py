@@ -32,7 +32,7 @@ from .errors import VoluminaError
 from .io.atomic import write_atomically
 from .volume import Volume
 
-FORMAT_VERSION = 3  # bump when what a cached entry holds changes (2: (z, y, x) grid index;
+FORMAT_VERSION = 4  # bump when what a cached entry holds changes (2: (z, y, x) grid index;
 #                    3: one 'value' grid relative to the study's minimum, no 'density')
 SLAB_BYTES = 8 << 20  # float32 slab: enough rows for OpenVDB's threads, small in memory
 
@@ -140,6 +140,9 @@ def study_metadata(volume: Volume, domain) -> dict:
             "volumina_name": volume.name}
 
 
+LABEL_BIT = "label_bit_"     # an atlas's bit planes: label_bit_0, label_bit_1... (core/labels.py)
+
+
 def label_grid_names(volume: Volume) -> dict:
     """{label name: grid name}: segmentation labels are stored as grids label_1, label_2...
     (in sorted name order; the names themselves go into the file's metadata)."""
@@ -161,6 +164,11 @@ def write_study(volume: Volume, folder: str, stem: str = "volume", extra=None,
     meta = study_metadata(volume, (lo, hi))
     labels = label_grid_names(volume)
     meta.update({f"volumina_{grid}": name for name, grid in labels.items()})
+    planes = []
+    if volume.atlas is not None:
+        planes = volume.atlas.planes()
+        meta["volumina_label_table"] = json.dumps(volume.atlas.to_json())
+        meta["volumina_label_bits"] = str(len(planes))
     n = volume.data.shape[0] if volume.is_time_series else 1
     paths = []
     for t in range(n):
@@ -168,6 +176,9 @@ def write_study(volume: Volume, folder: str, stem: str = "volume", extra=None,
         grids = {"value": (frame, shift, 0.0)}
         for name, grid in labels.items():
             grids[grid] = (volume.labels[name], None, 0.0)
+        if volume.atlas is not None:
+            for k, plane in enumerate(planes):
+                grids[f"{LABEL_BIT}{k}"] = (plane, None, 0.0)
         for name, arr in (extra or {}).items():
             grids[name] = (arr[t] if volume.is_time_series else arr, None, 0.0)
         name = f"{stem}_{t + 1:04d}.vdb" if volume.is_time_series else f"{stem}.vdb"
@@ -188,6 +199,9 @@ def content_key(volume: Volume, options: dict | None = None) -> str:
     for name in sorted(volume.labels):
         h.update(name.encode())
         h.update(np.ascontiguousarray(volume.labels[name], dtype=np.uint8).tobytes())
+    if volume.atlas is not None:
+        h.update(json.dumps(volume.atlas.to_json(), sort_keys=True).encode())
+        h.update(np.ascontiguousarray(volume.atlas.ids).tobytes())
     flat = data.reshape(-1)
     step = 1 << 24
     for i in range(0, flat.size, step):
@@ -228,6 +242,8 @@ def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
                     "times": None if volume.times is None else [float(t) for t in volume.times],
                     "grids": ["value", *sorted(extra or {})], "value_offset": float(density_domain(volume)[0]),
                     "labels": label_grid_names(volume),
+                    "atlas": None if volume.atlas is None else {"bits": volume.atlas.bits,
+                                                                "table": volume.atlas.to_json()},
                     "ranges": {name: [float(np.min(a)), float(np.max(a))]
                                for name, a in (extra or {}).items()}}
         with open(os.path.join(tmp, "manifest.json"), "w") as f:

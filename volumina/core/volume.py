@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import VolumeDataError
+from .errors import ParameterError, VolumeDataError
+from .labels import LabelAtlas
 
 SUPPORTED_KINDS = "biuf"  # bool, signed/unsigned integers, floats
 
@@ -36,6 +37,7 @@ class Volume:
     times: np.ndarray | None = None  # ms, one per time step when data is 4D
     labels: dict[str, np.ndarray] = field(default_factory=dict)  # name -> uint8 mask (z, y, x)
     name: str = "volume"
+    atlas: LabelAtlas | None = None  # a label map with its names and colors (core/labels.py)
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -59,6 +61,22 @@ class Volume:
             if mask.shape != self.shape:
                 raise VolumeDataError(
                     f"label '{key}' has shape {mask.shape}, the volume {self.shape}")
+        if self.atlas is not None and self.atlas.ids.shape != self.shape:
+            raise VolumeDataError(f"the label map has shape {self.atlas.ids.shape}, the volume {self.shape}")
+
+    def label_mask(self, key: str) -> np.ndarray:
+        """uint8 mask of structure ``key``: a named mask (InVesalius, contours), else a
+        structure of the atlas by name or number; an unknown one is a clear error."""
+        if key in self.labels:
+            return self.labels[key]
+        if self.atlas is not None:
+            return self.atlas.mask(key)
+        raise ParameterError(f"the transfer function reads label '{key}', which the study does not "
+                             f"have (has: {', '.join(self.labels) or 'no labels'})")
+
+    def label_names(self) -> list[str]:
+        """Every structure a 'label:<name>' field may name (masks, then the atlas's)."""
+        return list(self.labels) + (list(self.atlas.names()) if self.atlas is not None else [])
 
     @property
     def shape(self) -> tuple[int, int, int]:

@@ -12,6 +12,9 @@ from ..core.transfer import PRESETS
 from ..services.ingest import DEFAULT_BUDGET, ImportOptions, import_study, load_sample
 from .common import VoluminaOperator
 
+AUTO_PRESET = [("AUTO", "By the values", "CT bone for Hounsfield units (CT), else MR default fitted to the "
+                 "study's percentile window")]
+
 
 class VOLUMINA_OT_import_volume(VoluminaOperator, bpy.types.Operator, ImportHelper):
     """Import a CT/MRI study (DICOM folder or file, NIfTI, NRRD, InVesalius, NumPy, raw)"""
@@ -22,7 +25,8 @@ class VOLUMINA_OT_import_volume(VoluminaOperator, bpy.types.Operator, ImportHelp
     filter_glob: bpy.props.StringProperty(
         default="*.dcm;*.nii;*.nii.gz;*.nrrd;*.nhdr;*.inv3;*.npy;*.npz;*.raw", options={"HIDDEN"})
     directory: bpy.props.StringProperty(subtype="DIR_PATH", options={"HIDDEN", "SKIP_SAVE"})
-    preset: bpy.props.EnumProperty(name="Transfer function", items=PRESETS.enum_items(), default="ct-bone")
+    preset: bpy.props.EnumProperty(name="Transfer function", items=AUTO_PRESET + PRESETS.enum_items(),
+                                   default="AUTO")
     max_voxels: bpy.props.IntProperty(
         name="Voxel budget", default=DEFAULT_BUDGET, min=8,
         description="Larger studies are downsampled to fit this many voxels")
@@ -46,8 +50,9 @@ class VOLUMINA_OT_import_volume(VoluminaOperator, bpy.types.Operator, ImportHelp
             path = self.directory  # a DICOM folder chosen without a file
         raw = tuple(self.raw_shape) if all(self.raw_shape) else None
         options = ImportOptions(
-            preset=self.preset, max_voxels=self.max_voxels, resample_filter=self.resample_filter,
-            isotropic=self.isotropic, series_uid=self.series_uid or None, raw_shape=raw, raw_dtype=self.raw_dtype,
+            preset=None if self.preset == "AUTO" else self.preset, max_voxels=self.max_voxels,
+            resample_filter=self.resample_filter, isotropic=self.isotropic, series_uid=self.series_uid or None,
+            raw_shape=raw, raw_dtype=self.raw_dtype,
             spacing=tuple(self.spacing) if raw or path.lower().endswith(".npy") else None,
             label_map=bpy.path.abspath(self.label_map) if self.label_map else None)
         return import_study(context, path or "", options)[1]
@@ -61,12 +66,14 @@ class VOLUMINA_OT_load_sample(VoluminaOperator, bpy.types.Operator):
 
     sample: bpy.props.EnumProperty(name="Sample", items=SAMPLES.enum_items(), default="ct-head")
     phantom_size: bpy.props.IntProperty(name="Phantom size", default=128, min=8, max=512)
-    preset: bpy.props.EnumProperty(name="Transfer function", items=PRESETS.enum_items(), default="ct-bone")
+    preset: bpy.props.EnumProperty(name="Transfer function", items=AUTO_PRESET + PRESETS.enum_items(),
+                                   default="AUTO")
     max_voxels: bpy.props.IntProperty(name="Voxel budget", default=DEFAULT_BUDGET, min=8)
     resample_filter: bpy.props.EnumProperty(name="Filter", items=DOWNSAMPLE_FILTERS.enum_items(), default="tent")
 
     def run(self, context):
-        options = ImportOptions(preset=self.preset, max_voxels=self.max_voxels, resample_filter=self.resample_filter)
+        options = ImportOptions(preset=None if self.preset == "AUTO" else self.preset, max_voxels=self.max_voxels,
+                                resample_filter=self.resample_filter)
         return load_sample(context, self.sample, self.phantom_size, options)[1]
 
 

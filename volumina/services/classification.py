@@ -20,8 +20,8 @@ from ..core.derived import FieldOptions, compute_fields
 from ..core.distance import distance_in_frame
 from ..core.errors import VoluminaError
 from ..core.io.atomic import write_atomically
+from ..core.labels import LABELS_FIELD, labels_function, table_colors
 from ..core.transfer import TransferFunction1D
-from ..core.transfer import preset as tf_preset
 from ..shaders.gpu_common import GPUUnavailable
 from ..shaders.gpu_edt import GPULinePass
 from ..shaders.tree_material import build_preclassified_material, build_tree_material, tree_with_current_values
@@ -53,7 +53,7 @@ def attach_fields(context, study: Study, names, options: FieldOptions | None = N
     """Compute ``names`` and rewrite the study's grids with them (cached by content); the
     fields already attached are kept. Nothing on the object changes unless every step
     succeeds. Returns the study's field ranges."""
-    names = [n for n in names if n != "scalar" and not n.startswith("label:")]
+    names = [n for n in names if n != "scalar" and not tt.is_label_field(n)]
     if not names:
         return study.ranges()
     wm = context.window_manager
@@ -77,7 +77,7 @@ def apply_preset(study: Study) -> None:
     """The study renders its 1D preset: the 1D material gets the preset's table, or
     replaces a tree or pre-classified material (whose tree is then forgotten)."""
     s = study.settings
-    tf = tf_preset(s.preset)
+    tf = study.preset_tf()
     lut = tf.lut(MATERIAL_LUT_SIZE, study.domain)
     mat = study.material
     if mat is not None and "Transfer function" in mat.node_tree.nodes:
@@ -127,18 +127,22 @@ def apply_tree(context, study: Study, tree: dict, model: str = "emission-absorpt
     it needs first. The previous material stays if anything fails."""
     tt.validate(tree)
     ranges = study.ranges()
-    missing = [f for f in tt.fields_used(tree) if f.startswith("label:") and f not in ranges]
+    missing = [f for f in tt.fields_used(tree) if tt.is_label_field(f) and not study.has_label(f)]
     if missing:
-        have = [f for f in ranges if f.startswith("label:")]
+        have = [f[6:] for f in ranges if f.startswith("label:")]
+        shown = ", ".join(have[:12]) + (f", ... ({len(have)} in all)" if len(have) > 12 else "")
         raise VoluminaError(f"the study has no {', '.join(missing)} (its labels: "
-                            f"{', '.join(have) or 'none'}); import a study with that segmentation")
+                            f"{shown or 'none'}); name one of them or its number (label:17), or import "
+                            "a study with that segmentation")
     check_live_empties(tree)
     need = [f for f in tt.grid_fields(tree) if f not in ranges]
     ranges = attach_fields(context, study, need, options) if need else ranges
     scale = study.settings.opacity_scale if opacity_scale is None else opacity_scale
+    label_fields = study.label_fields(tt.fields_used(tree))
+    ranges = {**ranges, **{f: (0.0, 1.0) for f in label_fields if f != tt.LABELS_FIELD}}
     mat = build_tree_material(f"Volumina tree {study.name}", tree, ranges, scale, model,
                               grid_names=study.grid_names(), study=study.obj,
-                              offsets={"scalar": study.settings.value_offset})
+                              offsets={"scalar": study.settings.value_offset}, label_fields=label_fields)
     study.material = mat
     study.tree = tree
     return mat
@@ -169,6 +173,21 @@ def apply_tree_preclassified(context, study: Study, tree: dict, options: FieldOp
     study.fields = {}
     study.tree = tree
     return study.material
+
+
+def labels_tree(study: Study, opacity: float = 1.0) -> dict:
+    """The 'labels' preset as a tree: every structure of the study's atlas in its table's
+    color (core.labels.labels_function)."""
+    table = study.atlas_table()
+    if not table:
+        raise VoluminaError("the 'labels' preset colors a label atlas, and this study has none; import it "
+                            "with its label map (--labels, or the import dialog's Label map)")
+    return tt.component(LABELS_FIELD, labels_function(table_colors(table), opacity))
+
+
+def apply_labels(context, study: Study, opacity: float = 1.0):
+    """Color the study's atlas structure by structure (the 'labels' preset), every engine."""
+    return apply_tree(context, study, labels_tree(study, opacity))
 
 
 def read_tree_file(path: str) -> dict:
@@ -276,7 +295,7 @@ def for_renderers(study: Study, volume) -> Classification:
     """What the study's material renders, as arrays for core.raycast and the GPU caster."""
     mat = study.material
     if mat is None or study.tree is None:
-        return Classification(tf=tf_preset(study.settings.preset))
+        return Classification(tf=study.preset_tf())
     if is_preclassified(study):
         color, sigma = study.preclassified_arrays()
         return Classification(preclassified=R.Preclassified.from_extinction(color, sigma))

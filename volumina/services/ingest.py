@@ -12,7 +12,9 @@ from ..core.errors import VoluminaError
 from ..core.io import attach_label_map, read_volume
 from ..core.io.samples import load_sample as read_sample
 from ..core.resample import fit_to_budget, resample_isotropic
+from ..core.transfer import default_preset
 from ..core.transfer import preset as tf_preset
+from ..core.value_scale import value_scale
 from ..shaders.volume_material import MATERIAL_LUT_SIZE, build_volume_material
 from .blender_data import Made, progress_reporter
 from .study import Study, cache_dir
@@ -23,7 +25,7 @@ DEFAULT_BUDGET = 256 ** 3
 @dataclass
 class ImportOptions:
     """How a study is read and fitted; the import dialog and the CLI fill the same fields."""
-    preset: str = "ct-bone"
+    preset: str | None = None          # None: by the values (core.transfer.default_preset)
     max_voxels: int = DEFAULT_BUDGET
     resample_filter: str = "tent"
     isotropic: bool = False
@@ -32,6 +34,7 @@ class ImportOptions:
     raw_dtype: str = "int16"
     spacing: tuple | None = None       # raw and .npy files
     label_map: str | None = None
+    label_names: str | None = None     # the atlas's names/colors table (default: found beside the map)
 
 
 def ambient_of(tf) -> float:
@@ -39,11 +42,15 @@ def ambient_of(tf) -> float:
     return 0.25 if not tf.shading else 2.5 * tf.shading.get("ambient", 0.1)
 
 
-def create_study_object(context, volume, preset: str = "ct-bone", opacity_scale: float = 1.0,
+def create_study_object(context, volume, preset: str | None = None, opacity_scale: float = 1.0,
                         mm_to_units: float = 0.001):
     """Write (or reuse) the study's grids and add a volume object with its material to the
-    active collection. On any failure every datablock made here is removed again."""
-    tf = tf_preset(preset)  # fails before anything is made
+    active collection; ``preset`` None chooses by the values (CT bone for Hounsfield units,
+    else MR default on the study's window). On any failure every datablock made here is
+    removed again."""
+    scale = value_scale(volume.data, volume.modality, volume.unit)
+    preset = preset or default_preset(scale.absolute)
+    tf = tf_preset(preset, None if scale.absolute else scale.window)  # fails before anything is made
     if not mm_to_units > 0:
         raise VoluminaError("units per mm must be positive")
     wm = context.window_manager
@@ -72,7 +79,8 @@ def create_study_object(context, volume, preset: str = "ct-bone", opacity_scale:
             s = obj.volumina
             s.is_study = True
             s.source = volume.meta.get("source", "")
-            s.modality, s.unit = volume.modality, volume.unit
+            s.modality, s.unit = scale.modality, scale.unit
+            s.absolute_values, s.window = scale.absolute, scale.window
             s.dims = tuple(reversed(volume.shape))
             s.frames = len(manifest["files"])
             s.spacing = tuple(reversed(volume.spacing))
@@ -81,6 +89,7 @@ def create_study_object(context, volume, preset: str = "ct-bone", opacity_scale:
             s.mm_to_units = mm_to_units
             study = Study(obj)
             study.labels = manifest.get("labels", {})
+            study.atlas = manifest.get("atlas")
             s.preset = preset              # no material yet, so these updates rebuild nothing
             s.opacity_scale = opacity_scale
             lo, hi = manifest["domain"]
@@ -109,6 +118,10 @@ def _fit_and_add(context, volume, options: ImportOptions):
     obj.select_set(True)
     context.view_layer.objects.active = obj
     note = "" if volume.shape == original else f", resampled from {original[::-1]}"
+    s = obj.volumina
+    if not s.absolute_values:
+        note += (f"; {s.modality or 'no modality'}: presets fit its values' percentile window "
+                 f"({s.window[0]:g} to {s.window[1]:g})")
     return obj, f"{obj.name} {volume.shape[::-1]} voxels{note}"
 
 
@@ -125,7 +138,7 @@ def import_study(context, path: str, options: ImportOptions | None = None):
                              raw_dtype=options.raw_dtype, progress=progress_reporter(wm),
                              spacing=options.spacing)
         if options.label_map:
-            attach_label_map(volume, options.label_map)
+            attach_label_map(volume, options.label_map, options.label_names)
     finally:
         wm.progress_end()
     return _fit_and_add(context, volume, options)

@@ -11,7 +11,6 @@ from mathutils import Vector
 
 from ..core.errors import VoluminaError
 from ..core.transfer import TransferFunction1D
-from ..core.transfer import preset as tf_preset
 from ..shaders.looks import LIGHT_NAMES, LOOKS, surface_node_group
 from ..shaders.volume_material import set_material_look
 from .ingest import ambient_of
@@ -69,7 +68,7 @@ def set_surface(study: Study, enabled: bool) -> None:
             bpy.data.node_groups.remove(group)
     if not enabled:
         return
-    tf = tf_preset(study.settings.preset)
+    tf = study.preset_tf()
     threshold, color = surface_threshold(tf)
     mod = obj.modifiers.new(SURFACE_MODIFIER, "NODES")
     mod.node_group = surface_node_group(threshold - study.settings.value_offset, color)
@@ -83,7 +82,7 @@ def apply_look(context, study: Study, look: str) -> None:
     if mat is not None:
         ambient = settings.ambient
         if ambient is None:
-            ambient = ambient_of(tf_preset(study.settings.preset)) if study.tree is None else 0.25
+            ambient = ambient_of(study.preset_tf()) if study.tree is None else 0.25
         set_material_look(mat, ambient, settings.albedo, settings.anisotropy)
     set_surface(study, look == "surface")
     place_lights(scene, look)

@@ -18,6 +18,9 @@ import numpy as np
 
 from ..core import vdb
 from ..core.errors import VoluminaError
+from ..core.labels import LABELS_FIELD, LabelAtlas
+from ..core.transfer import preset as tf_preset
+from ..core.transfer_tree import is_label_field
 from ..core.volume import Volume
 
 _GRIDS_CACHE: dict = {}      # (path, size, mtime) -> read grids; the last few files
@@ -121,6 +124,12 @@ class Study:
         nx, ny, nz = self.settings.dims
         return (nz, ny, nx)
 
+    def preset_tf(self, name: str | None = None):
+        """The study's preset (or ``name``) as a TransferFunction1D in its values: a preset
+        for relative data fitted to the percentile window when the values are not absolute."""
+        s = self.settings
+        return tf_preset(name or s.preset, None if s.absolute_values else tuple(s.window))
+
     @property
     def domain(self) -> tuple:
         return (self.settings.value_min, self.settings.value_max)
@@ -137,6 +146,60 @@ class Study:
     @labels.setter
     def labels(self, value: dict) -> None:
         self.obj["volumina_labels"] = json.dumps(value)
+
+    @property
+    def atlas(self) -> dict | None:
+        """The label atlas that came with the study: {'bits': planes, 'table': {number:
+        [name, color]}} (core/labels.py), or None."""
+        return self._json("volumina_atlas", None)
+
+    @atlas.setter
+    def atlas(self, value: dict | None) -> None:
+        if value is None:
+            self.obj.pop("volumina_atlas", None)
+        else:
+            self.obj["volumina_atlas"] = json.dumps(value)
+
+    def atlas_table(self) -> dict:
+        """{number: LabelEntry} of the atlas (empty without one)."""
+        atlas = self.atlas
+        return LabelAtlas.table_from_json(atlas["table"]) if atlas else {}
+
+    def label_number(self, field: str) -> int | None:
+        """The atlas number a 'label:<key>' field names (a name, 'N' or 'label N'), None
+        for a named mask or a key the study does not have."""
+        key = field[6:]
+        if key in self.labels or not self.atlas:
+            return None
+        table = self.atlas_table()
+        names = {e.name: n for n, e in table.items()}
+        text = key[6:] if key.startswith("label ") else key
+        if key in names:
+            return names[key]
+        return int(text) if text.strip().isdigit() and int(text) in table else None
+
+    def label_fields(self, fields) -> dict:
+        """{field: (structure index or None for the 'labels' field itself, bit planes)}
+        for the atlas fields among ``fields`` (core/labels.py)."""
+        atlas = self.atlas
+        if not atlas:
+            return {}
+        numbers = sorted(int(n) for n in atlas["table"])
+        out = {}
+        for f in fields:
+            if f == LABELS_FIELD:
+                out[f] = (None, atlas["bits"])
+            elif f.startswith("label:"):
+                n = self.label_number(f)
+                if n is not None:
+                    out[f] = (numbers.index(n) + 1, atlas["bits"])
+        return out
+
+    def has_label(self, field: str) -> bool:
+        """Whether the study has the segmentation field ``field`` (core.transfer_tree.is_label_field)."""
+        if field == LABELS_FIELD:
+            return bool(self.atlas)
+        return field[6:] in self.labels or self.label_number(field) is not None
 
     @property
     def fields(self) -> dict:
@@ -172,6 +235,10 @@ class Study:
         attached fields, labels)."""
         out = {"scalar": self.domain, **self.fields}
         out.update({f"label:{n}": (0.0, 1.0) for n in self.labels})
+        table = self.atlas_table()
+        out.update({f"label:{e.name}": (0.0, 1.0) for e in table.values()})
+        if table:
+            out[LABELS_FIELD] = (0.0, float(len(table)))
         return out
 
     def grid_names(self) -> dict:
@@ -238,9 +305,13 @@ class Study:
         spacing = np.linalg.norm(axes, axis=1)
         s = self.settings
         data = dense(g, self.shape) + np.float32(s.value_offset)     # stored relative to the minimum
+        atlas = self.atlas
+        if atlas:
+            planes = [dense(grids[f"{vdb.LABEL_BIT}{k}"], self.shape) for k in range(atlas["bits"])]
+            atlas = LabelAtlas.from_planes(planes, LabelAtlas.table_from_json(atlas["table"]))
         return Volume(data=data, spacing=tuple(spacing), origin=origin,
                       direction=(axes / spacing[:, None]).T, modality=s.modality, unit=s.unit,
-                      name=self.name, labels=labels)
+                      name=self.name, labels=labels, atlas=atlas)
 
     def time_series(self) -> Volume:
         """Every frame (t, z, y, x) with the first frame's geometry and labels."""
@@ -250,7 +321,7 @@ class Study:
             return v0
         return Volume(data=np.stack([f.data for f in frames]), spacing=v0.spacing, origin=v0.origin,
                       direction=v0.direction, modality=v0.modality, unit=v0.unit, name=v0.name,
-                      labels=v0.labels)
+                      labels=v0.labels, atlas=v0.atlas)
 
     def field_arrays(self, names, frame: int = 0) -> dict:
         """{name: (z, y, x) array} of attached derived fields (labels and 'scalar' are
@@ -258,7 +329,7 @@ class Study:
         grids = self.grids(frame)
         out = {}
         for name in names:
-            if name == "scalar" or name.startswith("label:"):
+            if name == "scalar" or is_label_field(name):
                 continue
             if name not in grids:
                 raise VoluminaError(f"the field '{name}' is not attached to this study; compute it first")

@@ -25,7 +25,6 @@ from ..core.errors import VoluminaError
 from ..core.io.png import to_srgb8
 from ..core.ticks import nice_ticks, scale_bar_length, tick_label
 from ..core.transfer import TransferFunction1D
-from ..core.transfer import preset as tf_preset
 from ..core.transfer_tree import components
 from ..shaders.looks import LOOKS
 from ..shaders.render_presets import QUALITY, fit_eevee_range
@@ -168,7 +167,7 @@ def color_bar_function(study: Study) -> tuple[TransferFunction1D | None, str]:
     tree's first component on the data value."""
     tree = study.tree
     if tree is None:
-        return tf_preset(study.settings.preset), "value"
+        return study.preset_tf(), "value"
     for node in components(tree):
         if node["field"] == "scalar":
             return TransferFunction1D.from_dict(node["tf"]), "value"
@@ -320,6 +319,6 @@ def _color_bar(fig, tf: TransferFunction1D, study: Study, width, z_top, text) ->
 
 def _default_caption(study: Study, o: StudyFigureOptions, look: str) -> str:
     what = ("transfer-function tree" if study.tree is not None
-            else f"{tf_preset(study.settings.preset).name} preset")
+            else f"{study.preset_tf().name} preset")
     return (f"{what}; {ENGINES[o.engine].label}, {LOOKS[look].label.lower()} look, "
             f"orthographic views at one scale")

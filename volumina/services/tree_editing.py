@@ -12,8 +12,8 @@ from ..core import transfer_tree as tt
 from ..core.assess.draw import histogram_picture
 from ..core.derived import FieldOptions
 from ..core.errors import VoluminaError
+from ..core.raycast import label_mask
 from ..core.transfer import TransferFunction1D
-from ..core.transfer import preset as tf_preset
 from . import previews
 from .classification import apply_tree, attach_fields, current_tree
 from .study import Study
@@ -24,7 +24,7 @@ HISTOGRAM_PREVIEW = "histogram"
 
 def tree_or_preset(study: Study) -> dict:
     """The study's tree, or its 1D preset as a one-component tree to start from."""
-    return current_tree(study) or tt.component("scalar", tf_preset(study.settings.preset))
+    return current_tree(study) or tt.component("scalar", study.preset_tf())
 
 
 def add_component(context, study: Study, field: str, join: str = "sum", weight: float = 1.0,
@@ -34,7 +34,7 @@ def add_component(context, study: Study, field: str, join: str = "sum", weight: 
     field is computed first when it is not attached)."""
     tree = tree_or_preset(study)
     if field == "scalar" and use_preset:
-        node = tt.component("scalar", tf_preset(study.settings.preset))
+        node = tt.component("scalar", study.preset_tf())
     else:
         ranges = study.ranges()
         if field not in ranges:
@@ -94,8 +94,8 @@ def field_values(study: Study, field: str) -> np.ndarray:
     """The values of a field a component reads (the data, a label mask, a derived field)."""
     if field == "scalar":
         return study.volume().data
-    if field.startswith("label:"):
-        return study.volume().labels[field[6:]]
+    if tt.is_label_field(field):
+        return label_mask(study.volume(), field)
     return study.field_arrays([field])[field]
 
 

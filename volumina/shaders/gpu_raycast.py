@@ -151,7 +151,7 @@ class GPURayCaster:
             self.n_tf, self.n_th, self.n_w = n_tf, n_th, n_w
             for name, sampler in glsl_names(names).items():
                 arr = R.field_array(volume, fields, name)
-                self.textures[sampler] = texture(gpu, arr, "R32F", not name.startswith("label:"))
+                self.textures[sampler] = texture(gpu, arr, "R32F", not tt.is_label_field(name))
                 samplers.append((sampler, "FLOAT_3D"))
             self.domains = [R.value_domain(R.field_array(volume, fields, c["field"])) for c in tt.components(tree)]
             self.tf_kind = "tree"

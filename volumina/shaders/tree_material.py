@@ -18,6 +18,7 @@ import numpy as np
 from ..core import transfer_tree as tt
 from ..core.errors import ParameterError
 from ..core.transfer import TransferFunction1D
+from ..core.vdb import LABEL_BIT
 from ..core.vocabulary import Term, Vocabulary
 from .volume_material import ALBEDO, AMBIENT, DENSITY_SCALE, MATERIAL_LUT_SIZE, MIN_TRANSMISSION, VOLUME, lut_image
 
@@ -30,8 +31,9 @@ SOCKET_KINDS = ("weight", "threshold")   # tunables held by node sockets (points
 
 class _Builder:
     def __init__(self, mat, tree=None, ranges=None, grid_names=None, study=None, units_per_mm=0.001,
-                 offsets=None):
+                 offsets=None, label_fields=None):
         self.study, self.units_per_mm = study, units_per_mm
+        self.label_fields = label_fields or {}
         self.offsets = offsets or {}
         self.tree = tree
         self.numbers = tt.numbers(tree) if tree else {}
@@ -72,11 +74,30 @@ class _Builder:
     def attribute(self, field):
         """The field's value at the shading point (its grid, plus the grid's offset: the
         study's values are stored relative to their minimum)."""
+        if field in self.label_fields:
+            return self.atlas_mask(field, *self.label_fields[field])
         grid = self.grid_names.get(field, field)
         n = self.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=grid,
                       label=f"Field {field}")
         offset = self.offsets.get(field, 0.0)
         return self.math("ADD", n.outputs["Fac"], offset) if offset else n.outputs["Fac"]
+
+    def atlas_mask(self, field, index, bits):
+        """From the atlas's bit planes, each thresholded at 0.5 (exact wherever at most two
+        structures meet, core/labels.py): for a structure's ``index``, 1 where every bit
+        matches the index's and 0 elsewhere; for the 'labels' field (``index`` None) the
+        structure index itself (the bits weighted by their powers of two)."""
+        out = None
+        for k in range(bits):
+            plane = self.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=f"{LABEL_BIT}{k}",
+                              label=f"Field {field} bit {k}")
+            if index is None:
+                bit = self.math("MULTIPLY", self.math("GREATER_THAN", plane.outputs["Fac"], 0.5), float(1 << k))
+                out = bit if out is None else self.math("ADD", out, bit)
+            else:
+                bit = self.math("GREATER_THAN" if (index >> k) & 1 else "LESS_THAN", plane.outputs["Fac"], 0.5)
+                out = bit if out is None else self.math("MULTIPLY", out, bit)
+        return out
 
     def mix_color(self, fac, a, b):
         """a where fac = 0, b where fac = 1."""
@@ -235,13 +256,16 @@ class _Builder:
 def build_tree_material(name: str, tree: dict, ranges: dict, density_per_mm: float = 1.0,
                         model: str = "emission-absorption", ambient: float = 0.25,
                         grid_names: dict | None = None, study=None,
-                        units_per_mm: float = 0.001, offsets: dict | None = None) -> bpy.types.Material:
+                        units_per_mm: float = 0.001, offsets: dict | None = None,
+                        label_fields: dict | None = None) -> bpy.types.Material:
     """Material ``name`` evaluating ``tree``; ``ranges`` lists the fields attached as grids
     (their (min, max)), ``grid_names`` maps field names to grid names ('scalar' reads
     'value'), ``offsets`` what to add to a grid's values ('scalar': the study's minimum, see
-    core/vdb.py); live Empty distances are measured in mm of the ``study`` object's current
-    scale (``units_per_mm`` when no study is given). The opacity scale is the socket of the
-    node 'Density scale' (:func:`volume_material.set_density_scale`), so changing it
+    core/vdb.py), ``label_fields`` the atlas structures ({field: (number, bit planes)}: read
+    from the atlas's bit-plane grids, core/labels.py); live Empty distances are measured in
+    mm of the ``study`` object's current scale (``units_per_mm`` when no study is given).
+    The opacity scale is the socket of the node 'Density scale'
+    (:func:`volume_material.set_density_scale`), so changing it
     rebuilds nothing. The tree is validated first; a failure leaves no material behind
     (an existing one is left as it was)."""
     tt.validate(tree)
@@ -257,7 +281,7 @@ def build_tree_material(name: str, tree: dict, ranges: dict, density_per_mm: flo
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     old_images = [n.image for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage" and n.image]
     mat.node_tree.nodes.clear()
-    b = _Builder(mat, tree, ranges, names, study, units_per_mm, offsets)
+    b = _Builder(mat, tree, ranges, names, study, units_per_mm, offsets, label_fields)
     try:
         color, alpha = b.build()
     except BaseException:

@@ -5,7 +5,9 @@ LPS+ (see core/volume.py), so the axes are reversed and x, y negated here, once.
 """
 from __future__ import annotations
 
+import json
 import os
+import re
 
 import nibabel as nib
 import numpy as np
@@ -46,7 +48,32 @@ def read_nifti(path: str) -> Volume:
         times = np.arange(data.shape[0]) * dt * _TIME_TO_MS.get(unit, 1.0)
     return Volume(data=data, spacing=tuple(spacing_ijk[::-1]), origin=affine[:3, 3],
                   direction=direction_ijk[:, ::-1], times=times, name=_stem(path),
-                  meta={"source": "nifti"})
+                  modality=nifti_modality(path, img.header), meta={"source": "nifti"})
+
+
+_MODALITY_WORDS = {"CT": "CT", "MR": "MR", "MRI": "MR", "PET": "PT", "PT": "PT", "US": "US"}
+
+
+def nifti_modality(path: str, header) -> str:
+    """NIfTI has no modality field: a BIDS sidecar (``name.json`` beside the image, its
+    "Modality") says it, else a modality word in the header's description ("CT", "MRI")."""
+    sidecar = os.path.join(os.path.dirname(path), _stem(path) + ".json")
+    if os.path.isfile(sidecar):
+        try:
+            with open(sidecar, encoding="utf-8") as f:
+                doc = json.load(f)
+            if isinstance(doc, dict) and isinstance(doc.get("Modality"), str):
+                return _MODALITY_WORDS.get(doc["Modality"].strip().upper(), doc["Modality"].strip().upper())
+        except (OSError, ValueError):
+            pass       # an unreadable sidecar says nothing; the image itself is fine
+    try:
+        descrip = bytes(header["descrip"]).decode("latin-1", "replace")
+    except (KeyError, TypeError, ValueError):
+        return ""
+    for word in re.findall(r"[A-Za-z]+", descrip):
+        if word.upper() in _MODALITY_WORDS:
+            return _MODALITY_WORDS[word.upper()]
+    return ""
 
 
 def write_nifti(volume: Volume, path: str) -> None:

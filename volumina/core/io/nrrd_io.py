@@ -53,6 +53,21 @@ def read_nrrd(path: str) -> Volume:
         arr = np.moveaxis(arr, t_axis, 0)
         if kinds[non_spatial[0]] in ("vector", "RGB-color", "RGBA-color", "3-vector"):
             raise VolumeReadError(f"'{path}' holds vectors per voxel; Volumina reads scalar volumes")
+    modality, unit = header_modality(header)
     return Volume(data=np.ascontiguousarray(arr), spacing=tuple(spacing), origin=origin,
                   direction=axes / spacing, name=os.path.splitext(os.path.basename(path))[0],
-                  meta={"source": "nrrd"})
+                  modality=modality, unit=unit, meta={"source": "nrrd"})
+
+
+# Keys under which NRRD writers keep the modality and the value unit: custom key/value pairs
+# (pynrrd returns them as strings), ITK's DICOM tags (0008|0060 Modality) and Slicer's own.
+_MODALITY_KEYS = ("modality", "dicom_modality", "0008|0060", "dicom.modality")
+_UNIT_KEYS = ("unit", "units", "value unit", "value units", "measurement unit")
+
+
+def header_modality(header: dict) -> tuple[str, str]:
+    """(modality, value unit) from a NRRD header, '' where it says nothing."""
+    lower = {str(k).strip().lower(): v for k, v in header.items()}
+    modality = next((str(lower[k]).strip() for k in _MODALITY_KEYS if k in lower), "")
+    unit = next((str(lower[k]).strip() for k in _UNIT_KEYS if k in lower and isinstance(lower[k], str)), "")
+    return modality.upper(), unit
