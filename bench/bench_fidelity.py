@@ -45,6 +45,7 @@ def main() -> None:
     study_name = obj.name
     out = tempfile.mkdtemp()
     settings = bpy.context.scene.volumina_render
+    bpy.context.scene.render.dither_intensity = 0.0   # Blender's 8-bit dither noise would count as sharpness
     rows = []
     for look in args.looks:
         settings.look = look
@@ -64,7 +65,8 @@ def main() -> None:
             print(row, flush=True)
     volumina.unregister()
     lines = [f"{study_name}, preset ct-bone, {args.size} x {args.size}, quality '{args.quality}' for Cycles and "
-             f"EEVEE; {os.cpu_count()} cores, Mesa llvmpipe. One run. dE*ab: mean CIE 1976 difference to "
+             f"EEVEE; {os.cpu_count()} cores, Mesa llvmpipe. One run, Blender's dither off (its noise would "
+             "count as sharpness; Volumina's engines have none). dE*ab: mean CIE 1976 difference to "
              "Volumina's NumPy reference of the same look (blur off); sharpness: mean |Laplacian| of L* over "
              "the reference's. Only the unshaded look is the same integral in every engine; the others light "
              "differently by design (Volumina's casters: Blinn-Phong; Blender: scattering), so their dE "

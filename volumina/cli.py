@@ -487,10 +487,32 @@ def _demo(args) -> list[str]:
             paths.append(_render(engine, os.path.join(args.out, f"{preset}_{engine}.png"), args))
     study.settings.preset = DEMO_PRESETS[0]
     paths.append(_gallery(args))
+    paths += _demo_pictures(args, study)
     paths.append(_demo_cardiac(args))
     paths += _demo_assess(args, study)
     for p in paths:
         print(p)
+    return paths
+
+
+def _demo_pictures(args, study: Study) -> list[str]:
+    """For teaching: the cinematic look in Cycles (ivory bone, lit by the rig), a labelled
+    figure board of three views, and a turntable."""
+    size = args.size
+    study.settings.preset = "ct-bone-ivory"
+    look = argparse.Namespace(**{**vars(args), "look": "cinematic", "unshaded": False,
+                                 "background": (0.02, 0.02, 0.025)})
+    paths = [_render("cycles", os.path.join(args.out, "cinematic_cycles.png"), look)]
+    _apply_render_settings(args)
+    fig = study_figure(bpy.context, os.path.join(args.out, "figure.png"), StudyFigureOptions(
+        engine="cycles", size=max(96, size * 3 // 4), dpi=300, look="cinematic", title="CT head: bone",
+        caption=None), study)
+    paths.append(fig.path)
+    t = time.time()
+    paths.append(render_turntable(bpy.context, os.path.join(args.out, "turntable.mp4"), 36, "volumina-gpu",
+                                  size, study=study))
+    print(f"volumina: turntable of 36 frames in {time.time() - t:.1f} s -> {paths[-1]}", flush=True)
+    study.settings.preset = DEMO_PRESETS[0]
     return paths
 
 

@@ -161,7 +161,7 @@ def test_isotropic_import_resamples_to_the_finest_spacing(scene, bl, tmp_path):
     assert tuple(s.dims) == (16, 16, 24) and np.allclose(s.spacing, (1.0, 1.0, 1.0))
 
 
-def test_import_with_a_label_map_attaches_label_grids(scene, bl, tmp_path):
+def test_import_with_a_label_map_attaches_its_atlas(scene, bl, tmp_path):
     vol = ct_head_phantom(16)
     study, seg_path = tmp_path / "head.nii.gz", tmp_path / "seg.nii.gz"
     write_nifti(vol, str(study))
@@ -170,8 +170,11 @@ def test_import_with_a_label_map_attaches_label_grids(scene, bl, tmp_path):
     write_nifti(Volume(data=seg, spacing=vol.spacing, origin=vol.origin, direction=vol.direction), str(seg_path))
     assert bl.ops.volumina.import_volume(filepath=str(study), label_map=str(seg_path)) == {"FINISHED"}
     obj = bl.context.view_layer.objects.active
-    assert json.loads(obj["volumina_labels"]) == {"label 2": "label_1"}
-    assert "label_1" in {g.name for g in obj.data.grids}
+    atlas = json.loads(obj["volumina_atlas"])
+    assert atlas["bits"] == 1 and list(atlas["table"]) == ["2"] and atlas["table"]["2"][0] == "label 2"
+    assert "label_bit_0" in {g.name for g in obj.data.grids}
+    from volumina.services.study import Study
+    assert np.array_equal(Study(obj).volume().label_mask("label 2"), (seg == 2).astype(np.uint8))
 
 
 def test_fields_of_a_time_series_are_computed_frame_by_frame(scene, bl, tmp_path):

@@ -378,7 +378,7 @@ def test_segmentation_labels_get_their_own_transfer_function(scene, bl, tmp_path
     solid = px[..., 3] > 0.5
     assert 0.02 < solid.mean() < 0.5                       # only the labelled block shows
     assert px[solid][:, 0].mean() > 2 * px[solid][:, 1:3].mean()   # in the label's red
-    with pytest.raises(VoluminaError, match="no label:liver .*its labels: label:tumour"):
+    with pytest.raises(VoluminaError, match="no label:liver .*its labels: tumour"):
         apply_tree(bpy.context, Study(obj), tt.component("label:liver", TransferFunction1D([(0, 0)], [(0, (1, 1, 1))])))
 
 

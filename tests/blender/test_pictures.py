@@ -58,24 +58,32 @@ def test_outside_the_active_voxels_every_engine_sees_the_studys_background(scene
     assert 0.01 < ref < 0.2 and abs(cover - ref) < 0.03, (cover, ref)
 
 
-# Measured with bpy 5.2.3 here on the 48^3 CT phantom at 64 px, final quality, unshaded
-# (mean dE*ab to the reference / sharpness over the reference's): GPU 0.01 / 1.00, EEVEE
-# 1.75 / 0.48 (a smooth phantom on few pixels: the froxels' blur weighs more than on the CT
-# head at 128 px, where BENCHMARKS.md has EEVEE 1.04 / 0.62 and Cycles 0.78 / 0.76). Bounds:
-# the issue's dE (Cycles <= 4, EEVEE <= 6), sharpness with room under these measurements.
-FIDELITY = {"volumina-gpu": (0.1, 0.95), "cycles": (4.0, 0.6), "eevee": (6.0, 0.4)}
+# Measured with bpy 5.2.3 here on the 48^3 CT phantom at 64 px, final quality, unshaded, no
+# dither (mean dE*ab to the reference / sharpness over the reference's): GPU 0.00 / 1.00,
+# Cycles 1.14 / 0.64, EEVEE 1.53 / 0.50 (a smooth phantom on few pixels: the volume steps'
+# and froxels' blur weigh more than on the CT head at 128 px, where BENCHMARKS.md "Fidelity"
+# has Cycles 0.38 / 0.78, EEVEE 0.66 / 0.66). With Blender's default 1.5 px pixel filter
+# this phantom measured 0.49 and 0.35. Bounds: the issue's dE (Cycles <= 4, EEVEE <= 6);
+# sharpness a little under these measurements.
+FIDELITY = {"volumina-gpu": (0.1, 0.95), "cycles": (4.0, 0.55), "eevee": (6.0, 0.42)}
 
 
 def test_unshaded_every_engine_integrates_what_the_reference_does(scene, bl, tmp_path):
     obj = create_study_object(bl.context, ct_head_phantom(48), "ct-bone")
     bl.context.view_layer.objects.active = obj
     bl.context.scene.volumina_render.look = "unshaded"
-    ref = render(bl, tmp_path, "volumina-ref", quality="final")[..., :3]
-    for engine, (max_de, min_sharp) in FIDELITY.items():
-        img = render(bl, tmp_path, engine, quality="final", samples=0)[..., :3]
-        de = float(difference(img, ref, "delta_e", blur=False, encoded=True))
-        sharp = sharpness(img, True) / sharpness(ref, True)
-        assert de <= max_de and sharp >= min_sharp, (engine, de, sharp)
+    # no dither: Blender's 8-bit dither noise would count as sharpness (Volumina's engines have none)
+    saved, bl.context.scene.render.dither_intensity = bl.context.scene.render.dither_intensity, 0.0
+    try:
+        ref = render(bl, tmp_path, "volumina-ref", quality="final")[..., :3]
+        for engine, (max_de, min_sharp) in FIDELITY.items():
+            img = render(bl, tmp_path, engine, quality="final", samples=0)[..., :3]
+            de = float(difference(img, ref, "delta_e", blur=False, encoded=True))
+            sharp = sharpness(img, True) / sharpness(ref, True)
+            print(f"fidelity {engine}: dE {de:.2f}, sharpness {sharp:.2f}")
+            assert de <= max_de and sharp >= min_sharp, (engine, de, sharp)
+    finally:
+        bl.context.scene.render.dither_intensity = saved
 
 
 def test_looks_set_the_material_lights_and_the_surface(scene, bl, tmp_path):
@@ -113,7 +121,8 @@ def test_the_background_and_transparency_apply_to_every_engine(scene, bl, tmp_pa
     assert white[:3, :3, :3].mean() > 0.96 and white[:3, :3, 3].min() > 0.99      # (Cycles' denoiser: a few %)
     s.transparent = True
     clear = render(bl, tmp_path, engine, "clear")
-    assert clear[:3, :3, 3].max() < 0.02 and clear[SIZE // 2 - 4:SIZE // 2 + 4, SIZE // 2 - 4:SIZE // 2 + 4, 3].min() > 0.5
+    middle = clear[SIZE // 2 - 4:SIZE // 2 + 4, SIZE // 2 - 4:SIZE // 2 + 4, 3]
+    assert clear[:3, :3, 3].max() < 0.02 and middle.min() > 0.5
 
 
 @pytest.mark.parametrize("engine", ("volumina-gpu", "cycles", "eevee"))
@@ -188,7 +197,8 @@ def test_labels_preset_colors_each_structure_from_its_table(scene, bl, tmp_path,
     write_nifti(Volume(seg, spacing=(2.0, 2.0, 2.0)), str(tmp_path / "aseg.nii.gz"))
     (tmp_path / "aseg_LUT.txt").write_text("0 Unknown 0 0 0 0\n5 Red-Thing 255 0 0 0\n17 Green-Thing 0 255 0 0\n"
                                            "300 Blue-Thing 0 0 255 0\n")
-    obj, _ = import_study(bl.context, str(tmp_path / "ct.nii.gz"), ImportOptions(label_map=str(tmp_path / "aseg.nii.gz")))
+    obj, _ = import_study(bl.context, str(tmp_path / "ct.nii.gz"),
+                          ImportOptions(label_map=str(tmp_path / "aseg.nii.gz")))
     bl.context.view_layer.objects.active = obj
     apply_labels(bl.context, Study(obj))
     s = bl.context.scene.volumina_render

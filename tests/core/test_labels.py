@@ -23,7 +23,7 @@ def test_bit_planes_interpolated_between_two_labels_give_one_of_them():
         weights = np.einsum("i,j,k->ijk", [1 - w[0], w[0]], [1 - w[1], w[1]], [1 - w[2], w[2]])
         atlas = LabelAtlas(ids, {})
         planes = [np.array([[[np.sum(p * weights)]]]) for p in atlas.planes()]
-        got = int(LabelAtlas.from_planes(planes, {}).ids[0, 0, 0]) if np.unique(ids).size == 2 else None
+        got = int(LabelAtlas.from_planes(planes, atlas.table).ids[0, 0, 0]) if np.unique(ids).size == 2 else None
         wa = weights[ids == a].sum()
         if got is not None and abs(wa - 0.5) > 1e-9:
             assert got == (a if wa > 0.5 else b)

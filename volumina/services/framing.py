@@ -55,17 +55,33 @@ def frame_study(scene, obj, fov_deg: float = 30.0):
     if cam.name not in scene.collection.objects:
         scene.collection.objects.link(cam)
     cam.data.angle = math.radians(fov_deg)
-    rot = (-VIEW_DIRECTION).to_track_quat("-Z", "Y")
+    rot = (-VIEW_DIRECTION).to_track_quat("-Z", "Y").to_matrix()
+    tan_half = math.tan(cam.data.angle / 2) / 1.06          # 6 % margin
     # Closest distance at which all eight corners fit the (square) frame, centred on the box
     right, up = rot @ Vector((1, 0, 0)), rot @ Vector((0, 1, 0))
-    tan_half = math.tan(cam.data.angle / 2) / 1.06          # 6 % margin
     distance = 0.0
     for c in corners:
         rel = c - centre
         towards = rel.dot(VIEW_DIRECTION)
         spread = max(abs(rel.dot(right)), abs(rel.dot(up)))
         distance = max(distance, towards + spread / tan_half)
-    cam.matrix_world = Matrix.Translation(centre + VIEW_DIRECTION * distance) @ rot.to_matrix().to_4x4()
+    eye = centre + VIEW_DIRECTION * distance
+    # In perspective the near corners spread more than the far ones, so the box's image is
+    # not centred on its centre's: turn the camera toward the middle of the corners' image
+    # and move it to fit them, a few times (each turn changes the image a little less).
+    for _ in range(6):
+        forward, right, up = rot @ Vector((0, 0, -1)), rot @ Vector((1, 0, 0)), rot @ Vector((0, 1, 0))
+        u = [(c - eye).dot(right) / (c - eye).dot(forward) for c in corners]
+        v = [(c - eye).dot(up) / (c - eye).dot(forward) for c in corners]
+        mid_u, mid_v = (max(u) + min(u)) / 2, (max(v) + min(v)) / 2
+        half = max(max(u) - min(u), max(v) - min(v)) / 2
+        target = (forward + right * mid_u + up * mid_v).normalized()
+        rot = target.to_track_quat("-Z", "Y").to_matrix()
+        # moving along the view changes the corners' spread nearly in proportion
+        along = (centre - eye).dot(target)
+        eye = eye + target * (along - along * half / tan_half)
+    distance = (centre - eye).length
+    cam.matrix_world = Matrix.Translation(eye) @ rot.to_4x4()
     cam.data.clip_start = distance * 0.01
     cam.data.clip_end = distance * 4
     scene.camera = cam

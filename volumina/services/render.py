@@ -87,6 +87,7 @@ def render_study(context, filepath: str, engine: str = "cycles", size: int = 512
     scene.render.resolution_x = scene.render.resolution_y = int(size)
     scene.render.resolution_percentage = 100
     scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_depth = "8"     # (an earlier EXR or 16-bit setting would stay)
     scene.render.filepath = path
     with post_compositor(scene, post_spec(settings)), outlined(context, study, settings):
         bpy.ops.render.render(write_still=True)

@@ -19,10 +19,17 @@ from __future__ import annotations
 
 from ..core.vocabulary import Term, Vocabulary
 
+# The pixel filter was most of the blur against the reference caster (one ray per pixel
+# centre): on the CT head at 128 px, unshaded, no dither, a 1.5 px filter (Blender's default)
+# measured sharpness 0.58 (Cycles) and 0.44 (EEVEE) of the reference's, 0.75 px 0.78 and
+# 0.66, with dE*ab 0.63 -> 0.38 and 0.89 -> 0.66; 0.3 px sharpens further but aliases edges.
+PIXEL_FILTER_FINAL = 0.75      # px, Cycles' filter_width and EEVEE's render.filter_size
+PIXEL_FILTER_PREVIEW = 1.5
+
 _SETTINGS = {
     "preview": {
         "cycles": {"samples": 16, "volume_biased": True, "volume_step_rate": 2.0, "volume_bounces": 0,
-                   "volume_max_steps": 512, "use_denoising": True},
+                   "volume_max_steps": 512, "use_denoising": True, "filter_width": PIXEL_FILTER_PREVIEW},
         "eevee": {"taa_render_samples": 16, "volumetric_tile_size": "2",
                   "volumetric_samples": 128, "volumetric_sample_distribution": 0.0,
                   "use_volumetric_shadows": True, "volumetric_shadow_samples": 16,
@@ -30,10 +37,9 @@ _SETTINGS = {
     },
     "final": {
         "cycles": {"samples": 64, "volume_biased": True, "volume_step_rate": 1.0, "volume_bounces": 1,
-                   "volume_max_steps": 1024, "use_denoising": True},
-        # tile size 1: one froxel per pixel (tile 2 measured 0.43 of the reference caster's
-        # sharpness on the CT head at 128 px, tile 1 0.62; 64 anti-aliasing samples gave
-        # nothing over 16 at four times the time: bench/bench_fidelity.py)
+                   "volume_max_steps": 1024, "use_denoising": True, "filter_width": PIXEL_FILTER_FINAL},
+        # tile size 1: one froxel per pixel (tile 2 was blurrier); 64 anti-aliasing samples
+        # gave nothing over 16 at four times the time (bench/bench_fidelity.py)
         "eevee": {"taa_render_samples": 16, "volumetric_tile_size": "1",
                   "volumetric_samples": 256, "volumetric_sample_distribution": 0.0,
                   "use_volumetric_shadows": True, "volumetric_shadow_samples": 32,
@@ -56,6 +62,7 @@ def apply_quality(scene, name: str, samples: int | None = None) -> None:
         setattr(scene.cycles, key, value)
     for key, value in p["eevee"].items():
         setattr(scene.eevee, key, value)
+    scene.render.filter_size = p["cycles"]["filter_width"]     # EEVEE's pixel filter, the same width
     if samples:
         scene.cycles.samples = int(samples)
         scene.eevee.taa_render_samples = int(samples)
