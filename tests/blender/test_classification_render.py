@@ -244,16 +244,19 @@ def test_empty_drives_a_live_cut_and_its_deletion_is_reported(scene, bl, tmp_pat
     apply_tree(bpy.context, Study(obj), {"type": "product", "inputs": [bone, keep]}, opacity_scale=1.0)
     assert "distance" not in json.loads(obj.get("volumina_fields", "{}"))   # nothing baked
     bpy.context.scene.volumina_render.transparent = True
-    covered = []
+    solids = []
     for z in (-0.2, 0.0, 0.2):                            # metres: below, at, above the head
         empty.location = (0.0, 0.0, z)
         path = tmp_path / f"cut{z}.png"
         render_study(bpy.context, str(path), "cycles", 48, 4, "preview")
         img = bpy.data.images.load(str(path))
-        solid = np.array(img.pixels[:]).reshape(48, 48, 4)[..., 3] > 0.5
-        covered.append((solid.mean(), solid[:18].mean(), solid[30:].mean()))  # rows: bottom up
+        solids.append(np.array(img.pixels[:]).reshape(48, 48, 4)[..., 3] > 0.5)   # rows: bottom up
         bpy.data.images.remove(img)
-    (full, full_low, full_high), (_, cut_low, cut_high), (gone, _, _) = covered
+    rows = np.nonzero(solids[0].any(axis=1))[0]           # the whole head's rows
+    third = (rows.max() - rows.min() + 1) // 3
+    low, high = slice(rows.min(), rows.min() + third), slice(rows.max() + 1 - third, rows.max() + 1)
+    (full, full_low, full_high), (_, cut_low, cut_high), (gone, _, _) = [
+        (s.mean(), s[low].mean(), s[high].mean()) for s in solids]
     assert full > 0.15 and gone < 0.01
     # Cut at z = 0: the lower part of the image empties, the upper part stays.
     assert full_low > 0.05 and cut_low < 0.2 * full_low and cut_high > 0.8 * full_high
