@@ -2,6 +2,10 @@
 download the pinned wheels the manifest lists, validate the manifest against Blender's tag
 list, and build into build/. Prints the zip's path.
 
+Only an allow-list goes in: the files git tracks under volumina/ (as committed or edited,
+never untracked ones: a stray render or a scratch script stays out) and the manifest's
+wheels, staged in a temporary folder that the build reads.
+
     python tools/build_extension.py [--output-dir build]
 """
 from __future__ import annotations
@@ -10,8 +14,10 @@ import argparse
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
+import tempfile
 import tomllib
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -58,6 +64,26 @@ def fetch_wheels() -> None:
         sys.exit(f"build: pip did not produce {still}")
 
 
+def tracked_files() -> list[str]:
+    """The extension's files git tracks (paths relative to volumina/)."""
+    run = subprocess.run(["git", "-C", ROOT, "ls-files", "-z", "--", "volumina"], capture_output=True, check=True)
+    names = [n for n in run.stdout.decode().split("\0") if n]
+    if not names:
+        sys.exit("build: git lists no files under volumina/; build from a clone of the repository")
+    return [os.path.relpath(n, "volumina") for n in names if os.path.isfile(os.path.join(ROOT, n))]
+
+
+def stage(folder: str) -> str:
+    """Copy the allow-list (tracked files and the manifest's wheels) into ``folder``."""
+    with open(os.path.join(PACKAGE, "blender_manifest.toml"), "rb") as f:
+        wheels = [os.path.normpath(w) for w in tomllib.load(f)["wheels"]]
+    for rel in tracked_files() + wheels:
+        dst = os.path.join(folder, rel)
+        os.makedirs(os.path.dirname(dst), exist_ok=True)
+        shutil.copy2(os.path.join(PACKAGE, rel), dst)
+    return folder
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--output-dir", default=os.path.join(ROOT, "build"))
@@ -67,10 +93,12 @@ def main(argv=None) -> int:
     tool = os.path.join(scripts, "addons_core", "bl_pkg", "cli", "blender_ext.py")
     tags = valid_tags_json(scripts, args.output_dir)
     fetch_wheels()
-    subprocess.run([sys.executable, tool, "validate", "--valid-tags", tags, PACKAGE], check=True)
-    # pure-Python wheels: one zip fits all platforms
-    subprocess.run([sys.executable, tool, "build", "--source-dir", PACKAGE, "--output-dir",
-                    args.output_dir, "--valid-tags", tags], check=True)
+    with tempfile.TemporaryDirectory(prefix="volumina-build-") as tmp:
+        source = stage(os.path.join(tmp, "volumina"))
+        subprocess.run([sys.executable, tool, "validate", "--valid-tags", tags, source], check=True)
+        # pure-Python wheels: one zip fits all platforms
+        subprocess.run([sys.executable, tool, "build", "--source-dir", source, "--output-dir",
+                        args.output_dir, "--valid-tags", tags], check=True)
     zips = sorted(os.path.join(args.output_dir, z) for z in os.listdir(args.output_dir)
                   if z.endswith(".zip"))
     for z in zips:

@@ -10,10 +10,13 @@ codes: 0 done, 2 bad input (one line on stderr says why), 1 an unexpected failur
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import os
+import signal
 import sys
 import time
+import traceback
 
 import bpy
 import numpy as np
@@ -580,15 +583,62 @@ def _gallery(args):
 
 
 def main(argv=None) -> int:
+    """The command line's one error path: 0 done; 2 and one line ``volumina: error: ...``
+    for anything a user can cause (bad input, a file that cannot be read or written, not
+    enough memory); 130 on Ctrl-C, its temporaries removed; 1 and one line for a bug
+    (``--debug`` anywhere in the arguments prints the traceback too)."""
     argv = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
+    previous = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)   # (Blender's module ignores Ctrl-C)
     try:
         run(argv)
     except SystemExit as done:  # --help
         return int(done.code or 0)
+    except KeyboardInterrupt:
+        print("volumina: cancelled", file=sys.stderr, flush=True)
+        return 130
     except VoluminaError as err:
-        print(f"volumina: error: {err}", file=sys.stderr, flush=True)
-        return 2
+        return _fail(err, debug, 2)
+    except MemoryError as err:
+        return _fail(VoluminaError("not enough memory for this study; lower --max-voxels (the voxel budget) or "
+                                   "free memory"), debug, 2, err)
+    except OSError as err:
+        return _fail(VoluminaError(os_error_message(err)), debug, 2, err)
+    except Exception as err:  # a bug: one line, the traceback with --debug
+        return _fail(VoluminaError(f"unexpected {type(err).__name__}: {_one_line(str(err))}; this is a bug in "
+                                   "Volumina: run with --debug for the traceback and report it"), debug, 1, err)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     return 0
+
+
+def _one_line(text: str, limit: int = 300) -> str:
+    line = " ".join(str(text).split())
+    return line if len(line) <= limit else line[:limit - 3] + "..."
+
+
+def os_error_message(err: OSError) -> str:
+    """What a failed file operation means for a person: the file, the reason, what to do."""
+    where = f" '{err.filename}'" if getattr(err, "filename", None) else ""
+    reason = err.strerror or str(err)
+    hint = {errno.EACCES: "choose a place you may write to, or change its permissions",
+            errno.EPERM: "choose a place you may write to, or change its permissions",
+            errno.EROFS: "the file system is read-only; choose another place",
+            errno.ENOSPC: "the disk is full; free space or choose another place (VOLUMINA_CACHE for the cache)",
+            errno.ENOENT: "check the path",
+            errno.EISDIR: "give a file name, not a folder",
+            errno.ENOTDIR: "a part of the path is a file, not a folder"}.get(err.errno, "check the path and "
+                                                                                      "permissions")
+    return f"cannot use{where}: {reason}; {hint}"
+
+
+def _fail(err: VoluminaError, debug: bool, code: int, cause: BaseException | None = None) -> int:
+    if debug:
+        traceback.print_exception(cause or err)
+    print(f"volumina: error: {_one_line(str(err), 2000)}", file=sys.stderr, flush=True)
+    return code
 
 
 def blender_command(argv) -> int:

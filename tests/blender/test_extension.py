@@ -10,12 +10,20 @@ from helpers.paths import ROOT
 
 from volumina.core.io import ct_head_phantom, write_nifti
 
+STRAY = os.path.join(ROOT, "volumina", "stray_render_for_the_build_test.png")
+
 
 @pytest.fixture(scope="module")
 def built_zip(tmp_path_factory):
+    """The zip, built while an untracked file sits inside the package (it must stay out)."""
     out = tmp_path_factory.mktemp("build")
-    run = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "build_extension.py"),
-                          "--output-dir", str(out)], capture_output=True, text=True, timeout=600)
+    with open(STRAY, "wb") as f:
+        f.write(b"not part of the extension")
+    try:
+        run = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "build_extension.py"),
+                              "--output-dir", str(out)], capture_output=True, text=True, timeout=600)
+    finally:
+        os.remove(STRAY)
     assert run.returncode == 0, run.stdout + run.stderr
     zips = [line for line in run.stdout.splitlines() if line.endswith(".zip") and os.path.isfile(line)]
     assert len(zips) == 1
@@ -30,6 +38,7 @@ def test_zip_holds_the_extension_and_its_wheels(built_zip):
     assert wheels >= {"colour_science", "trimesh", "pydicom", "nibabel", "pynrrd"}
     assert not any(n.startswith(("tests/", ".venv/", "bench/", "tools/", "wheels/README")) for n in names)
     assert not any(n.endswith((".pyc", ".sh", "README.md", "pyproject.toml")) for n in names)
+    assert os.path.basename(STRAY) not in {os.path.basename(n) for n in names}     # only tracked files
 
 
 def test_installs_imports_and_disables_twice(built_zip, tmp_path):

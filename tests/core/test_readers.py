@@ -66,7 +66,7 @@ def test_truncated_nifti_is_reported(tmp_path):
     nib.save(nib.Nifti1Image(np.ones((20, 20, 20), np.float32), np.eye(4)), str(path))
     raw = path.read_bytes()
     path.write_bytes(raw[: len(raw) // 2])
-    with pytest.raises(VolumeReadError, match="truncated or damaged"):
+    with pytest.raises(VolumeReadError, match="truncated"):
         read_volume(str(path))
 
 

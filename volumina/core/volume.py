@@ -48,7 +48,10 @@ class Volume:
                 f"voxel spacing must be three positive millimetre values, got {self.spacing}")
         self.origin = np.asarray(self.origin, dtype=float).reshape(3)
         self.direction = np.asarray(self.direction, dtype=float).reshape(3, 3)
-        if abs(np.linalg.det(self.direction)) < 1e-6:
+        if not (np.all(np.isfinite(self.origin)) and np.all(np.isfinite(self.direction))):
+            raise VolumeDataError("the study's origin and orientation must be finite numbers; the file's "
+                                  "geometry is damaged")
+        if not abs(np.linalg.det(self.direction)) >= 1e-6:
             raise VolumeDataError("the direction matrix is singular: two axes point the same way")
         if self.data.ndim == 4:
             n = self.data.shape[0]

@@ -2,20 +2,76 @@
 from __future__ import annotations
 
 import os
+import zipfile
+import zlib
 
 import numpy as np
 
 from ..errors import ParameterError, VolumeReadError
 from ..volume import AXIAL, Volume
+from .limits import check_declared, read_limit
 
 # .npz keys Volumina writes and reads; 'data' may also be the only array in the file.
 NPZ_KEYS = ("data", "spacing", "origin", "direction", "times")
 
 
-def read_numpy(path: str, spacing=None) -> Volume:
+NPY_MAGIC, ZIP_MAGIC = b"\x93NUMPY", b"PK\x03\x04"
+
+
+def _npy_header(f, where: str):
+    """(shape, dtype) of the .npy stream ``f`` from its header alone."""
+    try:
+        version = np.lib.format.read_magic(f)
+        if version == (1, 0):
+            shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+        elif version in ((2, 0), (3, 0)):
+            shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+        else:
+            raise ValueError(f"unknown .npy version {version}")
+    except (ValueError, OSError, EOFError, SyntaxError) as err:
+        raise VolumeReadError(f"'{where}' is not a readable NumPy array: {err}") from err
+    if dtype.hasobject:
+        raise VolumeReadError(f"'{where}' holds pickled Python objects, which Volumina never loads (they can "
+                              "run code); save plain numeric arrays with numpy.save/savez")
+    return shape, dtype
+
+
+def check_numpy(path: str, limit: int | None = None) -> None:
+    """Every array a .npy/.npz declares, checked against the file and ``limit`` voxels
+    before anything is read (a .npz member's declared size is what it inflates to)."""
+    with open(path, "rb") as f:
+        magic = f.read(6)
+    if magic.startswith(NPY_MAGIC):
+        with open(path, "rb") as f:
+            shape, dtype = _npy_header(f, path)
+            offset = f.tell()
+        check_declared(path, shape or (1,), dtype.itemsize, limit, available=os.path.getsize(path) - offset)
+    elif magic.startswith(ZIP_MAGIC[:4]):
+        try:
+            with zipfile.ZipFile(path) as z:
+                total = 0
+                for info in z.infolist():
+                    if not info.filename.endswith(".npy"):
+                        continue
+                    with z.open(info) as member:
+                        shape, dtype = _npy_header(member, f"{path}:{info.filename}")
+                    total += check_declared(f"{path}:{info.filename}", shape or (1,), dtype.itemsize, limit,
+                                            available=info.file_size)
+                if total > 8 * (limit or read_limit()):
+                    raise VolumeReadError(f"'{path}' holds {total / 2**30:.1f} GiB of arrays in all; more than "
+                                          "Volumina reads at once (raise --max-voxels)")
+        except (zipfile.BadZipFile, OSError, EOFError, ValueError) as err:
+            raise VolumeReadError(f"'{path}' is not a readable .npz archive: {err}") from err
+    else:
+        raise VolumeReadError(f"'{path}' is not a NumPy file (no .npy or .npz signature); save volumes with "
+                              "numpy.save or numpy.savez")
+
+
+def read_numpy(path: str, spacing=None, limit: int | None = None) -> Volume:
     """Read ``.npy`` (an array in z, y, x) or ``.npz`` (``data`` plus optional ``spacing``,
     ``origin``, ``direction``, ``times`` and ``label_*`` masks). ``spacing`` (mm, z y x)
-    overrides or supplies what the file lacks."""
+    overrides or supplies what the file lacks; sizes are checked first (:func:`check_numpy`)."""
+    check_numpy(path, limit)
     try:
         loaded = np.load(path, allow_pickle=False)
     except FileNotFoundError as err:
@@ -26,7 +82,7 @@ def read_numpy(path: str, spacing=None) -> Volume:
                 f"'{path}' holds pickled Python objects, which Volumina never loads (they can "
                 "run code); save plain numeric arrays with numpy.save/savez") from err
         raise VolumeReadError(f"'{path}' is not a readable NumPy file: {err}") from err
-    except (OSError, EOFError) as err:
+    except (OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
         raise VolumeReadError(f"'{path}' is not a readable NumPy file: {err}") from err
     meta = {}
     labels = {}
@@ -71,7 +127,7 @@ def write_npz(volume: Volume, path: str) -> None:
 
 
 def read_raw(path: str, shape, dtype, spacing=(1.0, 1.0, 1.0), byte_order: str = "little",
-             offset: int = 0) -> Volume:
+             offset: int = 0, limit: int | None = None) -> Volume:
     """Raw voxels with an explicit ``shape`` (z, y, x), ``dtype``, ``spacing`` (mm, z y x),
     byte order and header ``offset`` in bytes."""
     try:
@@ -82,10 +138,12 @@ def read_raw(path: str, shape, dtype, spacing=(1.0, 1.0, 1.0), byte_order: str =
         raise ParameterError("byte order must be 'little' or 'big'")
     dt = dt.newbyteorder("<" if byte_order == "little" else ">")
     shape = tuple(int(s) for s in shape)
+    if len(shape) != 3:
+        raise ParameterError(f"a raw volume's shape is three sizes (z, y, x), got {shape}")
     if not os.path.isfile(path):
         raise VolumeReadError(f"'{path}' does not exist")
     size = os.path.getsize(path) - offset
-    need = int(np.prod(shape)) * dt.itemsize
+    need = check_declared(path, shape, dt.itemsize, limit)     # (Python integers: no overflow)
     if size != need:
         raise VolumeReadError(
             f"'{path}' holds {size} bytes after the {offset}-byte header, but shape {shape} of "

@@ -9,6 +9,7 @@ images at one position make a cine series, ordered into phases by TriggerTime.
 from __future__ import annotations
 
 import os
+import stat
 from collections import defaultdict
 
 import numpy as np
@@ -17,6 +18,7 @@ from pydicom.errors import InvalidDicomError
 
 from ..errors import VolumeReadError
 from ..volume import Volume
+from .limits import check_declared
 
 _POSITION_TOL_MM = 1e-3
 _SPACING_REL_TOL = 0.05
@@ -30,6 +32,8 @@ def list_series(folder: str) -> dict[str, list[pydicom.Dataset]]:
     for dirpath, _, names in os.walk(folder):
         for name in sorted(names):
             path = os.path.join(dirpath, name)
+            if not _regular_file(path):
+                continue  # a FIFO, socket or device would block or never end
             try:
                 ds = pydicom.dcmread(path, stop_before_pixels=True)
             except (InvalidDicomError, OSError, EOFError, ValueError, TypeError):
@@ -41,14 +45,15 @@ def list_series(folder: str) -> dict[str, list[pydicom.Dataset]]:
     return dict(series)
 
 
-def read_dicom(path: str, series_uid: str | None = None, progress=None) -> Volume:
+def read_dicom(path: str, series_uid: str | None = None, progress=None, limit: int | None = None) -> Volume:
     """Read a DICOM series from a folder (or one multi-frame file) into a Volume.
 
-    ``series_uid`` chooses one series when the folder holds several."""
+    ``series_uid`` chooses one series when the folder holds several; ``limit`` caps the
+    voxels read (core/io/limits.py)."""
     if os.path.isfile(path):
         ds = _read_full(path)
         if int(ds.get("NumberOfFrames", 1) or 1) > 1:
-            return _read_multiframe(ds)
+            return _read_multiframe(ds, limit)
         # One image of a series was chosen: read its whole series from its folder.
         series_uid = series_uid or str(ds.get("SeriesInstanceUID", "")) or None
         path = os.path.dirname(path) or "."
@@ -69,8 +74,8 @@ def read_dicom(path: str, series_uid: str | None = None, progress=None) -> Volum
             f"series {series_uid} is not in '{path}'; it holds: {', '.join(series)}")
     headers = series[series_uid]
     if len(headers) == 1 and int(headers[0].get("NumberOfFrames", 1) or 1) > 1:
-        return _read_multiframe(_read_full(headers[0].filename))
-    return _read_single_frame_series(headers, progress)
+        return _read_multiframe(_read_full(headers[0].filename), limit)
+    return _read_single_frame_series(headers, progress, limit)
 
 
 def _read_full(path: str) -> pydicom.Dataset:
@@ -80,22 +85,50 @@ def _read_full(path: str) -> pydicom.Dataset:
         raise VolumeReadError(f"'{path}' is not a readable DICOM file: {err}") from err
 
 
+def _regular_file(path: str) -> bool:
+    try:
+        return stat.S_ISREG(os.stat(path).st_mode)
+    except OSError:
+        return False
+
+
+def unit_axes(iop, where: str) -> tuple[np.ndarray, np.ndarray]:
+    """The row and column directions of an ImageOrientationPatient, checked: six finite
+    numbers, two non-zero, non-parallel vectors."""
+    try:
+        iop = np.asarray([float(v) for v in iop], dtype=float)
+    except (TypeError, ValueError) as err:
+        raise VolumeReadError(f"'{where}': ImageOrientationPatient is not six numbers: {err}") from err
+    if iop.shape != (6,) or not np.all(np.isfinite(iop)):
+        raise VolumeReadError(f"'{where}': ImageOrientationPatient must be six finite numbers, got {iop.tolist()}")
+    row, col = iop[:3], iop[3:]  # row: direction of increasing column (x); col: of rows (y)
+    nr, nc = np.linalg.norm(row), np.linalg.norm(col)
+    if nr < 1e-6 or nc < 1e-6 or np.linalg.norm(np.cross(row / nr, col / nc)) < 1e-3:
+        raise VolumeReadError(f"'{where}': ImageOrientationPatient {iop.tolist()} does not give two independent "
+                              "directions (zero or parallel vectors); the file's geometry is damaged")
+    return row / nr, col / nc
+
+
 def _orientation(ds) -> tuple[np.ndarray, np.ndarray]:
     if "ImageOrientationPatient" not in ds or "ImagePositionPatient" not in ds:
         raise VolumeReadError(
             f"'{getattr(ds, 'filename', '?')}' has no ImagePositionPatient/"
             "ImageOrientationPatient, so its place in the body is unknown")
-    iop = np.asarray(ds.ImageOrientationPatient, dtype=float)
-    row, col = iop[:3], iop[3:]  # row: direction of increasing column (x); col: of rows (y)
-    return row / np.linalg.norm(row), col / np.linalg.norm(col)
+    return unit_axes(ds.ImageOrientationPatient, getattr(ds, "filename", "?"))
 
 
 def _pixel_spacing(ds) -> tuple[float, float]:
     ps = ds.get("PixelSpacing") or ds.get("ImagerPixelSpacing") or [1.0, 1.0]
-    return float(ps[0]), float(ps[1])  # (between rows = y, between columns = x)
+    try:
+        dy, dx = float(ps[0]), float(ps[1])   # (between rows = y, between columns = x)
+    except (TypeError, ValueError, IndexError) as err:
+        raise VolumeReadError(f"'{getattr(ds, 'filename', '?')}': PixelSpacing is not two numbers") from err
+    if not (np.isfinite(dy) and np.isfinite(dx) and dy > 0 and dx > 0):
+        raise VolumeReadError(f"'{getattr(ds, 'filename', '?')}': PixelSpacing {dy}, {dx} must be positive mm")
+    return dy, dx
 
 
-def _read_single_frame_series(headers, progress) -> Volume:
+def _read_single_frame_series(headers, progress, limit=None) -> Volume:
     first = headers[0]
     row, col = _orientation(first)
     normal = np.cross(row, col)
@@ -151,6 +184,8 @@ def _read_single_frame_series(headers, progress) -> Volume:
     else:
         dz, zdir = 1.0, normal
     rows, cols = int(first.Rows), int(first.Columns)
+    check_declared(first.filename, (n_phases, len(groups), rows, cols), 4, limit, what="voxels (phases x slices x "
+                   "rows x columns)")
     data = None
     total = nz * n_phases
     float_needed = False
@@ -191,9 +226,11 @@ def _read_single_frame_series(headers, progress) -> Volume:
                         "source": "dicom"})
 
 
-def _read_multiframe(ds) -> Volume:
+def _read_multiframe(ds, limit=None) -> Volume:
     """Enhanced (multi-frame) image: per-frame positions from the functional groups."""
     n = int(ds.NumberOfFrames)
+    check_declared(ds.filename, (n, int(ds.Rows), int(ds.Columns)), 4, limit, what="voxels (frames x rows x "
+                   "columns)")
     shared = ds.get("SharedFunctionalGroupsSequence", [None])[0]
     per_frame = ds.get("PerFrameFunctionalGroupsSequence")
     if per_frame is None or len(per_frame) != n:
@@ -217,8 +254,7 @@ def _read_multiframe(ds) -> Volume:
         if pos is None or ori is None:
             raise VolumeReadError(f"'{ds.filename}': a frame has no plane position/orientation")
         positions.append([float(v) for v in pos.ImagePositionPatient])
-        iop = np.asarray(ori.ImageOrientationPatient, dtype=float)
-        row, col = iop[:3] / np.linalg.norm(iop[:3]), iop[3:] / np.linalg.norm(iop[3:])
+        row, col = unit_axes(ori.ImageOrientationPatient, ds.filename)
         if meas is not None and "PixelSpacing" in meas:
             spacing = (float(meas.PixelSpacing[0]), float(meas.PixelSpacing[1]))
         pvt = item(f, "PixelValueTransformationSequence")

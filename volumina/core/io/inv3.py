@@ -10,11 +10,13 @@ import os
 import plistlib
 import posixpath
 import tarfile
+import zlib
 
 import numpy as np
 
 from ..errors import VolumeReadError
 from ..volume import Volume
+from .limits import check_declared
 
 
 def _check_members(tar: tarfile.TarFile, path: str) -> dict[str, tarfile.TarInfo]:
@@ -32,8 +34,23 @@ def _check_members(tar: tarfile.TarFile, path: str) -> dict[str, tarfile.TarInfo
     return members
 
 
-def read_inv3(path: str) -> Volume:
-    """Read an InVesalius project (.inv3: a gzip tar of main.plist, matrix.dat and masks)."""
+PLIST_BYTES = 16 << 20       # a project's plists are small; a larger one is not a project
+
+
+def _spacing(main, path: str) -> tuple[float, float, float]:
+    try:
+        values = [float(s) for s in main["spacing"]]
+    except (KeyError, TypeError, ValueError) as err:
+        raise VolumeReadError(f"'{path}': main.plist has no spacing of three numbers") from err
+    if len(values) != 3 or not all(np.isfinite(v) and v > 0 for v in values):
+        raise VolumeReadError(f"'{path}': main.plist's spacing {values} must be three positive mm values")
+    return tuple(values)
+
+
+def read_inv3(path: str, limit: int | None = None) -> Volume:
+    """Read an InVesalius project (.inv3: a gzip tar of main.plist, matrix.dat and masks).
+    Sizes are checked before a member is inflated: each plist against PLIST_BYTES, the
+    matrix and masks against their declared shapes and ``limit`` voxels."""
     try:
         tar = tarfile.open(path, "r:*")
     except FileNotFoundError as err:
@@ -44,16 +61,27 @@ def read_inv3(path: str) -> Volume:
         try:
             members = _check_members(tar, path)
 
-            def read(name: str) -> bytes:
+            def read(name: str, need: int | None = None) -> bytes:
                 if name not in members:
                     raise VolumeReadError(f"'{path}' has no '{name}'; the project is incomplete")
+                size = members[name].size
+                if (need is None and size > PLIST_BYTES) or (need is not None and size != need):
+                    expected = "more than a project file" if need is None else f"not the {need} its shape needs"
+                    raise VolumeReadError(f"'{path}': member '{name}' holds {size} bytes, {expected}; the project "
+                                          "is damaged")
                 return tar.extractfile(members[name]).read()
 
             main = plistlib.loads(read("main.plist"))
+            if not isinstance(main, dict) or not isinstance(main.get("matrix"), dict):
+                raise VolumeReadError(f"'{path}': main.plist describes no matrix; not an InVesalius project")
+            _spacing(main, path)
             mat = main["matrix"]
             shape = tuple(int(s) for s in mat["shape"])
             dtype = np.dtype(mat.get("dtype", "int16")).newbyteorder("<")
-            raw = read(mat.get("filename", "matrix.dat"))
+            if len(shape) != 3 or dtype.kind not in "biuf":
+                raise VolumeReadError(f"'{path}': the matrix must be 3D numbers, got shape {shape} of {dtype}")
+            need = check_declared(path, shape, dtype.itemsize, limit)
+            raw = read(mat.get("filename", "matrix.dat"), need)
             if len(raw) != int(np.prod(shape)) * dtype.itemsize:
                 raise VolumeReadError(
                     f"'{path}': matrix.dat holds {len(raw)} bytes, but shape {shape} of "
@@ -63,17 +91,19 @@ def read_inv3(path: str) -> Volume:
             for key in sorted(main.get("masks", {}), key=int):
                 mp = plistlib.loads(read(main["masks"][key]))
                 mshape = tuple(int(s) for s in mp["mask_shape"])
-                mraw = read(mp["mask_file"])
+                if len(mshape) != 3:
+                    raise VolumeReadError(f"'{path}': mask '{mp.get('mask_file')}' is not 3D")
+                mraw = read(mp["mask_file"], check_declared(path, mshape, 1, limit, what="mask voxels"))
                 if len(mraw) != int(np.prod(mshape)):
                     raise VolumeReadError(f"'{path}': mask '{mp['mask_file']}' is truncated")
                 m = np.frombuffer(mraw, dtype=np.uint8).reshape(mshape)
                 # One voxel of padding at the start of each axis; 255 marks the inside.
                 inside = m[1:, 1:, 1:] >= 128
                 labels[str(mp.get("name", f"mask {key}"))] = inside.astype(np.uint8)
-        except (tarfile.TarError, OSError, EOFError, KeyError, ValueError,
+        except (tarfile.TarError, OSError, EOFError, KeyError, ValueError, TypeError, zlib.error,
                 plistlib.InvalidFileException) as err:
             raise VolumeReadError(f"'{path}' is a damaged InVesalius project: {err}") from err
-    sx, sy, sz = (float(s) for s in main["spacing"])
+    sx, sy, sz = _spacing(main, path)
     modality = str(main.get("modality", ""))
     # InVesalius keeps axial slices with rows running from posterior to anterior (the face
     # at high y, checked on Cranium.inv3) and slices from inferior to superior: in LPS the y

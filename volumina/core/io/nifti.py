@@ -8,27 +8,41 @@ from __future__ import annotations
 import json
 import os
 import re
+import zlib
 
 import nibabel as nib
 import numpy as np
 
 from ..errors import VolumeReadError
 from ..volume import Volume
+from .limits import check_declared
 
 RAS_TO_LPS = np.diag([-1.0, -1.0, 1.0, 1.0])
 _TIME_TO_MS = {"sec": 1000.0, "msec": 1.0, "usec": 1e-3, "unknown": 1.0}
 
 
-def read_nifti(path: str) -> Volume:
-    """Read a NIfTI study (.nii or .nii.gz), converting its RAS geometry to LPS."""
+def read_nifti(path: str, limit: int | None = None) -> Volume:
+    """Read a NIfTI study (.nii or .nii.gz), converting its RAS geometry to LPS. The
+    header's size is checked against the file (uncompressed) and ``limit`` voxels before
+    the data is read, so a damaged header or a gzip bomb allocates nothing."""
     try:
         img = nib.load(path)
+        header = img.header
+        need = check_declared(path, header.get_data_shape(), header.get_data_dtype().itemsize, limit)
+        if not path.lower().endswith(".gz"):
+            offset = int(header.get("vox_offset", 352)) if "vox_offset" in header else 352
+            available = os.path.getsize(path) - offset
+            if need > available:
+                raise VolumeReadError(f"'{path}' is truncated: its header declares {need} bytes of data but the "
+                                      f"file holds {max(available, 0)}")
         arr = np.asanyarray(img.dataobj)
     except FileNotFoundError as err:
         raise VolumeReadError(f"'{path}' does not exist") from err
-    except (OSError, EOFError, ValueError, nib.filebasedimages.ImageFileError) as err:
+    except (OSError, EOFError, ValueError, zlib.error, nib.filebasedimages.ImageFileError) as err:
         raise VolumeReadError(
-            f"'{path}' is not a readable NIfTI file (truncated or damaged?): {err}") from err
+            f"'{path}' is not a readable NIfTI file (truncated or damaged?): {_one_line(err)}") from err
+    if not np.issubdtype(arr.dtype, np.number) and arr.dtype != bool:
+        raise VolumeReadError(f"'{path}' holds {arr.dtype} values; Volumina reads numeric volumes")
     if arr.ndim == 2:
         arr = arr[..., None]
     if arr.ndim > 4:
@@ -86,6 +100,11 @@ def write_nifti(volume: Volume, path: str) -> None:
     data = volume.data
     arr = np.transpose(data, (2, 1, 0)) if data.ndim == 3 else np.transpose(data, (3, 2, 1, 0))
     nib.save(nib.Nifti1Image(np.asarray(arr), affine), path)
+
+
+def _one_line(err) -> str:
+    text = " ".join(str(err).split())
+    return text[:200] + ("..." if len(text) > 200 else "")
 
 
 def _stem(path: str) -> str:

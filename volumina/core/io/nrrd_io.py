@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 import os
+import zlib
 
 import nrrd
 import numpy as np
 
 from ..errors import VolumeReadError
 from ..volume import Volume
+from .limits import check_declared
 
 # Sign flips from each NRRD space to LPS.
 _SPACE_TO_LPS = {
@@ -18,13 +20,20 @@ _SPACE_TO_LPS = {
 }
 
 
-def read_nrrd(path: str) -> Volume:
-    """Read a NRRD study (.nrrd or .nhdr), converting its space to LPS."""
+def read_nrrd(path: str, limit: int | None = None) -> Volume:
+    """Read a NRRD study (.nrrd or .nhdr), converting its space to LPS; the header's sizes
+    are checked against ``limit`` voxels before the data is read."""
     try:
+        head = nrrd.read_header(path)
+        try:
+            itemsize = np.dtype(nrrd.reader._determine_datatype(head)).itemsize
+        except (KeyError, TypeError, nrrd.NRRDError):
+            itemsize = 8
+        check_declared(path, [int(s) for s in np.atleast_1d(head.get("sizes", []))], itemsize, limit)
         arr, header = nrrd.read(path, index_order="C")  # arr[z, y, x] (and t first if 4D)
     except FileNotFoundError as err:
         raise VolumeReadError(f"'{path}' does not exist") from err
-    except (nrrd.NRRDError, OSError, ValueError, EOFError) as err:
+    except (nrrd.NRRDError, OSError, ValueError, EOFError, zlib.error, TypeError, KeyError) as err:
         raise VolumeReadError(f"'{path}' is not a readable NRRD file: {err}") from err
     n_space = 3
     flips = np.asarray(_SPACE_TO_LPS.get(header.get("space", "LPS"), (1, 1, 1)), dtype=float)

@@ -3,11 +3,13 @@ magic number), each format's own options passed on."""
 from __future__ import annotations
 
 import os
+import stat
 
 from ..errors import VolumeReadError
 from .arrays import read_numpy, read_raw
 from .dicom import read_dicom
 from .inv3 import read_inv3
+from .limits import read_limit
 from .nifti import read_nifti
 from .nrrd_io import read_nrrd
 
@@ -15,27 +17,32 @@ SUPPORTED_EXTENSIONS = (".dcm", ".nii", ".nii.gz", ".nrrd", ".nhdr", ".inv3", ".
 
 
 def read_volume(path: str, series_uid: str | None = None, raw_shape=None, raw_dtype=None,
-                spacing=None, progress=None):
+                spacing=None, progress=None, max_voxels: int | None = None):
     """Read a study from ``path``: a DICOM folder or file, NIfTI, NRRD, InVesalius project,
-    NumPy file, or a raw file (which needs ``raw_shape``, ``raw_dtype`` and ``spacing``)."""
+    NumPy file, or a raw file (which needs ``raw_shape``, ``raw_dtype`` and ``spacing``).
+    What a file declares is checked against the file and against the read limit of the
+    voxel budget ``max_voxels`` before anything is allocated (core/io/limits.py)."""
     path = os.path.expanduser(path)
     if not os.path.exists(path):
         raise VolumeReadError(f"'{path}' does not exist")
+    limit = read_limit(max_voxels)
     low = path.lower()
     if os.path.isdir(path) or low.endswith((".dcm", ".ima")):
-        return read_dicom(path, series_uid=series_uid, progress=progress)
+        return read_dicom(path, series_uid=series_uid, progress=progress, limit=limit)
+    if not stat.S_ISREG(os.stat(path).st_mode):
+        raise VolumeReadError(f"'{path}' is not a regular file (a pipe or device?); give a study file")
     if low.endswith((".nii", ".nii.gz")):
-        return read_nifti(path)
+        return read_nifti(path, limit=limit)
     if low.endswith((".nrrd", ".nhdr")):
-        return read_nrrd(path)
+        return read_nrrd(path, limit=limit)
     if low.endswith(".inv3"):
-        return read_inv3(path)
+        return read_inv3(path, limit=limit)
     if low.endswith((".npy", ".npz")):
-        return read_numpy(path, spacing=spacing)
+        return read_numpy(path, spacing=spacing, limit=limit)
     if raw_shape is not None:
-        return read_raw(path, raw_shape, raw_dtype or "int16", spacing or (1.0, 1.0, 1.0))
+        return read_raw(path, raw_shape, raw_dtype or "int16", spacing or (1.0, 1.0, 1.0), limit=limit)
     if _looks_like_dicom(path):
-        return read_dicom(path, series_uid=series_uid, progress=progress)
+        return read_dicom(path, series_uid=series_uid, progress=progress, limit=limit)
     raise VolumeReadError(
         f"'{path}': unknown file type; Volumina reads DICOM folders/files, .nii(.gz), .nrrd, "
         ".inv3, .npy/.npz, and raw files given their shape, dtype and spacing")
