@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import errno
 import json
+import math
 import os
 import signal
 import sys
@@ -48,8 +49,8 @@ from .services.cardiac import CardiacSource, study_parameters
 from .services.cardiac_figure import FigureOptions, cardiac_figure
 from .services.figure_board import render_board
 from .services.framing import frame_study
-from .services.ingest import DEFAULT_BUDGET, ImportOptions, import_study, load_sample
-from .services.render import render_study, render_turntable
+from .services.ingest import DEFAULT_BUDGET, MIN_BUDGET, ImportOptions, import_study, load_sample
+from .services.render import MAX_SIZE, MIN_SIZE, check_output, render_study, render_turntable
 from .services.study import Study
 from .services.study_figure import StudyFigureOptions, study_figure
 from .services.volumina_engines import set_post
@@ -72,11 +73,11 @@ def _add_study_args(p):
     src.add_argument("--sample", choices=SAMPLES.names(),
                      help="built-in sample (ct-head falls back to the phantom when not installed)")
     p.add_argument("--series", metavar="UID", help="DICOM SeriesInstanceUID when a folder holds several")
-    p.add_argument("--raw-shape", nargs=3, type=int, metavar=("Z", "Y", "X"))
+    p.add_argument("--raw-shape", nargs=3, type=_whole(1, 1 << 20), metavar=("Z", "Y", "X"))
     p.add_argument("--raw-dtype", default="int16")
-    p.add_argument("--spacing", nargs=3, type=float, metavar=("Z", "Y", "X"),
+    p.add_argument("--spacing", nargs=3, type=SPACING, metavar=("Z", "Y", "X"),
                    help="voxel spacing in mm (raw and .npy files)")
-    p.add_argument("--max-voxels", type=int, default=DEFAULT_BUDGET,
+    p.add_argument("--max-voxels", type=_whole(MIN_BUDGET, 4096 ** 3), default=DEFAULT_BUDGET,
                    help="downsample larger studies to this many voxels (default 256^3)")
     p.add_argument("--filter", default="tent", choices=DOWNSAMPLE_FILTERS.names(),
                    help="reconstruction filter for downsampling")
@@ -87,7 +88,7 @@ def _add_study_args(p):
                    "beside the map with the map's name")
     p.add_argument("--isotropic", action="store_true",
                    help="resample onto cubic voxels of the finest spacing first")
-    p.add_argument("--phantom-size", type=int, default=128)
+    p.add_argument("--phantom-size", type=_whole(8, 512), default=128)
 
 
 def _add_classification_args(p):
@@ -102,22 +103,24 @@ def _add_classification_args(p):
                    help="what the 'distance' field measures to")
     p.add_argument("--mesh", metavar="PATH", help="mesh for --distance mesh (STL/PLY/OBJ, world "
                    "mm LPS); signed (negative inside) when it is closed")
-    p.add_argument("--point", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 0.0),
+    p.add_argument("--point", nargs=3, type=FINITE, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 0.0),
                    help="focal point / point on the plane, world mm (LPS)")
-    p.add_argument("--normal", nargs=3, type=float, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 1.0))
-    p.add_argument("--iso", type=float, default=300.0, help="iso value for --distance isosurface")
+    p.add_argument("--normal", nargs=3, type=FINITE, metavar=("X", "Y", "Z"), default=(0.0, 0.0, 1.0))
+    p.add_argument("--iso", type=FINITE, default=300.0, help="iso value for --distance isosurface")
     p.add_argument("--gpu-edt", action="store_true", help="exact distances to iso-surfaces and meshes "
                    "with a GPU compute shader (same results; for hardware GPUs)")
 
 
 def _add_render_args(p, size, samples):
-    p.add_argument("--size", type=int, default=size, help=f"image width and height (default {size})")
-    p.add_argument("--outline", type=float, metavar="T", help="outlines of thickness T mm (Eq. 3.12)")
+    p.add_argument("--size", type=SIZE, default=size, help=f"image width and height (default {size})")
+    p.add_argument("--outline", type=_ranged(float, 1e-3, 1e3), metavar="T",
+                   help="outlines of thickness T mm (Eq. 3.12)")
     p.add_argument("--outline-mode", choices=OUTLINE_MODES, default="smooth")
     p.add_argument("--post", action="append", metavar="FILTER", help="post-processing: highpass:m=0.5, "
                    "blur, sharpen or emboss (every engine; Cycles/EEVEE through the compositor)")
-    p.add_argument("--step", type=float, default=1.0, help="ray-casting step in voxels (Volumina engines)")
-    p.add_argument("--slices", type=int, metavar="N", help="volumina-gpu: draw N textured slices "
+    p.add_argument("--step", type=_ranged(float, 0.01, 64), default=1.0,
+                   help="ray-casting step in voxels (Volumina engines)")
+    p.add_argument("--slices", type=_whole(1, 4096), metavar="N", help="volumina-gpu: draw N textured slices "
                    "instead of ray casting (the object-order methods of thesis 2.4.1)")
     p.add_argument("--slice-mode", choices=("axis", "view"), default="axis")
     p.add_argument("--look", choices=LOOKS.names(), default="standard", help="standard, cinematic (scattering, "
@@ -127,7 +130,7 @@ def _add_render_args(p, size, samples):
     p.add_argument("--background", type=_rgb, metavar="R,G,B", default=(0.02, 0.02, 0.025),
                    help="background color, 0-1 each, in every engine")
     p.add_argument("--transparent", action="store_true", help="a transparent background (PNG alpha)")
-    p.add_argument("--samples", type=int, default=samples,
+    p.add_argument("--samples", type=SAMPLE_COUNT, default=samples,
                    help="render samples (default: the quality preset's)")
     p.add_argument("--quality", choices=QUALITY.names(), default="preview")
 
@@ -140,9 +143,10 @@ def _add_cardiac_source(p):
     src.add_argument("--labels", metavar="FILE", help="a NIfTI label map (3D or 4D)")
     p.add_argument("--convention", choices=CONVENTIONS.names(), default="acdc",
                    help="label numbers: acdc (1 RV, 2 myocardium, 3 LV) or mnms (1 LV, 2 myocardium, 3 RV)")
-    p.add_argument("--levels", type=int, default=1, help="phantom stress levels")
-    p.add_argument("--points", type=int, default=128, help="points per contour")
-    p.add_argument("--septum-angle", type=float, metavar="DEG", help="where the septum lies, degrees "
+    p.add_argument("--levels", type=_whole(1, 16), default=1, help="phantom stress levels")
+    p.add_argument("--points", type=_whole(16, 4096), default=128, help="points per contour")
+    p.add_argument("--septum-angle", type=_ranged(float, -360, 360), metavar="DEG",
+                   help="where the septum lies, degrees "
                    "counter-clockwise from the image's +x as displayed (default 180: the image's left); "
                    "label maps with an RV label find it themselves")
 
@@ -156,7 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--engine", choices=ENGINES.names(), default="cycles",
                    help="cycles, eevee, volumina-gpu (GLSL ray caster) or volumina-ref (NumPy)")
     _add_render_args(r, 512, 0)
-    r.add_argument("--turntable", type=int, metavar="N", help="N frames orbiting the study once about its "
+    r.add_argument("--turntable", type=_whole(2, 3600), metavar="N", help="N frames orbiting the study once about its "
                    "superior axis; --out names an .mp4 video or a folder of PNG frames")
     r.add_argument("--out", default="volumina.png", help="output PNG (with --turntable: OUT.mp4 or a folder)")
     fg = sub.add_parser("figure", help="a figure of a study for teaching and print: front, left and top views "
@@ -168,7 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     fg.add_argument("--engine", choices=ENGINES.names(), default="cycles")
     _add_render_args(fg, 384, 0)
     fg.set_defaults(look=None, background=(1.0, 1.0, 1.0))
-    fg.add_argument("--dpi", type=float, default=300.0, help="print resolution written into the PNG (default 300)")
+    fg.add_argument("--dpi", type=DPI, default=300.0, help="print resolution written into the PNG (default 300)")
     fg.add_argument("--title", help="title (default: the study's name)")
     fg.add_argument("--caption", help="caption under the figure (default: what was rendered, how); "
                     "'\\n' starts a new line")
@@ -179,8 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="render the sample CT head with two presets in Cycles, EEVEE and "
                        "Volumina's GPU ray caster, and a gallery of outlines, post-processing and slices")
     d.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
-    d.add_argument("--phantom-size", type=int, default=128)
-    d.add_argument("--max-voxels", type=int, default=DEFAULT_BUDGET)
+    d.add_argument("--phantom-size", type=_whole(8, 512), default=128)
+    d.add_argument("--max-voxels", type=_whole(MIN_BUDGET, 4096 ** 3), default=DEFAULT_BUDGET)
     d.add_argument("--filter", default="tent", choices=DOWNSAMPLE_FILTERS.names())
     _add_render_args(d, 256, 0)
     a = sub.add_parser("assess", help="a graph slider: how much the image changes along a parameter "
@@ -188,11 +192,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_study_args(a)
     a.add_argument("--preset", choices=PRESETS.names(), help="(default: by the study's values)")
     a.add_argument("--param", default="step_size", choices=ASSESSABLE.names())
-    a.add_argument("--point", type=int, default=1, help="control point, threshold or weight (from 0)")
-    a.add_argument("--samples", type=int, default=128)
-    a.add_argument("--sub", nargs=2, type=float, metavar=("LO", "HI"), help="analyse this sub-range only")
-    a.add_argument("--size", type=int, default=128, help="render size of each sample image")
-    a.add_argument("--batch", type=int, default=16, help="images rendered (and held) at a time")
+    a.add_argument("--point", type=WHOLE, default=1, help="control point, threshold or weight (from 0)")
+    a.add_argument("--samples", type=_whole(2, 4096), default=128)
+    a.add_argument("--sub", nargs=2, type=FINITE, metavar=("LO", "HI"), help="analyse this sub-range only")
+    a.add_argument("--size", type=SIZE, default=128, help="render size of each sample image")
+    a.add_argument("--batch", type=_whole(1, 256), default=16, help="images rendered (and held) at a time")
     a.add_argument("--metric", default="delta_e", choices=METRICS.names())
     a.add_argument("--out", default="graph.png", help="graph slider picture (plain above, rescaled below)")
     a.add_argument("--json", metavar="FILE", help="write the samples, changes and rescaled slider")
@@ -200,14 +204,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "and shape (thesis 5.5.3)")
     _add_study_args(st)
     st.add_argument("--preset", choices=PRESETS.names(), help="(default: by the study's values)")
-    st.add_argument("--point", type=int, default=1, help="opacity control point")
-    st.add_argument("--grid", nargs=2, type=int, default=(16, 16), metavar=("NX", "NY"))
-    st.add_argument("--sub-x", nargs=2, type=float, metavar=("LO", "HI"))
-    st.add_argument("--sub-y", nargs=2, type=float, metavar=("LO", "HI"))
-    st.add_argument("--arrows", type=int, default=12, help="radial samples for arrows and shape (0: none)")
-    st.add_argument("--radius", nargs=2, type=float, default=None, metavar=("DX", "DOPACITY"))
-    st.add_argument("--size", type=int, default=96)
-    st.add_argument("--batch", type=int, default=16)
+    st.add_argument("--point", type=WHOLE, default=1, help="opacity control point")
+    st.add_argument("--grid", nargs=2, type=_whole(2, 256), default=(16, 16), metavar=("NX", "NY"))
+    st.add_argument("--sub-x", nargs=2, type=FINITE, metavar=("LO", "HI"))
+    st.add_argument("--sub-y", nargs=2, type=FINITE, metavar=("LO", "HI"))
+    st.add_argument("--arrows", type=_whole(0, 360), default=12, help="radial samples for arrows and shape (0: none)")
+    st.add_argument("--radius", nargs=2, type=_ranged(float, 1e-9, 1e9), default=None, metavar=("DX", "DOPACITY"))
+    st.add_argument("--size", type=SIZE, default=96)
+    st.add_argument("--batch", type=_whole(1, 256), default=16)
     st.add_argument("--metric", default="delta_e", choices=METRICS.names())
     st.add_argument("--out", default="stability.png")
     st.add_argument("--json", metavar="FILE")
@@ -218,15 +222,16 @@ def build_parser() -> argparse.ArgumentParser:
                    "thickening when the study has every phase, else end-diastolic thickness)")
     f.add_argument("--mapping", choices=MAPPINGS.names(), default="linear")
     f.add_argument("--range", dest="color_range", default="red-blue", choices=RANGES.names(), help="color range")
-    f.add_argument("--steps", type=int, default=5, help="colors of the discrete mapping")
+    f.add_argument("--steps", type=_whole(2, 32), default=5, help="colors of the discrete mapping")
     f.add_argument("--lens", choices=PARAMETERS.names(), help="a second parameter shown inside a lens on the "
                    "bull's-eye")
     f.add_argument("--stress-bands", action="store_true", help="one sub-band per stress level (5D studies)")
-    f.add_argument("--level", type=int, default=1, help="stress level shown (from 1)")
-    f.add_argument("--phase", type=int, default=0, help="phase shown, from 1 (default: end-diastole)")
+    f.add_argument("--level", type=_whole(1, 16), default=1, help="stress level shown (from 1)")
+    f.add_argument("--phase", type=_whole(0, 1000), default=0, help="phase shown, from 1 (default: end-diastole)")
     f.add_argument("--engine", choices=("cycles", "eevee"), default="eevee")
-    f.add_argument("--size", type=int, default=1200, help="figure width in pixels (the height is half)")
-    f.add_argument("--dpi", type=int, default=150, help="print resolution written into the PNG")
+    f.add_argument("--size", type=_ranged(int, 64, 8192, "a whole number of pixels"), default=1200,
+                   help="figure width in pixels (the height is half)")
+    f.add_argument("--dpi", type=_whole(30, 2400), default=150, help="print resolution written into the PNG")
     f.add_argument("--no-aha-grid", action="store_true", help="no 17-segment lines and numbers")
     f.add_argument("--background", type=_rgb, default=(1.0, 1.0, 1.0), metavar="R,G,B",
                    help="background color, 0-1 each (default white)")
@@ -242,6 +247,33 @@ def build_parser() -> argparse.ArgumentParser:
     _add_cardiac_source(rp)
     rp.add_argument("--json", metavar="FILE", help="write the report as JSON instead of printing a table")
     return parser
+
+
+def _ranged(kind, lo, hi, what="a number"):
+    """An argparse type: ``kind`` (int or float) from ``lo`` to ``hi``, refused (never
+    clamped) outside, with the accepted range in the message."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not {what}") from None
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise argparse.ArgumentTypeError(f"{text} is out of range ({lo:g} to {hi:g})")
+        return value
+    parse.__name__ = kind.__name__
+    return parse
+
+
+def _whole(lo, hi):
+    return _ranged(int, lo, hi, "a whole number")
+
+
+WHOLE = _whole(0, 2 ** 31)
+SIZE = _ranged(int, MIN_SIZE, MAX_SIZE, "a whole number of pixels")
+SAMPLE_COUNT = _ranged(int, 0, 1 << 16, "a whole number of samples")
+SPACING = _ranged(float, 1e-3, 1e4, "a spacing in mm")
+FINITE = _ranged(float, -1e9, 1e9)
+DPI = _ranged(float, 30, 2400)
 
 
 def _rgb(text: str) -> tuple:
@@ -280,7 +312,11 @@ def _cardiac_figure(args) -> str:
         phase=None if args.phase == 0 else args.phase - 1, points=args.points, engine=ENGINES.value(args.engine),
         size=args.size, dpi=args.dpi, aha_grid=not args.no_aha_grid, background=tuple(args.background),
         transparent=args.transparent, export_mesh=args.export_mesh, report=args.report, animate=args.animate)
-    result = cardiac_figure(bpy.context, cardiac_source(args), args.animate or args.out, options)
+    out = check_output(args.animate, (".mp4",)) if args.animate else check_output(args.out)
+    for extra, ext in ((args.report, ".json"), (args.export_mesh, (".stl", ".ply", ".obj"))):
+        if extra:
+            check_output(extra, (ext,) if isinstance(ext, str) else ext)
+    result = cardiac_figure(bpy.context, cardiac_source(args), out, options)
     for note in result.notes:
         print(f"volumina: note: {note}", flush=True)
     if result.mesh:
@@ -292,6 +328,8 @@ def _cardiac_figure(args) -> str:
 
 
 def _cardiac_report(args) -> list[str]:
+    if args.json:
+        check_output(args.json, (".json",))
     study, params = study_parameters(cardiac_source(args), args.points)
     doc = cardiac_report(study, params)
     if args.json:
@@ -310,6 +348,9 @@ def _write_json(path, doc):
 
 
 def _assess(args) -> list[str]:
+    args.out = check_output(args.out)
+    if args.json:
+        check_output(args.json, (".json",))
     study = _load(args, args.preset)
     t0 = time.time()
     if args.command == "assess":

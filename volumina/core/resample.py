@@ -9,6 +9,8 @@ so temporary memory stays at a few slices beyond the input and output.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import ParameterError
@@ -110,14 +112,21 @@ def resample(volume: Volume, shape, filter: str = "tent") -> Volume:
 
 
 def resample_isotropic(volume: Volume, spacing_mm: float | None = None,
-                       filter: str = "tent") -> Volume:
+                       filter: str = "tent", max_voxels: int | None = None) -> Volume:
     """Resample onto (nearly) isotropic voxels of ``spacing_mm`` (default: the finest
-    spacing). The extent is kept exactly, so each spacing is rounded to fit a whole number
-    of voxels."""
+    spacing, or the finest whose grid holds at most ``max_voxels``: a study of 1000 x 0.001
+    x 0.001 mm voxels is not blown up to 10^14 voxels first). The extent is kept exactly,
+    so each spacing is rounded to fit a whole number of voxels."""
     target = float(spacing_mm or min(volume.spacing))
-    if target <= 0:
+    if not (math.isfinite(target) and target > 0):
         raise ParameterError("isotropic spacing must be positive")
-    shape = [max(1, int(round(n * s / target))) for n, s in zip(volume.shape, volume.spacing)]
+    extent = [n * s for n, s in zip(volume.shape, volume.spacing)]
+    if max_voxels:
+        target = max(target, (math.prod(extent) / int(max_voxels)) ** (1 / 3))
+    shape = [max(1, int(round(e / target))) for e in extent]
+    while max_voxels and math.prod(shape) > int(max_voxels):
+        target *= 1.01
+        shape = [max(1, int(round(e / target))) for e in extent]
     return resample(volume, shape, filter)
 
 

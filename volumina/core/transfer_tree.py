@@ -358,6 +358,9 @@ def from_json(text: str) -> dict:
         tree = json.loads(text)
     except json.JSONDecodeError as err:
         raise ParameterError(f"transfer-function JSON is invalid: {err}") from err
+    except RecursionError as err:
+        raise ParameterError(f"transfer-function JSON is nested too deeply (a tree has at most {MAX_DEPTH} "
+                             "levels)") from err
     validate(tree)
     return tree
 

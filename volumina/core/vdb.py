@@ -19,11 +19,13 @@ temporary name and renamed, so a failed write leaves nothing behind.
 """
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
 import shutil
 import tempfile
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -224,19 +226,19 @@ def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
         options[f"grid:{name}"] = h.hexdigest()
     key = content_key(volume, options)
     entry = os.path.join(cache_dir, key)
-    manifest_path = os.path.join(entry, "manifest.json")
-    if os.path.isfile(manifest_path):
-        with open(manifest_path) as f:
-            manifest = json.load(f)
-        files = [os.path.join(entry, p) for p in manifest["files"]]
-        if all(os.path.isfile(p) for p in files):
-            return {**manifest, "files": files, "cached": True, "key": key}
-        shutil.rmtree(entry, ignore_errors=True)
-    os.makedirs(cache_dir, exist_ok=True)
-    tmp = tempfile.mkdtemp(prefix=f".{key}-", dir=cache_dir)
+    cached = cache_entry(entry)
+    if cached is not None:
+        return {**cached, "cached": True, "key": key}
+    try:
+        os.makedirs(cache_dir, exist_ok=True)
+        remove_stale(cache_dir)
+        tmp = tempfile.mkdtemp(prefix=f".{key}-", dir=cache_dir)
+    except OSError as err:
+        raise VoluminaError(cache_error(cache_dir, err)) from err
     try:
         paths = write_study(volume, tmp, extra=extra, progress=progress)
         manifest = {"files": [os.path.basename(p) for p in paths],
+                    "sizes": [os.path.getsize(p) for p in paths],
                     "domain": list(density_domain(volume)), "shape": list(volume.shape),
                     "spacing": list(volume.spacing), "frames": len(paths),
                     "times": None if volume.times is None else [float(t) for t in volume.times],
@@ -252,11 +254,67 @@ def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
             os.replace(tmp, entry)
         except OSError:  # another writer got there first: theirs is as good as ours
             shutil.rmtree(tmp, ignore_errors=True)
-    except BaseException:
+    except OSError as err:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise VoluminaError(cache_error(cache_dir, err)) from err
+    except BaseException:       # Ctrl-C and every other failure: no partial entry stays
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return {**manifest, "files": [os.path.join(entry, p) for p in manifest["files"]],
             "cached": False, "key": key}
+
+
+STALE_SECONDS = 24 * 3600      # an unfinished entry older than this belongs to a run that was killed
+
+
+def cache_error(cache_dir: str, err: OSError) -> str:
+    """One line for a cache that cannot be written (read-only, full, missing rights)."""
+    why = "the disk is full" if err.errno == errno.ENOSPC else (err.strerror or str(err))
+    return (f"cannot write the grid cache in '{cache_dir}': {why}; free space there, or point VOLUMINA_CACHE "
+            "at a folder you may write to")
+
+
+def cache_entry(entry: str) -> dict | None:
+    """The manifest of a complete cache entry (its files present, at the sizes written),
+    or None; a broken entry (empty or damaged manifest, a missing or truncated file) is
+    removed so that it is built again."""
+    manifest_path = os.path.join(entry, "manifest.json")
+    if not os.path.isdir(entry):
+        return None
+    try:
+        with open(manifest_path) as f:
+            manifest = json.load(f)
+        files = [os.path.join(entry, p) for p in manifest["files"]]
+        sizes = manifest.get("sizes") or [None] * len(files)
+        if files and all(os.path.isfile(p) and (s is None or os.path.getsize(p) == s) for p, s in zip(files, sizes)):
+            return {**manifest, "files": files}
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    discard_entry(entry)
+    return None
+
+
+def discard_entry(entry: str) -> None:
+    """Remove a cache entry (one found broken; the next import writes it again)."""
+    shutil.rmtree(entry, ignore_errors=True)
+
+
+def remove_stale(cache_dir: str, older_than: float = STALE_SECONDS) -> int:
+    """Remove unfinished entries (``.KEY-xxxx`` folders) left by killed runs; returns how many."""
+    now, removed = time.time(), 0
+    try:
+        names = os.listdir(cache_dir)
+    except OSError:
+        return 0
+    for name in names:
+        path = os.path.join(cache_dir, name)
+        try:
+            if name.startswith(".") and os.path.isdir(path) and now - os.path.getmtime(path) > older_than:
+                shutil.rmtree(path, ignore_errors=True)
+                removed += 1
+        except OSError:
+            continue
+    return removed
 
 
 def read_grids(path: str) -> dict:

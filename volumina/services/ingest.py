@@ -3,6 +3,7 @@ grids into the content-keyed cache and add a volume object with its material. Th
 operator, the sample operator and the command line all come here."""
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import bpy
@@ -10,6 +11,7 @@ import bpy
 from ..core import vdb
 from ..core.errors import VoluminaError
 from ..core.io import attach_label_map, read_volume
+from ..core.io.limits import DEFAULT_BUDGET
 from ..core.io.samples import load_sample as read_sample
 from ..core.resample import fit_to_budget, resample_isotropic
 from ..core.transfer import default_preset
@@ -19,7 +21,14 @@ from ..shaders.volume_material import MATERIAL_LUT_SIZE, build_volume_material
 from .blender_data import Made, progress_reporter
 from .study import Study, cache_dir
 
-DEFAULT_BUDGET = 256 ** 3
+MIN_BUDGET = 8 ** 3
+
+
+def check_budget(max_voxels: int) -> None:
+    """A voxel budget a study can be rendered at (refused, never clamped)."""
+    if not MIN_BUDGET <= int(max_voxels) <= 4096 ** 3:
+        raise VoluminaError(f"the voxel budget {max_voxels} is out of range ({MIN_BUDGET} to {4096 ** 3}); "
+                            f"the default is {DEFAULT_BUDGET} (256^3)")
 
 
 @dataclass
@@ -65,6 +74,12 @@ def create_study_object(context, volume, preset: str | None = None, opacity_scal
             # millimetres, so extinction stays per mm whatever the scene scale.
             data.render.space = "OBJECT"
             data.grids.load()  # checks the first file; a sequence's frames load per scene frame
+            if not data.grids.is_loaded and manifest.get("cached"):
+                # a cached entry Blender cannot read (damaged on disk): build it again, once
+                vdb.discard_entry(os.path.dirname(manifest["files"][0]))
+                manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm))
+                data.filepath = manifest["files"][0]
+                data.grids.load()
             if not data.grids.is_loaded or "value" not in {g.name for g in data.grids}:
                 raise VoluminaError(f"Blender could not load the written grids: "
                                     f"{data.grids.error_message or 'no value grid'}")
@@ -109,7 +124,7 @@ def _fit_and_add(context, volume, options: ImportOptions):
     Returns (object, a one-line summary)."""
     original = volume.shape
     if options.isotropic and len(set(volume.spacing)) > 1:
-        volume = resample_isotropic(volume, filter=options.resample_filter)
+        volume = resample_isotropic(volume, filter=options.resample_filter, max_voxels=options.max_voxels)
     volume = fit_to_budget(volume, options.max_voxels, options.resample_filter)
     obj = create_study_object(context, volume, preset=options.preset)
     for other in context.view_layer.objects:
@@ -134,9 +149,10 @@ def import_study(context, path: str, options: ImportOptions | None = None):
     wm = context.window_manager
     wm.progress_begin(0.0, 1.0)
     try:
+        check_budget(options.max_voxels)
         volume = read_volume(path, series_uid=options.series_uid or None, raw_shape=options.raw_shape,
                              raw_dtype=options.raw_dtype, progress=progress_reporter(wm),
-                             spacing=options.spacing)
+                             spacing=options.spacing, max_voxels=options.max_voxels)
         if options.label_map:
             attach_label_map(volume, options.label_map, options.label_names)
     finally:

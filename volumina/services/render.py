@@ -13,6 +13,7 @@ from mathutils import Matrix, Vector
 
 from ..core.engines import BLENDER_ENGINES, ENGINES
 from ..core.errors import VoluminaError
+from ..core.io.atomic import write_atomically
 from ..core.io.png import write_png
 from ..shaders.compositor import post_compositor
 from ..shaders.outline_nodes import apply_outline, remove_outline
@@ -24,6 +25,27 @@ from .study import Study
 from .volumina_engines import post_spec, render_volumina
 
 MIN_SIZE, MAX_SIZE = 8, 8192
+
+
+def check_output(path: str, extensions=(".png",), folder_ok: bool = False) -> str:
+    """The absolute output path, checked before anything renders: not an existing folder
+    (unless ``folder_ok``), ending with one of ``extensions`` (the format is the
+    extension: never silently changed), its folder made when missing."""
+    path = os.path.abspath(os.path.expanduser(path))
+    if os.path.isdir(path) and not folder_ok:
+        raise VoluminaError(f"'{path}' is a folder; give a file name ending with {' or '.join(extensions)}")
+    if extensions and not path.lower().endswith(tuple(extensions)) and not folder_ok:
+        raise VoluminaError(f"'{os.path.basename(path)}': Volumina writes {' or '.join(extensions)} here; "
+                            f"name the output with that extension")
+    parent = os.path.dirname(path) if not folder_ok or path.lower().endswith(tuple(extensions)) else path
+    try:
+        os.makedirs(parent, exist_ok=True)
+    except OSError as err:
+        raise VoluminaError(f"cannot make the folder '{parent}' for the output: {err.strerror}; choose a place "
+                            "you may write to") from err
+    if not os.access(parent, os.W_OK):
+        raise VoluminaError(f"cannot write into '{parent}' (permission denied); choose a place you may write to")
+    return path
 
 
 class outlined:
@@ -66,8 +88,7 @@ def render_study(context, filepath: str, engine: str = "cycles", size: int = 512
         ENGINES[engine]   # the error that lists the engines
     if not MIN_SIZE <= size <= MAX_SIZE:
         raise VoluminaError(f"image size {size} is out of range ({MIN_SIZE} to {MAX_SIZE} pixels)")
-    path = os.path.abspath(filepath)
-    os.makedirs(os.path.dirname(path), exist_ok=True)
+    path = check_output(filepath)
     if frame or scene.camera is None:
         context.view_layer.update()   # a study created by a script has no world matrix yet
         _, (near, far) = frame_study(scene, study.obj)
@@ -88,9 +109,13 @@ def render_study(context, filepath: str, engine: str = "cycles", size: int = 512
     scene.render.resolution_percentage = 100
     scene.render.image_settings.file_format = "PNG"
     scene.render.image_settings.color_depth = "8"     # (an earlier EXR or 16-bit setting would stay)
+
+    def write(tmp):       # Blender truncates its target while writing: render beside it, then rename
+        scene.render.filepath = tmp
+        with post_compositor(scene, post_spec(settings)), outlined(context, study, settings):
+            bpy.ops.render.render(write_still=True)
+    write_atomically(path, write, ".png")
     scene.render.filepath = path
-    with post_compositor(scene, post_spec(settings)), outlined(context, study, settings):
-        bpy.ops.render.render(write_still=True)
     return path
 
 
@@ -112,7 +137,7 @@ def render_turntable(context, out: str, frames: int, engine: str = "cycles", siz
     axis = (study.obj.matrix_world.to_3x3() @ Vector((0.0, 0.0, 1.0))).normalized()   # superior (LPS +z)
     start = cam.matrix_world.copy()
     video = out.lower().endswith(".mp4")
-    path = os.path.abspath(out)
+    path = check_output(out, (".mp4",), folder_ok=not video)
     folder = tempfile.mkdtemp(prefix="volumina-turntable-", dir=os.path.dirname(path)) if video else path
     os.makedirs(folder, exist_ok=True)
     try:

@@ -32,7 +32,11 @@ def cache_dir() -> str:
     (a user-writable folder outside the install folder that survives upgrades)."""
     env = os.environ.get("VOLUMINA_CACHE")
     if env:
-        os.makedirs(env, exist_ok=True)
+        try:
+            os.makedirs(env, exist_ok=True)
+        except OSError as err:
+            raise VoluminaError(f"cannot make the grid cache VOLUMINA_CACHE='{env}': {err.strerror}; point "
+                                "VOLUMINA_CACHE at a folder you may write to") from err
         return env
     package = __package__.rpartition(".")[0]
     if package.startswith("bl_ext."):

@@ -31,7 +31,7 @@ from ..shaders.render_presets import QUALITY, fit_eevee_range
 from .blender_data import Made, remove_made
 from .figure_scene import FigureScene
 from .framing import study_corners
-from .render import render_study
+from .render import check_output, render_study
 from .study import Study
 
 FIGURE_CAMERA = "Volumina Figure Camera"
@@ -200,6 +200,7 @@ def study_figure(context, out: str, options: StudyFigureOptions | None = None,
     """Render the figure of the active study (or ``study``) to the PNG ``out``."""
     o = options or StudyFigureOptions()
     check_options(o)
+    out = check_output(out)
     study = study or Study.require(context)
     scene = context.scene
     look = o.look or ("cinematic" if o.quality == "final" else scene.volumina_render.look)

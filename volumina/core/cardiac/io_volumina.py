@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import os
 import zipfile
+import zlib
 
 import numpy as np
 
@@ -115,7 +116,7 @@ def read_study(path: str) -> CardiacStudy:
                 return CardiacStudy(endo=endo, epi=epi, planes=z["planes"], times=z["times_ms"],
                                     name=str(z["name"]), meta=meta, sources=sources).validate()
     except (KeyError, TypeError, ValueError, AttributeError, IndexError, json.JSONDecodeError, UnicodeDecodeError,
-            zipfile.BadZipFile, EOFError, OSError) as err:
+            zipfile.BadZipFile, EOFError, OSError, OverflowError, RecursionError, zlib.error) as err:
         what = f"missing {err}" if isinstance(err, KeyError) else str(err).splitlines()[0] if str(err) else \
             type(err).__name__
         raise VolumeReadError(f"{path} is not a valid Volumina cardiac file ({what}); write it with "

@@ -15,6 +15,7 @@ A line that fits none of these is an error naming the file and line, not a silen
 """
 from __future__ import annotations
 
+import math
 import os
 import shlex
 
@@ -35,9 +36,10 @@ def srgb_to_linear(rgb) -> tuple:
 
 def _number(token: str) -> float | None:
     try:
-        return float(token)
+        value = float(token)
     except ValueError:
         return None
+    return value if math.isfinite(value) else None
 
 
 def read_label_table(path: str) -> dict:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import glob
 import os
 
-from ..errors import ParameterError
+from ..errors import ParameterError, VolumeReadError
 from ..vocabulary import Term, Vocabulary
 from .inv3 import read_inv3
 from .phantom import ct_head_phantom
@@ -25,7 +25,10 @@ def ct_head_path() -> str | None:
     ``VOLUMINA_CT_HEAD`` overrides the search."""
     env = os.environ.get("VOLUMINA_CT_HEAD")
     if env:
-        return env if os.path.isfile(env) else None
+        if not os.path.isfile(env):
+            raise VolumeReadError(f"VOLUMINA_CT_HEAD='{env}' is not a file; point it at Cranium.inv3 or unset it "
+                                  "(the built-in phantom is used when no CT head is installed)")
+        return env
     for pattern in _CT_HEAD_GLOBS:
         hits = sorted(glob.glob(pattern))
         if hits:
