@@ -68,8 +68,8 @@ case "$job" in
     build)  exec "$venv/bin/python" tools/build_extension.py "$@" ;;
     bench)  which="${1:-render}"; [ $# -gt 0 ] && shift
             case "$which" in
-                ingest|fields|render|cardiac|assess|fidelity|framing) exec "$venv/bin/python" "bench/bench_$which.py" "$@" ;;
-                *) echo "volumina: bench takes ingest, fields, render, cardiac, assess, fidelity or framing" >&2; exit 2 ;;
+                ingest|fields|render|cardiac|assess|fidelity|framing|fuzz) exec "$venv/bin/python" "bench/bench_$which.py" "$@" ;;
+                *) echo "volumina: bench takes ingest, fields, render, cardiac, assess, fidelity, framing or fuzz" >&2; exit 2 ;;
             esac ;;
     setup)  sample_data ;;
     *)      exec "$venv/bin/python" tools/cli.py "$job" "$@" ;;

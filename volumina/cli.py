@@ -10,7 +10,6 @@ codes: 0 done, 2 bad input (one line on stderr says why), 1 an unexpected failur
 from __future__ import annotations
 
 import argparse
-import errno
 import json
 import math
 import os
@@ -35,7 +34,7 @@ from .core.cardiac.report import report as cardiac_report
 from .core.derived import DISTANCE_KINDS, GRADIENT_METHODS
 from .core.engines import ENGINES
 from .core.enhance import parse_post
-from .core.errors import VoluminaError
+from .core.errors import VoluminaError, as_user_error
 from .core.io.atomic import write_atomically
 from .core.io.mesh import read_mesh
 from .core.io.png import read_png, write_png
@@ -50,7 +49,7 @@ from .services.cardiac_figure import FigureOptions, cardiac_figure
 from .services.figure_board import render_board
 from .services.framing import frame_study
 from .services.ingest import DEFAULT_BUDGET, MIN_BUDGET, ImportOptions, import_study, load_sample
-from .services.render import MAX_SIZE, MIN_SIZE, check_output, render_study, render_turntable
+from .services.render import MAX_SIZE, MIN_SIZE, check_output, check_size, render_study, render_turntable
 from .services.study import Study
 from .services.study_figure import StudyFigureOptions, study_figure
 from .services.volumina_engines import set_post
@@ -392,7 +391,9 @@ def _load(args, preset) -> Study:
     options = ImportOptions(preset=preset, max_voxels=args.max_voxels, resample_filter=args.filter,
                             isotropic=getattr(args, "isotropic", False))
     if getattr(args, "sample", None) or not getattr(args, "input", None):
-        obj, _ = load_sample(bpy.context, getattr(args, "sample", None) or "ct-head", args.phantom_size, options)
+        obj, summary = load_sample(bpy.context, getattr(args, "sample", None) or "ct-head", args.phantom_size,
+                                   options)
+        print(f"volumina: {summary}", flush=True)
         return Study(obj)
     options.series_uid = args.series
     if args.raw_shape:
@@ -404,7 +405,8 @@ def _load(args, preset) -> Study:
         options.label_names = os.path.abspath(args.label_names) if args.label_names else None
     elif args.label_names:
         raise VoluminaError("--label-names goes with --labels (the label map it names)")
-    obj, _ = import_study(bpy.context, os.path.abspath(args.input), options)
+    obj, summary = import_study(bpy.context, os.path.abspath(args.input), options)
+    print(f"volumina: {summary}", flush=True)
     return Study(obj)
 
 
@@ -496,6 +498,8 @@ def _turntable(study: Study, args) -> str:
 def run(argv) -> list[str]:
     """Parse and run; returns the written image paths. Raises VoluminaError on bad input."""
     args = build_parser().parse_args(argv)
+    if getattr(args, "engine", None) and getattr(args, "size", None):
+        check_size(args.engine, args.size)          # before minutes of loading
     _clear_scene()
     if args.command == "cardiac-figure":
         return [_cardiac_figure(args)]
@@ -640,13 +644,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("volumina: cancelled", file=sys.stderr, flush=True)
         return 130
-    except VoluminaError as err:
-        return _fail(err, debug, 2)
-    except MemoryError as err:
-        return _fail(VoluminaError("not enough memory for this study; lower --max-voxels (the voxel budget) or "
-                                   "free memory"), debug, 2, err)
-    except OSError as err:
-        return _fail(VoluminaError(os_error_message(err)), debug, 2, err)
+    except (VoluminaError, MemoryError, OSError) as err:
+        return _fail(as_user_error(err), debug, 2, err)
     except Exception as err:  # a bug: one line, the traceback with --debug
         return _fail(VoluminaError(f"unexpected {type(err).__name__}: {_one_line(str(err))}; this is a bug in "
                                    "Volumina: run with --debug for the traceback and report it"), debug, 1, err)
@@ -658,21 +657,6 @@ def main(argv=None) -> int:
 def _one_line(text: str, limit: int = 300) -> str:
     line = " ".join(str(text).split())
     return line if len(line) <= limit else line[:limit - 3] + "..."
-
-
-def os_error_message(err: OSError) -> str:
-    """What a failed file operation means for a person: the file, the reason, what to do."""
-    where = f" '{err.filename}'" if getattr(err, "filename", None) else ""
-    reason = err.strerror or str(err)
-    hint = {errno.EACCES: "choose a place you may write to, or change its permissions",
-            errno.EPERM: "choose a place you may write to, or change its permissions",
-            errno.EROFS: "the file system is read-only; choose another place",
-            errno.ENOSPC: "the disk is full; free space or choose another place (VOLUMINA_CACHE for the cache)",
-            errno.ENOENT: "check the path",
-            errno.EISDIR: "give a file name, not a folder",
-            errno.ENOTDIR: "a part of the path is a file, not a folder"}.get(err.errno, "check the path and "
-                                                                                      "permissions")
-    return f"cannot use{where}: {reason}; {hint}"
 
 
 def _fail(err: VoluminaError, debug: bool, code: int, cause: BaseException | None = None) -> int:

@@ -4,6 +4,7 @@ import os
 
 import numpy as np
 import pytest
+from helpers.bad_inputs import build
 from helpers.cli import run_cli
 
 from volumina.core import fields as F
@@ -203,3 +204,24 @@ def test_fields_of_a_time_series_are_computed_frame_by_frame(scene, bl, tmp_path
         peaks.append(np.unravel_index(np.argmax(a), a.shape)[2] + grid["origin_index"][2])
         assert a.max() == pytest.approx(core[t].max(), rel=1e-5)
     assert peaks[0] < peaks[1] < peaks[2]                 # the field moves with the sphere
+
+
+def test_hostile_files_in_the_ui_are_one_report_each(scene, bl, tmp_path):
+    """What the CLI refuses in one line, the operators report as one error, the scene unchanged."""
+    bpy = bl
+    load_phantom(bpy)
+    cases = build(tmp_path)
+    bad_trees = [c.args[c.args.index("--tf") + 1] for c in cases if c.name.startswith("tf-")]
+    bad_studies = [c.args[c.args.index("--input") + 1] for c in cases
+                   if c.name.startswith(("nifti-", "npy-", "npz-", "nrrd-", "inv3-", "dicom-"))]
+    assert len(bad_trees) == 3 and len(bad_studies) >= 12
+    state = ({o.name for o in bpy.data.objects}, len(bpy.data.volumes), len(bpy.data.materials))
+    for path in bad_trees:
+        with pytest.raises(RuntimeError, match=r"^Error: Volumina: ") as err:
+            bpy.ops.volumina.load_transfer_tree(filepath=path)
+        assert "Traceback" not in str(err.value) and str(err.value).count("\n") <= 1, path
+    for path in bad_studies:
+        with pytest.raises(RuntimeError, match=r"^Error: Volumina: ") as err:
+            bpy.ops.volumina.import_volume(filepath=path)
+        assert "Traceback" not in str(err.value), path
+    assert ({o.name for o in bpy.data.objects}, len(bpy.data.volumes), len(bpy.data.materials)) == state

@@ -1,11 +1,13 @@
 """OpenVDB output: grid names, voxel size and placement read back; sequences; atomicity;
 the content-keyed cache."""
+import errno
 import os
 
 import numpy as np
 import pytest
 
 from volumina.core import vdb
+from volumina.core.errors import VoluminaError
 from volumina.core.io import ct_head_phantom
 from volumina.core.volume import Volume
 
@@ -70,3 +72,33 @@ def test_cache_reuses_identical_content_and_separates_changes(tmp_path, openvdb)
     other = vdb.cached_study(moved, str(tmp_path))
     assert not other["cached"] and other["key"] != first["key"]
     assert sorted(os.listdir(tmp_path)) == sorted([first["key"], other["key"]])
+
+
+def test_a_full_disk_is_one_error_naming_the_cache_and_leaves_nothing(tmp_path, openvdb, monkeypatch):
+    real = vdb.write_study
+
+    def fill_the_disk(volume, folder, **kw):
+        real(volume, folder, **kw)                       # half-way: the files are there ...
+        raise OSError(errno.ENOSPC, "No space left on device")   # ... when the disk fills
+
+    monkeypatch.setattr(vdb, "write_study", fill_the_disk)
+    cache = tmp_path / "cache"
+    with pytest.raises(VoluminaError, match="disk is full.*VOLUMINA_CACHE"):
+        vdb.cached_study(ct_head_phantom(16), str(cache))
+    assert os.listdir(cache) == []
+
+
+def test_cache_entries_are_verified_before_use(tmp_path, openvdb):
+    cache = str(tmp_path)
+    vol = ct_head_phantom(16)
+    first = vdb.cached_study(vol, cache)
+    path = first["files"][0]
+    good = open(path, "rb").read()
+    values = vdb.read_grids(path)["grids"]["value"]["array"]
+    for damage in (good[: len(good) // 2], b"\0" * len(good)):    # truncated; overwritten in place
+        with open(path, "wb") as f:
+            f.write(damage)
+        again = vdb.cached_study(vol, cache)
+        assert not again["cached"] and os.path.getsize(path) == len(good)   # (each write has its own UUID)
+        assert np.array_equal(vdb.read_grids(path)["grids"]["value"]["array"], values)
+    assert vdb.cached_study(vol, cache)["cached"]

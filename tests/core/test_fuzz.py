@@ -1,6 +1,6 @@
 """Fuzzing the parsers of user files with hypothesis: for any input, a valid result or a
 VoluminaError (one clear message), never another exception. CI runs a bounded number of
-examples (FUZZ_EXAMPLES, default 150 per parser); `bench/fuzz.py` runs long."""
+examples (FUZZ_EXAMPLES, default 150 per parser); `bench/bench_fuzz.py` (./volumina.sh bench fuzz) runs long."""
 import io
 import json
 import os

@@ -106,7 +106,8 @@ def validate(node, _seen=None, _depth=0) -> None:
                 raise ParameterError(f"'threshold' needs a '{side}' node")
             validate(node[side], _seen, _depth + 1)
     elif kind != "field":
-        raise ParameterError(f"unknown node type '{kind}'; use component, field, "
+        raise ParameterError(("a transfer-function node has no 'type'" if kind is None else
+                              f"unknown node type '{kind}'") + "; use component, field, "
                              f"{', '.join(OPERATORS)} or threshold")
 
 

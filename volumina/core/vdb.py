@@ -31,7 +31,7 @@ from collections.abc import Callable
 import numpy as np
 
 from .errors import VoluminaError
-from .io.atomic import write_atomically
+from .io.atomic import STALE_SECONDS, write_atomically
 from .volume import Volume
 
 FORMAT_VERSION = 4  # bump when what a cached entry holds changes (2: (z, y, x) grid index;
@@ -264,9 +264,6 @@ def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
             "cached": False, "key": key}
 
 
-STALE_SECONDS = 24 * 3600      # an unfinished entry older than this belongs to a run that was killed
-
-
 def cache_error(cache_dir: str, err: OSError) -> str:
     """One line for a cache that cannot be written (read-only, full, missing rights)."""
     why = "the disk is full" if err.errno == errno.ENOSPC else (err.strerror or str(err))
@@ -275,9 +272,9 @@ def cache_error(cache_dir: str, err: OSError) -> str:
 
 
 def cache_entry(entry: str) -> dict | None:
-    """The manifest of a complete cache entry (its files present, at the sizes written),
-    or None; a broken entry (empty or damaged manifest, a missing or truncated file) is
-    removed so that it is built again."""
+    """The manifest of a complete cache entry (its files present, at the sizes written,
+    their grid descriptors readable), or None; a broken entry (empty or damaged manifest, a
+    missing, truncated or overwritten file) is removed so that it is built again."""
     manifest_path = os.path.join(entry, "manifest.json")
     if not os.path.isdir(entry):
         return None
@@ -286,12 +283,22 @@ def cache_entry(entry: str) -> dict | None:
             manifest = json.load(f)
         files = [os.path.join(entry, p) for p in manifest["files"]]
         sizes = manifest.get("sizes") or [None] * len(files)
-        if files and all(os.path.isfile(p) and (s is None or os.path.getsize(p) == s) for p, s in zip(files, sizes)):
+        if files and all(os.path.isfile(p) and (s is None or os.path.getsize(p) == s) and _grids_readable(p)
+                         for p, s in zip(files, sizes)):
             return {**manifest, "files": files}
     except (OSError, ValueError, KeyError, TypeError):
         pass
     discard_entry(entry)
     return None
+
+
+def _grids_readable(path: str) -> bool:
+    """Whether OpenVDB reads the file's grid descriptors: checked before Blender opens it,
+    because Blender remembers a failed read of a path for the rest of its session."""
+    try:
+        return bool(_openvdb().readAllGridMetadata(path))
+    except (OSError, RuntimeError, ValueError, IndexError, TypeError):
+        return False
 
 
 def discard_entry(entry: str) -> None:
@@ -300,7 +307,8 @@ def discard_entry(entry: str) -> None:
 
 
 def remove_stale(cache_dir: str, older_than: float = STALE_SECONDS) -> int:
-    """Remove unfinished entries (``.KEY-xxxx`` folders) left by killed runs; returns how many."""
+    """Remove unfinished entries (``.KEY-xxxx`` folders) older than any run takes: a killed
+    run's (SIGKILL leaves no chance to clean up); returns how many."""
     now, removed = time.time(), 0
     try:
         names = os.listdir(cache_dir)

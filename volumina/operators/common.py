@@ -3,14 +3,15 @@ outcome (errors a user caused as one ERROR report, the scene left as it was), an
 ``poll`` of operators that need a study."""
 from __future__ import annotations
 
-from ..core.errors import VoluminaError
+from ..core.errors import VoluminaError, as_user_error
 from ..services.study import active_study
 
 
 class VoluminaOperator:
     """Mixin: subclasses implement ``run(context)`` (one service call) and return a short
     message for the status bar, or None. A VoluminaError becomes one ERROR report and
-    {'CANCELLED'}; anything else is a bug and propagates with its traceback."""
+    {'CANCELLED'}, and so do not enough memory and a file that cannot be used
+    (core.errors.as_user_error); anything else is a bug and propagates with its traceback."""
 
     def run(self, context):
         raise NotImplementedError   # each operator says what it does
@@ -18,8 +19,8 @@ class VoluminaOperator:
     def execute(self, context):
         try:
             message = self.run(context)
-        except VoluminaError as err:
-            self.report({"ERROR"}, f"Volumina: {err}")
+        except (VoluminaError, MemoryError, OSError) as err:
+            self.report({"ERROR"}, f"Volumina: {as_user_error(err)}")
             return {"CANCELLED"}
         if message:
             self.report({"INFO"}, f"Volumina: {message}")

@@ -34,6 +34,7 @@ from ..core.io.atomic import write_atomically
 from ..core.io.png import to_srgb8
 from ..core.ticks import nice_ticks, tick_label
 from ..shaders.cardiac_material import cardiac_material
+from . import cancel
 from .blender_data import Made, remove_made
 from .cardiac import CardiacSource, build_lv, default_parameter, default_phase, lv_info, study_parameters
 from .figure_scene import FigureScene
@@ -400,5 +401,5 @@ def _render(fig, o: FigureOptions, out: str, info) -> str:
     r.ffmpeg.format, r.ffmpeg.codec = "MPEG4", "H264"
     r.filepath = path
     with bpy.context.temp_override(scene=scene):
-        bpy.ops.render.render(animation=True, scene=scene.name)
+        cancel.render(animation=True, scene=scene.name)
     return path

@@ -18,7 +18,7 @@ from ..core import transfer_tree as tt
 from ..core import vdb
 from ..core.derived import FieldOptions, compute_fields
 from ..core.distance import distance_in_frame
-from ..core.errors import VoluminaError
+from ..core.errors import ParameterError, VoluminaError
 from ..core.io.atomic import write_atomically
 from ..core.labels import LABELS_FIELD, labels_function, table_colors
 from ..core.transfer import TransferFunction1D
@@ -205,7 +205,10 @@ def read_tree_file(path: str) -> dict:
     except UnicodeDecodeError as err:
         raise VoluminaError(f"'{path}' is not a text file (not UTF-8 JSON); choose a "
                             "transfer-function .json file") from err
-    return tt.from_json(text)
+    try:
+        return tt.from_json(text)
+    except ParameterError as err:
+        raise ParameterError(f"'{path}': {err}") from err
 
 
 def save_tree(study: Study, path: str) -> str:

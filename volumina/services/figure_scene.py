@@ -15,6 +15,7 @@ import os
 import bpy
 import numpy as np
 
+from . import cancel
 from .meshes import mesh_from_arrays
 
 INK = (0.005, 0.005, 0.006)        # text and lines on light paper (linear RGB: near black)
@@ -194,7 +195,7 @@ class FigureScene:
         r.filepath = tmp
         try:
             with bpy.context.temp_override(scene=self.scene):
-                bpy.ops.render.render(write_still=True, scene=self.scene.name)
+                cancel.render(write_still=True, scene=self.scene.name)
             os.replace(tmp, path)
         finally:
             if os.path.exists(tmp):

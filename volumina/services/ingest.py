@@ -22,6 +22,7 @@ from .blender_data import Made, progress_reporter
 from .study import Study, cache_dir
 
 MIN_BUDGET = 8 ** 3
+MAX_VOXEL_ASPECT = 1000      # a voxel's longest side over its shortest (thick MR slices: ~50)
 
 
 def check_budget(max_voxels: int) -> None:
@@ -29,6 +30,16 @@ def check_budget(max_voxels: int) -> None:
     if not MIN_BUDGET <= int(max_voxels) <= 4096 ** 3:
         raise VoluminaError(f"the voxel budget {max_voxels} is out of range ({MIN_BUDGET} to {4096 ** 3}); "
                             f"the default is {DEFAULT_BUDGET} (256^3)")
+
+
+def check_voxel_shape(spacing) -> None:
+    """Voxels far longer than wide come from a wrong spacing, and render as a needle no
+    camera ray meets: refuse them with what to check."""
+    lo, hi = min(spacing), max(spacing)
+    if hi > MAX_VOXEL_ASPECT * lo:
+        raise VoluminaError(f"voxel spacing {tuple(round(float(v), 6) for v in spacing[::-1])} mm (x, y, z) is "
+                            f"{hi / lo:.3g} times longer one way than another (at most {MAX_VOXEL_ASPECT}); check "
+                            "the spacing the file or --spacing gives")
 
 
 @dataclass
@@ -75,11 +86,11 @@ def create_study_object(context, volume, preset: str | None = None, opacity_scal
             data.render.space = "OBJECT"
             data.grids.load()  # checks the first file; a sequence's frames load per scene frame
             if not data.grids.is_loaded and manifest.get("cached"):
-                # a cached entry Blender cannot read (damaged on disk): build it again, once
+                # damaged inside, where the cache's checks do not look; Blender remembers the
+                # failed read of this path until it quits, so the next run builds it again
                 vdb.discard_entry(os.path.dirname(manifest["files"][0]))
-                manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm))
-                data.filepath = manifest["files"][0]
-                data.grids.load()
+                raise VoluminaError("the cached grids of this study were damaged and are removed; run again "
+                                    "to build them anew")
             if not data.grids.is_loaded or "value" not in {g.name for g in data.grids}:
                 raise VoluminaError(f"Blender could not load the written grids: "
                                     f"{data.grids.error_message or 'no value grid'}")
@@ -123,6 +134,7 @@ def _fit_and_add(context, volume, options: ImportOptions):
     """The shared tail: isotropic resampling, the voxel budget, the object, selection.
     Returns (object, a one-line summary)."""
     original = volume.shape
+    check_voxel_shape(volume.spacing)
     if options.isotropic and len(set(volume.spacing)) > 1:
         volume = resample_isotropic(volume, filter=options.resample_filter, max_voxels=options.max_voxels)
     volume = fit_to_budget(volume, options.max_voxels, options.resample_filter)
@@ -134,6 +146,9 @@ def _fit_and_add(context, volume, options: ImportOptions):
     context.view_layer.objects.active = obj
     note = "" if volume.shape == original else f", resampled from {original[::-1]}"
     s = obj.volumina
+    lo = float(volume.data.min())
+    if lo == float(volume.data.max()):
+        note += f"; every voxel is {lo:g}, so pictures of it show no structure"
     if not s.absolute_values:
         note += (f"; {s.modality or 'no modality'}: presets fit its values' percentile window "
                  f"({s.window[0]:g} to {s.window[1]:g})")

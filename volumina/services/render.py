@@ -13,11 +13,13 @@ from mathutils import Matrix, Vector
 
 from ..core.engines import BLENDER_ENGINES, ENGINES
 from ..core.errors import VoluminaError
-from ..core.io.atomic import write_atomically
+from ..core.io.atomic import remove_stale_writes, write_atomically
 from ..core.io.png import write_png
 from ..shaders.compositor import post_compositor
+from ..shaders.gpu_common import TILE_LIMIT
 from ..shaders.outline_nodes import apply_outline, remove_outline
 from ..shaders.render_presets import apply_quality, fit_eevee_range
+from . import cancel
 from .classification import attach_fields, check_live_empties
 from .framing import frame_study, set_world_background, world_bounds
 from .looks import apply_look, place_lights
@@ -25,6 +27,15 @@ from .study import Study
 from .volumina_engines import post_spec, render_volumina
 
 MIN_SIZE, MAX_SIZE = 8, 8192
+
+
+def check_size(engine: str, size: int) -> None:
+    """An image size the engine renders (refused with the range, never clamped)."""
+    if not MIN_SIZE <= size <= MAX_SIZE:
+        raise VoluminaError(f"image size {size} is out of range ({MIN_SIZE} to {MAX_SIZE} pixels)")
+    if engine == "volumina-gpu" and size > TILE_LIMIT:
+        raise VoluminaError(f"image size {size}: the volumina-gpu engine renders at most {TILE_LIMIT} pixels per "
+                            "side; render smaller, or with --engine cycles or eevee")
 
 
 def check_output(path: str, extensions=(".png",), folder_ok: bool = False) -> str:
@@ -43,8 +54,13 @@ def check_output(path: str, extensions=(".png",), folder_ok: bool = False) -> st
     except OSError as err:
         raise VoluminaError(f"cannot make the folder '{parent}' for the output: {err.strerror}; choose a place "
                             "you may write to") from err
-    if not os.access(parent, os.W_OK):
-        raise VoluminaError(f"cannot write into '{parent}' (permission denied); choose a place you may write to")
+    try:                       # (os.access says yes to root where a file system still refuses)
+        with tempfile.TemporaryFile(dir=parent):
+            pass
+    except OSError as err:
+        raise VoluminaError(f"cannot write into '{parent}': {err.strerror}; choose a place you may write "
+                            "to") from err
+    remove_stale_writes(parent)
     return path
 
 
@@ -86,8 +102,7 @@ def render_study(context, filepath: str, engine: str = "cycles", size: int = 512
         check_live_empties(study.tree)
     if engine not in ENGINES:
         ENGINES[engine]   # the error that lists the engines
-    if not MIN_SIZE <= size <= MAX_SIZE:
-        raise VoluminaError(f"image size {size} is out of range ({MIN_SIZE} to {MAX_SIZE} pixels)")
+    check_size(engine, size)
     path = check_output(filepath)
     if frame or scene.camera is None:
         context.view_layer.update()   # a study created by a script has no world matrix yet
@@ -113,7 +128,7 @@ def render_study(context, filepath: str, engine: str = "cycles", size: int = 512
     def write(tmp):       # Blender truncates its target while writing: render beside it, then rename
         scene.render.filepath = tmp
         with post_compositor(scene, post_spec(settings)), outlined(context, study, settings):
-            bpy.ops.render.render(write_still=True)
+            cancel.render(write_still=True)
     write_atomically(path, write, ".png")
     scene.render.filepath = path
     return path
@@ -176,7 +191,7 @@ def _frames_to_video(frames, path: str, size: int, fps: int) -> str:
         tmp = os.path.join(os.path.dirname(path), f".{os.path.basename(path)}.part.mp4")
         r.filepath = tmp
         with bpy.context.temp_override(scene=scene):
-            bpy.ops.render.render(animation=True, scene=scene.name)
+            cancel.render(animation=True, scene=scene.name)
         os.replace(tmp, path)
         return path
     finally:

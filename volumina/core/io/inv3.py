@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import VolumeReadError
 from ..volume import Volume
-from .limits import check_declared
+from .limits import check_declared, read_into
 
 
 def _check_members(tar: tarfile.TarFile, path: str) -> dict[str, tarfile.TarInfo]:
@@ -61,7 +61,7 @@ def read_inv3(path: str, limit: int | None = None) -> Volume:
         try:
             members = _check_members(tar, path)
 
-            def read(name: str, need: int | None = None) -> bytes:
+            def read(name: str, need: int | None = None, dtype=None):
                 if name not in members:
                     raise VolumeReadError(f"'{path}' has no '{name}'; the project is incomplete")
                 size = members[name].size
@@ -69,7 +69,8 @@ def read_inv3(path: str, limit: int | None = None) -> Volume:
                     expected = "more than a project file" if need is None else f"not the {need} its shape needs"
                     raise VolumeReadError(f"'{path}': member '{name}' holds {size} bytes, {expected}; the project "
                                           "is damaged")
-                return tar.extractfile(members[name]).read()
+                f = tar.extractfile(members[name])
+                return f.read() if dtype is None else read_into(f, dtype, need // np.dtype(dtype).itemsize, path)
 
             main = plistlib.loads(read("main.plist"))
             if not isinstance(main, dict) or not isinstance(main.get("matrix"), dict):
@@ -81,22 +82,17 @@ def read_inv3(path: str, limit: int | None = None) -> Volume:
             if len(shape) != 3 or dtype.kind not in "biuf":
                 raise VolumeReadError(f"'{path}': the matrix must be 3D numbers, got shape {shape} of {dtype}")
             need = check_declared(path, shape, dtype.itemsize, limit)
-            raw = read(mat.get("filename", "matrix.dat"), need)
-            if len(raw) != int(np.prod(shape)) * dtype.itemsize:
-                raise VolumeReadError(
-                    f"'{path}': matrix.dat holds {len(raw)} bytes, but shape {shape} of "
-                    f"{dtype} needs {int(np.prod(shape)) * dtype.itemsize}; the file is truncated")
-            data = np.frombuffer(raw, dtype=dtype).reshape(shape).astype(dtype.newbyteorder("="))
+            data = read(mat.get("filename", "matrix.dat"), need, dtype).reshape(shape)
+            if not dtype.isnative:
+                data = data.byteswap().view(dtype.newbyteorder("="))
             labels = {}
             for key in sorted(main.get("masks", {}), key=int):
                 mp = plistlib.loads(read(main["masks"][key]))
                 mshape = tuple(int(s) for s in mp["mask_shape"])
                 if len(mshape) != 3:
                     raise VolumeReadError(f"'{path}': mask '{mp.get('mask_file')}' is not 3D")
-                mraw = read(mp["mask_file"], check_declared(path, mshape, 1, limit, what="mask voxels"))
-                if len(mraw) != int(np.prod(mshape)):
-                    raise VolumeReadError(f"'{path}': mask '{mp['mask_file']}' is truncated")
-                m = np.frombuffer(mraw, dtype=np.uint8).reshape(mshape)
+                m = read(mp["mask_file"], check_declared(path, mshape, 1, limit, what="mask voxels"),
+                         np.uint8).reshape(mshape)
                 # One voxel of padding at the start of each axis; 255 marks the inside.
                 inside = m[1:, 1:, 1:] >= 128
                 labels[str(mp.get("name", f"mask {key}"))] = inside.astype(np.uint8)

@@ -20,6 +20,8 @@ def attach_label_map(volume: Volume, path: str, names_path: str | None = None) -
     ``volume.atlas``; names and colors from ``names_path`` or the tables beside it (or, for a
     .seg.nrrd, its own header). Returns the table files read."""
     labels = read_volume(path)
+    if labels.is_time_series and not path.lower().endswith(".seg.nrrd"):
+        raise VolumeReadError(f"label map '{path}' has {labels.data.shape[0]} frames; give one 3D map")
     if labels.shape != volume.shape:
         raise VolumeReadError(
             f"label map '{path}' has shape {labels.shape[::-1]} (x, y, z) but the study has "
@@ -31,8 +33,6 @@ def attach_label_map(volume: Volume, path: str, names_path: str | None = None) -
         ids, table = _seg_nrrd(path, labels)
         files = [path]
     else:
-        if labels.is_time_series:
-            raise VolumeReadError(f"label map '{path}' has {labels.data.shape[0]} frames; give one 3D map")
         ids = _label_numbers(path, labels.data)
         table, files = table_for(path, names_path)
     try:

@@ -13,6 +13,8 @@ from ..errors import VolumeReadError
 def read_mesh(path: str) -> tuple[np.ndarray, np.ndarray]:
     """(vertices (n, 3) float64 mm, faces (m, 3) int64) of the mesh (or all meshes of a
     scene, concatenated) in ``path``."""
+    if os.path.isdir(path):
+        raise VolumeReadError(f"'{path}' is a folder; give the mesh file itself (STL, PLY, OBJ)")
     if not os.path.isfile(path):
         raise VolumeReadError(f"mesh file '{path}' does not exist")
     try:

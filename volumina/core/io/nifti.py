@@ -5,7 +5,9 @@ LPS+ (see core/volume.py), so the axes are reversed and x, y negated here, once.
 """
 from __future__ import annotations
 
+import gzip
 import json
+import math
 import os
 import re
 import zlib
@@ -15,7 +17,7 @@ import numpy as np
 
 from ..errors import VolumeReadError
 from ..volume import Volume
-from .limits import check_declared
+from .limits import check_declared, read_into
 
 RAS_TO_LPS = np.diag([-1.0, -1.0, 1.0, 1.0])
 _TIME_TO_MS = {"sec": 1000.0, "msec": 1.0, "usec": 1e-3, "unknown": 1.0}
@@ -29,13 +31,15 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
         img = nib.load(path)
         header = img.header
         need = check_declared(path, header.get_data_shape(), header.get_data_dtype().itemsize, limit)
-        if not path.lower().endswith(".gz"):
+        if not path.lower().endswith(".nii.gz"):
             offset = int(header.get("vox_offset", 352)) if "vox_offset" in header else 352
             available = os.path.getsize(path) - offset
             if need > available:
                 raise VolumeReadError(f"'{path}' is truncated: its header declares {need} bytes of data but the "
                                       f"file holds {max(available, 0)}")
-        arr = np.asanyarray(img.dataobj)
+            arr = np.asanyarray(img.dataobj)          # a memory map: pages are read as used
+        else:
+            arr = _inflate(path, img.dataobj)
     except FileNotFoundError as err:
         raise VolumeReadError(f"'{path}' does not exist") from err
     except (OSError, EOFError, ValueError, zlib.error, nib.filebasedimages.ImageFileError) as err:
@@ -66,6 +70,26 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
 
 
 _MODALITY_WORDS = {"CT": "CT", "MR": "MR", "MRI": "MR", "PET": "PT", "PT": "PT", "US": "US"}
+
+
+def _inflate(path: str, proxy) -> np.ndarray:
+    """The data of a .nii.gz (nibabel's array proxy ``proxy`` says where and how it is
+    stored), inflated straight into its array (nibabel's own read holds the bytes twice),
+    then scaled by the slope and intercept slab by slab."""
+    shape = tuple(proxy.shape)
+    with gzip.open(path, "rb") as f:
+        f.seek(int(proxy.offset))
+        raw = read_into(f, proxy.dtype, math.prod(shape), path).reshape(shape, order="F")
+    slope, inter = float(proxy.slope), float(proxy.inter)
+    if slope == 1 and inter == 0:
+        return raw
+    out = np.empty(shape, np.float32, order="F")
+    planes = math.prod(shape[2:])                      # k (and t) planes, each i x j
+    raw_planes, out_planes = raw.reshape(*shape[:2], planes, order="F"), out.reshape(*shape[:2], planes, order="F")
+    step = max(1, (1 << 24) // max(1, shape[0] * shape[1]))
+    for p in range(0, planes, step):
+        out_planes[:, :, p:p + step] = raw_planes[:, :, p:p + step] * np.float32(slope) + np.float32(inter)
+    return out
 
 
 def nifti_modality(path: str, header) -> str:
