@@ -83,7 +83,7 @@ def test_cli_assess_and_stability(tmp_path):
     assert ok.returncode == 0, ok.stderr[-2000:]
     doc = json.loads((tmp_path / "s.json").read_text())
     assert np.asarray(doc["change"]).shape == (3, 3) and len(doc["arrow_tips"]) == 4
-    for args, msg in ((("--samples", "0"), "positive whole"), (("--sub", "5", "9"), "outside the domain"),
+    for args, msg in ((("--samples", "0"), "out of range (2 to 4096)"), (("--sub", "5", "9"), "outside the domain"),
                       (("--param", "preset"), "invalid choice")):
         bad = run_cli("assess", "--sample", "phantom", "--phantom-size", "24", *args, "--out", str(tmp_path / "x.png"))
         assert bad.returncode == 2 and msg in bad.stderr, bad.stderr[-500:]
