@@ -104,9 +104,8 @@ def export_epicardium(params, level: int, phase: int, path: str) -> str:
     pts = pts[~np.isnan(pts).any(axis=(1, 2))]
     if len(pts) < 2:
         raise VoluminaError(f"phase {phase + 1} has epicardia on fewer than two slices: no mesh to export")
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    to_trimesh(*wall_mesh(pts, apex_cap=True, base_cap=True)).export(path)
-    return os.path.abspath(path)
+    mesh = to_trimesh(*wall_mesh(pts, apex_cap=True, base_cap=True))
+    return write_atomically(os.path.abspath(path), mesh.export, os.path.splitext(path)[1].lower())
 
 
 def cardiac_figure(context, source: CardiacSource, out: str, options: FigureOptions | None = None) -> FigureResult:
@@ -399,7 +398,9 @@ def _render(fig, o: FigureOptions, out: str, info) -> str:
     r.image_settings.media_type = "VIDEO"      # (Blender 5: video formats are a media type)
     r.image_settings.file_format = "FFMPEG"
     r.ffmpeg.format, r.ffmpeg.codec = "MPEG4", "H264"
-    r.filepath = path
-    with bpy.context.temp_override(scene=scene):
-        cancel.render(animation=True, scene=scene.name)
-    return path
+
+    def write(tmp):
+        r.filepath = tmp
+        with bpy.context.temp_override(scene=scene):
+            cancel.render(animation=True, scene=scene.name)
+    return write_atomically(path, write, ".mp4")

@@ -15,6 +15,7 @@ import os
 import bpy
 import numpy as np
 
+from ..core.io.atomic import write_atomically
 from . import cancel
 from .meshes import mesh_from_arrays
 
@@ -187,17 +188,11 @@ class FigureScene:
 
     def render_still(self, path: str) -> str:
         """Render to the PNG ``path`` (written whole: Blender's own write, then a rename)."""
-        path = os.path.abspath(path)
-        os.makedirs(os.path.dirname(path), exist_ok=True)
         r = self.scene.render
         r.image_settings.file_format = "PNG"
-        tmp = os.path.join(os.path.dirname(path), f".{os.path.basename(path)}.part.png")
-        r.filepath = tmp
-        try:
+
+        def write(tmp):
+            r.filepath = tmp
             with bpy.context.temp_override(scene=self.scene):
                 cancel.render(write_still=True, scene=self.scene.name)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
-        return path
+        return write_atomically(os.path.abspath(path), write, ".png")

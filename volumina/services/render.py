@@ -188,11 +188,10 @@ def _frames_to_video(frames, path: str, size: int, fps: int) -> str:
         r.image_settings.media_type = "VIDEO"     # (Blender 5: video formats are a media type)
         r.image_settings.file_format = "FFMPEG"
         r.ffmpeg.format, r.ffmpeg.codec = "MPEG4", "H264"
-        tmp = os.path.join(os.path.dirname(path), f".{os.path.basename(path)}.part.mp4")
-        r.filepath = tmp
-        with bpy.context.temp_override(scene=scene):
-            cancel.render(animation=True, scene=scene.name)
-        os.replace(tmp, path)
-        return path
+        def write(tmp):
+            r.filepath = tmp
+            with bpy.context.temp_override(scene=scene):
+                cancel.render(animation=True, scene=scene.name)
+        return write_atomically(path, write, ".mp4")
     finally:
         bpy.data.scenes.remove(scene)
