@@ -43,6 +43,7 @@ from .gpu_common import (
 
 MODEL_IDS = {"absorption": 0, "emission": 1, "emission-absorption": 2, "shaded": 3}
 MAX_SAMPLERS = 16
+MAX_OPACITY = 1.0 - 1e-4    # per mm, as the shader's
 _FRAG = os.path.join(os.path.dirname(__file__), "glsl", "raycast_frag.glsl")
 _VERT = "void main() { gl_Position = vec4(pos, 0.0, 1.0); }"
 
@@ -143,6 +144,7 @@ class GPURayCaster:
         self.lut_size = int(lut_size)
         self.max_size = int(gpu.capabilities.max_texture_size_get())
         data = volume.frame(0)
+        self.value_in_gradient = False
         self.textures = {}   # uniform name -> texture
         samplers = []        # (name, GLSL type)
         if tree is not None and classification == "post":
@@ -165,11 +167,18 @@ class GPURayCaster:
             self.n_tf = self.n_th = self.n_w = 0
             self.tf_kind, self.pre_tf = "pre", tf
         else:
-            self.textures["f_scalar"] = texture(gpu, data, "R32F", True)
-            samplers.append(("f_scalar", "FLOAT_3D"))
+            # shaded without outlines: the value rides in the gradient texture's fourth channel,
+            # so one fetch per step gives both (the gradient is read where the sample is lit)
+            self.value_in_gradient = model == "shaded" and outline is None
+            if self.value_in_gradient:
+                src = ("vec4 classify(vec3 p)\n{\n  gk_sample = texture(grad_k, tex_coord(p));\n"
+                       "  return lut_lookup(lut0, gk_sample.a, P.dom0_4.xy, lut_row);\n}\n")
+            else:
+                self.textures["f_scalar"] = texture(gpu, data, "R32F", True)
+                samplers.append(("f_scalar", "FLOAT_3D"))
+                src = ("vec4 classify(vec3 p)\n{\n  return lut_lookup(lut0, texture(f_scalar, tex_coord(p)).r, "
+                       "P.dom0_4.xy, lut_row);\n}\n")
             self.domains = [R.value_domain(data)]
-            src = ("vec4 classify(vec3 p)\n{\n  return lut_lookup(lut0, texture(f_scalar, tex_coord(p)).r, "
-                   "P.dom0_4.xy, lut_row);\n}\n")
             self.n_tf, self.n_th, self.n_w = 1, 0, 0
             self.tf_kind = "lut"
         self.base_tf, self.base_tree = tf, tree
@@ -177,7 +186,8 @@ class GPURayCaster:
         samplers += [(f"lut{j}", "FLOAT_2D") for j in range(self.n_tf)]
         if model == "shaded" or outline is not None:
             g = R.world_gradient(volume, fields)
-            k = (np.asarray(fields["curvature"], np.float32) if fields and "curvature" in fields
+            k = (data if self.value_in_gradient else np.asarray(fields["curvature"], np.float32)
+                 if fields and "curvature" in fields
                  else F.curvature(data, volume.spacing) if outline is not None else np.zeros(data.shape, np.float32))
             self.textures["grad_k"] = texture(gpu, np.stack([g[0], g[1], g[2], k], axis=-1), "RGBA32F", True)
         else:   # the shader declares it either way; a 1-texel stand-in
@@ -198,6 +208,14 @@ class GPURayCaster:
         with open(_FRAG) as f:
             frag = _PARAM_NAMES + camera_glsl() + f.read().replace("//@CLASSIFY@", classify_src)
         struct = _params_struct(self.n_tf, self.n_th, self.n_w)
+        # What is the same for every image of the caster is compiled in: no per-step branch
+        # on it (a software rasterizer pays for every branch in every lane)
+        constants = {"MODEL_ID": MODEL_IDS[self.model],
+                     "OUTLINE_ID": 0 if self.outline is None else 1 + (self.outline.mode == "smooth"),
+                     "USE_BLOCKS": int(self.skip_empty), "VALUE_IN_GRADIENT": int(self.value_in_gradient),
+                     "LOG_LUT": int(self.tf_kind == "lut"), "HEADLIGHT": int(self.shading.light is None),
+                     "SHININESS_INT": (int(self.shading.shininess) if float(self.shading.shininess).is_integer()
+                                       and 0 <= self.shading.shininess <= 256 else -1)}
 
         def make_info():
             info = gpu.types.GPUShaderCreateInfo()
@@ -207,11 +225,13 @@ class GPURayCaster:
             info.typedef_source(struct)
             info.uniform_buf(0, "RayParams", "P")
             info.define("BLOCK", str(R.BLOCK))
+            for name, value in constants.items():
+                info.define(name, str(value))
             info.fragment_out(0, "VEC4", "frag_color")
             info.vertex_source(_VERT)
             info.fragment_source(frag)
             return info
-        key = ("raycast", tuple(self.samplers), struct, R.BLOCK, frag)
+        key = ("raycast", tuple(self.samplers), struct, R.BLOCK, tuple(constants.items()), frag)
         return compiled(gpu, key, make_info, "GPU ray-casting")
 
     # -- per batch ----------------------------------------------------------------------
@@ -237,7 +257,10 @@ class GPURayCaster:
             else:
                 tfs = [TransferFunction1D.from_dict(c["tf"]) for c in tt.components(v.tree or self.base_tree)]
             for j, tf in enumerate(tfs):
-                rows[j].append(tf.lut(self.lut_size, self.domains[j]))
+                lut = tf.lut(self.lut_size, self.domains[j])
+                if self.tf_kind == "lut":   # the shader's LOG_LUT: one exp2 per sample, no log
+                    lut[:, 3] = np.log2(1.0 - np.minimum(lut[:, 3], MAX_OPACITY))
+                rows[j].append(lut)
         return [texture(self.gpu, np.stack(r), "RGBA32F", True) for r in rows]
 
     def _blocks(self, views):
@@ -374,14 +397,14 @@ _PARAM_NAMES = """
 #define lut_row P.opacity4.z
 #define block_layer int(P.opacity4.w)
 #define background P.background4.rgb
-#define model int(P.background4.w)
+#define model MODEL_ID
 #define shading P.shading
 #define light_dir P.light4.xyz
 #define use_light int(P.light4.w)
 #define outline_color P.outline4.rgb
-#define outline_mode int(P.outline4.w)
+#define outline_mode OUTLINE_ID
 #define outline_t P.outline_t4.x
-#define use_blocks int(P.outline_t4.y)
+#define use_blocks USE_BLOCKS
 #define th(j) P.th4[(j) / 4][(j) % 4]
 #define w(j) P.w4[(j) / 4][(j) % 4]
 """

@@ -7,12 +7,18 @@ const float MAX_OPACITY = 1.0 - 1e-4;
 
 vec3 tex_coord(vec3 p) { return (p + 0.5) / vol_shape; }
 
+/* Linear interpolation along the look-up table's row ``row`` (0..1, the image's), by hand:
+ * two texel reads where the filtered 2D read takes four, and exact weights. */
 vec4 lut_lookup(sampler2D lut, float v, vec2 domain, float row)
 {
-  float n = float(textureSize(lut, 0).x);
-  float x = clamp((v - domain.x) / (domain.y - domain.x), 0.0, 1.0);
-  return texture(lut, vec2((x * (n - 1.0) + 0.5) / n, row));
+  ivec2 size = textureSize(lut, 0);
+  float x = clamp((v - domain.x) / (domain.y - domain.x), 0.0, 1.0) * float(size.x - 1);
+  int i0 = min(int(x), size.x - 2);
+  int r = int(row * float(size.y));
+  return mix(texelFetch(lut, ivec2(i0, r), 0), texelFetch(lut, ivec2(i0 + 1, r), 0), x - float(i0));
 }
+
+vec4 gk_sample;    // the gradient (and value) texel classify() read, where it reads it
 
 //@CLASSIFY@
 
@@ -43,28 +49,51 @@ float block_exit(ivec3 b, vec3 o, vec3 d)
   return min(min(t.x, t.y), t.z);
 }
 
+/* x^SHININESS by squaring when the exponent is a whole number (compiled in: the loop
+ * unrolls), else pow(): two transcendentals per lit sample are most of the lighting. */
+float specular_power(float x)
+{
+#if SHININESS_INT >= 0
+  float result = 1.0, base = x;
+  for (int e = SHININESS_INT; e > 0; e >>= 1) {
+    if ((e & 1) != 0) {
+      result *= base;
+    }
+    base *= base;
+  }
+  return result;
+#else
+  return pow(x, shading.w);
+#endif
+}
+
 vec3 light_and_outline(vec3 rgb, vec4 gk, vec3 view)
 {
-  float len = length(gk.xyz);
-  if (len <= 1e-12) {
+  float len2 = dot(gk.xyz, gk.xyz);
+  if (len2 <= 1e-24) {
     return rgb;
   }
-  vec3 n = gk.xyz / len;
-  if (model == 3) {
-    vec3 l = (use_light != 0) ? normalize(light_dir) : -view;
-    vec3 h = normalize(l - view);
-    float diffuse = abs(dot(n, l));
-    float spec = pow(abs(dot(n, h)), shading.w);
-    rgb = rgb * (shading.x + shading.y * diffuse) + shading.z * spec;
+  vec3 n = gk.xyz * inversesqrt(len2);
+#if MODEL_ID == 3
+#if HEADLIGHT
+  float diffuse = abs(dot(n, view));      // light from the eye: the half vector is -view too
+  float spec = specular_power(diffuse);
+#else
+  vec3 l = normalize(light_dir);
+  vec3 h = normalize(l - view);
+  float diffuse = abs(dot(n, l));
+  float spec = specular_power(abs(dot(n, h)));
+#endif
+  rgb = rgb * (shading.x + shading.y * diffuse) + shading.z * spec;
+#endif
+#if OUTLINE_ID != 0
+  float tk = clamp(gk.w * outline_t, 0.0, 1.0);
+  float mdot = sqrt(tk * (2.0 - tk));
+  float vn = abs(dot(n, view));
+  if (vn < mdot) {
+    rgb = (outline_mode == 1) ? outline_color : mix(outline_color, rgb, vn / max(mdot, 1e-12));
   }
-  if (outline_mode != 0) {
-    float tk = clamp(gk.w * outline_t, 0.0, 1.0);
-    float mdot = sqrt(tk * (2.0 - tk));
-    float vn = abs(dot(n, view));
-    if (vn < mdot) {
-      rgb = (outline_mode == 1) ? outline_color : mix(outline_color, rgb, vn / max(mdot, 1e-12));
-    }
-  }
+#endif
   return rgb;
 }
 
@@ -112,15 +141,27 @@ void main()
         }
       }
       vec4 s = classify(p);
+#if LOG_LUT
+      if (s.a >= 0.0) {            // the table holds log2(1 - opacity): 0 is transparent
+        continue;
+      }
+#else
       if (s.a <= 0.0) {
         continue;
       }
+#endif
       vec3 rgb = s.rgb;
-      if (model == 3 || outline_mode != 0) {
-        rgb = light_and_outline(rgb, texture(grad_k, tex_coord(p)), dir);
-      }
+#if VALUE_IN_GRADIENT
+      rgb = light_and_outline(rgb, gk_sample, dir);
+#elif MODEL_ID == 3 || OUTLINE_ID != 0
+      rgb = light_and_outline(rgb, texture(grad_k, tex_coord(p)), dir);
+#endif
+#if LOG_LUT
+      float a = 1.0 - exp2(s.a * opacity_scale * seg);     // 1 - (1 - opacity)^(scale seg)
+#else
       float sigma = -log(1.0 - min(s.a, MAX_OPACITY)) * opacity_scale;
       float a = 1.0 - exp(-sigma * seg);
+#endif
       if (model == 1) {            // emission only
         color += a * rgb;
       }
