@@ -67,9 +67,12 @@ case "$job" in
             exec "$venv/bin/python" -m pytest -q tests "$@" ;;
     build)  exec "$venv/bin/python" tools/build_extension.py "$@" ;;
     bench)  which="${1:-render}"; [ $# -gt 0 ] && shift
+            "$venv/bin/python" -c "import vtk, scipy" >/dev/null 2>&1 || {
+                echo "volumina: installing the benchmarks' own dependencies (bench/requirements.txt: vtk, scipy)"
+                "$venv/bin/python" -m pip install -q --disable-pip-version-check -r bench/requirements.txt; }
             case "$which" in
-                ingest|fields|render|cardiac|assess|fidelity|framing|fuzz) exec "$venv/bin/python" "bench/bench_$which.py" "$@" ;;
-                *) echo "volumina: bench takes ingest, fields, render, cardiac, assess, fidelity, framing or fuzz" >&2; exit 2 ;;
+                ingest|fields|render|cardiac|assess|fidelity|framing|fuzz|edt) exec "$venv/bin/python" "bench/bench_$which.py" "$@" ;;
+                *) echo "volumina: bench takes ingest, fields, render, cardiac, assess, fidelity, framing, fuzz or edt" >&2; exit 2 ;;
             esac ;;
     setup)  sample_data ;;
     *)      exec "$venv/bin/python" tools/cli.py "$job" "$@" ;;

@@ -1,18 +1,21 @@
 """Benchmark: study -> grids -> .vdb, against the bare OpenVDB copy-and-write of the same
-voxels as one float32 array, timed in the same run on the same machine.
+voxels as one float32 array, and against BioxelNodes' path on the same study (its read ->
+scipy.ndimage.zoom -> float32 + offset -> copyFromArray + write; scipy is a benchmark-only
+dependency), all timed in the same run on the same machine.
 
 Each measurement runs in a fresh child process so peak memory is its own: the peak resident
 set (VmHWM, reset through /proc/self/clear_refs after the study is loaded) minus the resident
 set before the step, in units of one float32 copy of the volume. Times are the median of
 --repeat runs. Writes the table to BENCHMARKS.md.
 
-    python bench/bench_ingest.py [--repeat 3] [--size 512] [--no-write-md]
+    ./volumina.sh bench ingest [--repeat 3] [--size 512] [--json OUT] [--no-write-md]
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -41,7 +44,17 @@ def child(case: str, mode: str, size: int) -> dict:
         grid.copyFromArray(data)
         openvdb.write(os.path.join(out, "bare.vdb"), [grid])
 
-    result = timed(bare if mode == "bare" else lambda: vdb.write_study(vol, out))
+    def bioxel():      # BioxelNodes' import: resample (here to the same grid), float32 from 0, write
+        import scipy.ndimage
+        zoomed = scipy.ndimage.zoom(vol.data, 1.0, order=1)
+        values = zoomed.astype(np.float32)
+        values -= values.min()
+        grid = openvdb.FloatGrid()
+        grid.copyFromArray(values)
+        openvdb.write(os.path.join(out, "bioxel.vdb"), [grid])
+
+    steps = {"bare": bare, "bioxel": bioxel, "ingest": lambda: vdb.write_study(vol, out)}
+    result = timed(steps[mode])
     size_bytes = sum(os.path.getsize(os.path.join(out, f)) for f in os.listdir(out))
     for f in os.listdir(out):
         os.remove(os.path.join(out, f))
@@ -49,6 +62,13 @@ def child(case: str, mode: str, size: int) -> dict:
     n = int(np.prod(vol.shape))
     return {**result, "peak_copies": result["peak_bytes"] / (4 * n), "voxels": n,
             "shape": list(vol.shape), "dtype": str(vol.data.dtype), "file_mb": size_bytes / 2**20}
+
+
+def _median(runs: list) -> dict:
+    out = dict(runs[0])
+    out["seconds"] = statistics.median(r["seconds"] for r in runs)
+    out["peak_copies"] = max(r["peak_copies"] for r in runs)
+    return out
 
 
 def measure(case, mode, size, repeat):
@@ -62,6 +82,7 @@ def main() -> int:
     p.add_argument("--child", nargs=3)
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--size", type=int, default=512)
+    p.add_argument("--json", metavar="OUT")
     p.add_argument("--no-write-md", action="store_true")
     args = p.parse_args()
     if args.child:
@@ -73,24 +94,35 @@ def main() -> int:
     rows = []
     for case in cases:
         name = "ct-head" if case == "ct-head" else "phantom"
-        bare = measure(name, "bare", args.size, args.repeat)
-        ours = measure(name, "ingest", args.size, args.repeat)
-        rows.append((case, bare, ours))
-        print(f"{case}: bare {bare['seconds']:.2f} s, ingest {ours['seconds']:.2f} s, "
-              f"ratio {ours['seconds'] / bare['seconds']:.2f}, peak {ours['peak_copies']:.2f} copies",
-              flush=True)
+        got = {}
+        for _ in range(args.repeat):             # interleaved: each round times all three
+            for mode in ("bare", "ingest", "bioxel"):
+                got.setdefault(mode, []).append(measure(name, mode, args.size, 1))
+        bare, ours, bio = (_median(got[m]) for m in ("bare", "ingest", "bioxel"))
+        rows.append((case, bare, ours, bio))
+        print(f"{case}: bare {bare['seconds']:.2f} s, ingest {ours['seconds']:.2f} s, bioxel {bio['seconds']:.2f} s, "
+              f"ratio {ours['seconds'] / bare['seconds']:.2f}, peak {ours['peak_copies']:.2f} copies", flush=True)
     lines = [
-        "| study | voxels (dtype) | bare write: Mvox/s | ingest: Mvox/s | time ratio ingest/bare "
-        "| peak memory, float32 copies: bare / ingest | files MB: bare / ingest |",
-        "|---|---|---|---|---|---|---|"]
-    for case, bare, ours in rows:
+        "| study | voxels (dtype) | bare write: Mvox/s | ingest: Mvox/s | ingest / bare (time) "
+        "| BioxelNodes' path / ingest (time) | peak memory, float32 copies: bare / ingest / BioxelNodes "
+        "| files MB: bare / ingest |",
+        "|---|---|---|---|---|---|---|---|"]
+    for case, bare, ours, bio in rows:
         lines.append(
             f"| {case} | {' x '.join(map(str, ours['shape']))} ({ours['dtype']}) "
             f"| {bare['voxels'] / bare['seconds'] / 1e6:.0f} | {ours['voxels'] / ours['seconds'] / 1e6:.0f} "
-            f"| {ours['seconds'] / bare['seconds']:.2f} | {bare['peak_copies']:.2f} / {ours['peak_copies']:.2f} "
+            f"| {ours['seconds'] / bare['seconds']:.2f} | {bio['seconds'] / ours['seconds']:.2f} "
+            f"| {bare['peak_copies']:.2f} / {ours['peak_copies']:.2f} / {bio['peak_copies']:.2f} "
             f"| {bare['file_mb']:.0f} / {ours['file_mb']:.0f} |")
     table = "\n".join(lines)
     print(table)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"rows": [{"study": case, "ratio_to_bare": ours["seconds"] / bare["seconds"],
+                                 "peak_copies": ours["peak_copies"],
+                                 "bioxel_over_ingest": bio["seconds"] / ours["seconds"],
+                                 "file_ratio_to_bare": ours["file_mb"] / bare["file_mb"]}
+                                for case, bare, ours, bio in rows], "repeat": args.repeat}, f, indent=1)
     if not args.no_write_md:
         write_md(table, args.repeat)
     return 0
@@ -99,21 +131,15 @@ def main() -> int:
 def write_md(table: str, repeat: int) -> None:
     body = f"""Baseline, timed in the same run: the bare OpenVDB `copyFromArray` + `write` of the same voxels
 already as one float32 array (one grid). Ingest is `core.vdb.write_study`: from the study's own
-dtype, two grids (`density` normalised to [0, 1], `value` in the original units), converted and
-copied in slabs along z, written atomically. Peak memory is the growth of the process's peak
-resident set during the step, in float32 copies of the volume (the study itself is already in
-memory and not counted). Median of {repeat} runs; {os.cpu_count()} cores; run
-{time.strftime('%Y-%m-%d')}.
+dtype, one `value` grid (the data minus its minimum, so the background is 0; the material adds
+the minimum back and maps values in their own units), converted and copied in slabs along z,
+written atomically. BioxelNodes' path: `scipy.ndimage.zoom` (to the same grid, order 1), float32,
+minus the minimum, one grid, written. Peak memory is the growth of the process's peak resident
+set during the step, in float32 copies of the volume (the study itself is already in memory and
+not counted). Each figure is the median of {repeat} interleaved rounds, each measurement in a
+fresh process; {os.cpu_count()} cores; run {time.strftime('%Y-%m-%d')}.
 
 {table}
-
-Reading it: the ingest writes two grids, each as large as the baseline's single grid, so
-about 2x is the floor for this design; what remains above it is the int16 -> float32
-conversion and normalisation (done per slab, never on the whole volume). The issue's target
-of 1.5x one bare write is not met; see the closing note of the spine issue for the options
-(a half-float `value` grid is not lossless above 2048 HU, and the Python OpenVDB API does not
-expose the file compression, which is most of the write time). Peak memory stays under the
-target of 4 float32 copies.
 """
     replace_section(os.path.join(ROOT, "BENCHMARKS.md"),
                     "Ingest: study -> grids -> .vdb (`bench/bench_ingest.py`)", body)

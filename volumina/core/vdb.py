@@ -59,12 +59,14 @@ def vdb_matrix(volume: Volume) -> list[list[float]]:
 
 def shifter(lo: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """Slab function writing ``slab - lo`` (float32) into ``out``: the study's values
-    relative to its minimum, so the grid's background 0 means the minimum."""
+    relative to its minimum, so the grid's background 0 means the minimum. The slab comes
+    in its own dtype and is converted in the same pass."""
     base = np.float32(lo)
 
     def f(slab: np.ndarray, out: np.ndarray) -> np.ndarray:
-        np.subtract(slab, base, out=out)
-        np.maximum(out, 0.0, out=out)     # rounding only: lo bounds the data
+        np.subtract(slab, base, out=out, dtype=np.float32, casting="unsafe")
+        if slab.dtype.kind == "f":
+            np.maximum(out, 0.0, out=out)     # rounding only: lo bounds the data (exact for integers)
         return out
     return f
 
@@ -72,9 +74,10 @@ def shifter(lo: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
 def build_grids(specs: dict, matrix) -> list:
     """FloatGrids from ``specs`` ({name: (array (z, y, x), convert or None, background)}).
 
-    Grids over the same source array are filled together, one z slab at a time: the slab is
-    converted to float32 once and each grid's ``convert(slab, out)`` writes into a reused
-    buffer, so neither page faults from fresh allocations nor repeated conversions add up."""
+    Grids over the same source array are filled together, one z slab at a time: each grid's
+    ``convert(slab, out)`` reads the slab in its own dtype and writes float32 into a reused
+    buffer (one pass), grids without one share one float32 copy of the slab, so neither page
+    faults from fresh allocations nor repeated conversions add up."""
     vdb = _openvdb()
     grids, by_source = [], {}
     for name, (arr, convert, background) in specs.items():
@@ -89,14 +92,15 @@ def build_grids(specs: dict, matrix) -> list:
         by_source.setdefault(id(arr), (arr, []))[1].append((grid, convert))
     for arr, targets in by_source.values():
         rows = max(1, SLAB_BYTES // (4 * arr.shape[1] * arr.shape[2]))
-        base = np.empty((rows, *arr.shape[1:]), np.float32)
-        scratch = np.empty_like(base) if any(c for _, c in targets) else None
+        base = np.empty((rows, *arr.shape[1:]), np.float32) if any(c is None for _, c in targets) else None
+        scratch = np.empty((rows, *arr.shape[1:]), np.float32) if any(c for _, c in targets) else None
         for z0 in range(0, arr.shape[0], rows):
             n = min(rows, arr.shape[0] - z0)
-            b = base[:n]
-            b[...] = arr[z0:z0 + n]
+            raw = arr[z0:z0 + n]
+            if base is not None:
+                base[:n] = raw
             for grid, convert in targets:
-                part = b if convert is None else convert(b, scratch[:n])
+                part = base[:n] if convert is None else convert(raw, scratch[:n])
                 grid.copyFromArray(part, ijk=(z0, 0, 0))
     return grids
 
