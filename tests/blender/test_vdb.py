@@ -8,7 +8,9 @@ import pytest
 
 from volumina.core import vdb
 from volumina.core.errors import VoluminaError
-from volumina.core.io import ct_head_phantom
+from volumina.core.io import ct_head_phantom, write_npz
+from volumina.core.io.atomic import write_atomically
+from volumina.core.io.png import write_png
 from volumina.core.volume import Volume
 
 
@@ -102,3 +104,19 @@ def test_cache_entries_are_verified_before_use(tmp_path, openvdb):
         assert not again["cached"] and os.path.getsize(path) == len(good)   # (each write has its own UUID)
         assert np.array_equal(vdb.read_grids(path)["grids"]["value"]["array"], values)
     assert vdb.cached_study(vol, cache)["cached"]
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])
+def test_written_files_get_the_users_umask_permissions(tmp_path, openvdb, umask):
+    """.vdb, PNG, JSON and NPZ, all through write_atomically (mkstemp alone would make 0600)."""
+    previous = os.umask(umask)
+    try:
+        vol = ct_head_phantom(8)
+        files = [vdb.write_study(vol, str(tmp_path))[0], write_png(str(tmp_path / "a.png"), np.zeros((4, 4, 3))),
+                 write_atomically(str(tmp_path / "a.json"), lambda p: open(p, "w").write("{}"))]
+        write_npz(vol, str(tmp_path / "a.npz"))
+        files.append(str(tmp_path / "a.npz"))
+    finally:
+        os.umask(previous)
+    for f in files:
+        assert os.stat(f).st_mode & 0o777 == 0o666 & ~umask, f
