@@ -38,8 +38,7 @@ def test_constant_slab_matches_exp_minus_sigma_l_for_every_model():
     sigma, length = -math.log(1 - alpha), 60.0
     t = math.exp(-sigma * length)
     cam = top_camera(v, 6.0)
-    errors = []
-    for step in (2.0, 1.0, 0.37, 0.1):
+    for step in (7.9, 2.0, 1.0, 0.37, 0.1):
         ea = R.render(v, cam, 4, 4, tf=tf, step_voxels=step, background=tuple(bg)).image
         ab = R.render(v, cam, 4, 4, tf=tf, step_voxels=step, model="absorption", background=tuple(bg)).image
         em = R.render(v, cam, 4, 4, tf=tf, step_voxels=step, model="emission", background=tuple(bg)).image
@@ -47,10 +46,8 @@ def test_constant_slab_matches_exp_minus_sigma_l_for_every_model():
         close(ea[..., :3], c * (1 - t) + bg * t)
         close(ea[..., 3], 1 - t)
         close(ab[..., :3], bg * t)
-        # emission only: sum of a_i c -> c sigma L as the step shrinks
-        errors.append(np.abs(em[..., :3] - (c * sigma * length + bg)).max())
-    assert all(b < a for a, b in zip(errors, errors[1:])), errors
-    assert errors[-1] / (sigma * length) < 0.01
+        # emission only (Eq. 2.13 with k = 0): c sigma L, exact at any step too
+        close(em[..., :3], c * sigma * length + bg)
 
 
 def antialiased_sphere(n=48, radius=18.0, supersample=4):

@@ -55,14 +55,18 @@ def test_gpu_matches_the_numpy_reference(gpu_rc, head, kwargs):
     background = kw.pop("background", (0.0, 0.0, 0.0))
     tf = preset("ct-bone")
     if kw.get("model") == "emission":
-        tf = preset("ct-aaa")   # emission only: keep the sum of a bounded
+        tf = preset("ct-aaa")   # emission only: fewer bright samples
     cam = front_camera()
     caster = gpu_rc.GPURayCaster(head, tf=tf, **kw)
     gpu_img = caster.render(cam, 64, 64, background=background)
     ref = R.render(head, cam, 64, 64, tf=tf, background=background, **kw).image
     assert ref[..., 3].max() > 0.5 or kw.get("model") == "emission"
     normals = kw.get("model") == "shaded" or "outline" in kw
-    assert_agree(gpu_img, ref, MAX_DIFF_NORMALS if normals else MAX_DIFF)
+    if kw.get("model") == "emission":     # an unbounded sum (c sigma L, far above 1): relative
+        scale = np.maximum(np.abs(ref), 1.0)
+        assert_agree(gpu_img / scale, ref / scale)
+    else:
+        assert_agree(gpu_img, ref, MAX_DIFF_NORMALS if normals else MAX_DIFF)
 
 
 def test_gpu_perspective_and_a_tree_match_the_reference(gpu_rc, head):

@@ -3,7 +3,8 @@
 Each pixel's ray (core.camera) is clipped to the volume's cell box (voxel centres at whole
 indices, the box from -0.5 to n - 0.5 on each axis) and sampled at the midpoints of equal
 segments of ``step_voxels`` times the finest spacing; the last segment is shorter and is
-weighted by its own length, so a constant medium is integrated exactly. Transfer functions
+weighted by its own length, so a constant medium is integrated exactly, in every model, at
+any step. Transfer functions
 give opacity per millimetre, as everywhere in Volumina (core.transfer.extinction):
 
     sigma = -ln(1 - alpha) * opacity_scale,   a = 1 - exp(-sigma * segment)   (opacity
@@ -11,8 +12,8 @@ give opacity per millimetre, as everywhere in Volumina (core.transfer.extinction
 
 and samples are composited front to back (Eq. 2.16): C += (1 - A) a c, A += (1 - A) a, with
 the background radiance ``background`` behind the volume (the I0 of Eq. 2.15). Optical models
-(2.2.1.2): 'absorption' (background attenuated only), 'emission' (C += a c, nothing
-absorbed), 'emission-absorption', and 'shaded' (emission-absorption whose colors are lit by
+(2.2.1.2): 'absorption' (background attenuated only), 'emission' (C += c sigma ds: Eq. 2.13
+with nothing absorbed, so the emission per mm c sigma is integrated exactly), 'emission-absorption', and 'shaded' (emission-absorption whose colors are lit by
 a directional light with gradient normals, Blinn-Phong, no shadows).
 
 Early ray termination (a ray stops once its transmittance falls below
@@ -448,7 +449,10 @@ def render(volume: Volume, camera: Camera, width: int, height: int, *, tf=None, 
                 rgb = _light_and_outline(rgb, vals, view, shading if shaded else None, outline)
             sigma = -np.log1p(-np.minimum(np.asarray(alpha, np.float64), MAX_OPACITY)) * opacity_scale
             slot = np.nonzero(flat_valid)[0][take]
-            a_chunk[slot] = -np.expm1(-sigma * seg.ravel()[slot])
+            tau = sigma * seg.ravel()[slot]
+            # emission only is Eq. 2.13 with k = 0: emission per mm (c sigma) times the segment,
+            # exact at any step; the other models take a = 1 - exp(-sigma ds)
+            a_chunk[slot] = tau if model == "emission" else -np.expm1(-tau)
             c_chunk[slot] = rgb
         a_chunk = a_chunk.reshape(valid.shape)
         c_chunk = c_chunk.reshape(*valid.shape, 3)

@@ -157,13 +157,13 @@ void main()
       rgb = light_and_outline(rgb, texture(grad_k, tex_coord(p)), dir);
 #endif
 #if LOG_LUT
-      float a = 1.0 - exp2(s.a * opacity_scale * seg);     // 1 - (1 - opacity)^(scale seg)
+      float tau = -0.69314718 * s.a * opacity_scale * seg;       // sigma ds; s.a = log2(1 - opacity)
 #else
-      float sigma = -log(1.0 - min(s.a, MAX_OPACITY)) * opacity_scale;
-      float a = 1.0 - exp(-sigma * seg);
+      float tau = -log(1.0 - min(s.a, MAX_OPACITY)) * opacity_scale * seg;
 #endif
-      if (model == 1) {            // emission only
-        color += a * rgb;
+      float a = 1.0 - exp(-tau);
+      if (model == 1) {            // emission only: Eq. 2.13 without absorption, exact at any step
+        color += tau * rgb;
       }
       else {
         if (model != 0) {          // not absorption only
