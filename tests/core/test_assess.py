@@ -216,3 +216,36 @@ def test_thresholds_are_numbered_like_the_panel_sliders():
     assert [t.value for t in tt.tunables(outer, "threshold")] == [2.0, 1.0]
     assert [t.label for t in tt.tunables(outer, "threshold")] == ["Threshold 1", "Threshold 2"]
     assert tt.set_tunable(outer, "threshold", 1, 5.0)["below"]["threshold"] == 5.0
+
+
+def test_the_background_color_no_longer_matters_blur_after_discarding():
+    """Thesis 5.4's order: background common to both is discarded, then the blur runs over
+    the kept pixels only; an alpha-0 background of any RGB gives the same result."""
+    rng = np.random.default_rng(5)
+    img = np.zeros((24, 24, 4))
+    img[6:18, 4:20] = np.concatenate([rng.uniform(0.1, 0.9, (12, 16, 3)), np.ones((12, 16, 1))], -1)
+    other = img.copy()
+    other[6:18, 4:20, :3] = np.clip(other[6:18, 4:20, :3] + rng.normal(0, 0.05, (12, 16, 3)), 0, 1)
+    results = []
+    for bg in ((0, 0, 0), (1, 1, 1), (0.9, 0.1, 0.5)):
+        a, b = img.copy(), other.copy()
+        a[a[..., 3] == 0, :3] = bg
+        b[b[..., 3] == 0, :3] = bg
+        results.append(compare.difference(a, b))
+    assert max(results) - min(results) < 1e-12, results
+    # against a hand-written reference: the binomial kernel renormalised over kept pixels
+    keep = compare.keep_mask(img, other)
+    k = np.outer([1, 2, 1], [1, 2, 1]) / 16.0
+    ref = np.zeros((24, 24, 3))
+    for y in range(24):
+        for x in range(24):
+            acc, wsum = np.zeros(3), 0.0
+            for dy in (-1, 0, 1):
+                for dx in (-1, 0, 1):
+                    yy, xx = min(max(y + dy, 0), 23), min(max(x + dx, 0), 23)
+                    if keep[yy, xx]:
+                        acc += k[dy + 1, dx + 1] * img[yy, xx, :3]
+                        wsum += k[dy + 1, dx + 1]
+            ref[y, x] = acc / wsum if wsum else img[y, x, :3]
+    got = compare.masked_low_pass(img[..., :3], keep)
+    np.testing.assert_allclose(got[keep], ref[keep], rtol=1e-12)

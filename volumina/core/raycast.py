@@ -13,8 +13,9 @@ give opacity per millimetre, as everywhere in Volumina (core.transfer.extinction
 and samples are composited front to back (Eq. 2.16): C += (1 - A) a c, A += (1 - A) a, with
 the background radiance ``background`` behind the volume (the I0 of Eq. 2.15). Optical models
 (2.2.1.2): 'absorption' (background attenuated only), 'emission' (C += c sigma ds: Eq. 2.13
-with nothing absorbed, so the emission per mm c sigma is integrated exactly), 'emission-absorption', and 'shaded' (emission-absorption whose colors are lit by
-a directional light with gradient normals, Blinn-Phong, no shadows).
+with nothing absorbed, so the emission per mm c sigma is integrated exactly),
+'emission-absorption', and 'shaded' (emission-absorption whose colors are lit by a
+directional light with gradient normals, Blinn-Phong, no shadows).
 
 Early ray termination (a ray stops once its transmittance falls below
 ``early_termination``; the image changes by at most that fraction of the brightest

@@ -1,13 +1,16 @@
 """Image comparison (thesis 5.4): the thesis's perceptual metric and the plain ones, on
 batches of images.
 
-The perceptual metric, step by step: pixels that are background in both images are
-discarded; both images get a slight low-pass (3x3 binomial blur); they are converted to
+The perceptual metric, step by step, in the thesis's order: pixels that are background in
+both images are discarded; both images then get a slight low-pass (a 3x3 binomial blur over
+the kept pixels only, its weights renormalised, so a discarded background's color never
+leaks into the pixels beside it); they are converted to
 CIELAB with the D65 white point (colour-science); the per-pixel colour distance is
 Delta E*ab (CIE 1976); the result is its mean over the kept pixels. Images are linear RGB(A)
 in [0, 1] as Volumina's renderers return them (``encoded=True`` for sRGB-encoded pixels);
-background is alpha ~ 0 when there is an alpha channel, else pixels equal to
-``background``.
+background is alpha ~ 0 when there is an alpha channel; images without alpha have no
+background unless ``background=`` gives its color (pixels equal to it in both images are
+then discarded).
 
 Options: 'ciede2000' (colour-science's CIE 2000), 'rms' (root mean square of RGB
 differences), 'snr' (signal-to-noise ratio in dB of the first image against the difference:
@@ -56,6 +59,15 @@ def low_pass(img: np.ndarray) -> np.ndarray:
     return out
 
 
+def masked_low_pass(img: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """low_pass over the pixels where ``keep`` (..., h, w) is True, the kernel's weights
+    renormalised to the kept neighbours; ``img`` broadcasts against ``keep``."""
+    w = np.asarray(keep, np.float64)[..., None]
+    den = low_pass(np.broadcast_to(w, np.broadcast_shapes(w.shape, img.shape[:-1] + (1,))))
+    num = low_pass(img * w)
+    return np.where(den > 0, num / np.maximum(den, 1e-300), img)
+
+
 def _check(a, b):
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
     if a.shape[-1] not in (3, 4) or b.shape[-1] not in (3, 4) or a.ndim < 3 or b.ndim < 3:
@@ -85,7 +97,7 @@ def difference(a, b, metric: str = "delta_e", blur: bool = True, background=None
     keep = keep_mask(a, b, background)
     ra, rb = a[..., :3], b[..., :3]
     if blur and metric in ("delta_e", "ciede2000"):
-        ra, rb = low_pass(ra), low_pass(rb)
+        ra, rb = masked_low_pass(ra, keep), masked_low_pass(rb, keep)
     if metric in ("delta_e", "ciede2000"):
         la, lb = to_lab(ra, encoded), to_lab(rb, encoded)
         with warnings.catch_warnings():
