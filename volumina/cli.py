@@ -197,7 +197,12 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--size", type=SIZE, default=128, help="render size of each sample image")
     a.add_argument("--batch", type=_whole(1, 256), default=16, help="images rendered (and held) at a time")
     a.add_argument("--metric", default="delta_e", choices=METRICS.names())
-    a.add_argument("--out", default="graph.png", help="graph slider picture (plain above, rescaled below)")
+    a.add_argument("--clamp", nargs=2, type=FINITE, metavar=("C0", "C1"),
+                   help="also draw the manually rescaled slider: [C0, C1] over --clamp-share of it (thesis 5.5.2)")
+    a.add_argument("--clamp-share", type=_ranged(float, 0.01, 1.0, "a share of the slider"), default=1.0,
+                   help="how much of the slider the clamped range takes (default 1: all of it)")
+    a.add_argument("--out", default="graph.png", help="graph slider picture (plain above, rescaled below; "
+                   "with --clamp, the clamped slider last)")
     a.add_argument("--json", metavar="FILE", help="write the samples, changes and rescaled slider")
     st = sub.add_parser("stability", help="a transfer-function control point's stability map, arrows "
                         "and shape (thesis 5.5.3)")
@@ -361,10 +366,18 @@ def _assess(args) -> list[str]:
         plain = draw.graph_slider(res.values, res.profile, slider.linear(res.values[0], res.values[-1]), w, 64,
                                   cursor=current)
         auto = draw.graph_slider(res.values, res.profile, res.rescaled, w, 64, cursor=current)
-        write_png(args.out, np.concatenate([plain, np.zeros((6, w, 4)) + (0, 0, 0, 1), auto]), linear=False)
+        gap = np.zeros((6, w, 4)) + (0, 0, 0, 1)
+        strips = [plain, gap, auto]
         doc = {"param": args.param, "point": args.point, "metric": args.metric, "values": res.values.tolist(),
                "change": res.profile.tolist(), "rescaled_positions": res.rescaled.positions.tolist(),
                "rescaled_values": res.rescaled.values.tolist(), "seconds": time.time() - t0}
+        if args.clamp:
+            held = slider.clamped(float(res.values[0]), float(res.values[-1]), *args.clamp, args.clamp_share)
+            strips += [gap, draw.graph_slider(res.values, res.profile, held, w, 64, cursor=current)]
+            doc.update(clamped_positions=held.positions.tolist(), clamped_values=held.values.tolist())
+        elif args.clamp_share != 1.0:
+            raise VoluminaError("--clamp-share goes with --clamp C0 C1 (the range it gives that share)")
+        write_png(args.out, np.concatenate(strips), linear=False)
         print(f"volumina: {args.param}: {len(res.values)} samples in {time.time() - t0:.1f} s -> "
               f"{os.path.abspath(args.out)}", flush=True)
     else:

@@ -138,6 +138,9 @@ class VoluminaAssess(bpy.types.PropertyGroup):
         default="AUTOMATIC", update=_update_assess_scaling)
     clamp_low: bpy.props.FloatProperty(name="Clamp low", default=0.0)
     clamp_high: bpy.props.FloatProperty(name="Clamp high", default=1.0)
+    clamp_share: bpy.props.FloatProperty(
+        name="Share", default=1.0, min=0.01, max=1.0, subtype="FACTOR",
+        description="How much of the slider the clamped range takes; the rest maps the values outside it")
     guard: bpy.props.BoolProperty(default=False, options={"HIDDEN", "SKIP_SAVE"})
 
 

@@ -77,6 +77,16 @@ def test_cli_assess_and_stability(tmp_path):
     assert ok.returncode == 0, ok.stderr[-2000:]
     doc = json.loads((tmp_path / "g.json").read_text())
     assert len(doc["values"]) == 12 and len(doc["change"]) == 11 and doc["rescaled_positions"][-1] == 1.0
+    lo, hi = doc["values"][0], doc["values"][-1]
+    c0, c1 = lo + 0.25 * (hi - lo), lo + 0.5 * (hi - lo)
+    ok = run_cli("assess", "--sample", "phantom", "--phantom-size", "32", "--param", "opacity_scale",
+                 "--samples", "6", "--size", "24", "--batch", "6", "--clamp", c0, c1, "--clamp-share", "0.5",
+                 "--out", str(tmp_path / "c.png"), "--json", str(tmp_path / "c.json"))
+    assert ok.returncode == 0, ok.stderr[-2000:]
+    clamped = json.loads((tmp_path / "c.json").read_text())
+    # half the slider for [c0, c1]; the quarter of the range below and the half above share the rest
+    np.testing.assert_allclose(clamped["clamped_positions"], [0.0, 1 / 6, 2 / 3, 1.0], atol=1e-9)
+    np.testing.assert_allclose(clamped["clamped_values"], [lo, c0, c1, hi], rtol=1e-9)
     ok = run_cli("stability", "--sample", "phantom", "--phantom-size", "32", "--point", "2", "--grid", "3", "3",
                  "--arrows", "4", "--size", "24", "--batch", "4", "--out", str(tmp_path / "s.png"),
                  "--json", str(tmp_path / "s.json"))

@@ -249,3 +249,23 @@ def test_the_background_color_no_longer_matters_blur_after_discarding():
             ref[y, x] = acc / wsum if wsum else img[y, x, :3]
     got = compare.masked_low_pass(img[..., :3], keep)
     np.testing.assert_allclose(got[keep], ref[keep], rtol=1e-12)
+
+
+def test_a_clamped_region_takes_the_share_of_the_slider_it_is_given():
+    """Thesis 5.5.2: the clamped region stretched up to the entire slider; with a share < 1
+    the rest of the range stays reachable, linear on both sides at one rate."""
+    m = slider.clamped(0.0, 10.0, 4.0, 6.0, share=0.5)
+    np.testing.assert_allclose(m.value([0.0, 0.25, 0.5, 0.75, 1.0]), [0.0, 4.0, 5.0, 6.0, 10.0])
+    assert m.position(2.0) == pytest.approx(0.125) and m.position(8.0) == pytest.approx(0.875)
+    # one rate outside: values per slider unit are equal on both sides
+    uneven = slider.clamped(0.0, 10.0, 1.0, 4.0, share=0.4)
+    left = (1.0 - 0.0) / uneven.position(1.0)
+    right = (10.0 - 4.0) / (1.0 - uneven.position(4.0))
+    assert left == pytest.approx(right) and uneven.position(4.0) - uneven.position(1.0) == pytest.approx(0.4)
+    full = slider.clamped(0.0, 10.0, 4.0, 6.0, share=1.0)
+    assert full.value(0.0) == 4.0 and full.value(1.0) == 6.0
+    edge = slider.clamped(0.0, 10.0, 0.0, 6.0, share=0.5)           # nothing below: one side only
+    np.testing.assert_allclose(edge.value([0.0, 0.5, 1.0]), [0.0, 6.0, 10.0])
+    for bad in (0.0, 1.5, -0.2):
+        with pytest.raises(ParameterError, match="share"):
+            slider.clamped(0.0, 10.0, 4.0, 6.0, share=bad)

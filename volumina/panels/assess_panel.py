@@ -45,6 +45,7 @@ class VOLUMINA_PT_assess(VoluminaSidebar, bpy.types.Panel):
             row = layout.row(align=True)
             row.prop(s, "clamp_low")
             row.prop(s, "clamp_high")
+            layout.prop(s, "clamp_share", slider=True)
         layout.template_icon(icon_value=icon, scale=6.0)
         layout.prop(s, "position", slider=True)
         hint = " (move the point there in its editor)" if res.param.startswith("tf_") else ""

@@ -215,7 +215,8 @@ def current_map(settings, result: analysis.SliderAnalysis) -> slider.SliderMap:
     if settings.scaling == "AUTOMATIC":
         return result.rescaled
     if settings.scaling == "CLAMPED":
-        return slider.clamped(lo, hi, max(lo, settings.clamp_low), min(hi, settings.clamp_high))
+        return slider.clamped(lo, hi, max(lo, settings.clamp_low), min(hi, settings.clamp_high),
+                              settings.clamp_share)
     return slider.linear(lo, hi)
 
 

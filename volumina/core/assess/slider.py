@@ -2,8 +2,8 @@
 rescaling between two clamps, and automatic rescaling by the change inside sub-regions.
 
 A slider map takes a slider position s in [0, 1] to a parameter value and back. The plain
-slider is linear. The clamped slider stretches [c0, c1] over the whole slider (exactly:
-s = 0 -> c0, s = 1 -> c1). The automatic one partitions the sampled domain into
+slider is linear. The clamped slider gives [c0, c1] a chosen share of the slider (all of
+it: s = 0 -> c0, s = 1 -> c1), the rest linear on both sides. The automatic one partitions the sampled domain into
 ``regions`` sub-regions and gives each a share of the slider proportional to the change
 inside it (the sum of the change profile over its intervals), so equal cursor moves make
 near-equal changes; a region with no change keeps only ``floor`` of a fair share, so dead
@@ -48,11 +48,22 @@ def linear(lo: float, hi: float) -> SliderMap:
     return SliderMap(np.array([0.0, 1.0]), np.array([float(lo), float(hi)]))
 
 
-def clamped(lo: float, hi: float, c0: float, c1: float) -> SliderMap:
-    """Manual rescaling (Fig. 5.6): the clamps' sub-range [c0, c1] fills the slider."""
+def clamped(lo: float, hi: float, c0: float, c1: float, share: float = 1.0) -> SliderMap:
+    """Manual rescaling (Fig. 5.6, thesis 5.5.2): the clamps' sub-range [c0, c1] takes
+    ``share`` of the slider (0 < share <= 1; 1 stretches it over the entire slider, as far
+    as the thesis allows); the rest of the slider maps [lo, c0] and [c1, hi] linearly, at
+    one rate on both sides, so every value stays reachable while share < 1."""
     if not (lo <= c0 < c1 <= hi):
         raise ParameterError(f"the clamps must satisfy {lo:g} <= c0 < c1 <= {hi:g}, got {c0:g}, {c1:g}")
-    return SliderMap(np.array([0.0, 1.0]), np.array([float(c0), float(c1)]))
+    if not (0.0 < share <= 1.0):
+        raise ParameterError(f"the clamped region's share of the slider must be in (0, 1], got {share:g}")
+    outside = (c0 - lo) + (hi - c1)
+    if share == 1.0 or outside == 0:
+        return SliderMap(np.array([0.0, 1.0]), np.array([float(c0), float(c1)]))
+    s0 = (1.0 - share) * (c0 - lo) / outside
+    knots = [(0.0, lo), (s0, c0), (s0 + share, c1), (1.0, hi)]
+    kept = [knots[0]] + [k for prev, k in zip(knots, knots[1:]) if k[0] > prev[0]]   # no empty sides
+    return SliderMap(np.array([p for p, _ in kept]), np.array([float(v) for _, v in kept]))
 
 
 def automatic(values, profile, regions: int | None = None, floor: float = 0.02) -> SliderMap:
