@@ -88,6 +88,8 @@ def _add_study_args(p):
     p.add_argument("--isotropic", action="store_true",
                    help="resample onto cubic voxels of the finest spacing first")
     p.add_argument("--phantom-size", type=_whole(8, 512), default=128)
+    p.add_argument("--frame", type=_whole(1, 1 << 20), metavar="N",
+                   help="a time series' frame to show (from 1; every engine, and the assessment's frame)")
 
 
 def _add_classification_args(p):
@@ -407,7 +409,7 @@ def _load(args, preset) -> Study:
         obj, summary = load_sample(bpy.context, getattr(args, "sample", None) or "ct-head", args.phantom_size,
                                    options)
         print(f"volumina: {summary}", flush=True)
-        return Study(obj)
+        return _show_frame(Study(obj), getattr(args, "frame", None))
     options.series_uid = args.series
     if args.raw_shape:
         options.raw_shape, options.raw_dtype = tuple(args.raw_shape), args.raw_dtype
@@ -420,7 +422,18 @@ def _load(args, preset) -> Study:
         raise VoluminaError("--label-names goes with --labels (the label map it names)")
     obj, summary = import_study(bpy.context, os.path.abspath(args.input), options)
     print(f"volumina: {summary}", flush=True)
-    return Study(obj)
+    return _show_frame(Study(obj), getattr(args, "frame", None))
+
+
+def _show_frame(study: Study, frame: int | None) -> Study:
+    """Put the scene on a time series' frame ``frame`` (from 1): Cycles and EEVEE show the
+    sequence's file for the scene frame, Volumina's engines read the same (Study.frame_at)."""
+    if frame is not None:
+        frames = len(study.frame_files())
+        if frame > frames:
+            raise VoluminaError(f"--frame {frame}: the study has {frames} frame(s); choose 1 to {frames}")
+        bpy.context.scene.frame_set(int(study.obj.data.frame_start) + frame - 1 if frames > 1 else frame)
+    return study
 
 
 def _classify(study: Study, args) -> None:

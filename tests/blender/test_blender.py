@@ -140,6 +140,38 @@ def test_time_series_becomes_a_volume_sequence(scene, bl, tmp_path):
     bl.context.scene.frame_set(1)
 
 
+def test_every_engine_renders_the_scene_frame_of_a_time_series(scene, bl, tmp_path):
+    """A cube that grows from frame to frame: Volumina's engines show the frame the scene is
+    on, as Cycles does (not always the first), and the CLI's --frame picks it."""
+    halves = (3, 6, 9)
+    frames = np.zeros((3, 24, 24, 24), np.float32)
+    for t, h in enumerate(halves):
+        frames[t, 12 - h:12 + h, 12 - h:12 + h, 12 - h:12 + h] = 1500.0
+    path = tmp_path / "grow.nii.gz"
+    write_nifti(Volume(data=frames - 1000.0, times=[0, 30, 60], modality="CT", unit="HU"), str(path))
+    assert bl.ops.volumina.import_volume(filepath=str(path), preset="ct-bone") == {"FINISHED"}
+    cover = {}
+    for frame in (1, 3):
+        bl.context.scene.frame_set(frame)
+        for engine in ("volumina-ref", "volumina-gpu", "cycles"):
+            px = render_pixels(bl, tmp_path / f"{engine}_{frame}.png", engine, 32, 4)
+            cover[engine, frame] = float((px[..., 3] > 0.5).mean())
+    bl.context.scene.frame_set(1)
+    for engine in ("volumina-ref", "volumina-gpu", "cycles"):
+        assert cover[engine, 3] > 4 * cover[engine, 1] > 0, cover      # (18/6)^2 = 9 times the area
+        assert abs(cover[engine, 3] - cover["cycles", 3]) < 0.1, cover
+    out = tmp_path / "cli.png"
+    done = run_cli("render", "--input", path, "--frame", 3, "--engine", "volumina-ref", "--size", 32,
+                   "--transparent", "--out", out)
+    assert done.returncode == 0, done.stderr
+    img = bl.data.images.load(str(out))
+    alpha = np.array(img.pixels[:], np.float32).reshape(32, 32, 4)[..., 3]
+    bl.data.images.remove(img)
+    assert abs(float((alpha > 0.5).mean()) - cover["volumina-ref", 3]) < 0.02
+    bad = run_cli("render", "--input", path, "--frame", 4, "--engine", "volumina-ref", "--out", out)
+    assert bad.returncode == 2 and "3 frame(s)" in bad.stderr
+
+
 def test_no_axis_swap_or_squash(scene, bl, tmp_path):
     """An anisotropic block must come out with its true extent on each Blender axis.
     (Blender bounds a grid by its 8^3 leaf nodes, so the shape is a multiple of 8.)"""

@@ -294,16 +294,18 @@ def live_distance_field(study: Study, volume, tree: dict):
     return distance_in_frame(volume, to_frame, live[0].get("kind", "point"), study.units_per_mm)
 
 
-def for_renderers(study: Study, volume) -> Classification:
-    """What the study's material renders, as arrays for core.raycast and the GPU caster."""
+def for_renderers(study: Study, volume, frame: int = 0) -> Classification:
+    """What the study's material renders at its frame ``frame``, as arrays for core.raycast
+    and the GPU caster."""
     mat = study.material
     if mat is None or study.tree is None:
         return Classification(tf=study.preset_tf())
     if is_preclassified(study):
-        color, sigma = study.preclassified_arrays()
+        color, sigma = study.preclassified_arrays(frame)
         return Classification(preclassified=R.Preclassified.from_extinction(color, sigma))
     tree = current_tree(study)
-    fields = study.field_arrays(tt.grid_fields(tree) - {"distance"} if tt.live_nodes(tree) else tt.grid_fields(tree))
+    fields = study.field_arrays(tt.grid_fields(tree) - {"distance"} if tt.live_nodes(tree) else tt.grid_fields(tree),
+                                frame)
     live = live_distance_field(study, volume, tree)
     if live is not None:
         fields["distance"] = live

@@ -283,6 +283,15 @@ class Study:
             raise VoluminaError(f"the sequence's first file {first} is not numbered _0001.vdb")
         return [f"{head}{t + 1:04d}.vdb" for t in range(self.settings.frames)]
 
+    def frame_at(self, scene) -> int:
+        """The 0-based frame of the study that Blender shows at the scene's current frame
+        (its volume sequence starts at scene frame 1 and repeats), so Volumina's engines
+        render the frame Cycles and EEVEE render."""
+        n = len(self.frame_files())
+        if n == 1:
+            return 0
+        return (int(scene.frame_current) - int(self.obj.data.frame_start)) % n
+
     def grids(self, frame: int = 0) -> dict:
         """The grids of frame ``frame`` (0-based), read once per file."""
         files = self.frame_files()

@@ -92,8 +92,9 @@ def caster_setup(scene, study: Study, outline_always: bool = False) -> CasterSet
     """The study, its classification, camera, light, outlines and steps as the scene has
     them (``outline_always``: outlines even when the scene has none, for assessing them)."""
     settings = scene.volumina_render
-    volume = study.volume()
-    cls = for_renderers(study, volume)
+    frame = study.frame_at(scene)          # a time series: the frame the scene shows
+    volume = study.volume(frame)
+    cls = for_renderers(study, volume, frame)
     shading_src = (cls.tf.shading if cls.tf is not None else {}) or {}
     shading = R.Shading(ambient=shading_src.get("ambient", 0.1), diffuse=shading_src.get("diffuse", 0.9),
                         specular=shading_src.get("specular", 0.2), light=study_light(scene, study))
