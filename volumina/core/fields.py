@@ -255,7 +255,15 @@ def curvature(vol, spacing=None, method: str = "central", units: str = "mm") -> 
     which for equal d is ||theta|| / (2 sqrt(2) d), to first order 1/r on a sphere of radius
     r in any orientation and 0 on a plane. d_i is one voxel (in mm for 'mm' units, so kappa
     is in 1/mm; in 1/voxel otherwise). 0 where a neighbour has no gradient direction.
-    Blocks run on every core."""
+    Blocks run on every core.
+
+    What to expect: the field should be smooth (anti-aliased or CT-like). On a binary ball,
+    central differences give normals that agree between neighbours almost everywhere on the
+    shell, so kappa is 0 in nearly the whole shell; and a smooth oblique edge has a small
+    method curvature (about 0.054 per voxel for a tanh edge of width 1). kappa is
+    view-independent (it does not look at the camera), so outlines (Eq. 3.12) on a cylinder
+    seen side-on are T / sqrt(2) wide rather than T: thesis 3.2.1 uses this same k. (The
+    thesis's text cites Eq. 3.6 for the curvature where its numbering gives 3.7.)"""
     arr, sp = _as_array(vol, spacing)
     d = (sp if units == "mm" else np.ones(3)).astype(np.float32)
     weight = (1.0 / (8.0 * d * d)).astype(np.float32)   # (theta / 2d)^2 / 2
