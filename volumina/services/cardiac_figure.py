@@ -34,11 +34,11 @@ from ..core.io.atomic import write_atomically
 from ..core.io.png import to_srgb8
 from ..core.ticks import nice_ticks, tick_label
 from ..shaders.cardiac_material import cardiac_material
-from . import cancel
 from .blender_data import Made, remove_made
 from .cardiac import CardiacSource, build_lv, default_parameter, default_phase, lv_info, study_parameters
 from .figure_scene import FigureScene
 from .meshes import float_attribute, mesh_from_arrays
+from .video import write_mp4
 
 BULL_X, BULL_Z, BULL_R = 0.08, -0.04, 0.29      # figure units: the frame is 2 x 1
 LV_X, LV_Z, LV_H, LV_W = -0.64, -0.05, 0.56, 0.5
@@ -395,12 +395,4 @@ def _render(fig, o: FigureOptions, out: str, info) -> str:
     scene.frame_start, scene.frame_end = 1, max(P, 1)
     ms = info.get("phase_ms") or 50.0
     r.fps = int(min(30, max(4, round(1000.0 / ms))))
-    r.image_settings.media_type = "VIDEO"      # (Blender 5: video formats are a media type)
-    r.image_settings.file_format = "FFMPEG"
-    r.ffmpeg.format, r.ffmpeg.codec = "MPEG4", "H264"
-
-    def write(tmp):
-        r.filepath = tmp
-        with bpy.context.temp_override(scene=scene):
-            cancel.render(animation=True, scene=scene.name)
-    return write_atomically(path, write, ".mp4")
+    return write_mp4(scene, path)

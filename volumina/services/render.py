@@ -24,6 +24,7 @@ from .classification import attach_fields, check_live_empties
 from .framing import frame_study, set_world_background, world_bounds
 from .looks import apply_look, place_lights
 from .study import Study
+from .video import write_mp4
 from .volumina_engines import post_spec, render_volumina
 
 MIN_SIZE, MAX_SIZE = 8, 8192
@@ -185,13 +186,6 @@ def _frames_to_video(frames, path: str, size: int, fps: int) -> str:
         r = scene.render
         r.resolution_x = r.resolution_y = int(size)
         r.resolution_percentage, r.fps = 100, int(fps)
-        r.image_settings.media_type = "VIDEO"     # (Blender 5: video formats are a media type)
-        r.image_settings.file_format = "FFMPEG"
-        r.ffmpeg.format, r.ffmpeg.codec = "MPEG4", "H264"
-        def write(tmp):
-            r.filepath = tmp
-            with bpy.context.temp_override(scene=scene):
-                cancel.render(animation=True, scene=scene.name)
-        return write_atomically(path, write, ".mp4")
+        return write_mp4(scene, path)
     finally:
         bpy.data.scenes.remove(scene)
