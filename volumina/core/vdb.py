@@ -291,7 +291,7 @@ def cache_entry(entry: str) -> dict | None:
                          for p, s in zip(files, sizes)):
             return {**manifest, "files": files}
     except (OSError, ValueError, KeyError, TypeError):
-        pass
+        pass                     # an unreadable or damaged manifest: the entry is broken
     discard_entry(entry)
     return None
 

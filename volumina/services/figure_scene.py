@@ -72,9 +72,13 @@ class FigureScene:
         verts = np.concatenate([[[x, y, z]], np.stack([x + r * np.cos(a), np.full(n, y), z + r * np.sin(a)], 1)])
         k = np.arange(n)
         faces = np.stack([np.zeros(n, int), 1 + k, 1 + (k + 1) % n, np.zeros(n, int)], axis=1)
+        return self._mesh_object(name, verts, faces, mat or self.paper)
+
+    def _mesh_object(self, name, verts, faces, mat):
+        """A mesh object of ``verts``/``faces`` in ``mat``, owned by the figure and shown in it."""
         me = mesh_from_arrays(name, verts, faces, 1.0)
         self.made.append(me)
-        me.materials.append(mat or self.paper)
+        me.materials.append(mat)
         obj = bpy.data.objects.new(name, me)
         self.made.append(obj)
         return self.link(obj)
@@ -96,12 +100,7 @@ class FigureScene:
         q = np.asarray(quads, float).reshape(-1, 4, 2)
         verts = np.stack([q[..., 0], np.full(q.shape[:2], y), q[..., 1]], axis=-1).reshape(-1, 3)
         faces = np.arange(len(verts)).reshape(-1, 4)
-        me = mesh_from_arrays(name, verts, faces, 1.0)
-        self.made.append(me)
-        me.materials.append(mat or self.ink)
-        obj = bpy.data.objects.new(name, me)
-        self.made.append(obj)
-        return self.link(obj)
+        return self._mesh_object(name, verts, faces, mat or self.ink)
 
     def lines(self, name, segments, width, mat=None):
         """Line segments ((x0, z0), (x1, z1)) drawn ``width`` wide."""
