@@ -4,10 +4,12 @@
 #   ./volumina.sh demo [--out DIR]      render the sample CT head in Cycles and EEVEE
 #   ./volumina.sh test [pytest args]    run the test suite
 #   ./volumina.sh render ...            the command line (see --help)
+#   ./volumina.sh batch JOBS.json ...   many command lines on a dask cluster (see README)
 #   ./volumina.sh build                 build the extension zip into build/
 #   ./volumina.sh bench [ingest|fields|render|cardiac|assess]   run a benchmark, write BENCHMARKS.md
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+caller="$PWD"       # the command line and the batch take relative paths from where they are run
 cd "$root"
 venv="$root/.venv"
 
@@ -61,19 +63,20 @@ job="${1:-demo}"
 [ $# -gt 0 ] && shift
 setup
 case "$job" in
-    demo)   sample_data; exec "$venv/bin/python" tools/cli.py demo "$@" ;;
+    demo)   sample_data; exec "$venv/bin/python" "$root"/tools/cli.py demo "$@" ;;
     test)   sample_data
-            "$venv/bin/python" -m ruff check --quiet . || { echo "volumina: ruff found problems (above)" >&2; exit 1; }
-            exec "$venv/bin/python" -m pytest -q tests "$@" ;;
-    build)  exec "$venv/bin/python" tools/build_extension.py "$@" ;;
+            "$venv/bin/python" -m ruff check --quiet "$root" || { echo "volumina: ruff found problems (above)" >&2; exit 1; }
+            exec "$venv/bin/python" -m pytest -q "$root/tests" "$@" ;;
+    build)  exec "$venv/bin/python" "$root"/tools/build_extension.py "$@" ;;
+    batch)  cd "$caller"; exec "$venv/bin/python" "$root"/tools/batch.py "$@" ;;
     bench)  which="${1:-render}"; [ $# -gt 0 ] && shift
             "$venv/bin/python" -c "import vtk, scipy" >/dev/null 2>&1 || {
                 echo "volumina: installing the benchmarks' own dependencies (bench/requirements.txt: vtk, scipy)"
-                "$venv/bin/python" -m pip install -q --disable-pip-version-check -r bench/requirements.txt; }
+                "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$root/bench/requirements.txt"; }
             case "$which" in
-                ingest|fields|render|cardiac|assess|fidelity|framing|fuzz|edt) exec "$venv/bin/python" "bench/bench_$which.py" "$@" ;;
+                ingest|fields|render|cardiac|assess|fidelity|framing|fuzz|edt) exec "$venv/bin/python" "$root/bench/bench_$which.py" "$@" ;;
                 *) echo "volumina: bench takes ingest, fields, render, cardiac, assess, fidelity, framing, fuzz or edt" >&2; exit 2 ;;
             esac ;;
     setup)  sample_data ;;
-    *)      exec "$venv/bin/python" tools/cli.py "$job" "$@" ;;
+    *)      cd "$caller"; exec "$venv/bin/python" "$root"/tools/cli.py "$job" "$@" ;;
 esac

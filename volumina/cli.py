@@ -17,6 +17,7 @@ import signal
 import sys
 import time
 import traceback
+from dataclasses import dataclass
 
 import bpy
 import numpy as np
@@ -49,9 +50,10 @@ from .services.cardiac_figure import FigureOptions, cardiac_figure
 from .services.figure_board import render_board
 from .services.framing import frame_study
 from .services.ingest import DEFAULT_BUDGET, MIN_BUDGET, ImportOptions, import_study, load_sample
-from .services.render import MAX_SIZE, MIN_SIZE, check_output, check_size, render_study, render_turntable
+from .services.render import MAX_SIZE, MIN_SIZE, TURNTABLE_FPS, check_output, check_size, render_study, render_turntable
 from .services.study import Study
 from .services.study_figure import StudyFigureOptions, study_figure
+from .services.video import MAX_FRAMES, frame_files, frames_to_video
 from .services.volumina_engines import set_post
 from .shaders.looks import LOOKS
 from .shaders.render_presets import QUALITY
@@ -163,6 +165,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_render_args(r, 512, 0)
     r.add_argument("--turntable", type=_whole(2, 3600), metavar="N", help="N frames orbiting the study once about its "
                    "superior axis; --out names an .mp4 video or a folder of PNG frames")
+    r.add_argument("--only-frames", type=_frame_list, metavar="LIST", help="with --turntable and a folder --out: "
+                   "render just these frames (from 1, e.g. 1-10,15), the images the whole turntable has there")
     r.add_argument("--out", default="volumina.png", help="output PNG (with --turntable: OUT.mp4 or a folder)")
     fg = sub.add_parser("figure", help="a figure of a study for teaching and print: front, left and top views "
                         "at one scale with orientation letters, a scale bar, the color bar, title and caption")
@@ -245,13 +249,20 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--export-mesh", metavar="FILE", help="also write the closed epicardium of the shown "
                    "phase (patient mm) as .stl, .ply or .obj (trimesh)")
     f.add_argument("--report", metavar="FILE", help="also write the report (JSON, as cardiac-report)")
-    f.add_argument("--animate", metavar="OUT.mp4", help="a video of the beating LV over the cycle instead of "
-                   "a still")
+    f.add_argument("--animate", metavar="OUT", help="the beating LV over the cycle instead of a still: OUT.mp4 "
+                   "(a video) or a folder of PNG frames")
+    f.add_argument("--only-frames", type=_frame_list, metavar="LIST", help="with --animate FOLDER: render just "
+                   "these frames (from 1, e.g. 1-10,15)")
     f.add_argument("--out", default="cardiac.png")
     rp = sub.add_parser("cardiac-report", help="end-diastole and end-systole, per-slice wall thickness, AHA "
                         "segment means and notes of a cardiac study, as a table or JSON")
     _add_cardiac_source(rp)
     rp.add_argument("--json", metavar="FILE", help="write the report as JSON instead of printing a table")
+    v = sub.add_parser("video", help="PNG frames (frame_0001.png, ... in a folder, as --turntable and --animate "
+                       "write them) as one MP4")
+    v.add_argument("--frames", required=True, metavar="FOLDER", help="the folder of frames")
+    v.add_argument("--fps", type=_whole(1, 240), default=24, help="frames per second (default 24)")
+    v.add_argument("--out", default="video.mp4", help="output .mp4")
     return parser
 
 
@@ -280,6 +291,21 @@ SAMPLE_COUNT = _ranged(int, 0, 1 << 16, "a whole number of samples")
 SPACING = _ranged(float, 1e-3, 1e4, "a spacing in mm")
 FINITE = _ranged(float, -1e9, 1e9)
 DPI = _ranged(float, 30, 2400)
+
+
+def _frame_list(text: str) -> tuple:
+    """Frame numbers from 1 as typed: ``3``, ``1-10``, ``1-4,9,12-13``."""
+    frames = set()
+    for part in text.split(","):
+        lo, _, hi = part.strip().partition("-")
+        try:
+            a, b = int(lo), int(hi or lo)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not a frame list like 1-10,15") from None
+        if not 1 <= a <= b <= MAX_FRAMES:
+            raise argparse.ArgumentTypeError(f"'{part}': frames are numbered 1 to {MAX_FRAMES}, low to high")
+        frames.update(range(a, b + 1))
+    return tuple(sorted(frames))
 
 
 def _rgb(text: str) -> tuple:
@@ -317,12 +343,14 @@ def _cardiac_figure(args) -> str:
         lens=args.lens, stress_bands=args.stress_bands, level=args.level - 1,
         phase=None if args.phase == 0 else args.phase - 1, points=args.points, engine=ENGINES.value(args.engine),
         size=args.size, dpi=args.dpi, aha_grid=not args.no_aha_grid, background=tuple(args.background),
-        transparent=args.transparent, export_mesh=args.export_mesh, report=args.report, animate=args.animate)
-    out = check_output(args.animate, (".mp4",)) if args.animate else check_output(args.out)
+        transparent=args.transparent, export_mesh=args.export_mesh, report=args.report, animate=args.animate,
+        only_frames=args.only_frames)
+    out = check_output(args.animate, (".mp4",), folder_ok=True) if args.animate else check_output(args.out)
     for extra, ext in ((args.report, ".json"), (args.export_mesh, (".stl", ".ply", ".obj"))):
         if extra:
             check_output(extra, (ext,) if isinstance(ext, str) else ext)
     result = cardiac_figure(bpy.context, cardiac_source(args), out, options)
+    args.timing = (result.frames, result.fps)
     for note in result.notes:
         print(f"volumina: note: {note}", flush=True)
     if result.mesh:
@@ -331,6 +359,15 @@ def _cardiac_figure(args) -> str:
         print(f"volumina: report -> {os.path.abspath(args.report)}", flush=True)
     print(f"volumina: cardiac figure -> {result.path}", flush=True)
     return result.path
+
+
+def _video(args) -> str:
+    frames = frame_files(os.path.abspath(args.frames))
+    if not frames:
+        raise VoluminaError(f"'{args.frames}' holds no frames (frame_0001.png, ...)")
+    path = frames_to_video(frames, check_output(args.out, (".mp4",)), args.fps)
+    print(f"volumina: video of {len(frames)} frames at {args.fps} fps -> {path}", flush=True)
+    return path
 
 
 def _cardiac_report(args) -> list[str]:
@@ -515,17 +552,35 @@ def _turntable(study: Study, args) -> str:
     _apply_render_settings(args)
     t = time.time()
     path = render_turntable(bpy.context, args.out, args.turntable, args.engine, args.size, args.samples,
-                            args.quality, study)
-    print(f"volumina: turntable of {args.turntable} frames ({args.engine}) in {time.time() - t:.1f} s -> {path}",
-          flush=True)
+                            args.quality, study, only=args.only_frames)
+    args.timing = (args.turntable, TURNTABLE_FPS)
+    what = (f"{len(args.only_frames)} of {args.turntable} turntable frames" if args.only_frames
+            else f"turntable of {args.turntable} frames")
+    print(f"volumina: {what} ({args.engine}) in {time.time() - t:.1f} s -> {path}", flush=True)
     return path
 
 
-def run(argv) -> list[str]:
-    """Parse and run; returns the written image paths. Raises VoluminaError on bad input."""
+@dataclass
+class Outcome:
+    """What a command wrote: its files and, for an animation, its frame count and rate
+    (how the batch runner splits an animation into frames and puts the video together)."""
+    paths: list
+    frames: int = 0
+    fps: int = 0
+
+
+def run(argv) -> Outcome:
+    """Parse and run. Raises VoluminaError on bad input."""
     args = build_parser().parse_args(argv)
+    args.timing = (0, 0)
+    return Outcome(_run(args), *args.timing)
+
+
+def _run(args) -> list[str]:
     if getattr(args, "engine", None) and getattr(args, "size", None):
         check_size(args.engine, args.size)          # before minutes of loading
+    if args.command == "video":
+        return [_video(args)]
     _clear_scene()
     if args.command == "cardiac-figure":
         return [_cardiac_figure(args)]
@@ -546,6 +601,8 @@ def run(argv) -> list[str]:
             return [_figure(study, args)]
         if args.turntable is not None:
             return [_turntable(study, args)]
+        if args.only_frames:
+            raise VoluminaError("--only-frames goes with --turntable N")
         return [_render(args.engine, args.out, args)]
     return _demo(args)
 
@@ -660,24 +717,32 @@ def main(argv=None) -> int:
     (``--debug`` anywhere in the arguments prints the traceback too)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in argv
-    argv = [a for a in argv if a != "--debug"]
     previous = signal.getsignal(signal.SIGINT)
     signal.signal(signal.SIGINT, signal.default_int_handler)   # (Blender's module ignores Ctrl-C)
     try:
-        run(argv)
-    except SystemExit as done:  # --help
-        return int(done.code or 0)
-    except KeyboardInterrupt:
-        print("volumina: cancelled", file=sys.stderr, flush=True)
-        return 130
-    except (VoluminaError, MemoryError, OSError) as err:
-        return _fail(as_user_error(err), debug, 2, err)
-    except Exception as err:  # a bug: one line, the traceback with --debug
-        return _fail(VoluminaError(f"unexpected {type(err).__name__}: {_one_line(str(err))}; this is a bug in "
-                                   "Volumina: run with --debug for the traceback and report it"), debug, 1, err)
+        code, _, error = execute([a for a in argv if a != "--debug"], debug)
     finally:
         signal.signal(signal.SIGINT, previous)
-    return 0
+    if error:
+        print(f"volumina: {error}", file=sys.stderr, flush=True)
+    return code
+
+
+def execute(argv, debug: bool = False) -> tuple[int, Outcome | None, str | None]:
+    """Run one command line: (exit code, what it wrote, the one-line error or None). The
+    command line and the batch runner's Blender processes both come through here."""
+    try:
+        return 0, run(argv), None
+    except SystemExit as done:  # --help
+        return int(done.code or 0), None, None
+    except KeyboardInterrupt:
+        return 130, None, "cancelled"
+    except (VoluminaError, MemoryError, OSError) as err:
+        return 2, None, _failure(as_user_error(err), debug, err)
+    except Exception as err:  # a bug: one line, the traceback with --debug
+        return 1, None, _failure(VoluminaError(f"unexpected {type(err).__name__}: {_one_line(str(err))}; this is "
+                                               "a bug in Volumina: run with --debug for the traceback and report "
+                                               "it"), debug, err)
 
 
 def _one_line(text: str, limit: int = 300) -> str:
@@ -685,11 +750,10 @@ def _one_line(text: str, limit: int = 300) -> str:
     return line if len(line) <= limit else line[:limit - 3] + "..."
 
 
-def _fail(err: VoluminaError, debug: bool, code: int, cause: BaseException | None = None) -> int:
+def _failure(err: VoluminaError, debug: bool, cause: BaseException | None = None) -> str:
     if debug:
         traceback.print_exception(cause or err)
-    print(f"volumina: error: {_one_line(str(err), 2000)}", file=sys.stderr, flush=True)
-    return code
+    return f"error: {_one_line(str(err), 2000)}"
 
 
 def blender_command(argv) -> int:

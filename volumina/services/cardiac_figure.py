@@ -4,7 +4,7 @@ bull's-eye plot in AHA's layout (anterior at the top, septum on the left) with t
 17-segment grid and numbers and the anatomical directions, a legend with nice ticks and
 the unit, an optional lens legend, and a title with the parameter, its unit, the phase
 (end-diastole / end-systole) and the study. Rendered by Cycles or EEVEE, as a PNG (with
-its DPI) or, with ``animate``, an MP4 of the cycle (Blender's FFmpeg).
+its DPI) or, with ``animate``, the cycle as an MP4 (Blender's FFmpeg) or a folder of PNG frames.
 
 Colors are the data's: the bull's-eye and the legend are emission (unlit) with the Standard
 view transform, so a pixel is the color map's color (tested within dE*ab 2); the legend
@@ -38,7 +38,7 @@ from .blender_data import Made, remove_made
 from .cardiac import CardiacSource, build_lv, default_parameter, default_phase, lv_info, study_parameters
 from .figure_scene import FigureScene
 from .meshes import float_attribute, mesh_from_arrays
-from .video import write_mp4
+from .video import check_frames, frame_name, write_mp4
 
 BULL_X, BULL_Z, BULL_R = 0.08, -0.04, 0.29      # figure units: the frame is 2 x 1
 LV_X, LV_Z, LV_H, LV_W = -0.64, -0.05, 0.56, 0.5
@@ -67,7 +67,8 @@ class FigureOptions:
     samples: int = 16
     export_mesh: str | None = None
     report: str | None = None           # also write the report (JSON) here
-    animate: str | None = None          # an .mp4: the cycle instead of a still
+    animate: str | None = None          # an .mp4 or a folder of PNG frames: the cycle instead of a still
+    only_frames: tuple | None = None    # with a folder: just these frames (from 1)
 
 
 @dataclass
@@ -76,6 +77,8 @@ class FigureResult:
     notes: list = field(default_factory=list)
     mesh: str | None = None
     report: dict | None = None
+    frames: int = 0                     # an animation's frame count and rate (0 for a still)
+    fps: int = 0
 
 
 def check_options(o: FigureOptions) -> None:
@@ -94,8 +97,11 @@ def check_options(o: FigureOptions) -> None:
         raise VoluminaError(f"--dpi {o.dpi} is out of range (30 to 2400)")
     if o.export_mesh and os.path.splitext(o.export_mesh)[1].lower() not in (".stl", ".ply", ".obj"):
         raise VoluminaError("--export-mesh writes .stl, .ply or .obj files")
-    if o.animate and not o.animate.lower().endswith(".mp4"):
-        raise VoluminaError("--animate writes an .mp4 video")
+    if o.only_frames and not o.animate:
+        raise VoluminaError("only some frames: that is for an animation (--animate FOLDER)")
+    if o.only_frames and o.animate.lower().endswith(".mp4"):
+        raise VoluminaError("rendering only some frames writes them into a folder: give --animate a folder, "
+                            "not an .mp4")
 
 
 def export_epicardium(params, level: int, phase: int, path: str) -> str:
@@ -135,7 +141,15 @@ def cardiac_figure(context, source: CardiacSource, out: str, options: FigureOpti
     doc["legend"] = legend
     if o.report:
         write_report(doc, o.report)
-    return FigureResult(path, doc["notes"], mesh_path, doc)
+    frames, fps = animation_timing(lv_info(objs["epicardium"])) if o.animate else (0, 0)
+    return FigureResult(path, doc["notes"], mesh_path, doc, frames, fps)
+
+
+def animation_timing(info) -> tuple[int, int]:
+    """(frames, frames per second) of the beating LV: one frame per phase, at the study's
+    phase interval (4 to 30 fps; 20 fps when the study does not say)."""
+    ms = info.get("phase_ms") or 50.0
+    return max(int(info.get("phases", 1)), 1), int(min(30, max(4, round(1000.0 / ms))))
 
 
 def write_report(doc: dict, path: str) -> str:
@@ -390,9 +404,13 @@ def _render(fig, o: FigureOptions, out: str, info) -> str:
     if not o.animate:
         return fig.render_still(out)
     path = os.path.abspath(out)
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    P = int(info.get("phases", 1))
-    scene.frame_start, scene.frame_end = 1, max(P, 1)
-    ms = info.get("phase_ms") or 50.0
-    r.fps = int(min(30, max(4, round(1000.0 / ms))))
-    return write_mp4(scene, path)
+    frames, r.fps = animation_timing(info)
+    scene.frame_start, scene.frame_end = 1, frames
+    if path.lower().endswith(".mp4"):
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        return write_mp4(scene, path)
+    os.makedirs(path, exist_ok=True)
+    for k in check_frames(o.only_frames, frames):     # a still per frame: the frames the video has
+        scene.frame_set(k)
+        fig.render_still(os.path.join(path, frame_name(k)))
+    return path

@@ -8,7 +8,6 @@ import os
 import shutil
 import tempfile
 
-import bpy
 from mathutils import Matrix, Vector
 
 from ..core.engines import BLENDER_ENGINES, ENGINES
@@ -24,10 +23,11 @@ from .classification import attach_fields, check_live_empties
 from .framing import frame_study, set_world_background, world_bounds
 from .looks import apply_look, place_lights
 from .study import Study
-from .video import write_mp4
+from .video import MAX_FRAMES, check_frames, frame_name, frames_to_video
 from .volumina_engines import post_spec, render_volumina
 
 MIN_SIZE, MAX_SIZE = 8, 8192
+TURNTABLE_FPS = 24
 
 
 def check_size(engine: str, size: int) -> None:
@@ -136,13 +136,18 @@ def render_study(context, filepath: str, engine: str = "cycles", size: int = 512
 
 
 def render_turntable(context, out: str, frames: int, engine: str = "cycles", size: int = 512, samples: int = 0,
-                     quality: str = "preview", study: Study | None = None, fps: int = 24) -> str:
+                     quality: str = "preview", study: Study | None = None, fps: int = TURNTABLE_FPS,
+                     only=None) -> str:
     """``frames`` images orbiting the study once about its superior axis (the framing
     camera turned about the study's centre), in any engine: a folder of PNG frames at
     ``out``, or an MP4 when ``out`` ends with .mp4 (assembled by Blender's sequencer and
-    FFmpeg, written whole). The scene's own camera is put back afterwards."""
-    if not 2 <= int(frames) <= 3600:
-        raise VoluminaError(f"a turntable takes 2 to 3600 frames, not {frames}")
+    FFmpeg, written whole). ``only`` (frame numbers from 1) renders just those frames into
+    the folder ``out``: the same images the whole turntable has there, so frames rendered
+    apart (the batch runner's) make the same video. The scene's own camera is put back
+    afterwards."""
+    if not 2 <= int(frames) <= MAX_FRAMES:
+        raise VoluminaError(f"a turntable takes 2 to {MAX_FRAMES} frames, not {frames}")
+    wanted = check_frames(only, int(frames))
     study = study or Study.require(context)
     scene = context.scene
     own_camera = scene.camera
@@ -153,39 +158,24 @@ def render_turntable(context, out: str, frames: int, engine: str = "cycles", siz
     axis = (study.obj.matrix_world.to_3x3() @ Vector((0.0, 0.0, 1.0))).normalized()   # superior (LPS +z)
     start = cam.matrix_world.copy()
     video = out.lower().endswith(".mp4")
+    if video and only:
+        raise VoluminaError("rendering only some frames writes them into a folder: give a folder, not an .mp4")
     path = check_output(out, (".mp4",), folder_ok=not video)
     folder = tempfile.mkdtemp(prefix="volumina-turntable-", dir=os.path.dirname(path)) if video else path
     os.makedirs(folder, exist_ok=True)
     try:
         names = []
-        for i in range(int(frames)):
-            turn = Matrix.Rotation(2 * math.pi * i / int(frames), 4, axis)
+        for k in wanted:
+            turn = Matrix.Rotation(2 * math.pi * (k - 1) / int(frames), 4, axis)
             cam.matrix_world = Matrix.Translation(centre) @ turn @ Matrix.Translation(-centre) @ start
             fit_eevee_range(scene, near, far)
-            names.append(render_study(context, os.path.join(folder, f"frame_{i + 1:04d}.png"), engine, size,
+            names.append(render_study(context, os.path.join(folder, frame_name(k)), engine, size,
                                       samples, quality, frame=False, study=study))
         cam.matrix_world = start
         if not video:
             return path
-        return _frames_to_video(names, path, size, fps)
+        return frames_to_video(names, path, fps)
     finally:
         scene.camera = own_camera or cam
         if video:
             shutil.rmtree(folder, ignore_errors=True)
-
-
-def _frames_to_video(frames, path: str, size: int, fps: int) -> str:
-    """The PNG ``frames`` as an H.264 MP4 at ``path`` (a scene of its own, removed after)."""
-    scene = bpy.data.scenes.new("Volumina turntable")
-    try:
-        strips = scene.sequence_editor_create().strips
-        strip = strips.new_image("frames", frames[0], 1, 1)
-        for f in frames[1:]:
-            strip.elements.append(os.path.basename(f))
-        scene.frame_start, scene.frame_end = 1, len(frames)
-        r = scene.render
-        r.resolution_x = r.resolution_y = int(size)
-        r.resolution_percentage, r.fps = 100, int(fps)
-        return write_mp4(scene, path)
-    finally:
-        bpy.data.scenes.remove(scene)

@@ -1,12 +1,42 @@
-"""MP4 output: a scene's animation rendered as H.264 video, written whole (beside the
-target, then renamed) and cancellable with Ctrl-C; the turntable and the beating cardiac
-figure both come through here."""
+"""Animations as files: PNG frames named ``frame_0001.png``... in a folder, or an H.264 MP4
+written whole (beside the target, then renamed) and cancellable with Ctrl-C. The turntable,
+the beating cardiac figure and the batch runner's assembly of frames rendered on several
+workers all come through here, so a video made in one process and one assembled from
+frames are made the same way."""
 from __future__ import annotations
+
+import glob
+import os
+import struct
 
 import bpy
 
+from ..core.errors import VoluminaError
 from ..core.io.atomic import write_atomically
 from . import cancel
+
+MAX_FRAMES = 3600
+
+
+def frame_name(index: int) -> str:
+    """The file name of frame ``index`` (from 1) in a frame folder."""
+    return f"frame_{int(index):04d}.png"
+
+
+def check_frames(only, total: int) -> list[int]:
+    """The frames to render (from 1): all ``total`` of them, or ``only`` when it is given,
+    refused when it names a frame the animation does not have."""
+    if not only:
+        return list(range(1, total + 1))
+    beyond = [k for k in only if not 1 <= k <= total]
+    if beyond:
+        raise VoluminaError(f"frame {beyond[0]} does not exist: the animation has frames 1 to {total}")
+    return sorted(set(only))
+
+
+def frame_files(folder: str) -> list[str]:
+    """A frame folder's frames in order."""
+    return sorted(glob.glob(os.path.join(glob.escape(folder), "frame_[0-9]*.png")))
 
 
 def write_mp4(scene, path: str) -> str:
@@ -21,3 +51,45 @@ def write_mp4(scene, path: str) -> str:
         with bpy.context.temp_override(scene=scene):
             cancel.render(animation=True, scene=scene.name)
     return write_atomically(path, write, ".mp4")
+
+
+def png_size(path: str) -> tuple[int, int]:
+    """(width, height) from a PNG's header."""
+    with open(path, "rb") as f:
+        head = f.read(24)
+    if len(head) < 24 or head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
+        raise VoluminaError(f"'{path}' is not a PNG frame")
+    return struct.unpack(">II", head[16:24])
+
+
+def frames_to_video(frames, path: str, fps: int) -> str:
+    """The PNG ``frames`` (one size) as an H.264 MP4 at ``path``, through Blender's
+    sequencer in a scene of its own (removed after)."""
+    frames = list(frames)
+    if not frames:
+        raise VoluminaError("no frames to put in a video")
+    if len(frames) > MAX_FRAMES:
+        raise VoluminaError(f"{len(frames)} frames: a video takes up to {MAX_FRAMES}")
+    if not 1 <= int(fps) <= 240:
+        raise VoluminaError(f"{fps} frames per second: choose 1 to 240")
+    width, height = png_size(frames[0])
+    folder = os.path.dirname(os.path.abspath(frames[0]))
+    if any(os.path.dirname(os.path.abspath(f)) != folder for f in frames):
+        raise VoluminaError("a video's frames must lie in one folder")
+    odd = [f for f in frames[1:] if png_size(f) != (width, height)]
+    if odd:
+        raise VoluminaError(f"'{odd[0]}' is {png_size(odd[0])[0]}x{png_size(odd[0])[1]}, the first frame "
+                            f"{width}x{height}: a video's frames must be one size")
+    scene = bpy.data.scenes.new("Volumina video")
+    try:
+        strips = scene.sequence_editor_create().strips
+        strip = strips.new_image("frames", frames[0], 1, 1)
+        for f in frames[1:]:
+            strip.elements.append(os.path.basename(f))
+        scene.frame_start, scene.frame_end = 1, len(frames)
+        r = scene.render
+        r.resolution_x, r.resolution_y = width, height
+        r.resolution_percentage, r.fps = 100, int(fps)
+        return write_mp4(scene, path)
+    finally:
+        bpy.data.scenes.remove(scene)

@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import glob
 import os
+import re
+import socket
 import tempfile
 import time
 
 PREFIX = ".volumina-"
 STALE_SECONDS = 24 * 3600      # longer than any write takes: older temporaries are a killed run's
+# A temporary is named for its writer, PREFIX + "<pid>@<host>@" + random: one whose writer
+# (on this host) has died is a killed run's at once, whatever its age. Batch workers are
+# killed and retried (volumina_batch), and the retry cleans up after the dead one.
+_WRITER = re.compile(re.escape(PREFIX) + r"(\d+)@([^@/]*)@")
 
 
 def user_file_mode() -> int:
@@ -24,7 +30,7 @@ def write_atomically(path: str, write, suffix: str = ".tmp") -> str:
     included, the temporary file is removed and the error goes on. Returns ``path``."""
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=PREFIX, suffix=suffix, dir=folder)
+    fd, tmp = tempfile.mkstemp(prefix=f"{PREFIX}{os.getpid()}@{_host()}@", suffix=suffix, dir=folder)
     os.close(fd)
     try:
         write(tmp)
@@ -37,13 +43,33 @@ def write_atomically(path: str, write, suffix: str = ".tmp") -> str:
     return path
 
 
+def _host() -> str:
+    return re.sub(r"[^A-Za-z0-9.-]", "_", socket.gethostname())[:64]
+
+
+def _writer_died(name: str) -> bool:
+    """Whether the temporary ``name`` was written by a process of this host that is gone."""
+    m = _WRITER.match(name)
+    if m is None or m.group(2) != _host():
+        return False
+    try:
+        os.kill(int(m.group(1)), 0)
+    except ProcessLookupError:
+        return True
+    except OSError:           # alive, another user's
+        return False
+    return False
+
+
 def remove_stale_writes(folder: str, older_than: float = STALE_SECONDS) -> int:
     """Remove the temporaries a killed run (SIGKILL, power loss: nothing could clean up)
-    left in ``folder``; returns how many."""
+    left in ``folder``: those older than ``older_than`` seconds and those whose writer on
+    this host has died; returns how many."""
     removed = 0
     for path in glob.glob(os.path.join(glob.escape(folder), PREFIX + "*")):
         try:
-            if os.path.isfile(path) and time.time() - os.path.getmtime(path) > older_than:
+            if os.path.isfile(path) and (time.time() - os.path.getmtime(path) > older_than
+                                         or _writer_died(os.path.basename(path))):
                 os.remove(path)
                 removed += 1
         except OSError:
