@@ -5,6 +5,7 @@
 #   ./volumina.sh test [pytest args]    run the test suite
 #   ./volumina.sh render ...            the command line (see --help)
 #   ./volumina.sh batch JOBS.json ...   many command lines on a dask cluster (see README)
+#   ./volumina.sh scheduler | worker ADDRESS    a dask scheduler, a batch worker on this machine
 #   ./volumina.sh build                 build the extension zip into build/
 #   ./volumina.sh bench [ingest|fields|render|cardiac|assess]   run a benchmark, write BENCHMARKS.md
 set -euo pipefail
@@ -69,13 +70,15 @@ case "$job" in
             exec "$venv/bin/python" -m pytest -q "$root/tests" "$@" ;;
     build)  exec "$venv/bin/python" "$root"/tools/build_extension.py "$@" ;;
     batch)  cd "$caller"; exec "$venv/bin/python" "$root"/tools/batch.py "$@" ;;
+    worker) PYTHONPATH="$root${PYTHONPATH:+:$PYTHONPATH}" exec "$venv/bin/dask" worker --nthreads 1 "$@" ;;
+    scheduler) PYTHONPATH="$root${PYTHONPATH:+:$PYTHONPATH}" exec "$venv/bin/dask" scheduler "$@" ;;
     bench)  which="${1:-render}"; [ $# -gt 0 ] && shift
             "$venv/bin/python" -c "import vtk, scipy" >/dev/null 2>&1 || {
                 echo "volumina: installing the benchmarks' own dependencies (bench/requirements.txt: vtk, scipy)"
                 "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$root/bench/requirements.txt"; }
             case "$which" in
-                ingest|fields|render|cardiac|assess|fidelity|framing|fuzz|edt) exec "$venv/bin/python" "$root/bench/bench_$which.py" "$@" ;;
-                *) echo "volumina: bench takes ingest, fields, render, cardiac, assess, fidelity, framing, fuzz or edt" >&2; exit 2 ;;
+                ingest|fields|render|cardiac|assess|fidelity|framing|fuzz|edt|batch) exec "$venv/bin/python" "$root/bench/bench_$which.py" "$@" ;;
+                *) echo "volumina: bench takes ingest, fields, render, cardiac, assess, fidelity, framing, fuzz, edt or batch" >&2; exit 2 ;;
             esac ;;
     setup)  sample_data ;;
     *)      cd "$caller"; exec "$venv/bin/python" "$root"/tools/cli.py "$job" "$@" ;;
