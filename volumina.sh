@@ -2,7 +2,7 @@
 # Volumina's one entry point for a fresh machine: sets up the virtual environment
 # (Python 3.13, pinned requirements.txt), then runs a job.
 #   ./volumina.sh demo [--out DIR]      render the sample CT head in Cycles and EEVEE
-#   ./volumina.sh test [pytest args]    run the test suite
+#   ./volumina.sh test [pytest args]    run the test suite (--all-versions: on Blender 5.0 too)
 #   ./volumina.sh render ...            the command line (see --help)
 #   ./volumina.sh batch JOBS.json ...   many command lines on a dask cluster (see README)
 #   ./volumina.sh scheduler | worker ADDRESS    a dask scheduler, a batch worker on this machine
@@ -14,38 +14,40 @@ caller="$PWD"       # the command line and the batch take relative paths from wh
 cd "$root"
 venv="$root/.venv"
 
-find_python() {
-    local c
-    for c in python3.13 "$(command -v pyenv >/dev/null 2>&1 && pyenv root 2>/dev/null)/versions/"3.13*/bin/python3.13; do
+find_python() {     # $1: the Python version a bpy wheel is built for (major.minor)
+    local want="$1" c
+    for c in "python$want" "$(command -v pyenv >/dev/null 2>&1 && pyenv root 2>/dev/null)/versions/$want"*/bin/"python$want"; do
         if [ -n "$c" ] && command -v "$c" >/dev/null 2>&1 \
-           && "$c" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 13))' 2>/dev/null; then
+           && "$c" -c "import sys; sys.exit(sys.version_info[:2] != tuple(map(int, '$want'.split('.'))))" 2>/dev/null; then
             command -v "$c"; return 0
         fi
     done
     return 1
 }
 
-setup() {
-    local stamp="$venv/.requirements.sha"
-    local want
-    want="$(sha256sum requirements.txt | cut -d' ' -f1)"
-    if [ -x "$venv/bin/python" ] && [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+setup_env() {       # $1 environment folder, $2 Python version, $3 pinned requirements, $4 what needs it,
+                    # $5 (optional) --no-deps: $3 pins the whole environment
+    local env="$1" version="$2" reqs="$3" needs="$4" nodeps="${5:-}"
+    local stamp="$env/.requirements.sha" want py
+    want="$(sha256sum "$reqs" | cut -d' ' -f1)"
+    if [ -x "$env/bin/python" ] && [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
         return 0
     fi
-    local py
-    if ! py="$(find_python)"; then
-        echo "volumina: Python 3.13 is needed (bpy 5.2.3 is built for it) and none was found." >&2
-        echo "volumina: install it (e.g. 'pyenv install 3.13' or your system's python3.13) and run again." >&2
+    if ! py="$(find_python "$version")"; then
+        echo "volumina: Python $version is needed ($needs is built for it) and none was found." >&2
+        echo "volumina: install it (e.g. 'pyenv install $version' or your system's python$version) and run again." >&2
         exit 2
     fi
-    if [ ! -x "$venv/bin/python" ]; then
-        echo "volumina: creating $venv with $py"
-        "$py" -m venv "$venv"
+    if [ ! -x "$env/bin/python" ]; then
+        echo "volumina: creating $env with $py"
+        "$py" -m venv "$env"
     fi
-    echo "volumina: installing pinned requirements (first run downloads bpy, ~400 MB)"
-    "$venv/bin/python" -m pip install -q --disable-pip-version-check -r requirements.txt
+    echo "volumina: installing $reqs into $env (the first run downloads bpy, ~400 MB)"
+    "$env/bin/python" -m pip install -q --disable-pip-version-check $nodeps -r "$reqs"
     echo "$want" > "$stamp"
 }
+
+setup() { setup_env "$venv" 3.13 requirements.txt "bpy 5.2.3, the newest Blender tested"; }
 
 sample_data() {
     # The sample CT head (InVesalius example project). Optional: the phantom stands in without it.
@@ -66,8 +68,16 @@ setup
 case "$job" in
     demo)   sample_data; exec "$venv/bin/python" "$root"/tools/cli.py demo "$@" ;;
     test)   sample_data
+            all=0; args=()
+            for a in "$@"; do if [ "$a" = --all-versions ]; then all=1; else args+=("$a"); fi; done
             "$venv/bin/python" -m ruff check --quiet "$root" || { echo "volumina: ruff found problems (above)" >&2; exit 1; }
-            exec "$venv/bin/python" -m pytest -q "$root/tests" "$@" ;;
+            if [ "$all" = 1 ]; then     # the oldest Blender the manifest claims, in its own environment
+                setup_env "$root/.venv-5.0" 3.11 requirements-blender-5.0.txt "bpy 5.0.1, the oldest Blender tested" --no-deps
+                echo "volumina: the test suite on Blender 5.0 (bpy 5.0.1, Python 3.11, NumPy 1.26)"
+                "$root/.venv-5.0/bin/python" -m pytest -q "$root/tests" ${args[@]+"${args[@]}"} || exit $?
+                echo "volumina: the test suite on Blender 5.2 (bpy 5.2.3, Python 3.13)"
+            fi
+            exec "$venv/bin/python" -m pytest -q "$root/tests" ${args[@]+"${args[@]}"} ;;
     build)  exec "$venv/bin/python" "$root"/tools/build_extension.py "$@" ;;
     batch)  cd "$caller"; exec "$venv/bin/python" "$root"/tools/batch.py "$@" ;;
     worker) PYTHONPATH="$root${PYTHONPATH:+:$PYTHONPATH}" exec "$venv/bin/dask" worker --nthreads 1 "$@" ;;
