@@ -2,7 +2,7 @@
 # Volumina's one entry point for a fresh machine: sets up the virtual environment
 # (Python 3.13, pinned requirements.txt), then runs a job.
 #   ./volumina.sh demo [--out DIR]      render the sample CT head in Cycles and EEVEE
-#   ./volumina.sh test [pytest args]    run the test suite (--all-versions: on Blender 5.0 too)
+#   ./volumina.sh test [pytest args]    run the test suite (--all-versions: on the oldest Blender claimed too)
 #   ./volumina.sh render ...            the command line (see --help)
 #   ./volumina.sh batch JOBS.json ...   many command lines on a dask cluster (see README)
 #   ./volumina.sh scheduler | worker ADDRESS    a dask scheduler, a batch worker on this machine
@@ -25,9 +25,8 @@ find_python() {     # $1: the Python version a bpy wheel is built for (major.min
     return 1
 }
 
-setup_env() {       # $1 environment folder, $2 Python version, $3 pinned requirements, $4 what needs it,
-                    # $5 (optional) --no-deps: $3 pins the whole environment
-    local env="$1" version="$2" reqs="$3" needs="$4" nodeps="${5:-}"
+setup_env() {       # $1 environment folder, $2 Python version, $3 pinned requirements, $4 what needs it
+    local env="$1" version="$2" reqs="$3" needs="$4"
     local stamp="$env/.requirements.sha" want py
     want="$(sha256sum "$reqs" | cut -d' ' -f1)"
     if [ -x "$env/bin/python" ] && [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
@@ -43,7 +42,7 @@ setup_env() {       # $1 environment folder, $2 Python version, $3 pinned requir
         "$py" -m venv "$env"
     fi
     echo "volumina: installing $reqs into $env (the first run downloads bpy, ~400 MB)"
-    "$env/bin/python" -m pip install -q --disable-pip-version-check $nodeps -r "$reqs"
+    "$env/bin/python" -m pip install -q --disable-pip-version-check -r "$reqs"
     echo "$want" > "$stamp"
 }
 
@@ -72,10 +71,10 @@ case "$job" in
             for a in "$@"; do if [ "$a" = --all-versions ]; then all=1; else args+=("$a"); fi; done
             "$venv/bin/python" -m ruff check --quiet "$root" || { echo "volumina: ruff found problems (above)" >&2; exit 1; }
             if [ "$all" = 1 ]; then     # the oldest Blender the manifest claims, in its own environment
-                setup_env "$root/.venv-5.0" 3.11 requirements-blender-5.0.txt "bpy 5.0.1, the oldest Blender tested" --no-deps
-                echo "volumina: the test suite on Blender 5.0 (bpy 5.0.1, Python 3.11, NumPy 1.26)"
-                "$root/.venv-5.0/bin/python" -m pytest -q "$root/tests" ${args[@]+"${args[@]}"} || exit $?
-                echo "volumina: the test suite on Blender 5.2 (bpy 5.2.3, Python 3.13)"
+                setup_env "$root/.venv-5.2.0" 3.13 requirements-blender-5.2.0.txt "bpy 5.2.0, the oldest Blender claimed"
+                echo "volumina: the test suite on Blender 5.2.0 (the manifest's blender_version_min)"
+                "$root/.venv-5.2.0/bin/python" -m pytest -q "$root/tests" ${args[@]+"${args[@]}"} || exit $?
+                echo "volumina: the test suite on Blender 5.2.3 (requirements.txt)"
             fi
             exec "$venv/bin/python" -m pytest -q "$root/tests" ${args[@]+"${args[@]}"} ;;
     build)  exec "$venv/bin/python" "$root"/tools/build_extension.py "$@" ;;

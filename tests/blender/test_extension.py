@@ -55,3 +55,26 @@ def test_installs_imports_and_disables_twice(built_zip, tmp_path):
     assert [c.split()[1] for c in checks] == ["import", "disabled", "import", "disabled"], out
     assert str(tmp_path / "user") in checks[0]
     assert "Traceback" not in out
+
+
+def _pins(name):
+    with open(os.path.join(ROOT, name)) as f:
+        return [line.strip() for line in f if line.strip() and not line.startswith("#")]
+
+
+def test_the_versions_tested_are_the_versions_claimed():
+    """The manifest's blender_version_min is the bpy of the oldest environment the test suite
+    runs in (./volumina.sh test --all-versions, .ci/run), whose other pins are
+    requirements.txt's; this run's Blender is one of the two."""
+    import tomllib
+
+    import bpy
+    with open(os.path.join(ROOT, "volumina", "blender_manifest.toml"), "rb") as f:
+        minimum = tomllib.load(f)["blender_version_min"]
+    oldest, newest = _pins(f"requirements-blender-{minimum}.txt"), _pins("requirements.txt")
+    assert oldest[0] == f"bpy=={minimum}" and newest[0].startswith("bpy==")
+    assert oldest[1:] == newest[1:]
+    assert tuple(map(int, minimum.split("."))) <= tuple(bpy.app.version)
+    assert ".".join(map(str, bpy.app.version)) in (minimum, newest[0][len("bpy=="):])
+    with open(os.path.join(ROOT, ".ci", "run")) as f:
+        assert "./volumina.sh test --all-versions" in f.read()

@@ -194,11 +194,24 @@ def write_study(volume: Volume, folder: str, stem: str = "volume", extra=None,
     return paths
 
 
+def openvdb_version() -> str:
+    """The OpenVDB library that writes (and reads back) the grids: part of the cache key,
+    because each Blender reads the files of its own OpenVDB release best (Blender 5.0's
+    OpenVDB 12 warns 'unsupported VDB file format' on Blender 5.2's OpenVDB 13 files), and
+    one cache folder may serve several Blender versions."""
+    try:
+        import openvdb  # noqa: PLC0415 (bundled with Blender; importable only after exposure)
+    except ImportError:
+        return "none"
+    return ".".join(map(str, getattr(openvdb, "LIBRARY_VERSION", ()))) or "unknown"
+
+
 def content_key(volume: Volume, options: dict | None = None) -> str:
-    """A key for the study's content: voxels, geometry and write options."""
+    """A key for the study's content: voxels, geometry and write options, and the OpenVDB
+    release that writes them."""
     h = hashlib.blake2b(digest_size=16)
     data = np.ascontiguousarray(volume.data)
-    h.update(str((data.shape, data.dtype.str, volume.spacing, FORMAT_VERSION)).encode())
+    h.update(str((data.shape, data.dtype.str, volume.spacing, FORMAT_VERSION, openvdb_version())).encode())
     for arr in (volume.origin, volume.direction, volume.times if volume.times is not None else ()):
         h.update(np.asarray(arr, dtype=np.float64).tobytes())
     h.update(json.dumps(options or {}, sort_keys=True, default=str).encode())

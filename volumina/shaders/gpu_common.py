@@ -24,11 +24,18 @@ class GPUUnavailable(VoluminaError):
 def gpu_module():
     """The initialised ``gpu`` module, or a clear error."""
     try:
-        import bpy  # noqa: F401  (with the bpy module, gpu is importable once bpy is)
+        import bpy  # (with the bpy module, gpu is importable once bpy is)
         import gpu
     except ImportError as err:
         raise GPUUnavailable("Blender's gpu module is not available in this Python; run inside "
                              "Blender or with the bpy module, or use the volumina-ref engine") from err
+    if not hasattr(gpu, "init"):
+        # Blender 5.0 and 5.1 have no gpu.init: their gpu module draws only with a window
+        # ('GPU functions for drawing are not available in background mode'); 5.2 added it.
+        if bpy.app.background:
+            raise GPUUnavailable(f"Blender {bpy.app.version_string}'s gpu module does not draw in background mode "
+                                 "(Blender 5.2 does); use Blender 5.2 or later, or the volumina-ref engine")
+        return gpu
     try:
         gpu.init()
     except (SystemError, RuntimeError) as err:
