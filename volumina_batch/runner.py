@@ -62,8 +62,13 @@ class JobState:
                 "attempts": self.attempts, "error": self.error}
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, as the command line's own
+        raise VoluminaError(f"{self.prog}: {message} (see --help)")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="volumina batch", description="Run Volumina command lines on a dask cluster")
+    p = _Parser(prog="volumina batch", description="Run Volumina command lines on a dask cluster")
     p.add_argument("jobs", metavar="JOBS", help="JSON file: a list of command lines, each as typed after "
                    "./volumina.sh (render, figure, cardiac-figure, cardiac-report, assess, stability, video)")
     where = p.add_mutually_exclusive_group()
@@ -228,8 +233,6 @@ def cluster(args):
     if args.scheduler:
         return Client(args.scheduler, timeout="30s"), None
     n = args.workers or os.cpu_count() or 1
-    if n < 1:
-        raise VoluminaError("--workers takes a whole number from 1")
     os.environ["DASK_LOGGING__DISTRIBUTED"] = "error"   # (the worker processes read it as they start)
     local = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                          memory_limit=0, silence_logs=logging.ERROR)
@@ -240,6 +243,8 @@ def run_batch(argv) -> int:
     args = build_parser().parse_args(argv)
     if args.retries < 0:
         raise VoluminaError("--retries takes a whole number from 0")
+    if args.workers is not None and args.workers < 1:
+        raise VoluminaError("--workers takes a whole number from 1")
     if args.summary and not args.summary.lower().endswith(".json"):
         raise VoluminaError("--summary writes a .json file")
     cwd = os.getcwd()
@@ -275,6 +280,8 @@ def run_batch(argv) -> int:
 def main(argv=None) -> int:
     try:
         return run_batch(sys.argv[1:] if argv is None else argv)
+    except SystemExit as done:  # --help
+        return int(done.code or 0)
     except VoluminaError as err:
         print(f"volumina: error: {err}", file=sys.stderr, flush=True)
         return 2
