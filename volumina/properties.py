@@ -11,7 +11,7 @@ from .core.cardiac.parameters import PARAMETERS
 from .core.engines import ENGINES
 from .core.enhance import POST_FILTERS
 from .core.transfer import PRESETS
-from .services import assessment, cardiac, classification
+from .services import assessment, cardiac, classification, looks
 from .services.study import Study, is_study
 from .shaders.looks import LOOKS
 from .shaders.render_presets import QUALITY
@@ -64,11 +64,18 @@ class VoluminaRenderSettings(bpy.types.PropertyGroup):
     step_voxels: bpy.props.FloatProperty(
         name="Step (voxels)", default=1.0, min=0.01, soft_max=4.0,
         description="Ray-casting step of Volumina's renderers, in voxels of the finest spacing")
-    look: bpy.props.EnumProperty(name="Look", items=LOOKS.enum_items(), default="standard",
-                                 description="How the study is lit and shaded, in every engine")
+    look: bpy.props.EnumProperty(name="Look", items=LOOKS.enum_items(), default="standard", update=_update_look,
+                                 description="How the study is lit and shaded, in every engine: choosing one "
+                                 "sets the material, Volumina's lights, the world and the color management")
     background: bpy.props.FloatVectorProperty(name="Background", subtype="COLOR", size=3, min=0.0, max=1.0,
-                                              default=(0.02, 0.02, 0.025))
-    transparent: bpy.props.BoolProperty(name="Transparent background", default=False)
+                                              default=(0.02, 0.02, 0.025), update=_update_look)
+    transparent: bpy.props.BoolProperty(name="Transparent background", default=False, update=_update_look)
+    output_path: bpy.props.StringProperty(
+        name="Output", subtype="FILE_PATH", default="",
+        description="Where Render Study writes its PNG; empty: next to the .blend file (in your home folder "
+                    "while the file is unsaved)")
+    output_size: bpy.props.IntProperty(name="Size", default=512, min=8, max=8192,
+                                       description="Width and height of the rendered image, pixels")
     use_outline: bpy.props.BoolProperty(name="Outlines", default=False,
                                         description="Draw outlines where the view grazes surfaces")
     outline_thickness: bpy.props.FloatProperty(name="Thickness T (mm)", default=2.0, min=0.01,
@@ -89,6 +96,10 @@ class VoluminaRenderSettings(bpy.types.PropertyGroup):
     post: bpy.props.EnumProperty(name="Post-processing", items=POST_ITEMS, default="NONE")
     post_m: bpy.props.FloatProperty(name="m", default=0.5, soft_min=0.0, soft_max=4.0,
                                     description="High-pass kernel parameter m")
+
+
+def _update_look(self, context):
+    looks.apply_scene_look(context)
 
 
 def _update_cardiac(self, context):

@@ -9,6 +9,7 @@ from bpy_extras.io_utils import ImportHelper
 from ..core.io.samples import SAMPLES
 from ..core.resample import DOWNSAMPLE_FILTERS
 from ..core.transfer import PRESETS
+from ..services.framing import settle_in_scene
 from ..services.ingest import DEFAULT_BUDGET, ImportOptions, import_study, load_sample
 from .common import VoluminaOperator
 
@@ -55,7 +56,7 @@ class VOLUMINA_OT_import_volume(VoluminaOperator, bpy.types.Operator, ImportHelp
             raw_shape=raw, raw_dtype=self.raw_dtype,
             spacing=tuple(self.spacing) if raw or path.lower().endswith(".npy") else None,
             label_map=bpy.path.abspath(self.label_map) if self.label_map else None)
-        return import_study(context, path or "", options)[1]
+        return _settled(context, *import_study(context, path or "", options))
 
 
 class VOLUMINA_OT_load_sample(VoluminaOperator, bpy.types.Operator):
@@ -74,7 +75,13 @@ class VOLUMINA_OT_load_sample(VoluminaOperator, bpy.types.Operator):
     def run(self, context):
         options = ImportOptions(preset=None if self.preset == "AUTO" else self.preset, max_voxels=self.max_voxels,
                                 resample_filter=self.resample_filter)
-        return load_sample(context, self.sample, self.phantom_size, options)[1]
+        return _settled(context, *load_sample(context, self.sample, self.phantom_size, options))
+
+
+def _settled(context, obj, summary: str) -> str:
+    """The import's summary, and what was put aside of Blender's startup scene for it."""
+    said = settle_in_scene(context, obj)
+    return summary + (f"; {'; '.join(said)}" if said else "")
 
 
 def menu_import(self, context):

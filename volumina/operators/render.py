@@ -5,7 +5,10 @@ import bpy
 
 from ..core.anatomy import DEFAULT_VIEWS, VIEWS
 from ..core.engines import ENGINES, VOLUMINA_ENGINES
-from ..services.render import render_study, render_turntable
+from ..services.framing import frame_for_view
+from ..services.previews import show_image
+from ..services.render import render_study, render_turntable, ui_output_path
+from ..services.study import Study
 from ..services.study_figure import StudyFigureOptions, study_figure
 from ..shaders.looks import LOOKS
 from ..shaders.render_presets import QUALITY, apply_quality
@@ -13,27 +16,55 @@ from .common import NeedsStudy, VoluminaOperator
 
 
 class VOLUMINA_OT_render_study(NeedsStudy, VoluminaOperator, bpy.types.Operator):
-    """Render the study to an image file with a framed camera"""
+    """Render the study as the scene shows it (its camera, lights and world) to a PNG: the
+    panel's output, size, engine and quality"""
     bl_idname = "volumina.render_study"
     bl_label = "Render Study"
-    bl_options = {"REGISTER"}
+    bl_options = {"REGISTER", "UNDO"}
 
-    filepath: bpy.props.StringProperty(name="Output", subtype="FILE_PATH", default="//volumina.png")
+    filepath: bpy.props.StringProperty(name="Output", subtype="FILE_PATH", default="",
+                                       description="Empty: the Render panel's output")
     engine: bpy.props.EnumProperty(name="Engine", items=ENGINES.enum_items(), default="cycles")
     size: bpy.props.IntProperty(name="Size", default=512, min=8, max=8192)
     samples: bpy.props.IntProperty(name="Samples", default=0, min=0,
                                    description="0 keeps the quality preset's samples")
     quality: bpy.props.EnumProperty(name="Quality", items=QUALITY.enum_items(), default="preview")
-    frame: bpy.props.BoolProperty(name="Frame camera", default=True)
+    frame: bpy.props.BoolProperty(name="Frame study first", default=False,
+                                  description="Aim the Volumina camera at the study and make it the scene's "
+                                  "camera before rendering (Frame Study)")
 
     def run(self, context):
-        path = render_study(context, bpy.path.abspath(self.filepath), self.engine, self.size, self.samples,
-                            self.quality, self.frame)
-        if self.engine in VOLUMINA_ENGINES:
+        s = context.scene.volumina_render
+        given = self.properties.is_property_set
+        engine = self.engine if given("engine") else s.renderer
+        size = self.size if given("size") else s.output_size
+        quality = self.quality if given("quality") else context.scene.volumina_quality
+        path = bpy.path.abspath(self.filepath) if self.filepath else ui_output_path(context.scene)
+        study = Study.require(context)
+        if self.frame:
+            frame_for_view(context, study.obj)
+        path = render_study(context, path, engine, size, self.samples, quality, frame=False, study=study,
+                            stage=False)
+        if engine in VOLUMINA_ENGINES:
             # Blender's render window does not show our engines' images: keep the result as
-            # an image datablock to open in an Image Editor
-            bpy.data.images.load(path, check_existing=True).reload()
+            # an image datablock, shown in an Image Editor when the screen has one
+            show_image(context, bpy.data.images.load(path, check_existing=True))
         return f"rendered {path}"
+
+
+class VOLUMINA_OT_frame_study(NeedsStudy, VoluminaOperator, bpy.types.Operator):
+    """Aim the Volumina camera at the study and make it the scene's camera (your own cameras
+    are not moved); the 3D view looks through it"""
+    bl_idname = "volumina.frame_study"
+    bl_label = "Frame Study"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def run(self, context):
+        cam = frame_for_view(context, Study.require(context).obj)
+        space = getattr(context, "space_data", None)
+        if space is not None and space.type == "VIEW_3D":
+            space.region_3d.view_perspective = "CAMERA"
+        return f"'{cam.name}' frames the study"
 
 
 class VOLUMINA_OT_apply_quality(VoluminaOperator, bpy.types.Operator):
@@ -103,12 +134,12 @@ class VOLUMINA_OT_render_turntable(NeedsStudy, VoluminaOperator, bpy.types.Opera
 
     def run(self, context):
         path = render_turntable(context, bpy.path.abspath(self.filepath), self.frames, self.engine, self.size, 0,
-                                self.quality)
+                                self.quality, stage=False)
         return f"turntable {path}"
 
     def invoke(self, context, event):
         return context.window_manager.invoke_props_dialog(self)
 
 
-CLASSES = (VOLUMINA_OT_render_study, VOLUMINA_OT_apply_quality, VOLUMINA_OT_render_study_figure,
-           VOLUMINA_OT_render_turntable)
+CLASSES = (VOLUMINA_OT_render_study, VOLUMINA_OT_frame_study, VOLUMINA_OT_apply_quality,
+           VOLUMINA_OT_render_study_figure, VOLUMINA_OT_render_turntable)

@@ -4,6 +4,7 @@ from __future__ import annotations
 import bpy
 
 from ..core.engines import BLENDER_ENGINES
+from ..services.render import ui_output_path
 from ..services.study import active_study
 
 
@@ -63,9 +64,7 @@ class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
         row.prop(s, "background", text="")
         row.prop(s, "transparent", toggle=True)
         if s.renderer in BLENDER_ENGINES:
-            row = layout.row(align=True)
-            row.prop(context.scene, "volumina_quality", text="")
-            row.operator("volumina.apply_quality", text="Apply").quality = context.scene.volumina_quality
+            layout.prop(context.scene, "volumina_quality", text="Quality")
         else:
             row = layout.row(align=True)
             row.prop(s, "step_voxels")
@@ -88,9 +87,14 @@ class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
         box.prop(s, "post")
         if s.post == "HIGHPASS":
             box.prop(s, "post_m")
-        op = layout.operator("volumina.render_study", icon="RENDER_STILL")
-        op.engine = s.renderer
-        op.quality = context.scene.volumina_quality
+        col = layout.column(align=True)
+        col.prop(s, "output_path", text="")
+        col.label(text=f"-> {ui_output_path(context.scene)}")
+        col.prop(s, "output_size")
+        row = layout.row(align=True)
+        row.operator("volumina.frame_study", icon="VIEW_CAMERA")
+        op = row.operator("volumina.render_study", icon="RENDER_STILL")
+        op.engine, op.quality, op.size = s.renderer, context.scene.volumina_quality, s.output_size
         row = layout.row(align=True)
         op = row.operator("volumina.render_study_figure", icon="IMAGE_DATA")
         op.engine, op.quality = s.renderer, context.scene.volumina_quality

@@ -14,6 +14,7 @@ import numpy as np
 from mathutils import Matrix, Vector
 
 from ..core.errors import VoluminaError
+from ..shaders.render_presets import fit_eevee_range
 
 VIEW_DIRECTION = Vector((0.55, -1.0, 0.3)).normalized()  # from the study toward the camera
 CAMERA_NAME, LIGHT_NAME = "Volumina Camera", "Volumina Key Light"
@@ -97,3 +98,48 @@ def set_world_background(scene, color, strength: float) -> None:
         bg.inputs["Color"].default_value = (*color, 1.0)
         bg.inputs["Strength"].default_value = strength
 
+
+
+# Blender's startup scene, recognised by what it is untouched: a 2 m cube at the origin, a
+# camera at (7.36, -6.93, 4.96). A study of a few dm at the origin sits inside that cube, and
+# that camera sees it small, off centre.
+_STARTUP_CAMERA_AT = Vector((7.3589, -6.9258, 4.9583))
+
+
+def _is_startup_cube(obj) -> bool:
+    return (obj.type == "MESH" and obj.name == "Cube" and len(obj.data.vertices) == 8
+            and obj.matrix_world.translation.length < 1e-6 and all(abs(d - 2.0) < 1e-6 for d in obj.dimensions))
+
+
+def _is_startup_camera(obj) -> bool:
+    return (obj is not None and obj.type == "CAMERA" and obj.name == "Camera"
+            and (obj.matrix_world.translation - _STARTUP_CAMERA_AT).length < 1e-3)
+
+
+def frame_for_view(context, obj):
+    """Frame Study: the Volumina camera aimed at ``obj`` becomes the scene camera, EEVEE's
+    volume range fits it (the user's own cameras are not moved)."""
+    context.view_layer.update()
+    cam, (near, far) = frame_study(context.scene, obj)
+    fit_eevee_range(context.scene, near, far)
+    context.view_layer.update()
+    return cam
+
+
+def settle_in_scene(context, obj) -> list[str]:
+    """After an import from the UI: what of Blender's startup scene would spoil the study's
+    picture is put aside, and said. The startup Cube around the study is hidden (viewport
+    and render; unhide it in the Outliner); the study is framed when the scene has no camera
+    or only the startup one. A scene of the user's own is left as it is."""
+    said = []
+    context.view_layer.update()
+    lo, hi = world_bounds(obj)
+    for other in list(context.scene.objects):
+        if _is_startup_cube(other) and not other.hide_render and all(lo[i] < 1.0 and hi[i] > -1.0 for i in range(3)):
+            other.hide_render = True
+            other.hide_set(True)
+            said.append("hid Blender's startup Cube, which surrounds the study (unhide it in the Outliner)")
+    if context.scene.camera is None or _is_startup_camera(context.scene.camera):
+        frame_for_view(context, obj)
+        said.append(f"framed it with the '{CAMERA_NAME}'")
+    return said

@@ -13,8 +13,9 @@ from ..core.errors import VoluminaError
 from ..core.transfer import TransferFunction1D
 from ..shaders.looks import LIGHT_NAMES, LOOKS, surface_node_group
 from ..shaders.volume_material import set_material_look
+from .framing import set_world_background
 from .ingest import ambient_of
-from .study import Study
+from .study import Study, active_study
 
 SURFACE_MODIFIER = "Volumina surface"
 
@@ -89,3 +90,18 @@ def apply_look(context, study: Study, look: str) -> None:
     scene.view_settings.view_transform = settings.view_transform
     scene.view_settings.look = settings.view_look
     scene.cycles.volume_bounces = max(scene.cycles.volume_bounces, settings.volume_bounces)
+
+
+def apply_scene_look(context) -> None:
+    """The look, background and transparency chosen in the scene's Volumina settings, on the
+    scene and its active study: what choosing them in the panel does at once (one property
+    change, so one undo step), with every piece (material, lights, world, color management)
+    still editable afterwards."""
+    settings = context.scene.volumina_render
+    obj = active_study(context)
+    if obj is not None:
+        apply_look(context, Study(obj), settings.look)
+    else:
+        place_lights(context.scene, settings.look)
+    set_world_background(context.scene, tuple(settings.background), 1.0)
+    context.scene.render.film_transparent = settings.transparent

@@ -51,3 +51,18 @@ def free() -> None:
     if _collection is not None:
         bpy.utils.previews.remove(_collection)
         _collection = None
+
+
+def show_image(context, image) -> None:
+    """Show ``image`` (a rendered file) in an Image Editor: the screen's own, else Blender's
+    render window opened for it; in background mode it stays a datablock."""
+    image.reload()
+    wm = getattr(context, "window_manager", None)
+    if wm is None or bpy.app.background:
+        return
+    editors = [a for w in wm.windows for a in w.screen.areas if a.type == "IMAGE_EDITOR"]
+    if not editors:
+        bpy.ops.render.view_show("INVOKE_DEFAULT")
+        editors = [a for w in wm.windows for a in w.screen.areas if a.type == "IMAGE_EDITOR"]
+    for area in editors[:1]:
+        area.spaces.active.image = image

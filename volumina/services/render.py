@@ -7,7 +7,9 @@ import math
 import os
 import shutil
 import tempfile
+from contextlib import nullcontext
 
+import bpy
 from mathutils import Matrix, Vector
 
 from ..core.engines import BLENDER_ENGINES, ENGINES
@@ -28,6 +30,20 @@ from .volumina_engines import post_spec, render_volumina
 
 MIN_SIZE, MAX_SIZE = 8, 8192
 TURNTABLE_FPS = 24
+
+
+def ui_output_path(scene, name: str = "volumina.png") -> str:
+    """Where Render Study writes from the panel: the Render panel's output (a folder gets
+    ``name``), else next to the .blend file (``<file>_volumina.png``), else the home folder
+    while the file is unsaved (never Blender's working directory)."""
+    chosen = scene.volumina_render.output_path
+    if chosen:
+        path = bpy.path.abspath(chosen)
+        return os.path.join(path, name) if chosen.endswith(("/", "\\")) or os.path.isdir(path) else path
+    if bpy.data.filepath:
+        stem = os.path.splitext(os.path.basename(bpy.data.filepath))[0]
+        return os.path.join(os.path.dirname(bpy.data.filepath), f"{stem}_{name}")
+    return os.path.join(os.path.expanduser("~"), name)
 
 
 def check_size(engine: str, size: int) -> None:
@@ -92,11 +108,49 @@ class outlined:
         return False
 
 
+# What a render sets on the scene for its own image and puts back afterwards when it renders
+# the user's scene as it is (render_study's stage=False: the UI's road)
+_KEPT_RENDER_SETTINGS = (("render", ("engine", "resolution_x", "resolution_y", "resolution_percentage", "filepath",
+                                     "film_transparent")),
+                         ("render.image_settings", ("file_format", "color_depth")),
+                         ("cycles", ("samples",)), ("eevee", ("taa_render_samples",)))
+
+
+class kept_render_settings:
+    """Context manager: the scene's output settings a render changes, put back after it."""
+
+    def __init__(self, scene):
+        self.scene, self.saved = scene, []
+
+    def _owner(self, path):
+        owner = self.scene
+        for part in path.split("."):
+            owner = getattr(owner, part)
+        return owner
+
+    def __enter__(self):
+        for path, names in _KEPT_RENDER_SETTINGS:
+            owner = self._owner(path)
+            self.saved += [(owner, n, getattr(owner, n)) for n in names if hasattr(owner, n)]
+        return self
+
+    def __exit__(self, *exc):
+        for owner, name, value in self.saved:
+            setattr(owner, name, value)
+        return False
+
+
 def render_study(context, filepath: str, engine: str = "cycles", size: int = 512,
-                 samples: int = 0, quality: str = "preview", frame: bool = True, study: Study | None = None) -> str:
+                 samples: int = 0, quality: str = "preview", frame: bool = True, study: Study | None = None,
+                 stage: bool = True) -> str:
     """Render the active study (or ``study``) with ``engine`` (core.engines.ENGINES) into a
-    ``size`` x ``size`` PNG at ``filepath``; ``frame`` aims a Volumina camera at it first
-    (always when the scene has no camera). Returns the absolute path written."""
+    ``size`` x ``size`` PNG at ``filepath``; returns the absolute path written.
+
+    ``stage`` (the command line, figures and turntables, which build their scene): aim the
+    Volumina camera at the study first (``frame``), light it by the scene's look, set the
+    world's background and transparency. Without it (the UI's road) the scene renders as the
+    user made it, with its own camera (framed only when the scene has none), lights and
+    world, and the output settings the render needs are put back afterwards."""
     scene = context.scene
     study = study or Study.require(context)
     if study.tree is not None:
@@ -105,45 +159,49 @@ def render_study(context, filepath: str, engine: str = "cycles", size: int = 512
         ENGINES[engine]   # the error that lists the engines
     check_size(engine, size)
     path = check_output(filepath)
-    if frame or scene.camera is None:
+    if (stage and frame) or scene.camera is None:
         context.view_layer.update()   # a study created by a script has no world matrix yet
         _, (near, far) = frame_study(scene, study.obj)
         fit_eevee_range(scene, near, far)
     context.view_layer.update()       # the camera's world matrix follows its new placement
     settings = scene.volumina_render
     if engine not in BLENDER_ENGINES:
-        place_lights(scene, settings.look)
-        context.view_layer.update()   # the lights' world matrices follow their placement
+        if stage:
+            place_lights(scene, settings.look)
+            context.view_layer.update()   # the lights' world matrices follow their placement
         return write_png(path, render_volumina(context, study, engine, int(size)))
-    scene.render.engine = ENGINES.value(engine)
-    apply_quality(scene, quality, samples or None)
-    apply_look(context, study, settings.look)
-    set_world_background(scene, tuple(settings.background), 1.0)
-    scene.render.film_transparent = settings.transparent
-    scene.volumina_quality = quality
-    scene.render.resolution_x = scene.render.resolution_y = int(size)
-    scene.render.resolution_percentage = 100
-    scene.render.image_settings.file_format = "PNG"
-    scene.render.image_settings.color_depth = "8"     # (an earlier EXR or 16-bit setting would stay)
+    with kept_render_settings(scene) if not stage else nullcontext():
+        scene.render.engine = ENGINES.value(engine)
+        apply_quality(scene, quality, samples or None)
+        if stage:
+            apply_look(context, study, settings.look)
+            set_world_background(scene, tuple(settings.background), 1.0)
+            scene.render.film_transparent = settings.transparent
+        scene.volumina_quality = quality
+        scene.render.resolution_x = scene.render.resolution_y = int(size)
+        scene.render.resolution_percentage = 100
+        scene.render.image_settings.file_format = "PNG"
+        scene.render.image_settings.color_depth = "8"     # (an earlier EXR or 16-bit setting would stay)
 
-    def write(tmp):       # Blender truncates its target while writing: render beside it, then rename
-        scene.render.filepath = tmp
-        with post_compositor(scene, post_spec(settings)), outlined(context, study, settings):
-            cancel.render(write_still=True)
-    write_atomically(path, write, ".png")
-    scene.render.filepath = path
+        def write(tmp):       # Blender truncates its target while writing: render beside it, then rename
+            scene.render.filepath = tmp
+            with post_compositor(scene, post_spec(settings)), outlined(context, study, settings):
+                cancel.render(write_still=True)
+        write_atomically(path, write, ".png")
+        scene.render.filepath = path
     return path
 
 
 def render_turntable(context, out: str, frames: int, engine: str = "cycles", size: int = 512, samples: int = 0,
                      quality: str = "preview", study: Study | None = None, fps: int = TURNTABLE_FPS,
-                     only=None) -> str:
+                     only=None, stage: bool = True) -> str:
     """``frames`` images orbiting the study once about its superior axis (the framing
     camera turned about the study's centre), in any engine: a folder of PNG frames at
     ``out``, or an MP4 when ``out`` ends with .mp4 (assembled by Blender's sequencer and
     FFmpeg, written whole). ``only`` (frame numbers from 1) renders just those frames into
     the folder ``out``: the same images the whole turntable has there, so frames rendered
-    apart (the batch runner's) make the same video. The scene's own camera is put back
+    apart (the batch runner's) make the same video. ``stage`` as in render_study (False:
+    the scene's lights and world as the user made them). The scene's own camera is put back
     afterwards."""
     if not 2 <= int(frames) <= MAX_FRAMES:
         raise VoluminaError(f"a turntable takes 2 to {MAX_FRAMES} frames, not {frames}")
@@ -170,7 +228,7 @@ def render_turntable(context, out: str, frames: int, engine: str = "cycles", siz
             cam.matrix_world = Matrix.Translation(centre) @ turn @ Matrix.Translation(-centre) @ start
             fit_eevee_range(scene, near, far)
             names.append(render_study(context, os.path.join(folder, frame_name(k)), engine, size,
-                                      samples, quality, frame=False, study=study))
+                                      samples, quality, frame=False, study=study, stage=stage))
         cam.matrix_world = start
         if not video:
             return path

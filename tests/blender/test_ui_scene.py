@@ -1,0 +1,134 @@
+"""The UI leaves the user's scene theirs: Render Study renders the scene as it is (its
+camera, lights and world, each untouched, the output settings put back), Frame Study is its
+own action, a look is one property change that sets lights, world and color management,
+and an import into Blender's startup scene puts the startup Cube and camera out of the way
+(and says so) so the first render shows the study."""
+import os
+
+import numpy as np
+import pytest
+from helpers.images import blender_pixels
+from helpers.layout import draw_panel
+from mathutils import Matrix, Vector
+
+from volumina.panels.study_panel import VOLUMINA_PT_render
+from volumina.services.framing import CAMERA_NAME
+from volumina.services.render import ui_output_path
+from volumina.shaders.looks import LIGHT_NAMES, LOOKS
+
+
+def phantom(bl):
+    assert bl.ops.volumina.load_sample(sample="phantom", phantom_size=32, preset="ct-bone") == {"FINISHED"}
+    return bl.context.view_layer.objects.active
+
+
+def users_scene(bl):
+    """A camera, a light and a world color of the user's own, the camera looking at the study."""
+    scene = bl.context.scene
+    cam = bl.data.objects.new("My camera", bl.data.cameras.new("My camera"))
+    scene.collection.objects.link(cam)
+    eye = Vector((0.0, -0.9, 0.15))
+    cam.matrix_world = Matrix.Translation(eye) @ (-eye).to_track_quat("-Z", "Y").to_matrix().to_4x4()
+    scene.camera = cam
+    light = bl.data.objects.new("My light", bl.data.lights.new("My light", "POINT"))
+    light.data.energy = 123.0
+    light.location = (0.3, -0.4, 0.5)
+    scene.collection.objects.link(light)
+    if scene.world is None:
+        scene.world = bl.data.worlds.new("World")
+    scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.2, 0.3, 0.4, 1.0)
+    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
+    bl.context.view_layer.update()
+    return cam, light
+
+
+def state(bl, cam, light):
+    scene = bl.context.scene
+    return (tuple(map(tuple, cam.matrix_world)), tuple(map(tuple, light.matrix_world)), light.data.energy,
+            tuple(scene.world.node_tree.nodes["Background"].inputs["Color"].default_value), scene.camera.name,
+            scene.render.resolution_x, scene.render.resolution_y, scene.render.engine,
+            sorted(o.name for o in scene.objects))
+
+
+@pytest.mark.parametrize("engine", ["volumina-gpu", "cycles"])
+def test_render_study_twice_keeps_the_users_camera_light_and_world(scene, bl, tmp_path, engine):
+    phantom(bl)
+    cam, light = users_scene(bl)
+    before = state(bl, cam, light)
+    for i in range(2):
+        path = str(tmp_path / f"{engine}{i}.png")
+        assert bl.ops.volumina.render_study(filepath=path, engine=engine, size=32, samples=4) == {"FINISHED"}
+        assert os.path.isfile(path)
+        assert state(bl, cam, light) == before
+    assert not [n for n in LIGHT_NAMES if n in bl.data.objects]
+    px = blender_pixels(bl, path)
+    assert px.shape[:2] == (32, 32)
+    assert np.abs(px[12:20, 12:20, :3] - px[0, 0, :3]).max() > 10      # the user's camera sees the study
+
+
+def test_frame_study_is_its_own_action(scene, bl):
+    obj = phantom(bl)
+    cam, light = users_scene(bl)
+    mine = tuple(map(tuple, cam.matrix_world))
+    assert bl.ops.volumina.frame_study() == {"FINISHED"}
+    assert bl.context.scene.camera.name == CAMERA_NAME
+    assert tuple(map(tuple, cam.matrix_world)) == mine                # the user's camera was not moved
+    centre = sum((obj.matrix_world @ Vector(c) for c in obj.bound_box), Vector()) / 8
+    view = bl.context.scene.camera.matrix_world.to_3x3() @ Vector((0, 0, -1))
+    to_study = (centre - bl.context.scene.camera.matrix_world.translation).normalized()
+    assert view.dot(to_study) > 0.99
+
+
+def test_choosing_a_look_sets_lights_world_and_color_management(scene, bl):
+    phantom(bl)
+    s = bl.context.scene.volumina_render
+    s.look = "cinematic"
+    wanted = {name for name, _, _ in LOOKS.value("cinematic").lights}
+    assert wanted and all(n in bl.context.scene.objects for n in wanted)
+    assert bl.context.scene.view_settings.view_transform == LOOKS.value("cinematic").view_transform
+    s.background = (0.5, 0.25, 0.125)
+    color = bl.context.scene.world.node_tree.nodes["Background"].inputs["Color"].default_value
+    assert tuple(color)[:3] == pytest.approx((0.5, 0.25, 0.125))
+    s.look = "unshaded"
+    assert not (wanted - {n for n, _, _ in LOOKS.value("unshaded").lights}) & set(bl.context.scene.objects.keys())
+
+
+def test_an_import_into_the_startup_scene_shows_the_study(bl, tmp_path):
+    bl.ops.wm.read_factory_settings()
+    try:
+        scene = bl.context.scene
+        assert {"Cube", "Camera", "Light"} <= set(scene.objects.keys())
+        phantom(bl)
+        cube = scene.objects["Cube"]
+        assert cube.hide_render and cube.hide_get()
+        assert scene.camera.name == CAMERA_NAME
+        assert scene.objects["Camera"].matrix_world.translation.length > 9       # not moved
+        path = str(tmp_path / "startup.png")
+        assert bl.ops.volumina.render_study(filepath=path, engine="cycles", size=32, samples=4) == {"FINISHED"}
+        px = blender_pixels(bl, path)
+        assert np.abs(px[12:20, 12:20, :3] - px[0, 0, :3]).max() > 10
+    finally:
+        bl.ops.wm.read_factory_settings(use_empty=True)
+
+
+def test_a_users_own_scene_is_not_tidied(scene, bl):
+    cube = bl.data.objects.new("Cube", bl.data.meshes.new("Cube"))      # not Blender's startup cube
+    scene.collection.objects.link(cube)
+    phantom(bl)
+    assert not cube.hide_render
+
+
+def test_the_render_panel_offers_output_size_frame_and_render(scene, bl, tmp_path):
+    phantom(bl)
+    s = bl.context.scene.volumina_render
+    layout = draw_panel(VOLUMINA_PT_render, bl.context)
+    names = [name for name, _ in layout.props]
+    for name in ("renderer", "look", "background", "output_path", "output_size", "volumina_quality"):
+        assert name in names, name
+    ops = [name for name, _ in layout.ops]
+    assert "volumina.frame_study" in ops and "volumina.render_study" in ops and "volumina.apply_quality" not in ops
+    assert ui_output_path(bl.context.scene) == os.path.join(os.path.expanduser("~"), "volumina.png")
+    s.output_path = str(tmp_path) + os.sep
+    assert ui_output_path(bl.context.scene) == os.path.join(str(tmp_path), "volumina.png")
+    s.output_path = str(tmp_path / "mine.png")
+    assert ui_output_path(bl.context.scene) == str(tmp_path / "mine.png")
