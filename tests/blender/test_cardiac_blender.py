@@ -206,3 +206,36 @@ def test_aha_plot_has_17_segments_with_their_means(scene, bl):
     # the hypokinetic sector (around 90 degrees: anteroseptal/inferoseptal, mid) is lowest
     assert int(np.argmin(want[6:12])) + 7 in (8, 9)
     assert plot.data.materials[0].node_tree.nodes["Parameter"].attribute_name == "thickening"
+
+
+def test_a_second_lv_keeps_the_first_as_it_was(scene, bl):
+    """Each LV owns its materials and the panel edits one LV: building a second (another
+    parameter) and changing the panel leaves the first showing what it showed; selecting the
+    first makes the panel edit it."""
+    from volumina.services.cardiac import current_lv
+    first = build(bl, parameter="thickness")
+    shown = first["epicardium"].data.materials[0].node_tree.nodes["Parameter"].attribute_name
+    s = bl.context.scene.volumina_cardiac
+    try:
+        assert bl.ops.volumina.build_lv(phases=8, slices=6, points=32, parameter="speed") == {"FINISHED"}
+        second = current_lv(bl.context)
+        assert second["epicardium"] != first["epicardium"]
+        assert first["epicardium"].data.materials[0] != second["epicardium"].data.materials[0]
+        assert first["epicardium"].data.materials[0].node_tree.nodes["Parameter"].attribute_name == shown
+        s.parameter = "mmt"
+        assert second["epicardium"].data.materials[0].node_tree.nodes["Parameter"].attribute_name == "mmt"
+        assert first["epicardium"].data.materials[0].node_tree.nodes["Parameter"].attribute_name == shown
+        bl.context.view_layer.objects.active = first["bull's-eye"]
+        assert current_lv(bl.context)["epicardium"] == first["epicardium"]
+        s.parameter = "speed"
+        assert first["epicardium"].data.materials[0].node_tree.nodes["Parameter"].attribute_name == "speed"
+        assert "Showing LV epicardium" in draw_panel(VOLUMINA_PT_cardiac, bl.context).labels
+    finally:
+        s.parameter = "thickening"
+
+
+def test_the_cardiac_panel_stays_out_of_a_ct_session(scene, bl):
+    assert bl.ops.volumina.load_sample(sample="phantom", phantom_size=24) == {"FINISHED"}
+    assert draw_panel(VOLUMINA_PT_cardiac, bl.context) is None
+    build(bl)
+    assert draw_panel(VOLUMINA_PT_cardiac, bl.context) is not None

@@ -7,7 +7,15 @@ from ..core.cardiac.colormap import MAPPINGS, RANGES
 from ..core.cardiac.io_masks import CONVENTIONS
 from ..core.cardiac.parameters import PARAMETERS
 from ..core.engines import BLENDER_ENGINES, ENGINES
-from ..services.cardiac import SOURCES, CardiacSource, build_lv, default_parameter, default_phase, study_parameters
+from ..services.cardiac import (
+    SOURCES,
+    CardiacSource,
+    build_lv,
+    current_lv,
+    default_parameter,
+    default_phase,
+    study_parameters,
+)
 from ..services.cardiac_figure import FigureOptions, figure_of_scene
 from .common import VoluminaOperator
 
@@ -106,7 +114,7 @@ class VOLUMINA_OT_render_cardiac_figure(VoluminaOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return bpy.data.objects.get("LV epicardium") is not None
+        return bool(current_lv(context))
 
     def run(self, context):
         path = bpy.path.abspath(self.filepath)

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import bpy
 
+from ..services.cardiac import current_lv
+from ..services.study import is_study
 from .study_panel import VoluminaSidebar
 
 
@@ -10,12 +12,20 @@ class VOLUMINA_PT_cardiac(VoluminaSidebar, bpy.types.Panel):
     bl_label = "Cardiac"
     bl_idname = "VOLUMINA_PT_cardiac"
 
+    @classmethod
+    def poll(cls, context):
+        """Shown with a left ventricle, or in a file that is not a CT session."""
+        return bool(current_lv(context)) or not any(
+            is_study(o) and o.volumina.modality == "CT" for o in context.scene.objects)
+
     def draw(self, context):
         layout = self.layout
         layout.operator("volumina.build_lv", icon="MESH_UVSPHERE")
-        if bpy.data.objects.get("LV epicardium") is None:
+        lv = current_lv(context)
+        if not lv:
             layout.label(text="No left ventricle in the scene", icon="INFO")
             return
+        layout.label(text=f"Showing {lv['epicardium'].name}", icon="MESH_UVSPHERE")
         s = context.scene.volumina_cardiac
         col = layout.column(align=True)
         col.prop(s, "parameter")
@@ -36,7 +46,7 @@ class VOLUMINA_PT_cardiac(VoluminaSidebar, bpy.types.Panel):
         box.prop(s, "lens_parameter")
         if s.lens_parameter != "NONE":
             box.prop(s, "lens_range")
-            if bpy.data.objects.get("LV lens") is None:
+            if "lens" not in lv:
                 box.label(text="Build with a lens to get the 'LV lens' Empty", icon="INFO")
 
 

@@ -145,6 +145,9 @@ def _ranges(values: dict) -> dict:
     return out
 
 
+LV_KEY, LV_ROLE = "volumina_lv_number", "volumina_lv_part"   # on each object of an LV: its number, its part
+
+
 def build_lv(context, study, params, parameter="thickening", level=0, phase=0, range_name="red-blue",
              mapping="linear", steps=5, units_per_mm=0.001, stress_bands=False, lens_parameter=None):
     """Add 'LV epicardium', 'LV endocardium' and "LV bull's-eye" (and a 'LV lens' Empty when
@@ -278,9 +281,34 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
             "septum_sign": int(params.septum_sign), "orientation": orientation_of(study).source,
             "phase_ms": float(np.median(np.diff(study.times))) if study.phases > 1 else None,
             "notes": list(params.notes)})
-        for o in objs.values():
+        serial = 1 + max((int(o.get(LV_KEY, 0)) for o in bpy.data.objects), default=0)
+        for role, o in objs.items():
+            o[LV_KEY], o[LV_ROLE] = serial, role      # this LV's own: the panel edits one LV at a time
             context.collection.objects.link(o)
+        if context.view_layer.objects.get(objs["epicardium"].name) is not None:
+            context.view_layer.objects.active = objs["epicardium"]
         return objs
+
+
+def current_lv(context) -> dict:
+    """The LV the Cardiac panel shows and edits, {role: object} (roles as build_lv returns
+    them): the one the active object belongs to, else the one built last; {} when there is
+    none. Several LVs may share a file; each keeps its own materials and settings."""
+    lvs: dict = {}
+    for o in bpy.data.objects:
+        if LV_KEY in o:
+            lvs.setdefault(int(o[LV_KEY]), {})[str(o.get(LV_ROLE, ""))] = o
+    active = getattr(context, "active_object", None)
+    if active is not None and LV_KEY in active and int(active[LV_KEY]) in lvs:
+        chosen = lvs[int(active[LV_KEY])]
+    elif lvs:
+        chosen = lvs[max(lvs)]
+    else:   # an LV built before LVs were numbered: by its names
+        chosen = {k: bpy.data.objects.get(n) for k, n in (
+            ("epicardium", "LV epicardium"), ("endocardium", "LV endocardium"), ("bullseye", "LV bull's-eye"),
+            ("lens", "LV lens"), ("aha", "LV AHA plot"))}
+        chosen = {k: v for k, v in chosen.items() if v is not None}
+    return chosen if "epicardium" in chosen and "bullseye" in chosen else {}
 
 
 def lv_info(wall) -> dict:
@@ -293,9 +321,10 @@ def refresh_cardiac(context) -> None:
     stress level and phase) through the chosen mapping and colors; the walls move to the
     phase (its frame). Nothing is recomputed."""
     s = context.scene.volumina_cardiac
-    wall, bull = bpy.data.objects.get("LV epicardium"), bpy.data.objects.get("LV bull's-eye")
-    if wall is None or bull is None:
+    lv = current_lv(context)
+    if not lv:
         return
+    wall, bull = lv["epicardium"], lv["bullseye"]
     ranges = json.loads(wall.get("volumina_ranges", "{}"))
     levels = int(wall.get("volumina_levels", 1))
     banded = bool(wall.get("volumina_bands", False))
@@ -306,7 +335,7 @@ def refresh_cardiac(context) -> None:
     name = attr_name(s.parameter, level, phase, 1 if banded else levels)
     lo, hi = ranges.get(s.parameter, (0.0, 1.0))
     targets = [(wall, ""), (bull, "_aha" if s.aha_segments else "")]
-    aha_plot = bpy.data.objects.get("LV AHA plot")
+    aha_plot = lv.get("aha")
     if aha_plot is not None:
         targets.append((aha_plot, ""))
     for obj, suffix in targets:

@@ -35,7 +35,7 @@ from ..core.io.png import to_srgb8
 from ..core.ticks import nice_ticks, tick_label
 from ..shaders.cardiac_material import cardiac_material
 from .blender_data import Made, remove_made
-from .cardiac import CardiacSource, build_lv, default_parameter, default_phase, lv_info, study_parameters
+from .cardiac import CardiacSource, build_lv, current_lv, default_parameter, default_phase, lv_info, study_parameters
 from .figure_scene import FigureScene
 from .meshes import float_attribute, mesh_from_arrays
 from .video import check_frames, frame_name, write_mp4
@@ -211,13 +211,12 @@ def _fit_lv(wall, info, facing_deg):
     return Matrix(m.tolist()), scale * span[2] / 2
 
 
-def scene_lv_objects() -> dict:
-    """The LV build_lv made, found by name (what the Cardiac panel edits)."""
-    objs = {k: bpy.data.objects.get(n) for k, n in (("epicardium", "LV epicardium"), ("endocardium", "LV endocardium"),
-                                                     ("bullseye", "LV bull's-eye"), ("lens", "LV lens"))}
-    if objs["epicardium"] is None or objs["bullseye"] is None:
+def scene_lv_objects(context=None) -> dict:
+    """The LV the Cardiac panel edits (services/cardiac.current_lv), or a clear error."""
+    objs = current_lv(context or bpy.context)
+    if not objs:
         raise VoluminaError("there is no left ventricle in the scene; build one first (Build Left Ventricle)")
-    return {k: v for k, v in objs.items() if v is not None}
+    return {k: v for k, v in objs.items() if k in ("epicardium", "endocardium", "bullseye", "lens")}
 
 
 def figure_of_scene(context, out: str, options: FigureOptions | None = None) -> str:
@@ -228,7 +227,7 @@ def figure_of_scene(context, out: str, options: FigureOptions | None = None) -> 
     o.parameter, o.mapping, o.color_range, o.steps = s.parameter, s.mapping, s.color_range, s.steps
     o.lens = None if s.lens_parameter == "NONE" else s.lens_parameter
     check_options(o)
-    objs = scene_lv_objects()
+    objs = scene_lv_objects(context)
     if o.lens and "lens" not in objs:
         o.lens = None
     wall = objs["epicardium"]
