@@ -11,7 +11,7 @@ from .services import assessment, previews
 
 _CLASSES = (*import_study.CLASSES, *render.CLASSES, *classify.CLASSES, *tree_edit.CLASSES,
             *cardiac.CLASSES, *assess.CLASSES,
-            *study_panel.CLASSES, *classify_panel.CLASSES, *cardiac_panel.CLASSES, *assess_panel.CLASSES)
+            *study_panel.CLASSES, *classify_panel.CLASSES, *assess_panel.CLASSES, *cardiac_panel.CLASSES)
 _cli_handle = None
 
 

@@ -78,8 +78,9 @@ class VoluminaRenderSettings(bpy.types.PropertyGroup):
                                        description="Width and height of the rendered image, pixels")
     use_outline: bpy.props.BoolProperty(name="Outlines", default=False,
                                         description="Draw outlines where the view grazes surfaces")
-    outline_thickness: bpy.props.FloatProperty(name="Thickness T (mm)", default=2.0, min=0.01,
-                                               soft_max=20.0)
+    outline_thickness: bpy.props.FloatProperty(name="Thickness (mm)", default=2.0, min=0.01, soft_max=20.0,
+                                               description="How far from a grazed surface the outline reaches "
+                                               "(T in the thesis's Eq. 3.12)")
     outline_mode: bpy.props.EnumProperty(name="Mode", items=[
         ("SMOOTH", "Smooth", "Blend towards the outline color"),
         ("SHARP", "Sharp", "Replace by the outline color")], default="SMOOTH")
@@ -94,8 +95,9 @@ class VoluminaRenderSettings(bpy.types.PropertyGroup):
     slice_count: bpy.props.IntProperty(name="Slice count", default=16, min=1, max=4096,
                                        description="Few slices show the slices; many approach ray casting")
     post: bpy.props.EnumProperty(name="Post-processing", items=POST_ITEMS, default="NONE")
-    post_m: bpy.props.FloatProperty(name="m", default=0.5, soft_min=0.0, soft_max=4.0,
-                                    description="High-pass kernel parameter m")
+    post_m: bpy.props.FloatProperty(name="Strength", default=0.5, soft_min=0.0, soft_max=4.0,
+                                    description="How much fine detail is enhanced (the high-pass kernel's "
+                                    "parameter m, thesis 3.2.2)")
 
 
 def _update_look(self, context):

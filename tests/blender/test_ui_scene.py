@@ -11,7 +11,13 @@ from helpers.images import blender_pixels
 from helpers.layout import draw_panel
 from mathutils import Matrix, Vector
 
-from volumina.panels.study_panel import VOLUMINA_PT_render
+from volumina.panels.study_panel import (
+    CLASSES,
+    VOLUMINA_PT_appearance,
+    VOLUMINA_PT_lighting,
+    VOLUMINA_PT_render,
+    VOLUMINA_PT_study,
+)
 from volumina.services.framing import CAMERA_NAME
 from volumina.services.render import ui_output_path
 from volumina.shaders.looks import LIGHT_NAMES, LOOKS
@@ -118,15 +124,27 @@ def test_a_users_own_scene_is_not_tidied(scene, bl):
     assert not cube.hide_render
 
 
-def test_the_render_panel_offers_output_size_frame_and_render(scene, bl, tmp_path):
+def test_the_panels_follow_the_work_with_the_controls_in_place(scene, bl, tmp_path):
+    """Study > Appearance (look, preset, opacity; the tree editor a sub-panel) > Lighting >
+    Render (engine, quality, output, size, Frame, Render; outlines and post-processing as
+    sub-panels), in that order in the sidebar; no Apply button."""
     phantom(bl)
-    s = bl.context.scene.volumina_render
-    layout = draw_panel(VOLUMINA_PT_render, bl.context)
-    names = [name for name, _ in layout.props]
-    for name in ("renderer", "look", "background", "output_path", "output_size", "volumina_quality"):
+    order = [c.bl_idname for c in CLASSES if not getattr(c, "bl_parent_id", None)]
+    assert order == ["VOLUMINA_PT_study", "VOLUMINA_PT_appearance", "VOLUMINA_PT_lighting", "VOLUMINA_PT_render"]
+    props = lambda panel: [n for n, _ in draw_panel(panel, bl.context).props]      # noqa: E731
+    assert {"look", "preset", "opacity_scale"} <= set(props(VOLUMINA_PT_appearance))
+    assert {"background", "transparent"} <= set(props(VOLUMINA_PT_lighting))
+    render = draw_panel(VOLUMINA_PT_render, bl.context)
+    names = [n for n, _ in render.props]
+    for name in ("renderer", "output_path", "output_size", "volumina_quality", "use_outline", "post"):
         assert name in names, name
-    ops = [name for name, _ in layout.ops]
+    ops = [name for name, _ in render.ops]
     assert "volumina.frame_study" in ops and "volumina.render_study" in ops and "volumina.apply_quality" not in ops
+    assert "preset" not in [n for n, _ in draw_panel(VOLUMINA_PT_study, bl.context).props]
+
+
+def test_renders_from_the_panel_go_to_a_place_the_user_knows(scene, bl, tmp_path):
+    s = bl.context.scene.volumina_render
     assert ui_output_path(bl.context.scene) == os.path.join(os.path.expanduser("~"), "volumina.png")
     s.output_path = str(tmp_path) + os.sep
     assert ui_output_path(bl.context.scene) == os.path.join(str(tmp_path), "volumina.png")

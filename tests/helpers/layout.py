@@ -69,11 +69,22 @@ class LayoutRecorder:
 
 
 def draw_panel(panel_class, context):
-    """A LayoutRecorder holding what ``panel_class.draw`` drew (or nothing when its poll
-    says no)."""
+    """A LayoutRecorder holding what ``panel_class`` drew with its sub-panels open (their
+    headers too), or None when its poll says no."""
+    import bpy
     layout = LayoutRecorder()
     if hasattr(panel_class, "poll") and not panel_class.poll(context):
         return None
-    panel = type("Panel", (), {"layout": layout})()
-    panel_class.draw(panel, context)
+    _draw(panel_class, context, layout, bpy)
     return layout
+
+
+def _draw(panel_class, context, layout, bpy):
+    panel = type("Panel", (), {"layout": layout})()
+    if hasattr(panel_class, "draw_header"):
+        panel_class.draw_header(panel, context)
+    panel_class.draw(panel, context)
+    for child in bpy.types.Panel.__subclasses__():
+        if getattr(child, "bl_parent_id", None) == panel_class.bl_idname and \
+                (not hasattr(child, "poll") or child.poll(context)):
+            _draw(child, context, layout, bpy)

@@ -11,8 +11,9 @@ from .study_panel import VoluminaSidebar, analyze
 
 
 class VOLUMINA_PT_classification(VoluminaSidebar, bpy.types.Panel):
-    bl_label = "Classification"
+    bl_label = "Fields and transfer-function tree"
     bl_idname = "VOLUMINA_PT_classification"
+    bl_parent_id = "VOLUMINA_PT_appearance"
     bl_options = {"DEFAULT_CLOSED"}
 
     @classmethod
@@ -35,7 +36,7 @@ class VOLUMINA_PT_classification(VoluminaSidebar, bpy.types.Panel):
         mat = study.material
         tree = study.tree
         if mat is None or "volumina_tunables" not in mat:
-            box.label(text="pre-classified (baked)" if tree is not None else "1D preset (see Study)")
+            box.label(text="pre-classified (baked)" if tree is not None else "the 1D preset above")
             box.operator("volumina.add_component", icon="ADD")
             return
         items = tt.root_inputs(tree)

@@ -1,4 +1,6 @@
-"""The Volumina sidebar tab in the 3D view: the study, its classification, render quality."""
+"""The Volumina sidebar tab in the 3D view, in the order of the work: Study, Appearance (its
+tree editor a sub-panel, classify_panel.py), Lighting, Render (Outlines and Post-processing
+sub-panels), then Assess and Cardiac."""
 from __future__ import annotations
 
 import bpy
@@ -6,6 +8,7 @@ import bpy
 from ..core.engines import BLENDER_ENGINES
 from ..services.render import ui_output_path
 from ..services.study import active_study
+from ..shaders.looks import LIGHT_NAMES
 
 
 class VoluminaSidebar:
@@ -43,12 +46,48 @@ class VOLUMINA_PT_study(VoluminaSidebar, bpy.types.Panel):
                   + (f", {s.frames} frames" if s.frames > 1 else ""))
         col.label(text="Spacing {:.3g} x {:.3g} x {:.3g} mm".format(*s.spacing))
         col.label(text=f"Values {s.value_min:.6g} to {s.value_max:.6g} {s.unit}")
-        box = layout.box()
-        box.label(text="Classification", icon="NODE_MATERIAL")
-        box.prop(s, "preset", text="")
-        row = box.row(align=True)
+
+
+class VOLUMINA_PT_appearance(VoluminaSidebar, bpy.types.Panel):
+    """How the study looks: the look, its transfer function and opacity (the tree editor is
+    the sub-panel below)."""
+    bl_label = "Appearance"
+    bl_idname = "VOLUMINA_PT_appearance"
+
+    @classmethod
+    def poll(cls, context):
+        return active_study(context) is not None
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.prop(context.scene.volumina_render, "look")
+        s = active_study(context).volumina
+        layout.prop(s, "preset")
+        row = layout.row(align=True)
         row.prop(s, "opacity_scale")
         analyze(row, "opacity_scale")
+
+
+class VOLUMINA_PT_lighting(VoluminaSidebar, bpy.types.Panel):
+    """Volumina's lights (placed by the look) and the background."""
+    bl_label = "Lighting"
+    bl_idname = "VOLUMINA_PT_lighting"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        s = context.scene.volumina_render
+        layout.prop(s, "background")
+        layout.prop(s, "transparent")
+        lights = [context.scene.objects[n] for n in LIGHT_NAMES if n in context.scene.objects]
+        for light in lights:
+            layout.prop(light.data, "energy", text=light.name)
+        if not lights:
+            layout.label(text="The look places Volumina's lights", icon="INFO")
 
 
 class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
@@ -57,12 +96,10 @@ class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
 
     def draw(self, context):
         layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
         s = context.scene.volumina_render
         layout.prop(s, "renderer")
-        layout.prop(s, "look")
-        row = layout.row(align=True)
-        row.prop(s, "background", text="")
-        row.prop(s, "transparent", toggle=True)
         if s.renderer in BLENDER_ENGINES:
             layout.prop(context.scene, "volumina_quality", text="Quality")
         else:
@@ -70,27 +107,12 @@ class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
             row.prop(s, "step_voxels")
             analyze(row, "step_size")
             if s.renderer == "volumina-gpu":
-                row = layout.row(align=True)
-                row.prop(s, "slice_mode", text="")
+                layout.prop(s, "slice_mode")
                 if s.slice_mode != "NONE":
-                    row.prop(s, "slice_count", text="")
-        box = layout.box()
-        box.prop(s, "use_outline")
-        if s.use_outline:
-            col = box.column(align=True)
-            row = col.row(align=True)
-            row.prop(s, "outline_thickness")
-            analyze(row, "outline")
-            col.row(align=True).prop(s, "outline_mode", expand=True)
-            col.prop(s, "outline_color")
-        box = layout.box()
-        box.prop(s, "post")
-        if s.post == "HIGHPASS":
-            box.prop(s, "post_m")
-        col = layout.column(align=True)
-        col.prop(s, "output_path", text="")
-        col.label(text=f"-> {ui_output_path(context.scene)}")
-        col.prop(s, "output_size")
+                    layout.prop(s, "slice_count")
+        layout.prop(s, "output_path")
+        layout.label(text=f"-> {ui_output_path(context.scene)}")
+        layout.prop(s, "output_size")
         row = layout.row(align=True)
         row.operator("volumina.frame_study", icon="VIEW_CAMERA")
         op = row.operator("volumina.render_study", icon="RENDER_STILL")
@@ -102,4 +124,44 @@ class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
         op.engine, op.quality = s.renderer, context.scene.volumina_quality
 
 
-CLASSES = (VOLUMINA_PT_study, VOLUMINA_PT_render)
+class VOLUMINA_PT_outlines(VoluminaSidebar, bpy.types.Panel):
+    bl_label = "Outlines"
+    bl_idname = "VOLUMINA_PT_outlines"
+    bl_parent_id = "VOLUMINA_PT_render"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw_header(self, context):
+        self.layout.prop(context.scene.volumina_render, "use_outline", text="")
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        s = context.scene.volumina_render
+        layout.active = s.use_outline
+        row = layout.row(align=True)
+        row.prop(s, "outline_thickness")
+        analyze(row, "outline")
+        layout.prop(s, "outline_mode", expand=True)
+        layout.prop(s, "outline_color")
+
+
+class VOLUMINA_PT_post(VoluminaSidebar, bpy.types.Panel):
+    bl_label = "Post-processing"
+    bl_idname = "VOLUMINA_PT_post"
+    bl_parent_id = "VOLUMINA_PT_render"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        s = context.scene.volumina_render
+        layout.prop(s, "post")
+        if s.post == "HIGHPASS":
+            layout.prop(s, "post_m")
+
+
+# registration order is the sidebar's order: the workflow (Assess and Cardiac follow)
+CLASSES = (VOLUMINA_PT_study, VOLUMINA_PT_appearance, VOLUMINA_PT_lighting, VOLUMINA_PT_render,
+           VOLUMINA_PT_outlines, VOLUMINA_PT_post)
