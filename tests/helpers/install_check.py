@@ -13,10 +13,12 @@ for attempt in (1, 2):
     assert result == {"FINISHED"}, result
     module = "bl_ext.user_default.volumina"
     assert module in bpy.context.preferences.addons, list(bpy.context.preferences.addons.keys())
-    n_before = len(bpy.data.objects)
+    before = set(bpy.data.objects.keys())
     assert bpy.ops.volumina.import_volume(filepath=study) == {"FINISHED"}
     obj = bpy.context.view_layer.objects.active
-    assert obj.type == "VOLUME" and obj.volumina.is_study and len(bpy.data.objects) == n_before + 1
+    made = set(bpy.data.objects.keys()) - before      # the study, and its camera in a scene without one
+    assert obj.type == "VOLUME" and obj.volumina.is_study and obj.name in made
+    assert made <= {obj.name, "Volumina Camera"}, made
     cache = bpy.utils.extension_path_user(module, path="cache")
     assert os.path.isdir(cache) and os.listdir(cache), cache
     assert obj.data.filepath.startswith(cache)
