@@ -8,9 +8,10 @@ import os
 import numpy as np
 import pytest
 from helpers.images import blender_pixels
-from helpers.layout import draw_panel
+from helpers.layout import LayoutRecorder, draw_panel
 from mathutils import Matrix, Vector
 
+from volumina.operators.import_study import VOLUMINA_OT_import_volume
 from volumina.panels.study_panel import (
     CLASSES,
     VOLUMINA_PT_appearance,
@@ -150,3 +151,32 @@ def test_renders_from_the_panel_go_to_a_place_the_user_knows(scene, bl, tmp_path
     assert ui_output_path(bl.context.scene) == os.path.join(str(tmp_path), "volumina.png")
     s.output_path = str(tmp_path / "mine.png")
     assert ui_output_path(bl.context.scene) == str(tmp_path / "mine.png")
+
+
+def test_the_import_dialog_shows_what_applies_and_what_the_file_becomes(scene, bl, tmp_path):
+    import nibabel as nib
+    nib.save(nib.Nifti1Image(np.zeros((300, 200, 100), np.int16), np.eye(4)), str(tmp_path / "ct.nii.gz"))
+    (tmp_path / "scan.raw").write_bytes(b"\0" * 64)
+    dicom = tmp_path / "series"
+    dicom.mkdir()
+
+    def drawn(path, **props):
+        op = type("Op", (), {"filepath": path, "directory": "", "max_voxels": 256 ** 3, "raw_shape": (0, 0, 0),
+                             **props})()
+        op.layout = LayoutRecorder()
+        op._path = lambda: path
+        VOLUMINA_OT_import_volume.draw(op, bl.context)
+        return [n for n, _ in op.layout.props], op.layout.labels
+
+    props, labels = drawn(str(tmp_path / "ct.nii.gz"))
+    assert not {"raw_shape", "raw_dtype", "spacing", "series_uid"} & set(props)
+    assert {"preset", "max_voxels", "label_map"} <= set(props)
+    assert labels == ["300 x 200 x 100 voxels (23 MB as float32)"]
+    props, labels = drawn(str(tmp_path / "ct.nii.gz"), max_voxels=10 ** 6)
+    kept = [int(v) for v in labels[0].split("-> ")[1].split(" within")[0].split(" x ")]
+    assert labels[0].endswith(" within the voxel budget") and np.prod(kept) <= 10 ** 6 < np.prod(kept) * 1.05
+    assert kept[0] / kept[2] == pytest.approx(3.0, rel=0.05)              # every axis shrunk by one factor
+    props, labels = drawn(str(tmp_path / "scan.raw"))
+    assert {"raw_shape", "raw_dtype", "spacing"} <= set(props) and "shape, data type and spacing" in labels[0]
+    props, labels = drawn(str(dicom))
+    assert "series_uid" in props and "raw_shape" not in props and labels[0].startswith("DICOM")

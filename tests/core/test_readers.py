@@ -214,3 +214,29 @@ def test_label_map_becomes_an_atlas_and_must_match_the_study(tmp_path):
     write_nifti(Volume(data=seg, spacing=vol.spacing, origin=vol.origin + 5.0, direction=vol.direction), str(moved))
     with pytest.raises(VolumeReadError, match="placed differently"):
         attach_label_map(ct_head_phantom(16), str(moved))
+
+
+def test_a_header_declares_the_shape_the_reader_reads(tmp_path):
+    """declared_shape (the import dialog's summary) reads headers only, and says what
+    read_volume then reads; budget_shape is the grid fit_to_budget makes."""
+    from volumina.core.io.read import declared_shape, study_format
+    from volumina.core.resample import budget_shape, fit_to_budget
+    vol = Volume(np.arange(5 * 6 * 7, dtype=np.int16).reshape(5, 6, 7), (2.0, 1.0, 0.5))
+    write_nifti(vol, str(tmp_path / "a.nii.gz"))
+    nrrd.write(str(tmp_path / "a.nrrd"), vol.data.transpose(2, 1, 0).copy())     # x fastest, as NRRD stores
+    np.save(tmp_path / "a.npy", vol.data)
+    (tmp_path / "a.raw").write_bytes(vol.data.tobytes())
+    for name, fmt in (("a.nii.gz", "nifti"), ("a.nrrd", "nrrd"), ("a.npy", "numpy")):
+        path = str(tmp_path / name)
+        assert study_format(path) == fmt
+        assert declared_shape(path) == read_volume(path).data.shape == (5, 6, 7), name
+    series = nib.Nifti1Image(np.zeros((7, 6, 5, 3), np.int16), np.eye(4))
+    nib.save(series, str(tmp_path / "t.nii"))
+    assert declared_shape(str(tmp_path / "t.nii")) == (3, 5, 6, 7)
+    assert study_format(str(tmp_path / "a.raw")) == "raw" and declared_shape(str(tmp_path / "a.raw")) is None
+    (tmp_path / "broken.nii").write_bytes(b"not a header")
+    assert declared_shape(str(tmp_path / "broken.nii")) is None
+    big = Volume(np.zeros((40, 30, 50), np.float32), (1.0, 1.0, 1.0))
+    for budget in (8, 1000, 20000, 60000):
+        assert budget_shape(big.shape, budget) == fit_to_budget(big, budget).shape
+        assert np.prod(budget_shape(big.shape, budget)) <= budget

@@ -133,13 +133,22 @@ def resample_isotropic(volume: Volume, spacing_mm: float | None = None,
 def fit_to_budget(volume: Volume, max_voxels: int, filter: str = "tent") -> Volume:
     """Downsample uniformly so the spatial grid holds at most ``max_voxels`` voxels; a volume
     already within the budget is returned unchanged."""
-    n = int(np.prod(volume.shape))
+    shape = budget_shape(volume.shape, max_voxels)
+    return volume if shape == tuple(volume.shape) else resample(volume, shape, filter)
+
+
+def budget_shape(shape, max_voxels: int) -> tuple:
+    """The spatial grid ``fit_to_budget`` makes of one of ``shape``: the same when it holds
+    at most ``max_voxels`` voxels, else every axis shrunk by one factor (then the longest
+    trimmed until it fits), at least 2 voxels each."""
     if max_voxels < 8:
         raise ParameterError(f"a voxel budget of {max_voxels} is too small (at least 8)")
+    shape = [int(s) for s in shape]
+    n = math.prod(shape)
     if n <= max_voxels:
-        return volume
+        return tuple(shape)
     f = (n / max_voxels) ** (1 / 3)
-    shape = [max(2, int(s / f)) for s in volume.shape]
-    while int(np.prod(shape)) > max_voxels:
-        shape[int(np.argmax(shape))] -= 1
-    return resample(volume, shape, filter)
+    out = [max(2, int(s / f)) for s in shape]
+    while math.prod(out) > max_voxels:
+        out[int(np.argmax(out))] -= 1
+    return tuple(out)

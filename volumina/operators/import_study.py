@@ -6,11 +6,12 @@ import os
 import bpy
 from bpy_extras.io_utils import ImportHelper
 
+from ..core.io.read import study_format
 from ..core.io.samples import SAMPLES
 from ..core.resample import DOWNSAMPLE_FILTERS
 from ..core.transfer import PRESETS
 from ..services.framing import settle_in_scene
-from ..services.ingest import DEFAULT_BUDGET, ImportOptions, import_study, load_sample
+from ..services.ingest import DEFAULT_BUDGET, ImportOptions, import_study, import_summary, load_sample
 from .common import VoluminaOperator
 
 AUTO_PRESET = [("AUTO", "By the values", "CT bone for Hounsfield units (CT), else MR default fitted to the "
@@ -44,6 +45,33 @@ class VOLUMINA_OT_import_volume(VoluminaOperator, bpy.types.Operator, ImportHelp
     label_map: bpy.props.StringProperty(
         name="Label map", subtype="FILE_PATH",
         description="Optional segmentation on the same grid (integer labels, 0 = background)")
+
+    def _path(self) -> str:
+        path = self.filepath or self.directory
+        if path and not os.path.exists(path) and self.directory:
+            path = self.directory  # a DICOM folder chosen without a file
+        return path or ""
+
+    def draw(self, context):
+        """Only the options that apply to the chosen file, and what it will become."""
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        path = self._path()
+        fmt = study_format(path) if path else ""
+        for name in ("preset", "max_voxels", "resample_filter", "isotropic"):
+            layout.prop(self, name)
+        if fmt == "dicom":
+            layout.prop(self, "series_uid")
+        if fmt == "raw":
+            layout.prop(self, "raw_shape")
+            layout.prop(self, "raw_dtype")
+        if fmt in ("raw", "numpy"):
+            layout.prop(self, "spacing")
+        layout.prop(self, "label_map")
+        raw = tuple(self.raw_shape) if all(self.raw_shape) else None
+        layout.label(text=import_summary(path, ImportOptions(max_voxels=self.max_voxels, raw_shape=raw)),
+                     icon="INFO")
 
     def run(self, context):
         path = self.filepath or self.directory

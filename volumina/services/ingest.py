@@ -3,6 +3,7 @@ grids into the content-keyed cache and add a volume object with its material. Th
 operator, the sample operator and the command line all come here."""
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 
@@ -12,8 +13,9 @@ from ..core import vdb
 from ..core.errors import VoluminaError
 from ..core.io import attach_label_map, read_volume
 from ..core.io.limits import DEFAULT_BUDGET
+from ..core.io.read import declared_shape, study_format
 from ..core.io.samples import load_sample as read_sample
-from ..core.resample import fit_to_budget, resample_isotropic
+from ..core.resample import budget_shape, fit_to_budget, resample_isotropic
 from ..core.transfer import default_preset
 from ..core.transfer import preset as tf_preset
 from ..core.value_scale import value_scale
@@ -153,6 +155,28 @@ def _fit_and_add(context, volume, options: ImportOptions):
         note += (f"; {s.modality or 'no modality'}: presets fit its values' percentile window "
                  f"({s.window[0]:g} to {s.window[1]:g})")
     return obj, f"{obj.name} {volume.shape[::-1]} voxels{note}"
+
+
+def import_summary(path: str, options: ImportOptions) -> str:
+    """One line for the import dialog: the voxels the chosen file declares, their memory as
+    float32, and the grid they become within the voxel budget; or what is known before
+    reading (a DICOM series or InVesalius project is measured when it is read)."""
+    fmt = study_format(path) if path else ""
+    if not path or not os.path.exists(path):
+        return "Choose a study file or DICOM folder"
+    shape = tuple(options.raw_shape) if fmt == "raw" and options.raw_shape else declared_shape(path)
+    if shape is None:
+        return {"dicom": "DICOM: the series is measured as it is read",
+                "inv3": "InVesalius project: measured as it is read",
+                "raw": "Raw file: give its shape, data type and spacing"}.get(fmt, "The header could not be read")
+    frames, spatial = (shape[0], shape[1:]) if len(shape) == 4 else (1, shape)
+    voxels = math.prod(spatial)
+    text = " x ".join(map(str, spatial[::-1])) + " voxels" + (f", {frames} frames" if frames > 1 else "")
+    text += f" ({voxels * frames * 4 / 2**20:.0f} MB as float32)"
+    kept = budget_shape(spatial, options.max_voxels)
+    if kept != tuple(spatial):
+        text += " -> " + " x ".join(map(str, kept[::-1])) + " within the voxel budget"
+    return text
 
 
 def import_study(context, path: str, options: ImportOptions | None = None):

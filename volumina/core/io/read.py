@@ -5,6 +5,10 @@ from __future__ import annotations
 import os
 import stat
 
+import nibabel
+import nrrd
+import numpy as np
+
 from ..errors import VolumeReadError
 from .arrays import read_numpy, read_raw
 from .dicom import read_dicom
@@ -46,6 +50,47 @@ def read_volume(path: str, series_uid: str | None = None, raw_shape=None, raw_dt
     raise VolumeReadError(
         f"'{path}': unknown file type; Volumina reads DICOM folders/files, .nii(.gz), .nrrd, "
         ".inv3, .npy/.npz, and raw files given their shape, dtype and spacing")
+
+
+def study_format(path: str) -> str:
+    """Which reader ``read_volume`` would pick for ``path``, from its name (and the DICOM
+    magic number): 'dicom', 'nifti', 'nrrd', 'inv3', 'numpy' or 'raw' (anything else: its
+    shape, dtype and spacing are needed)."""
+    low = path.lower()
+    if os.path.isdir(path) or low.endswith((".dcm", ".ima")):
+        return "dicom"
+    for fmt, ext in (("nifti", (".nii", ".nii.gz")), ("nrrd", (".nrrd", ".nhdr")), ("inv3", (".inv3",)),
+                     ("numpy", (".npy", ".npz"))):
+        if low.endswith(ext):
+            return fmt
+    try:
+        if os.path.isfile(path) and _looks_like_dicom(path):
+            return "dicom"
+    except OSError:
+        pass
+    return "raw"
+
+
+def declared_shape(path: str) -> tuple | None:
+    """The array shape, (z, y, x) or (t, z, y, x), a NIfTI, NRRD or .npy file declares in its
+    header (nothing else is read); None for other formats or an unreadable header."""
+    fmt = study_format(path)
+    try:
+        if fmt == "nifti":        # (the header only: nibabel reads the data lazily)
+            dims = tuple(int(d) for d in nibabel.load(path).header.get_data_shape())
+        elif fmt == "nrrd":
+            dims = tuple(int(d) for d in nrrd.read_header(path)["sizes"])
+        elif fmt == "numpy" and path.lower().endswith(".npy"):
+            return tuple(int(d) for d in np.load(path, mmap_mode="r").shape)
+        else:
+            return None
+    except Exception:          # (any header a reader refuses: the import says why)
+        return None
+    spatial, extra = dims[:3], dims[3:]          # files store x fastest: arrays are (z, y, x)
+    frames = 1
+    for d in extra:
+        frames *= d
+    return (frames, *spatial[::-1]) if frames > 1 else tuple(spatial[::-1])
 
 
 def _looks_like_dicom(path: str) -> bool:
