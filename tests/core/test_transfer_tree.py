@@ -146,3 +146,27 @@ def test_root_list_editing_add_remove_move(fields):
     assert maxed["type"] == "max" and maxed["inputs"][0] == tree
     assert tt.describe(tree) == "sum of 3" and tt.describe(b) == "gradient magnitude"
     assert tree["weights"] == [1.0, 0.5, 0.25] and tt.root_inputs(tree) == [a, b, c]   # never edited in place
+
+
+def test_each_live_empty_gets_its_own_distance_field_for_array_renderers():
+    """with_live_fields: two cutters and a lens on one Empty as a point and as a plane give
+    three numbered fields, the tree otherwise unchanged, evaluated like the live tree with
+    those arrays standing for the Empties' distances."""
+    ramp = {"opacity_points": [[-1, 0], [1, 1]], "color_stops": [[-1, [1, 1, 1]], [1, [1, 1, 1]]]}
+    cut = lambda empty, kind: {"type": "component", "field": "distance", "tf": ramp,  # noqa: E731
+                               "live": {"empty": empty, "kind": kind}}
+    base = {"type": "component", "field": "scalar", "tf": ramp}
+    tree = {"type": "product", "inputs": [base, cut("A", "plane"), cut("B", "point"), cut("A", "point"),
+                                          cut("A", "plane")]}
+    tt.validate(tree)
+    out, specs = tt.with_live_fields(tree)
+    tt.validate(out)
+    assert specs == [{"empty": "A", "kind": "plane"}, {"empty": "B", "kind": "point"}, {"empty": "A", "kind": "point"}]
+    assert [n["field"] for n in out["inputs"]] == ["scalar", "distance@0", "distance@1", "distance@2", "distance@0"]
+    assert "live" not in json.dumps(out) and "live" in json.dumps(tree)          # the tree itself is untouched
+    rng = np.random.default_rng(3)
+    fields = {"scalar": rng.uniform(-1, 1, 50), **{f"distance@{i}": rng.uniform(-1, 1, 50) for i in range(3)}}
+    _, alpha = tt.evaluate(out, fields)
+    a = TransferFunction1D.from_dict(ramp).opacity
+    expect = a(fields["scalar"]) * a(fields["distance@0"]) ** 2 * a(fields["distance@1"]) * a(fields["distance@2"])
+    assert np.allclose(alpha, expect, atol=1e-6)

@@ -57,8 +57,21 @@ def is_label_field(name: str) -> bool:
     return name == LABELS_FIELD or (name.startswith("label:") and len(name) > 6)
 
 
+LIVE_FIELD = "distance@"      # + a number: one live Empty's distance, as array renderers read it
+
+
+def live_field(index: int) -> str:
+    """The field name of the ``index``-th live Empty's distance (see :func:`with_live_fields`)."""
+    return f"{LIVE_FIELD}{int(index)}"
+
+
+def is_live_field(name: str) -> bool:
+    """Whether ``name`` is a numbered live distance field ('distance@0', ...)."""
+    return name.startswith(LIVE_FIELD) and name[len(LIVE_FIELD):].isdigit()
+
+
 def _field_name_ok(name) -> bool:
-    return isinstance(name, str) and (name in FIELDS or is_label_field(name))
+    return isinstance(name, str) and (name in FIELDS or is_label_field(name) or is_live_field(name))
 
 
 def validate(node, _seen=None, _depth=0) -> None:
@@ -291,6 +304,23 @@ def fields_used(node) -> set[str]:
 def grid_fields(node) -> set[str]:
     """The fields a tree reads from grids (live Empty distances are computed in shaders)."""
     return {n["field"] for _, n in walk(node) if "field" in n and "live" not in n}
+
+
+def with_live_fields(tree: dict) -> tuple[dict, list[dict]]:
+    """For renderers handed arrays (core.raycast, the GPU caster): a copy of ``tree`` whose
+    live distance nodes read one field per Empty and kind ('distance@0', 'distance@1', ...)
+    instead of following the Empty, and those specifications ({'empty', 'kind'}) in field
+    order. Several cutters and a lens can then each have their own distance."""
+    out = copy.deepcopy(tree)
+    specs: list[dict] = []
+    for _, node in walk(out):
+        if "live" in node:
+            spec = {"empty": node["live"]["empty"], "kind": node["live"].get("kind", "point")}
+            if spec not in specs:
+                specs.append(spec)
+            node["field"] = live_field(specs.index(spec))
+            del node["live"]
+    return out, specs
 
 
 def live_nodes(node) -> list[dict]:

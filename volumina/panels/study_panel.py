@@ -6,8 +6,9 @@ from __future__ import annotations
 import bpy
 
 from ..core.engines import BLENDER_ENGINES
+from ..services.cutters import cutters
 from ..services.render import ui_output_path
-from ..services.study import active_study
+from ..services.study import Study, active_study
 from ..shaders.looks import LIGHT_NAMES
 
 
@@ -68,6 +69,16 @@ class VOLUMINA_PT_appearance(VoluminaSidebar, bpy.types.Panel):
         row = layout.row(align=True)
         row.prop(s, "opacity_scale")
         analyze(row, "opacity_scale")
+        study = Study(active_study(context))
+        row = layout.row(align=True)
+        row.label(text="Cutters")
+        row.operator("volumina.add_cutter", text="Plane", icon="MOD_BOOLEAN").kind = "plane"
+        row.operator("volumina.add_cutter", text="Sphere", icon="SPHERE").kind = "sphere"
+        made = cutters(study)
+        if made:
+            row.operator("volumina.remove_cutters", text="", icon="X")
+            for empty in made:
+                layout.label(text=f"{empty.name}: move, rotate or keyframe it", icon="EMPTY_AXIS")
 
 
 class VOLUMINA_PT_lighting(VoluminaSidebar, bpy.types.Panel):

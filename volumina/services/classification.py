@@ -279,19 +279,17 @@ class Classification:
     preclassified: R.Preclassified | None = None
 
 
-def live_distance_field(study: Study, volume, tree: dict):
-    """The 'distance' array of a tree's live Empty, as Cycles and EEVEE compute it in the
-    shader (core.distance.distance_in_frame: the Empty's whole transform, the study
-    object's current transform), or None when the tree follows no Empty."""
-    live = tt.live_nodes(tree)
-    if not live:
-        return None
-    if len({(d["empty"], d.get("kind", "point")) for d in live}) > 1:
-        raise VoluminaError("Volumina's renderers follow one live Empty per transfer function")
-    check_live_empties(tree)
-    empty = bpy.data.objects[live[0]["empty"]]
-    to_frame = np.array(empty.matrix_world.inverted() @ study.obj.matrix_world)
-    return distance_in_frame(volume, to_frame, live[0].get("kind", "point"), study.units_per_mm)
+def live_distance_fields(study: Study, volume, specs) -> dict:
+    """The distance arrays of a tree's live Empties ({'empty', 'kind'} each, in the order of
+    core.transfer_tree.with_live_fields), as Cycles and EEVEE compute them in the shader
+    (core.distance.distance_in_frame: the Empty's whole transform, the study object's
+    current transform)."""
+    out = {}
+    for i, spec in enumerate(specs):
+        empty = bpy.data.objects[spec["empty"]]
+        to_frame = np.array(empty.matrix_world.inverted() @ study.obj.matrix_world)
+        out[tt.live_field(i)] = distance_in_frame(volume, to_frame, spec["kind"], study.units_per_mm)
+    return out
 
 
 def for_renderers(study: Study, volume, frame: int = 0) -> Classification:
@@ -304,9 +302,8 @@ def for_renderers(study: Study, volume, frame: int = 0) -> Classification:
         color, sigma = study.preclassified_arrays(frame)
         return Classification(preclassified=R.Preclassified.from_extinction(color, sigma))
     tree = current_tree(study)
-    fields = study.field_arrays(tt.grid_fields(tree) - {"distance"} if tt.live_nodes(tree) else tt.grid_fields(tree),
-                                frame)
-    live = live_distance_field(study, volume, tree)
-    if live is not None:
-        fields["distance"] = live
+    check_live_empties(tree)
+    fields = study.field_arrays(tt.grid_fields(tree), frame)
+    tree, specs = tt.with_live_fields(tree)
+    fields.update(live_distance_fields(study, volume, specs))
     return Classification(tree=tree, fields=fields)
