@@ -61,6 +61,10 @@ POST_ITEMS = [("NONE", "None", "No post-processing")] + [(n.upper(), label, d) f
 class VoluminaRenderSettings(bpy.types.PropertyGroup):
     """Scene settings of Volumina's renders: renderer, outlines (Eq. 3.12), post-processing."""
     renderer: bpy.props.EnumProperty(name="Renderer", items=ENGINES.enum_items(), default="cycles")
+    developer: bpy.props.BoolProperty(
+        name="Reference engine", default=False,
+        description="Also offer Volumina's NumPy reference ray caster: the exact integral, slow, for checking "
+                    "the other engines against")
     step_voxels: bpy.props.FloatProperty(
         name="Step (voxels)", default=1.0, min=0.01, soft_max=4.0,
         description="Ray-casting step of Volumina's renderers, in voxels of the finest spacing")

@@ -181,3 +181,13 @@ def test_the_import_dialog_shows_what_applies_and_what_the_file_becomes(scene, b
     assert {"raw_shape", "raw_dtype", "spacing"} <= set(props) and "shape, data type and spacing" in labels[0]
     props, labels = drawn(str(dicom))
     assert "series_uid" in props and "raw_shape" not in props and labels[0].startswith("DICOM")
+
+
+def test_end_users_are_offered_three_engines_and_the_reference_on_request(scene, bl):
+    phantom(bl)
+    s = bl.context.scene.volumina_render
+    engines = lambda: [v for n, v in draw_panel(VOLUMINA_PT_render, bl.context).props if n == "renderer"]  # noqa: E731
+    assert engines() == ["cycles", "eevee", "volumina-gpu"]
+    s.developer = True
+    assert engines() == ["cycles", "eevee", "volumina-gpu", "volumina-ref"]
+    assert "developer" in [n for n, _ in draw_panel(VOLUMINA_PT_render, bl.context).props]

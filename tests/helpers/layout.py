@@ -52,6 +52,9 @@ class LayoutRecorder:
     def prop(self, data, name, **kw):
         self.root.props.append((name, kw.get("text")))
 
+    def prop_enum(self, data, name, value, **kw):
+        self.root.props.append((name, value))
+
     def prop_search(self, data, name, *args, **kw):
         self.root.props.append((name, kw.get("text")))
 

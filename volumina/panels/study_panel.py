@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import bpy
 
-from ..core.engines import BLENDER_ENGINES
+from ..core.engines import BLENDER_ENGINES, USER_ENGINES
 from ..services.cutters import cutters
 from ..services.render import ui_output_path
 from ..services.study import Study, active_study
@@ -110,7 +110,9 @@ class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         s = context.scene.volumina_render
-        layout.prop(s, "renderer")
+        row = layout.row(align=True)
+        for engine in offered_engines(s):
+            row.prop_enum(s, "renderer", engine)
         if s.renderer in BLENDER_ENGINES:
             layout.prop(context.scene, "volumina_quality", text="Quality")
         else:
@@ -173,6 +175,23 @@ class VOLUMINA_PT_post(VoluminaSidebar, bpy.types.Panel):
             layout.prop(s, "post_m")
 
 
+def offered_engines(settings) -> tuple:
+    """The engines the Render panel offers: Cycles, EEVEE and Volumina's preview; the
+    reference engine only with the developer option (or while it is the one chosen)."""
+    extra = ("volumina-ref",) if settings.developer or settings.renderer == "volumina-ref" else ()
+    return USER_ENGINES + extra
+
+
+class VOLUMINA_PT_developer(VoluminaSidebar, bpy.types.Panel):
+    bl_label = "Developer"
+    bl_idname = "VOLUMINA_PT_developer"
+    bl_parent_id = "VOLUMINA_PT_render"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        self.layout.prop(context.scene.volumina_render, "developer")
+
+
 # registration order is the sidebar's order: the workflow (Assess and Cardiac follow)
 CLASSES = (VOLUMINA_PT_study, VOLUMINA_PT_appearance, VOLUMINA_PT_lighting, VOLUMINA_PT_render,
-           VOLUMINA_PT_outlines, VOLUMINA_PT_post)
+           VOLUMINA_PT_outlines, VOLUMINA_PT_post, VOLUMINA_PT_developer)
