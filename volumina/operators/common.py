@@ -3,8 +3,12 @@ outcome (errors a user caused as one ERROR report, the scene left as it was), an
 ``poll`` of operators that need a study."""
 from __future__ import annotations
 
+import bpy
+
 from ..core.errors import VoluminaError, as_user_error
+from ..services.blender_data import progress_reporter
 from ..services.study import active_study
+from ..services.work_thread import Cancelled, WorkThread
 
 
 class VoluminaOperator:
@@ -36,3 +40,68 @@ class NeedsStudy:
             return True
         cls.poll_message_set("There is no Volumina study in the scene; import one or load a sample first")
         return False
+
+
+class ModalWork(VoluminaOperator):
+    """Mixin for operators whose work is long: in the UI, ``work(context)`` returns
+    (function, args) for core's half, run in a worker thread with progress in the status
+    bar and the cursor, Esc cancelling; ``finish(context, result)`` then does the Blender
+    half and returns the report. In background mode (scripts, the command line) the two
+    run one after the other, synchronously."""
+
+    def work(self, context):
+        raise NotImplementedError   # each operator says what its long half is
+
+    def finish(self, context, result):
+        raise NotImplementedError
+
+    def run(self, context):          # the synchronous road
+        fn, args = self.work(context)
+        wm = context.window_manager
+        wm.progress_begin(0.0, 1.0)
+        try:
+            result = fn(*args, progress=progress_reporter(wm))
+        finally:
+            wm.progress_end()
+        return self.finish(context, result)
+
+    def execute(self, context):
+        if bpy.app.background or context.window is None:
+            return VoluminaOperator.execute(self, context)
+        try:
+            fn, args = self.work(context)
+        except (VoluminaError, MemoryError, OSError) as err:
+            self.report({"ERROR"}, f"Volumina: {as_user_error(err)}")
+            return {"CANCELLED"}
+        self._job = WorkThread(fn, *args).start()
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.progress_begin(0.0, 1.0)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._job.cancel()
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        if not self._job.done:
+            context.window_manager.progress_update(self._job.fraction)
+            context.workspace.status_text_set(
+                f"Volumina: {self._job.what} {100 * self._job.fraction:.0f}% (Esc cancels)")
+            return {"PASS_THROUGH"}
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+        try:
+            message = self.finish(context, self._job.result())
+        except Cancelled as err:
+            self.report({"WARNING"}, f"Volumina: {err}")
+            return {"CANCELLED"}
+        except (VoluminaError, MemoryError, OSError) as err:
+            self.report({"ERROR"}, f"Volumina: {as_user_error(err)}")
+            return {"CANCELLED"}
+        if message:
+            self.report({"INFO"}, f"Volumina: {message}")
+        return {"FINISHED"}

@@ -11,14 +11,14 @@ from ..core.io.samples import SAMPLES
 from ..core.resample import DOWNSAMPLE_FILTERS
 from ..core.transfer import PRESETS
 from ..services.framing import settle_in_scene
-from ..services.ingest import DEFAULT_BUDGET, ImportOptions, import_study, import_summary, load_sample
-from .common import VoluminaOperator
+from ..services.ingest import DEFAULT_BUDGET, ImportOptions, add_study, import_summary, load_sample, read_for_import
+from .common import ModalWork, VoluminaOperator
 
 AUTO_PRESET = [("AUTO", "By the values", "CT bone for Hounsfield units (CT), else MR default fitted to the "
                  "study's percentile window")]
 
 
-class VOLUMINA_OT_import_volume(VoluminaOperator, bpy.types.Operator, ImportHelper):
+class VOLUMINA_OT_import_volume(ModalWork, bpy.types.Operator, ImportHelper):
     """Import a CT/MRI study (DICOM folder or file, NIfTI, NRRD, InVesalius, NumPy, raw)"""
     bl_idname = "volumina.import_volume"
     bl_label = "Import Volume Study"
@@ -73,18 +73,20 @@ class VOLUMINA_OT_import_volume(VoluminaOperator, bpy.types.Operator, ImportHelp
         layout.label(text=import_summary(path, ImportOptions(max_voxels=self.max_voxels, raw_shape=raw)),
                      icon="INFO")
 
-    def run(self, context):
-        path = self.filepath or self.directory
-        if path and not os.path.exists(path) and self.directory:
-            path = self.directory  # a DICOM folder chosen without a file
+    def work(self, context):
+        path = self._path()
         raw = tuple(self.raw_shape) if all(self.raw_shape) else None
-        options = ImportOptions(
+        self._options = ImportOptions(
             preset=None if self.preset == "AUTO" else self.preset, max_voxels=self.max_voxels,
             resample_filter=self.resample_filter, isotropic=self.isotropic, series_uid=self.series_uid or None,
             raw_shape=raw, raw_dtype=self.raw_dtype,
             spacing=tuple(self.spacing) if raw or path.lower().endswith(".npy") else None,
             label_map=bpy.path.abspath(self.label_map) if self.label_map else None)
-        return _settled(context, *import_study(context, path or "", options))
+        return read_for_import, (path, self._options)
+
+    def finish(self, context, result):
+        volume, original = result
+        return _settled(context, *add_study(context, volume, self._options, original))
 
 
 class VOLUMINA_OT_load_sample(VoluminaOperator, bpy.types.Operator):

@@ -132,14 +132,36 @@ def create_study_object(context, volume, preset: str | None = None, opacity_scal
         wm.progress_end()
 
 
-def _fit_and_add(context, volume, options: ImportOptions):
-    """The shared tail: isotropic resampling, the voxel budget, the object, selection.
-    Returns (object, a one-line summary)."""
+def fit_for_import(volume, options: ImportOptions):
+    """The core half of an import (NumPy only, no Blender data: safe in a worker thread):
+    the voxel shape checked, isotropic resampling, the voxel budget. Returns (volume,
+    its shape as read)."""
     original = volume.shape
     check_voxel_shape(volume.spacing)
     if options.isotropic and len(set(volume.spacing)) > 1:
         volume = resample_isotropic(volume, filter=options.resample_filter, max_voxels=options.max_voxels)
-    volume = fit_to_budget(volume, options.max_voxels, options.resample_filter)
+    return fit_to_budget(volume, options.max_voxels, options.resample_filter), original
+
+
+def read_for_import(path: str, options: ImportOptions, progress=None):
+    """Read the study at ``path`` with its optional label map and fit it (the core half of
+    import_study; ``progress(fraction, what)`` may raise to cancel). Returns (volume, its
+    shape as read)."""
+    if not path:
+        raise VoluminaError("choose a study file or a DICOM folder")
+    check_budget(options.max_voxels)
+    volume = read_volume(path, series_uid=options.series_uid or None, raw_shape=options.raw_shape,
+                         raw_dtype=options.raw_dtype, progress=progress, spacing=options.spacing,
+                         max_voxels=options.max_voxels)
+    if options.label_map:
+        attach_label_map(volume, options.label_map, options.label_names)
+    return fit_for_import(volume, options)
+
+
+def add_study(context, volume, options: ImportOptions, original=None):
+    """The Blender half of an import: the study object (its grids written), selected and
+    active. Returns (object, a one-line summary)."""
+    original = volume.shape if original is None else original
     obj = create_study_object(context, volume, preset=options.preset)
     for other in context.view_layer.objects:
         if other is not None:          # (objects removed a moment ago, until the next update)
@@ -181,28 +203,23 @@ def import_summary(path: str, options: ImportOptions) -> str:
 
 def import_study(context, path: str, options: ImportOptions | None = None):
     """Read the study at ``path`` (a DICOM file or folder, NIfTI, NRRD, InVesalius, NumPy
-    or raw) with its optional label map and add it. Returns (object, summary)."""
+    or raw) with its optional label map and add it. Returns (object, summary). (The UI's
+    import runs read_for_import in a worker thread and add_study after it: the same two.)"""
     options = options or ImportOptions()
-    if not path:
-        raise VoluminaError("choose a study file or a DICOM folder")
     wm = context.window_manager
     wm.progress_begin(0.0, 1.0)
     try:
-        check_budget(options.max_voxels)
-        volume = read_volume(path, series_uid=options.series_uid or None, raw_shape=options.raw_shape,
-                             raw_dtype=options.raw_dtype, progress=progress_reporter(wm),
-                             spacing=options.spacing, max_voxels=options.max_voxels)
-        if options.label_map:
-            attach_label_map(volume, options.label_map, options.label_names)
+        volume, original = read_for_import(path, options, progress_reporter(wm))
     finally:
         wm.progress_end()
-    return _fit_and_add(context, volume, options)
+    return add_study(context, volume, options, original)
 
 
 def load_sample(context, name: str = "ct-head", phantom_size: int = 128, options: ImportOptions | None = None):
     """Add a sample study: the CT head when installed, else the phantom. Returns
     (object, summary)."""
-    volume = read_sample(name, phantom_size)
-    obj, summary = _fit_and_add(context, volume, options or ImportOptions())
+    options = options or ImportOptions()
+    volume, original = fit_for_import(read_sample(name, phantom_size), options)
+    obj, summary = add_study(context, volume, options, original)
     Study(obj).sample = volume.meta["sample"]
     return obj, summary
