@@ -4,17 +4,18 @@ from __future__ import annotations
 import bpy
 
 from ..core.derived import DISTANCE_KINDS, GRADIENT_METHODS
+from ..core.errors import VoluminaError
 from ..core.transfer_tree import FIELDS
 from ..services import classification as C
 from ..services.study import Study
 from ..shaders.tree_material import MODELS
-from .common import NeedsStudy, VoluminaOperator
+from .common import ModalWork, NeedsStudy, VoluminaOperator
 
 FIELD_ITEMS = [*FIELDS.enum_items([f for f in FIELDS if f != "scalar"]),
                ("normal", "Normal", "Unit gradient vectors as a vector grid 'normal', for shading and outlines")]
 
 
-class VOLUMINA_OT_compute_fields(NeedsStudy, VoluminaOperator, bpy.types.Operator):
+class VOLUMINA_OT_compute_fields(NeedsStudy, ModalWork, bpy.types.Operator):
     """Compute derived fields (gradient magnitude, curvature, distance, visibility) and attach them as grids"""
     bl_idname = "volumina.compute_fields"
     bl_label = "Compute Fields"
@@ -33,7 +34,10 @@ class VOLUMINA_OT_compute_fields(NeedsStudy, VoluminaOperator, bpy.types.Operato
         description="Compute exact distances to iso-surfaces and meshes with a GPU compute shader "
                     "(same results; for hardware GPUs: on software OpenGL no faster than the CPU)")
 
-    def run(self, context):
+    def in_thread(self, context) -> bool:
+        return not self.gpu_edt            # the GPU distance transform works on the main thread
+
+    def work(self, context):
         study = Study.require(context)
         opts = C.field_options(context, study, self.fields, gradient_method=self.gradient_method,
                                distance_kind=self.distance_kind, distance_point=tuple(self.distance_point),
@@ -41,7 +45,16 @@ class VOLUMINA_OT_compute_fields(NeedsStudy, VoluminaOperator, bpy.types.Operato
                                gpu_edt=self.gpu_edt)
         if "distance" in self.fields and self.distance_kind == "mesh":
             opts.mesh = C.mesh_in_study_space(context, study, bpy.data.objects.get(self.mesh_object))
-        ranges = C.attach_fields(context, study, sorted(self.fields), opts)
+        job = C.fields_job(study, sorted(self.fields), opts)
+        self._study = study
+        return (C.field_grids, job) if job is not None else ((lambda progress: None), ())
+
+    def finish(self, context, manifest):
+        try:
+            _ = self._study.obj.name          # (a removed object raises here)
+        except ReferenceError:
+            raise VoluminaError("the study was deleted while its fields were computed; nothing was attached") from None
+        ranges = C.attach_field_grids(self._study, manifest) if manifest is not None else self._study.ranges()
         return f"fields {', '.join(sorted(ranges))}"
 
     def invoke(self, context, event):

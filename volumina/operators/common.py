@@ -52,6 +52,9 @@ class ModalWork(VoluminaOperator):
     def work(self, context):
         raise NotImplementedError   # each operator says what its long half is
 
+    def in_thread(self, context) -> bool:
+        return True                 # (False: this run's work needs the main thread)
+
     def finish(self, context, result):
         raise NotImplementedError
 
@@ -66,7 +69,7 @@ class ModalWork(VoluminaOperator):
         return self.finish(context, result)
 
     def execute(self, context):
-        if bpy.app.background or context.window is None:
+        if bpy.app.background or context.window is None or not self.in_thread(context):
             return VoluminaOperator.execute(self, context)
         try:
             fn, args = self.work(context)

@@ -52,20 +52,40 @@ def _with_gpu_edt(options: FieldOptions | None, names) -> FieldOptions:
 def attach_fields(context, study: Study, names, options: FieldOptions | None = None) -> dict:
     """Compute ``names`` and rewrite the study's grids with them (cached by content); the
     fields already attached are kept. Nothing on the object changes unless every step
-    succeeds. Returns the study's field ranges."""
-    names = [n for n in names if n != "scalar" and not tt.is_label_field(n)]
-    if not names:
+    succeeds. Returns the study's field ranges. (The UI runs the three halves below: the
+    middle one in a worker thread.)"""
+    job = fields_job(study, names, options)
+    if job is None:
         return study.ranges()
     wm = context.window_manager
     wm.progress_begin(0.0, 1.0)
     try:
-        volume = study.time_series()
-        wanted = list(dict.fromkeys([*study.fields, *names]))
-        options = _with_gpu_edt(options, wanted)
-        arrays = compute_fields(volume, wanted, options, progress=progress_reporter(wm))
-        manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm), extra=arrays)
+        manifest = field_grids(*job, progress=progress_reporter(wm))
     finally:
         wm.progress_end()
+    return attach_field_grids(study, manifest)
+
+
+def fields_job(study: Study, names, options: FieldOptions | None = None):
+    """What computing ``names`` needs, read from the study on the main thread: (its volume,
+    every field it will hold, the options), or None when there is nothing to compute."""
+    names = [n for n in names if n != "scalar" and not tt.is_label_field(n)]
+    if not names:
+        return None
+    wanted = list(dict.fromkeys([*study.fields, *names]))
+    return study.time_series(), wanted, _with_gpu_edt(options, wanted)
+
+
+def field_grids(volume, wanted, options: FieldOptions, progress=None) -> dict:
+    """The core half: the fields computed and the study's grids with them written (cached
+    by content); no Blender data is touched (a worker thread may run it, unless
+    ``options.gpu_edt``: the GPU works on the main thread). Returns the cache manifest."""
+    arrays = compute_fields(volume, wanted, options, progress=progress)
+    return vdb.cached_study(volume, cache_dir(), progress=progress, extra=arrays)
+
+
+def attach_field_grids(study: Study, manifest: dict) -> dict:
+    """The Blender half: the study reads its new grids. Returns its field ranges."""
     study.repoint(manifest["files"][0])
     study.fields = manifest["ranges"]
     return study.ranges()
