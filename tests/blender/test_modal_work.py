@@ -131,3 +131,16 @@ def test_esc_in_the_modal_loop_cancels_with_nothing_added():
 def test_the_synchronous_road_gives_the_same_result(bl):
     op = _Counting(40)
     assert op.run(bl.context) == "counted 40" and op.finished == list(range(40))
+
+
+def test_work_that_never_reports_is_still_dropped_on_esc():
+    gate = threading.Event()
+
+    def quiet(progress):
+        gate.wait()
+        return "made"
+    job = WorkThread(quiet).start()
+    job.cancel()
+    gate.set()
+    with pytest.raises(Cancelled):
+        job.result()

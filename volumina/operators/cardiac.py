@@ -17,10 +17,10 @@ from ..services.cardiac import (
     study_parameters,
 )
 from ..services.cardiac_figure import FigureOptions, figure_of_scene
-from .common import VoluminaOperator
+from .common import ModalWork, VoluminaOperator
 
 
-class VOLUMINA_OT_build_lv(VoluminaOperator, bpy.types.Operator):
+class VOLUMINA_OT_build_lv(ModalWork, bpy.types.Operator):
     """Build the color-coded left ventricle and its bull's-eye plot from segmented short-axis MRI"""
     bl_idname = "volumina.build_lv"
     bl_label = "Build Left Ventricle"
@@ -53,10 +53,13 @@ class VOLUMINA_OT_build_lv(VoluminaOperator, bpy.types.Operator):
                                           description="Degrees counter-clockwise from the image's +x as displayed "
                                                       "(180: the image's left)")
 
-    def run(self, context):
+    def work(self, context):
         source = CardiacSource(self.source, bpy.path.abspath(self.path), self.convention, self.phases,
                                self.slices, self.levels, self.septum_angle if self.use_septum_angle else None)
-        study, params = study_parameters(source, self.points)
+        return _read_and_measure, (source, self.points)
+
+    def finish(self, context, result):
+        study, params = result
         phase = default_phase(study, params, self.points) if self.phase == 0 else self.phase - 1
         parameter, why = default_parameter(params) if self.parameter == "AUTO" else (self.parameter, None)
         build_lv(context, study, params, parameter, self.level - 1, phase, self.color_range, self.mapping,
@@ -129,6 +132,14 @@ class VOLUMINA_OT_render_cardiac_figure(VoluminaOperator, bpy.types.Operator):
 
     def invoke(self, context, event):
         return context.window_manager.invoke_props_dialog(self)
+
+
+def _read_and_measure(source, points, progress=None):
+    """The core half of Build LV (a worker thread may run it): the study read and its wall
+    parameters computed."""
+    if progress:
+        progress(0.0, "reading the cardiac study")
+    return study_parameters(source, points)
 
 
 CLASSES = (VOLUMINA_OT_build_lv, VOLUMINA_OT_render_cardiac_figure)

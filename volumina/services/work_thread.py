@@ -53,4 +53,6 @@ class WorkThread:
         self._thread.join()
         if self._error is not None:
             raise self._error
+        if self._cancel.is_set():          # work that did not look back: its result is dropped
+            raise Cancelled("cancelled (Esc): nothing was added")
         return self._result
