@@ -189,7 +189,8 @@ def register():
     bpy.types.Scene.volumina_render = bpy.props.PointerProperty(type=VoluminaRenderSettings)
     bpy.types.Object.volumina = bpy.props.PointerProperty(type=VoluminaStudy)
     bpy.types.Scene.volumina_quality = bpy.props.EnumProperty(
-        name="Render quality", items=QUALITY.enum_items(), default="preview")
+        name="Render quality", items=QUALITY.enum_items(), default="final",
+        description="Cycles and EEVEE volume quality for renders from the panel (preview: quick, final: clean)")
 
 
 def unregister():

@@ -21,6 +21,7 @@ from volumina.panels.study_panel import (
 )
 from volumina.services.framing import CAMERA_NAME
 from volumina.services.render import ui_output_path
+from volumina.services.study import Study
 from volumina.shaders.looks import LIGHT_NAMES, LOOKS
 
 
@@ -191,3 +192,29 @@ def test_end_users_are_offered_three_engines_and_the_reference_on_request(scene,
     s.developer = True
     assert engines() == ["cycles", "eevee", "volumina-gpu", "volumina-ref"]
     assert "developer" in [n for n, _ in draw_panel(VOLUMINA_PT_render, bl.context).props]
+
+
+def test_a_render_job_saves_the_image_and_gives_the_scene_back(scene, bl, tmp_path):
+    """The UI's Cycles/EEVEE road (Blender's render job; its handlers and timer are
+    simulated here, the render itself runs synchronously in background mode): the image
+    written equals Render Study's, the scene's settings come back, a stopped job leaves
+    nothing behind."""
+    from volumina.services.render import RenderJob, blender_render
+    obj = phantom(bl)
+    cam, light = users_scene(bl)
+    before = state(bl, cam, light)
+    study = Study(obj)
+    job = RenderJob(blender_render(bl.context, study, str(tmp_path / "job.png"), "cycles", 32, 4))
+    job.render.begin()
+    assert bl.context.scene.render.resolution_x == 32
+    bl.ops.render.render()
+    job._complete(bl.context.scene, None)
+    assert job.finish() == str(tmp_path / "job.png") and state(bl, cam, light) == before
+    assert bl.ops.volumina.render_study(filepath=str(tmp_path / "sync.png"), engine="cycles", size=32,
+                                        samples=4) == {"FINISHED"}
+    assert np.array_equal(blender_pixels(bl, tmp_path / "job.png"), blender_pixels(bl, tmp_path / "sync.png"))
+    stopped = RenderJob(blender_render(bl.context, study, str(tmp_path / "stopped.png"), "cycles", 32, 4))
+    stopped.render.begin()
+    stopped._cancelled()
+    assert stopped.finish() is None and state(bl, cam, light) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["job.png", "sync.png"]

@@ -4,10 +4,10 @@ from __future__ import annotations
 import bpy
 
 from ..core.anatomy import DEFAULT_VIEWS, VIEWS
-from ..core.engines import ENGINES, VOLUMINA_ENGINES
+from ..core.engines import BLENDER_ENGINES, ENGINES, VOLUMINA_ENGINES
 from ..services.framing import frame_for_view
 from ..services.previews import show_image
-from ..services.render import render_study, render_turntable, ui_output_path
+from ..services.render import RenderJob, blender_render, render_study, render_turntable, ui_output_path
 from ..services.study import Study
 from ..services.study_figure import StudyFigureOptions, study_figure
 from ..shaders.looks import LOOKS
@@ -43,6 +43,9 @@ class VOLUMINA_OT_render_study(NeedsStudy, VoluminaOperator, bpy.types.Operator)
         study = Study.require(context)
         if self.frame:
             frame_for_view(context, study.obj)
+        if engine in BLENDER_ENGINES and not bpy.app.background and context.window is not None:
+            RenderJob(blender_render(context, study, path, engine, size, self.samples, quality)).start()
+            return f"rendering to {path} (the render window shows its progress; Esc stops it)"
         path = render_study(context, path, engine, size, self.samples, quality, frame=False, study=study,
                             stage=False)
         if engine in VOLUMINA_ENGINES:

@@ -7,14 +7,14 @@ import math
 import os
 import shutil
 import tempfile
-from contextlib import nullcontext
+from contextlib import ExitStack
 
 import bpy
 from mathutils import Matrix, Vector
 
 from ..core.engines import BLENDER_ENGINES, ENGINES
 from ..core.errors import VoluminaError
-from ..core.io.atomic import remove_stale_writes, write_atomically
+from ..core.io.atomic import commit, discard, remove_stale_writes, temporary_beside
 from ..core.io.png import write_png
 from ..shaders.compositor import post_compositor
 from ..shaders.gpu_common import TILE_LIMIT
@@ -170,26 +170,87 @@ def render_study(context, filepath: str, engine: str = "cycles", size: int = 512
             place_lights(scene, settings.look)
             context.view_layer.update()   # the lights' world matrices follow their placement
         return write_png(path, render_volumina(context, study, engine, int(size)))
-    with kept_render_settings(scene) if not stage else nullcontext():
-        scene.render.engine = ENGINES.value(engine)
-        apply_quality(scene, quality, samples or None)
-        if stage:
-            apply_look(context, study, settings.look)
-            set_world_background(scene, tuple(settings.background), 1.0)
-            scene.render.film_transparent = settings.transparent
-        scene.volumina_quality = quality
-        scene.render.resolution_x = scene.render.resolution_y = int(size)
-        scene.render.resolution_percentage = 100
-        scene.render.image_settings.file_format = "PNG"
-        scene.render.image_settings.color_depth = "8"     # (an earlier EXR or 16-bit setting would stay)
+    job = BlenderRender(context, study, path, engine, size, samples, quality, stage)
+    job.begin()
+    try:
+        cancel.render(write_still=True)
+    except BaseException:
+        job.end(False)
+        raise
+    return job.end(True)
 
-        def write(tmp):       # Blender truncates its target while writing: render beside it, then rename
-            scene.render.filepath = tmp
-            with post_compositor(scene, post_spec(settings)), outlined(context, study, settings):
-                cancel.render(write_still=True)
-        write_atomically(path, write, ".png")
-        scene.render.filepath = path
-    return path
+
+def blender_render(context, study: Study, filepath: str, engine: str, size: int, samples: int = 0,
+                   quality: str = "preview") -> BlenderRender:
+    """The UI's Cycles/EEVEE render of ``study`` as the scene shows it (render_study's
+    checks and camera rule, stage=False), ready to begin."""
+    if study.tree is not None:
+        check_live_empties(study.tree)
+    check_size(engine, size)
+    path = check_output(filepath)
+    if context.scene.camera is None:
+        context.view_layer.update()
+        _, (near, far) = frame_study(context.scene, study.obj)
+        fit_eevee_range(context.scene, near, far)
+    context.view_layer.update()
+    return BlenderRender(context, study, path, engine, size, samples, quality, stage=False)
+
+
+class BlenderRender:
+    """One Cycles or EEVEE render of a study into a PNG, in two halves around the render
+    itself, so that the UI can run it as Blender's own render job (render window, progress,
+    Esc) and finish when the job ends: ``begin`` sets the scene up (for ``stage=False`` the
+    settings it changes are kept to put back) and points the output at a temporary file
+    beside ``path``; ``end(True)`` moves the written image into place (Blender truncates its
+    target while writing), ``end(False)`` drops it; either way the scene is put back."""
+
+    def __init__(self, context, study: Study, path: str, engine: str, size: int, samples: int, quality: str,
+                 stage: bool):
+        self.context, self.study, self.path, self.engine = context, study, path, engine
+        self.size, self.samples, self.quality, self.stage = int(size), samples, quality, stage
+        self.scene = context.scene
+        self.stack, self.tmp = ExitStack(), None
+
+    def begin(self) -> str:
+        scene, settings = self.scene, self.scene.volumina_render
+        if not self.stage:
+            self.stack.enter_context(kept_render_settings(scene))
+        try:
+            scene.render.engine = ENGINES.value(self.engine)
+            apply_quality(scene, self.quality, self.samples or None)
+            if self.stage:
+                apply_look(self.context, self.study, settings.look)
+                set_world_background(scene, tuple(settings.background), 1.0)
+                scene.render.film_transparent = settings.transparent
+            scene.volumina_quality = self.quality
+            scene.render.resolution_x = scene.render.resolution_y = self.size
+            scene.render.resolution_percentage = 100
+            scene.render.image_settings.file_format = "PNG"
+            scene.render.image_settings.color_depth = "8"     # (an earlier EXR or 16-bit setting would stay)
+            self.tmp = temporary_beside(self.path, ".png")
+            scene.render.filepath = self.tmp
+            self.stack.enter_context(post_compositor(scene, post_spec(settings)))
+            self.stack.enter_context(outlined(self.context, self.study, settings))
+        except BaseException:
+            self.end(False)
+            raise
+        return self.tmp
+
+    def end(self, written: bool) -> str | None:
+        try:
+            self.stack.close()
+        except BaseException:
+            written = False
+            raise
+        finally:
+            kept = self.tmp is not None and written and os.path.getsize(self.tmp) > 0
+            if kept:
+                commit(self.tmp, self.path)
+            elif self.tmp is not None:
+                discard(self.tmp)
+        if kept and self.stage:
+            self.scene.render.filepath = self.path
+        return self.path if kept else None
 
 
 def render_turntable(context, out: str, frames: int, engine: str = "cycles", size: int = 512, samples: int = 0,
@@ -237,3 +298,59 @@ def render_turntable(context, out: str, frames: int, engine: str = "cycles", siz
         scene.camera = own_camera or cam
         if video:
             shutil.rmtree(folder, ignore_errors=True)
+
+
+class RenderJob:
+    """A BlenderRender run as Blender's own render job from the UI: the render window with
+    its progress, Esc to stop, the UI responsive meanwhile. Blender calls the render
+    handlers from its render thread, so they only note how the job ended; a main-thread
+    timer then saves the Render Result through the temporary file into place and puts the
+    scene back (``finish``)."""
+
+    def __init__(self, render: BlenderRender):
+        self.render, self.state, self.path = render, "running", None
+
+    def start(self) -> None:
+        self.render.begin()
+        handlers = bpy.app.handlers
+        handlers.render_complete.append(self._complete)
+        handlers.render_cancel.append(self._cancelled)
+        try:
+            started = bpy.ops.render.render("INVOKE_DEFAULT")
+        except BaseException:
+            self._cancelled()
+            self.finish()
+            raise
+        if not started & {"RUNNING_MODAL", "FINISHED"}:
+            self._cancelled()
+        bpy.app.timers.register(self._poll, first_interval=0.2)
+
+    def _complete(self, *args) -> None:
+        self.state = "complete"
+
+    def _cancelled(self, *args) -> None:
+        self.state = "cancelled"
+
+    def _poll(self):
+        if self.state == "running":
+            return 0.2
+        self.finish()
+        return None
+
+    def finish(self) -> str | None:
+        """On the main thread once the job ended: the image into place (or dropped), the
+        scene as it was. Returns the path written, or None."""
+        handlers = bpy.app.handlers
+        for lst, fn in ((handlers.render_complete, self._complete), (handlers.render_cancel, self._cancelled)):
+            if fn in lst:
+                lst.remove(fn)
+        saved = False
+        if self.state == "complete":
+            result = bpy.data.images.get("Render Result")
+            if result is not None:
+                result.save_render(self.render.tmp, scene=self.render.scene)
+                saved = True
+        self.path = self.render.end(saved)
+        print(f"Volumina: {'rendered ' + self.path if self.path else 'render stopped; nothing written'}",
+              flush=True)
+        return self.path

@@ -28,19 +28,37 @@ def write_atomically(path: str, write, suffix: str = ".tmp") -> str:
     """Call ``write(temporary_path)``, then move the result to ``path`` with the user's
     umask permissions (a temporary file is private until then); on any failure, Ctrl-C
     included, the temporary file is removed and the error goes on. Returns ``path``."""
+    tmp = temporary_beside(path, suffix)
+    try:
+        write(tmp)
+        commit(tmp, path)
+    except BaseException:
+        discard(tmp)
+        raise
+    return path
+
+
+def temporary_beside(path: str, suffix: str = ".tmp") -> str:
+    """A new private temporary file in ``path``'s folder (made when missing), named for its
+    writer: the first half of a write whose middle runs elsewhere (Blender's render job)."""
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f"{PREFIX}{os.getpid()}@{_host()}@", suffix=suffix, dir=folder)
     os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, user_file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    return tmp
+
+
+def commit(tmp: str, path: str) -> str:
+    """The written temporary ``tmp`` becomes ``path`` (the user's umask permissions)."""
+    os.chmod(tmp, user_file_mode())
+    os.replace(tmp, path)
     return path
+
+
+def discard(tmp: str) -> None:
+    """Remove the temporary ``tmp`` of a write that did not finish."""
+    if os.path.exists(tmp):
+        os.remove(tmp)
 
 
 def _host() -> str:
