@@ -218,3 +218,25 @@ def test_a_render_job_saves_the_image_and_gives_the_scene_back(scene, bl, tmp_pa
     stopped._cancelled()
     assert stopped.finish() is None and state(bl, cam, light) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["job.png", "sync.png"]
+
+
+def test_the_study_panel_lists_the_studies_and_shows_a_histogram(scene, bl):
+    """With two studies the panel lists both (the one the panels edit pressed) and picking one
+    makes it active; the histogram's bars follow the values (log-scaled counts of the study)."""
+    first = phantom(bl)
+    second = phantom(bl)
+    layout = draw_panel(VOLUMINA_PT_study, bl.context)
+    listed = [p.name for n, p in layout.ops if n == "volumina.select_study"]
+    assert sorted(listed) == sorted([first.name, second.name])
+    assert "icon" in layout.templates
+    assert bl.ops.volumina.select_study(name=first.name) == {"FINISHED"}
+    assert bl.context.view_layer.objects.active == first
+    from volumina.services import previews
+    from volumina.services.ingest import study_histogram_name
+    bars = previews.pixels(study_histogram_name(first.name))
+    assert bars is not None and bars.shape[:2] == (40, 256)
+    filled = (bars[..., :3].max(axis=2) > 0.3).sum(axis=0)                  # bar heights per column
+    assert filled.max() > 30 and (filled > 0).mean() > 0.1
+    data = Study(first).volume().data
+    counts, _ = np.histogram(data, bins=128, range=(float(data.min()), float(data.max())))
+    assert filled[int(np.argmax(counts)) * 2] == filled.max()              # the commonest value: the tallest bar

@@ -6,12 +6,14 @@ import os
 import bpy
 from bpy_extras.io_utils import ImportHelper
 
+from ..core.errors import VoluminaError
 from ..core.io.read import study_format
 from ..core.io.samples import SAMPLES
 from ..core.resample import DOWNSAMPLE_FILTERS
 from ..core.transfer import PRESETS
 from ..services.framing import settle_in_scene
 from ..services.ingest import DEFAULT_BUDGET, ImportOptions, add_study, import_summary, load_sample, read_for_import
+from ..services.study import is_study
 from .common import ModalWork, VoluminaOperator
 
 AUTO_PRESET = [("AUTO", "By the values", "CT bone for Hounsfield units (CT), else MR default fitted to the "
@@ -108,6 +110,25 @@ class VOLUMINA_OT_load_sample(VoluminaOperator, bpy.types.Operator):
         return _settled(context, *load_sample(context, self.sample, self.phantom_size, options))
 
 
+class VOLUMINA_OT_select_study(VoluminaOperator, bpy.types.Operator):
+    """Make this study the one the Volumina panels show and edit"""
+    bl_idname = "volumina.select_study"
+    bl_label = "Select Study"
+    bl_options = {"REGISTER", "UNDO"}
+
+    name: bpy.props.StringProperty(name="Study")
+
+    def run(self, context):
+        obj = context.scene.objects.get(self.name)
+        if obj is None or not is_study(obj):
+            raise VoluminaError(f"there is no study '{self.name}' in the scene")
+        for other in context.view_layer.objects:
+            other.select_set(False)
+        obj.select_set(True)
+        context.view_layer.objects.active = obj
+        return None
+
+
 def _settled(context, obj, summary: str) -> str:
     """The import's summary, and what was put aside of Blender's startup scene for it."""
     said = settle_in_scene(context, obj)
@@ -119,4 +140,4 @@ def menu_import(self, context):
     self.layout.operator(VOLUMINA_OT_load_sample.bl_idname, text="Volume sample (Volumina)")
 
 
-CLASSES = (VOLUMINA_OT_import_volume, VOLUMINA_OT_load_sample)
+CLASSES = (VOLUMINA_OT_import_volume, VOLUMINA_OT_load_sample, VOLUMINA_OT_select_study)

@@ -6,9 +6,11 @@ from __future__ import annotations
 import bpy
 
 from ..core.engines import BLENDER_ENGINES, USER_ENGINES
+from ..services import previews
 from ..services.cutters import cutters
+from ..services.ingest import study_histogram_name
 from ..services.render import ui_output_path
-from ..services.study import Study, active_study
+from ..services.study import Study, active_study, is_study
 from ..shaders.looks import LIGHT_NAMES
 
 
@@ -39,6 +41,12 @@ class VOLUMINA_PT_study(VoluminaSidebar, bpy.types.Panel):
         if obj is None:
             layout.label(text="No study in the scene", icon="INFO")
             return
+        studies = [o for o in context.scene.objects if is_study(o)]
+        if len(studies) > 1:             # which one the panels edit: pick it here
+            col = layout.column(align=True)
+            for other in studies:
+                col.operator("volumina.select_study", text=other.name, icon="OUTLINER_OB_VOLUME",
+                             depress=other == obj).name = other.name
         s = obj.volumina
         col = layout.column(align=True)
         col.label(text=obj.name, icon="OUTLINER_OB_VOLUME")
@@ -47,6 +55,9 @@ class VOLUMINA_PT_study(VoluminaSidebar, bpy.types.Panel):
                   + (f", {s.frames} frames" if s.frames > 1 else ""))
         col.label(text="Spacing {:.3g} x {:.3g} x {:.3g} mm".format(*s.spacing))
         col.label(text=f"Values {s.value_min:.6g} to {s.value_max:.6g} {s.unit}")
+        icon = previews.icon(study_histogram_name(obj.name))
+        if icon is not None:
+            layout.template_icon(icon_value=icon, scale=2.5)
 
 
 class VOLUMINA_PT_appearance(VoluminaSidebar, bpy.types.Panel):

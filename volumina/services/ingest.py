@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import bpy
 
 from ..core import vdb
+from ..core.assess.draw import histogram_picture
 from ..core.errors import VoluminaError
 from ..core.io import attach_label_map, read_volume
 from ..core.io.limits import DEFAULT_BUDGET
@@ -20,6 +21,7 @@ from ..core.transfer import default_preset
 from ..core.transfer import preset as tf_preset
 from ..core.value_scale import value_scale
 from ..shaders.volume_material import MATERIAL_LUT_SIZE, build_volume_material
+from . import previews
 from .blender_data import Made, progress_reporter
 from .study import Study, cache_dir
 
@@ -163,6 +165,7 @@ def add_study(context, volume, options: ImportOptions, original=None):
     active. Returns (object, a one-line summary)."""
     original = volume.shape if original is None else original
     obj = create_study_object(context, volume, preset=options.preset)
+    set_study_histogram(obj.name, volume)
     for other in context.view_layer.objects:
         if other is not None:          # (objects removed a moment ago, until the next update)
             other.select_set(False)
@@ -177,6 +180,20 @@ def add_study(context, volume, options: ImportOptions, original=None):
         note += (f"; {s.modality or 'no modality'}: presets fit its values' percentile window "
                  f"({s.window[0]:g} to {s.window[1]:g})")
     return obj, f"{obj.name} {volume.shape[::-1]} voxels{note}"
+
+
+def study_histogram_name(name: str) -> str:
+    """The preview (services/previews.py) holding study ``name``'s histogram."""
+    return f"study histogram:{name}"
+
+
+def set_study_histogram(name: str, volume) -> None:
+    """The Study panel's histogram of the study's values over their range (log-scaled)."""
+    data = volume.data[0] if volume.is_time_series else volume.data
+    step = max(1, round((data.size / 2_000_000) ** (1 / 3)))        # a few million voxels are plenty
+    sample = data[::step, ::step, ::step]
+    previews.set_picture(study_histogram_name(name),
+                         histogram_picture(sample, float(sample.min()), float(sample.max()), 256, 40))
 
 
 def import_summary(path: str, options: ImportOptions) -> str:
