@@ -21,8 +21,16 @@ class VoluminaOperator:
         raise NotImplementedError   # each operator says what it does
 
     def execute(self, context):
+        return self.reported(lambda: self.run(context))
+
+    def reported(self, call) -> set:
+        """``call()``'s outcome as the operator's report and return value: its message as
+        INFO, Esc (Cancelled) as a WARNING, a user's error as one ERROR."""
         try:
-            message = self.run(context)
+            message = call()
+        except Cancelled as err:
+            self.report({"WARNING"}, f"Volumina: {err}")
+            return {"CANCELLED"}
         except (VoluminaError, MemoryError, OSError) as err:
             self.report({"ERROR"}, f"Volumina: {as_user_error(err)}")
             return {"CANCELLED"}
@@ -71,17 +79,18 @@ class ModalWork(VoluminaOperator):
     def execute(self, context):
         if bpy.app.background or context.window is None or not self.in_thread(context):
             return VoluminaOperator.execute(self, context)
-        try:
-            fn, args = self.work(context)
-        except (VoluminaError, MemoryError, OSError) as err:
-            self.report({"ERROR"}, f"Volumina: {as_user_error(err)}")
+        if self.reported(lambda: self._start(context)) != {"FINISHED"}:
             return {"CANCELLED"}
-        self._job = WorkThread(fn, *args).start()
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.progress_begin(0.0, 1.0)
         wm.modal_handler_add(self)
         return {"RUNNING_MODAL"}
+
+    def _start(self, context) -> None:
+        fn, args = self.work(context)       # (the main-thread part: reading the operator and the scene)
+        self._job = WorkThread(fn, *args).start()
+        return None
 
     def modal(self, context, event):
         if event.type == "ESC":
@@ -97,14 +106,4 @@ class ModalWork(VoluminaOperator):
         wm.event_timer_remove(self._timer)
         wm.progress_end()
         context.workspace.status_text_set(None)
-        try:
-            message = self.finish(context, self._job.result())
-        except Cancelled as err:
-            self.report({"WARNING"}, f"Volumina: {err}")
-            return {"CANCELLED"}
-        except (VoluminaError, MemoryError, OSError) as err:
-            self.report({"ERROR"}, f"Volumina: {as_user_error(err)}")
-            return {"CANCELLED"}
-        if message:
-            self.report({"INFO"}, f"Volumina: {message}")
-        return {"FINISHED"}
+        return self.reported(lambda: self.finish(context, self._job.result()))

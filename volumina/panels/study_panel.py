@@ -21,6 +21,13 @@ class VoluminaSidebar:
     bl_category = "Volumina"
 
 
+def aligned(layout):
+    """``layout`` with labels in a column beside the controls (Blender's property split)."""
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    return layout
+
+
 def analyze(layout, param: str, point: int = 0) -> None:
     """The small Analyze button next to a parameter (thesis 5.5: the graph slider shows in
     the Assess panel)."""
@@ -71,9 +78,7 @@ class VOLUMINA_PT_appearance(VoluminaSidebar, bpy.types.Panel):
         return active_study(context) is not None
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = aligned(self.layout)
         layout.prop(context.scene.volumina_render, "look")
         s = active_study(context).volumina
         layout.prop(s, "preset")
@@ -99,9 +104,7 @@ class VOLUMINA_PT_lighting(VoluminaSidebar, bpy.types.Panel):
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = aligned(self.layout)
         s = context.scene.volumina_render
         layout.prop(s, "background")
         layout.prop(s, "transparent")
@@ -117,9 +120,7 @@ class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
     bl_idname = "VOLUMINA_PT_render"
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = aligned(self.layout)
         s = context.scene.volumina_render
         row = layout.row(align=True)
         for engine in offered_engines(s):
@@ -158,9 +159,7 @@ class VOLUMINA_PT_outlines(VoluminaSidebar, bpy.types.Panel):
         self.layout.prop(context.scene.volumina_render, "use_outline", text="")
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = aligned(self.layout)
         s = context.scene.volumina_render
         layout.active = s.use_outline
         row = layout.row(align=True)
@@ -177,9 +176,7 @@ class VOLUMINA_PT_post(VoluminaSidebar, bpy.types.Panel):
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = aligned(self.layout)
         s = context.scene.volumina_render
         layout.prop(s, "post")
         if s.post == "HIGHPASS":
