@@ -6,7 +6,7 @@ from __future__ import annotations
 import bpy
 
 from ..core.errors import VoluminaError, as_user_error
-from ..services.blender_data import progress_reporter
+from ..services.blender_data import progress
 from ..services.study import active_study
 from ..services.work_thread import Cancelled, WorkThread
 
@@ -68,12 +68,8 @@ class ModalWork(VoluminaOperator):
 
     def run(self, context):          # the synchronous road
         fn, args = self.work(context)
-        wm = context.window_manager
-        wm.progress_begin(0.0, 1.0)
-        try:
-            result = fn(*args, progress=progress_reporter(wm))
-        finally:
-            wm.progress_end()
+        with progress(context.window_manager) as report:
+            result = fn(*args, progress=report)
         return self.finish(context, result)
 
     def execute(self, context):

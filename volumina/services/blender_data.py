@@ -2,6 +2,8 @@
 steps report progress (the status bar in the UI, a line per step in background mode)."""
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import bpy
 
 # datablock type -> the collection that owns it
@@ -38,6 +40,17 @@ class Made(list):
         if kind is not None:
             remove_made(self)
         return False
+
+
+@contextmanager
+def progress(wm):
+    """The window manager's progress cursor for a long step: begun, ended however the step
+    ends; yields the ``progress(fraction, what)`` callback core's long steps take."""
+    wm.progress_begin(0.0, 1.0)
+    try:
+        yield progress_reporter(wm)
+    finally:
+        wm.progress_end()
 
 
 def progress_reporter(wm):

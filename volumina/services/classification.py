@@ -26,7 +26,7 @@ from ..shaders.gpu_common import GPUUnavailable
 from ..shaders.gpu_edt import GPULinePass
 from ..shaders.tree_material import build_preclassified_material, build_tree_material, tree_with_current_values
 from ..shaders.volume_material import MATERIAL_LUT_SIZE, build_volume_material, set_density_scale, set_lut
-from .blender_data import progress_reporter
+from .blender_data import progress
 from .ingest import ambient_of
 from .study import Study, cache_dir
 
@@ -57,12 +57,8 @@ def attach_fields(context, study: Study, names, options: FieldOptions | None = N
     job = fields_job(study, names, options)
     if job is None:
         return study.ranges()
-    wm = context.window_manager
-    wm.progress_begin(0.0, 1.0)
-    try:
-        manifest = field_grids(*job, progress=progress_reporter(wm))
-    finally:
-        wm.progress_end()
+    with progress(context.window_manager) as report:
+        manifest = field_grids(*job, progress=report)
     return attach_field_grids(study, manifest)
 
 
@@ -175,18 +171,14 @@ def apply_tree_preclassified(context, study: Study, tree: dict, options: FieldOp
     tt.validate(tree)
     if tt.live_empties(tree):
         raise VoluminaError("live Empty distances exist only in the shader: use post-classification")
-    wm = context.window_manager
-    wm.progress_begin(0.0, 1.0)
-    try:
+    with progress(context.window_manager) as report:
         volume = study.volume()
         names = sorted(tt.grid_fields(tree))
         fields = compute_fields(volume, names, _with_gpu_edt(options, names))
         fields.update({n: R.field_array(volume, fields, n) for n in tt.fields_used(tree) if n not in fields})
         color, sigma = tt.preclassify(tree, fields)
-        manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm),
+        manifest = vdb.cached_study(volume, cache_dir(), progress=report,
                                     extra={"pre_color": color, "pre_sigma": sigma})
-    finally:
-        wm.progress_end()
     study.repoint(manifest["files"][0])
     scale = study.settings.opacity_scale if opacity_scale is None else opacity_scale
     study.material = build_preclassified_material(f"Volumina pre {study.name}", scale)

@@ -22,7 +22,7 @@ from ..core.transfer import preset as tf_preset
 from ..core.value_scale import value_scale
 from ..shaders.volume_material import MATERIAL_LUT_SIZE, build_volume_material
 from . import previews
-from .blender_data import Made, progress_reporter
+from .blender_data import Made, progress, progress_reporter
 from .study import Study, cache_dir
 
 MIN_BUDGET = 8 ** 3
@@ -223,12 +223,8 @@ def import_study(context, path: str, options: ImportOptions | None = None):
     or raw) with its optional label map and add it. Returns (object, summary). (The UI's
     import runs read_for_import in a worker thread and add_study after it: the same two.)"""
     options = options or ImportOptions()
-    wm = context.window_manager
-    wm.progress_begin(0.0, 1.0)
-    try:
-        volume, original = read_for_import(path, options, progress_reporter(wm))
-    finally:
-        wm.progress_end()
+    with progress(context.window_manager) as report:
+        volume, original = read_for_import(path, options, report)
     return add_study(context, volume, options, original)
 
 

@@ -66,7 +66,7 @@ def study_format(path: str) -> str:
     try:
         if os.path.isfile(path) and _looks_like_dicom(path):
             return "dicom"
-    except OSError:
+    except OSError:           # unreadable here: the reader says why when the import runs
         pass
     return "raw"
 
