@@ -86,8 +86,8 @@ case "$job" in
                 echo "volumina: installing the benchmarks' own dependencies (bench/requirements.txt: vtk, scipy)"
                 "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$root/bench/requirements.txt"; }
             case "$which" in
-                ingest|fields|render|cardiac|assess|fidelity|framing|fuzz|edt|batch) exec "$venv/bin/python" "$root/bench/bench_$which.py" "$@" ;;
-                *) echo "volumina: bench takes ingest, fields, render, cardiac, assess, fidelity, framing, fuzz, edt or batch" >&2; exit 2 ;;
+                ingest|fields|render|cardiac|assess|fidelity|framing|fuzz|batch) exec "$venv/bin/python" "$root/bench/bench_$which.py" "$@" ;;
+                *) echo "volumina: bench takes ingest, fields, render, cardiac, assess, fidelity, framing, fuzz or batch" >&2; exit 2 ;;
             esac ;;
     setup)  sample_data ;;
     *)      cd "$caller"; exec "$venv/bin/python" "$root"/tools/cli.py "$job" "$@" ;;

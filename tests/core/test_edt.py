@@ -56,19 +56,3 @@ def test_envelope_pass_is_the_lower_envelope_of_parabolas():
     chosen = lab // lanes                                     # the position each q took
     got = np.take_along_axis(cost, chosen[:, None, :], axis=1)[:, 0]
     np.testing.assert_allclose(got[finite], ref[finite], rtol=1e-6)
-
-
-@pytest.mark.skipif(edt.compiled_edt is None, reason="the compiled `edt` package is not installed "
-                                                        "(optional: `pip install edt`)")
-@pytest.mark.parametrize("shape, density, spacing", [
-    ((24, 40, 44), 0.004, (1.5, 1.0, 0.8)), ((30, 20, 64), 0.3, (0.7, 2.0, 1.1)), ((9, 9, 9), 1.0, (1, 1, 1))])
-def test_the_compiled_edt_and_the_numpy_passes_agree(shape, density, spacing, monkeypatch):
-    f = np.random.default_rng(3).random(shape) < density
-    compiled = edt.squared_edt(f, spacing)
-    monkeypatch.setattr(edt, "compiled_edt", None)
-    numpy_passes = edt.squared_edt(f, spacing)
-    # equal up to float32 rounding of the anisotropic sums (bit-identical at unit spacing)
-    np.testing.assert_allclose(compiled, numpy_passes, rtol=2e-6, atol=1e-5)
-    np.testing.assert_allclose(compiled, _brute(f, np.asarray(spacing)), rtol=2e-6, atol=1e-5)
-    none = edt.squared_edt(np.zeros(shape, bool), spacing)
-    assert np.all(none == edt.BIG)

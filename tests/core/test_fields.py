@@ -107,16 +107,68 @@ def test_squared_edt_equals_brute_force():
     assert np.allclose(e, brute, atol=1e-9)
 
 
+def _ball(spacing, radius, profile):
+    """A ball of ``radius`` mm off the grid's voxel centres: the data (``profile`` of the
+    distance r to its centre), the iso value on its surface, the signed distance to that
+    surface (negative inside, as distance_to_isosurface) and the centre's voxel."""
+    sp = np.asarray(spacing, float)
+    shape = (30, 34, 38)
+    z, y, x = grid(shape, sp)
+    c = np.array([15.3, 17.1, 18.8]) * sp
+    r = np.sqrt((z - c[0]) ** 2 + (y - c[1]) ** 2 + (x - c[2]) ** 2)
+    data, iso = {"linear": (radius - r, 0.0), "smooth": (np.tanh((radius - r) / 1.5), 0.0),
+                 "binary": ((r <= radius) * 1000.0, 500.0)}[profile]
+    return Volume(data=data.astype(np.float32), spacing=tuple(sp)), iso, r - radius, np.round(c / sp).astype(int)
+
+
+ANISOTROPIC = [(1.0, 1.0, 1.0), (1.5, 1.0, 1.0), (1.0, 1.0, 2.0), (0.8, 1.3, 1.0)]
+
+
+@pytest.mark.parametrize("spacing", ANISOTROPIC)
+@pytest.mark.parametrize("profile", ["linear", "smooth"])
 @pytest.mark.parametrize("radius", [6.0, 11.0])
-def test_distance_to_isosurface_within_half_a_voxel(radius):
-    for s in (1.0, 2.0):
-        sp = (s, s, s)
-        z, y, x = grid((30, 34, 38), sp)
-        c = np.array([15.3, 17.1, 18.8]) * s
-        r = np.sqrt((z - c[0])**2 + (y - c[1])**2 + (x - c[2])**2)
-        vol = Volume(data=r.astype(np.float32), spacing=sp)
-        d = distance.distance_to_isosurface(vol, radius * s)
-        assert np.abs(d - (radius * s - r)).max() <= 0.5 * s
+def test_distance_to_isosurface_is_sub_voxel_on_anisotropic_spheres(spacing, profile, radius):
+    vol, iso, truth, centre = _ball(spacing, radius, profile)
+    err = np.abs(distance.distance_to_isosurface(vol, iso) - truth)
+    sp = np.asarray(spacing)
+    # measured along each grid axis through the centre: within half that axis's spacing
+    # (issue 19's bound; the binary-mask placement missed it by 0.94 mm at 1.5 mm)
+    for axis in range(3):
+        line = list(centre)
+        line[axis] = slice(None)
+        assert err[tuple(line)].max() <= 0.5 * sp[axis], axis
+    assert err.max() <= 0.5 * sp.max()
+    assert err.mean() <= 0.15 * sp.min()          # sub-voxel: the binary placement's was ~0.25
+
+
+@pytest.mark.parametrize("spacing", ANISOTROPIC)
+def test_distance_to_a_binary_mask_is_within_its_voxels(spacing):
+    """A step edge places the surface only to within a voxel: halfway between centres."""
+    vol, iso, truth, _ = _ball(spacing, 8.0, "binary")
+    err = np.abs(distance.distance_to_isosurface(vol, iso) - truth)
+    assert err.max() <= 0.75 * max(spacing)
+    assert err.mean() <= 0.3 * max(spacing)
+
+
+@pytest.mark.parametrize("spacing", [(1.0, 1.0, 1.0), (1.5, 1.0, 1.0), (1.0, 1.0, 2.0)])
+def test_distance_to_a_planar_isosurface_is_exact_at_it(spacing):
+    """Linear data: the surface is a plane, found exactly next to it; farther away within
+    a small fraction of a voxel wherever the nearest point of the plane is on the grid."""
+    shape = (20, 22, 24)
+    sp = np.asarray(spacing)
+    z, y, x = grid(shape, sp)
+    n = np.array([0.3, -0.5, 0.81]) / np.linalg.norm([0.3, -0.5, 0.81])
+    signed = z * n[0] + y * n[1] + x * n[2] - 14.2
+    vol = Volume(data=(3.0 * signed + 100.0).astype(np.float32), spacing=spacing)
+    err = np.abs(distance.distance_to_isosurface(vol, 100.0) + signed)
+    foot = np.stack([z, y, x], -1) - signed[..., None] * n
+    on_grid = np.all((foot >= 0) & (foot <= (np.array(shape) - 1) * sp), axis=-1)
+    assert err[np.abs(signed) < 0.5 * sp.min()].max() < 0.03 * sp.min()
+    assert err[on_grid].max() <= 0.15 * sp.max()
+
+
+def test_distance_to_isosurface_refuses_an_iso_value_outside_the_data():
+    vol, _, _, _ = _ball((1.0, 1.0, 1.0), 6.0, "linear")
     with pytest.raises(ParameterError, match="does not cross"):
         distance.distance_to_isosurface(vol, 1e6)
 

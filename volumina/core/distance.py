@@ -117,24 +117,151 @@ def distance_to_plane(volume: Volume, point_mm, normal) -> np.ndarray:
 
 def distance_to_isosurface(volume: Volume, iso: float, line_pass=None) -> np.ndarray:
     """Signed distance (mm, float32) to the iso-surface ``value == iso``: positive outside
-    (below iso), negative inside. Exact Euclidean distance to the nearest voxel centre of
-    the other side, less half the spacing along that direction's axis, so the surface is
-    placed between voxel centres: within half a voxel of the true distance."""
+    (below iso), negative inside.
+
+    The surface is placed to sub-voxel precision from the data, so the result does not
+    depend on where the grid's voxel centres fall (on anisotropic grids in particular). On
+    every voxel edge whose ends lie on either side of iso, the crossing is where the linear
+    interpolation of the two values meets iso. Each voxel with such an edge carries a small
+    disc of the surface: through its nearest crossing, perpendicular to the data's gradient
+    (central differences), about as wide as the voxel's cell seen along that normal. Every
+    voxel's distance is to the disc of its nearest such voxel or of its six neighbours'
+    (a feature transform, as distance_to_mesh). Where the data is a step rather than a
+    resolved edge (a binary mask: the gradient says the crossing is twice as far as the
+    interpolation does), the disc shrinks to its point, halfway between the two centres,
+    as the data allows no better.
+
+    Accuracy (tests/core/test_fields.py, spheres on grids of spacing 1 to 2 mm): on smooth
+    data, within a few tenths of a voxel everywhere and about a tenth along the grid axes;
+    on binary masks, within half a voxel of the shape they sample, in mean a sixth."""
     data = volume.data if not volume.is_time_series else volume.data[0]
     inside = data >= iso
     if inside.all() or not inside.any():
         raise ParameterError(f"iso value {iso} does not cross the data "
                              f"(range {volume.value_range()}); choose a value inside it")
+    point_idx, points, normals, radii = _isosurface_discs(volume, data, inside, float(iso))
+    out = _distance_to_surface_points(volume, point_idx, points, line_pass, normals, radii)
+    np.negative(out, out=out, where=inside)
+    return out
+
+
+def _isosurface_discs(volume: Volume, data: np.ndarray, inside: np.ndarray, iso: float):
+    """The voxels with a 6-neighbour on the other side of the iso-surface (sorted flat
+    indices) and, for each, a disc of the surface near it: its centre (world mm, (n, 3)),
+    unit normal (world, (n, 3); zero where the gradient is unusable) and radius (mm, (n,)).
+    See distance_to_isosurface."""
     sp = np.asarray(volume.spacing, float)
-    half = 0.5 * float(np.min(sp))
-    out = squared_edt(inside, sp, line_pass=line_pass)   # outside voxels: to the nearest inside
-    np.sqrt(out, out=out)
-    out -= np.float32(half)
-    in_d = squared_edt(~inside, sp, line_pass=line_pass)  # inside voxels: to the nearest outside
-    np.sqrt(in_d, out=in_d)
-    in_d -= np.float32(half)
-    np.negative(in_d, out=in_d)
-    np.copyto(out, in_d, where=inside)
+    keys, reach = [], []                    # flat index * 3 + axis; signed mm along the axis
+    for axis in range(3):
+        lo = [slice(None)] * 3
+        hi = [slice(None)] * 3
+        lo[axis], hi[axis] = slice(None, -1), slice(1, None)
+        a = np.nonzero(inside[tuple(lo)] != inside[tuple(hi)])  # lower ends of the crossed edges
+        b = list(a)
+        b[axis] = a[axis] + 1
+        va = data[a].astype(np.float64)
+        vb = data[tuple(b)].astype(np.float64)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.clip((iso - va) / (vb - va), 0.0, 1.0)
+        t[~np.isfinite(t)] = 0.5            # a NaN value at one end: halfway
+        for ends, signed in ((a, t * sp[axis]), (tuple(b), (t - 1.0) * sp[axis])):
+            keys.append(np.ravel_multi_index(ends, volume.shape).astype(np.int64) * 3 + axis)
+            reach.append(signed)
+    keys = np.concatenate(keys)
+    reach = np.concatenate(reach)
+    point_idx, rank = np.unique(keys // 3, return_inverse=True)
+    # per voxel, its nearest crossing over all axes (a thin sheet has one on each side)
+    order = np.lexsort((np.abs(reach), rank))
+    first = order[np.r_[True, rank[order][1:] != rank[order][:-1]]]
+    n = len(point_idx)
+    axis = np.empty(n, np.int64)
+    axis[rank[first]] = keys[first] % 3
+    along = np.empty(n)
+    along[rank[first]] = reach[first]
+    coords = np.stack(np.unravel_index(point_idx, volume.shape), axis=1)
+    grad = np.empty((n, 3))
+    for i in range(3):
+        up, down = coords.copy(), coords.copy()
+        up[:, i] = np.minimum(up[:, i] + 1, volume.shape[i] - 1)
+        down[:, i] = np.maximum(down[:, i] - 1, 0)
+        grad[:, i] = (data[tuple(up.T)].astype(np.float64) - data[tuple(down.T)]) / \
+            ((up[:, i] - down[:, i]) * sp[i])
+    length = np.linalg.norm(grad, axis=1)
+    usable = np.isfinite(length) & (length > 0)
+    normal = grad / np.where(usable, length, 1.0)[:, None]
+    normal[~usable] = 0.0
+    # the plane through the crossing, perpendicular to the gradient; without a usable
+    # gradient (a NaN neighbour, a one-voxel sheet) the crossing itself
+    crossing = np.zeros((n, 3))
+    crossing[np.arange(n), axis] = along
+    foot = np.where(usable[:, None], (crossing * normal).sum(axis=1, keepdims=True) * normal, crossing)
+    # resolved edge or step: the gradient's own estimate of the crossing, (iso - v) / g,
+    # against the interpolated one: 1 for linear data, 2 for a step across one edge
+    g_axis = grad[np.arange(n), axis]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = (iso - data[tuple(coords.T)].astype(np.float64)) / g_axis / along
+    ratio[np.abs(along) < 1e-6 * sp.min()] = 1.0            # the voxel is on the surface
+    resolved = np.where(np.isfinite(ratio) & (ratio > 0), np.clip(2.0 - ratio, 0.0, 1.0), 0.0)
+    # half the diagonal of the voxel's cell as seen along the normal: the discs of
+    # neighbouring voxels then cover the surface between them
+    radius = 0.5 * np.sqrt(((sp ** 2) * (1.0 - normal ** 2)).sum(axis=1)) * resolved * usable
+    m = volume.index_to_world()
+    rotation = m[:3, :3] / sp                                  # index axes -> world directions
+    return (point_idx, (coords + foot / sp) @ m[:3, :3].T + m[:3, 3], normal @ rotation.T, radius)
+
+
+def _distance_to_surface_points(volume: Volume, point_idx: np.ndarray, points: np.ndarray,
+                                line_pass=None, normals=None, radii=None) -> np.ndarray:
+    """Unsigned distance (mm, float32) from every voxel centre to a surface sampled at
+    ``points`` (world mm, one per voxel of ``point_idx``, sorted flat indices), or, with
+    ``normals`` and ``radii``, by discs around them: to the sample of its nearest such voxel
+    (the feature transform) or of one of its six neighbours' nearest, whichever is nearer
+    (that catches most cases where the grid's nearest sample voxel is not the one whose
+    sample is nearest)."""
+    sp = np.asarray(volume.spacing, float)
+    feature = np.zeros(volume.shape, bool)
+    feature.reshape(-1)[point_idx] = True
+    # the nearest sample voxel as its rank in point_idx (sorted flat indices = the
+    # feature's C order), so its sample is points[rank]
+    out, nearest = squared_edt(feature, sp, return_nearest="rank", line_pass=line_pass)
+    del feature
+    cp = [np.ascontiguousarray(points[:, i], np.float32) for i in range(3)]   # apart per axis
+    nv = None if normals is None else [np.ascontiguousarray(normals[:, i], np.float32) for i in range(3)]
+    rho = None if radii is None else np.asarray(radii, np.float32)
+    nz = volume.shape[0]
+    rows = _rows(volume.shape, copies=64, min_rows=1)     # ~80 bytes of temporaries per voxel
+
+    def squared(world, k):
+        """Squared distance from the points ``world`` (3 arrays) to the samples ``k``."""
+        offset = [w - c[k] for w, c in zip(world, cp)]
+        d2 = offset[0] ** 2 + offset[1] ** 2 + offset[2] ** 2
+        if nv is None:
+            return d2
+        h = offset[0] * nv[0][k] + offset[1] * nv[1][k] + offset[2] * nv[2][k]
+        h *= h                                                   # across the disc, squared
+        beside = np.sqrt(np.maximum(d2 - h, 0.0)) - rho[k]       # beyond its rim, along it
+        np.maximum(beside, 0.0, out=beside)
+        return h + beside * beside
+
+    def slab(z0):
+        z1 = min(nz, z0 + rows)
+        own = nearest[z0:z1]
+        world = np.empty((3,) + own.shape, np.float32)               # voxel centres, mm
+        for r in range(3):
+            _affine_slab(volume, z0, z1, r, 0.0, world[r])
+        best = squared(world, own)                                     # squared, until the end
+        flat_best = best.reshape(-1)
+        flat_world = world.reshape(3, -1)
+        for axis in (0, 1, 2):
+            for step in (-1, 1):
+                nb = _shifted(nearest, z0, z1, axis, step)
+                diff = np.flatnonzero(nb != own)     # only where a neighbour's differs
+                if not diff.size:
+                    continue
+                d2 = squared([w[diff] for w in flat_world], nb.reshape(-1)[diff])
+                flat_best[diff] = np.minimum(flat_best[diff], d2)
+        np.sqrt(best, out=out[z0:z1])
+    on_every_core(slab, range(0, nz, rows))
     return out
 
 
@@ -326,44 +453,7 @@ def distance_to_mesh(volume: Volume, vertices_mm, faces, signed: bool | None = T
     # the sign first, while little else is allocated (afterwards the allocator's free lists
     # are fragmented by the transform's chunks and the peak grew by a copy)
     inside = _inside_by_parity(volume, tris) if signed else None
-    feature = np.zeros(volume.shape, bool)
-    feature.reshape(-1)[band_idx] = True
-    # the nearest band voxel as its rank in band_idx (sorted flat indices = the feature's
-    # C order), so its surface point is band_cp[rank]
-    out, nearest = squared_edt(feature, sp, return_nearest="rank", line_pass=line_pass)
-    del feature
-    cp = [np.ascontiguousarray(band_cp[:, i], np.float32) for i in range(3)]   # x, y, z apart
-    nz = volume.shape[0]
-    rows = _rows(volume.shape, copies=48, min_rows=1)     # ~60 bytes of temporaries per voxel
-
-    def slab(z0):
-        z1 = min(nz, z0 + rows)
-        own = nearest[z0:z1]
-        world = np.empty((3,) + own.shape, np.float32)               # voxel centres, mm
-        for r in range(3):
-            _affine_slab(volume, z0, z1, r, 0.0, world[r])
-        best = np.zeros(own.shape, np.float32)                         # squared, until the end
-        for w, c in zip(world, cp):
-            best += (w - c[own]) ** 2
-        # the surface points of the six neighbours' nearest band voxels too: they catch
-        # most cases where the grid's nearest band voxel is not the one whose surface
-        # point is nearest. Only where a neighbour's band voxel differs from the voxel's own.
-        flat_best = best.reshape(-1)
-        flat_world = world.reshape(3, -1)
-        for axis in (0, 1, 2):
-            for step in (-1, 1):
-                nb = _shifted(nearest, z0, z1, axis, step)
-                diff = np.flatnonzero(nb != own)
-                if not diff.size:
-                    continue
-                k = nb.reshape(-1)[diff]
-                d2 = np.zeros(diff.size, np.float32)
-                for w, c in zip(flat_world, cp):
-                    d2 += (w[diff] - c[k]) ** 2
-                flat_best[diff] = np.minimum(flat_best[diff], d2)
-        np.sqrt(best, out=out[z0:z1])
-    on_every_core(slab, range(0, nz, rows))
-    nearest = None   # noqa: F841 (free the feature transform before the parity pass)
+    out = _distance_to_surface_points(volume, band_idx, band_cp, line_pass)
     if signed:
         np.negative(out, out=out, where=inside)
     return out

@@ -24,15 +24,9 @@ dependency).
 """
 from __future__ import annotations
 
-import os
 import threading
 
 import numpy as np
-
-try:        # the compiled multi-label EDT (pip package `edt`), when installed: the same distances
-    import edt as compiled_edt
-except ImportError:
-    compiled_edt = None
 
 from .parallel import on_every_core
 
@@ -218,14 +212,9 @@ def squared_edt(feature: np.ndarray, spacing, return_nearest: bool | str = False
     Memory: the float32 output (and the index array) plus one chunk per core.
     ``line_pass(d, axis, s2, nearest)`` may replace the y and z passes (in place, the same
     result): Blender's GPU compute shader (shaders/gpu_edt.py) is one; core never needs it.
-    Without them, the compiled ``edt`` package (``compiled_edt``) does the work when it is
-    installed, the NumPy passes here otherwise."""
+    (The compiled ``edt`` package was used here for plain transforms until the distances
+    to iso-surfaces and meshes both came to need the feature transform, which it lacks.)"""
     feature = np.asarray(feature, bool)
-    if compiled_edt is not None and not return_nearest and line_pass is None and feature.any():
-        # (the feature voxels are edt's background; equal to the NumPy passes up to float32
-        # rounding of the anisotropic sums, tests/core/test_edt.py)
-        return compiled_edt.edtsq(~feature, anisotropy=tuple(float(s) for s in spacing), black_border=False,
-                                  parallel=os.cpu_count() or 1).astype(np.float32, copy=False)
     nearest = None
     if return_nearest:
         nearest = np.empty(feature.shape, np.int32 if feature.size < (1 << 31) else np.int64)
