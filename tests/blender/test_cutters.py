@@ -56,3 +56,34 @@ def test_cutters_cut_the_study_in_every_engine(scene, bl, tmp_path, engine):
     assert not [o for o in bl.data.objects if "cutter" in o.name]
     back = alpha(bl, tmp_path, engine, "back")
     assert np.abs(back - whole).max() < 0.02
+
+
+@pytest.mark.parametrize("engine", ["eevee", "volumina-gpu"])
+def test_a_box_cutter_clears_its_inside_and_takes_the_shape_of_its_empty(scene, bl, tmp_path, engine):
+    assert bl.ops.volumina.load_sample(sample="phantom", phantom_size=40, preset="ct-skin-bone") == {"FINISHED"}
+    study = Study(bl.context.view_layer.objects.active)
+    bl.context.scene.volumina_render.transparent = True
+    bl.ops.volumina.frame_study()
+    whole = alpha(bl, tmp_path, engine, "whole")
+    assert bl.ops.volumina.add_cutter(kind="box") == {"FINISHED"}
+    box = cutters(study)[0]
+    assert box.empty_display_type == "CUBE"
+    rows = np.nonzero(whole.max(axis=1) > 0.5)[0]
+    cols = np.nonzero(whole.max(axis=0) > 0.5)[0]
+    mid_r, mid_c = (rows.min() + rows.max()) // 2, (cols.min() + cols.max()) // 2
+    # the box turned as the camera (its local z along the view, y up the image), then
+    # stretched along the view through the whole study: a hole through the middle
+    box.rotation_mode = "QUATERNION"
+    box.rotation_quaternion = bl.context.scene.camera.matrix_world.to_quaternion()
+    box.scale = (1.0, 1.0, 8.0)
+    hole = alpha(bl, tmp_path, engine, "hole")
+    centre = (slice(mid_r - 2, mid_r + 3), slice(mid_c - 2, mid_c + 3))
+    assert hole[centre].mean() < 0.2 * whole[centre].mean()
+    edge = (slice(rows.min(), rows.min() + 3), slice(mid_c - 2, mid_c + 3))   # the crown stays
+    side = (slice(mid_r - 2, mid_r + 3), slice(cols.min(), cols.min() + 3))   # and the sides
+    for kept in (edge, side):
+        assert np.abs(hole[kept] - whole[kept]).max() < 0.05
+    box.scale = (0.5, 4.0, 8.0)                # narrower, and taller than the study: a slit
+    slit = alpha(bl, tmp_path, engine, "slit")
+    assert slit[edge].mean() < 0.2 * whole[edge].mean()               # the crown is cut now
+    assert np.abs(slit[side] - whole[side]).max() < 0.05              # the sides stay

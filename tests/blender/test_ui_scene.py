@@ -135,7 +135,8 @@ def test_the_panels_follow_the_work_with_the_controls_in_place(scene, bl, tmp_pa
     assert order == ["VOLUMINA_PT_study", "VOLUMINA_PT_appearance", "VOLUMINA_PT_lighting", "VOLUMINA_PT_render"]
     props = lambda panel: [n for n, _ in draw_panel(panel, bl.context).props]      # noqa: E731
     assert {"look", "preset", "opacity_scale"} <= set(props(VOLUMINA_PT_appearance))
-    assert [n for n, _ in draw_panel(VOLUMINA_PT_appearance, bl.context).ops].count("volumina.add_cutter") == 2
+    # one button per cutter kind: plane, sphere, box
+    assert [n for n, _ in draw_panel(VOLUMINA_PT_appearance, bl.context).ops].count("volumina.add_cutter") == 3
     assert {"background", "transparent"} <= set(props(VOLUMINA_PT_lighting))
     render = draw_panel(VOLUMINA_PT_render, bl.context)
     names = [n for n, _ in render.props]

@@ -97,6 +97,27 @@ def test_distance_to_point_and_plane():
         distance.distance_to_plane(vol, p, (0, 0, 0))
 
 
+@pytest.mark.parametrize("kind", ["point", "plane", "box"])
+def test_distance_in_an_empty_frame_equals_the_frame_coordinates(kind):
+    """Live distances (cutters, lenses) measured in a rotated, scaled and moved frame, as
+    the shader measures them: against the frame coordinates of each voxel centre."""
+    vol = Volume(data=np.zeros((6, 7, 8), np.float32), spacing=(1.5, 1.0, 0.8), origin=(3.0, -2.0, 5.0))
+    a = 0.4
+    rot = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1.0]])
+    frame = np.eye(4)
+    frame[:3, :3] = np.diag([0.5, 2.0, 1.0]) @ rot          # world -> frame: turned and scaled
+    frame[:3, 3] = (-1.0, 4.0, -6.0)
+    d = distance.distance_in_frame(vol, frame, kind, scale=0.25)
+    idx = np.stack(np.meshgrid(*[np.arange(n) for n in vol.shape], indexing="ij"), -1).reshape(-1, 3)
+    world = np.c_[idx, np.ones(len(idx))] @ vol.index_to_world().T
+    p = world @ frame.T
+    expected = {"point": np.linalg.norm(p[:, :3], axis=1), "plane": p[:, 2],
+                "box": np.abs(p[:, :3]).max(axis=1)}[kind] / 0.25
+    np.testing.assert_allclose(d.reshape(-1), expected, rtol=1e-5, atol=1e-4)
+    with pytest.raises(ParameterError, match="unknown live distance"):
+        distance.distance_in_frame(vol, frame, "cone")
+
+
 def test_squared_edt_equals_brute_force():
     f = np.random.default_rng(2).random((9, 10, 11)) > 0.9
     sp = np.array([1.5, 1.0, 0.8])

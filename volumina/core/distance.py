@@ -62,10 +62,15 @@ def distance_to_point(volume: Volume, point_mm) -> np.ndarray:
     return out
 
 
+LIVE_DISTANCES = ("point", "plane", "box")     # what a live distance measures in an Empty's frame
+
+
 def distance_in_frame(volume: Volume, to_frame, kind: str = "point", scale: float = 1.0) -> np.ndarray:
     """Distance (mm) measured in another frame, such as an Empty's: each voxel centre's
     world position x (mm) becomes p = ``to_frame`` (x, 1); 'point' gives |p| / ``scale``,
-    'plane' p_z / ``scale`` (signed, positive along the frame's +z).
+    'plane' p_z / ``scale`` (signed, positive along the frame's +z), 'box' the largest of
+    |p_x|, |p_y|, |p_z| over ``scale`` (the Chebyshev distance: its level sets are cubes in
+    the frame, boxes once the frame is scaled).
 
     With ``to_frame`` = E^-1 W (E the Empty's world matrix, W the study object's) and
     ``scale`` the study's world units per mm, this is the live distance Cycles and EEVEE
@@ -74,8 +79,8 @@ def distance_in_frame(volume: Volume, to_frame, kind: str = "point", scale: floa
     m = np.asarray(to_frame, float)
     if m.shape != (4, 4) or not np.all(np.isfinite(m)):
         raise ParameterError("the frame of a live distance must be a finite 4x4 matrix")
-    if kind not in ("point", "plane"):
-        raise ParameterError(f"unknown live distance '{kind}'; use 'point' or 'plane'")
+    if kind not in LIVE_DISTANCES:
+        raise ParameterError(f"unknown live distance '{kind}'; use {', '.join(LIVE_DISTANCES)}")
     if not (np.isfinite(scale) and scale > 0):
         raise ParameterError("the study's scale must be a positive number")
     full = m @ volume.index_to_world()
@@ -86,6 +91,14 @@ def distance_in_frame(volume: Volume, to_frame, kind: str = "point", scale: floa
         acc = out[z0:z1]
         if kind == "plane":
             _affine_slab(volume, z0, z1, 2, 0.0, acc, full)
+        elif kind == "box":
+            tmp = np.empty_like(acc)
+            _affine_slab(volume, z0, z1, 0, 0.0, acc, full)
+            np.abs(acc, out=acc)
+            for r in (1, 2):
+                _affine_slab(volume, z0, z1, r, 0.0, tmp, full)
+                np.abs(tmp, out=tmp)
+                np.maximum(acc, tmp, out=acc)
         else:
             tmp = np.empty_like(acc)
             _affine_slab(volume, z0, z1, 0, 0.0, acc, full)

@@ -3,7 +3,7 @@
 A tree of plain dicts (so it is its own JSON form; nothing is ever ``eval``-ed):
 
     {"type": "component", "field": F, "tf": <TransferFunction1D dict, in F's units>}
-        (a distance component may add "live": {"empty": name, "kind": "point" | "plane"}:
+        (a distance component may add "live": {"empty": name, "kind": "point" | "plane" | "box"}:
         in Blender the distance to that Empty is then computed in the shader)
     {"type": "field", "field": F}                      the raw field value as opacity
     {"type": "sum", "inputs": [...], "weights": [...]}                       Eq. 3.10
@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .distance import LIVE_DISTANCES
 from .errors import ParameterError
 from .labels import LABELS_FIELD
 from .transfer import TransferFunction1D, extinction
@@ -91,9 +92,9 @@ def validate(node, _seen=None, _depth=0) -> None:
     live = node.get("live")
     if live is not None and (kind not in ("component", "threshold") or node.get("field") != "distance"
                              or not isinstance(live, dict) or not live.get("empty")
-                             or live.get("kind", "point") not in ("point", "plane")):
+                             or live.get("kind", "point") not in LIVE_DISTANCES):
         raise ParameterError("'live' is for distance components and thresholds: "
-                             "{'empty': name, 'kind': 'point' or 'plane'}")
+                             f"{{'empty': name, 'kind': {' or '.join(repr(k) for k in LIVE_DISTANCES)}}}")
     if kind == "component":
         if "tf" not in node:
             raise ParameterError("a component needs a 'tf' (1D transfer function)")

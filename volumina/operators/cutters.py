@@ -9,8 +9,9 @@ from .common import NeedsStudy, VoluminaOperator
 
 
 class VOLUMINA_OT_add_cutter(NeedsStudy, VoluminaOperator, bpy.types.Operator):
-    """Cut the study with an Empty: a plane keeps its arrow's side, a sphere clears its inside;
-    move, rotate or keyframe the Empty to move the cut (every engine, nothing recomputed)"""
+    """Cut the study with an Empty: a plane keeps its arrow's side, a sphere or a box clears
+    its inside (scale a box's Empty to shape it); move, rotate or keyframe the Empty to move
+    the cut (every engine, nothing recomputed)"""
     bl_idname = "volumina.add_cutter"
     bl_label = "Add Cutter"
     bl_options = {"REGISTER", "UNDO"}

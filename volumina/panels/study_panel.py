@@ -90,6 +90,7 @@ class VOLUMINA_PT_appearance(VoluminaSidebar, bpy.types.Panel):
         row.label(text="Cutters")
         row.operator("volumina.add_cutter", text="Plane", icon="MOD_BOOLEAN").kind = "plane"
         row.operator("volumina.add_cutter", text="Sphere", icon="SPHERE").kind = "sphere"
+        row.operator("volumina.add_cutter", text="Box", icon="CUBE").kind = "box"
         made = cutters(study)
         if made:
             row.operator("volumina.remove_cutters", text="", icon="X")

@@ -5,7 +5,9 @@ shader (core/transfer_tree.py's live distance components):
 
 - a plane cutter keeps what lies on its Empty's +Z side (the Empty's XY plane is the cut);
 - a sphere cutter removes what lies within its radius of the Empty (the radius is the
-  component's control point, editable and animatable like any other).
+  component's control point, editable and animatable like any other);
+- a box cutter removes what lies inside its cube (half its side is that control point); scale
+  the Empty along its axes to make it a box of any proportions, rotate it to tilt it.
 
 Several cutters multiply; moving, rotating or keyframing an Empty moves its cut. Removing
 the cutters gives back the study's classification as it was (the 1D preset or the tree).
@@ -21,7 +23,7 @@ from . import classification
 from .framing import world_bounds
 from .study import Study
 
-CUTTER_KINDS = ("plane", "sphere")
+CUTTER_KINDS = ("plane", "sphere", "box")
 CUTTER_KEY = "volumina_cutter"      # on a cutter's Empty: its kind
 EDGE_MM = 1.0                        # the cut's soft edge, each side (anti-aliased, not a step)
 
@@ -32,9 +34,9 @@ def _cut_component(kind: str, empty: str, radius_mm: float, reach_mm: float) -> 
     if kind == "plane":        # signed distance to the plane: keep the +Z side
         points = [(-reach_mm, 0.0), (-EDGE_MM, 0.0), (EDGE_MM, 1.0), (reach_mm, 1.0)]
         live_kind = "plane"
-    else:                      # distance to the point: clear within the radius
+    else:                      # distance to the point, or the box's: clear within the radius
         points = [(0.0, 0.0), (radius_mm - EDGE_MM, 0.0), (radius_mm + EDGE_MM, 1.0), (reach_mm, 1.0)]
-        live_kind = "point"
+        live_kind = "point" if kind == "sphere" else "box"
     tf = TransferFunction1D(points, [(points[0][0], (1.0, 1.0, 1.0)), (points[-1][0], (1.0, 1.0, 1.0))])
     node = tt.component("distance", tf)
     node["live"] = {"empty": empty, "kind": live_kind}
@@ -55,8 +57,9 @@ def cutters(study: Study) -> list:
 
 
 def add_cutter(context, study: Study, kind: str = "plane", radius_mm: float | None = None):
-    """An Empty at the study's centre that cuts it (``kind``: plane or sphere; a sphere's
-    ``radius_mm`` defaults to a quarter of the study's extent). Returns the Empty."""
+    """An Empty at the study's centre that cuts it (``kind``: plane, sphere or box; a
+    sphere's radius or half a box's side, ``radius_mm``, defaults to a quarter of the
+    study's extent). Returns the Empty."""
     if kind not in CUTTER_KINDS:
         raise VoluminaError(f"'{kind}' is not a cutter; choose {' or '.join(CUTTER_KINDS)}")
     context.view_layer.update()
@@ -66,10 +69,10 @@ def add_cutter(context, study: Study, kind: str = "plane", radius_mm: float | No
     radius = float(radius_mm if radius_mm is not None else extent_mm / 4)
     reach = 4 * extent_mm + 2 * radius
     if not radius > 2 * EDGE_MM:
-        raise VoluminaError(f"a sphere cutter's radius must exceed {2 * EDGE_MM:g} mm, not {radius:g}")
+        raise VoluminaError(f"a {kind} cutter's size must exceed {2 * EDGE_MM:g} mm, not {radius:g}")
     empty = bpy.data.objects.new(f"Volumina {kind} cutter", None)
     empty[CUTTER_KEY] = kind
-    empty.empty_display_type = "SINGLE_ARROW" if kind == "plane" else "SPHERE"
+    empty.empty_display_type = {"plane": "SINGLE_ARROW", "sphere": "SPHERE", "box": "CUBE"}[kind]
     empty.empty_display_size = (extent_mm / 3 if kind == "plane" else radius) * units_per_mm
     empty.location = (lo + hi) / 2
     context.scene.collection.objects.link(empty)

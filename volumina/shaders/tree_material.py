@@ -207,7 +207,8 @@ class _Builder:
 
     def live_distance(self, live):
         """Distance in mm from the shading point to an Empty, computed in the shader: to its
-        origin ('point') or signed to its local XY plane ('plane'), in the Empty's own space
+        origin ('point'), signed to its local XY plane ('plane') or the largest of its local
+        coordinates' magnitudes ('box': cubes around it), in the Empty's own space
         (its whole transform, scale included) divided by the study's world units per mm, as
         core.distance.distance_in_frame computes it for Volumina's engines. Moving the Empty
         moves the cut with no recompute (the interactive clipping of Fig. 3.8)."""
@@ -215,10 +216,17 @@ class _Builder:
         if empty is None:
             raise ParameterError(f"the Empty '{live.get('empty')}' driving the distance does not exist")
         tc = self.node("ShaderNodeTexCoord", object=empty, label=f"Empty {empty.name}")
-        if live.get("kind", "point") == "plane":
+        kind = live.get("kind", "point")
+        if kind == "plane":
             sep = self.node("ShaderNodeSeparateXYZ")
             self.links.new(tc.outputs["Object"], sep.inputs[0])
             local = sep.outputs["Z"]
+        elif kind == "box":
+            magnitude = self.node("ShaderNodeVectorMath", operation="ABSOLUTE")
+            self.links.new(tc.outputs["Object"], magnitude.inputs[0])
+            sep = self.node("ShaderNodeSeparateXYZ")
+            self.links.new(magnitude.outputs["Vector"], sep.inputs[0])
+            local = self.math("MAXIMUM", self.math("MAXIMUM", sep.outputs["X"], sep.outputs["Y"]), sep.outputs["Z"])
         else:
             length = self.node("ShaderNodeVectorMath", operation="LENGTH")
             self.links.new(tc.outputs["Object"], length.inputs[0])
