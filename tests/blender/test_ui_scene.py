@@ -222,8 +222,10 @@ def test_a_render_job_saves_the_image_and_gives_the_scene_back(scene, bl, tmp_pa
 
 
 def test_the_study_panel_lists_the_studies_and_shows_a_histogram(scene, bl):
-    """With two studies the panel lists both (the one the panels edit pressed) and picking one
-    makes it active; the histogram's bars follow the values (log-scaled counts of the study)."""
+    """With two studies the panel lists both with their thumbnails (the one the panels edit
+    pressed) and picking one makes it active; the thumbnail is the study's front-view
+    projection, remade when missing (a reopened file); the histogram's bars follow the
+    values (log-scaled counts of the study)."""
     first = phantom(bl)
     second = phantom(bl)
     layout = draw_panel(VOLUMINA_PT_study, bl.context)
@@ -234,6 +236,20 @@ def test_the_study_panel_lists_the_studies_and_shows_a_histogram(scene, bl):
     assert bl.context.view_layer.objects.active == first
     from volumina.services import previews
     from volumina.services.ingest import study_histogram_name
+    # each listed with its thumbnail, the active one's shown large above its histogram
+    assert all(p.icon_value is not None for n, p in layout.ops if n == "volumina.select_study")
+    assert layout.templates.count("icon") == 2
+    from volumina.core.thumbnail import study_thumbnail
+    from volumina.services.ingest import THUMBNAIL_PIXELS, restore_study_pictures, study_thumbnail_name
+    thumb = previews.pixels(study_thumbnail_name(first.name))
+    # (previews hold 8 bits a channel)
+    np.testing.assert_allclose(thumb, study_thumbnail(Study(first).volume(), THUMBNAIL_PIXELS), atol=1 / 255)
+    assert restore_study_pictures(bl.context.scene) == []                  # nothing missing
+    previews.drop(study_thumbnail_name(second.name))                       # as in a file just opened
+    steps = restore_study_pictures(bl.context.scene)
+    assert len(steps) == 1
+    steps[0]()
+    assert previews.pixels(study_thumbnail_name(second.name)) is not None
     bars = previews.pixels(study_histogram_name(first.name))
     assert bars is not None and bars.shape[:2] == (40, 256)
     filled = (bars[..., :3].max(axis=2) > 0.3).sum(axis=0)                  # bar heights per column

@@ -46,6 +46,7 @@ class LayoutRecorder:
     def operator(self, idname, **kw):
         props = type("Props", (), {})()
         props.text = kw.get("text")
+        props.icon_value = kw.get("icon_value")          # a preview as the button's icon
         self.root.ops.append((idname, props))
         return props
 

@@ -8,7 +8,7 @@ import bpy
 from ..core.engines import BLENDER_ENGINES, USER_ENGINES
 from ..services import previews
 from ..services.cutters import cutters
-from ..services.ingest import study_histogram_name
+from ..services.ingest import study_histogram_name, study_thumbnail_name
 from ..services.render import ui_output_path
 from ..services.study import Study, active_study, is_study
 from ..shaders.looks import LIGHT_NAMES
@@ -52,9 +52,14 @@ class VOLUMINA_PT_study(VoluminaSidebar, bpy.types.Panel):
         if len(studies) > 1:             # which one the panels edit: pick it here
             col = layout.column(align=True)
             for other in studies:
-                col.operator("volumina.select_study", text=other.name, icon="OUTLINER_OB_VOLUME",
-                             depress=other == obj).name = other.name
+                thumbnail = previews.icon(study_thumbnail_name(other.name))
+                icon = {"icon": "OUTLINER_OB_VOLUME"} if thumbnail is None else {"icon_value": thumbnail}
+                col.operator("volumina.select_study", text=other.name, depress=other == obj,
+                             **icon).name = other.name
         s = obj.volumina
+        thumbnail = previews.icon(study_thumbnail_name(obj.name))
+        if thumbnail is not None:                # seen from the front, as a radiograph
+            layout.template_icon(icon_value=thumbnail, scale=5.0)
         col = layout.column(align=True)
         col.label(text=obj.name, icon="OUTLINER_OB_VOLUME")
         col.label(text=f"{s.modality or 'unknown modality'} from {s.source or '?'}")

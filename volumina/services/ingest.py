@@ -17,13 +17,14 @@ from ..core.io.limits import DEFAULT_BUDGET
 from ..core.io.read import declared_shape, study_format
 from ..core.io.samples import load_sample as read_sample
 from ..core.resample import budget_shape, fit_to_budget, resample_isotropic
+from ..core.thumbnail import study_thumbnail
 from ..core.transfer import default_preset
 from ..core.transfer import preset as tf_preset
 from ..core.value_scale import value_scale
 from ..shaders.volume_material import MATERIAL_LUT_SIZE, build_volume_material
 from . import previews
 from .blender_data import Made, progress, progress_reporter
-from .study import Study, cache_dir
+from .study import Study, cache_dir, is_study
 
 MIN_BUDGET = 8 ** 3
 MAX_VOXEL_ASPECT = 1000      # a voxel's longest side over its shortest (thick MR slices: ~50)
@@ -165,7 +166,7 @@ def add_study(context, volume, options: ImportOptions, original=None):
     active. Returns (object, a one-line summary)."""
     original = volume.shape if original is None else original
     obj = create_study_object(context, volume, preset=options.preset)
-    set_study_histogram(obj.name, volume)
+    set_study_pictures(obj.name, volume)
     for other in context.view_layer.objects:
         if other is not None:          # (objects removed a moment ago, until the next update)
             other.select_set(False)
@@ -187,13 +188,23 @@ def study_histogram_name(name: str) -> str:
     return f"study histogram:{name}"
 
 
-def set_study_histogram(name: str, volume) -> None:
-    """The Study panel's histogram of the study's values over their range (log-scaled)."""
+def study_thumbnail_name(name: str) -> str:
+    """The preview holding study ``name``'s thumbnail (core/thumbnail.py)."""
+    return f"study thumbnail:{name}"
+
+
+THUMBNAIL_PIXELS = 96
+
+
+def set_study_pictures(name: str, volume) -> None:
+    """The Study panel's pictures of a study: the histogram of its values over their range
+    (log-scaled) and its thumbnail (a front-view maximum-intensity projection)."""
     data = volume.data[0] if volume.is_time_series else volume.data
     step = max(1, round((data.size / 2_000_000) ** (1 / 3)))        # a few million voxels are plenty
     sample = data[::step, ::step, ::step]
     previews.set_picture(study_histogram_name(name),
                          histogram_picture(sample, float(sample.min()), float(sample.max()), 256, 40))
+    previews.set_picture(study_thumbnail_name(name), study_thumbnail(volume, THUMBNAIL_PIXELS))
 
 
 def import_summary(path: str, options: ImportOptions) -> str:
@@ -236,3 +247,19 @@ def load_sample(context, name: str = "ct-head", phantom_size: int = 128, options
     obj, summary = add_study(context, volume, options, original)
     Study(obj).sample = volume.meta["sample"]
     return obj, summary
+
+
+def restore_study_pictures(scene) -> list:
+    """The studies of ``scene`` whose panel pictures are missing (a file was just opened:
+    previews live in memory only). Each call to the returned list's functions remakes one
+    study's from its grids; a study whose grids cannot be read keeps none (its panel says
+    nothing more than before)."""
+    def remake(obj):
+        def step():
+            try:
+                set_study_pictures(obj.name, Study(obj).volume())
+            except (VoluminaError, OSError, ReferenceError):
+                pass
+        return step
+    return [remake(o) for o in scene.objects
+            if is_study(o) and previews.icon(study_thumbnail_name(o.name)) is None]
