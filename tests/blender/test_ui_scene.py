@@ -11,7 +11,8 @@ from helpers.images import blender_pixels
 from helpers.layout import LayoutRecorder, draw_panel
 from mathutils import Matrix, Vector
 
-from volumina.operators.import_study import VOLUMINA_OT_import_volume
+from volumina.operators.cutters import VOLUMINA_OT_add_cutter
+from volumina.operators.import_study import VOLUMINA_OT_import_volume, VOLUMINA_OT_load_sample
 from volumina.panels.study_panel import (
     CLASSES,
     VOLUMINA_PT_appearance,
@@ -257,3 +258,49 @@ def test_the_study_panel_lists_the_studies_and_shows_a_histogram(scene, bl):
     data = Study(first).volume().data
     counts, _ = np.histogram(data, bins=128, range=(float(data.min()), float(data.max())))
     assert filled[int(np.argmax(counts)) * 2] == filled.max()              # the commonest value: the tallest bar
+
+
+def test_undo_after_a_failed_import_steps_back_over_the_last_real_change(scene, bl, tmp_path):
+    """As Ctrl+Z in the UI: the window manager pushes an undo step after each operator that
+    declares UNDO and finishes (here pushed by hand as it does: calling an operator with
+    undo on segfaults in background Blender 5.2, checked with Blender's own mesh operators).
+    A failed import changes nothing, so one undo takes back the cutter added before it, and
+    another the study; redo brings both back, the study's classification with them."""
+    window = bl.context.window_manager.windows[0]
+    view = next(a for a in window.screen.areas if a.type == "VIEW_3D")
+    bad = tmp_path / "nan.npy"
+    np.save(bad, np.full((4, 4, 4), np.nan, np.float32))
+
+    def outline():
+        return (sorted(o.name for o in bl.data.objects), sorted(m.name for m in bl.data.materials),
+                sorted(v.name for v in bl.data.volumes))
+
+    def as_the_ui(op, **kw):
+        result = op(**kw)
+        if result == {"FINISHED"}:
+            bl.ops.ed.undo_push(message=op.idname())
+        return result
+    for cls in (VOLUMINA_OT_load_sample, VOLUMINA_OT_import_volume, VOLUMINA_OT_add_cutter):
+        assert "UNDO" in cls.bl_options, cls.__name__
+    with bl.context.temp_override(window=window, screen=window.screen, area=view):
+        bl.ops.ed.undo_push(message="start")
+        empty = outline()
+        assert as_the_ui(bl.ops.volumina.load_sample, sample="phantom", phantom_size=24) == {"FINISHED"}
+        with_study = outline()
+        assert as_the_ui(bl.ops.volumina.add_cutter, kind="plane") == {"FINISHED"}
+        with_cutter = outline()
+        assert with_cutter != with_study != empty
+        with pytest.raises(RuntimeError, match="NaN or infinite"):
+            as_the_ui(bl.ops.volumina.import_volume, filepath=str(bad))
+        assert outline() == with_cutter
+        bl.ops.ed.undo()
+        assert outline() == with_study
+        study = next(o for o in bl.context.scene.objects if o.name in with_study[0] and o.type == "VOLUME")
+        assert Study(study).tree is None                      # the preset's classification again
+        bl.ops.ed.undo()
+        assert outline() == empty
+        bl.ops.ed.redo()
+        bl.ops.ed.redo()
+        assert outline() == with_cutter
+        study = next(o for o in bl.context.scene.objects if o.type == "VOLUME")
+        assert Study(study).tree["type"] == "product"          # the cut is back in the tree
