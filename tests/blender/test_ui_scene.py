@@ -304,3 +304,32 @@ def test_undo_after_a_failed_import_steps_back_over_the_last_real_change(scene, 
         assert outline() == with_cutter
         study = next(o for o in bl.context.scene.objects if o.type == "VOLUME")
         assert Study(study).tree["type"] == "product"          # the cut is back in the tree
+
+
+def test_preview_shows_the_study_rendered_in_the_3d_view_and_back(scene, bl):
+    """Preview: the 3D view in rendered shading through the scene camera (framed when the
+    scene has none; a user's camera stays where it is), EEVEE standing in for Volumina's own
+    engines; pressed again, solid shading."""
+    window = bl.context.window_manager.windows[0]
+    view = next(a for a in window.screen.areas if a.type == "VIEW_3D")
+    assert not bl.ops.volumina.preview_study.poll()                    # not outside a 3D view
+    phantom(bl)
+    s = bl.context.scene.volumina_render
+    s.renderer = "volumina-gpu"
+    with bl.context.temp_override(window=window, screen=window.screen, area=view):
+        space = view.spaces.active
+        assert bl.ops.volumina.preview_study() == {"FINISHED"}
+        assert space.shading.type == "RENDERED" and space.region_3d.view_perspective == "CAMERA"
+        assert bl.context.scene.camera.name == CAMERA_NAME and bl.context.scene.render.engine == "BLENDER_EEVEE"
+        assert bl.ops.volumina.preview_study() == {"FINISHED"}
+        assert space.shading.type == "SOLID"
+        cam, light = users_scene(bl)
+        before = state(bl, cam, light)
+        s.renderer = "cycles"
+        assert bl.ops.volumina.preview_study() == {"FINISHED"}
+        assert bl.context.scene.render.engine == "CYCLES" and space.shading.type == "RENDERED"
+        after = state(bl, cam, light)
+        assert after[:5] == before[:5] and after[8] == before[8]      # the user's camera, light, world
+        layout = draw_panel(VOLUMINA_PT_render, bl.context)
+        assert "volumina.preview_study" in [n for n, _ in layout.ops]
+        space.shading.type = "SOLID"

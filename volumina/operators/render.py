@@ -5,7 +5,7 @@ import bpy
 
 from ..core.anatomy import DEFAULT_VIEWS, VIEWS
 from ..core.engines import BLENDER_ENGINES, ENGINES, VOLUMINA_ENGINES
-from ..services.framing import frame_for_view
+from ..services.framing import frame_for_view, preview_in_view
 from ..services.previews import show_image
 from ..services.render import RenderJob, blender_render, render_study, render_turntable, ui_output_path
 from ..services.study import Study
@@ -68,6 +68,27 @@ class VOLUMINA_OT_frame_study(NeedsStudy, VoluminaOperator, bpy.types.Operator):
         if space is not None and space.type == "VIEW_3D":
             space.region_3d.view_perspective = "CAMERA"
         return f"'{cam.name}' frames the study"
+
+
+class VOLUMINA_OT_preview_study(NeedsStudy, VoluminaOperator, bpy.types.Operator):
+    """Show the study rendered in this 3D view through the scene camera, in the panel's
+    engine (EEVEE for Volumina's own, which render images only); press again for solid
+    shading"""
+    bl_idname = "volumina.preview_study"
+    bl_label = "Preview"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        space = getattr(context, "space_data", None)
+        if space is None or space.type != "VIEW_3D":
+            cls.poll_message_set("Preview works in a 3D view")
+            return False
+        return super().poll(context)
+
+    def run(self, context):
+        return preview_in_view(context, context.space_data, Study.require(context).obj,
+                               context.scene.volumina_render.renderer)
 
 
 class VOLUMINA_OT_apply_quality(VoluminaOperator, bpy.types.Operator):
@@ -144,5 +165,5 @@ class VOLUMINA_OT_render_turntable(NeedsStudy, VoluminaOperator, bpy.types.Opera
         return context.window_manager.invoke_props_dialog(self)
 
 
-CLASSES = (VOLUMINA_OT_render_study, VOLUMINA_OT_frame_study, VOLUMINA_OT_apply_quality,
+CLASSES = (VOLUMINA_OT_render_study, VOLUMINA_OT_frame_study, VOLUMINA_OT_preview_study, VOLUMINA_OT_apply_quality,
            VOLUMINA_OT_render_study_figure, VOLUMINA_OT_render_turntable)

@@ -146,6 +146,9 @@ class VOLUMINA_PT_render(VoluminaSidebar, bpy.types.Panel):
         layout.prop(s, "output_size")
         row = layout.row(align=True)
         row.operator("volumina.frame_study", icon="VIEW_CAMERA")
+        space = getattr(context, "space_data", None)
+        row.operator("volumina.preview_study", icon="SHADING_RENDERED",
+                     depress=space is not None and space.type == "VIEW_3D" and space.shading.type == "RENDERED")
         op = row.operator("volumina.render_study", icon="RENDER_STILL")
         op.engine, op.quality, op.size = s.renderer, context.scene.volumina_quality, s.output_size
         row = layout.row(align=True)

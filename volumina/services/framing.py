@@ -13,6 +13,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Vector
 
+from ..core.engines import BLENDER_ENGINES, ENGINES
 from ..core.errors import VoluminaError
 from ..shaders.render_presets import fit_eevee_range
 
@@ -143,3 +144,23 @@ def settle_in_scene(context, obj) -> list[str]:
         frame_for_view(context, obj)
         said.append(f"framed it with the '{CAMERA_NAME}'")
     return said
+
+
+def preview_in_view(context, space, obj, renderer: str) -> str:
+    """Preview: the 3D view ``space`` shows the study rendered, through the scene camera
+    (the study framed first when the scene has none), in ``renderer`` when it is one of
+    Blender's engines and in EEVEE otherwise (Volumina's own engines make images, not
+    viewports). Pressed again, solid shading comes back. Returns what it did, in a line."""
+    if space.shading.type == "RENDERED":
+        space.shading.type = "SOLID"
+        return "the 3D view is back in solid shading"
+    engine = renderer if renderer in BLENDER_ENGINES else "eevee"
+    context.scene.render.engine = ENGINES.value(engine)
+    framed = context.scene.camera is None
+    if framed:
+        frame_for_view(context, obj)
+    space.region_3d.view_perspective = "CAMERA"
+    space.shading.type = "RENDERED"
+    return (f"the 3D view shows the study rendered in {ENGINES[engine].label} through "
+            f"'{context.scene.camera.name}'" + (", framed for it" if framed else "")
+            + ("" if engine == renderer else f" ({ENGINES[renderer].label} renders images only)"))
