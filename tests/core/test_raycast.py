@@ -111,6 +111,19 @@ def test_early_termination_and_empty_space_skipping_change_work_not_image():
     assert both.positions < 0.8 * full.positions
 
 
+@pytest.mark.parametrize("density", [0.002, 0.05, 0.0])
+def test_empty_reach_is_the_chebyshev_distance_to_the_nearest_visible_block(density):
+    visible = np.random.default_rng(4).random((7, 11, 13)) < density
+    reach = R.empty_reach(visible)
+    if not visible.any():
+        assert np.all(reach == 14)                   # nothing to reach: past the grid's size
+        return
+    cells = np.argwhere(np.ones_like(visible))
+    seen = np.argwhere(visible)
+    brute = np.abs(cells[:, None] - seen[None]).max(axis=2).min(axis=1).reshape(visible.shape)
+    np.testing.assert_array_equal(reach, brute)
+
+
 def test_post_classification_shows_a_thin_peak_that_pre_classification_misses():
     """Fig. 3.2: a ramp 0..100 in steps of 10 per voxel and an opacity peak at 55 +- 2 that
     no voxel value reaches. Post-classification finds it between the voxels."""

@@ -106,6 +106,29 @@ def test_a_batch_equals_its_images_rendered_one_by_one(gpu_rc, head):
     assert np.abs(batch[0] - batch[1]).max() > 0.1 and np.abs(batch[0] - batch[2]).max() > 0.1
 
 
+def test_empty_space_jumps_take_the_same_samples_as_marching_every_step(gpu_rc):
+    """The long jumps over empty space (blocks holding how far their emptiness reaches)
+    skip only samples of zero opacity: the image equals the one marched step by step, from
+    the front, obliquely in perspective and from above, with one function per image of a
+    batch, on specks scattered in empty space (every jump ends next to one) and on the head."""
+    rng = np.random.default_rng(7)
+    data = np.zeros((40, 44, 48), np.float32)
+    data[tuple(rng.integers(2, 38, (3, 60)) % np.array(data.shape)[:, None])] = 1000.0
+    specks = Volume(data=data, spacing=(2.0, 2.0, 2.0))
+    tf = TF([(0.0, 0.0), (400.0, 0.0), (600.0, 0.9), (1000.0, 0.9)], [(0.0, (1, 1, 1)), (1000.0, (1, 0.5, 0.2))])
+    cams = [Camera.look_at((0, -600, 0), (0, 0, 0), up=(0, 0, 1), scale_mm=110.0),
+            Camera.look_at((420, -380, 260), (0, 0, 0), up=(0, 0, 1), projection="perspective", fov=0.3),
+            Camera.look_at((0, 0, 700), (0, 0, 0), up=(0, 1, 0), scale_mm=100.0)]
+    for volume, views in ((specks, [gpu_rc.View(c, step_voxels=s) for c, s in zip(cams, (1.0, 0.6, 1.3))]),
+                          (ct_head_phantom(64), [gpu_rc.View(front_camera()),
+                                                 gpu_rc.View(cams[1], tf=preset("ct-skin-bone"))])):
+        kw = dict(tf=tf if volume is specks else preset("ct-aaa"), model="shaded", early_termination=None)
+        jumping = gpu_rc.GPURayCaster(volume, skip_empty=True, **kw).render_batch(views, 64, 64)
+        marching = gpu_rc.GPURayCaster(volume, skip_empty=False, **kw).render_batch(views, 64, 64)
+        np.testing.assert_allclose(jumping, marching, atol=1e-6)
+        assert all(img[..., 3].max() > 0.3 for img in jumping)      # something is seen in each
+
+
 def test_gpu_slab_matches_exp_minus_sigma_l(gpu_rc):
     v = Volume(np.ones((40, 8, 8), np.float32), spacing=(1.5, 1.0, 1.0))
     alpha = 0.05

@@ -269,6 +269,33 @@ def visible_blocks(lo, hi, lut_alpha, domain) -> np.ndarray:
     return nonzero[i1 + 1] - nonzero[i0] > 0
 
 
+def empty_reach(visible: np.ndarray) -> np.ndarray:
+    """For empty-space skipping in long jumps: per block, the Chebyshev distance (in blocks)
+    to the nearest visible block, 0 for a visible one (int32; the grid's size plus one where
+    none is visible). Every block within ``reach - 1`` of an empty block, along each axis at
+    once, is empty too: a ray in it may jump to the far side of that cube of blocks."""
+    visible = np.asarray(visible, bool)
+    none = max(visible.shape) + 1
+    reach = np.where(visible, 0, none).astype(np.int32)
+    if not visible.any():
+        return reach
+    grown = visible.copy()
+    for k in range(1, none):
+        if grown.all():
+            break
+        # one step of dilation by the 3x3x3 cube, axis by axis (separable for Chebyshev)
+        for axis in range(3):
+            g = grown.copy()
+            lo = [slice(None)] * 3
+            hi = [slice(None)] * 3
+            lo[axis], hi[axis] = slice(None, -1), slice(1, None)
+            g[tuple(lo)] |= grown[tuple(hi)]
+            g[tuple(hi)] |= grown[tuple(lo)]
+            grown = g
+        reach[grown & (reach == none)] = k
+    return reach
+
+
 def label_mask(volume: Volume, name: str) -> np.ndarray:
     """The study's mask for field 'label:<key>', or a clear error naming the labels it has."""
     if name == tt.LABELS_FIELD:

@@ -27,16 +27,19 @@ ivec3 block_of(vec3 p)
   return ivec3(clamp(p, vec3(0.0), vol_shape - 1.0)) / BLOCK;
 }
 
-bool block_visible(ivec3 b)
+/* 0 for a visible block, else the Chebyshev distance in blocks to the nearest visible one
+ * (core.raycast.empty_reach): the blocks within reach - 1 of it are all empty. */
+int block_reach(ivec3 b)
 {
-  return texelFetch(blocks, b + ivec3(0, 0, block_layer), 0).r > 0.5;
+  return int(texelFetch(blocks, b + ivec3(0, 0, block_layer), 0).r);
 }
 
-/* Ray parameter where the ray leaves block b (voxel indices [BLOCK b, BLOCK (b + 1)) of
- * the clamped sample position). */
-float block_exit(ivec3 b, vec3 o, vec3 d)
+/* Ray parameter where the ray leaves the cube of empty blocks within ``reach - 1`` of
+ * block b (voxel indices [BLOCK (b - reach + 1), BLOCK (b + reach)) of the clamped sample
+ * position). */
+float block_exit(ivec3 b, int reach, vec3 o, vec3 d)
 {
-  vec3 lo = vec3(b * BLOCK), hi = lo + float(BLOCK);
+  vec3 lo = vec3((b - (reach - 1)) * BLOCK), hi = vec3((b + reach) * BLOCK);
   vec3 t = vec3(1e30);
   for (int a = 0; a < 3; a++) {
     if (d[a] > 0.0) {
@@ -131,10 +134,12 @@ void main()
       vec3 p = o + (start + 0.5 * seg) * d;
       if (use_blocks != 0) {
         ivec3 b = block_of(p);
-        if (!block_visible(b)) {
-          /* Jump to the last sample still inside this block: the samples taken are the
-           * same as without skipping (one block test per skipped run, not per step). */
-          float t_exit = block_exit(b, o, d);
+        int reach = block_reach(b);
+        if (reach > 0) {
+          /* Jump to the last sample still inside the empty cube around this block: the
+           * samples taken are the same as without skipping (one test per jump, and far
+           * from anything visible a jump crosses many blocks). */
+          float t_exit = block_exit(b, reach, o, d);
           int last = int(ceil((t_exit - t_in) / step_mm - 0.5)) - 2;
           i = max(i, min(last, n - 1));
           continue;
