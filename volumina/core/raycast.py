@@ -333,6 +333,25 @@ def block_bounds(arr, b):
     return _grow(lo, np.minimum), _grow(hi, np.maximum)
 
 
+def trilinear_block_bounds(arr, b):
+    """Per-block (edge ``b`` voxels) min and max of the voxels a trilinear sample whose
+    (clamped) position lies in the block can read: the block and the next voxel along each
+    axis. Tighter than :func:`block_bounds` (whose whole neighbouring blocks also cover the
+    reference's cubic B-spline): for the GPU caster, which filters trilinearly only."""
+    lo = hi = np.asarray(arr)
+    for axis in range(3):       # each voxel with its next one along the axis (itself at the end)
+        nxt = [slice(None)] * 3
+        nxt[axis] = np.r_[1:lo.shape[axis], lo.shape[axis] - 1]
+        lo, hi = np.minimum(lo, lo[tuple(nxt)]), np.maximum(hi, hi[tuple(nxt)])
+    pad = [(0, (-n) % b) for n in lo.shape]
+    out = []
+    for a, reduce in ((lo, np.min), (hi, np.max)):
+        p = np.pad(a, pad, mode="edge")
+        r = p.reshape(p.shape[0] // b, b, p.shape[1] // b, b, p.shape[2] // b, b)
+        out.append(reduce(r, axis=(1, 3, 5)).astype(np.float64))
+    return out[0], out[1]
+
+
 def _grow(a, op):
     p = np.pad(a, 1, mode="edge")
     out = a.copy()

@@ -45,9 +45,10 @@ MODEL_IDS = {"absorption": 0, "emission": 1, "emission-absorption": 2, "shaded":
 MAX_SAMPLERS = 16
 MAX_OPACITY = 1.0 - 1e-4    # per mm, as the shader's
 # Empty-space blocks of 4^3 voxels, each holding how far the empty space around it reaches
-# (core.raycast.empty_reach): measured on llvmpipe, CT head front view, 4^3 gave 17.7 img/s
-# at 256 px against 14.8 at 8^3 (both with the reach), 16.5 at 3^3 and 9.7 at 2^3. (The NumPy
-# reference keeps its 8^3 blocks.)
+# (core.raycast.empty_reach), bounded by the voxels a trilinear sample in it reads. Measured
+# on llvmpipe, CT head front view at 256 px: with whole-neighbour bounds 4^3 gave 17.7 img/s
+# against 14.8 at 8^3; with the trilinear bounds 22 at 4^3 and 3^3, 21 at 2^3 and 6^3. (The
+# NumPy reference keeps its 8^3 blocks and wider bounds, for its cubic B-spline.)
 BLOCK = 4
 _FRAG = os.path.join(os.path.dirname(__file__), "glsl", "raycast_frag.glsl")
 _VERT = "void main() { gl_Position = vec4(pos, 0.0, 1.0); }"
@@ -205,7 +206,7 @@ class GPURayCaster:
         self.samplers = samplers
         self._block_data = None
         if self.skip_empty:
-            self._block_lo, self._block_hi = R.block_bounds(data, BLOCK)
+            self._block_lo, self._block_hi = R.trilinear_block_bounds(data, BLOCK)
         self.shader, self.batch = self._compile(src)
 
     def _compile(self, classify_src):
@@ -269,18 +270,20 @@ class GPURayCaster:
         return [texture(self.gpu, np.stack(r), "RGBA32F", True) for r in rows]
 
     def _blocks(self, views):
+        """The block texture (one layer of empty reach per distinct transfer function of the
+        batch: its views mostly share one) and each view's layer."""
         if not self.skip_empty:
-            return texture(self.gpu, np.zeros((1, 1, 1)), "R32F", False)
-        layers, made = [], {}
+            return texture(self.gpu, np.zeros((1, 1, 1)), "R32F", False), [0] * len(views)
+        layers, layer_of = {}, []
         lo, hi = self._block_lo, self._block_hi
         dom = self.domains[0]
         for v in views:
             a = (v.tf or self.base_tf).lut(self.lut_size, dom)[:, 3]
-            key = a.tobytes()                  # a batch's views mostly share their function
-            if key not in made:
-                made[key] = R.empty_reach(R.visible_blocks(lo, hi, a, dom)).astype(np.float32)
-            layers.append(made[key])
-        return texture(self.gpu, np.concatenate(layers, axis=0), "R32F", False)
+            key = a.tobytes()
+            if key not in layers:
+                layers[key] = R.empty_reach(R.visible_blocks(lo, hi, a, dom)).astype(np.float32)
+            layer_of.append(list(layers).index(key))
+        return texture(self.gpu, np.concatenate(list(layers.values()), axis=0), "R32F", False), layer_of
 
     def render(self, camera: Camera, width: int, height: int, **view) -> np.ndarray:
         """One (height, width, 4) float32 image; ``view`` as the fields of :class:`View`."""
@@ -305,7 +308,7 @@ class GPURayCaster:
 
     def _draw(self, views, width, height, cols):
         gpu = self.gpu
-        luts, blocks = self._luts(views), self._blocks(views)
+        luts, (blocks, layer_of) = self._luts(views), self._blocks(views)
         ncols = min(cols, len(views))
         nrows = math.ceil(len(views) / ncols)
         tw, th = ncols * width, nrows * height
@@ -341,7 +344,7 @@ class GPURayCaster:
                     for b, v in enumerate(views):
                         x0, y0 = (b % ncols) * width, (b // ncols) * height
                         gpu.state.viewport_set(x0, y0, width, height)
-                        yield self._pack(static, v, b, len(views), nbz, (x0, y0, width, height))
+                        yield self._pack(static, v, b, len(views), layer_of[b] * nbz, (x0, y0, width, height))
                 ubo = draw_each(gpu, sh, self.batch, params())
                 px = np.array(fb.read_color(0, 0, tw, th, 4, 0, "FLOAT"), np.float32).reshape(th, tw, 4)
                 del ubo
@@ -354,8 +357,9 @@ class GPURayCaster:
         return np.stack(images)
 
 
-    def _pack(self, static, v: View, b, n, nbz, tile) -> bytes:
-        """The RayParams block (std140: every member a vec4 or mat4) for image ``b``."""
+    def _pack(self, static, v: View, b, n, block_z0, tile) -> bytes:
+        """The RayParams block (std140: every member a vec4 or mat4) for image ``b``, whose
+        empty-space table starts at layer ``block_z0`` of the block texture."""
         cam = v.camera
         hx, hy = half_extent(cam, tile[2], tile[3])
         t = v.outline_thickness_mm if v.outline_thickness_mm is not None else (
@@ -364,7 +368,7 @@ class GPURayCaster:
         vecs = [tile, (*static["vol_shape"], 0.0),
                 (hx, hy, float(cam.projection == "perspective"),
                  float(v.step_voxels) * float(min(self.volume.spacing))),
-                (float(v.opacity_scale), self.ert, (b + 0.5) / n, float(b * nbz)),
+                (float(v.opacity_scale), self.ert, (b + 0.5) / n, float(block_z0)),
                 (*(float(c) for c in v.background), float(MODEL_IDS[self.model])),
                 static["shading"], static["light"], static["outline"],
                 (float(t), float(self.skip_empty), 0.0, 0.0)]
