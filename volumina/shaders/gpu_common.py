@@ -109,6 +109,13 @@ def draw_each(gpu, shader, batch, blocks):
     return ubo
 
 
+def read_pixels(fb, width: int, height: int) -> np.ndarray:
+    """The bound framebuffer's (height, width, 4) float32 pixels, bottom row first, sharing
+    Blender's Buffer (numpy.array() copied it: 22-154 ms for 2048^2 pixels, against 0.3 ms;
+    callers slice and stack the tiles, which copies once)."""
+    return np.frombuffer(fb.read_color(0, 0, width, height, 4, 0, "FLOAT"), np.float32).reshape(height, width, 4)
+
+
 def reset_draw_state(gpu) -> None:
     """The GL state our full-screen passes assume, whatever Blender's own drawing (EEVEE,
     the viewport) left behind in the shared context: no blending, depth test, culling or

@@ -37,6 +37,7 @@ from .gpu_common import (
     draw_each,
     gpu_module,
     half_extent,
+    read_pixels,
     reset_draw_state,
     texture,
 )
@@ -346,7 +347,7 @@ class GPURayCaster:
                         gpu.state.viewport_set(x0, y0, width, height)
                         yield self._pack(static, v, b, len(views), layer_of[b] * nbz, (x0, y0, width, height))
                 ubo = draw_each(gpu, sh, self.batch, params())
-                px = np.array(fb.read_color(0, 0, tw, th, 4, 0, "FLOAT"), np.float32).reshape(th, tw, 4)
+                px = read_pixels(fb, tw, th)
                 del ubo
         finally:
             offscreen.free()

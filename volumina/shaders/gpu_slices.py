@@ -25,6 +25,7 @@ from .gpu_common import (
     draw_each,
     gpu_module,
     half_extent,
+    read_pixels,
     reset_draw_state,
     texture,
 )
@@ -145,7 +146,7 @@ class GPUSliceRenderer:
                                                    np.float32)]).tobytes()
                     for normal, offset, spacing in planes))
                 gpu.state.blend_set("NONE")
-                px = np.array(fb.read_color(0, 0, width, height, 4, 0, "FLOAT"), np.float32)
+                px = read_pixels(fb, width, height)
                 del ubo
         finally:
             offscreen.free()
