@@ -153,8 +153,14 @@ def test_renders_from_the_panel_go_to_a_place_the_user_knows(scene, bl, tmp_path
     assert ui_output_path(bl.context.scene) == os.path.join(os.path.expanduser("~"), "volumina.png")
     s.output_path = str(tmp_path) + os.sep
     assert ui_output_path(bl.context.scene) == os.path.join(str(tmp_path), "volumina.png")
+    assert ui_output_path(bl.context.scene, "figure.png") == os.path.join(str(tmp_path), "figure.png")
     s.output_path = str(tmp_path / "mine.png")
     assert ui_output_path(bl.context.scene) == str(tmp_path / "mine.png")
+    # a figure beside the chosen render, not over it
+    assert ui_output_path(bl.context.scene, "figure.png") == str(tmp_path / "mine_figure.png")
+    phantom(bl)
+    assert bl.ops.volumina.render_study_figure(views={"front"}, engine="volumina-gpu", size=48) == {"FINISHED"}
+    assert (tmp_path / "mine_figure.png").is_file() and not (tmp_path / "mine.png").exists()
 
 
 def test_the_import_dialog_shows_what_applies_and_what_the_file_becomes(scene, bl, tmp_path):

@@ -111,7 +111,8 @@ class VOLUMINA_OT_render_study_figure(NeedsStudy, VoluminaOperator, bpy.types.Op
     bl_label = "Render Figure"
     bl_options = {"REGISTER"}
 
-    filepath: bpy.props.StringProperty(name="Output", subtype="FILE_PATH", default="//figure.png")
+    filepath: bpy.props.StringProperty(name="Output", subtype="FILE_PATH",
+                                       description="Empty: beside the Render panel's output")
     views: bpy.props.EnumProperty(name="Views", items=VIEWS.enum_items(), options={"ENUM_FLAG"},
                                   default=set(DEFAULT_VIEWS))
     engine: bpy.props.EnumProperty(name="Engine", items=ENGINES.enum_items(), default="cycles")
@@ -131,15 +132,18 @@ class VOLUMINA_OT_render_study_figure(NeedsStudy, VoluminaOperator, bpy.types.Op
 
     def run(self, context):
         views = tuple(v for v in VIEWS if v in self.views)
-        fig = study_figure(context, bpy.path.abspath(self.filepath), StudyFigureOptions(
+        path = bpy.path.abspath(self.filepath) if self.filepath else ui_output_path(context.scene, "figure.png")
+        fig = study_figure(context, path, StudyFigureOptions(
             views=views, engine=self.engine, quality=self.quality, look=None if self.look == "AUTO" else self.look,
             size=self.size, dpi=self.dpi, title=self.title or None, caption=self.caption or None,
             background=tuple(self.background), transparent=self.transparent, color_bar=self.color_bar,
             scale_bar=self.scale_bar, letters=self.letters))
-        bpy.data.images.load(fig.path, check_existing=True).reload()
+        show_image(context, bpy.data.images.load(fig.path, check_existing=True))
         return f"figure {fig.path}"
 
     def invoke(self, context, event):
+        if not self.filepath:              # the dialog shows where it goes
+            self.filepath = ui_output_path(context.scene, "figure.png")
         return context.window_manager.invoke_props_dialog(self)
 
 
@@ -149,19 +153,22 @@ class VOLUMINA_OT_render_turntable(NeedsStudy, VoluminaOperator, bpy.types.Opera
     bl_label = "Render Turntable"
     bl_options = {"REGISTER"}
 
-    filepath: bpy.props.StringProperty(name="Output", subtype="FILE_PATH", default="//turntable.mp4",
-                                       description="An .mp4 file, or a folder for PNG frames")
+    filepath: bpy.props.StringProperty(name="Output", subtype="FILE_PATH",
+                                       description="An .mp4 file, or a folder for PNG frames; empty: "
+                                                   "beside the Render panel's output")
     frames: bpy.props.IntProperty(name="Frames", default=72, min=2, max=3600)
     engine: bpy.props.EnumProperty(name="Engine", items=ENGINES.enum_items(), default="eevee")
     quality: bpy.props.EnumProperty(name="Quality", items=QUALITY.enum_items(), default="preview")
     size: bpy.props.IntProperty(name="Size", default=512, min=8, max=8192)
 
     def run(self, context):
-        path = render_turntable(context, bpy.path.abspath(self.filepath), self.frames, self.engine, self.size, 0,
-                                self.quality, stage=False)
+        out = bpy.path.abspath(self.filepath) if self.filepath else ui_output_path(context.scene, "turntable.mp4")
+        path = render_turntable(context, out, self.frames, self.engine, self.size, 0, self.quality, stage=False)
         return f"turntable {path}"
 
     def invoke(self, context, event):
+        if not self.filepath:
+            self.filepath = ui_output_path(context.scene, "turntable.mp4")
         return context.window_manager.invoke_props_dialog(self)
 
 

@@ -32,14 +32,23 @@ MIN_SIZE, MAX_SIZE = 8, 8192
 TURNTABLE_FPS = 24
 
 
-def ui_output_path(scene, name: str = "volumina.png") -> str:
-    """Where Render Study writes from the panel: the Render panel's output (a folder gets
-    ``name``), else next to the .blend file (``<file>_volumina.png``), else the home folder
-    while the file is unsaved (never Blender's working directory)."""
+RENDER_NAME = "volumina.png"     # Render Study's file name from the panel
+
+
+def ui_output_path(scene, name: str = RENDER_NAME) -> str:
+    """Where the panel's renders write: the Render panel's output (a folder gets ``name``; a
+    file is Render Study's, and the figure or turntable goes beside it as
+    ``<file>_figure.png``), else next to the .blend file (``<file>_volumina.png``), else the
+    home folder while the file is unsaved (never Blender's working directory)."""
     chosen = scene.volumina_render.output_path
     if chosen:
         path = bpy.path.abspath(chosen)
-        return os.path.join(path, name) if chosen.endswith(("/", "\\")) or os.path.isdir(path) else path
+        if chosen.endswith(("/", "\\")) or os.path.isdir(path):
+            return os.path.join(path, name)
+        if name == RENDER_NAME:
+            return path
+        stem = os.path.splitext(path)[0]
+        return f"{stem}_{name}"
     if bpy.data.filepath:
         stem = os.path.splitext(os.path.basename(bpy.data.filepath))[0]
         return os.path.join(os.path.dirname(bpy.data.filepath), f"{stem}_{name}")
