@@ -44,6 +44,30 @@ def test_round_trip_names_voxel_size_and_placement(tmp_path, openvdb):
             assert np.allclose(w, (vol.index_to_world() @ [z, y, x, 1.0])[:3], atol=1e-4)
 
 
+def test_label_grids_hold_their_masks_where_they_are(tmp_path, openvdb):
+    """Masks are copied from their box of non-zero voxels: a small structure off-centre, a
+    mask touching the grid's far corner and an empty one all read back voxel for voxel."""
+    vol = oblique_volume()
+    small = np.zeros(vol.shape, np.uint8)
+    small[2:4, 1:3, 5:7] = 1
+    corner = np.zeros(vol.shape, np.uint8)
+    corner[-1, -1, -1] = corner[0, 3, 2] = 1
+    vol.labels = {"lesion": small, "corner": corner, "none": np.zeros(vol.shape, np.uint8)}
+    back = vdb.read_grids(vdb.write_study(vol, str(tmp_path))[0])
+    names = vdb.label_grid_names(vol)
+    for name, mask in vol.labels.items():
+        g = back["grids"].get(names[name])
+        full = np.zeros(vol.shape, np.float32)
+        if g is not None and g["array"].size:
+            z0, y0, x0 = g["origin_index"]
+            arr = g["array"]
+            full[z0:z0 + arr.shape[0], y0:y0 + arr.shape[1], x0:x0 + arr.shape[2]] = arr
+        np.testing.assert_array_equal(full, mask.astype(np.float32), err_msg=name)
+        if g is not None:
+            w = np.array(g["index_to_world"]((2.0, 1.0, 5.0)))
+            assert np.allclose(w, (vol.index_to_world() @ [2, 1, 5, 1.0])[:3], atol=1e-4)
+
+
 def test_time_series_is_a_numbered_sequence(tmp_path, openvdb):
     frames = np.stack([np.full((4, 5, 6), t, np.float32) for t in range(3)])
     vol = Volume(data=frames, times=[0, 40, 80])

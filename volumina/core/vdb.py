@@ -91,6 +91,17 @@ def build_grids(specs: dict, matrix) -> list:
         grids.append(grid)
         by_source.setdefault(id(arr), (arr, []))[1].append((grid, convert))
     for arr, targets in by_source.values():
+        offset = (0, 0, 0)
+        if arr.dtype.kind in "bu" and all(c is None for _, c in targets):
+            # a mask (labels, bit planes): only its box of non-zero voxels is copied, the
+            # rest is the grid's background anyway. OpenVDB scans every voxel it is given:
+            # a small structure in a large study costs its box, not the study (the CT head's
+            # two InVesalius masks span nearly its whole grid: 24 ms each either way)
+            box = _nonzero_box(arr)
+            if box is None:
+                continue
+            offset = tuple(s.start for s in box)
+            arr = arr[box]
         rows = max(1, SLAB_BYTES // (4 * arr.shape[1] * arr.shape[2]))
         base = np.empty((rows, *arr.shape[1:]), np.float32) if any(c is None for _, c in targets) else None
         scratch = np.empty((rows, *arr.shape[1:]), np.float32) if any(c for _, c in targets) else None
@@ -101,8 +112,19 @@ def build_grids(specs: dict, matrix) -> list:
                 base[:n] = raw
             for grid, convert in targets:
                 part = base[:n] if convert is None else convert(raw, scratch[:n])
-                grid.copyFromArray(part, ijk=(z0, 0, 0))
+                grid.copyFromArray(part, ijk=(offset[0] + z0, offset[1], offset[2]))
     return grids
+
+
+def _nonzero_box(arr: np.ndarray):
+    """The smallest box of slices holding every non-zero voxel of ``arr``, None if none."""
+    box = []
+    for axis in range(3):
+        hit = np.flatnonzero(arr.any(axis=tuple(a for a in range(3) if a != axis)))
+        if not hit.size:
+            return None
+        box.append(slice(int(hit[0]), int(hit[-1]) + 1))
+    return tuple(box)
 
 
 def _vector_grid(vdb, name, arr, matrix):
