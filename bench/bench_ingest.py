@@ -37,12 +37,17 @@ def child(case: str, mode: str, size: int) -> dict:
     from volumina.core.io.samples import ct_head_path
     vol = read_inv3(ct_head_path()) if case == "ct-head" else ct_head_phantom(size)
     data = vol.data.astype(np.float32) if mode == "bare" else vol.data  # bare starts from float32
+    # the grids ingest writes: the values and each segmentation mask the study has
+    masks = [m.astype(np.float32) for m in vol.labels.values()] if mode == "bare" else []
     out = tempfile.mkdtemp(prefix="volumina-bench-")
 
     def bare():
-        grid = openvdb.FloatGrid()
-        grid.copyFromArray(data)
-        openvdb.write(os.path.join(out, "bare.vdb"), [grid])
+        grids = []
+        for arr in (data, *masks):
+            grid = openvdb.FloatGrid()
+            grid.copyFromArray(arr)
+            grids.append(grid)
+        openvdb.write(os.path.join(out, "bare.vdb"), grids)
 
     def bioxel():      # BioxelNodes' import: resample (here to the same grid), float32 from 0, write
         import scipy.ndimage
@@ -129,15 +134,18 @@ def main() -> int:
 
 
 def write_md(table: str, repeat: int) -> None:
-    body = f"""Baseline, timed in the same run: the bare OpenVDB `copyFromArray` + `write` of the same voxels
-already as one float32 array (one grid). Ingest is `core.vdb.write_study`: from the study's own
-dtype, one `value` grid (the data minus its minimum, so the background is 0; the material adds
-the minimum back and maps values in their own units), converted and copied in slabs along z,
-written atomically. BioxelNodes' path: `scipy.ndimage.zoom` (to the same grid, order 1), float32,
-minus the minimum, one grid, written. Peak memory is the growth of the process's peak resident
-set during the step, in float32 copies of the volume (the study itself is already in memory and
-not counted). Each figure is the median of {repeat} interleaved rounds, each measurement in a
-fresh process; {os.cpu_count()} cores; run {time.strftime('%Y-%m-%d')}.
+    body = f"""Baseline, timed in the same run: the bare OpenVDB `copyFromArray` + `write` of the
+same voxels already as float32 arrays, one grid each: the values and, where the study has
+segmentation masks (the CT head's two InVesalius masks), each mask, as ingest writes them.
+Ingest is `core.vdb.write_study`: from the study's own dtype, one `value` grid (the data minus
+its minimum, so the background is 0; the material adds the minimum back and maps values in
+their own units), converted and copied in slabs along z, each mask as its own grid from its
+box of non-zero voxels, written atomically. BioxelNodes' path (values only: it has no masks):
+`scipy.ndimage.zoom` (to the same grid, order 1), float32, minus the minimum, one grid,
+written. Peak memory is the growth of the process's peak resident set during the step, in
+float32 copies of the volume (the study itself is already in memory and not counted). Each
+figure is the median of {repeat} interleaved rounds, each measurement in a fresh process;
+{os.cpu_count()} cores; run {time.strftime('%Y-%m-%d')}.
 
 {table}
 """
