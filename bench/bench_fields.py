@@ -29,7 +29,7 @@ def child(case: str, op: str, size: int) -> dict:
     from volumina.core.io import ct_head_phantom
     from volumina.core.io.inv3 import read_inv3
     from volumina.core.io.samples import ct_head_path
-    from volumina.core.transfer import PRESETS
+    from volumina.core.transfer import preset
     vol = read_inv3(ct_head_path()) if case == "ct-head" else ct_head_phantom(size)
     f64 = vol.data.astype(np.float64) if op.startswith("numpy") else None
     if op.startswith("distance to mesh"):   # a closed sphere of 5120 triangles around the study's centre
@@ -54,7 +54,7 @@ def child(case: str, op: str, size: int) -> dict:
         "distance to mesh": lambda: distance.distance_to_mesh(vol, *mesh),
         "distance to iso-surface (GPU EDT)": lambda: distance.distance_to_isosurface(vol, 300.0, line_pass=line_pass),
         "distance to mesh (GPU EDT)": lambda: distance.distance_to_mesh(vol, *mesh, line_pass=line_pass),
-        "visibility": lambda: fields.visibility(vol, PRESETS["ct-bone"].opacity, (0.3, 1.0, -0.2)),
+        "visibility": lambda: fields.visibility(vol, preset("ct-bone").opacity, (0.3, 1.0, -0.2)),
     }
     result = timed(calls[op])
     n = int(np.prod(vol.shape))

@@ -189,38 +189,46 @@ def _isosurface_discs(volume: Volume, data: np.ndarray, inside: np.ndarray, iso:
     n = len(point_idx)
     axis = np.empty(n, np.int64)
     axis[rank[first]] = keys[first] % 3
-    along = np.empty(n)
+    along = np.empty(n, np.float32)               # signed mm from the centre, along ``axis``
     along[rank[first]] = reach[first]
-    coords = np.stack(np.unravel_index(point_idx, volume.shape), axis=1)
-    grad = np.empty((n, 3))
+    del keys, reach, rank, order, first
+    # (per-voxel arrays in float32 and built in place: on the CT head's bone, 387k voxels
+    # carry a disc and float64 temporaries had peaked at 5 float32 copies of the study)
+    coords = np.unravel_index(point_idx, volume.shape)
+    normal = np.empty((n, 3), np.float32)       # the gradient first, normalised below
     for i in range(3):
-        up, down = coords.copy(), coords.copy()
-        up[:, i] = np.minimum(up[:, i] + 1, volume.shape[i] - 1)
-        down[:, i] = np.maximum(down[:, i] - 1, 0)
-        grad[:, i] = (data[tuple(up.T)].astype(np.float64) - data[tuple(down.T)]) / \
-            ((up[:, i] - down[:, i]) * sp[i])
-    length = np.linalg.norm(grad, axis=1)
+        up, down = list(coords), list(coords)
+        up[i] = np.minimum(coords[i] + 1, volume.shape[i] - 1)
+        down[i] = np.maximum(coords[i] - 1, 0)
+        normal[:, i] = (data[tuple(up)].astype(np.float32) - data[tuple(down)]) / ((up[i] - down[i]) * sp[i])
+    length = np.sqrt((normal ** 2).sum(axis=1))
     usable = np.isfinite(length) & (length > 0)
-    normal = grad / np.where(usable, length, 1.0)[:, None]
-    normal[~usable] = 0.0
-    # the plane through the crossing, perpendicular to the gradient; without a usable
-    # gradient (a NaN neighbour, a one-voxel sheet) the crossing itself
-    crossing = np.zeros((n, 3))
-    crossing[np.arange(n), axis] = along
-    foot = np.where(usable[:, None], (crossing * normal).sum(axis=1, keepdims=True) * normal, crossing)
-    # resolved edge or step: the gradient's own estimate of the crossing, (iso - v) / g,
-    # against the interpolated one: 1 for linear data, 2 for a step across one edge
-    g_axis = grad[np.arange(n), axis]
+    rows = np.arange(n)
     with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = (iso - data[tuple(coords.T)].astype(np.float64)) / g_axis / along
+        # resolved edge or step: the gradient's own estimate of the crossing, (iso - v) / g,
+        # against the interpolated one: 1 for linear data, 2 for a step across one edge
+        ratio = (iso - data[coords].astype(np.float32)) / normal[rows, axis] / along
     ratio[np.abs(along) < 1e-6 * sp.min()] = 1.0            # the voxel is on the surface
     resolved = np.where(np.isfinite(ratio) & (ratio > 0), np.clip(2.0 - ratio, 0.0, 1.0), 0.0)
+    del ratio
+    normal /= np.where(usable, length, 1.0)[:, None]
+    normal[~usable] = 0.0
+    # the plane through the crossing, perpendicular to the gradient: the foot of the
+    # perpendicular from the centre; without a usable gradient (a NaN neighbour, a
+    # one-voxel sheet) the crossing itself
+    foot = normal * (along * normal[rows, axis])[:, None]
+    foot[~usable] = 0.0
+    foot[rows[~usable], axis[~usable]] = along[~usable]
     # half the diagonal of the voxel's cell as seen along the normal: the discs of
     # neighbouring voxels then cover the surface between them
-    radius = 0.5 * np.sqrt(((sp ** 2) * (1.0 - normal ** 2)).sum(axis=1)) * resolved * usable
+    radius = 0.5 * np.sqrt(((sp.astype(np.float32) ** 2) * (1.0 - normal ** 2)).sum(axis=1)) * resolved * usable
     m = volume.index_to_world()
+    foot /= sp.astype(np.float32)
+    for i in range(3):
+        foot[:, i] += coords[i]                                 # index coordinates of the foot
     rotation = m[:3, :3] / sp                                  # index axes -> world directions
-    return (point_idx, (coords + foot / sp) @ m[:3, :3].T + m[:3, 3], normal @ rotation.T, radius)
+    return (point_idx, (foot @ m[:3, :3].T + m[:3, 3]).astype(np.float32),
+            (normal @ rotation.T).astype(np.float32), radius.astype(np.float32))
 
 
 def _distance_to_surface_points(volume: Volume, point_idx: np.ndarray, points: np.ndarray,
