@@ -104,10 +104,11 @@ touches three float64 outputs; between runs it has varied 2-3x), so compare rati
 one table and read the seconds too. Targets: at least 3x faster than the baseline and
 under 4 float32 copies. (A rerun replaces this section: write down what the new table says.)
 
-Exact distances: an iso-surface takes two exact distance transforms (to the inside from
-outside, and back), a mesh one with the feature transform plus the band's exact closest
-points. core/edt.py runs at about 25 ns per voxel and pass on one core; the GIL keeps its
-many small NumPy calls on one core, so two threads gain little. For scale, SciPy's compiled
+Exact distances: an iso-surface places a disc of the surface at each voxel next to it (the
+interpolated crossing, across the gradient) and measures to them with the feature transform;
+a mesh measures to the band's exact closest points the same way. core/edt.py runs at about
+25 ns per voxel and pass on one core; the GIL keeps its many small NumPy calls on one core,
+so two threads gain little. For scale, SciPy's compiled
 `ndimage.distance_transform_edt` (not a dependency; timed once by hand, SciPy 1.18, same
 machine) took 49.8 s for one side of the 512^3 iso-surface and 4.7 s at 256^3, where
 core/edt.py took 8.7 s and 1.3 s, and numpy.gradient 8.9 s and 1.0 s: a single exact
