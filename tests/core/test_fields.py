@@ -162,6 +162,16 @@ def test_distance_to_isosurface_is_sub_voxel_on_anisotropic_spheres(spacing, pro
     assert err.mean() <= 0.15 * sp.min()          # sub-voxel: the binary placement's was ~0.25
 
 
+def test_distance_to_isosurface_does_not_depend_on_the_grids_orientation():
+    """The same voxels placed in a turned, moved frame (an oblique acquisition) measure the
+    same distances: discs, normals and points live in the study's world frame."""
+    vol, iso, _, _ = _ball((1.5, 1.0, 0.8), 7.0, "smooth")
+    rot, _ = np.linalg.qr(np.random.default_rng(5).normal(size=(3, 3)))
+    turned = Volume(data=vol.data, spacing=vol.spacing, origin=(12.0, -40.0, 7.5), direction=rot)
+    np.testing.assert_allclose(distance.distance_to_isosurface(turned, iso),
+                               distance.distance_to_isosurface(vol, iso), atol=1e-4)
+
+
 @pytest.mark.parametrize("spacing", ANISOTROPIC)
 def test_distance_to_a_binary_mask_is_within_its_voxels(spacing):
     """A step edge places the surface only to within a voxel: halfway between centres."""
