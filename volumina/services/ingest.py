@@ -259,7 +259,7 @@ def restore_study_pictures(scene) -> list:
             try:
                 set_study_pictures(obj.name, Study(obj).volume())
             except (VoluminaError, OSError, ReferenceError):
-                pass
+                return      # its grids are gone or unreadable: no picture, as the docstring says
         return step
     return [remake(o) for o in scene.objects
             if is_study(o) and previews.icon(study_thumbnail_name(o.name)) is None]
