@@ -1,9 +1,12 @@
 """A study's thumbnail: a maximum-intensity projection seen from one of the anatomical views
-(core/anatomy.py; the front view by default, as a radiograph), gray over the study's
+(core/anatomy.py; by default the front, as a radiograph, or the side that shows most of an
+oblique stack: :func:`default_view`), gray over the study's
 footprint in its true proportions (spacing counts), transparent around it. What the Study
 panel shows beside each study so that several can be told apart at a glance.
 """
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 
@@ -14,29 +17,47 @@ from .volume import Volume
 WINDOW_PERCENTILES = (1.0, 99.5)    # of the projection over the footprint: contrast on any data
 
 
-def _index_axis(volume: Volume, direction) -> tuple[int, bool]:
-    """The voxel axis (0 = z, 1 = y, 2 = x) closest to the LPS ``direction``, and whether it
-    points the other way."""
-    cosines = volume.direction.T @ np.asarray(direction, float)      # one per index axis
-    axis = int(np.argmax(np.abs(cosines)))
-    return axis, bool(cosines[axis] < 0)
+def _view_axes_in_grid(volume: Volume, directions):
+    """For the LPS ``directions`` (depth, right, up): the voxel axes (0 = z, 1 = y, 2 = x) that
+    carry them, all different, the assignment closest to them (the best of the six), and
+    whether each runs the other way. Any grid gets one, however oblique."""
+    cosines = volume.direction.T @ np.array(directions, float).T      # [index axis, direction]
+    best = max(itertools.permutations(range(3)),
+               key=lambda axes: sum(abs(cosines[a, k]) for k, a in enumerate(axes)))
+    return [(a, bool(cosines[a, k] < 0)) for k, a in enumerate(best)]
 
 
-def study_thumbnail(volume: Volume, size: int = 96, view: str = "front", window=None) -> np.ndarray:
+FRONT_SHARE = 0.6    # the default view is the front unless it shows less than this of the best
+
+
+def default_view(volume: Volume) -> str:
+    """The front view (a radiograph), unless the grid shows much more of itself from another
+    standard view: an oblique cardiac short-axis stack seen from the front can be a sliver
+    of its slices' edges, its slices themselves from the left."""
+    sp = np.asarray(volume.spacing, float) * np.asarray(volume.shape[-3:], float)   # mm per axis
+
+    def area(view):
+        right, up, towards = view_axes(view)
+        (_, _), (col, _), (row, _) = _view_axes_in_grid(volume, (towards, right, up))
+        return sp[row] * sp[col]
+    areas = {view: area(view) for view in ("front", "left", "top")}
+    best = max(areas, key=areas.get)
+    return "front" if areas["front"] >= FRONT_SHARE * areas[best] else best
+
+
+def study_thumbnail(volume: Volume, size: int = 96, view: str | None = None, window=None) -> np.ndarray:
     """The (size, size, 4) float RGBA thumbnail of ``volume`` (the first frame of a time
-    series), row 0 at the top: the largest value along the view's direction at each pixel,
-    mapped from ``window`` (lo, hi; default the 1st to 99.5th percentile of the projection)
-    to black..white. The study's longest side fills the image; oblique grids are projected
-    along their voxel axis nearest to the view."""
+    series), row 0 at the top, seen from ``view`` (anatomy.VIEWS; None: :func:`default_view`):
+    the largest value along the view's direction at each pixel, mapped from ``window`` (lo,
+    hi; default the 1st to 99.5th percentile of the projection) to black..white. The study's
+    longest side fills the image; oblique grids are projected along the voxel axis nearest
+    to the view (the three axes matched to the view's three directions as closely as they
+    go), so no grid is refused."""
     if size < 8:
         raise ParameterError(f"a thumbnail needs at least 8 pixels a side, not {size}")
     data = volume.data[0] if volume.is_time_series else volume.data
-    right, up, towards = view_axes(view)
-    depth, _ = _index_axis(volume, towards)
-    col_axis, col_flip = _index_axis(volume, right)
-    row_axis, row_flip = _index_axis(volume, up)
-    if len({depth, col_axis, row_axis}) < 3:
-        raise ParameterError("the study's grid is too oblique to the view for a thumbnail")
+    right, up, towards = view_axes(view or default_view(volume))
+    (depth, _), (col_axis, col_flip), (row_axis, row_flip) = _view_axes_in_grid(volume, (towards, right, up))
     finite = np.where(np.isfinite(data), data, -np.inf) if data.dtype.kind == "f" else data
     mip = finite.max(axis=depth)                # the other two axes, in index order
     if row_axis > col_axis:                     # as (rows, columns)
@@ -49,9 +70,11 @@ def study_thumbnail(volume: Volume, size: int = 96, view: str = "front", window=
     height_mm, width_mm = mip.shape[0] * sp[row_axis], mip.shape[1] * sp[col_axis]
     scale = size / max(height_mm, width_mm)                            # pixels per mm
     h, w = max(1, round(height_mm * scale)), max(1, round(width_mm * scale))
-    rows = np.minimum((np.arange(h) + 0.5) / scale / sp[row_axis], mip.shape[0] - 1).astype(int)
-    cols = np.minimum((np.arange(w) + 0.5) / scale / sp[col_axis], mip.shape[1] - 1).astype(int)
-    picture = mip[rows][:, cols].astype(np.float64)
+    # each pixel the largest of the voxels it covers (a projection of maxima stays one when
+    # shrunk: a thin bright vessel does not vanish between pixels), the nearest when enlarged
+    rows = np.minimum(np.arange(h) / scale / sp[row_axis], mip.shape[0] - 1).astype(int)
+    cols = np.minimum(np.arange(w) / scale / sp[col_axis], mip.shape[1] - 1).astype(int)
+    picture = np.maximum.reduceat(np.maximum.reduceat(mip, rows, axis=0), cols, axis=1).astype(np.float64)
     seen = np.isfinite(picture)
     if window is None:
         window = np.percentile(picture[seen], WINDOW_PERCENTILES) if seen.any() else (0.0, 1.0)

@@ -58,7 +58,7 @@ class VOLUMINA_PT_study(VoluminaSidebar, bpy.types.Panel):
                              **icon).name = other.name
         s = obj.volumina
         thumbnail = previews.icon(study_thumbnail_name(obj.name))
-        if thumbnail is not None:                # seen from the front, as a radiograph
+        if thumbnail is not None:                # a projection, as a radiograph
             layout.template_icon(icon_value=thumbnail, scale=5.0)
         col = layout.column(align=True)
         col.label(text=obj.name, icon="OUTLINER_OB_VOLUME")

@@ -198,7 +198,7 @@ THUMBNAIL_PIXELS = 96
 
 def set_study_pictures(name: str, volume) -> None:
     """The Study panel's pictures of a study: the histogram of its values over their range
-    (log-scaled) and its thumbnail (a front-view maximum-intensity projection)."""
+    (log-scaled) and its thumbnail (a maximum-intensity projection, core/thumbnail.py)."""
     data = volume.data[0] if volume.is_time_series else volume.data
     step = max(1, round((data.size / 2_000_000) ** (1 / 3)))        # a few million voxels are plenty
     sample = data[::step, ::step, ::step]
