@@ -1,5 +1,6 @@
 """The NumPy reference ray caster against analytic solutions of the volume rendering
 integral (Eq. 2.13-2.15), and its speed-ups against itself."""
+import itertools
 import math
 
 import numpy as np
@@ -112,16 +113,23 @@ def test_early_termination_and_empty_space_skipping_change_work_not_image():
 
 
 @pytest.mark.parametrize("density", [0.002, 0.05, 0.0])
-def test_empty_reach_is_the_chebyshev_distance_to_the_nearest_visible_block(density):
+def test_empty_reach_is_the_edge_of_the_empty_cube_ahead_in_each_octant(density):
+    """Per block, the largest cube of empty blocks with the block at a corner, extending the
+    way the octant heads: by brute force, the Chebyshev distance to the nearest visible block
+    lying ahead along every axis at once."""
     visible = np.random.default_rng(4).random((7, 11, 13)) < density
-    reach = R.empty_reach(visible)
-    if not visible.any():
-        assert np.all(reach == 14)                   # nothing to reach: past the grid's size
-        return
     cells = np.argwhere(np.ones_like(visible))
     seen = np.argwhere(visible)
-    brute = np.abs(cells[:, None] - seen[None]).max(axis=2).min(axis=1).reshape(visible.shape)
-    np.testing.assert_array_equal(reach, brute)
+    for signs in itertools.product((1, -1), repeat=3):
+        reach = R.empty_reach(visible, signs)
+        if not visible.any():
+            assert np.all(reach == 14)                   # nothing ahead: past the grid's size
+            continue
+        offset = (seen[None] - cells[:, None]) * np.array(signs)       # cell -> visible, octant-wise
+        dist = np.where((offset >= 0).all(axis=2), offset.max(axis=2), 14).min(axis=1)
+        np.testing.assert_array_equal(reach, dist.reshape(visible.shape))
+    with pytest.raises(ValueError, match="signs"):
+        R.empty_reach(visible, (1, 0, 1))
 
 
 def test_post_classification_shows_a_thin_peak_that_pre_classification_misses():

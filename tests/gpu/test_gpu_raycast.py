@@ -118,8 +118,10 @@ def test_empty_space_jumps_take_the_same_samples_as_marching_every_step(gpu_rc):
     tf = TF([(0.0, 0.0), (400.0, 0.0), (600.0, 0.9), (1000.0, 0.9)], [(0.0, (1, 1, 1)), (1000.0, (1, 0.5, 0.2))])
     cams = [Camera.look_at((0, -600, 0), (0, 0, 0), up=(0, 0, 1), scale_mm=110.0),
             Camera.look_at((420, -380, 260), (0, 0, 0), up=(0, 0, 1), projection="perspective", fov=0.3),
-            Camera.look_at((0, 0, 700), (0, 0, 0), up=(0, 1, 0), scale_mm=100.0)]
-    for volume, views in ((specks, [gpu_rc.View(c, step_voxels=s) for c, s in zip(cams, (1.0, 0.6, 1.3))]),
+            Camera.look_at((0, 0, 700), (0, 0, 0), up=(0, 1, 0), scale_mm=100.0),
+            Camera.look_at((-380, 420, -260), (0, 0, 0), up=(0, 0, 1), scale_mm=100.0),   # every axis descending
+            Camera.look_at((8, -5, -62), (0, 0, 0), up=(0, 1, 0), projection="perspective", fov=1.6)]  # all octants
+    for volume, views in ((specks, [gpu_rc.View(c, step_voxels=s) for c, s in zip(cams, (1.0, 0.6, 1.3, 0.9, 1.0))]),
                           (ct_head_phantom(64), [gpu_rc.View(front_camera()),
                                                  gpu_rc.View(cams[1], tf=preset("ct-skin-bone"))])):
         kw = dict(tf=tf if volume is specks else preset("ct-aaa"), model="shaded", early_termination=None)
@@ -127,6 +129,23 @@ def test_empty_space_jumps_take_the_same_samples_as_marching_every_step(gpu_rc):
         marching = gpu_rc.GPURayCaster(volume, skip_empty=False, **kw).render_batch(views, 64, 64)
         np.testing.assert_allclose(jumping, marching, atol=1e-6)
         assert all(img[..., 3].max() > 0.3 for img in jumping)      # something is seen in each
+
+
+def test_a_batch_whose_empty_space_tables_overflow_a_texture_is_drawn_in_parts(gpu_rc):
+    """Each transfer function and octant of a batch needs its own empty-reach table, and one
+    texture holds only so many: more are drawn in several passes (a view needing more than a
+    texture holds marches the rest), each image as marched step by step."""
+    head = ct_head_phantom(48)
+    caster = gpu_rc.GPURayCaster(head, tf=preset("ct-bone"), model="shaded")
+    caster.max_reach_tables = 3                # the front view alone needs four: x and z are 0
+    tfs = [preset(name) for name in ("ct-bone", "ct-skin-bone", "ct-aaa")]
+    cams = [front_camera(), Camera.look_at((300, 260, -200), (0, 0, 0), up=(0, 0, 1), projection="perspective",
+                                           fov=0.5)]
+    views = [gpu_rc.View(c, tf=tf) for tf in tfs for c in cams]
+    assert len(list(caster._groups(views, len(views), 32, 32))) >= 3              # drawn in three passes at least
+    batch = caster.render_batch(views, 32, 32)
+    marching = gpu_rc.GPURayCaster(head, tf=preset("ct-bone"), model="shaded", skip_empty=False)
+    np.testing.assert_allclose(batch, marching.render_batch(views, 32, 32), atol=1e-6)
 
 
 def test_gpu_slab_matches_exp_minus_sigma_l(gpu_rc):

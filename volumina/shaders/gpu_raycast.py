@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,12 +46,14 @@ from .gpu_common import (
 MODEL_IDS = {"absorption": 0, "emission": 1, "emission-absorption": 2, "shaded": 3}
 MAX_SAMPLERS = 16
 MAX_OPACITY = 1.0 - 1e-4    # per mm, as the shader's
-# Empty-space blocks of 4^3 voxels, each holding how far the empty space around it reaches
-# (core.raycast.empty_reach), bounded by the voxels a trilinear sample in it reads. Measured
-# on llvmpipe, CT head front view at 256 px: with whole-neighbour bounds 4^3 gave 17.7 img/s
-# against 14.8 at 8^3; with the trilinear bounds 22 at 4^3 and 3^3, 21 at 2^3 and 6^3. (The
-# NumPy reference keeps its 8^3 blocks and wider bounds, for its cubic B-spline.)
+# Empty-space blocks of 4^3 voxels, each holding how far the empty space ahead of it reaches
+# in the octant a ray heads into (core.raycast.empty_reach), bounded by the voxels a
+# trilinear sample in it reads. Measured on llvmpipe, CT head front view at 256 px (with the
+# centred cubes that came first): with whole-neighbour bounds 4^3 gave 17.7 img/s against
+# 14.8 at 8^3; with the trilinear bounds 22 at 4^3 and 3^3, 21 at 2^3 and 6^3. (The NumPy
+# reference keeps its 8^3 blocks and wider bounds, for its cubic B-spline.)
 BLOCK = 4
+REACH_CACHE = 32    # empty-reach tables kept per caster (transfer function x octant)
 _FRAG = os.path.join(os.path.dirname(__file__), "glsl", "raycast_frag.glsl")
 _VERT = "void main() { gl_Position = vec4(pos, 0.0, 1.0); }"
 
@@ -205,9 +208,11 @@ class GPURayCaster:
             raise ParameterError(f"this transfer function needs {len(samplers)} textures, more than the "
                                  f"{MAX_SAMPLERS} a shader may read; use fewer components or fields")
         self.samplers = samplers
-        self._block_data = None
+        self._reach_cache = OrderedDict()   # (opacities, octant) -> empty reach, most recent last
+        self.max_reach_tables = 0     # how many one block texture holds
         if self.skip_empty:
             self._block_lo, self._block_hi = R.trilinear_block_bounds(data, BLOCK)
+            self.max_reach_tables = max(1, self.max_size // self._block_lo.shape[0])
         self.shader, self.batch = self._compile(src)
 
     def _compile(self, classify_src):
@@ -270,21 +275,64 @@ class GPURayCaster:
                 rows[j].append(lut)
         return [texture(self.gpu, np.stack(r), "RGBA32F", True) for r in rows]
 
-    def _blocks(self, views):
-        """The block texture (one layer of empty reach per distinct transfer function of the
-        batch: its views mostly share one) and each view's layer."""
+    def _octants(self, v: View, width, height) -> set:
+        """The octants the view's rays head into, numbered as the shader does (+1 for -x, +2
+        for -y, +4 for -z, texture axes). The image's corner rays bound them (each component of
+        a ray's direction is linear across the image); a component within a hair of zero counts
+        as both signs, so the shader, rounding in float32, never finds its octant missing (it
+        would then march every step: the same image, only slower)."""
+        cam = v.camera
+        m = np.asarray(cam.camera_to_world, np.float64)
+        if cam.projection == "ortho":
+            dirs = [-m[:3, 2]]
+        else:
+            hx, hy = half_extent(cam, width, height)
+            dirs = [m[:3, :3] @ (sx * hx, sy * hy, -1.0) for sx in (-1, 1) for sy in (-1, 1)]
+        world_to_index = np.linalg.inv(self.volume.index_to_world())[:3, :3]
+        d = np.array([(world_to_index @ x)[::-1] for x in dirs])      # (x, y, z)
+        margin = 1e-5 * np.abs(d).max()
+        signs = [[bit for bit, present in ((0, (d[:, a] >= -margin).any()), (1 << a, (d[:, a] < margin).any()))
+                  if present] for a in range(3)]
+        return {sx + sy + sz for sx in signs[0] for sy in signs[1] for sz in signs[2]}
+
+    def _reach_keys(self, v: View, width, height) -> list:
+        """The (opacities, octant) empty-reach tables the view reads."""
         if not self.skip_empty:
-            return texture(self.gpu, np.zeros((1, 1, 1)), "R32F", False), [0] * len(views)
-        layers, layer_of = {}, []
-        lo, hi = self._block_lo, self._block_hi
-        dom = self.domains[0]
+            return []
+        key = (v.tf or self.base_tf).lut(self.lut_size, self.domains[0])[:, 3].tobytes()
+        return [(key, o) for o in sorted(self._octants(v, width, height))]
+
+    def _reach(self, key):
+        """One empty-reach table (core.raycast.empty_reach), from the cache when it is there."""
+        if key in self._reach_cache:
+            self._reach_cache.move_to_end(key)
+            return self._reach_cache[key]
+        alpha, octant = np.frombuffer(key[0], np.float64), key[1]
+        visible = R.visible_blocks(self._block_lo, self._block_hi, alpha, self.domains[0])
+        signs = tuple(-1 if octant & (1 << a) else 1 for a in (2, 1, 0))      # (z, y, x)
+        reach = R.empty_reach(visible, signs).astype(np.float32)
+        self._reach_cache[key] = reach
+        while len(self._reach_cache) > REACH_CACHE:
+            self._reach_cache.popitem(last=False)
+        return reach
+
+    def _blocks(self, views, width, height):
+        """The block texture, a stack of empty-reach tables (one per transfer function of the
+        batch and octant its rays head into: the views mostly share a few), and per view the
+        first layer of its table for each of the eight octants (-1 where it has none: a view
+        whose tables alone overflow the texture marches the rays of its last octants)."""
+        if not self.skip_empty:
+            return texture(self.gpu, np.zeros((1, 1, 1)), "R32F", False), [[-1.0] * 8 for _ in views]
+        nbz = self._block_lo.shape[0]
+        slots, tables = {}, []
         for v in views:
-            a = (v.tf or self.base_tf).lut(self.lut_size, dom)[:, 3]
-            key = a.tobytes()
-            if key not in layers:
-                layers[key] = R.empty_reach(R.visible_blocks(lo, hi, a, dom)).astype(np.float32)
-            layer_of.append(list(layers).index(key))
-        return texture(self.gpu, np.concatenate(list(layers.values()), axis=0), "R32F", False), layer_of
+            table = [-1.0] * 8
+            for key in self._reach_keys(v, width, height):
+                if key in slots or len(slots) < self.max_reach_tables:
+                    table[key[1]] = float(nbz * slots.setdefault(key, len(slots)))
+            tables.append(table)
+        stack = np.concatenate([self._reach(key) for key in slots], axis=0)
+        return texture(self.gpu, stack, "R32F", False), tables
 
     def render(self, camera: Camera, width: int, height: int, **view) -> np.ndarray:
         """One (height, width, 4) float32 image; ``view`` as the fields of :class:`View`."""
@@ -302,14 +350,26 @@ class GPURayCaster:
         cols = max(1, TILE_LIMIT // width)
         per = cols * max(1, TILE_LIMIT // height)
         out = np.empty((len(views), height, width, 4), np.float32)
-        for b0 in range(0, len(views), per):
-            group = views[b0:b0 + per]
+        for b0, group in self._groups(views, per, width, height):
             out[b0:b0 + len(group)] = self._draw(group, width, height, cols)
         return out
 
+    def _groups(self, views, per, width, height):
+        """(first index, views) of each draw: at most ``per`` images (the tiles of one
+        framebuffer) and as many empty-reach tables as one texture holds."""
+        b0, group, keys = 0, [], set()
+        for b, v in enumerate(views):
+            need = keys | set(self._reach_keys(v, width, height))
+            if group and (len(group) == per or len(need) > self.max_reach_tables):
+                yield b0, group
+                b0, group, need = b, [], set(self._reach_keys(v, width, height))
+            group.append(v)
+            keys = need
+        yield b0, group
+
     def _draw(self, views, width, height, cols):
         gpu = self.gpu
-        luts, (blocks, layer_of) = self._luts(views), self._blocks(views)
+        luts, (blocks, reach_tables) = self._luts(views), self._blocks(views, width, height)
         ncols = min(cols, len(views))
         nrows = math.ceil(len(views) / ncols)
         tw, th = ncols * width, nrows * height
@@ -318,7 +378,6 @@ class GPURayCaster:
         w2i = m.copy()
         w2i[:3] = m[[2, 1, 0]]                       # (z, y, x) -> texture (x, y, z)
         shape_xyz = tuple(float(s) for s in reversed(vol.shape))
-        nbz = self._block_lo.shape[0] if self.skip_empty else 0
         offscreen = gpu.types.GPUOffScreen(tw, th, format="RGBA32F")
         try:
             with offscreen.bind():
@@ -345,7 +404,7 @@ class GPURayCaster:
                     for b, v in enumerate(views):
                         x0, y0 = (b % ncols) * width, (b // ncols) * height
                         gpu.state.viewport_set(x0, y0, width, height)
-                        yield self._pack(static, v, b, len(views), layer_of[b] * nbz, (x0, y0, width, height))
+                        yield self._pack(static, v, b, len(views), reach_tables[b], (x0, y0, width, height))
                 ubo = draw_each(gpu, sh, self.batch, params())
                 px = read_pixels(fb, tw, th)
                 del ubo
@@ -358,9 +417,9 @@ class GPURayCaster:
         return np.stack(images)
 
 
-    def _pack(self, static, v: View, b, n, block_z0, tile) -> bytes:
+    def _pack(self, static, v: View, b, n, reach_table, tile) -> bytes:
         """The RayParams block (std140: every member a vec4 or mat4) for image ``b``, whose
-        empty-space table starts at layer ``block_z0`` of the block texture."""
+        empty-reach table for octant o starts at layer ``reach_table[o]`` of the block texture."""
         cam = v.camera
         hx, hy = half_extent(cam, tile[2], tile[3])
         t = v.outline_thickness_mm if v.outline_thickness_mm is not None else (
@@ -369,10 +428,11 @@ class GPURayCaster:
         vecs = [tile, (*static["vol_shape"], 0.0),
                 (hx, hy, float(cam.projection == "perspective"),
                  float(v.step_voxels) * float(min(self.volume.spacing))),
-                (float(v.opacity_scale), self.ert, (b + 0.5) / n, float(block_z0)),
+                (float(v.opacity_scale), self.ert, (b + 0.5) / n, 0.0),
                 (*(float(c) for c in v.background), float(MODEL_IDS[self.model])),
                 static["shading"], static["light"], static["outline"],
-                (float(t), float(self.skip_empty), 0.0, 0.0)]
+                (float(t), float(self.skip_empty), 0.0, 0.0),
+                tuple(reach_table[:4]), tuple(reach_table[4:])]
         vecs += [(lo, hi, 0.0, 0.0) for lo, hi in static["dom"]]
         if self.tf_kind == "tree":
             tree = v.tree or self.base_tree
@@ -388,7 +448,7 @@ class GPURayCaster:
 def _params_struct(n_tf, n_th, n_w) -> str:
     members = ["mat4 cam_to_world;", "mat4 world_to_index;", "vec4 tile;", "vec4 vol_shape4;",
                "vec4 camera4;", "vec4 opacity4;", "vec4 background4;", "vec4 shading;", "vec4 light4;",
-               "vec4 outline4;", "vec4 outline_t4;"]
+               "vec4 outline4;", "vec4 outline_t4;", "vec4 reach_z0_4[2];"]
     members += [f"vec4 dom{j}_4;" for j in range(n_tf)]
     if n_th:
         members.append(f"vec4 th4[{(n_th + 3) // 4}];")
@@ -408,7 +468,7 @@ _PARAM_NAMES = """
 #define opacity_scale P.opacity4.x
 #define ert P.opacity4.y
 #define lut_row P.opacity4.z
-#define block_layer int(P.opacity4.w)
+#define reach_z0(octant) int(P.reach_z0_4[(octant) / 4][(octant) % 4])
 #define background P.background4.rgb
 #define model MODEL_ID
 #define shading P.shading

@@ -27,16 +27,17 @@ ivec3 block_of(vec3 p)
   return ivec3(clamp(p, vec3(0.0), vol_shape - 1.0)) / BLOCK;
 }
 
-/* 0 for a visible block, else the Chebyshev distance in blocks to the nearest visible one
- * (core.raycast.empty_reach): the blocks within reach - 1 of it are all empty. */
-int block_reach(ivec3 b)
+/* 0 for a visible block, else the edge in blocks of the cube of empty blocks that has b at
+ * a corner and extends from it the way the ray heads (core.raycast.empty_reach), from the
+ * table for the ray's octant, which starts at layer z0. */
+int block_reach(ivec3 b, int z0)
 {
-  return int(texelFetch(blocks, b + ivec3(0, 0, block_layer), 0).r);
+  return int(texelFetch(blocks, b + ivec3(0, 0, z0), 0).r);
 }
 
-/* Ray parameter where the ray leaves the cube of empty blocks within ``reach - 1`` of
- * block b (voxel indices [BLOCK (b - reach + 1), BLOCK (b + reach)) of the clamped sample
- * position). */
+/* Ray parameter where the ray leaves that cube: along an axis the ray climbs, at voxel
+ * index BLOCK (b + reach); along one it descends, at BLOCK (b - reach + 1) (indices of the
+ * clamped sample position). */
 float block_exit(ivec3 b, int reach, vec3 o, vec3 d)
 {
   vec3 lo = vec3((b - (reach - 1)) * BLOCK), hi = vec3((b + reach) * BLOCK);
@@ -120,6 +121,9 @@ void main()
   float t_out = min(min(tmax.x, tmax.y), tmax.z);
   vec3 color = vec3(0.0);
   float trans = 1.0;
+  /* The ray's empty-reach table: its octant numbered as gpu_raycast._octants does (a zero
+   * component counts as climbing); -1 when the image has none for it: march every step. */
+  int z0 = reach_z0(int(d.x < 0.0) + 2 * int(d.y < 0.0) + 4 * int(d.z < 0.0));
   if (t_out > max(t_in, 0.0)) {
     int n = max(int(ceil((t_out - t_in) / step_mm - 1e-6)), 1);
     for (int i = 0; i < n; i++) {
@@ -132,13 +136,13 @@ void main()
         break;
       }
       vec3 p = o + (start + 0.5 * seg) * d;
-      if (use_blocks != 0) {
+      if (use_blocks != 0 && z0 >= 0) {
         ivec3 b = block_of(p);
-        int reach = block_reach(b);
+        int reach = block_reach(b, z0);
         if (reach > 0) {
-          /* Jump to the last sample still inside the empty cube around this block: the
-           * samples taken are the same as without skipping (one test per jump, and far
-           * from anything visible a jump crosses many blocks). */
+          /* Jump to the last sample still inside the empty cube ahead of this block: the
+           * samples taken are the same as without skipping (one test per jump, and where
+           * nothing visible lies ahead a jump crosses many blocks). */
           float t_exit = block_exit(b, reach, o, d);
           int last = int(ceil((t_exit - t_in) / step_mm - 0.5)) - 2;
           i = max(i, min(last, n - 1));
