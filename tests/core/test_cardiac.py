@@ -126,10 +126,10 @@ def test_sunnybrook_end_diastolic_thickness_is_plausible():
     assert (st.levels, st.phases, st.slices) == (1, 20, 13)
     p = W.wall_parameters(st, points=128)
     ed = 19                                   # the epicardia are drawn at this phase only
-    per_slice = np.nanmean(p.thickness[0, ed], axis=1)
-    drawn = ~np.isnan(per_slice)
+    drawn = np.isfinite(p.thickness[0, ed]).any(axis=1)
     assert drawn.sum() == 9
-    assert np.all((per_slice[drawn] > 4.5) & (per_slice[drawn] < 10.0))
+    per_slice = np.nanmean(p.thickness[0, ed][drawn], axis=1)
+    assert np.all((per_slice > 4.5) & (per_slice < 10.0))
     overall, nearest = np.nanmean(p.thickness[0, ed]), np.nanmean(p.thickness_nearest[0, ed])
     assert 6.0 < overall < 9.0 and abs(overall - nearest) < 0.3
     assert overall == pytest.approx(7.34, abs=0.05)       # regression of the measured value
