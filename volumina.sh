@@ -90,5 +90,7 @@ case "$job" in
                 *) echo "volumina: bench takes ingest, fields, render, cardiac, assess, fidelity, framing, fuzz or batch" >&2; exit 2 ;;
             esac ;;
     setup)  sample_data ;;
-    *)      cd "$caller"; exec "$venv/bin/python" "$root"/tools/cli.py "$job" "$@" ;;
+    *)      cd "$caller"
+            VOLUMINA_SH_JOBS="test, setup, build, bench, batch, worker and scheduler" \
+                exec "$venv/bin/python" "$root"/tools/cli.py "$job" "$@" ;;
 esac

@@ -64,7 +64,11 @@ DEMO_ENGINES = ("cycles", "eevee", "volumina-gpu")
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2, like every other bad input
-        raise VoluminaError(f"{self.prog}: {message} (see --help)")
+        if " " in self.prog:       # a subcommand's: say which
+            message = f"{self.prog}: {message}"
+        elif "invalid choice" in message and os.environ.get("VOLUMINA_SH_JOBS"):   # run as ./volumina.sh JOB
+            message += f"; ./volumina.sh also runs {os.environ['VOLUMINA_SH_JOBS']}"
+        raise VoluminaError(f"{message} (see --help)")
 
 
 def _add_study_args(p):
@@ -287,7 +291,7 @@ def _whole(lo, hi):
 
 WHOLE = _whole(0, 2 ** 31)
 SIZE = _ranged(int, MIN_SIZE, MAX_SIZE, "a whole number of pixels")
-SAMPLE_COUNT = _ranged(int, 0, 1 << 16, "a whole number of samples")
+SAMPLE_COUNT = _ranged(int, 1, 1 << 16, "a whole number of samples")   # absent: the quality preset's
 SPACING = _ranged(float, 1e-3, 1e4, "a spacing in mm")
 FINITE = _ranged(float, -1e9, 1e9)
 DPI = _ranged(float, 30, 2400)
@@ -589,6 +593,8 @@ def _run(args) -> list[str]:
     if args.command in ("assess", "stability"):
         return _assess(args)
     if args.command in ("render", "figure"):
+        if args.command == "figure" or args.turntable is None:
+            check_output(args.out)                  # a wrong output name is refused before the study loads
         study = _load(args, None if args.preset == LABELS_PRESET else args.preset)
         if args.preset == LABELS_PRESET:
             if args.tf:

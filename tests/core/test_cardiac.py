@@ -1,6 +1,7 @@
 """Cardiac wall parameters (thesis 4.2) against known answers: analytic walls, the phantom's
 regions, hand-made sequences, and the real Sunnybrook study."""
 import os
+import re
 
 import numpy as np
 import pytest
@@ -407,3 +408,27 @@ def test_every_sunnybrook_case_reads_whole_and_stays_local(case):
     assert np.all(np.nanmax(t[drawn], axis=1) < 2.1 * np.nanmedian(t[drawn], axis=1))
     assert 6.0 < doc["overall"]["ed_thickness_mm"] < 8.5
     assert doc["overall"]["thickening_percent"] is None and any("end-systole" in n for n in doc["notes"])
+
+
+def test_the_text_report_lines_up_its_columns_and_names_its_units():
+    """The table a reader sees in a terminal: each slice row ends every column where its
+    heading ends, the numbers are the report's (positions to 0.1 mm, thicknesses to 0.01),
+    '-' where nothing is measured, and the overall line says its units."""
+    from volumina.core.cardiac.report import format_table, report
+    study, _ = lv_phantom(PhantomSpec(phases=6, slices=5, points=64))
+    study.epi[0][2][1] = None                             # one image with its epicardium missing
+    doc = report(study, W.wall_parameters(study, points=64))
+    lines = format_table(doc).splitlines()
+    head, rows = lines[1], lines[2:2 + len(doc["slices"])]
+    ends = [m.end() for m in re.finditer(r"\S+(?: \S+)*", head)]    # headings are one or two words
+    assert len(ends) == 8
+    for line, r in zip(rows, doc["slices"]):
+        assert len(line) == len(head)
+        assert [m.end() for m in re.finditer(r"\S+", line)] == ends
+        fields = line.split()
+        assert float(fields[1]) == pytest.approx(r["position_mm"], abs=0.05)
+        assert float(fields[2]) == pytest.approx(r["ed_thickness_mm"], abs=0.005)
+    overall = next(line for line in lines if line.startswith("overall: "))
+    assert f"ED thickness {doc['overall']['ed_thickness_mm']:.2f} mm" in overall
+    assert "percent thickening" in overall and " %" in overall
+    assert any("both contours are drawn in 29 of the 30" in line for line in lines)

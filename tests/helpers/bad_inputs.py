@@ -199,6 +199,8 @@ def build(tmp) -> list[Case]:
     add("max-voxels-zero", render("--sample", "phantom", "--max-voxels", 0), "out of range")
     add("samples-negative", ["render", "--engine", "cycles", "--samples", -1, "--out", tmp / "c.png"],
         "out of range")
+    add("samples-zero", ["render", "--engine", "cycles", "--samples", 0, "--out", tmp / "c.png"],
+        "out of range (1 to 65536)")      # not silently the quality preset's count
     add("phantom-size-zero", render("--sample", "phantom", "--phantom-size", 0), "out of range")
     add("step-zero", render("--sample", "phantom", "--phantom-size", 16, "--step", 0), "out of range")
     (tmp / "a_folder").mkdir()
@@ -208,7 +210,7 @@ def build(tmp) -> list[Case]:
         VOLUMINA_CT_HEAD=str(tmp / "no_such_head.nii.gz"))
     add("constant-volume", ["render", "--engine", "volumina-gpu", "--size", 16, "--input", tmp / "small.npy",
                             "--out", tmp / "k.png"], "every voxel is 0", exit=0)
-    add("missing-input", render("--input", tmp / "none.nii"), "does not exist")
+    add("missing-input", render("--input", tmp / "none.nii"), "does not exist: check the path")
     add("unknown-extension", render("--input", tmp / "wrong.json"), "unknown file type")
     # the cache in a place nobody may write
     add("read-only-cache", render("--sample", "phantom", "--phantom-size", 16), "VOLUMINA_CACHE",

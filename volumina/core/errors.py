@@ -7,6 +7,7 @@ Every message says what was wrong and what to do about it; operators turn these 
 from __future__ import annotations
 
 import errno
+import os
 
 
 class VoluminaError(Exception):
@@ -15,6 +16,13 @@ class VoluminaError(Exception):
 
 class VolumeReadError(VoluminaError):
     """A study could not be read (missing, truncated, inconsistent or unsafe file)."""
+
+
+def missing_file(path, what: str = "") -> VolumeReadError:
+    """The one message for a file that is not there: what to check, and where a relative path
+    was looked for."""
+    where = "" if os.path.isabs(os.path.expanduser(str(path))) else f" (looked for from {os.getcwd()})"
+    return VolumeReadError(f"{what}'{path}' does not exist{where}: check the path and the file's name")
 
 
 class VolumeDataError(VoluminaError):

@@ -297,7 +297,8 @@ def _color_bar(fig, tf: TransferFunction1D, study: Study, width, z_top, text) ->
     values = np.linspace(lo, hi, n)
     strip = to_srgb8(tf.color(values).reshape(1, n, 3)).astype(np.float32) / 255.0
     a = tf.opacity(values)
-    a = a / max(float(a.max()), 1e-9)
+    a_max = float(a.max())
+    a = a / max(a_max, 1e-9)
     x0, x1 = -width / 2, width / 2
     strip_h, curve_h = 1.0 * text, 2.2 * text
     z_strip = z_top - curve_h - 0.3 * text
@@ -307,6 +308,9 @@ def _color_bar(fig, tf: TransferFunction1D, study: Study, width, z_top, text) ->
     zs = z_strip + 0.2 * text + a * (curve_h - 0.2 * text)
     fig.lines("opacity curve", list(zip(zip(xs[:-1], zs[:-1]), zip(xs[1:], zs[1:]))), 1.2 * PX, fig.grey)
     fig.text("opacity", x0 - 0.4 * text, z_strip + curve_h / 2, text * 0.8, align="RIGHT", mat=fig.grey)
+    # the curve's scale at its right end: 0 at its foot, the function's largest opacity at its top
+    for label, z in (("0", z_strip + 0.2 * text), (f"{a_max:.2g}", z_strip + curve_h)):
+        fig.text(label, x1 + 0.4 * text, z, text * 0.7, align="LEFT", mat=fig.grey)
     z_tick = z_strip - strip_h
     marks = []
     for t in ticks:

@@ -173,8 +173,9 @@ def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle=None
     missing = [(lv, ph, s) for lv in range(L) for ph in range(P) for s in range(S)
                if study.epi[lv][ph][s] is None or study.endo[lv][ph][s] is None]
     if missing:
-        notes.append(f"{len(missing)} of {L * P * S} contour pairs lack an epicardium or "
-                     "endocardium: thickness is NaN there")
+        notes.append(f"both contours are drawn in {L * P * S - len(missing)} of the {L * P * S} (level, phase, "
+                     "slice) images: wall parameters are measured there only, blank (NaN) elsewhere; hand-drawn "
+                     "studies often draw the epicardium at end-diastole only (Sunnybrook does)")
     def measure(chunk):
         endo = [study.endo[lv][ph][s] for lv, ph, s in chunk]
         epi = [study.epi[lv][ph][s] for lv, ph, s in chunk]

@@ -151,18 +151,31 @@ def orientation_source(study) -> str:
     return orientation_of(study).source
 
 
+# The text table's columns: (heading, slice-row key, decimals); thicknesses in mm, positions
+# to 0.1 mm (a DICOM slice location of 79.99 mm is 80.0 as a reader expects it)
+TABLE_COLUMNS = (("slice", "slice", None), ("position mm", "position_mm", 1), ("ED thickness", "ed_thickness_mm", 2),
+                 ("ED nearest", "ed_thickness_nearest_mm", 2), ("ED max", "ed_thickness_max_mm", 2),
+                 ("ES thickness", "es_thickness_mm", 2), ("ES nearest", "es_thickness_nearest_mm", 2),
+                 ("fallbacks", "fallback_points", None))
+OVERALL_LABELS = {"ed_thickness_mm": ("ED thickness", " mm"), "ed_thickness_nearest_mm": ("ED nearest", " mm"),
+                  "es_thickness_mm": ("ES thickness", " mm"), "thickening_mm": ("thickening", " mm"),
+                  "thickening_percent": ("percent thickening", " %")}
+
+
 def format_table(doc: dict) -> str:
-    """The report as text: phases, one line per slice, the overall values and the notes."""
-    def f(x, unit=""):
-        return "-" if x is None else f"{x:.2f}{unit}"
+    """The report as text: phases, one line per slice (columns aligned, '-' where a value is
+    not measured), the overall values with their units, and the notes."""
+    def f(x, decimals):
+        return "-" if x is None else str(x) if decimals is None else f"{x:.{decimals}f}"
     ph = doc["phases"]
+    cells = [[f(r[key], dec) for _, key, dec in TABLE_COLUMNS] for r in doc["slices"]]
+    widths = [max([len(head)] + [len(row[j]) for row in cells]) for j, (head, _, _) in enumerate(TABLE_COLUMNS)]
+    overall = ", ".join(f"{label} {'-' if v is None else f'{v:.2f}{unit}'}"
+                        for k, v in doc["overall"].items() for label, unit in [OVERALL_LABELS.get(k, (k, ""))])
     lines = [f"{doc['study']}: ED = phase {ph['ed'] or '-'}, ES = phase {ph['es'] or '-'}; "
              f"{doc['orientation']['source']}",
-             "slice  position  ED thickness  ED nearest  ED max   ES thickness  ES nearest  fallbacks",
-             *(f"{r['slice']:>5}  {f(r['position_mm'], ' mm'):>8}  {f(r['ed_thickness_mm']):>12}  "
-               f"{f(r['ed_thickness_nearest_mm']):>10}  {f(r['ed_thickness_max_mm']):>6}   "
-               f"{f(r['es_thickness_mm']):>12}  {f(r['es_thickness_nearest_mm']):>10}  {r['fallback_points']:>9}"
-               for r in doc["slices"]),
-             "overall: " + ", ".join(f"{k.replace('_', ' ')} {f(v)}" for k, v in doc["overall"].items()),
+             "  ".join(head.rjust(w) for (head, _, _), w in zip(TABLE_COLUMNS, widths)),
+             *("  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in cells),
+             f"overall: {overall}",
              *(f"note: {n}" for n in doc["notes"])]
     return "\n".join(lines)

@@ -7,7 +7,7 @@ import zlib
 
 import numpy as np
 
-from ..errors import ParameterError, VolumeReadError
+from ..errors import ParameterError, VolumeReadError, missing_file
 from ..volume import AXIAL, Volume
 from .limits import check_declared, read_limit
 
@@ -75,7 +75,7 @@ def read_numpy(path: str, spacing=None, limit: int | None = None) -> Volume:
     try:
         loaded = np.load(path, allow_pickle=False)
     except FileNotFoundError as err:
-        raise VolumeReadError(f"'{path}' does not exist") from err
+        raise missing_file(path) from err
     except ValueError as err:
         if "pickle" in str(err):
             raise VolumeReadError(
@@ -141,7 +141,7 @@ def read_raw(path: str, shape, dtype, spacing=(1.0, 1.0, 1.0), byte_order: str =
     if len(shape) != 3:
         raise ParameterError(f"a raw volume's shape is three sizes (z, y, x), got {shape}")
     if not os.path.isfile(path):
-        raise VolumeReadError(f"'{path}' does not exist")
+        raise missing_file(path)
     size = os.path.getsize(path) - offset
     need = check_declared(path, shape, dt.itemsize, limit)     # (Python integers: no overflow)
     if size != need:

@@ -14,7 +14,7 @@ import zlib
 
 import numpy as np
 
-from ..errors import VolumeReadError
+from ..errors import VolumeReadError, missing_file
 from ..volume import Volume
 from .limits import check_declared, read_into
 
@@ -54,7 +54,7 @@ def read_inv3(path: str, limit: int | None = None) -> Volume:
     try:
         tar = tarfile.open(path, "r:*")
     except FileNotFoundError as err:
-        raise VolumeReadError(f"'{path}' does not exist") from err
+        raise missing_file(path) from err
     except (tarfile.TarError, OSError, EOFError) as err:
         raise VolumeReadError(f"'{path}' is not an InVesalius project (not a gzip tar): {err}") from err
     with tar:

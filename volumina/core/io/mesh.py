@@ -7,7 +7,7 @@ import os
 import numpy as np
 import trimesh
 
-from ..errors import VolumeReadError
+from ..errors import VolumeReadError, missing_file
 
 
 def read_mesh(path: str) -> tuple[np.ndarray, np.ndarray]:
@@ -16,7 +16,7 @@ def read_mesh(path: str) -> tuple[np.ndarray, np.ndarray]:
     if os.path.isdir(path):
         raise VolumeReadError(f"'{path}' is a folder; give the mesh file itself (STL, PLY, OBJ)")
     if not os.path.isfile(path):
-        raise VolumeReadError(f"mesh file '{path}' does not exist")
+        raise missing_file(path, "mesh file ")
     try:
         mesh = trimesh.load(path, force="mesh", process=False)
     except Exception as err:  # trimesh raises many types for unreadable files

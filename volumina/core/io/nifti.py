@@ -15,7 +15,7 @@ import zlib
 import nibabel as nib
 import numpy as np
 
-from ..errors import VolumeReadError
+from ..errors import VolumeReadError, missing_file
 from ..volume import Volume
 from .limits import check_declared, read_into
 
@@ -41,7 +41,7 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
         else:
             arr = _inflate(path, img.dataobj)
     except FileNotFoundError as err:
-        raise VolumeReadError(f"'{path}' does not exist") from err
+        raise missing_file(path) from err
     except (OSError, EOFError, ValueError, zlib.error, nib.filebasedimages.ImageFileError) as err:
         raise VolumeReadError(
             f"'{path}' is not a readable NIfTI file (truncated or damaged?): {_one_line(err)}") from err

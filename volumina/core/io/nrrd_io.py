@@ -7,7 +7,7 @@ import zlib
 import nrrd
 import numpy as np
 
-from ..errors import VolumeReadError
+from ..errors import VolumeReadError, missing_file
 from ..volume import Volume
 from .limits import check_declared
 
@@ -32,7 +32,7 @@ def read_nrrd(path: str, limit: int | None = None) -> Volume:
         check_declared(path, [int(s) for s in np.atleast_1d(head.get("sizes", []))], itemsize, limit)
         arr, header = nrrd.read(path, index_order="C")  # arr[z, y, x] (and t first if 4D)
     except FileNotFoundError as err:
-        raise VolumeReadError(f"'{path}' does not exist") from err
+        raise missing_file(path) from err
     except (nrrd.NRRDError, OSError, ValueError, EOFError, zlib.error, TypeError, KeyError) as err:
         raise VolumeReadError(f"'{path}' is not a readable NRRD file: {err}") from err
     n_space = 3

@@ -9,7 +9,7 @@ import nibabel
 import nrrd
 import numpy as np
 
-from ..errors import VolumeReadError
+from ..errors import VolumeReadError, missing_file
 from .arrays import read_numpy, read_raw
 from .dicom import read_dicom
 from .inv3 import read_inv3
@@ -28,7 +28,7 @@ def read_volume(path: str, series_uid: str | None = None, raw_shape=None, raw_dt
     voxel budget ``max_voxels`` before anything is allocated (core/io/limits.py)."""
     path = os.path.expanduser(path)
     if not os.path.exists(path):
-        raise VolumeReadError(f"'{path}' does not exist")
+        raise missing_file(path)
     limit = read_limit(max_voxels)
     low = path.lower()
     if os.path.isdir(path) or low.endswith((".dcm", ".ima")):
