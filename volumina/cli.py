@@ -546,7 +546,8 @@ def _figure(study: Study, args) -> str:
         background=tuple(args.background), transparent=args.transparent, color_bar=not args.no_color_bar,
         scale_bar=not args.no_scale_bar, letters=not args.no_letters)
     t = time.time()
-    path = study_figure(bpy.context, args.out, options, study).path
+    path = study_figure(bpy.context, args.out, options, study,
+                        progress=lambda what: print(f"volumina: {what}", flush=True)).path
     print(f"volumina: figure of {len(options.views)} views ({args.engine}) in {time.time() - t:.1f} s -> {path}",
           flush=True)
     return path
@@ -623,7 +624,7 @@ def _demo(args) -> list[str]:
         for engine in DEMO_ENGINES:
             paths.append(_render(engine, os.path.join(args.out, f"{preset}_{engine}.png"), args))
     study.settings.preset = DEMO_PRESETS[0]
-    paths.append(_gallery(args))
+    paths += _gallery(args)
     paths += _demo_pictures(args, study)
     paths.append(_demo_cardiac(args))
     paths += _demo_assess(args, study)
@@ -704,16 +705,17 @@ GALLERY = (("ray-cast", {}), ("outlines", {"outline": 2.0}), ("post-processed", 
 
 def _gallery(args):
     """The GPU ray caster's image next to outlines, post-processing and a slice stack with
-    few slices (thesis Fig. 2.8, 3.17, 3.19), side by side in one PNG."""
-    images = []
+    few slices (thesis Fig. 2.8, 3.17, 3.19), side by side in one PNG; its path, then the
+    panels' (kept: each is a picture of its own)."""
+    images, panels = [], []
     for name, overrides in GALLERY:
         a = argparse.Namespace(**{**vars(args), **overrides})
-        path = _render("volumina-gpu", os.path.join(args.out, f"gallery_{name}.png"), a)
-        images.append(read_png(path))
+        panels.append(_render("volumina-gpu", os.path.join(args.out, f"gallery_{name}.png"), a))
+        images.append(read_png(panels[-1]))
     out = os.path.join(args.out, "gallery.png")
     write_png(out, np.concatenate(images, axis=1))
     _apply_render_settings(args)    # the scene's settings back to the command's own
-    return os.path.abspath(out)
+    return [os.path.abspath(out)] + [os.path.abspath(p) for p in panels]
 
 
 def main(argv=None) -> int:

@@ -196,8 +196,9 @@ def bar_range(tf: TransferFunction1D, domain) -> tuple[float, float]:
 
 
 def study_figure(context, out: str, options: StudyFigureOptions | None = None,
-                 study: Study | None = None) -> StudyFigure:
-    """Render the figure of the active study (or ``study``) to the PNG ``out``."""
+                 study: Study | None = None, progress=None) -> StudyFigure:
+    """Render the figure of the active study (or ``study``) to the PNG ``out``; ``progress``,
+    when given, is told (a sentence) as each view starts: a final-quality figure takes minutes."""
     o = options or StudyFigureOptions()
     check_options(o)
     out = check_output(out)
@@ -213,7 +214,9 @@ def study_figure(context, out: str, options: StudyFigureOptions | None = None,
         # views are rendered on a transparent film and laid over the figure's paper, so the
         # background is the paper's whatever the look's view transform does to colors
         settings.look, settings.background, settings.transparent = look, tuple(o.background), True
-        for view in o.views:
+        for i, view in enumerate(o.views):
+            if progress:
+                progress(f"figure: the {view} view ({i + 1} of {len(o.views)}, {o.engine}, {o.quality})")
             _, near, far, right, up = view_camera(scene, study, view, width)
             fit_eevee_range(scene, near, far)
             path = render_study(context, os.path.join(tmp, f"{view}.png"), o.engine, int(o.size), o.samples,
