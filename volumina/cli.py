@@ -47,12 +47,12 @@ from .core.transfer import PRESETS
 from .services import assessment, classification
 from .services.cardiac import CardiacSource, study_parameters
 from .services.cardiac_figure import FigureOptions, cardiac_figure
-from .services.figure_board import render_board
+from .services.figure_board import PanelAxes, render_board
 from .services.framing import frame_study
 from .services.ingest import DEFAULT_BUDGET, MIN_BUDGET, ImportOptions, import_study, load_sample
 from .services.render import MAX_SIZE, MIN_SIZE, TURNTABLE_FPS, check_output, check_size, render_study, render_turntable
 from .services.study import Study
-from .services.study_figure import StudyFigureOptions, study_figure
+from .services.study_figure import StudyFigureOptions, study_figure, value_axis
 from .services.video import MAX_FRAMES, frame_files, frames_to_video
 from .services.volumina_engines import set_post
 from .shaders.looks import LOOKS
@@ -678,10 +678,12 @@ def _demo_assess(args, study: Study):
     x0, y0 = tf.opacity_points[2]
     full = draw.tf_editor(tf, (min(xs), max(xs)), 420, 260, stability=st.change, point=2)
     near = draw.tf_editor(tf, (min(xs), max(xs)), 420, 260, point=2, arrows=tips, shape=tips)
-    out.append(render_board([(full, f"Stability of control point 2 ({x0:.0f} HU, {y0:.2f})",
-                              "data value, -3024 to 3071 HU (blue stable, red unstable)", "opacity"),
+    span = ((min(xs), max(xs)), (0.0, 1.0))           # what the editor's width and height show
+    axis = value_axis(study)
+    out.append(render_board([(full, f"Stability of control point 2 ({x0:.0f} HU, {y0:.2f})", axis, "opacity",
+                              PanelAxes(*span, scale=(draw.stability_colors, "least change", "most change"))),
                              (near, "Arrows and shape: change for moves around it",
-                              "longer arrow: more change in that direction", "opacity")],
+                              f"{axis}; a longer arrow: more change that way", "opacity", PanelAxes(*span))],
                             os.path.join(args.out, "assess_stability.png")))
     return out
 

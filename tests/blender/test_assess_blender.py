@@ -166,3 +166,39 @@ def test_a_nested_weight_changes_the_image_as_the_reference_renders_it(scene, bl
         settings.look = "standard"
     assert ref.max() > 0.5                                       # the weight matters
     np.testing.assert_allclose(gpu.profile, ref, rtol=0.05, atol=0.02)
+
+
+def test_a_board_panel_with_axes_has_its_ticks_where_its_values_are(scene, bl, tmp_path):
+    """The stability map's board for print: tick marks under the panel at the columns of
+    their values (the editor maps values linearly onto its width) and beside it at their
+    opacities, and the color scale under it from the map's least-change to its most-change
+    color."""
+    from helpers.images import blender_pixels
+
+    from volumina.core.assess import draw
+    from volumina.services.figure_board import PanelAxes, render_board
+    w, h, lo, hi = 400, 200, -1000.0, 3000.0
+    panel = np.ones((h, w, 4))                      # a white panel: only the board's marks are dark
+    path = render_board([(panel, "title", "value", "opacity",
+                          PanelAxes((lo, hi), (0.0, 1.0), scale=(draw.stability_colors, "low", "high")))],
+                        str(tmp_path / "board.png"))
+    rgb = blender_pixels(bl, path)[..., :3]
+    img = rgb.mean(axis=2)
+    rows, cols = img.shape
+    assert cols == w + 2 * 90                       # one board pixel per panel pixel, 90 px margins
+    left, bottom = (cols - w) // 2, rows // 2 + h // 2                   # the panel is centred
+    under = img[bottom + 1:bottom + 4]              # the tick marks' rows, just under the panel
+    for t in (0.0, 1000.0, 2000.0):
+        c = left + round((t - lo) / (hi - lo) * w)
+        assert under[:, c - 1:c + 2].min() < 200, t                 # a mark at its value (a 1 px line)
+        assert under[:, c + 20:c + 30].min() > 230, t               # paper beside it
+    beside = img[:, left - 4:left - 1]              # the y ticks' columns, left of the panel
+    for y in (0.0, 0.4, 1.0):
+        r = bottom - round(y * h)
+        assert beside[max(r - 1, 0):r + 2].min() < 200, y
+    low = rgb[bottom + 30:, left:left + w]          # under the x label: the color scale
+    colored = np.abs(low[..., 0] - low[..., 2]) > 60
+    strip = np.nonzero(colored.any(axis=1))[0]
+    assert len(strip) >= 4                          # a strip of color, several rows high
+    row = low[strip[len(strip) // 2]][colored[strip[len(strip) // 2]]]
+    assert row[0, 2] > row[0, 0] + 60 and row[-1, 0] > row[-1, 2] + 60     # blue (least) to red (most)
