@@ -432,3 +432,14 @@ def test_the_text_report_lines_up_its_columns_and_names_its_units():
     assert f"ED thickness {doc['overall']['ed_thickness_mm']:.2f} mm" in overall
     assert "percent thickening" in overall and " %" in overall
     assert any("both contours are drawn in 29 of the 30" in line for line in lines)
+
+
+def test_the_wall_at_an_angle_is_the_segment_there():
+    """The wall named under a figure's LV (the side turned to the viewer) is the mid-ring
+    segment the points at that angle belong to, for either septum side."""
+    for sign in (1, -1):
+        seg = aha.segments(3, 360, sign)[1]                   # mid ring: segments 7-12, one point per degree
+        for deg in range(0, 360, 7):
+            assert aha.wall_at(deg, sign) == aha.NAMES[seg[deg] - 1].split(" ", 1)[1]
+    assert aha.wall_at(-30) == "anterior" and aha.wall_at(30) == "anteroseptal" and aha.wall_at(30, -1) == "anterior"
+    assert aha.wall_at(150) == "inferior" and aha.wall_at(270) == "anterolateral"

@@ -25,7 +25,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from ..core.cardiac import colormap
+from ..core.cardiac import aha, colormap
 from ..core.cardiac.geometry import to_trimesh, wall_mesh
 from ..core.cardiac.parameters import PARAMETERS
 from ..core.cardiac.report import report as cardiac_report
@@ -284,7 +284,7 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, facin
             fig.link(empty)
             empty.matrix_world = bull_m @ bull_old.inverted() @ empty.matrix_world
         _title(fig, info, parameter, term)
-        _lv_labels(fig, half_height)
+        _lv_labels(fig, half_height, aha.wall_at(facing_deg, info.get("septum_sign", 1)))
         _bullseye_labels(fig, info, o.aha_grid)
         legend = _legend(fig, made, shown_attr, lo, hi, o, LEGEND_X, f"{term.unit}")
         if lens is not None:
@@ -314,9 +314,12 @@ def _phase_text(info):
     return "end-diastole" if ph == info.get("ed") else "end-systole" if ph == info.get("es") else f"phase {ph + 1}"
 
 
-def _lv_labels(fig, half_height):
+def _lv_labels(fig, half_height, facing_wall: str):
     fig.text("Base", LV_X, LV_Z + half_height + 0.04, 0.03, mat=fig.grey)
     fig.text("Apex", LV_X, LV_Z - half_height - 0.045, 0.03, mat=fig.grey)
+    # the wall turned towards the viewer (where the parameter deviates most): a flat-colored
+    # wall shows no depth, so the reader is told which side they see
+    fig.text(f"{facing_wall} wall in front", LV_X, LV_Z - half_height - 0.09, 0.024, mat=fig.grey)
 
 
 def _bullseye_labels(fig, info, grid: bool):

@@ -71,6 +71,13 @@ def segments(slices: int, points: int, septum_sign: int = 1, rings=None) -> np.n
     return out
 
 
+def wall_at(angle_deg: float, septum_sign: int = 1) -> str:
+    """The wall (of the six of the basal and mid rings: 'anterior', 'anteroseptal', ...) at
+    ``angle_deg`` from the reference direction, counted as :func:`segments` counts points."""
+    deg = (float(angle_deg) * septum_sign) % 360.0
+    return NAMES[6 + int(np.floor((deg + 60.0) / 60.0)) % 6].split(" ", 1)[1]
+
+
 def segment_means(values: np.ndarray, seg: np.ndarray) -> np.ndarray:
     """Mean of (..., slices, points) values per segment 1-17 -> (..., 17); NaN where a
     segment has no values."""
