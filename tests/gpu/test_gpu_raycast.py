@@ -131,6 +131,22 @@ def test_empty_space_jumps_take_the_same_samples_as_marching_every_step(gpu_rc):
         assert all(img[..., 3].max() > 0.3 for img in jumping)      # something is seen in each
 
 
+def test_a_batch_of_many_functions_keeps_its_tables_within_a_3d_texture(gpu_rc):
+    """A stability map renders one image per transfer function: 60 functions seen from the
+    front (four tables each: the view's x and z are 0) are 240 tables of 16 block layers,
+    deeper than a 3D texture may be (2048 on llvmpipe, which reports 16384 for 2D ones): the
+    batch is drawn in parts, each image as marched step by step."""
+    head = ct_head_phantom(64)
+    base = preset("ct-bone")
+    tfs = [TF([(x + 4 * k, a) for x, a in base.opacity_points], base.color_stops) for k in range(60)]
+    views = [gpu_rc.View(front_camera(), tf=tf) for tf in tfs]
+    caster = gpu_rc.GPURayCaster(head, tf=base, model="shaded")
+    batch = caster.render_batch(views, 16, 16)
+    marching = gpu_rc.GPURayCaster(head, tf=base, model="shaded", skip_empty=False).render_batch(views, 16, 16)
+    np.testing.assert_allclose(batch, marching, atol=1e-6)
+    assert np.abs(batch[0] - batch[-1]).max() > 0.01          # the functions differ in what they show
+
+
 def test_a_batch_whose_empty_space_tables_overflow_a_texture_is_drawn_in_parts(gpu_rc):
     """Each transfer function and octant of a batch needs its own empty-reach table, and one
     texture holds only so many: more are drawn in several passes (a view needing more than a

@@ -54,6 +54,9 @@ MAX_OPACITY = 1.0 - 1e-4    # per mm, as the shader's
 # reference keeps its 8^3 blocks and wider bounds, for its cubic B-spline.)
 BLOCK = 4
 REACH_CACHE = 32    # empty-reach tables kept per caster (transfer function x octant)
+# The deepest 3D texture every OpenGL 4.3 GPU allows: Blender reports only the 2D limit (16384
+# on llvmpipe, whose 3D textures stop at 2048), so the stack of empty-reach tables keeps to this
+MAX_3D_SIZE = 2048
 _FRAG = os.path.join(os.path.dirname(__file__), "glsl", "raycast_frag.glsl")
 _VERT = "void main() { gl_Position = vec4(pos, 0.0, 1.0); }"
 
@@ -212,7 +215,7 @@ class GPURayCaster:
         self.max_reach_tables = 0     # how many one block texture holds
         if self.skip_empty:
             self._block_lo, self._block_hi = R.trilinear_block_bounds(data, BLOCK)
-            self.max_reach_tables = max(1, self.max_size // self._block_lo.shape[0])
+            self.max_reach_tables = max(1, MAX_3D_SIZE // self._block_lo.shape[0])
         self.shader, self.batch = self._compile(src)
 
     def _compile(self, classify_src):
