@@ -158,7 +158,8 @@ def test_a_batch_whose_empty_space_tables_overflow_a_texture_is_drawn_in_parts(g
     cams = [front_camera(), Camera.look_at((300, 260, -200), (0, 0, 0), up=(0, 0, 1), projection="perspective",
                                            fov=0.5)]
     views = [gpu_rc.View(c, tf=tf) for tf in tfs for c in cams]
-    assert len(list(caster._groups(views, len(views), 32, 32))) >= 3              # drawn in three passes at least
+    keys = [caster._reach_keys(v, 32, 32) for v in views]
+    assert len(list(caster._groups(keys, len(views)))) >= 3                       # drawn in three passes at least
     batch = caster.render_batch(views, 32, 32)
     marching = gpu_rc.GPURayCaster(head, tf=preset("ct-bone"), model="shaded", skip_empty=False)
     np.testing.assert_allclose(batch, marching.render_batch(views, 32, 32), atol=1e-6)

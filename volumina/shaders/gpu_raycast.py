@@ -319,18 +319,18 @@ class GPURayCaster:
             self._reach_cache.popitem(last=False)
         return reach
 
-    def _blocks(self, views, width, height):
+    def _blocks(self, view_keys):
         """The block texture, a stack of empty-reach tables (one per transfer function of the
         batch and octant its rays head into: the views mostly share a few), and per view the
         first layer of its table for each of the eight octants (-1 where it has none: a view
         whose tables alone overflow the texture marches the rays of its last octants)."""
         if not self.skip_empty:
-            return texture(self.gpu, np.zeros((1, 1, 1)), "R32F", False), [[-1.0] * 8 for _ in views]
+            return texture(self.gpu, np.zeros((1, 1, 1)), "R32F", False), [[-1.0] * 8 for _ in view_keys]
         nbz = self._block_lo.shape[0]
         slots, tables = {}, []
-        for v in views:
+        for keys in view_keys:
             table = [-1.0] * 8
-            for key in self._reach_keys(v, width, height):
+            for key in keys:
                 if key in slots or len(slots) < self.max_reach_tables:
                     table[key[1]] = float(nbz * slots.setdefault(key, len(slots)))
             tables.append(table)
@@ -353,26 +353,27 @@ class GPURayCaster:
         cols = max(1, TILE_LIMIT // width)
         per = cols * max(1, TILE_LIMIT // height)
         out = np.empty((len(views), height, width, 4), np.float32)
-        for b0, group in self._groups(views, per, width, height):
-            out[b0:b0 + len(group)] = self._draw(group, width, height, cols)
+        keys = [self._reach_keys(v, width, height) for v in views]
+        for b0, b1 in self._groups(keys, per):
+            out[b0:b1] = self._draw(views[b0:b1], keys[b0:b1], width, height, cols)
         return out
 
-    def _groups(self, views, per, width, height):
-        """(first index, views) of each draw: at most ``per`` images (the tiles of one
-        framebuffer) and as many empty-reach tables as one texture holds."""
-        b0, group, keys = 0, [], set()
-        for b, v in enumerate(views):
-            need = keys | set(self._reach_keys(v, width, height))
-            if group and (len(group) == per or len(need) > self.max_reach_tables):
-                yield b0, group
-                b0, group, need = b, [], set(self._reach_keys(v, width, height))
-            group.append(v)
-            keys = need
-        yield b0, group
+    def _groups(self, view_keys, per):
+        """(first, past last) image of each draw: at most ``per`` images (the tiles of one
+        framebuffer) and as many empty-reach tables (``view_keys``: each view's) as one
+        texture holds."""
+        b0, tables = 0, set()
+        for b, keys in enumerate(view_keys):
+            need = tables | set(keys)
+            if b > b0 and (b - b0 == per or len(need) > self.max_reach_tables):
+                yield b0, b
+                b0, need = b, set(keys)
+            tables = need
+        yield b0, len(view_keys)
 
-    def _draw(self, views, width, height, cols):
+    def _draw(self, views, view_keys, width, height, cols):
         gpu = self.gpu
-        luts, (blocks, reach_tables) = self._luts(views), self._blocks(views, width, height)
+        luts, (blocks, reach_tables) = self._luts(views), self._blocks(view_keys)
         ncols = min(cols, len(views))
         nrows = math.ceil(len(views) / ncols)
         tw, th = ncols * width, nrows * height
