@@ -1,6 +1,8 @@
-"""Build the Volumina extension zip with Blender's own tool (blender_ext.py, inside bpy):
-download the pinned wheels the manifest lists, validate the manifest against Blender's tag
-list, and build into build/. Prints the zip's path.
+"""Build the Volumina extension with Blender's own tool (blender_ext.py, inside bpy): download
+the pinned wheels the manifest lists (every platform's), validate the manifest against
+Blender's tag list, and build one zip per platform into build/ (``--split-platforms``: each
+zip holds the pure-Python wheels and its platform's compiled ones). Prints each zip's path
+and size.
 
 Only an allow-list goes in: the files git tracks under volumina/ (as committed or edited,
 never untracked ones: a stray render or a scratch script stays out) and the manifest's
@@ -45,20 +47,33 @@ def valid_tags_json(scripts: str, out_dir: str) -> str:
     return path
 
 
+def wheel_tags(filename: str) -> tuple[str, str, str, str, str]:
+    """(name, version, python tag, abi tag, platform tags) of a wheel's file name."""
+    parts = os.path.basename(filename)[:-len(".whl")].split("-")
+    if len(parts) != 5:
+        sys.exit(f"build: '{filename}' is not a wheel file name (name-version-python-abi-platform.whl)")
+    return tuple(parts)
+
+
 def fetch_wheels() -> None:
+    """Download every wheel the manifest lists that wheels/ lacks, each for its own platform
+    (pip's --platform, --abi and --python-version take a foreign platform's file)."""
     with open(os.path.join(PACKAGE, "blender_manifest.toml"), "rb") as f:
         wheels = tomllib.load(f)["wheels"]
     folder = os.path.join(PACKAGE, "wheels")
     os.makedirs(folder, exist_ok=True)
     missing = [w for w in wheels if not os.path.isfile(os.path.join(PACKAGE, w))]
-    if not missing:
-        return
-    specs = []
+    groups: dict = {}
     for w in missing:
-        name, version = os.path.basename(w).split("-")[:2]
-        specs.append(f"{name.replace('_', '-')}=={version}")
-    subprocess.run([sys.executable, "-m", "pip", "download", "-q", "--no-deps",
-                    "--only-binary=:all:", "-d", folder, *specs], check=True)
+        name, version, python, abi, platform = wheel_tags(w)
+        groups.setdefault((python, abi, platform), []).append(f"{name.replace('_', '-')}=={version}")
+    for (python, abi, platform), specs in groups.items():
+        target = []
+        if platform != "any":
+            target = [f"--platform={p}" for p in platform.split(".")]
+            target += ["--implementation=cp", f"--abi={abi}", f"--python-version={python[2]}.{python[3:]}"]
+        subprocess.run([sys.executable, "-m", "pip", "download", "-q", "--disable-pip-version-check", "--no-deps",
+                        "--only-binary=:all:", "-d", folder, *target, *specs], check=True)
     still = [w for w in wheels if not os.path.isfile(os.path.join(PACKAGE, w))]
     if still:
         sys.exit(f"build: pip did not produce {still}")
@@ -96,12 +111,16 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="volumina-build-") as tmp:
         source = stage(os.path.join(tmp, "volumina"))
         subprocess.run([sys.executable, tool, "validate", "--valid-tags", tags, source], check=True)
-        # pure-Python wheels: one zip fits all platforms
-        subprocess.run([sys.executable, tool, "build", "--source-dir", source, "--output-dir",
-                        args.output_dir, "--valid-tags", tags], check=True)
-    zips = sorted(os.path.join(args.output_dir, z) for z in os.listdir(args.output_dir)
-                  if z.endswith(".zip"))
+        subprocess.run([sys.executable, tool, "build", "--split-platforms", "--source-dir", source,
+                        "--output-dir", args.output_dir, "--valid-tags", tags], check=True)
+    with open(os.path.join(PACKAGE, "blender_manifest.toml"), "rb") as f:
+        manifest = tomllib.load(f)
+    zips = [os.path.join(args.output_dir, f"{manifest['id']}-{manifest['version']}-{p.replace('-', '_')}.zip")
+            for p in manifest["platforms"]]
     for z in zips:
+        if not os.path.isfile(z):
+            sys.exit(f"build: Blender's builder did not write {z}")
+        print(f"build: {os.path.basename(z)} {os.path.getsize(z) / 2**20:.1f} MiB", file=sys.stderr)
         print(z)
     return 0
 

@@ -37,8 +37,10 @@ from .core.engines import ENGINES
 from .core.enhance import parse_post
 from .core.errors import VoluminaError, as_user_error
 from .core.io.atomic import write_atomically
+from .core.io.labels import SEGMENTATION_FORMATS
 from .core.io.mesh import read_mesh
 from .core.io.png import read_png, write_png
+from .core.io.read import FORMATS
 from .core.io.samples import SAMPLES
 from .core.labels import LABELS_PRESET
 from .core.raycast import OUTLINE_MODES
@@ -73,24 +75,26 @@ class _Parser(argparse.ArgumentParser):
 
 def _add_study_args(p):
     src = p.add_mutually_exclusive_group()
-    src.add_argument("--input", metavar="PATH", help="study: DICOM folder/file, .nii(.gz), "
-                     ".nrrd, .inv3, .npy/.npz, or raw (with --raw-shape)")
+    src.add_argument("--input", metavar="PATH", help="study: a file or folder of " + ", ".join(
+                     t.label for t in FORMATS.values()) + " (raw with --raw-shape; the README's formats table)")
     src.add_argument("--sample", choices=SAMPLES.names(),
                      help="built-in sample (ct-head falls back to the phantom when not installed)")
     p.add_argument("--series", metavar="UID", help="DICOM SeriesInstanceUID when a folder holds several")
     p.add_argument("--raw-shape", nargs=3, type=_whole(1, 1 << 20), metavar=("Z", "Y", "X"))
     p.add_argument("--raw-dtype", default="int16")
     p.add_argument("--spacing", nargs=3, type=SPACING, metavar=("Z", "Y", "X"),
-                   help="voxel spacing in mm (raw and .npy files)")
+                   help="voxel spacing in mm (image stacks and TIFF, replacing what their files say; raw and .npy "
+                   "files)")
     p.add_argument("--max-voxels", type=_whole(MIN_BUDGET, 4096 ** 3), default=DEFAULT_BUDGET,
                    help="downsample larger studies to this many voxels (default 256^3)")
     p.add_argument("--filter", default="tent", choices=DOWNSAMPLE_FILTERS.names(),
                    help="reconstruction filter for downsampling")
-    p.add_argument("--labels", metavar="PATH", help="segmentation label map on the same grid, up to 65535 "
-                   "labels (fields 'label:<name>' or 'label:<number>' in --tf trees; names and colors from a "
-                   "table beside it: atlas.nii.txt, .lut, .ctbl, *LUT.txt, ITK-SNAP labels, or a .seg.nrrd)")
-    p.add_argument("--label-names", metavar="PATH", help="the label map's names/colors table, when it is not "
-                   "beside the map with the map's name")
+    p.add_argument("--labels", metavar="PATH", help="a segmentation made on the study, placed by its own geometry, "
+                   "up to 65535 structures (fields 'label:<name>' or 'label:<number>' in --tf trees; --preset labels): "
+                   "a " + ", ".join(t.label for t in SEGMENTATION_FORMATS.values()))
+    p.add_argument("--label-names", metavar="PATH", help="the segmentation's names/colors table (atlas.nii.txt, .lut, "
+                   ".ctbl, *LUT.txt, ITK-SNAP labels, JSON {\"1\": \"spleen\"}, id,name CSV), when it is not beside "
+                   "it with its name and the segmentation does not carry its own")
     p.add_argument("--isotropic", action="store_true",
                    help="resample onto cubic voxels of the finest spacing first")
     p.add_argument("--phantom-size", type=_whole(8, 512), default=128)

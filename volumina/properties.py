@@ -40,6 +40,10 @@ class VoluminaStudy(bpy.types.PropertyGroup):
     value_offset: bpy.props.FloatProperty(name="Value offset", default=0.0,
                                           description="What the 'value' grid's 0 means (core/vdb.py)")
     mm_to_units: bpy.props.FloatProperty(name="Units per mm", default=0.001)
+    length_scale: bpy.props.FloatProperty(
+        name="Shown enlarged", default=1.0, min=1.0,
+        description="How many times the study's lengths are enlarged in the scene (studies under 1 mm across, "
+                    "core/volume.py display_magnification); true lengths are its own divided by this")
     absolute_values: bpy.props.BoolProperty(
         name="Absolute values", default=True,
         description="The values mean the same in every study (CT, HU); otherwise presets written for "

@@ -1,14 +1,19 @@
-"""Packaging: the manifest passes Blender's validator, the build bundles the wheels, and the
-zip installs, imports a study and disables twice in a fresh Blender."""
+"""Packaging: the manifest passes Blender's validator, the build writes one zip per platform
+with the pure-Python wheels and that platform's compiled ones, and this platform's zip
+installs, imports a study (a JPEG-compressed DICOM series: its decoders are compiled wheels)
+and disables twice in a fresh Blender."""
 import os
+import platform
 import subprocess
 import sys
+import tomllib
 import zipfile
 
 import pytest
+from helpers.compressed_dicom import write_series_compressed
 from helpers.paths import ROOT
 
-from volumina.core.io import ct_head_phantom, write_nifti
+from volumina.core.io import ct_head_phantom
 
 STRAY = os.path.join(ROOT, "volumina", "stray_render_for_the_build_test.png")
 
@@ -26,28 +31,54 @@ def built_zip(tmp_path_factory):
         os.remove(STRAY)
     assert run.returncode == 0, run.stdout + run.stderr
     zips = [line for line in run.stdout.splitlines() if line.endswith(".zip") and os.path.isfile(line)]
-    assert len(zips) == 1
-    return zips[0]
+    return {z.rsplit("-", 1)[1][:-len(".zip")].replace("_", "-"): z for z in zips}
 
 
-def test_zip_holds_the_extension_and_its_wheels(built_zip):
-    names = zipfile.ZipFile(built_zip).namelist()
-    assert "blender_manifest.toml" in names and "__init__.py" in names
-    assert "core/vdb.py" in names and "operators/import_study.py" in names
-    wheels = {n.split("/")[-1].split("-")[0] for n in names if n.endswith(".whl")}
-    assert wheels >= {"colour_science", "trimesh", "pydicom", "nibabel", "pynrrd"}
-    assert not any(n.startswith(("tests/", ".venv/", "bench/", "tools/", "wheels/README")) for n in names)
-    assert not any(n.endswith((".pyc", ".sh", "README.md", "pyproject.toml")) for n in names)
-    assert os.path.basename(STRAY) not in {os.path.basename(n) for n in names}     # only tracked files
+def _manifest():
+    with open(os.path.join(ROOT, "volumina", "blender_manifest.toml"), "rb") as f:
+        return tomllib.load(f)
+
+
+PLATFORM_TAGS = {"linux-x64": "manylinux", "macos-arm64": "macosx_", "macos-x64": "macosx_", "windows-x64": "win_amd64"}
+
+
+def test_one_zip_per_platform_with_its_own_wheels(built_zip):
+    manifest = _manifest()
+    assert sorted(built_zip) == sorted(manifest["platforms"]) == sorted(PLATFORM_TAGS)
+    compiled = {"pylibjpeg_libjpeg", "pylibjpeg_openjpeg", "pillow", "numcodecs", "google_crc32c", "pyyaml"}
+    for plat, path in built_zip.items():
+        names = zipfile.ZipFile(path).namelist()
+        assert "blender_manifest.toml" in names and "__init__.py" in names
+        assert "core/vdb.py" in names and "operators/import_study.py" in names
+        wheels = [n.split("/")[-1] for n in names if n.endswith(".whl")]
+        packages = {w.split("-")[0] for w in wheels}
+        assert packages >= {"colour_science", "trimesh", "pydicom", "nibabel", "pynrrd", "pylibjpeg", "tifffile",
+                            "mrcfile", "zarr"} | compiled, (plat, packages)
+        for w in wheels:                 # each compiled wheel is this platform's and CPython 3.13's
+            tags = w[:-len(".whl")].split("-")
+            if tags[-1] != "any":
+                assert tags[2] == "cp313" and PLATFORM_TAGS[plat] in tags[-1], (plat, w)
+                assert ("arm64" in tags[-1]) == plat.endswith("arm64"), (plat, w)
+        assert len([w for w in wheels if w.split("-")[0] in compiled]) == len(compiled), (plat, wheels)
+        generated = zipfile.ZipFile(path).read("blender_manifest.toml").decode()
+        assert f'platforms = ["{plat}"]' in generated
+        assert not any(n.startswith(("tests/", ".venv/", "bench/", "tools/", "wheels/README")) for n in names)
+        assert not any(n.endswith((".pyc", ".sh", "README.md", "pyproject.toml")) for n in names)
+        assert os.path.basename(STRAY) not in {os.path.basename(n) for n in names}     # only tracked files
+
+
+def _this_platform() -> str:
+    machine = {"x86_64": "x64", "amd64": "x64", "arm64": "arm64", "aarch64": "arm64"}[platform.machine().lower()]
+    return {"linux": "linux", "darwin": "macos", "win32": "windows"}[sys.platform] + "-" + machine
 
 
 def test_installs_imports_and_disables_twice(built_zip, tmp_path):
-    study = tmp_path / "head.nii.gz"
-    write_nifti(ct_head_phantom(24), str(study))
+    study = tmp_path / "jpeg-lossless"
+    write_series_compressed(ct_head_phantom(24), study)
     env = {**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "user")}
     env.pop("VOLUMINA_CACHE", None)  # the installed extension must use its user directory
     run = subprocess.run([sys.executable, os.path.join(ROOT, "tests", "helpers", "install_check.py"),
-                          built_zip, str(study)], capture_output=True, text=True, timeout=600,
+                          built_zip[_this_platform()], str(study)], capture_output=True, text=True, timeout=600,
                          env=env, cwd=str(tmp_path))
     out = run.stdout + run.stderr
     assert run.returncode == 0, out

@@ -7,6 +7,8 @@ import os
 
 import numpy as np
 import pytest
+import SimpleITK as sitk
+import tifffile
 from helpers.images import blender_pixels
 from helpers.layout import LayoutRecorder, draw_panel
 from mathutils import Matrix, Vector
@@ -172,7 +174,7 @@ def test_the_import_dialog_shows_what_applies_and_what_the_file_becomes(scene, b
 
     def drawn(path, **props):
         op = type("Op", (), {"filepath": path, "directory": "", "max_voxels": 256 ** 3, "raw_shape": (0, 0, 0),
-                             **props})()
+                             "label_map": "", **props})()
         op.layout = LayoutRecorder()
         op._path = lambda: path
         VOLUMINA_OT_import_volume.draw(op, bl.context)
@@ -190,6 +192,16 @@ def test_the_import_dialog_shows_what_applies_and_what_the_file_becomes(scene, b
     assert {"raw_shape", "raw_dtype", "spacing"} <= set(props) and "shape, data type and spacing" in labels[0]
     props, labels = drawn(str(dicom))
     assert "series_uid" in props and "raw_shape" not in props and labels[0].startswith("DICOM")
+    stack = tmp_path / "microct"                    # a folder of slices: their spacing may be given
+    stack.mkdir()
+    for z in range(3):
+        tifffile.imwrite(stack / f"s{z}.tif", np.zeros((8, 9), np.uint16))
+    props, labels = drawn(str(stack))
+    assert "spacing" in props and "series_uid" not in props and labels[0].startswith("Image stack")
+    sitk.WriteImage(sitk.GetImageFromArray(np.zeros((4, 5, 6), np.int16)), str(tmp_path / "ct.mha"))
+    props, labels = drawn(str(tmp_path / "ct.mha"), label_map=str(tmp_path / "seg.nii.gz"))
+    assert "spacing" not in props and {"label_map", "label_names"} <= set(props)
+    assert labels == ["6 x 5 x 4 voxels (0 MB as float32)"]
 
 
 def test_end_users_are_offered_three_engines_and_the_reference_on_request(scene, bl):

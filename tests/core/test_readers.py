@@ -196,7 +196,10 @@ def test_label_volume_must_match_the_data():
         Volume(data=np.zeros((4, 5, 6)), labels={"bone": np.zeros((4, 5, 7), np.uint8)})
 
 
-def test_label_map_becomes_an_atlas_and_must_match_the_study(tmp_path):
+def test_label_map_becomes_an_atlas_placed_by_its_own_geometry(tmp_path):
+    """A label map on the study's grid is taken as it is; one on another grid (cropped,
+    moved) is placed by its geometry, each study voxel taking the nearest label; one that
+    misses the study is refused as another scan's."""
     from volumina.core.io import attach_label_map
     vol = ct_head_phantom(16)
     seg = np.zeros(vol.shape, np.int16)
@@ -206,14 +209,27 @@ def test_label_map_becomes_an_atlas_and_must_match_the_study(tmp_path):
     attach_label_map(vol, str(path))
     assert sorted(vol.label_names()) == ["label 1", "label 3"]
     assert vol.label_mask("label 3").sum() == 8 and np.array_equal(vol.label_mask("1"), (seg == 1).astype(np.uint8))
-    other = tmp_path / "other.nii.gz"
-    write_nifti(Volume(data=seg[:, :, :8], spacing=vol.spacing), str(other))
-    with pytest.raises(VolumeReadError, match="has shape .* but the study has"):
-        attach_label_map(ct_head_phantom(16), str(other))
+    assert not any("grid" in n for n in vol.meta.get("notes", []))
+    cropped = tmp_path / "other.nii.gz"         # the x range 0-7 only, same origin
+    write_nifti(Volume(data=seg[:, :, :8], spacing=vol.spacing, origin=vol.origin, direction=vol.direction),
+                str(cropped))
+    study = ct_head_phantom(16)
+    attach_label_map(study, str(cropped))
+    expect = np.zeros_like(seg)
+    expect[:, :, :8] = seg[:, :, :8]
+    assert np.array_equal(study.atlas.ids, expect)
+    assert any("another grid" in n or "other than the study's" in n for n in study.meta["notes"])
+    step = np.asarray(vol.spacing)                # moved one voxel along +x (world), so one index along x
     moved = tmp_path / "moved.nii.gz"
-    write_nifti(Volume(data=seg, spacing=vol.spacing, origin=vol.origin + 5.0, direction=vol.direction), str(moved))
-    with pytest.raises(VolumeReadError, match="placed differently"):
-        attach_label_map(ct_head_phantom(16), str(moved))
+    write_nifti(Volume(data=seg, spacing=vol.spacing, origin=vol.origin + vol.direction[:, 2] * step[2],
+                       direction=vol.direction), str(moved))
+    study = ct_head_phantom(16)
+    attach_label_map(study, str(moved))
+    assert np.array_equal(study.atlas.ids[:, :, 1:], seg[:, :, :-1])
+    far = tmp_path / "far.nii.gz"
+    write_nifti(Volume(data=seg, spacing=vol.spacing, origin=vol.origin + 5000.0, direction=vol.direction), str(far))
+    with pytest.raises(VolumeReadError, match="outside the study"):
+        attach_label_map(ct_head_phantom(16), str(far))
 
 
 def test_a_header_declares_the_shape_the_reader_reads(tmp_path):

@@ -85,3 +85,31 @@ def study_thumbnail(volume: Volume, size: int = 96, view: str | None = None, win
     out[top:top + h, left:left + w, :3] = gray[..., None]
     out[top:top + h, left:left + w, 3] = 1.0
     return out
+
+
+def visible_structures(volume: Volume, views) -> dict:
+    """{label number: area in mm^2} of the atlas's structures a viewer sees first from the
+    anatomical ``views`` (summed over them): along each view's depth the nearest labelled
+    voxel to the camera, over the study's footprint, its pixel area counting the spacing.
+    Structures hidden behind others count nothing: what a figure's legend lists. (Labels
+    are taken as opaque, as the labels preset draws them.)"""
+    if volume.atlas is None:
+        return {}
+    ids = volume.atlas.ids
+    sp = np.asarray(volume.spacing, float)
+    area: dict = {}
+    for view in views:
+        right, up, towards = view_axes(view)
+        (depth, depth_flip), (col_axis, _), (row_axis, _) = _view_axes_in_grid(volume, (towards, right, up))
+        stack = np.moveaxis(ids, depth, 0)
+        if not depth_flip:            # the index runs toward the camera: the nearest voxel is the last
+            stack = stack[::-1]
+        present = stack != 0
+        first = np.argmax(present, axis=0)
+        seen = present.any(axis=0)
+        front = np.take_along_axis(stack, first[None], axis=0)[0][seen]
+        numbers, counts = np.unique(front, return_counts=True)
+        pixel = sp[row_axis] * sp[col_axis]
+        for n, c in zip(numbers.tolist(), counts.tolist()):
+            area[int(n)] = area.get(int(n), 0.0) + c * pixel
+    return area

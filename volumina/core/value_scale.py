@@ -7,6 +7,11 @@ written for values 0 to 1024) are mapped onto the study's own percentile window 
 their native range's ends go to the study's 0.5th and 99.5th percentiles (the two tails
 are noise and a few hot voxels).
 
+Density maps (cryo-EM, tomography: modality EM) are mostly noise about a mean, the molecule
+a small part above it: their window starts at the noise's ceiling (the median plus 3
+robust standard deviations, 1.4826 MAD) and ends at the 99.9th percentile, so presets keep
+the noise transparent and show the density.
+
 A study whose file names no modality is taken as CT when its values look like Hounsfield
 units (an air or outside-the-scan background at -900 to -3100 HU, and values above 100 HU):
 NIfTI and many NRRD files carry no modality at all, and CT is where absolute presets matter.
@@ -18,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 ABSOLUTE_MODALITIES = ("CT",)
+DENSITY_MODALITIES = ("EM",)
+NOISE_SIGMAS = 3.0
 WINDOW_PERCENTILES = (0.5, 99.5)
 SAMPLE_VOXELS = 2_000_000        # the window is read from this many voxels at most (strided)
 
@@ -55,6 +62,20 @@ def percentile_window(data: np.ndarray, percentiles=WINDOW_PERCENTILES) -> tuple
     return lo, hi
 
 
+def density_window(data: np.ndarray) -> tuple[float, float]:
+    """(noise ceiling, 99.9th percentile) of a density map (see the module's note)."""
+    values = sample(data)
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return 0.0, 1.0
+    median = float(np.median(values))
+    sigma = 1.4826 * float(np.median(np.abs(values - median)))
+    lo, hi = median + NOISE_SIGMAS * sigma, float(np.percentile(values, 99.9))
+    if not hi > lo:
+        return percentile_window(data)
+    return lo, hi
+
+
 def looks_like_hounsfield(data: np.ndarray) -> bool:
     """A CT background (-900 to -3100) and some tissue above 100 HU."""
     values = sample(data)
@@ -68,6 +89,11 @@ def value_scale(data: np.ndarray, modality: str = "", unit: str = "") -> ValueSc
     modality, unit = (modality or "").strip().upper(), (unit or "").strip()
     if modality in ABSOLUTE_MODALITIES or unit.upper() == "HU":
         return ValueScale(True, window, modality or "CT", unit or "HU", f"{modality or unit} values are absolute")
+    if modality in DENSITY_MODALITIES:
+        window = density_window(data)
+        return ValueScale(False, window, modality, unit, f"a density map: presets fit the values from the noise's "
+                          f"ceiling (median + {NOISE_SIGMAS:g} robust sigma) to the 99.9th percentile ({window[0]:g} "
+                          f"to {window[1]:g})")
     if modality:
         return ValueScale(False, window, modality, unit,
                           f"{modality} values have no absolute scale: presets fit the study's "

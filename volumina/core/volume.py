@@ -12,6 +12,7 @@ Conventions (one place, used everywhere):
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -113,6 +114,41 @@ class Volume:
     def value_range(self) -> tuple[float, float]:
         """(min, max) of the data."""
         return float(self.data.min()), float(self.data.max())
+
+
+SMALLEST_SHOWN_MM = 1.0      # studies smaller than this across are shown enlarged (see magnified)
+ENLARGED_TO_MM = 50.0
+
+
+def display_magnification(volume: Volume) -> float:
+    """The power of ten a study is shown enlarged by in Blender: 1 for anything 1 mm across
+    or more; for smaller ones (a cryo-EM map of 60 nm, a 0.5 mm seed in micro-CT) the power
+    that makes it at least 50 mm across. Blender's OpenVDB refuses voxels under about 10 nm,
+    and extinction per mm, cameras and clipping are made for scenes of millimetres to
+    metres; true lengths stay known (``meta['magnified']``) for scale bars and the panel."""
+    extent = float(max(n * s for n, s in zip(volume.shape, volume.spacing)))
+    if extent >= SMALLEST_SHOWN_MM:
+        return 1.0
+    return 10.0 ** math.ceil(math.log10(ENLARGED_TO_MM / extent))
+
+
+def magnified(volume: Volume, factor: float) -> Volume:
+    """``volume`` with every length (spacing, origin) ``factor`` times larger; ``factor`` is
+    kept in ``meta['magnified']`` (times any earlier one)."""
+    if factor == 1.0:
+        return volume
+    meta = {**volume.meta, "magnified": float(volume.meta.get("magnified", 1.0)) * factor}
+    return Volume(data=volume.data, spacing=tuple(s * factor for s in volume.spacing), origin=volume.origin * factor,
+                  direction=volume.direction, modality=volume.modality, unit=volume.unit, times=volume.times,
+                  labels=volume.labels, name=volume.name, atlas=volume.atlas, meta=meta)
+
+
+def true_length(mm: float) -> str:
+    """A length in the unit people read it in: '2 mm', '50 µm', '20 nm', '4 Å'."""
+    for unit, per in (("m", 1e3), ("mm", 1.0), ("µm", 1e-3), ("nm", 1e-6)):
+        if abs(mm) >= per * 0.999:
+            return f"{mm / per:.3g} {unit}"
+    return f"{mm / 1e-7:.3g} Å"
 
 
 def validate_array(data) -> np.ndarray:

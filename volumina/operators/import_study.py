@@ -7,7 +7,7 @@ import bpy
 from bpy_extras.io_utils import ImportHelper
 
 from ..core.errors import VoluminaError
-from ..core.io.read import study_format
+from ..core.io.read import SPACING_FORMATS, file_filter, study_format
 from ..core.io.samples import SAMPLES
 from ..core.resample import DOWNSAMPLE_FILTERS
 from ..core.transfer import PRESETS
@@ -21,13 +21,12 @@ AUTO_PRESET = [("AUTO", "By the values", "CT bone for Hounsfield units (CT), els
 
 
 class VOLUMINA_OT_import_volume(ModalWork, bpy.types.Operator, ImportHelper):
-    """Import a CT/MRI study (DICOM folder or file, NIfTI, NRRD, InVesalius, NumPy, raw)"""
+    """Import a study: DICOM (compressed too), NIfTI, Analyze, NRRD, MetaImage, MRC, OME-Zarr, TIFF, image stacks..."""
     bl_idname = "volumina.import_volume"
     bl_label = "Import Volume Study"
     bl_options = {"REGISTER", "UNDO", "PRESET"}
 
-    filter_glob: bpy.props.StringProperty(
-        default="*.dcm;*.nii;*.nii.gz;*.nrrd;*.nhdr;*.inv3;*.npy;*.npz;*.raw", options={"HIDDEN"})
+    filter_glob: bpy.props.StringProperty(default=file_filter(), options={"HIDDEN"})
     directory: bpy.props.StringProperty(subtype="DIR_PATH", options={"HIDDEN", "SKIP_SAVE"})
     preset: bpy.props.EnumProperty(name="Transfer function", items=AUTO_PRESET + PRESETS.enum_items(),
                                    default="AUTO")
@@ -45,8 +44,13 @@ class VOLUMINA_OT_import_volume(ModalWork, bpy.types.Operator, ImportHelper):
     spacing: bpy.props.FloatVectorProperty(name="Spacing (z, y, x) mm", size=3,
                                            default=(1.0, 1.0, 1.0), min=1e-6)
     label_map: bpy.props.StringProperty(
-        name="Label map", subtype="FILE_PATH",
-        description="Optional segmentation on the same grid (integer labels, 0 = background)")
+        name="Segmentation", subtype="FILE_PATH",
+        description="Optional segmentation made on this study: a label map (0 = background), .seg.nrrd, DICOM-SEG, "
+                    "RTSTRUCT, or a folder of one mask per structure (TotalSegmentator); placed by its own geometry")
+    label_names: bpy.props.StringProperty(
+        name="Structure names", subtype="FILE_PATH",
+        description="Optional table of the segmentation's names and colors (a FreeSurfer/Slicer/ITK-SNAP table, "
+                    "JSON {\"1\": \"spleen\"} or an id,name CSV), when it does not carry them")
 
     def _path(self) -> str:
         path = self.filepath or self.directory
@@ -68,12 +72,19 @@ class VOLUMINA_OT_import_volume(ModalWork, bpy.types.Operator, ImportHelper):
         if fmt == "raw":
             layout.prop(self, "raw_shape")
             layout.prop(self, "raw_dtype")
-        if fmt in ("raw", "numpy"):
+        if fmt in SPACING_FORMATS:
             layout.prop(self, "spacing")
         layout.prop(self, "label_map")
+        if self.label_map:
+            layout.prop(self, "label_names")
         raw = tuple(self.raw_shape) if all(self.raw_shape) else None
         layout.label(text=import_summary(path, ImportOptions(max_voxels=self.max_voxels, raw_shape=raw)),
                      icon="INFO")
+
+    def _spacing_given(self, path: str) -> bool:
+        """A .npy, or an image stack whose spacing was set (left at 1, 1, 1 the files' own is used)."""
+        fmt = study_format(path)
+        return path.lower().endswith(".npy") or (fmt in SPACING_FORMATS and tuple(self.spacing) != (1.0, 1.0, 1.0))
 
     def work(self, context):
         path = self._path()
@@ -82,8 +93,9 @@ class VOLUMINA_OT_import_volume(ModalWork, bpy.types.Operator, ImportHelper):
             preset=None if self.preset == "AUTO" else self.preset, max_voxels=self.max_voxels,
             resample_filter=self.resample_filter, isotropic=self.isotropic, series_uid=self.series_uid or None,
             raw_shape=raw, raw_dtype=self.raw_dtype,
-            spacing=tuple(self.spacing) if raw or path.lower().endswith(".npy") else None,
-            label_map=bpy.path.abspath(self.label_map) if self.label_map else None)
+            spacing=tuple(self.spacing) if raw or self._spacing_given(path) else None,
+            label_map=bpy.path.abspath(self.label_map) if self.label_map else None,
+            label_names=bpy.path.abspath(self.label_names) if self.label_map and self.label_names else None)
         return read_for_import, (path, self._options)
 
     def finish(self, context, result):

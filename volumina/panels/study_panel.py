@@ -6,9 +6,11 @@ from __future__ import annotations
 import bpy
 
 from ..core.engines import BLENDER_ENGINES, USER_ENGINES
+from ..core.labels import default_color
+from ..core.volume import true_length
 from ..services import previews
 from ..services.cutters import cutters
-from ..services.ingest import study_histogram_name, study_thumbnail_name
+from ..services.ingest import study_histogram_name, study_thumbnail_name, swatch_name
 from ..services.render import ui_output_path
 from ..services.study import Study, active_study, is_study
 from ..shaders.looks import LIGHT_NAMES
@@ -65,11 +67,45 @@ class VOLUMINA_PT_study(VoluminaSidebar, bpy.types.Panel):
         col.label(text=f"{s.modality or 'unknown modality'} from {s.source or '?'}")
         col.label(text="Voxels {} x {} x {}".format(*s.dims)
                   + (f", {s.frames} frames" if s.frames > 1 else ""))
-        col.label(text="Spacing {:.3g} x {:.3g} x {:.3g} mm".format(*s.spacing))
+        enlarged = s.length_scale or 1.0
+        col.label(text="Spacing " + " x ".join(true_length(v / enlarged) for v in s.spacing))
+        if enlarged > 1.0:
+            col.label(text=f"Shown {enlarged:.0e} times enlarged", icon="ZOOM_IN")
         col.label(text=f"Values {s.value_min:.6g} to {s.value_max:.6g} {s.unit}")
         icon = previews.icon(study_histogram_name(obj.name))
         if icon is not None:
             layout.template_icon(icon_value=icon, scale=2.5)
+
+
+STRUCTURES_SHOWN = 24
+
+
+class VOLUMINA_PT_structures(VoluminaSidebar, bpy.types.Panel):
+    """The study's segmented structures: names and colors, as trees (label:<name>) and the
+    Labels preset use them."""
+    bl_label = "Structures"
+    bl_idname = "VOLUMINA_PT_structures"
+    bl_parent_id = "VOLUMINA_PT_study"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        obj = active_study(context)
+        return obj is not None and bool(Study(obj).atlas or Study(obj).labels)
+
+    def draw(self, context):
+        study = Study(active_study(context))
+        table = study.atlas_table()
+        col = self.layout.column(align=True)
+        for name in study.labels:              # masks that came with the study (InVesalius)
+            col.label(text=name, icon="MOD_MASK")
+        for number, entry in list(table.items())[:STRUCTURES_SHOWN]:
+            rgb = entry.color if entry.color is not None else default_color(number)
+            icon = previews.icon(swatch_name(rgb))
+            kw = {"icon": "LAYER_USED"} if icon is None else {"icon_value": icon}
+            col.label(text=f"{number}  {entry.name}", **kw)
+        if len(table) > STRUCTURES_SHOWN:
+            col.label(text=f"... and {len(table) - STRUCTURES_SHOWN} more (trees name them label:<name>)")
 
 
 class VOLUMINA_PT_appearance(VoluminaSidebar, bpy.types.Panel):
@@ -210,5 +246,5 @@ class VOLUMINA_PT_developer(VoluminaSidebar, bpy.types.Panel):
 
 
 # registration order is the sidebar's order: the workflow (Assess and Cardiac follow)
-CLASSES = (VOLUMINA_PT_study, VOLUMINA_PT_appearance, VOLUMINA_PT_lighting, VOLUMINA_PT_render,
+CLASSES = (VOLUMINA_PT_study, VOLUMINA_PT_structures, VOLUMINA_PT_appearance, VOLUMINA_PT_lighting, VOLUMINA_PT_render,
            VOLUMINA_PT_outlines, VOLUMINA_PT_post, VOLUMINA_PT_developer)

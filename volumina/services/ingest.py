@@ -8,9 +8,11 @@ import os
 from dataclasses import dataclass
 
 import bpy
+import numpy as np
 
 from ..core import vdb
 from ..core.assess.draw import histogram_picture
+from ..core.colour_science import colour
 from ..core.errors import VoluminaError
 from ..core.io import attach_label_map, read_volume
 from ..core.io.limits import DEFAULT_BUDGET
@@ -20,7 +22,8 @@ from ..core.resample import budget_shape, fit_to_budget, resample_isotropic
 from ..core.thumbnail import study_thumbnail
 from ..core.transfer import default_preset
 from ..core.transfer import preset as tf_preset
-from ..core.value_scale import value_scale
+from ..core.value_scale import DENSITY_MODALITIES, value_scale
+from ..core.volume import display_magnification, magnified, true_length
 from ..shaders.volume_material import MATERIAL_LUT_SIZE, build_volume_material
 from . import previews
 from .blender_data import Made, progress, progress_reporter
@@ -58,8 +61,8 @@ class ImportOptions:
     raw_shape: tuple | None = None
     raw_dtype: str = "int16"
     spacing: tuple | None = None       # raw and .npy files
-    label_map: str | None = None
-    label_names: str | None = None     # the atlas's names/colors table (default: found beside the map)
+    label_map: str | None = None       # a segmentation (core/io/labels.py SEGMENTATION_FORMATS)
+    label_names: str | None = None     # its names/colors table (default: its own, or found beside it)
 
 
 def ambient_of(tf) -> float:
@@ -118,6 +121,7 @@ def create_study_object(context, volume, preset: str | None = None, opacity_scal
             s.value_min, s.value_max = manifest["domain"]
             s.value_offset = manifest["value_offset"]
             s.mm_to_units = mm_to_units
+            s.length_scale = float(volume.meta.get("magnified", 1.0))
             study = Study(obj)
             study.labels = manifest.get("labels", {})
             study.atlas = manifest.get("atlas")
@@ -141,6 +145,12 @@ def fit_for_import(volume, options: ImportOptions):
     its shape as read)."""
     original = volume.shape
     check_voxel_shape(volume.spacing)
+    factor = display_magnification(volume)
+    if factor > 1.0:
+        volume = magnified(volume, factor)
+        volume.meta.setdefault("notes", []).append(
+            f"the study is {true_length(max(n * s for n, s in zip(volume.shape, volume.spacing)) / factor)} across: "
+            f"it is shown {factor:.0e} times enlarged in the scene (scale bars and the panel give true lengths)")
     if options.isotropic and len(set(volume.spacing)) > 1:
         volume = resample_isotropic(volume, filter=options.resample_filter, max_voxels=options.max_voxels)
     return fit_to_budget(volume, options.max_voxels, options.resample_filter), original
@@ -178,8 +188,13 @@ def add_study(context, volume, options: ImportOptions, original=None):
     if lo == float(volume.data.max()):
         note += f"; every voxel is {lo:g}, so pictures of it show no structure"
     if not s.absolute_values:
-        note += (f"; {s.modality or 'no modality'}: presets fit its values' percentile window "
+        window = "window above the noise" if s.modality in DENSITY_MODALITIES else "percentile window"
+        note += (f"; {s.modality or 'no modality'}: presets fit its values' {window} "
                  f"({s.window[0]:g} to {s.window[1]:g})")
+    if volume.atlas is not None:
+        note += f"; {len(volume.atlas.table)} labelled structures"
+    for said in volume.meta.get("notes", []):        # what the readers assumed or decided
+        note += f"; {said}"
     return obj, f"{obj.name} {volume.shape[::-1]} voxels{note}"
 
 
@@ -205,6 +220,25 @@ def set_study_pictures(name: str, volume) -> None:
     previews.set_picture(study_histogram_name(name),
                          histogram_picture(sample, float(sample.min()), float(sample.max()), 256, 40))
     previews.set_picture(study_thumbnail_name(name), study_thumbnail(volume, THUMBNAIL_PIXELS))
+    if volume.atlas is not None:
+        for rgb in volume.atlas.colors():
+            set_swatch(rgb)
+
+
+def swatch_name(rgb) -> str:
+    """The preview of a structure color's swatch (one per color, shared by studies)."""
+    return "swatch:" + "".join(f"{int(round(min(max(c, 0.0), 1.0) * 255)):02x}" for c in rgb)
+
+
+def set_swatch(rgb) -> None:
+    """A small square of the linear RGB ``rgb`` as the display shows it (sRGB-encoded, as
+    Blender's Standard view transform shows the renders)."""
+    name = swatch_name(rgb)
+    if previews.icon(name) is None:
+        srgb = colour.cctf_encoding(np.clip(np.asarray(rgb, float), 0.0, 1.0), "sRGB")
+        square = np.ones((16, 16, 4), np.float32)
+        square[..., :3] = srgb
+        previews.set_picture(name, square)
 
 
 def import_summary(path: str, options: ImportOptions) -> str:
@@ -214,10 +248,13 @@ def import_summary(path: str, options: ImportOptions) -> str:
     fmt = study_format(path) if path else ""
     if not path or not os.path.exists(path):
         return "Choose a study file or DICOM folder"
-    shape = tuple(options.raw_shape) if fmt == "raw" and options.raw_shape else declared_shape(path)
+    shape = tuple(options.raw_shape) if fmt == "raw" and options.raw_shape else declared_shape(
+        path, options.max_voxels)
     if shape is None:
         return {"dicom": "DICOM: the series is measured as it is read",
                 "inv3": "InVesalius project: measured as it is read",
+                "tiff": "TIFF: measured as it is read",
+                "image-stack": "Image stack: its slices are measured as they are read",
                 "raw": "Raw file: give its shape, data type and spacing"}.get(fmt, "The header could not be read")
     frames, spatial = (shape[0], shape[1:]) if len(shape) == 4 else (1, shape)
     voxels = math.prod(spatial)

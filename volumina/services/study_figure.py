@@ -23,13 +23,16 @@ from ..core.anatomy import DEFAULT_VIEWS, VIEWS, edge_letters, view_axes
 from ..core.engines import ENGINES
 from ..core.errors import VoluminaError
 from ..core.io.png import to_srgb8
+from ..core.labels import LABELS_FIELD, default_color
+from ..core.thumbnail import visible_structures
 from ..core.ticks import nice_ticks, scale_bar_length, tick_label
 from ..core.transfer import TransferFunction1D
 from ..core.transfer_tree import components
+from ..core.volume import true_length
 from ..shaders.looks import LOOKS
 from ..shaders.render_presets import QUALITY, fit_eevee_range
 from .blender_data import Made, remove_made
-from .figure_scene import FigureScene
+from .figure_scene import FigureScene, emission
 from .framing import study_corners
 from .render import check_output, render_study
 from .study import Study
@@ -174,6 +177,48 @@ def color_bar_function(study: Study) -> tuple[TransferFunction1D | None, str]:
     return None, ""
 
 
+LEGEND_MAX = 12        # structures a figure's legend lists at most (the rest are counted)
+
+
+def structure_legend(study: Study, views) -> list:
+    """[(name, linear RGB, visible mm^2)] of the structures a figure of a labelled study shows
+    (its tree colors the atlas: the labels preset), the most visible first, at most
+    LEGEND_MAX, then ('and N more', None, 0) when more are seen; [] otherwise."""
+    tree = study.tree
+    if tree is None or not study.atlas or LABELS_FIELD not in {n["field"] for n in components(tree)}:
+        return []
+    volume = study.volume()
+    area = visible_structures(volume, views)
+    table = volume.atlas.table
+    shown = sorted((n for n in area if n in table), key=lambda n: -area[n])
+    entries = [(table[n].name, table[n].color if table[n].color is not None else default_color(n), area[n])
+               for n in shown[:LEGEND_MAX]]
+    if len(shown) > LEGEND_MAX:
+        entries.append((f"and {len(shown) - LEGEND_MAX} more", None, 0.0))
+    return entries
+
+
+def _legend(fig, entries, width, z_top, text) -> float:
+    """Swatches and names of ``entries`` (structure_legend) in rows of up to four columns
+    under the views; returns the lowest z used."""
+    columns = min(4, len(entries))
+    col_w = width / columns
+    row_h = 1.6 * text
+    z = z_top
+    for k, (name, rgb, _) in enumerate(entries):
+        col, row = k % columns, k // columns
+        x = -width / 2 + col * col_w
+        z = z_top - row * row_h
+        if rgb is not None:
+            mat = emission(f"Volumina legend {name}", tuple(float(c) for c in rgb), fig.made)
+            s = 0.8 * text
+            fig.quads(f"legend swatch {k}", [[(x, z - s / 2), (x + s, z - s / 2), (x + s, z + s / 2),
+                                             (x, z + s / 2)]], mat)
+            fig.frame(f"legend swatch frame {k}", x, z - s / 2, x + s, z + s / 2, 0.6 * PX, fig.grey)
+        fig.text(name, x + 1.3 * text, z, text * 0.85, align="LEFT", mat=None if rgb is not None else fig.grey)
+    return z - row_h / 2
+
+
 def value_axis(study: Study) -> str:
     s = study.settings
     if s.modality == "CT" or s.unit == "HU":
@@ -252,9 +297,13 @@ def _compose(study: Study, o: StudyFigureOptions, look: str, views, mm_per_px: f
         bottom = -size / 2 - 2.2 * text
         bar_mm = None
         if o.scale_bar:
-            bottom, bar_mm = _scale_bar(fig, -total / 2 + gap, bottom, size, mm_per_px, text)
-        tf, _ = color_bar_function(study) if o.color_bar else (None, "")
-        if tf is not None:
+            bottom, bar_mm = _scale_bar(fig, -total / 2 + gap, bottom, size, mm_per_px, text,
+                                        study.settings.length_scale or 1.0)
+        legend = structure_legend(study, [v for v, _, _ in views]) if o.color_bar else []
+        tf, _ = color_bar_function(study) if o.color_bar and not legend else (None, "")
+        if legend:
+            bottom = _legend(fig, legend, total - 2 * gap, bottom - 1.2 * text, text)
+        elif tf is not None:
             bottom = _color_bar(fig, tf, study, min(total * 0.6, 900 * PX), bottom - 1.5 * text, text)
         title = study.name if o.title is None else o.title
         fig.text(title, 0.0, top + 2.6 * text, text * 1.5)
@@ -278,16 +327,17 @@ def _compose(study: Study, o: StudyFigureOptions, look: str, views, mm_per_px: f
         remove_made(made)
 
 
-def _scale_bar(fig, x0, z, size, mm_per_px, text) -> tuple[float, float]:
-    """A bar under the first view, its length a nice number of mm; returns the lowest z
-    used and the length."""
-    view_mm = size / PX * mm_per_px
-    length_mm = scale_bar_length(view_mm, 0.3)
+def _scale_bar(fig, x0, z, size, mm_per_px, text, magnified: float = 1.0) -> tuple[float, float]:
+    """A bar under the first view, its length a nice number in the study's true unit (a
+    study shown ``magnified`` times enlarged gets its true length: '20 nm'); returns the
+    lowest z used and the length in scene mm."""
+    view_true = size / PX * mm_per_px / magnified
+    true_mm = scale_bar_length(view_true, 0.3)
+    length_mm = true_mm * magnified
     length = length_mm / mm_per_px * PX
     h = 0.35 * text
     fig.quads("scale bar", [[(x0, z - h), (x0 + length, z - h), (x0 + length, z), (x0, z)]])
-    fig.text(f"{tick_label(length_mm, [length_mm])} mm", x0 + length + 0.4 * text, z - h / 2, text * 0.9,
-             align="LEFT")
+    fig.text(true_length(true_mm), x0 + length + 0.4 * text, z - h / 2, text * 0.9, align="LEFT")
     return z - h, length_mm
 
 

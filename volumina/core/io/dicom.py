@@ -5,6 +5,11 @@ by their position projected on the slice normal, and the slice step is the mean 
 consecutive positions (so a gantry tilt becomes a sheared slice axis instead of a distortion).
 SliceThickness and SliceLocation are ignored: they are often wrong or missing. Several
 images at one position make a cine series, ordered into phases by TriggerTime.
+
+Compressed pixel data (JPEG baseline, extended, lossless; JPEG-LS; JPEG 2000; HTJ2K; RLE) is
+decoded by pydicom's pixel-data plugins: pylibjpeg with its libjpeg and openjpeg decoders,
+shipped in each platform's extension zip. Color images (RGB, YBR) become one value per
+pixel (units.luma), said in a note.
 """
 from __future__ import annotations
 
@@ -15,10 +20,12 @@ from collections import defaultdict
 import numpy as np
 import pydicom
 from pydicom.errors import InvalidDicomError
+from pydicom.pixels import get_decoder
 
 from ..errors import VolumeReadError
 from ..volume import Volume
 from .limits import check_declared
+from .units import luma
 
 _POSITION_TOL_MM = 1e-3
 _SPACING_REL_TOL = 0.05
@@ -117,8 +124,47 @@ def _orientation(ds) -> tuple[np.ndarray, np.ndarray]:
     return unit_axes(ds.ImageOrientationPatient, getattr(ds, "filename", "?"))
 
 
-def _pixel_spacing(ds) -> tuple[float, float]:
-    ps = ds.get("PixelSpacing") or ds.get("ImagerPixelSpacing") or [1.0, 1.0]
+def decoded_pixels(ds, notes: list) -> np.ndarray:
+    """The pixels of ``ds`` (frames first when several), decoded whatever their transfer
+    syntax; color samples reduced to one value (a note says so). A compressed file without
+    a decoder here, or one whose decoding fails, is one line naming its transfer syntax."""
+    try:
+        pix = ds.pixel_array
+    except Exception as err:  # pydicom raises many types for bad or undecodable pixel data
+        raise VolumeReadError(decode_failure(ds, err)) from err
+    if int(ds.get("SamplesPerPixel", 1) or 1) > 1 and pix.shape[-1] in (3, 4):
+        note = (f"the images are color ({ds.get('PhotometricInterpretation', 'RGB')}); each pixel is read as "
+                "its luma (0.2126 R + 0.7152 G + 0.0722 B)")
+        if note not in notes:
+            notes.append(note)
+        pix = luma(pix)
+    return pix
+
+
+def decode_failure(ds, err: BaseException) -> str:
+    """One line for pixels that cannot be decoded: the transfer syntax, and whether a decoder
+    is missing (what to install) or the data is damaged."""
+    where = getattr(ds, "filename", None) or "the DICOM file"
+    ts = getattr(getattr(ds, "file_meta", None), "TransferSyntaxUID", None)
+    name = f"{ts.name} ({ts})" if ts is not None and ts.name != str(ts) else f"transfer syntax {ts or 'unknown'}"
+    try:
+        available = ts is not None and get_decoder(ts).is_available
+    except (NotImplementedError, ValueError):          # a transfer syntax pydicom has no decoder for at all
+        available = False
+    if ts is not None and ts.is_compressed and not available:
+        return (f"'{where}' is compressed as {name} and no decoder for it is installed here; install the Volumina "
+                "zip built for your platform (it carries the pylibjpeg decoders), or convert the series to "
+                "uncompressed DICOM first (e.g. gdcmconv --raw or dcmdjpeg)")
+    first = " ".join(str(err).split())[:240]
+    return f"cannot decode the pixels of '{where}' ({name}): {first}; the file may be damaged"
+
+
+def _pixel_spacing(ds, notes: list | None = None) -> tuple[float, float]:
+    ps = ds.get("PixelSpacing") or ds.get("ImagerPixelSpacing")
+    if not ps:
+        if notes is not None:
+            notes.append("the DICOM images give no PixelSpacing: 1 mm pixels are assumed (give --spacing to set it)")
+        ps = [1.0, 1.0]
     try:
         dy, dx = float(ps[0]), float(ps[1])   # (between rows = y, between columns = x)
     except (TypeError, ValueError, IndexError) as err:
@@ -187,6 +233,7 @@ def _read_single_frame_series(headers, progress, limit=None) -> Volume:
     check_declared(first.filename, (n_phases, len(groups), rows, cols), 4, limit, what="voxels (phases x slices x "
                    "rows x columns)")
     data = None
+    notes: list = []
     total = nz * n_phases
     float_needed = False
     done = 0
@@ -196,10 +243,7 @@ def _read_single_frame_series(headers, progress, limit=None) -> Volume:
             if int(ds.Rows) != rows or int(ds.Columns) != cols:
                 raise VolumeReadError(
                     f"'{ds.filename}' is {ds.Rows}x{ds.Columns}, the series {rows}x{cols}")
-            try:
-                pix = ds.pixel_array
-            except Exception as err:  # pydicom raises many types for bad pixel data
-                raise VolumeReadError(f"cannot decode pixels of '{ds.filename}': {err}") from err
+            pix = decoded_pixels(ds, notes)
             slope = float(ds.get("RescaleSlope", 1) or 1)
             inter = float(ds.get("RescaleIntercept", 0) or 0)
             if data is None:
@@ -210,7 +254,7 @@ def _read_single_frame_series(headers, progress, limit=None) -> Volume:
             if progress and done % 8 == 0:
                 progress(done / total, "reading DICOM")
     data = _narrow(data, float_needed)
-    dy, dx = _pixel_spacing(first)
+    dy, dx = _pixel_spacing(first, notes)
     direction = np.column_stack([zdir, col, row])
     modality = str(first.get("Modality", ""))
     times = None
@@ -223,7 +267,7 @@ def _read_single_frame_series(headers, progress, limit=None) -> Volume:
                   modality=modality, unit=_unit(first), times=times,
                   name=str(first.get("SeriesDescription", "") or modality or "DICOM"),
                   meta={"series_uid": str(first.get("SeriesInstanceUID", "")),
-                        "source": "dicom"})
+                        "source": "dicom", "notes": notes})
 
 
 def _read_multiframe(ds, limit=None) -> Volume:
@@ -263,11 +307,8 @@ def _read_multiframe(ds, limit=None) -> Volume:
     positions = np.array(positions)
     normal = np.cross(row, col)
     order = np.argsort(positions @ normal, kind="stable")
-    try:
-        pix = ds.pixel_array
-    except Exception as err:  # pydicom raises many types for bad pixel data
-        raise VolumeReadError(f"cannot decode pixels of '{ds.filename}': {err}") from err
-    pix = pix.reshape(n, int(ds.Rows), int(ds.Columns))
+    notes: list = []
+    pix = decoded_pixels(ds, notes).reshape(n, int(ds.Rows), int(ds.Columns))
     s = np.asarray(slopes, dtype=np.float32)[order, None, None]
     c = np.asarray(inters, dtype=np.float32)[order, None, None]
     data = pix[order] * s + c
@@ -289,7 +330,7 @@ def _read_multiframe(ds, limit=None) -> Volume:
                   origin=p[0], direction=np.column_stack([zdir, col, row]),
                   modality=str(ds.get("Modality", "")), unit=_unit(ds),
                   name=str(ds.get("SeriesDescription", "") or "DICOM"),
-                  meta={"series_uid": str(ds.get("SeriesInstanceUID", "")), "source": "dicom"})
+                  meta={"series_uid": str(ds.get("SeriesInstanceUID", "")), "source": "dicom", "notes": notes})
 
 
 def _narrow(data: np.ndarray, float_needed: bool) -> np.ndarray:

@@ -1,7 +1,11 @@
-"""NIfTI reader and writer (nibabel).
+"""NIfTI and Analyze reader, NIfTI writer (nibabel).
 
 NIfTI stores arrays as [i, j, k(, t)] with a RAS+ affine; Volumina uses (z, y, x) arrays in
-LPS+ (see core/volume.py), so the axes are reversed and x, y negated here, once.
+LPS+ (see core/volume.py), so the axes are reversed and x, y negated here, once. Lengths are
+in the header's spatial unit (mm unless it says meter or micron). Analyze 7.5 (``.hdr`` +
+``.img``) stores no orientation: nibabel's convention is used (x runs from right to left,
+radiological, about SPM's origin when the header sets one), and said in a note; a ``.hdr``
+with NIfTI's magic is a NIfTI pair and read as NIfTI.
 """
 from __future__ import annotations
 
@@ -18,6 +22,7 @@ import numpy as np
 from ..errors import VolumeReadError, missing_file
 from ..volume import Volume
 from .limits import check_declared, read_into
+from .units import mm_per
 
 RAS_TO_LPS = np.diag([-1.0, -1.0, 1.0, 1.0])
 _TIME_TO_MS = {"sec": 1000.0, "msec": 1.0, "usec": 1e-3, "unknown": 1.0}
@@ -31,15 +36,15 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
         img = nib.load(path)
         header = img.header
         need = check_declared(path, header.get_data_shape(), header.get_data_dtype().itemsize, limit)
-        if not path.lower().endswith(".nii.gz"):
-            offset = int(header.get("vox_offset", 352)) if "vox_offset" in header else 352
-            available = os.path.getsize(path) - offset
+        data_file = img.file_map["image"].filename or path
+        if not data_file.lower().endswith(".gz"):
+            available = os.path.getsize(data_file) - int(img.dataobj.offset)
             if need > available:
-                raise VolumeReadError(f"'{path}' is truncated: its header declares {need} bytes of data but the "
-                                      f"file holds {max(available, 0)}")
+                raise VolumeReadError(f"'{data_file}' is truncated: its header declares {need} bytes of data but "
+                                      f"the file holds {max(available, 0)}")
             arr = np.asanyarray(img.dataobj)          # a memory map: pages are read as used
         else:
-            arr = _inflate(path, img.dataobj)
+            arr = _inflate(data_file, img.dataobj)
     except FileNotFoundError as err:
         raise missing_file(path) from err
     except (OSError, EOFError, ValueError, zlib.error, nib.filebasedimages.ImageFileError) as err:
@@ -51,7 +56,18 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
         arr = arr[..., None]
     if arr.ndim > 4:
         raise VolumeReadError(f"'{path}' has {arr.ndim} dimensions; Volumina reads 3D and 4D")
+    notes = []
     affine = RAS_TO_LPS @ img.affine  # (i, j, k) -> LPS
+    if hasattr(header, "get_xyzt_units"):
+        unit = header.get_xyzt_units()[0]
+        per = mm_per(unit, path, default="mm")
+        if per != 1.0:
+            affine = affine.copy()
+            affine[:3, :] *= per                      # lengths in mm
+            notes.append(f"lengths in the header are in {unit}s, read as mm")
+    else:
+        notes.append("Analyze 7.5 stores no orientation: nibabel's convention is used (x from right to left, "
+                     "radiological)")
     axes = affine[:3, :3]
     spacing_ijk = np.linalg.norm(axes, axis=0)
     direction_ijk = axes / spacing_ijk
@@ -64,9 +80,10 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
         dt = float(zooms[3]) if len(zooms) > 3 and zooms[3] > 0 else 1.0
         unit = img.header.get_xyzt_units()[1] if hasattr(img.header, "get_xyzt_units") else "unknown"
         times = np.arange(data.shape[0]) * dt * _TIME_TO_MS.get(unit, 1.0)
+    source = "nifti" if hasattr(header, "get_xyzt_units") else "analyze"
     return Volume(data=data, spacing=tuple(spacing_ijk[::-1]), origin=affine[:3, 3],
                   direction=direction_ijk[:, ::-1], times=times, name=_stem(path),
-                  modality=nifti_modality(path, img.header), meta={"source": "nifti"})
+                  modality=nifti_modality(path, img.header), meta={"source": source, "notes": notes})
 
 
 _MODALITY_WORDS = {"CT": "CT", "MR": "MR", "MRI": "MR", "PET": "PT", "PT": "PT", "US": "US"}
@@ -133,7 +150,7 @@ def _one_line(err) -> str:
 
 def _stem(path: str) -> str:
     name = os.path.basename(path)
-    for ext in (".nii.gz", ".nii", ".nrrd", ".nhdr"):
+    for ext in (".nii.gz", ".nii", ".nrrd", ".nhdr", ".hdr.gz", ".img.gz", ".hdr", ".img"):
         if name.endswith(ext):
             return name[: -len(ext)]
     return name

@@ -1,0 +1,167 @@
+"""OME-Zarr (OME-NGFF 0.4 on zarr v2, 0.5 on zarr v3) multiscale images, and plain zarr
+arrays, read with zarr (whose compiled codecs, numcodecs, ship in each platform's zip).
+
+Of a multiscale image the finest level whose spatial voxels fit the voxel budget is read
+(the coarsest when none does; the import then downsamples it), so a whole-organ light-sheet
+pyramid costs what the budget allows, not its full resolution. Its scale and translation
+(the level's, then the image's own) place it: physical = index x scale + translation, in the
+axes' units (micrometre unless named). Of time and channel axes the first frame and channel
+are read, each said in a note. A plain array carries no geometry: 1 mm voxels are assumed.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import zarr
+
+from ..errors import VolumeReadError
+from ..volume import Volume
+from .limits import DEFAULT_BUDGET, check_declared
+from .units import mm_per
+
+MARKERS = (".zattrs", ".zgroup", ".zarray", "zarr.json")
+
+
+def is_zarr(path: str) -> bool:
+    """Whether ``path`` is a zarr store (a folder holding zarr's metadata files)."""
+    return os.path.isdir(path) and any(os.path.isfile(os.path.join(path, m)) for m in MARKERS)
+
+
+def _open(path: str):
+    try:
+        return zarr.open(path, mode="r")
+    except Exception as err:   # zarr raises its own error types and plain ones for bad stores
+        raise VolumeReadError(f"'{path}' is not a readable zarr store: {' '.join(str(err).split())[:200]}") from err
+
+
+def _multiscales(node) -> list | None:
+    attrs = dict(node.attrs)
+    if "ome" in attrs and isinstance(attrs["ome"], dict):        # NGFF 0.5
+        attrs = attrs["ome"]
+    ms = attrs.get("multiscales")
+    return ms if isinstance(ms, list) and ms else None
+
+
+def _transform(transforms, n: int, path: str) -> tuple[np.ndarray, np.ndarray]:
+    scale, shift = np.ones(n), np.zeros(n)
+    for t in transforms or []:
+        kind = t.get("type")
+        if kind == "scale":
+            s = np.asarray(t.get("scale", []), float)
+            if s.shape != (n,) or not np.all(np.isfinite(s)) or np.any(s <= 0):
+                raise VolumeReadError(f"'{path}': a scale transformation {t.get('scale')} is not {n} positive sizes")
+            scale, shift = scale * s, shift * s
+        elif kind == "translation":
+            v = np.asarray(t.get("translation", []), float)
+            if v.shape != (n,) or not np.all(np.isfinite(v)):
+                raise VolumeReadError(f"'{path}': a translation {t.get('translation')} is not {n} numbers")
+            shift = shift + v
+        elif kind != "identity":
+            raise VolumeReadError(f"'{path}' uses a '{kind}' coordinate transformation; Volumina reads scale and "
+                                  "translation")
+    return scale, shift
+
+
+def read_ome_zarr(path: str, limit: int | None = None, max_voxels: int | None = None) -> Volume:
+    """Read the level of an OME-Zarr image (or a plain zarr array) that fits ``max_voxels``."""
+    node = _open(path)
+    notes = []
+    if isinstance(node, zarr.Array):
+        return _plain(path, node, limit, notes)
+    ms = _multiscales(node)
+    if ms is None:
+        arrays = [k for k, v in node.members() if isinstance(v, zarr.Array)]
+        if len(arrays) == 1:
+            return _plain(path, node[arrays[0]], limit, notes)
+        raise VolumeReadError(f"'{path}' is a zarr group without OME multiscales metadata"
+                              f"{' and holds ' + str(len(arrays)) + ' arrays' if arrays else ''}; give an OME-Zarr "
+                              "image or one array")
+    if len(ms) > 1:
+        notes.append(f"the store holds {len(ms)} multiscale images; the first is read")
+    image = ms[0]
+    axes = image.get("axes") or [{"name": n} for n in "tczyx"[-len(node[image['datasets'][0]['path']].shape):]]
+    names = [str(a.get("name", a) if isinstance(a, dict) else a).lower() for a in axes]
+    units = [str(a.get("unit", "")) if isinstance(a, dict) else "" for a in axes]
+    space = [i for i, a in enumerate(axes) if (a.get("type") if isinstance(a, dict) else None) == "space"
+             or names[i] in ("z", "y", "x")]
+    if len(space) not in (2, 3):
+        raise VolumeReadError(f"'{path}' has {len(space)} space axes ({', '.join(names)}); Volumina reads 3D images")
+    budget = int(max_voxels or DEFAULT_BUDGET)
+    levels = image.get("datasets") or []
+    if not levels:
+        raise VolumeReadError(f"'{path}': its multiscales name no datasets")
+    chosen = None
+    for k, level in enumerate(levels):
+        arr = node[level["path"]]
+        if math.prod(arr.shape[i] for i in space) <= budget:
+            chosen = k
+            break
+    if chosen is None:
+        chosen = len(levels) - 1
+    arr = node[levels[chosen]["path"]]
+    if len(arr.shape) != len(axes):
+        raise VolumeReadError(f"'{path}': level '{levels[chosen]['path']}' has {len(arr.shape)} axes, the "
+                              f"metadata {len(axes)}")
+    if chosen:
+        full = node[levels[0]["path"]].shape
+        notes.append(f"level {chosen} of {len(levels)} ({' x '.join(str(arr.shape[i]) for i in space[::-1])} of "
+                     f"{' x '.join(str(full[i]) for i in space[::-1])} voxels) is read: the finest within the voxel "
+                     "budget")
+    scale, shift = _transform(levels[chosen].get("coordinateTransformations"), len(axes), path)
+    s2, t2 = _transform(image.get("coordinateTransformations"), len(axes), path)
+    scale, shift = scale * s2, shift * s2 + t2
+    index = []
+    for i, name in enumerate(names):
+        if i in space:
+            index.append(slice(None))
+        else:
+            if arr.shape[i] > 1:
+                notes.append(f"the image has {arr.shape[i]} along its '{name}' axis; the first is read")
+            index.append(0)
+    check_declared(path, [arr.shape[i] for i in space], arr.dtype.itemsize, limit)
+    try:
+        data = np.asarray(arr[tuple(index)])
+    except Exception as err:       # a missing or damaged chunk, a codec zarr lacks
+        raise VolumeReadError(f"cannot read '{path}' level {levels[chosen]['path']}: "
+                              f"{' '.join(str(err).split())[:200]}") from err
+    per = [mm_per(units[i], path, default="micrometer") for i in space]
+    if any(not units[i] for i in space):
+        notes.append("an axis names no unit: micrometres are assumed (OME-NGFF's usual unit)")
+    spacing = [scale[i] * p for i, p in zip(space, per)]
+    origin_zyx = [shift[i] * p for i, p in zip(space, per)]
+    if len(space) == 2:
+        data, spacing, origin_zyx = data[None], [spacing[0]] + spacing, [0.0] + origin_zyx
+    notes.append("OME-Zarr stores no anatomical orientation: the axes are taken as x, y, z of an axial stack")
+    return Volume(data=np.ascontiguousarray(data), spacing=tuple(spacing), origin=np.array(origin_zyx[::-1]),
+                  name=str(image.get("name") or os.path.basename(os.path.normpath(path))),
+                  meta={"source": "ome-zarr", "notes": notes})
+
+
+def _plain(path, arr, limit, notes) -> Volume:
+    if arr.ndim not in (3, 4):
+        raise VolumeReadError(f"'{path}' holds a zarr array of shape {arr.shape}; Volumina reads 3D (z, y, x) or 4D "
+                              "(t, z, y, x) arrays")
+    check_declared(path, arr.shape, arr.dtype.itemsize, limit)
+    notes.append("a plain zarr array carries no geometry: 1 mm voxels are assumed")
+    return Volume(data=np.asarray(arr[...]), name=os.path.basename(os.path.normpath(path)),
+                  meta={"source": "zarr", "notes": notes})
+
+
+def declared_shape(path: str, max_voxels: int | None = None) -> tuple | None:
+    """(z, y, x) of the level :func:`read_ome_zarr` would read, from the metadata alone."""
+    node = _open(path)
+    if isinstance(node, zarr.Array):
+        return tuple(node.shape)
+    ms = _multiscales(node)
+    if not ms:
+        return None
+    levels = ms[0].get("datasets") or []
+    shapes = [node[lv["path"]].shape for lv in levels]
+    spatial = [s[-3:] for s in shapes]
+    budget = int(max_voxels or DEFAULT_BUDGET)
+    for s in spatial:
+        if math.prod(s) <= budget:
+            return tuple(s)
+    return tuple(spatial[-1]) if spatial else None
