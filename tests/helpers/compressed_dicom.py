@@ -23,18 +23,19 @@ def write_series_gdcm(folder, volume, compressor="jpeg-lossless-sv1"):
     os.makedirs(folder, exist_ok=True)
     data = np.asarray(volume.data, np.int16)
     m = volume.index_to_world()
-    series, study = generate_uid(), generate_uid()
+    series, study, frame = generate_uid(), generate_uid(), generate_uid()
     col, row = volume.direction[:, 1], volume.direction[:, 2]       # y (between rows) and x (between columns)
     files = []
     for z in range(data.shape[0]):
         img = sitk.GetImageFromArray(data[z])
         img.SetSpacing((float(volume.spacing[2]), float(volume.spacing[1])))
         pos = (m @ np.array([z, 0, 0, 1.0]))[:3]
-        for tag, value in (("0008|0060", "CT"), ("0020|000e", series), ("0020|000d", study),
+        for tag, value in (("0008|0060", "CT"), ("0020|000e", series), ("0020|000d", study), ("0020|0052", frame),
                            ("0020|0013", str(z + 1)), ("0020|0032", "\\".join(f"{v:.6f}" for v in pos)),
                            ("0020|0037", "\\".join(f"{v:.8f}" for v in (*row, *col))),
                            ("0028|0030", f"{volume.spacing[1]:.6f}\\{volume.spacing[2]:.6f}"),
                            ("0028|1052", "0"), ("0028|1053", "1"), ("0028|1054", "HU"),
+                           ("0018|0050", f"{volume.spacing[0]:.6f}"),
                            ("0008|103e", "GDCM compressed")):
             img.SetMetaData(tag, value)
         w = sitk.ImageFileWriter()

@@ -199,15 +199,17 @@ def structure_legend(study: Study, views) -> list:
 
 
 def _legend(fig, entries, width, z_top, text) -> float:
-    """Swatches and names of ``entries`` (structure_legend) in rows of up to four columns
-    under the views; returns the lowest z used."""
+    """Swatches and names of ``entries`` (structure_legend) in rows of up to four columns,
+    each as wide as the longest name needs, centred under the views; returns the lowest z
+    used."""
     columns = min(4, len(entries))
-    col_w = width / columns
+    col_w = min(width / columns, (max(len(name) for name, _, _ in entries) * 0.55 + 3.0) * text * 0.85)
     row_h = 1.6 * text
     z = z_top
+    left = -columns * col_w / 2
     for k, (name, rgb, _) in enumerate(entries):
         col, row = k % columns, k // columns
-        x = -width / 2 + col * col_w
+        x = left + col * col_w
         z = z_top - row * row_h
         if rgb is not None:
             mat = emission(f"Volumina legend {name}", tuple(float(c) for c in rgb), fig.made)
@@ -376,7 +378,9 @@ def _color_bar(fig, tf: TransferFunction1D, study: Study, width, z_top, text) ->
 
 
 def _default_caption(study: Study, o: StudyFigureOptions, look: str) -> str:
-    what = ("transfer-function tree" if study.tree is not None
-            else f"{study.preset_tf().name} preset")
+    if study.tree is not None and LABELS_FIELD in {n["field"] for n in components(study.tree)}:
+        what = "segmented structures in their own colors"
+    else:
+        what = "transfer-function tree" if study.tree is not None else f"{study.preset_tf().name} preset"
     return (f"{what}; {ENGINES[o.engine].label}, {LOOKS[look].label.lower()} look, "
             f"orthographic views at one scale")
