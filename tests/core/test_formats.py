@@ -94,6 +94,15 @@ def test_jpeg_ls_lossless_and_near_lossless_within_their_bound(tmp_path):
     assert err.max() <= 3 and err.max() > 0            # lossy, within NEAR
 
 
+def test_jpeg_lossless_process_14_with_another_predictor(tmp_path):
+    """Writer: a process-14 encoder written from T.81 in the tests (predictor 7), no library
+    writing that transfer syntax (1.2.840.10008.1.2.4.57)."""
+    stack = np.random.default_rng(7).integers(0, 60000, (3, 20, 24)).astype(np.uint16)
+    write_series_pydicom(str(tmp_path), stack, "jpeg-lossless-p14")
+    assert pydicom.dcmread(str(tmp_path / "s000.dcm")).file_meta.TransferSyntaxUID == pydicom.uid.JPEGLossless
+    assert np.array_equal(read_volume(str(tmp_path)).data, stack)
+
+
 def test_jpeg_baseline_within_the_codecs_error(tmp_path):
     """Writer: Pillow (libjpeg-turbo) at quality 95, encapsulated by pydicom: a smooth image
     comes back within a few grey levels."""
@@ -235,9 +244,11 @@ def test_multipage_rgb_and_lzw_tiffs(tmp_path):
     assert np.abs(vol.data - rgb @ [0.2126, 0.7152, 0.0722]).max() <= 0.5
     assert any("luma" in n for n in vol.meta["notes"])
     frames = [Image.fromarray(d) for d in data]
-    frames[0].save(tmp_path / "lzw.tif", save_all=True, append_images=frames[1:], compression="tiff_lzw")
-    assert tifffile.TiffFile(tmp_path / "lzw.tif").pages[0].compression == 5
-    assert np.array_equal(read_volume(str(tmp_path / "lzw.tif")).data, data)
+    for compression, code in (("tiff_lzw", 5), ("packbits", 32773), ("tiff_adobe_deflate", 8)):
+        path = tmp_path / f"{compression}.tif"
+        frames[0].save(path, save_all=True, append_images=frames[1:], compression=compression)
+        assert tifffile.TiffFile(path).pages[0].compression == code
+        assert np.array_equal(read_volume(str(path)).data, data), compression
 
 
 def test_a_tiff_compression_nothing_decodes_is_one_clear_line(tmp_path):

@@ -12,7 +12,9 @@ import SimpleITK as sitk
 from PIL import Image
 from pydicom.data import get_testdata_file
 from pydicom.encaps import encapsulate
-from pydicom.uid import JPEGBaseline8Bit, JPEGLSLossless, JPEGLSNearLossless, generate_uid
+from pydicom.uid import JPEGBaseline8Bit, JPEGLossless, JPEGLSLossless, JPEGLSNearLossless, generate_uid
+
+from .lossless_jpeg import encode as lossless_jpeg
 
 GDCM_COMPRESSORS = {"jpeg-lossless-sv1": "JPEG", "jpeg2000-lossless": "JPEG2000"}
 
@@ -70,8 +72,9 @@ def _template(rows, cols, bits, signed):
 
 def write_series_pydicom(folder, stack, codec, near=0):
     """A stack (z, y, x; uint8 or uint16) as one file per slice 2 mm apart, compressed with
-    ``codec``: 'jpeg-ls' (CharLS, ``near`` > 0 near-lossless) or 'jpeg-baseline' (Pillow,
-    8-bit, quality 95). Returns the decoded-by-the-writer truth: the stack itself."""
+    ``codec``: 'jpeg-ls' (CharLS, ``near`` > 0 near-lossless), 'jpeg-baseline' (Pillow,
+    8-bit, quality 95) or 'jpeg-lossless-p14' (process 14 with predictor 7: helpers/
+    lossless_jpeg.py). Returns the truth: the stack itself."""
     os.makedirs(folder, exist_ok=True)
     bits = 8 if stack.dtype == np.uint8 else 16
     series = generate_uid()
@@ -86,6 +89,11 @@ def write_series_pydicom(folder, stack, codec, near=0):
             ds.file_meta.TransferSyntaxUID = pydicom.uid.ExplicitVRLittleEndian
             ds.compress(JPEGLSNearLossless if near else JPEGLSLossless, arr, encoding_plugin="pyjpegls",
                         **({"jls_error": near} if near else {}))
+        elif codec == "jpeg-lossless-p14":
+            ds.PixelData = encapsulate([lossless_jpeg(arr, predictor=7, precision=bits)])
+            ds.file_meta.TransferSyntaxUID = JPEGLossless
+            ds["PixelData"].VR = "OB"
+            ds["PixelData"].is_undefined_length = True
         elif codec == "jpeg-baseline":
             buf = io.BytesIO()
             Image.fromarray(arr).save(buf, format="JPEG", quality=95)
