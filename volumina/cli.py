@@ -27,7 +27,7 @@ from .core.anatomy import DEFAULT_VIEWS, VIEWS
 from .core.assess import draw, slider
 from .core.assess.compare import METRICS
 from .core.assess.parameters import ASSESSABLE
-from .core.cardiac.colormap import MAPPINGS, RANGES
+from .core.cardiac.colormap import DEFAULT_RANGE, MAPPINGS, RANGES
 from .core.cardiac.io_masks import CONVENTIONS
 from .core.cardiac.parameters import PARAMETERS
 from .core.cardiac.report import format_table
@@ -239,14 +239,21 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--parameter", choices=PARAMETERS.names(), help="what the colors show (default: "
                    "thickening when the study has every phase, else end-diastolic thickness)")
     f.add_argument("--mapping", choices=MAPPINGS.names(), default="linear")
-    f.add_argument("--range", dest="color_range", default="red-blue", choices=RANGES.names(), help="color range")
+    f.add_argument("--bullseye", choices=("segments", "points"), default="segments", help="the bull's-eye: one color "
+                   "and its value per AHA segment (default; the report's numbers), or the values point by point")
+    f.add_argument("--title", help="the study's name on the figure (default: its description; never the patient's)")
+    f.add_argument("--show-patient", action="store_true", help="print the patient's name and ID on the figure")
+    f.add_argument("--range", dest="color_range", default=DEFAULT_RANGE, choices=RANGES.names(),
+                   help=f"color range (default {DEFAULT_RANGE}: perceptual and color-blind safe; red-blue is the "
+                   "thesis's)")
     f.add_argument("--steps", type=_whole(2, 32), default=5, help="colors of the discrete mapping")
     f.add_argument("--lens", choices=PARAMETERS.names(), help="a second parameter shown inside a lens on the "
                    "bull's-eye")
     f.add_argument("--stress-bands", action="store_true", help="one sub-band per stress level (5D studies)")
     f.add_argument("--level", type=_whole(1, 16), default=1, help="stress level shown (from 1)")
     f.add_argument("--phase", type=_whole(0, 1000), default=0, help="phase shown, from 1 (default: end-diastole)")
-    f.add_argument("--engine", choices=("cycles", "eevee"), default="eevee")
+    f.add_argument("--engine", choices=("cycles", "eevee"), default="cycles", help="cycles (the default: a figure is "
+                   "unlit, and Cycles renders it in a second on a CPU) or eevee")
     f.add_argument("--size", type=_ranged(int, 64, 8192, "a whole number of pixels"), default=1200,
                    help="figure width in pixels (the height is half)")
     f.add_argument("--dpi", type=_whole(30, 2400), default=150, help="print resolution written into the PNG")
@@ -352,7 +359,8 @@ def _cardiac_figure(args) -> str:
         phase=None if args.phase == 0 else args.phase - 1, points=args.points, engine=ENGINES.value(args.engine),
         size=args.size, dpi=args.dpi, aha_grid=not args.no_aha_grid, background=tuple(args.background),
         transparent=args.transparent, export_mesh=args.export_mesh, report=args.report, animate=args.animate,
-        only_frames=args.only_frames)
+        only_frames=args.only_frames, segments=args.bullseye == "segments", title=args.title,
+        show_patient=args.show_patient)
     out = check_output(args.animate, (".mp4",), folder_ok=True) if args.animate else check_output(args.out)
     for extra, ext in ((args.report, ".json"), (args.export_mesh, (".stl", ".ply", ".obj"))):
         if extra:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import bpy
 
-from .core.cardiac.colormap import MAPPINGS, RANGES
+from .core.cardiac.colormap import DEFAULT_RANGE, MAPPINGS, RANGES
 from .core.cardiac.parameters import PARAMETERS
 from .core.engines import ENGINES
 from .core.enhance import POST_FILTERS
@@ -122,7 +122,8 @@ class VoluminaCardiac(bpy.types.PropertyGroup):
                                       update=_update_cardiac)
     mapping: bpy.props.EnumProperty(name="Mapping", items=MAPPINGS.enum_items(), default="linear",
                                     update=_update_cardiac)
-    color_range: bpy.props.EnumProperty(name="Colors", items=RANGES.enum_items(), update=_update_cardiac)
+    color_range: bpy.props.EnumProperty(name="Colors", items=RANGES.enum_items(), default=DEFAULT_RANGE,
+                                        update=_update_cardiac)
     steps: bpy.props.IntProperty(name="Colors", default=5, min=2, max=32, update=_update_cardiac)
     p_left: bpy.props.FloatProperty(name="p left", default=1.0, update=_update_cardiac)
     p_right: bpy.props.FloatProperty(name="p right", default=3.0, update=_update_cardiac)

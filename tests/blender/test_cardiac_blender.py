@@ -14,6 +14,14 @@ from volumina.core.cardiac.phantom import PhantomSpec, lv_phantom
 from volumina.panels.cardiac_panel import VOLUMINA_PT_cardiac
 
 
+def _triangles(me):
+    co = np.empty(len(me.vertices) * 3)
+    me.vertices.foreach_get("co", co)
+    tris = [[p.vertices[0], p.vertices[i], p.vertices[i + 1]] for p in me.polygons
+            for i in range(1, len(p.vertices) - 1)]
+    return co.reshape(-1, 3), np.array(tris)
+
+
 def build(bpy, **kw):
     args = dict(phases=8, slices=6, points=32, parameter="thickening", color_range="red-blue")
     args.update(kw)
@@ -32,7 +40,9 @@ def test_lv_meshes_carry_parameters_colors_and_shape_keys(scene, bl):
     objs = build(bl)
     epi, bull = objs["epicardium"], objs["bull's-eye"]
     me = epi.data
-    assert len(me.vertices) == 6 * 32 + 1 and len(me.polygons) == 5 * 32 + 32
+    dome = 3                                                   # the apical dome's rings, then its tip
+    assert len(me.vertices) == 6 * 32 + dome * 32 + 1 and len(me.polygons) == (5 + dome) * 32 + 32
+    assert trimesh.Trimesh(*_triangles(me)).is_winding_consistent
     th = attr(me, "thickening")
     assert th.shape == (len(me.vertices),) and np.isfinite(th).all()
     lo, hi = json.loads(epi["volumina_ranges"])["thickening"]      # the legend's nice range
@@ -172,7 +182,8 @@ def test_cli_cardiac_figure_and_bad_input(tmp_path):
         return run_cli("cardiac-figure", *args)
     out = tmp_path / "fig.png"
     ok = run("--phantom", "--parameter", "speed", "--mapping", "discrete", "--lens", "thickening",
-             "--size", "320", "--points", "64", "--export-mesh", str(tmp_path / "lv.ply"), "--out", str(out))
+             "--size", "320", "--dpi", "40", "--points", "64", "--export-mesh", str(tmp_path / "lv.ply"), "--out",
+             str(out))
     assert ok.returncode == 0, ok.stderr[-2000:]
     assert trimesh.load(str(tmp_path / "lv.ply")).is_watertight
     img = bl_image_size(out)
@@ -239,3 +250,27 @@ def test_the_cardiac_panel_stays_out_of_a_ct_session(scene, bl):
     assert draw_panel(VOLUMINA_PT_cardiac, bl.context) is None
     build(bl)
     assert draw_panel(VOLUMINA_PT_cardiac, bl.context) is not None
+
+
+def test_a_study_whose_pairs_all_cross_says_so_with_its_files(scene, bl):
+    """Epicardia from another study: every pair of a phase crosses and is left out; building
+    that phase says exactly that, names the pairs' files and the phases that can be built."""
+    from volumina.core.cardiac.parameters import wall_parameters
+    from volumina.core.cardiac.study import CardiacStudy
+    from volumina.core.errors import VoluminaError
+    from volumina.services.cardiac import build_lv
+
+    def circle(r, n=48, dx=0.0):
+        t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        return np.stack([dx + r * np.cos(t), r * np.sin(t)], 1)
+    planes = np.array([[[0.0, 0.0, -10.0 * s], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] for s in range(3)])
+    good = [circle(20.0) for _ in range(3)], [circle(26.0) for _ in range(3)]
+    crossed = [circle(20.0) for _ in range(3)], [circle(15.0, dx=12.0) for _ in range(3)]
+    study = CardiacStudy(endo=[[crossed[0], good[0]]], epi=[[crossed[1], good[1]]], planes=planes,
+                         sources={(k, 0, 0, s): f"{k}{s}.txt" for k in ("endo", "epi") for s in range(3)}).validate()
+    params = wall_parameters(study, points=32)
+    with pytest.raises(VoluminaError) as err:
+        build_lv(bl.context, study, params, "thickness", 0, 0)
+    text = str(err.value)
+    assert "3 pair(s) there cross" in text and "endo0.txt" in text and "phases with both contours" in text
+    assert text.endswith(": 2")

@@ -1,6 +1,9 @@
 """Patient-education figures (services/cardiac_figure.py): the data's colors as drawn, the
-legend's ticks, the AHA layout, print resolution, the report beside them, a video, and
-the user's scene left as it was."""
+lit LV keeping their hue, segment values equal to the report's, legends labelled at their
+class edges, text in points at the printed size and legible on black and on transparent
+paper, the AHA layout, print resolution, the report beside them, a video whose frames
+carry their phase, clear errors for what a study cannot give, and the user's scene left as
+it was."""
 import json
 import os
 import struct
@@ -13,7 +16,9 @@ from helpers.images import blender_pixels
 from helpers.paths import SUNNYBROOK_CASES
 
 from volumina.core.assess.compare import to_lab
+from volumina.core.cardiac import colormap
 from volumina.core.colour_science import colour
+from volumina.core.ticks import edge_label
 from volumina.services.cardiac import CardiacSource
 from volumina.services.cardiac_figure import (
     BULL_R,
@@ -23,11 +28,16 @@ from volumina.services.cardiac_figure import (
     LEGEND_X,
     LEGEND_Z0,
     LEGEND_Z1,
+    LV_H,
+    LV_W,
+    LV_X,
+    LV_Z,
     FigureOptions,
     cardiac_figure,
 )
+from volumina.services.cardiac_figure_layout import contrast_ratio, phase_label, segment_places, value_text
 
-WIDTH = 600
+WIDTH, DPI = 600, 75            # 8 inches wide, as the default 1200 px at 150 dpi
 
 
 def pixel(x, z, width=WIDTH):
@@ -49,7 +59,7 @@ def discrete_figures(bl, tmp_path_factory):
     folder = tmp_path_factory.mktemp("figures")
     for engine in ("BLENDER_EEVEE", "CYCLES"):
         o = FigureOptions(parameter="thickening", mapping="discrete", steps=5, color_range="blue-white-red",
-                          points=64, engine=engine, size=WIDTH, samples=8, aha_grid=False)
+                          points=64, engine=engine, size=WIDTH, dpi=DPI, samples=8, aha_grid=False)
         res = cardiac_figure(bl.context, CardiacSource("phantom", phases=8, slices=6), str(folder / f"{engine}.png"), o)
         out[engine] = (blender_pixels(bl, res.path)[..., :3], res)
     return out
@@ -90,23 +100,27 @@ def test_the_report_and_legend_of_a_figure(discrete_figures):
 def test_figures_have_the_print_resolution_and_leave_the_scene(bl, tmp_path):
     before = set(bl.data.scenes.keys())
     path = tmp_path / "print.png"
-    o = FigureOptions(points=32, size=320, dpi=300, samples=4)
+    o = FigureOptions(points=32, size=520, dpi=80, samples=4)
     cardiac_figure(bl.context, CardiacSource("phantom", phases=4, slices=4), str(path), o)
     assert set(bl.data.scenes.keys()) == before                      # the figure's own scene is gone
     data = path.read_bytes()
     i = data.find(b"pHYs")
     ppx, ppy, unit = struct.unpack(">IIB", data[i + 4:i + 13])
-    assert unit == 1 and abs(ppx - 300 / 0.0254) < 2 and zlib.crc32(data[i:i + 13]) & 0xFFFFFFFF
-    assert struct.unpack(">II", data[16:24]) == (320, 160)
+    assert unit == 1 and abs(ppx - 80 / 0.0254) < 2 and zlib.crc32(data[i:i + 13]) & 0xFFFFFFFF
+    assert struct.unpack(">II", data[16:24]) == (520, 260)
+    with pytest.raises(Exception, match=r"prints 1\.1 in .* at least 6\.5 in at 9 pt"):
+        cardiac_figure(bl.context, CardiacSource("phantom", phases=4, slices=4), str(tmp_path / "x.png"),
+                       FigureOptions(points=32, size=320, dpi=300))
 
 
 def test_the_cycle_as_a_video(bl, tmp_path):
     path = tmp_path / "lv.mp4"
-    o = FigureOptions(points=32, size=160, samples=2, animate=str(path))
+    o = FigureOptions(points=32, size=200, dpi=30, samples=2, animate=str(path))
     cardiac_figure(bl.context, CardiacSource("phantom", phases=6, slices=4), str(path), o)
+    assert not [n for n in os.listdir(tmp_path) if n.startswith(".")]      # its frames are gone
     clip = bl.data.movieclips.load(str(path))
     try:
-        assert clip.frame_duration == 6 and tuple(clip.size) == (160, 80)
+        assert clip.frame_duration == 6 and tuple(clip.size) == (200, 100)
     finally:
         bl.data.movieclips.remove(clip)
 
@@ -117,9 +131,10 @@ def test_every_sunnybrook_case_gives_a_figure_with_nothing_but_its_folder(bl, tm
     if not os.path.isdir(folder):
         pytest.skip("the Sunnybrook studies are not beside the repository (../shared/data/sunnybrook)")
     out, report = tmp_path / "sb.png", tmp_path / "sb.json"
-    run = run_cli("cardiac-figure", "--sunnybrook", folder, "--size", "400", "--out", out, "--report", report)
+    run = run_cli("cardiac-figure", "--sunnybrook", folder, "--size", "400", "--dpi", "60", "--out", out,
+                  "--report", report)
     assert run.returncode == 0, run.stderr[-2000:]
-    assert "showing wall thickness" in run.stdout                 # the default says what it chose
+    assert "showing end-diastolic wall thickness" in run.stdout   # the default says what it chose
     doc = json.loads(report.read_text())
     assert doc["phases"]["ed"] == 20 and doc["overall"]["ed_thickness_mm"] > 5
     assert doc["legend"]["ticks"][0] < doc["legend"]["ticks"][-1]
@@ -132,16 +147,21 @@ def test_an_impossible_request_stays_a_clear_error(tmp_path):
     folder = os.path.join(SUNNYBROOK_CASES, "SC-HF-I-2")
     if not os.path.isdir(folder):
         pytest.skip("the Sunnybrook studies are not beside the repository (../shared/data/sunnybrook)")
-    run = run_cli("cardiac-figure", "--sunnybrook", folder, "--parameter", "thickening", "--out", tmp_path / "x.png")
-    assert run.returncode == 2 and "thickening could not be computed" in run.stderr
-    assert len(run.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.png").exists()
+    for args, said in ((("--parameter", "thickening"), "--parameter thickening: wall thickening cannot be computed"),
+                       (("--lens", "percent"), "--lens percent: systolic wall thickening cannot be computed"),
+                       (("--steps", "7"), "--steps 7 sets the colors of the discrete mapping"),
+                       (("--phase", "99"), "--phase 99: the study has 20 phase(s)"),
+                       (("--size", "600"), "prints 4.0 in")):
+        run = run_cli("cardiac-figure", "--sunnybrook", folder, *args, "--out", tmp_path / "x.png")
+        assert run.returncode == 2 and said in run.stderr, (args, run.stderr[-400:])
+        assert len(run.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.png").exists()
 
 
 def test_the_segment_grid_and_its_numbers_are_drawn(bl, tmp_path):
     """With the grid (the default): dark lines along the six basal spokes, white discs
     under the numbers, nothing of the kind without it."""
     def render(grid):
-        o = FigureOptions(points=32, size=WIDTH, samples=4, aha_grid=grid)
+        o = FigureOptions(points=32, size=WIDTH, dpi=DPI, samples=4, aha_grid=grid, segments=False)
         res = cardiac_figure(bl.context, CardiacSource("phantom", phases=4, slices=6), str(tmp_path / f"{grid}.png"), o)
         return blender_pixels(bl, res.path)[..., :3]
     with_grid, without = render(True), render(False)
@@ -159,18 +179,134 @@ def test_the_panel_renders_the_same_figure_from_the_scene(scene, bl, tmp_path):
     assert bl.ops.volumina.build_lv(phases=6, slices=5, points=32, use_septum_angle=True, septum_angle=90.0) == \
         {"FINISHED"}
     s = bl.context.scene.volumina_cardiac
-    assert s.parameter == "thickening" and s.phase == 1          # what the study gave, phases from 1
+    assert s.parameter == "percent" and s.phase == 1             # what the study gave, phases from 1
     s.mapping, s.steps = "discrete", 4
     before = set(bl.data.objects.keys()), set(bl.data.materials.keys()), set(bl.data.scenes.keys())
     path = tmp_path / "panel.png"
     try:
-        assert bl.ops.volumina.render_cardiac_figure(filepath=str(path), size=320) == {"FINISHED"}
+        assert bl.ops.volumina.render_cardiac_figure(filepath=str(path), size=320, dpi=40) == {"FINISHED"}
     finally:
         s.mapping, s.steps = "linear", 5
     px = blender_pixels(bl, path)
     assert px.shape == (160, 320, 4)
     row, col = pixel(LEGEND_X + LEGEND_W / 2, LEGEND_Z0 + 0.5 / 4 * (LEGEND_Z1 - LEGEND_Z0), 320)
-    assert px[row, col, 2] > 200 and px[row, col, 0] < 60        # red-blue: the lowest band is blue
+    assert px[row, col, 2] > 60 and px[row, col, 1] < 40         # viridis: the lowest band is dark purple
     after = set(bl.data.objects.keys()), set(bl.data.materials.keys()), set(bl.data.scenes.keys())
     assert after[0] == before[0] and after[2] == before[2]       # the scene is as it was
     assert bl.data.objects["LV epicardium"].matrix_world == bl.data.objects["LV epicardium"].matrix_world.Identity(4)
+
+
+def _linear(px):
+    return colour.cctf_decoding(np.clip(px / 255.0, 0, 1), "sRGB")
+
+
+@pytest.fixture(scope="module")
+def default_figure(bl, tmp_path_factory):
+    """The phantom's default figure (percent thickening, segment values, viridis, Cycles)."""
+    folder = tmp_path_factory.mktemp("default")
+    res = cardiac_figure(bl.context, CardiacSource("phantom", phases=8, slices=6), str(folder / "lv.png"),
+                         FigureOptions(points=64, size=WIDTH, dpi=DPI, samples=8))
+    return blender_pixels(bl, res.path)[..., :3], res
+
+
+def test_the_lit_lv_keeps_each_colors_hue(default_figure):
+    """Every pixel of the shaded 3D LV is a color of the map times one light factor: its
+    chromaticity (r, g, b) / (r + g + b) in linear RGB is the map's, while the light varies
+    across the surface (the shape reads)."""
+    img, res = default_figure
+    rows, cols = np.mgrid[:img.shape[0], :img.shape[1]]
+    xs, zs = cols / WIDTH * 2 - 1, 0.5 - rows / (WIDTH / 2)
+    box = (np.abs(xs - LV_X) < LV_W / 2) & (np.abs(zs - LV_Z) < LV_H / 2)
+    lin = _linear(img)
+    total = lin.sum(axis=2)
+    neutral = np.linalg.norm(lin / np.maximum(total, 1e-9)[..., None] - 1 / 3, axis=2) < 0.05
+    wall = box & (total > 0.05) & ~neutral                 # not the paper, the septum line or a label
+    inner = wall.copy()                                    # away from edges (antialiased with paper or ink)
+    for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (-1, -1), (1, -1), (-1, 1)):
+        inner &= np.roll(np.roll(wall, dr, axis=0), dc, axis=1)
+    chroma = lin[inner] / total[inner, None]
+    ref = colormap.colors(np.linspace(0, 1, 1024), 0, 1, colormap.DEFAULT_RANGE)
+    ref_chroma = ref / ref.sum(axis=1, keepdims=True)
+    nearest = np.linalg.norm(chroma[:, None] - ref_chroma[None], axis=2)
+    d = nearest.min(axis=1)
+    assert inner.sum() > 2000 and np.mean(d < 0.01) > 0.98, np.mean(d < 0.01)
+    light = (lin[inner] / ref[nearest.argmin(axis=1)]).max(axis=1)       # the light factor of each pixel
+    assert np.percentile(light, 95) - np.percentile(light, 5) > 0.25     # lit for shape
+
+
+def test_segment_values_are_the_reports(default_figure):
+    """The numbers printed in the segments are the report's segment values (percent
+    thickening as the ratio of the segment's means), written as the legend's range needs."""
+    _, res = default_figure
+    doc = res.report
+    lo, hi = doc["legend"]["ticks"][0], doc["legend"]["ticks"][-1]
+    printed = doc["legend"]["segments"]
+    want = {str(n): value_text(doc["aha"][str(n)]["thickening_percent"], lo, hi) for n in range(1, 17)}
+    assert {n: printed[n] for n in want} == want
+    assert len({printed[n] for n in want}) >= 3                          # the phantom's regions differ
+
+
+def test_text_is_set_in_points_at_the_printed_size(bl, tmp_path):
+    """At 8 inches (600 px at 75 dpi, 1200 px at 150): the title 14 pt, nothing under 9 pt,
+    the same printed height at both resolutions."""
+    heights = []
+    for size, dpi in ((WIDTH, DPI), (2 * WIDTH, 2 * DPI)):
+        res = cardiac_figure(bl.context, CardiacSource("phantom", phases=4, slices=4), str(tmp_path / f"{dpi}.png"),
+                             FigureOptions(points=32, size=size, dpi=dpi, samples=4))
+        sizes = [pt for _, pt, _ in res.report["legend"]["text"]]
+        assert max(sizes) == pytest.approx(14.0) and min(sizes) >= 9.0 - 1e-9
+        img = blender_pixels(bl, res.path)[..., :3]
+        band = img[: int(0.1 * img.shape[0])]                           # the title's rows
+        ink = np.nonzero((band.max(axis=2) < 100).any(axis=1))[0]
+        heights.append((ink.max() - ink.min() + 1) / dpi * 72.0)      # points
+    assert heights[0] == pytest.approx(heights[1], rel=0.15) and heights[1] > 9.0, heights
+
+
+def test_numbers_and_labels_are_legible_on_black_and_on_transparent_paper(bl, tmp_path):
+    for kw in ({"background": (0.0, 0.0, 0.0)}, {"transparent": True}):
+        res = cardiac_figure(bl.context, CardiacSource("phantom", phases=4, slices=6), str(tmp_path / "f.png"),
+                             FigureOptions(points=32, size=WIDTH, dpi=DPI, samples=4, **kw))
+        ratios = [c for _, _, c in res.report["legend"]["text"] if c is not None]
+        assert ratios and min(ratios) >= 4.5, (kw, min(ratios))
+        if "background" in kw:             # the pixels: segment 8's value, light or dark on its color
+            img = _linear(blender_pixels(bl, res.path)[..., :3])
+            x, z, _ = segment_places([0, 0, 1, 1, 2, 2])[0][8]
+            r, c = pixel(x, z + 0.55 * 10.5 * 2 / 72 / 8)
+            patch = img[r - 4:r + 5, c - 8:c + 9]
+            lum = patch @ [0.2126, 0.7152, 0.0722]
+            assert contrast_ratio([lum.max()] * 3, [lum.min()] * 3) >= 4.5
+
+
+def test_animation_frames_change_and_say_their_phase(bl, tmp_path):
+    folder = tmp_path / "frames"
+    res = cardiac_figure(bl.context, CardiacSource("phantom", phases=6, slices=4), str(folder),
+                         FigureOptions(points=32, size=WIDTH, dpi=DPI, samples=2, parameter="thickness",
+                                       animate=str(folder), only_frames=(1, 4)))
+    a, b = (blender_pixels(bl, folder / f"frame_{k:04d}.png")[..., :3] for k in (1, 4))
+    lv = (slice(*sorted(pixel(LV_X, LV_Z + LV_H / 2)[0:1] + pixel(LV_X, LV_Z - LV_H / 2)[0:1])),
+          slice(*sorted(pixel(LV_X - LV_W / 2, 0)[1:2] + pixel(LV_X + LV_W / 2, 0)[1:2])))
+    assert np.abs(a[lv] - b[lv]).mean() > 1.0                           # the wall moved and changed color
+    label = (slice(pixel(0, -0.43)[0], pixel(0, -0.49)[0]), slice(0, WIDTH // 3))
+    assert np.abs(a[label] - b[label]).max() > 100                      # its phase label differs
+    assert phase_label({"phases": 6, "ed": 0, "times_ms": [0, 50, 100, 150, 200, 250]}, 3) == "phase 4 of 6  ·  150 ms"
+    assert not any("identical" in n for n in res.notes)
+
+
+def test_a_one_phase_animation_says_its_frames_are_identical(bl, tmp_path):
+    folder = os.path.join(SUNNYBROOK_CASES, "SC-HF-I-4")
+    if not os.path.isdir(folder):
+        pytest.skip("the Sunnybrook studies are not beside the repository (../shared/data/sunnybrook)")
+    res = cardiac_figure(bl.context, CardiacSource("sunnybrook", folder), str(tmp_path / "f"),
+                         FigureOptions(points=32, size=WIDTH, dpi=DPI, samples=2, animate=str(tmp_path / "f"),
+                                       only_frames=(1,)))
+    assert any("frames are identical" in n for n in res.notes)
+
+
+@pytest.mark.parametrize("steps", [4, 7])
+def test_a_discrete_legend_is_labelled_at_its_class_edges(bl, tmp_path, steps):
+    res = cardiac_figure(bl.context, CardiacSource("phantom", phases=4, slices=4), str(tmp_path / "d.png"),
+                         FigureOptions(points=32, size=WIDTH, dpi=DPI, samples=2, mapping="discrete", steps=steps))
+    legend = res.report["legend"]
+    lo, hi = legend["ticks"][0], legend["ticks"][-1]
+    edges = [lo + (hi - lo) * i / steps for i in range(steps + 1)]
+    assert legend["labels"] == [edge_label(e, edges) for e in edges] and len(legend["labels"]) == steps + 1

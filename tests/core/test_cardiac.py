@@ -171,6 +171,46 @@ def test_color_mappings():
         colormap.color_range("rainbow")
 
 
+def test_the_default_color_map_is_ordered_for_everyone():
+    """The default range: L* rises monotonically (it prints in grayscale), and simulated
+    protanopia and deuteranopia (Machado et al. 2009, severity 1) still tell its ends apart
+    by dE2000 >= 10; the thesis's red-blue stays available."""
+    from volumina.core.colour_science import colour
+    assert colormap.DEFAULT_RANGE == "viridis" and "red-blue" in colormap.RANGES
+    lin = colormap.colors(np.linspace(0, 1, 101), 0, 1, colormap.DEFAULT_RANGE)
+    sRGB = colour.RGB_COLOURSPACES["sRGB"]
+
+    def lab(rgb):
+        return colour.XYZ_to_Lab(colour.RGB_to_XYZ(rgb, sRGB, apply_cctf_encoding=False))
+    L = lab(lin)[:, 0]
+    assert np.all(np.diff(L) > 0) and L[-1] - L[0] > 60
+    for kind in ("Protanomaly", "Deuteranomaly"):
+        sim = np.clip(lin @ colour.matrix_cvd_Machado2009(kind, 1.0).T, 0, 1)
+        assert colour.delta_E(lab(sim[0]), lab(sim[-1]), method="CIE 2000") >= 10, kind
+        steps = colour.delta_E(lab(sim[:-10]), lab(sim[10:]), method="CIE 2000")
+        assert steps.min() > 2, kind                     # every tenth of the range still a visible step
+
+
+def test_legend_ranges_and_class_edges():
+    from volumina.core.ticks import data_range, edge_label
+    lo, hi, ticks = data_range(np.linspace(1.8, 10.5, 200), 0, 100)
+    assert (lo, hi) == (0.0, 12.0) and ticks == [0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0]     # not 0-15
+    edges = [0, 3.75, 7.5, 11.25, 15]
+    assert [edge_label(e, edges) for e in edges] == ["0", "3.75", "7.5", "11.25", "15"]
+    sevenths = [12 / 7 * k for k in range(8)]
+    assert [edge_label(e, sevenths) for e in sevenths][-1] == "12" and edge_label(sevenths[1], sevenths) == "1.71"
+
+
+def test_percent_thickening_per_segment_is_the_ratio_of_its_means():
+    """Segment values are (mean ES - mean ED) / mean ED, not the mean of point ratios: a
+    point of 1 mm thickening to 3 mm weighs no more than its millimetres."""
+    seg = np.ones((1, 4), int)
+    ed, es = np.array([[1.0, 4.0, 4.0, 4.0]]), np.array([[3.0, 5.0, 5.0, 5.0]])
+    out = aha.segment_percent_change(ed, es, seg)
+    assert out[0] == pytest.approx((np.mean(es) - np.mean(ed)) / np.mean(ed) * 100) and np.isnan(out[1:]).all()
+    assert out[0] != pytest.approx(np.mean((es - ed) / ed) * 100)
+
+
 def test_phantom_with_an_odd_number_of_phases():
     study, truth = lv_phantom(PhantomSpec(phases=15, slices=6, points=128))
     p = W.wall_parameters(study.validate(), points=64)
@@ -443,3 +483,19 @@ def test_the_wall_at_an_angle_is_the_segment_there():
             assert aha.wall_at(deg, sign) == aha.NAMES[seg[deg] - 1].split(" ", 1)[1]
     assert aha.wall_at(-30) == "anterior" and aha.wall_at(30) == "anteroseptal" and aha.wall_at(30, -1) == "anterior"
     assert aha.wall_at(150) == "inferior" and aha.wall_at(270) == "anterolateral"
+
+
+def test_a_mean_shape_whose_contours_repeat_points_reads_whole():
+    """A mean LV shape sliced into contours (a shape atlas's mesh cut by planes) repeats some
+    points three times within 1e-18 mm: they are one point, not a pinch, and every slice's
+    thickness comes out as its concentric walls give (12 - 8 = 4 mm)."""
+    def repeating(r, k0):
+        c = circle(r, n=60)
+        return np.concatenate([c[:k0], c[k0:k0 + 1] + 1e-18, c[k0:k0 + 1] + 2e-18, c[k0:], c[:1]])
+    planes = np.array([[[0.0, 0.0, -10.0 * s], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] for s in range(4)])
+    study = CardiacStudy(endo=[[[repeating(8.0, 7 + s) for s in range(4)]]],
+                         epi=[[[repeating(12.0, 20 + s) for s in range(4)]]], planes=planes).validate()
+    params = W.wall_parameters(study, points=64)
+    assert np.isfinite(params.thickness).all()
+    np.testing.assert_allclose(params.thickness, 4.0, atol=0.05)
+    assert C.merge_near_points(np.array([[0.0, 0.0], [1.0, 0.0], [1.0 + 1e-18, 0.0], [1.0, 1.0]])).shape == (3, 2)

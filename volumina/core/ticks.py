@@ -66,3 +66,30 @@ def scale_bar_length(width: float, fraction: float = 0.3) -> float:
     limit = width * fraction
     exp = math.floor(math.log10(limit))
     return max(m * 10.0 ** exp for m in NICE_STEPS[:3] + (10.0,) if m * 10.0 ** exp <= limit * (1 + 1e-9))
+
+
+LEGEND_TICKS = (4, 8)      # a color legend's ticks: enough to read values off, few enough to print
+
+
+def data_range(values, low_percentile: float = 2.0, high_percentile: float = 98.0):
+    """(lo, hi, ticks) of a color legend for ``values``: their 2nd to 98th percentile
+    (robust_range), widened only to the nearest nice ticks (4 to 8 of them, so 1.8-10.5 mm
+    becomes 0-12 in steps of 2, not 0-15). (0, 1) for no finite values."""
+    span = robust_range(values, low_percentile, high_percentile) or (0.0, 1.0)
+    return nice_ticks(*span, *LEGEND_TICKS)
+
+
+def edge_label(value: float, edges) -> str:
+    """A class edge written with as many decimals as the edges need to be exact (0, 3.75,
+    7.5, 11.25, 15: two decimals where needed, none where not), never '-0'; edges no
+    decimal writes exactly (12 / 7) get two significant decimals of their step."""
+    edges = list(edges)
+    step = min((abs(b - a) for a, b in zip(edges, edges[1:]) if b != a), default=1.0)
+    cap = max(0, 1 - math.floor(math.log10(step))) + 1 if step > 0 else 2
+    for decimals in range(0, cap + 1):
+        if all(abs(round(e, decimals) - e) <= 1e-9 * max(1.0, abs(e)) for e in edges):
+            break
+    text = f"{value:.{decimals}f}"
+    if "." in text:
+        text = text.rstrip("0").rstrip(".")
+    return "0" if float(text) == 0 else text

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import bpy
 
-from ..core.cardiac.colormap import MAPPINGS, RANGES
+from ..core.cardiac.colormap import DEFAULT_RANGE, MAPPINGS, RANGES
 from ..core.cardiac.io_masks import CONVENTIONS
 from ..core.cardiac.parameters import PARAMETERS
 from ..core.engines import BLENDER_ENGINES, ENGINES
@@ -31,10 +31,11 @@ class VOLUMINA_OT_build_lv(ModalWork, bpy.types.Operator):
                                    description="The Sunnybrook case folder, contour file or label map")
     convention: bpy.props.EnumProperty(name="Labels", items=CONVENTIONS.enum_items(), default="acdc")
     parameter: bpy.props.EnumProperty(name="Parameter", items=[("AUTO", "What the study gives",
-                                                                 "Thickening, else end-diastolic thickness")]
+                                                                 "Percent systolic thickening, else end-diastolic "
+                                                                 "thickness")]
                                       + PARAMETERS.enum_items(), default="AUTO")
     mapping: bpy.props.EnumProperty(name="Mapping", items=MAPPINGS.enum_items(), default="linear")
-    color_range: bpy.props.EnumProperty(name="Colors", items=RANGES.enum_items(), default="red-blue")
+    color_range: bpy.props.EnumProperty(name="Colors", items=RANGES.enum_items(), default=DEFAULT_RANGE)
     steps: bpy.props.IntProperty(name="Colors (discrete)", default=5, min=2, max=32)
     phases: bpy.props.IntProperty(name="Phases (phantom)", default=20, min=2, max=200)
     slices: bpy.props.IntProperty(name="Slices (phantom)", default=10, min=2, max=64)
@@ -109,10 +110,15 @@ class VOLUMINA_OT_render_cardiac_figure(VoluminaOperator, bpy.types.Operator):
     bl_options = {"REGISTER"}
 
     filepath: bpy.props.StringProperty(name="Output", subtype="FILE_PATH", default="//lv_figure.png")
-    engine: bpy.props.EnumProperty(name="Engine", items=ENGINES.enum_items(BLENDER_ENGINES), default="eevee")
+    engine: bpy.props.EnumProperty(name="Engine", items=ENGINES.enum_items(BLENDER_ENGINES), default="cycles")
     size: bpy.props.IntProperty(name="Width", default=1200, min=64, max=8192, description="Pixels; height is half")
     dpi: bpy.props.IntProperty(name="DPI", default=150, min=30, max=2400)
     aha_grid: bpy.props.BoolProperty(name="AHA segments", default=True, description="17-segment lines and numbers")
+    segments: bpy.props.BoolProperty(name="Segment values", default=True,
+                                     description="One color and its value per AHA segment (else the values point "
+                                                 "by point with the segments' numbers)")
+    title: bpy.props.StringProperty(name="Study name", description="The study's name on the figure (default: its "
+                                                                  "description; never the patient's)")
     animate: bpy.props.BoolProperty(name="Animate the cycle (MP4)", default=False)
 
     @classmethod
@@ -125,7 +131,7 @@ class VOLUMINA_OT_render_cardiac_figure(VoluminaOperator, bpy.types.Operator):
             path = path.rsplit(".", 1)[0] + ".mp4"
         out = figure_of_scene(context, path, FigureOptions(
             engine=ENGINES.value(self.engine), size=self.size, dpi=self.dpi, aha_grid=self.aha_grid,
-            animate=path if self.animate else None))
+            segments=self.segments, title=self.title or None, animate=path if self.animate else None))
         if not self.animate:
             bpy.data.images.load(out, check_existing=True).reload()
         return f"figure {out}"

@@ -24,14 +24,15 @@ from ..core.cardiac.io_volumina import read_study
 from ..core.cardiac.orientation import orientation_of
 from ..core.cardiac.parameters import PARAMETERS, wall_parameters
 from ..core.cardiac.phantom import PhantomSpec, lv_phantom
-from ..core.cardiac.report import ed_es
+from ..core.cardiac.phases import ed_es
 from ..core.errors import VoluminaError
-from ..core.ticks import nice_ticks, robust_range
+from ..core.ticks import data_range
 from ..core.vocabulary import Term, Vocabulary
 from ..shaders.cardiac_material import cardiac_material, set_mapping, set_ramp
 from .blender_data import Made
 from .meshes import color_attribute, float_attribute, mesh_from_arrays
 
+DOME_RINGS = 3                # rings of the walls' apical dome (core/cardiac/geometry.py apex_dome)
 LV_INFO = "volumina_lv"       # on the epicardium: the study's name, phases, ED/ES, orientation
 SOURCES = Vocabulary("cardiac source", [
     Term("phantom", "Phantom", "The synthetic LV with a hypokinetic, a dyssynchronous and a fast region"),
@@ -92,12 +93,12 @@ def default_phase(study, params, points: int) -> int:
 
 
 def default_parameter(params) -> tuple[str, str | None]:
-    """(parameter, note): thickening when the study gives it, else wall thickness (with a
-    note saying why)."""
-    if np.isfinite(params.thickening).any():
-        return "thickening", None
-    return "thickness", ("wall thickening needs both contours in every phase, which this study lacks: "
-                         "showing wall thickness")
+    """(parameter, note): percent systolic thickening where the study has both contours at
+    end-diastole and end-systole, else wall thickness (with a note saying why)."""
+    if params.percent is not None and np.isfinite(params.percent).any():
+        return "percent", None
+    return "thickness", ("systolic thickening needs both contours at end-diastole and end-systole, which this "
+                         "study lacks (it has no epicardium at end-systole): showing end-diastolic wall thickness")
 
 
 def study_parameters(source: CardiacSource, points: int = 128):
@@ -106,10 +107,22 @@ def study_parameters(source: CardiacSource, points: int = 128):
     return study, wall_parameters(study, points=points)
 
 
-def phase_name(study, phase: int) -> str:
-    """'end-diastole', 'end-systole' or 'phase N' for a person to read."""
+def too_few_slices(study, params, level: int, phase: int, count: int) -> str:
+    """Why a phase cannot be built (fewer than two slices with both contours), naming the
+    pairs that crossed and the phases that can be."""
     ed, es, _ = ed_es(study)
-    return "end-diastole" if phase == ed else "end-systole" if phase == es else f"phase {phase + 1}"
+    name = " (end-diastole)" if phase == ed else " (end-systole)" if phase == es else ""
+    crossed = [w for (lv, ph, _), w in sorted(study.left_out.items()) if lv == level and ph == phase]
+    usable = [ph + 1 for ph in range(study.phases)
+              if (~np.isnan(params.epi_points[level, ph]).any(axis=(1, 2))).sum() >= 2]
+    if crossed:
+        text = (f"phase {phase + 1}{name} has {count} slice(s) with both contours: {len(crossed)} pair(s) there "
+                f"cross (the endocardium runs outside the epicardium), so they were left out: "
+                f"{'; '.join(crossed[:3])}{' ...' if len(crossed) > 3 else ''}; are these contours of one study?")
+    else:
+        text = f"phase {phase + 1}{name} has both contours on {count} slice(s); a left ventricle needs two"
+    return text + (f"; phases with both contours on two slices or more: {', '.join(map(str, usable[:12]))}"
+                   if usable else "; no phase of the study has both contours on two slices")
 
 
 def attr_name(param: str, level: int = 0, phase: int | None = None, levels: int = 1) -> str:
@@ -132,15 +145,15 @@ def all_values(params, levels):
 
 def _ranges(values: dict) -> dict:
     """A shared color range per parameter (all levels and phases, so colors compare across
-    them): the 2nd to 98th percentile widened to nice ticks (core/ticks.py), so one
-    outlier never stretches the legend."""
+    them): the 2nd to 98th percentile widened to the nearest nice ticks (core/ticks.py
+    data_range), so one outlier never stretches the legend and the legend is not much
+    wider than the data."""
     groups = {}
     for k, v in values.items():
         groups.setdefault(k.split("_")[0], []).append(np.ravel(v))
     out = {}
     for g, vs in groups.items():
-        span = robust_range(np.concatenate(vs))
-        lo, hi, _ = nice_ticks(*(span or (0.0, 1.0)))
+        lo, hi, _ = data_range(np.concatenate(vs))
         out[g] = (lo, hi)
     return out
 
@@ -148,7 +161,7 @@ def _ranges(values: dict) -> dict:
 LV_KEY, LV_ROLE = "volumina_lv_number", "volumina_lv_part"   # on each object of an LV: its number, its part
 
 
-def build_lv(context, study, params, parameter="thickening", level=0, phase=0, range_name="red-blue",
+def build_lv(context, study, params, parameter="thickening", level=0, phase=0, range_name=colormap.DEFAULT_RANGE,
              mapping="linear", steps=5, units_per_mm=0.001, stress_bands=False, lens_parameter=None):
     """Add 'LV epicardium', 'LV endocardium' and "LV bull's-eye" (and a 'LV lens' Empty when
     ``lens_parameter`` is given); every datablock is removed again if anything fails.
@@ -160,8 +173,7 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
         keep = ~np.isnan(params.epi_points[level, phase]).any(axis=(1, 2)) & \
             ~np.isnan(params.endo_points[level, phase]).any(axis=(1, 2))
         if keep.sum() < 2:
-            raise VoluminaError(f"phase {phase + 1} has both contours on fewer than two slices; pick "
-                                "another phase (end-diastole for Sunnybrook)")
+            raise VoluminaError(too_few_slices(study, params, level, phase, int(keep.sum())))
         if stress_bands and study.levels < 2:
             raise VoluminaError("stress bands need a study with several stress levels")
         params = _slices_of(params, keep)
@@ -178,10 +190,20 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
         S, N = values[shown].shape
         objs = {}
         seg = aha.segments(S, N, params.septum_sign, rings)
+        ed, es, _ = ed_es(study)
+
+        def segment_values(key, vals):
+            """Per AHA segment: the mean, or for percent thickening the ratio of the means
+            (as the report gives it)."""
+            if key.split("_")[0] == "percent" and ed is not None and es is not None:
+                lv = int(key.rsplit("_l", 1)[1]) if "_l" in key else 0
+                return aha.segment_percent_change(params.thickness[lv, ed], params.thickness[lv, es], seg)
+            return aha.segment_means(vals, seg)
         for which, pts in (("epicardium", params.epi_points), ("endocardium", params.endo_points)):
             if stress_bands and which == "epicardium":
                 verts, faces, fl, fs, fk = banded_wall_mesh(pts[:, phase])
                 me = mesh_from_arrays(f"LV {which}", verts, faces, units_per_mm)
+                me.shade_smooth()
                 for key in values:
                     if key.endswith("_l0"):
                         plain = key[:-3]
@@ -189,14 +211,17 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
                         float_attribute(me, plain, stack[fl, fs, fk], "FACE")
                 extra = None
             else:
-                verts, faces = wall_mesh(pts[level, phase])
+                verts, faces = wall_mesh(pts[level, phase], dome_rings=DOME_RINGS)
                 me = mesh_from_arrays(f"LV {which}", verts, faces, units_per_mm)
-                extra = len(verts) - S * N          # the apex vertex takes its slice's mean
+                me.shade_smooth()                   # a smooth surface: lit for shape, no facets
+                extra = len(verts) - S * N          # the apical dome: its rings and tip
 
-                def per_vertex(a, extra=extra):
+                def per_vertex(a):
+                    """Values per vertex: the dome's rings repeat the apical slice's, its tip
+                    takes their mean."""
                     a = np.asarray(a, float).reshape(S * N)
-                    return np.concatenate([a, np.full(extra, np.nanmean(a[-N:]) if np.isfinite(a[-N:]).any()
-                                                      else np.nan)])
+                    tip = np.nanmean(a[-N:]) if np.isfinite(a[-N:]).any() else np.nan
+                    return np.concatenate([a, np.tile(a[-N:], DOME_RINGS), [tip]])
                 for key, v in values.items():
                     float_attribute(me, key, per_vertex(v), "POINT")
                 color_attribute(me, "parameter_color",
@@ -205,7 +230,7 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
             obj = bpy.data.objects.new(f"LV {which}", me)
             made.append(obj)
             if extra is not None:
-                _shape_keys(obj, pts[level], phase, extra, units_per_mm)
+                _shape_keys(obj, pts[level], phase, units_per_mm)
             obj["volumina_ranges"] = json.dumps(ranges)
             obj["volumina_levels"] = L
             objs[which] = obj
@@ -221,11 +246,11 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
                 plain = key[:-3]
                 stack = np.stack([values[f"{plain}_l{lv}"] for lv in range(L)])
                 float_attribute(me, plain, stack[fl, fs, fk], "FACE")
-                means = np.stack([aha.segment_means(values[f"{plain}_l{lv}"], seg) for lv in range(L)])
+                means = np.stack([segment_values(f"{plain}_l{lv}", values[f"{plain}_l{lv}"]) for lv in range(L)])
                 float_attribute(me, plain + "_aha", means[fl, seg[fs, fk] - 1], "FACE")
             else:
                 float_attribute(me, key, vals[fs, fk], "FACE")
-                float_attribute(me, key + "_aha", aha.segment_means(vals, seg)[seg[fs, fk] - 1], "FACE")
+                float_attribute(me, key + "_aha", segment_values(key, vals)[seg[fs, fk] - 1], "FACE")
             del lv_of
         float_attribute(me, "aha_segment", seg[fs, fk].astype(float), "FACE")
         face_vals = (np.stack([values[attr_name(parameter, lv, phase, L)] for lv in range(L)])[fl, fs, fk]
@@ -238,8 +263,7 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
         ame = mesh_from_arrays("LV AHA plot", av, af, units_per_mm)
         made.append(ame)
         for key, vals in values.items():
-            means = aha.segment_means(vals, seg)
-            float_attribute(ame, key, means[aseg - 1], "FACE")
+            float_attribute(ame, key, segment_values(key, vals)[aseg - 1], "FACE")
         float_attribute(ame, "aha_segment", aseg.astype(float), "FACE")
         aha_obj = bpy.data.objects.new("LV AHA plot", ame)
         made.append(aha_obj)
@@ -274,12 +298,16 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
         aha_obj.data.materials.append(aha_mat)
         objs["aha"] = aha_obj
         objs["bullseye"] = bull
-        ed, es, _ = ed_es(study)
         objs["epicardium"][LV_INFO] = json.dumps({
             "study": study.name, "phases": study.phases, "levels": L, "phase": phase, "level": level,
-            "ed": ed, "es": es, "parameter": parameter, "rings": [int(r) for r in rings],
+            "ed": ed, "es": es, "parameter": parameter, "rings": [int(r) for r in rings], "points": int(N),
+            "dome_rings": DOME_RINGS, "modality": study.meta.get("modality", ""),
+            "description": study.meta.get("description", ""), "patient": study.meta.get("patient", ""),
+            "source": study.meta.get("source", ""),
             "septum_sign": int(params.septum_sign), "orientation": orientation_of(study).source,
             "phase_ms": float(np.median(np.diff(study.times))) if study.phases > 1 else None,
+            "times_ms": (None if np.array_equal(study.times, np.arange(study.phases)) else
+                         [float(t) for t in study.times]),          # (phase numbers only: no times known)
             "notes": list(params.notes)})
         serial = 1 + max((int(o.get(LV_KEY, 0)) for o in bpy.data.objects), default=0)
         for role, o in objs.items():
@@ -365,22 +393,21 @@ def _slices_of(params, keep):
                    centerline=params.centerline[:, :, keep], epi_points=params.epi_points[:, :, keep],
                    endo_points=params.endo_points[:, :, keep], iterations=params.iterations[:, :, keep],
                    thickening=params.thickening[:, keep], max_phase=params.max_phase[:, keep],
-                   mmt=params.mmt[:, keep], speed=params.speed[:, keep])
+                   mmt=params.mmt[:, keep], speed=params.speed[:, keep],
+                   percent=None if params.percent is None else params.percent[:, keep])
 
 
-def _shape_keys(obj, pts_by_phase, shown, extra, units_per_mm):
-    """One absolute shape key per phase, 'eval_time' keyframed over the scene's frames
-    1..P so the wall moves through the cycle on the timeline."""
+def _shape_keys(obj, pts_by_phase, shown, units_per_mm):
+    """One absolute shape key per phase (the wall and its apical dome as that phase's
+    contours make them), 'eval_time' keyframed over the scene's frames 1..P so the wall
+    moves through the cycle on the timeline."""
     P = pts_by_phase.shape[0]
     if np.isnan(pts_by_phase).any():
         return                                   # phases without contours: no animation
     obj.shape_key_add(name="Basis", from_mix=False)
     for ph in range(P):
         key = obj.shape_key_add(name=f"phase {ph + 1:02d}", from_mix=False)
-        pts = pts_by_phase[ph].reshape(-1, 3)
-        if extra:
-            step = pts_by_phase[ph][-1].mean(axis=0) - pts_by_phase[ph][-2].mean(axis=0)
-            pts = np.concatenate([pts, (pts_by_phase[ph][-1].mean(axis=0) + 0.5 * step)[None]])
+        pts = wall_mesh(pts_by_phase[ph], dome_rings=DOME_RINGS)[0]
         key.data.foreach_set("co", (pts * units_per_mm).astype(np.float32).ravel())
     keys = obj.data.shape_keys
     keys.use_relative = False

@@ -1,10 +1,17 @@
-"""A patient-education figure of a left ventricle built by services/cardiac.py: the LV
-(long axis up, base at the top, shaded for shape without changing its colors), its
-bull's-eye plot in AHA's layout (anterior at the top, septum on the left) with the
-17-segment grid and numbers and the anatomical directions, a legend with nice ticks and
-the unit, an optional lens legend, and a title with the parameter, its unit, the phase
-(end-diastole / end-systole) and the study. Rendered by Cycles or EEVEE, as a PNG (with
-its DPI) or, with ``animate``, the cycle as an MP4 (Blender's FFmpeg) or a folder of PNG frames.
+"""A patient-education figure of a left ventricle built by services/cardiac.py, to print as
+it is: the LV seen from a fixed viewpoint (the front: the anterior septum towards the
+viewer, the septum at left (FACING_WALL_DEG); long axis up, base at the top, its apex closed by a dome), lit
+for shape without changing its colors (each color times one light factor: the hue and
+chromaticity of every pixel stay the color map's), its septum marked by a line; its
+bull's-eye plot in AHA's layout (anterior at the top, septum on the left) with one color
+and the value per segment (segment mode, the default; the values are the report's) or the
+values point by point with the segments' numbers; a legend labelled at the exact class
+edges or nice ticks, with the unit; a title with the parameter, its unit, the phases (ED
+phase N to ES phase M) and the study's name (never the patient's unless asked). Text is
+sized in points at the printed size (``size`` / ``dpi``; cardiac_figure_layout.py) and
+legible on light, dark and transparent backgrounds. Rendered by Cycles or EEVEE, as a PNG
+(with its DPI) or, with ``animate``, the cycle as an MP4 (Blender's FFmpeg) or a folder of PNG
+frames.
 
 Colors are the data's: the bull's-eye and the legend are emission (unlit) with the Standard
 view transform, so a pixel is the color map's color (tested within dE*ab 2); the legend
@@ -19,46 +26,74 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
+import shutil
+import tempfile
 from dataclasses import dataclass, field
 
 import bpy
 import numpy as np
 from mathutils import Matrix
 
-from ..core.cardiac import aha, colormap
+from ..core.cardiac import colormap
 from ..core.cardiac.geometry import to_trimesh, wall_mesh
 from ..core.cardiac.parameters import PARAMETERS
 from ..core.cardiac.report import report as cardiac_report
 from ..core.errors import VoluminaError
 from ..core.io.atomic import write_atomically
 from ..core.io.png import to_srgb8
-from ..core.ticks import nice_ticks, tick_label
 from ..shaders.cardiac_material import cardiac_material
 from .blender_data import Made, remove_made
 from .cardiac import CardiacSource, build_lv, current_lv, default_parameter, default_phase, lv_info, study_parameters
+from .cardiac_figure_layout import (
+    BULL_R,
+    BULL_X,
+    BULL_Z,
+    INK,
+    LABEL_PT,
+    LEGEND_W,
+    LEGEND_X,
+    LEGEND_Z0,
+    LEGEND_Z1,
+    SMALL_PT,
+    Labels,
+    bullseye_labels,
+    contrast_ratio,
+    ink_on,
+    legend_colors,
+    legend_ticks,
+    lv_labels,
+    phase_label,
+    print_of,
+    title,
+    value_text,
+)
 from .figure_scene import FigureScene
 from .meshes import float_attribute, mesh_from_arrays
-from .video import check_frames, frame_name, write_mp4
+from .video import check_frames, frame_name, frames_to_video
 
-BULL_X, BULL_Z, BULL_R = 0.08, -0.04, 0.29      # figure units: the frame is 2 x 1
-LV_X, LV_Z, LV_H, LV_W = -0.64, -0.05, 0.56, 0.5
-LEGEND_X, LEGEND_Z0, LEGEND_Z1, LEGEND_W = 0.56, -0.3, 0.26, 0.035
-CYCLE_PARAMETERS = ("thickening", "mmt", "speed")
+LV_X, LV_Z, LV_H, LV_W = -0.62, -0.07, 0.5, 0.46     # figure units: the frame is 2 x 1
+FACING_WALL_DEG = 30.0      # the wall angle turned towards the viewer (aha.py): the anterior wall and the
+                            # septum's front half face the viewer, the septum at left
+SEPTUM_LINE_DEG = 60.0      # the line drawn down the septum: its middle (the septum spans 0-120 degrees)
 
 
 @dataclass
 class FigureOptions:
     """What a cardiac figure shows and how (the CLI's options, the panel's choices)."""
     parameter: str | None = None        # None: what the study can give (default_parameter)
+    segments: bool = True               # the bull's-eye: one color and value per AHA segment (else per point)
+    title: str | None = None            # the study's name on the figure (default: its description)
+    show_patient: bool = False          # the patient's name and ID on the figure
     mapping: str = "linear"
-    color_range: str = "red-blue"
+    color_range: str = colormap.DEFAULT_RANGE
     steps: int = 5
     lens: str | None = None
     stress_bands: bool = False
     level: int = 0
     phase: int | None = None            # 0-based; None: default_phase
     points: int = 128
-    engine: str = "BLENDER_EEVEE"
+    engine: str = "CYCLES"               # the figure is unlit: Cycles renders it in a second on a CPU
     size: int = 900                     # width in pixels; the height is half
     dpi: int = 150
     aha_grid: bool = True
@@ -95,6 +130,10 @@ def check_options(o: FigureOptions) -> None:
         raise VoluminaError(f"figure width {o.size} is out of range (64 to 8192 pixels)")
     if not 30 <= o.dpi <= 2400:
         raise VoluminaError(f"--dpi {o.dpi} is out of range (30 to 2400)")
+    print_of(o.size, o.dpi)
+    if o.mapping != "discrete" and o.steps != 5:
+        raise VoluminaError(f"--steps {o.steps} sets the colors of the discrete mapping; add --mapping discrete "
+                            "(the linear and smooth-step mappings have no steps)")
     if o.export_mesh and os.path.splitext(o.export_mesh)[1].lower() not in (".stl", ".ply", ".obj"):
         raise VoluminaError("--export-mesh writes .stl, .ply or .obj files")
     if o.only_frames and not o.animate:
@@ -128,16 +167,21 @@ def cardiac_figure(context, source: CardiacSource, out: str, options: FigureOpti
         if why:
             notes.append(why)
     phase = default_phase(study, params, o.points) if o.phase is None else o.phase
-    if not 0 <= o.level < study.levels or not 0 <= phase < study.phases:
-        raise VoluminaError(f"the study has {study.levels} stress level(s) and {study.phases} phases "
-                            f"(numbered from 1); phase {phase + 1} and level {o.level + 1} do not exist")
+    if not 0 <= phase < study.phases:
+        raise VoluminaError(f"--phase {phase + 1}: the study has {study.phases} phase(s), numbered from 1")
+    if not 0 <= o.level < study.levels:
+        raise VoluminaError(f"--level {o.level + 1}: the study has {study.levels} stress level(s), numbered from 1")
+    for what, name in (("--parameter", o.parameter), ("--lens", o.lens)):
+        if name is not None and not np.isfinite(_values_of(params, name, o.level, phase)).any():
+            raise VoluminaError(f"{what} {name}: {PARAMETERS[name].label.lower()} cannot be computed for this study ("
+                                f"{_why_missing(name)}); choose {', '.join(_computable(params, o.level, phase))}")
     mesh_path = export_epicardium(params, o.level, phase, o.export_mesh) if o.export_mesh else None
     objs = build_lv(context, study, params, parameter, o.level, phase, o.color_range, o.mapping, o.steps,
                     stress_bands=o.stress_bands, lens_parameter=o.lens)
-    shown = params.thickness[o.level, phase] if parameter == "thickness" else getattr(params, parameter)[o.level]
     doc = cardiac_report(study, params, o.level)
     doc["notes"] = notes + doc["notes"]
-    path, legend = render_lv_figure(context, objs, parameter, o, out, facing_deg=most_deviant_angle(shown))
+    path, legend = render_lv_figure(context, objs, parameter, o, out)
+    doc["notes"] += legend.pop("notes", [])
     doc["legend"] = legend
     if o.report:
         write_report(doc, o.report)
@@ -160,34 +204,34 @@ def write_report(doc: dict, path: str) -> str:
     return write_atomically(os.path.abspath(path), write, ".json.tmp")
 
 
-def most_deviant_angle(values: np.ndarray) -> float:
-    """Degrees round the wall where the slice-averaged parameter deviates most from its
-    median: the side the figure turns towards the viewer."""
-    profile = np.nanmean(np.asarray(values, float), axis=0) if np.isfinite(values).any() else None
-    if profile is None or not np.isfinite(profile).any():
-        return 0.0
-    dev = np.abs(profile - np.nanmedian(profile))
-    return float(360.0 * np.nanargmax(dev) / len(profile))
+def _values_of(params, name: str, level: int, phase: int) -> np.ndarray:
+    return params.thickness[level, phase] if name == "thickness" else getattr(params, name)[level]
+
+
+def _why_missing(name: str) -> str:
+    return {"percent": "it needs both contours at end-diastole and end-systole",
+            "thickness": "the phase has no pair of contours"}.get(
+        name, "it needs both contours in every phase of the cycle")
+
+
+def _computable(params, level: int, phase: int) -> list:
+    return [n for n in PARAMETERS if np.isfinite(_values_of(params, n, level, phase)).any()] or ["none"]
 
 
 # --- composing ------------------------------------------------------------------------------
 
-def _circle(cx, cz, r, n=180):
-    a = np.linspace(0, 2 * np.pi, n + 1)
-    pts = np.stack([cx + r * np.cos(a), cz + r * np.sin(a)], axis=1)
-    return list(zip(pts[:-1], pts[1:]))
-
-
 def _fit_lv(wall, info, facing_deg):
     """The epicardium's matrix in the figure: its long axis (apex to base) up, the wall at
-    ``facing_deg`` (point 360 k / N of its slices) towards the viewer, fitted into the LV
-    box. A rotation and a uniform scale: the LV is never mirrored."""
+    ``facing_deg`` (the wall angle of aha.py, from the anterior RV insertion towards the
+    septum) towards the viewer, fitted into the LV box. A rotation and a uniform scale: the
+    LV is never mirrored. Returns (matrix, its 4x4 array, the rings (S, N, 3) local)."""
     co = np.empty(len(wall.data.vertices) * 3)
     wall.data.vertices.foreach_get("co", co)
     pts = co.reshape(-1, 3)
-    n_slices = len(info["rings"])
-    points = (len(pts) - 1) // max(n_slices, 1)
-    rings = pts[:n_slices * points].reshape(n_slices, points, 3)
+    points = int(info.get("points") or (len(pts) - 1) // max(len(info["rings"]), 1))
+    rows = len(pts) // points                 # the slices' rings, then the dome's (or a banded wall's rows)
+    rings = pts[:rows * points].reshape(rows, points, 3)
+    n_slices = rows
     centres = rings.mean(axis=1)
     # up: the slices' normal (the base ring's plane, by SVD), pointing from apex to base, so
     # the base rim is seen edge-on whatever way the stack of centres leans
@@ -195,7 +239,8 @@ def _fit_lv(wall, info, facing_deg):
     if up @ (centres[0] - centres[-1]) < 0:
         up = -up
     mid = n_slices // 2
-    toward = rings[mid, int(round(facing_deg / 360.0 * points)) % points] - centres[mid]
+    k = int(round(facing_deg * info.get("septum_sign", 1) / 360.0 * points)) % points
+    toward = rings[mid, k] - centres[mid]
     toward -= up * (toward @ up)
     toward /= max(np.linalg.norm(toward), 1e-12)
     e_y, e_z = -toward, up                              # figure: x right, y away from the camera, z up
@@ -208,7 +253,7 @@ def _fit_lv(wall, info, facing_deg):
     m = np.eye(4)
     m[:3, :3] = scale * rot
     m[:3, 3] = np.array([LV_X, 0.0, LV_Z]) - scale * (rot @ mean) - scale * box_centre
-    return Matrix(m.tolist()), scale * span[2] / 2
+    return Matrix(m.tolist()), m, rings, pts, scale
 
 
 def scene_lv_objects(context=None) -> dict:
@@ -226,25 +271,64 @@ def figure_of_scene(context, out: str, options: FigureOptions | None = None) -> 
     s = context.scene.volumina_cardiac
     o.parameter, o.mapping, o.color_range, o.steps = s.parameter, s.mapping, s.color_range, s.steps
     o.lens = None if s.lens_parameter == "NONE" else s.lens_parameter
+    if o.mapping != "discrete":
+        o.steps = 5
     check_options(o)
     objs = scene_lv_objects(context)
     if o.lens and "lens" not in objs:
         o.lens = None
-    wall = objs["epicardium"]
-    attr = wall.data.materials[0].node_tree.nodes["Parameter"].attribute_name
-    values = np.empty(len(wall.data.vertices), np.float32)
-    wall.data.attributes[attr].data.foreach_get("value", values)
-    n_slices = len(lv_info(wall).get("rings", [1]))
-    per_point = values[:(len(values) - 1) // n_slices * n_slices].reshape(n_slices, -1)
-    return render_lv_figure(context, objs, o.parameter, o, out, facing_deg=most_deviant_angle(per_point),
-                            phase=s.phase - 1)[0]
+    return render_lv_figure(context, objs, o.parameter, o, out, phase=s.phase - 1)[0]
 
 
-def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, facing_deg: float = 0.0,
-                     phase: int | None = None):
+def _septum_line(fig, made, wall, rings, pts, info, mat, width_local):
+    """A thin line down the middle of the septum, from the base to the dome's tip, just off
+    the surface: the RV's side of the wall marked on the 3D LV. Returns its local points."""
+    rows, points = rings.shape[:2]
+    k = int(round(SEPTUM_LINE_DEG * info.get("septum_sign", 1) / 360.0 * points)) % points
+    tip = [pts[-1]] if len(pts) % points else []          # the dome's tip, when the wall has one
+    column = [rings[s, k] for s in range(rows)] + tip
+    centres = [rings[s].mean(axis=0) for s in range(rows)] + tip
+    line = []
+    for p, c in zip(column, centres):
+        out = p - c
+        norm = np.linalg.norm(out)
+        line.append(p + (out / norm if norm > 1e-12 else 0.0) * width_local)
+    curve = bpy.data.curves.new("LV septum line", "CURVE")
+    made.append(curve)
+    curve.dimensions = "3D"
+    curve.bevel_depth = width_local
+    spline = curve.splines.new("POLY")
+    spline.points.add(len(line) - 1)
+    spline.points.foreach_set("co", np.concatenate([np.asarray(line), np.ones((len(line), 1))], 1).ravel())
+    curve.materials.append(mat)
+    obj = bpy.data.objects.new("LV septum line", curve)
+    made.append(obj)
+    fig.link(obj)
+    obj.matrix_world = wall.matrix_world
+    return np.asarray(line)
+
+
+def _to_figure(m, p):
+    q = m[:3, :3] @ np.asarray(p, float) + m[:3, 3]
+    return float(q[0]), float(q[2])
+
+
+def _segment_values(bull, attribute) -> dict:
+    """{AHA segment: value} from the bull's-eye's face attributes (the report's numbers)."""
+    me = bull.data
+    if attribute + "_aha" not in me.attributes or "aha_segment" not in me.attributes:
+        return {}
+    n = len(me.polygons)
+    seg, val = np.empty(n, np.float32), np.empty(n, np.float32)
+    me.attributes["aha_segment"].data.foreach_get("value", seg)
+    me.attributes[attribute + "_aha"].data.foreach_get("value", val)
+    return {int(s): float(v) for s, v in zip(seg, val) if s >= 1}
+
+
+def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, phase: int | None = None):
     """Compose and render the figure of the LV ``objs`` (build_lv's) showing ``parameter``
     (at ``phase``, default the one built); returns (path, legend {'colors': sRGB 0-255 as
-    drawn, 'ticks'})."""
+    drawn, 'ticks', 'labels', 'text': [(text, points, contrast)]})."""
     wall, bull = objs["epicardium"], objs["bullseye"]
     context.view_layer.update()          # world matrices of objects just made are current only after this
     info = lv_info(wall)
@@ -253,28 +337,40 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, facin
     ranges = json.loads(wall["volumina_ranges"])
     lo, hi = ranges[parameter]
     term = PARAMETERS[parameter]
+    pr = print_of(o.size, o.dpi)
     shown_attr = wall.data.materials[0].node_tree.nodes["Parameter"].attribute_name
     saved = [(ob, ob.matrix_world.copy(), [slot.material for slot in ob.material_slots], ob.hide_render)
              for ob in (wall, bull, *([objs["lens"]] if "lens" in objs else []))]
     made = Made()
     try:
         fig = FigureScene(made, o.background, o.transparent, "Volumina cardiac figure")
+        labels = Labels(fig, pr, o.transparent, o.background)
         lens = None
         if o.lens and "lens" in objs:
             llo, lhi = ranges[o.lens]
             lens_attr = wall.data.materials[0].node_tree.nodes["Lens parameter"].attribute_name
             lens = dict(empty=objs["lens"], attribute=lens_attr, lo=llo, hi=lhi, range_name="dark-yellow")
+        banded = bool(bull.get("volumina_bands", False))
+        segments = o.segments and lens is None and o.aha_grid and not banded
         shape = cardiac_material("Volumina figure LV", shown_attr, lo, hi, o.color_range, o.mapping, o.steps,
                                  lens=None, shading="shape")
-        flat = cardiac_material("Volumina figure bull's-eye", shown_attr, lo, hi, o.color_range, o.mapping,
-                                o.steps, lens=lens, shading="unlit")
+        flat = cardiac_material("Volumina figure bull's-eye", shown_attr + ("_aha" if segments else ""), lo, hi,
+                                o.color_range, o.mapping, o.steps, lens=lens, shading="unlit")
         made += [shape, flat]
-        wall_matrix, half_height = _fit_lv(wall, info, facing_deg)
+        wall_matrix, m, rings, pts, scale = _fit_lv(wall, info, FACING_WALL_DEG)
         for ob, mat in ((wall, shape), (bull, flat)):
             fig.link(ob)
             ob.material_slots[0].material = mat
             ob.hide_render = False
         wall.matrix_world = wall_matrix
+        line_ink = labels.light if labels.fig_dark else labels.dark
+        septum = _septum_line(fig, made, wall, rings, pts, info, line_ink, 0.9 * pr.pt / scale)
+        base = np.array([_to_figure(m, p) for p in rings[0]])
+        septum_top = _to_figure(m, septum[0])
+        septum_left = septum_top[0] <= float(np.mean(base[:, 0]))     # where the data's anatomy puts it
+        apex = pts[-1] if len(pts) % rings.shape[1] else rings[-1].mean(axis=0)
+        lv_labels(labels, (float(base[:, 0].min()), float(base[:, 0].max()), float(base[:, 1].max())),
+                  _to_figure(m, apex), septum_top, septum_left)
         bull_old = bull.matrix_world.copy()
         bull_m = (Matrix.Translation((BULL_X, 0.0, BULL_Z)) @ Matrix.Rotation(math.pi / 2, 4, "X")
                   @ Matrix.Scale(BULL_R / 0.06, 4))
@@ -283,16 +379,34 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, facin
             empty = objs["lens"]
             fig.link(empty)
             empty.matrix_world = bull_m @ bull_old.inverted() @ empty.matrix_world
-        _title(fig, info, parameter, term)
-        _lv_labels(fig, half_height, aha.wall_at(facing_deg, info.get("septum_sign", 1)))
-        _bullseye_labels(fig, info, o.aha_grid)
-        legend = _legend(fig, made, shown_attr, lo, hi, o, LEGEND_X, f"{term.unit}")
+        title(labels, info, parameter, term, o, "left" if septum_left else "right")
+        values = colors = None
+        if segments:
+            values = _segment_values(bull, shown_attr)
+            colors = {n: tuple(colormap.colors(np.array([v]), lo, hi, o.color_range, o.mapping, o.steps)[0])
+                      for n, v in values.items() if np.isfinite(v)}
+        value_texts = bullseye_labels(labels, info, o.aha_grid, values, colors, lo, hi)
+        if banded:          # which sub-band is which stress level (core/cardiac/geometry.py)
+            levels = int(bull.get("volumina_levels", 1))
+            labels.on_paper(f"Stress bands: in each ring level 1 lies outermost, level {levels} innermost; on the "
+                            "LV level 1 lies nearest the base", BULL_X, -0.47, SMALL_PT, grey=True)
+        legend = _legend(fig, made, labels, shown_attr, lo, hi, o, LEGEND_X, term.unit)
         if lens is not None:
             lterm = PARAMETERS[o.lens]
             lopts = FigureOptions(mapping="linear", color_range="dark-yellow")
-            _legend(fig, made, lens["attribute"], lens["lo"], lens["hi"], lopts, LEGEND_X + 0.2,
+            _legend(fig, made, labels, lens["attribute"], lens["lo"], lens["hi"], lopts, LEGEND_X + 0.2,
                     f"inside the lens:\n{lterm.label.lower()}\n({lterm.unit})")
-        return _render(fig, o, out, info), legend
+        legend["text"] = [(t, size / pr.pt, None if ink is None or under is None else contrast_ratio(ink, under))
+                          for t, _, _, size, ink, under in labels.placed]
+        legend["placed"] = [(t, x, z, size) for t, x, z, size, _, _ in labels.placed]
+        legend["segments"] = {str(n): value_text(v, lo, hi) for n, v in sorted((values or {}).items())}
+        legend["notes"] = []
+        frames = None
+        if o.animate:
+            frames = _Frames(fig, labels, info, parameter, shown_attr, (shape, flat), segments, value_texts, bull,
+                             (lo, hi), o, wall)
+            legend["notes"] += frames.notes()
+        return _render(fig, o, out, info, frames), legend
     finally:
         for ob, matrix, mats, hidden in saved:
             ob.matrix_world = matrix
@@ -302,64 +416,10 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, facin
         remove_made(made)
 
 
-def _title(fig, info, parameter, term):
-    when = "over the cardiac cycle" if parameter in CYCLE_PARAMETERS else _phase_text(info)
-    fig.text(f"{term.label} ({term.unit}), {when}", 0.0, 0.44, 0.05)
-    where = info.get("orientation", "")
-    fig.text(f"{info.get('study', '')}  ·  {where[:1].upper()}{where[1:]}", 0.0, 0.385, 0.024, mat=fig.grey)
-
-
-def _phase_text(info):
-    ph = info.get("phase", 0)
-    return "end-diastole" if ph == info.get("ed") else "end-systole" if ph == info.get("es") else f"phase {ph + 1}"
-
-
-def _lv_labels(fig, half_height, facing_wall: str):
-    fig.text("Base", LV_X, LV_Z + half_height + 0.04, 0.03, mat=fig.grey)
-    fig.text("Apex", LV_X, LV_Z - half_height - 0.045, 0.03, mat=fig.grey)
-    # the wall turned towards the viewer (where the parameter deviates most): a flat-colored
-    # wall shows no depth, so the reader is told which side they see
-    fig.text(f"{facing_wall} wall in front", LV_X, LV_Z - half_height - 0.09, 0.024, mat=fig.grey)
-
-
-def _bullseye_labels(fig, info, grid: bool):
-    r, cx, cz = BULL_R, BULL_X, BULL_Z
-    for body, x, z, align in (("Anterior", cx, cz + r + 0.035, "CENTER"), ("Inferior", cx, cz - r - 0.04, "CENTER"),
-                              ("Septal", cx - r - 0.02, cz, "RIGHT"), ("Lateral", cx + r + 0.02, cz, "LEFT")):
-        fig.text(body, x, z, 0.028, align=align, mat=fig.grey)
-    if not grid:
-        return
-    rings = info["rings"]
-    S = len(rings)
-    radius = [r * (1 - s / S) for s in range(S + 1)]      # slice s spans radius[s] .. radius[s + 1]
-    segs = list(_circle(cx, cz, r))
-    spans = {}
-    for s, ring in enumerate(rings):
-        lo_r, hi_r = radius[s + 1], radius[s]
-        a, b = spans.get(ring, (hi_r, lo_r))
-        spans[ring] = (max(a, hi_r), min(b, lo_r))
-    for ring, (outer, inner) in spans.items():
-        if ring < 3:
-            segs += _circle(cx, cz, inner)
-            angles = range(0, 360, 60) if ring < 2 else range(45, 360, 90)
-            for deg in angles:
-                a = math.radians(deg)
-                segs.append(((cx + inner * math.cos(a), cz + inner * math.sin(a)),
-                             (cx + outer * math.cos(a), cz + outer * math.sin(a))))
-        mid = (outer + inner) / 2
-        numbers = ([(1 + 6 * ring + i, 90 + 60 * i) for i in range(6)] if ring < 2 else
-                   [(13, 90), (14, 180), (15, 270), (16, 0)] if ring == 2 else [(17, None)])
-        for number, deg in numbers:
-            x, z = (cx, cz) if deg is None else (cx + mid * math.cos(math.radians(deg)),
-                                                 cz + mid * math.sin(math.radians(deg)))
-            fig.disc("segment number", x, z, 0.021)
-            fig.text(str(number), x, z - 0.002, 0.026)
-    fig.lines("AHA grid", segs, 0.004)
-
-
-def _legend(fig, made, attribute, lo, hi, o, x, title):
+def _legend(fig, made, labels, attribute, lo, hi, o, x, title_text):
     """A vertical strip from lo (bottom) to hi (top) showing ``attribute`` through the same
-    mapping as the plot, ticks and labels to its right, ``title`` above."""
+    mapping as the plot, its class edges or ticks labelled to its right, ``title_text``
+    above."""
     rows = 64
     z = np.linspace(LEGEND_Z0, LEGEND_Z1, rows + 1)
     verts = np.concatenate([np.stack([np.full(rows + 1, xx), np.full(rows + 1, -0.001), z], axis=1)
@@ -376,43 +436,104 @@ def _legend(fig, made, attribute, lo, hi, o, x, title):
     strip = bpy.data.objects.new("legend", me)
     made.append(strip)
     fig.link(strip)
-    if o.mapping == "discrete":
-        ticks = [lo + (hi - lo) * i / o.steps for i in range(o.steps + 1)]
-        if len(ticks) > 7:
-            ticks = ticks[::2]
-        shown = nice_ticks(lo, hi)[2] if len(ticks) < 2 else ticks
-        mids = [lo + (hi - lo) * (i + 0.5) / o.steps for i in range(o.steps)]
-        colors = colormap.colors(np.array(mids), lo, hi, o.color_range, "discrete", o.steps)
-    else:
-        shown = nice_ticks(lo, hi)[2]
-        shown = [t for t in shown if lo - 1e-9 <= t <= hi + 1e-9]
-        colors = colormap.colors(np.array(shown), lo, hi, o.color_range, o.mapping, o.steps)
+    shown, texts = legend_ticks(lo, hi, o)
+    pt = labels.pr.pt
     marks = []
-    for t in shown:
+    for t, text in zip(shown, texts):
         zt = LEGEND_Z0 + (t - lo) / (hi - lo) * (LEGEND_Z1 - LEGEND_Z0)
-        marks.append(((x + LEGEND_W, zt), (x + LEGEND_W + 0.012, zt)))
-        fig.text(tick_label(t, shown), x + LEGEND_W + 0.02, zt, 0.026, align="LEFT")
+        marks.append(((x + LEGEND_W, zt), (x + LEGEND_W + 0.8 * SMALL_PT * pt, zt)))
+        labels.on_paper(text, x + LEGEND_W + 1.2 * SMALL_PT * pt, zt, SMALL_PT, align="LEFT")
     frame = [((x, LEGEND_Z0), (x + LEGEND_W, LEGEND_Z0)), ((x + LEGEND_W, LEGEND_Z0), (x + LEGEND_W, LEGEND_Z1)),
              ((x + LEGEND_W, LEGEND_Z1), (x, LEGEND_Z1)), ((x, LEGEND_Z1), (x, LEGEND_Z0))]
-    fig.lines("legend ticks", marks + frame, 0.003)
-    fig.text(title, x + LEGEND_W / 2, LEGEND_Z1 + 0.045 + 0.03 * title.count("\n"), 0.026, mat=fig.grey)
+    fig.lines("legend ticks", marks + frame, 0.8 * pt, labels.light if labels.fig_dark else labels.dark)
+    lines = title_text.count("\n") + 1
+    labels.on_paper(title_text, x + LEGEND_W / 2, LEGEND_Z1 + (1.0 + 0.65 * lines) * LABEL_PT * pt, LABEL_PT,
+                    grey=True)
+    colors = legend_colors(lo, hi, o, shown)
     srgb = to_srgb8(np.asarray(colors, float).reshape(1, -1, 3))[0]
-    return {"colors": srgb.astype(int).tolist(), "ticks": [float(t) for t in shown]}
+    return {"colors": srgb.astype(int).tolist(), "ticks": [float(t) for t in shown], "labels": texts}
 
 
-def _render(fig, o: FigureOptions, out: str, info) -> str:
+class _Frames:
+    """What changes from frame to frame of an animation (the rest of the figure is built
+    once): the walls' shape keys (the scene's frame), the phase's values in the materials
+    and in the segments' printed values, and the frame's phase and time."""
+
+    def __init__(self, fig, labels, info, parameter, attribute, mats, segments, value_texts, bull, span, o, wall):
+        self.info, self.parameter, self.attribute, self.mats = info, parameter, attribute, mats
+        self.segments, self.value_texts, self.bull, self.span, self.o = segments, value_texts, bull, span, o
+        self.labels, self.wall = labels, wall
+        self.per_phase = parameter == "thickness"
+        pt = labels.pr.pt
+        self.label = labels.text(phase_label(info, info.get("phase", 0)), -0.97, -0.46, LABEL_PT, align="LEFT",
+                                 mat=labels.fig.ink if not labels.transparent else labels.dark)
+        fig.dynamic.add(self.label)
+        if self.per_phase:
+            for value, _ in value_texts.values():
+                fig.dynamic.add(value)
+        del pt
+
+    def attribute_of(self, phase: int) -> str:
+        return re.sub(r"_p\d\d", f"_p{phase:02d}", self.attribute) if self.per_phase else self.attribute
+
+    def notes(self) -> list:
+        moving = self.wall.data.shape_keys is not None
+        changing = False
+        if self.per_phase:
+            seen = set()
+            for ph in range(self.info.get("phases", 1)):
+                name = self.attribute_of(ph)
+                if name in self.wall.data.attributes:
+                    a = np.empty(len(self.wall.data.vertices), np.float32)
+                    self.wall.data.attributes[name].data.foreach_get("value", a)
+                    if np.isfinite(a).any():
+                        seen.add(ph)
+            changing = len(seen) > 1
+        if moving or changing:
+            return []
+        return ["the animation's frames are identical: the study has both contours in one phase only, so the wall "
+                "neither moves nor changes color over the cycle (contour every phase to see it beat)"]
+
+    def show(self, phase: int) -> None:
+        self.label.data.body = phase_label(self.info, phase)
+        if not self.per_phase:
+            return
+        name = self.attribute_of(phase)
+        shape, flat = self.mats
+        shape.node_tree.nodes["Parameter"].attribute_name = name
+        flat.node_tree.nodes["Parameter"].attribute_name = name + ("_aha" if self.segments else "")
+        if self.segments:
+            lo, hi = self.span
+            values = _segment_values(self.bull, name)
+            for number, (value, label) in self.value_texts.items():
+                v = values.get(number, float("nan"))
+                value.data.body = value_text(v, lo, hi)
+                under = tuple(colormap.colors(np.array([v]), lo, hi, self.o.color_range, self.o.mapping,
+                                              self.o.steps)[0]) if np.isfinite(v) else (0.5, 0.5, 0.5)
+                mat = self.labels.dark if ink_on(under) == INK else self.labels.light
+                for t in (value, label):
+                    if t is not None and t.data.materials:
+                        t.data.materials[0] = mat
+
+
+def _render(fig, o: FigureOptions, out: str, info, frames: _Frames | None = None) -> str:
     fig.camera(2.0, 1.0, int(o.size), o.dpi, o.engine, o.samples)
     scene, r = fig.scene, fig.scene.render
     if not o.animate:
         return fig.render_still(out)
     path = os.path.abspath(out)
-    frames, r.fps = animation_timing(info)
-    scene.frame_start, scene.frame_end = 1, frames
-    if path.lower().endswith(".mp4"):
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        return write_mp4(scene, path)
-    os.makedirs(path, exist_ok=True)
-    for k in check_frames(o.only_frames, frames):     # a still per frame: the frames the video has
-        scene.frame_set(k)
-        fig.render_still(os.path.join(path, frame_name(k)))
-    return path
+    count, r.fps = animation_timing(info)
+    scene.frame_start, scene.frame_end = 1, count
+    video = path.lower().endswith(".mp4")
+    folder = tempfile.mkdtemp(prefix=".volumina-frames-", dir=os.path.dirname(path)) if video else path
+    os.makedirs(folder, exist_ok=True)
+    try:
+        stills = []
+        for k in (range(1, count + 1) if video else check_frames(o.only_frames, count)):
+            scene.frame_set(k)                       # the walls' shape keys: phase k
+            frames.show(k - 1)
+            stills.append(fig.render_still(os.path.join(folder, frame_name(k))))
+        return frames_to_video(stills, path, r.fps) if video else path
+    finally:
+        if video:
+            shutil.rmtree(folder, ignore_errors=True)

@@ -61,6 +61,7 @@ class FigureScene:
         world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
         self.scene.world = world
         self.scene.render.film_transparent = transparent
+        self.dynamic = set()         # text objects whose text changes between renders (kept as text)
 
     def link(self, obj):
         self.scene.collection.objects.link(obj)
@@ -94,6 +95,56 @@ class FigureScene:
         obj.location = (x, -0.005, z)
         obj.rotation_euler = (math.pi / 2, -rotation, 0.0)     # face the camera (looking along +y)
         return self.link(obj)
+
+    def merge_text(self, keep=()):
+        """Turn every text object (but those in ``keep``, whose text changes) into one mesh
+        per material: EEVEE draws each text object on its own, and eighty labels cost a
+        10-second render on software OpenGL where six meshes cost two."""
+        texts = [o for o in self.scene.objects if o.type == "FONT" and o not in keep]
+        if not texts:
+            return
+        layer = self.scene.view_layers[0]
+        layer.update()
+        depsgraph = layer.depsgraph
+        groups: dict = {}
+        for obj in texts:
+            me = bpy.data.meshes.new_from_object(obj.evaluated_get(depsgraph))
+            me.transform(obj.matrix_world)
+            mat = obj.data.materials[0] if obj.data.materials else self.ink
+            groups.setdefault(mat, []).append(me)
+            self.scene.collection.objects.unlink(obj)
+        for mat, meshes in groups.items():
+            verts, loops, starts, totals, offset, base = [], [], [], [], 0, 0
+            for me in meshes:
+                n_v, n_l, n_p = len(me.vertices), len(me.loops), len(me.polygons)
+                v = np.empty(n_v * 3, np.float32)
+                me.vertices.foreach_get("co", v)
+                li = np.empty(n_l, np.int32)
+                me.loops.foreach_get("vertex_index", li)
+                st, tt = np.empty(n_p, np.int32), np.empty(n_p, np.int32)
+                me.polygons.foreach_get("loop_start", st)
+                me.polygons.foreach_get("loop_total", tt)
+                verts.append(v.reshape(-1, 3))
+                loops.append(li + offset)
+                starts.append(st + base)
+                totals.append(tt)
+                offset, base = offset + n_v, base + n_l
+                bpy.data.meshes.remove(me)
+            merged = bpy.data.meshes.new("figure text")
+            self.made.append(merged)
+            v, li = np.concatenate(verts), np.concatenate(loops)
+            merged.vertices.add(len(v))
+            merged.vertices.foreach_set("co", v.ravel())
+            merged.loops.add(len(li))
+            merged.loops.foreach_set("vertex_index", li)
+            merged.polygons.add(int(sum(len(t) for t in totals)))
+            merged.polygons.foreach_set("loop_start", np.concatenate(starts))
+            merged.polygons.foreach_set("loop_total", np.concatenate(totals))
+            merged.update(calc_edges=True)
+            merged.materials.append(mat)
+            obj = bpy.data.objects.new("figure text", merged)
+            self.made.append(obj)
+            self.link(obj)
 
     def quads(self, name, quads, mat=None, y=-0.002):
         """Filled quads in the x-z plane (lines, ticks), each ((x, z) * 4)."""
@@ -186,7 +237,9 @@ class FigureScene:
         return cam
 
     def render_still(self, path: str) -> str:
-        """Render to the PNG ``path`` (written whole: Blender's own write, then a rename)."""
+        """Render to the PNG ``path`` (written whole: Blender's own write, then a rename); the
+        text but ``dynamic`` is merged into meshes first (merge_text)."""
+        self.merge_text(self.dynamic)
         r = self.scene.render
         r.image_settings.file_format = "PNG"
 

@@ -24,8 +24,8 @@ SHADINGS = Vocabulary("surface shading", [
     Term("unlit", "Unlit", "The color map's colors exactly (emission)"),
     Term("shape", "Shape", "Colors darkened by a fixed light for shape, hue kept (emission)"),
 ])
-SHAPE_LIGHT = (-0.45, -0.75, 0.5)      # world direction towards the figure's light
-SHAPE_AMBIENT = 0.55                   # the darkest a surface facing away gets
+SHAPE_LIGHT = (-0.5, -0.6, 0.6)        # world direction towards the figure's light: upper left, in front
+SHAPE_AMBIENT = 0.3                    # the darkest a surface facing away gets
 
 
 def _ramp(nt, name, range_name):
@@ -75,7 +75,7 @@ def _chain(nt, prefix, attribute, lo, hi, range_name, mapping, steps, p_left, p_
     return ramp.outputs["Color"]
 
 
-def cardiac_material(name, attribute, lo, hi, range_name="red-blue", mapping="linear", steps=5,
+def cardiac_material(name, attribute, lo, hi, range_name=colormap.DEFAULT_RANGE, mapping="linear", steps=5,
                      p_left=None, p_right=None, lens=None, shading="lit"):
     """``lens``: None or dict(empty=Object, attribute=, lo=, hi=, range_name=, mapping=, steps=);
     ``shading`` one of SHADINGS."""
@@ -124,8 +124,19 @@ def cardiac_material(name, attribute, lo, hi, range_name="red-blue", mapping="li
 
 
 def _shape_shaded(nt, color):
-    """color x (ambient + (1 - ambient) max(0, n . l)): one factor for all three channels."""
+    """color x (ambient + (1 - ambient) (0.6 max(0, n . l) + 0.4 max(0, n . v))), n the normal
+    on the side the camera sees (inside the open base too), l the light, v towards the
+    figure's camera: one factor for all three channels, so every pixel keeps its color's hue
+    and chromaticity."""
     geo = nt.nodes.new("ShaderNodeNewGeometry")
+    flip = nt.nodes.new("ShaderNodeMath")             # 1 - 2 backfacing: +1 in front, -1 behind
+    flip.operation = "MULTIPLY_ADD"
+    flip.inputs[1].default_value, flip.inputs[2].default_value = -2.0, 1.0
+    nt.links.new(geo.outputs["Backfacing"], flip.inputs[0])
+    seen = nt.nodes.new("ShaderNodeVectorMath")
+    seen.operation = "SCALE"
+    nt.links.new(geo.outputs["Normal"], seen.inputs[0])
+    nt.links.new(flip.outputs[0], seen.inputs["Scale"])
     light = nt.nodes.new("ShaderNodeCombineXYZ")
     for axis, v in zip("XYZ", SHAPE_LIGHT):
         light.inputs[axis].default_value = v
@@ -134,17 +145,38 @@ def _shape_shaded(nt, color):
     nt.links.new(light.outputs[0], norm.inputs[0])
     dot = nt.nodes.new("ShaderNodeVectorMath")
     dot.operation = "DOT_PRODUCT"
-    nt.links.new(geo.outputs["Normal"], dot.inputs[0])
+    nt.links.new(seen.outputs[0], dot.inputs[0])
     nt.links.new(norm.outputs[0], dot.inputs[1])
     lam = nt.nodes.new("ShaderNodeMath")
-    lam.operation, lam.use_clamp = "ABSOLUTE", True          # two-sided: the wall is open at the base
+    lam.operation, lam.use_clamp = "MAXIMUM", True           # max(0, n . l)
+    lam.inputs[1].default_value = 0.0
     nt.links.new(dot.outputs["Value"], lam.inputs[0])
+    # a facing term darkens the silhouette (as Workbench's matcaps do): the outline reads
+    # as a rounded surface even where the key light falls evenly
+    view = nt.nodes.new("ShaderNodeCombineXYZ")
+    view.inputs["Y"].default_value = -1.0                   # towards the figure's camera
+    facing = nt.nodes.new("ShaderNodeVectorMath")
+    facing.operation = "DOT_PRODUCT"
+    nt.links.new(seen.outputs[0], facing.inputs[0])
+    nt.links.new(view.outputs[0], facing.inputs[1])
+    face = nt.nodes.new("ShaderNodeMath")
+    face.operation, face.use_clamp = "MAXIMUM", True
+    face.inputs[1].default_value = 0.0
+    nt.links.new(facing.outputs["Value"], face.inputs[0])
+    mix = nt.nodes.new("ShaderNodeMapRange")               # 0.6 key + 0.4 facing
+    mix.inputs["To Min"].default_value, mix.inputs["To Max"].default_value = 0.0, 0.4
+    nt.links.new(face.outputs[0], mix.inputs["Value"])
+    key = nt.nodes.new("ShaderNodeMath")
+    key.operation = "MULTIPLY_ADD"
+    key.inputs[1].default_value = 0.6
+    nt.links.new(lam.outputs[0], key.inputs[0])
+    nt.links.new(mix.outputs["Result"], key.inputs[2])
     factor = nt.nodes.new("ShaderNodeMath")
     factor.operation = "MULTIPLY_ADD"
     factor.name = factor.label = "Shape light"
     factor.inputs[1].default_value = 1.0 - SHAPE_AMBIENT
     factor.inputs[2].default_value = SHAPE_AMBIENT
-    nt.links.new(lam.outputs[0], factor.inputs[0])
+    nt.links.new(key.outputs[0], factor.inputs[0])
     scale = nt.nodes.new("ShaderNodeVectorMath")
     scale.operation = "SCALE"
     nt.links.new(color, scale.inputs[0])

@@ -91,3 +91,15 @@ def segment_means(values: np.ndarray, seg: np.ndarray) -> np.ndarray:
                 cnt = ok.sum(axis=-1)
                 out[..., k - 1] = np.where(cnt > 0, np.nansum(v, axis=-1) / np.maximum(cnt, 1), np.nan)
     return out
+
+
+def segment_percent_change(ed: np.ndarray, es: np.ndarray, seg: np.ndarray) -> np.ndarray:
+    """Percent systolic thickening per segment 1-17, as the ratio of the segment's means:
+    (mean WT_ES - mean WT_ED) / mean WT_ED x 100 over the points measured at both phases
+    (not the mean of per-point ratios: a point whose thin diastolic wall nearly vanishes
+    would weigh without bound). (..., slices, points) -> (..., 17); NaN where not measured."""
+    both = np.isfinite(ed) & np.isfinite(es)
+    a, b = np.where(both, ed, np.nan), np.where(both, es, np.nan)
+    m_ed, m_es = segment_means(a, seg), segment_means(b, seg)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(m_ed > 0, (m_es - m_ed) / m_ed * 100.0, np.nan)

@@ -2,10 +2,16 @@
 Blender's materials (Attribute -> Map Range -> Color Ramp).
 
 A color range is a list of stops in linear RGB joined linearly, exactly what a Color Ramp
-in RGB/linear mode draws. 'red-blue' is the thesis's (blue low, red high, linear in RGB);
-the perceptual ranges are sampled at 17 stops from a path that is straight in Oklab
-(colour-science), so equal steps in value are near-equal steps in perceived color, with
-lightness monotonic. Mappings turn a value p into a position t in [0, 1] on the range:
+in RGB/linear mode draws. 'red-blue' is the thesis's (blue low, red high, linear in RGB),
+kept as an option: its lightness only runs from L* 32 to 53, flat in grayscale and nearly
+all blue to a protanope. The perceptual ranges are sampled at 17 stops from a path that
+is straight in Oklab (colour-science), so equal steps in value are near-equal steps in
+perceived color, with lightness monotonic. The default, 'viridis' (van der Walt and Smith,
+matplotlib 2015: its nine-step sRGB palette joined in linear RGB), rises in lightness from
+dark purple through teal to yellow and stays ordered for protanopes, deuteranopes and in
+grayscale; 'blue-yellow' runs between the ends of cividis (Nuñez et al. 2018), along the
+blue-yellow axis every common color vision keeps.
+Mappings turn a value p into a position t in [0, 1] on the range:
 - linear:     t = (p - lo) / (hi - lo), clamped;
 - discrete N: t = floor(u N) / (N - 1) with u the linear position (N colors sampled from
   the range; Blender's Map Range 'Stepped' with N - 1 steps computes the same);
@@ -26,7 +32,10 @@ MAPPINGS = Vocabulary("color mapping", [
     Term("smoothstep", "Smooth step", "A Hermite step between two values (p left, p right)"),
 ])
 PERCEPTUAL_STOPS = 17
+DEFAULT_RANGE = "viridis"
+_VIRIDIS_9 = ("440154", "472D7B", "3B528B", "2C728E", "21908C", "27AD81", "5DC863", "AADC32", "FDE725")
 _SRGB_ENDS = {
+    "blue-yellow": ((0.0, 0.135, 0.305), (0.996, 0.909, 0.218)),  # cividis's ends: color-blind safe
     "blue-orange": ((0.12, 0.23, 0.60), (0.99, 0.62, 0.20)),     # Oklab-straight, diverging-free
     "dark-yellow": ((0.05, 0.05, 0.25), (0.99, 0.95, 0.35)),     # sequential, lightness rising
 }
@@ -50,10 +59,16 @@ def color_range(name: str) -> np.ndarray:
         return np.array([[0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [1.0, 0.0, 0.0]])
     if name in _SRGB_ENDS:
         return _oklab_range(*_SRGB_ENDS[name])
+    if name == "viridis":
+        srgb = np.array([[int(h[i:i + 2], 16) / 255.0 for i in (0, 2, 4)] for h in _VIRIDIS_9])
+        return colour.cctf_decoding(srgb, function="sRGB")
     raise ParameterError(f"unknown color range '{name}'; choose {', '.join(RANGES)}")
 
 
 RANGES = Vocabulary("color range", [
+    Term("viridis", "Viridis", "Perceptual and color-blind safe: dark purple low, teal, yellow high; the default"),
+    Term("blue-yellow", "Blue-yellow", "Perceptual and color-blind safe (cividis's ends, straight in Oklab): "
+         "dark blue low, yellow high"),
     Term("red-blue", "Red-blue", "The thesis's: blue low, red high, linear in RGB"),
     Term("blue-white-red", "Blue-white-red", "Diverging: blue low, white in the middle, red high"),
     Term("blue-orange", "Blue-orange", "Perceptual (straight in Oklab), lightness rising"),

@@ -13,22 +13,21 @@ from ..errors import ParameterError
 MIN_POINTS = 8
 OPEN_GAP = 10.0     # a closing gap this many times the median point spacing: an open contour
 TOUCH_FRACTION = 0.05   # two non-neighbouring parts closer than this many point spacings touch
+MERGE_FRACTION = 1e-3   # neighbouring points closer than this many median spacings are one point
 
 
 def check_contour(points, what: str = "contour") -> np.ndarray:
     """(n, 2) float64 of a closed contour (implicitly closed: the last point is not the
-    first), or a clear error: too few points, NaN, repeated closing point dropped,
-    self-intersection."""
+    first), or a clear error: too few points, NaN, self-intersection. Neighbouring points
+    closer than MERGE_FRACTION (1e-3) of the median distance between neighbours are merged
+    first, the closing point with the first too (a mean shape's contour repeating a point
+    1e-18 mm away is a point, not a pinch); pinches are judged on what remains."""
     p = np.asarray(points, float)
     if p.ndim != 2 or p.shape[1] != 2:
         raise ParameterError(f"{what}: points must be (x, y) pairs, got shape {p.shape}")
     if not np.all(np.isfinite(p)):
         raise ParameterError(f"{what}: coordinates must be finite numbers (found NaN or Inf)")
-    if len(p) > 1 and np.allclose(p[0], p[-1]):
-        p = p[:-1]                          # an explicitly closed contour
-    keep = np.ones(len(p), bool)
-    keep[1:] = np.any(np.diff(p, axis=0) != 0, axis=1)   # consecutive duplicates
-    p = p[keep]
+    p = merge_near_points(p)
     if len(p) < MIN_POINTS:
         raise ParameterError(f"{what}: a contour needs at least {MIN_POINTS} distinct points, "
                              f"got {len(p)}")
@@ -44,6 +43,23 @@ def check_contour(points, what: str = "contour") -> np.ndarray:
     if self_touches(p):
         raise ParameterError(f"{what}: the contour touches itself (a figure-eight or pinched loop); "
                              "redraw it as one simple loop round the wall")
+    return p
+
+
+def merge_near_points(p: np.ndarray, fraction: float = MERGE_FRACTION) -> np.ndarray:
+    """``p`` without the points that lie within ``fraction`` of the median neighbour
+    distance of the point before them (cyclically: a last point on the first goes)."""
+    if len(p) < 2:
+        return p
+    steps = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    moving = steps[steps > 0]
+    if moving.size == 0:
+        return p[:1]
+    tol = fraction * float(np.median(moving))
+    keep = np.concatenate([[True], steps > tol])
+    p = p[keep]
+    while len(p) > 1 and np.linalg.norm(p[-1] - p[0]) <= tol:
+        p = p[:-1]
     return p
 
 

@@ -17,25 +17,59 @@ import trimesh
 
 from .aha import segments
 
+DOME_HEIGHT = 0.7     # a domed apex reaches this many mean radii of the apical contour beyond it
 
-def wall_mesh(points3: np.ndarray, apex_cap: bool = True, base_cap: bool = False):
-    """(vertices (S*N [+1] [+1], 3), quad faces (F, 4), caps as triangles written as quads
-    with a repeated vertex) from one phase's (S, N, 3) resampled contour points. The apex
-    vertex (when capped) comes right after the contour points, then the base centre."""
+
+def apex_dome(points3: np.ndarray, rings: int) -> np.ndarray:
+    """(rings, N, 3) rings closing the last contour of (S, N, 3) as a dome: each point moves
+    on a quarter ellipse from the contour towards the apex, DOME_HEIGHT mean radii beyond
+    the last slice along the slices' direction (the apex lies past the last short-axis
+    slice: a flat cut there reads as a missing apex)."""
+    last, prev = points3[-1], points3[-2]
+    c = last.mean(axis=0)
+    axis = c - prev.mean(axis=0)
+    axis /= max(np.linalg.norm(axis), 1e-12)
+    height = DOME_HEIGHT * float(np.mean(np.linalg.norm(last - c, axis=1)))
+    t = (np.arange(1, rings + 1) / (rings + 1) * np.pi / 2)[:, None, None]
+    return c + (last - c)[None] * np.cos(t) + axis * height * np.sin(t)
+
+
+def dome_apex(points3: np.ndarray) -> np.ndarray:
+    """The apex point of :func:`apex_dome`."""
+    last, prev = points3[-1], points3[-2]
+    c = last.mean(axis=0)
+    axis = c - prev.mean(axis=0)
+    axis /= max(np.linalg.norm(axis), 1e-12)
+    return c + axis * DOME_HEIGHT * float(np.mean(np.linalg.norm(last - c, axis=1)))
+
+
+def wall_mesh(points3: np.ndarray, apex_cap: bool = True, base_cap: bool = False, dome_rings: int = 0):
+    """(vertices (S*N [+R*N] [+1] [+1], 3), quad faces (F, 4), caps as triangles written as
+    quads with a repeated vertex) from one phase's (S, N, 3) resampled contour points. With
+    ``dome_rings`` R the apex cap is a dome of R rings (:func:`apex_dome`) and its tip,
+    else a fan to a point half a slice on; the cap's vertices come right after the contour
+    points, then the base centre."""
     S, N, _ = points3.shape
-    verts = points3.reshape(-1, 3)
     k = np.arange(N)
+    if apex_cap and S >= 2 and dome_rings:
+        points3 = np.concatenate([points3, apex_dome(points3, dome_rings)])
+    rows = len(points3)
+    verts = points3.reshape(-1, 3)
     # counter-clockwise contours stacked from base to apex: this corner order faces outwards
     quads = [np.stack([s * N + k, (s + 1) * N + k, (s + 1) * N + (k + 1) % N, s * N + (k + 1) % N], axis=1)
-             for s in range(S - 1)]
+             for s in range(rows - 1)]
     faces = np.concatenate(quads) if quads else np.zeros((0, 4), int)
+    S_all = rows
     if apex_cap and S >= 2:
         last = points3[-1]
-        step = points3[-1].mean(axis=0) - points3[-2].mean(axis=0)
-        apex = last.mean(axis=0) + 0.5 * step
+        if dome_rings:
+            apex = dome_apex(points3[:S])
+        else:
+            step = points3[-1].mean(axis=0) - points3[-2].mean(axis=0)
+            apex = last.mean(axis=0) + 0.5 * step
         verts = np.concatenate([verts, apex[None]])
         a = len(verts) - 1
-        tris = np.stack([(S - 1) * N + (k + 1) % N, (S - 1) * N + k, np.full(N, a), np.full(N, a)], axis=1)
+        tris = np.stack([(S_all - 1) * N + (k + 1) % N, (S_all - 1) * N + k, np.full(N, a), np.full(N, a)], axis=1)
         faces = np.concatenate([faces, tris])
     if base_cap and S >= 2:
         verts = np.concatenate([verts, points3[0].mean(axis=0)[None]])

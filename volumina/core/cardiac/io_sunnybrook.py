@@ -119,7 +119,11 @@ def read_sunnybrook(folder: str) -> CardiacStudy:
     sources = {(kind, 0, ph, rank[s]): name for (kind, ph, s), name in files.items()}
     return CardiacStudy(endo=[endo], epi=[epi], planes=planes, times=np.array(times),
                         name=os.path.basename(os.path.normpath(folder)),
-                        meta={"source": "sunnybrook", "folder": folder,
+                        meta={"source": "sunnybrook", "folder": folder, "modality": str(any_ds.get("Modality", "")),
+                              "description": str(any_ds.get("SeriesDescription", "")
+                                                 or any_ds.get("StudyDescription", "") or ""),
+                              "patient": " ".join(str(v) for v in (any_ds.get("PatientName", ""),
+                                                                  any_ds.get("PatientID", "")) if str(v)),
                               "slice_depth_mm": [float(levels[s]) for s in order]},
                         sources=sources).validate()
 

@@ -37,6 +37,7 @@ from ..parallel import on_every_core
 from ..vocabulary import Term, Vocabulary
 from . import contours as C
 from .orientation import orientation_of
+from .phases import ed_es
 from .study import CardiacStudy
 
 BATCH = 32          # contour pairs per vectorised step (keeps the n x n temporaries small)
@@ -46,6 +47,8 @@ FALLBACK_FACTOR, FALLBACK_MARGIN_MM = 1.5, 1.0
 # The parameters a person can show: label (a figure's title), description and unit.
 PARAMETERS = Vocabulary("cardiac parameter", [
     Term("thickness", "Wall thickness", "Wall thickness on the centerline normal (thesis 4.2.1)", "mm"),
+    Term("percent", "Systolic wall thickening", "(WT_ES - WT_ED) / WT_ED x 100 at each wall point; per AHA segment "
+         "the ratio of its means", "%"),
     Term("thickening", "Wall thickening", "Maximum minus minimum thickness over the cycle (Eq. 4.1)", "mm"),
     Term("mmt", "Moment of maximum thickness", "Phases from the median phase of maximum thickness (4.2.3)",
          "phases"),
@@ -67,6 +70,7 @@ class WallParameters:
     max_phase: np.ndarray            # (L, S, N) phase index of maximum thickness
     mmt: np.ndarray                  # (L, S, N) phases from the median phase of maximum thickness
     speed: np.ndarray                # (L, S, N) mm per phase, Eq. 4.2
+    percent: np.ndarray | None = None    # (L, S, N) % systolic thickening, ED to ES (report.ed_es)
     fallback: np.ndarray | None = None   # (L, P, S) points that took the nearest-point thickness
     reference: np.ndarray | None = None  # (S,) reference angle per slice (radians, slice plane)
     septum_sign: int = 1                 # +1: the septum lies counter-clockwise of the reference
@@ -217,8 +221,15 @@ def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle=None
         notes.append(f"{int(fallback.sum())} point(s) took the nearest-point thickness (no local crossing "
                      "of the centerline normal): " + ", ".join(f"{n} at {study.where(*k)}" for n, k in worst[:4])
                      + (" ..." if len(worst) > 4 else ""))
+    percent = np.full((L, S, N), np.nan)
+    for lv in range(L):
+        ed, es, _ = ed_es(study, lv)
+        if ed is not None and es is not None and ed != es:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                percent[lv] = np.where(thick[lv, ed] > 0, (thick[lv, es] - thick[lv, ed]) / thick[lv, ed] * 100.0,
+                                       np.nan)
     return WallParameters(points=N, thickness=thick, thickness_nearest=near, centerline=centre3,
-                          epi_points=epi3, endo_points=endo3,
+                          epi_points=epi3, endo_points=endo3, percent=percent,
                           iterations=iters, thickening=thickening, max_phase=max_phase, mmt=mmt,
                           speed=speed, fallback=fallback, reference=ref, septum_sign=orient.septum_sign,
                           notes=notes)

@@ -4,8 +4,11 @@ AHA segment means, the clinical values beside the thesis's, and every note.
 End-diastole (ED) and end-systole (ES) are the study's own when it says (``ed_phase`` /
 ``es_phase`` in its meta, numbered from 1), else the phases of largest and smallest cavity
 volume (the endocardial areas times the slice spacing, over the phases contoured on as
-many slices as the fullest one). Percent systolic wall thickening is (WT_ES - WT_ED) /
-WT_ED x 100 per wall point (thickness on the centerline normal); the thesis's thickening
+many slices as the fullest one; core/cardiac/phases.py). Percent systolic wall thickening is
+(WT_ES - WT_ED) / WT_ED x 100 (thickness on the centerline normal): per wall point on a
+figure's continuous plot, per AHA segment and overall as the ratio of the means over the
+points measured at both phases (aha.segment_percent_change; a figure's segment plot shows
+the same numbers); the thesis's thickening
 (Eq. 4.1) is the maximum minus the minimum over the whole cycle, in mm. The moment of
 maximum thickness is given in phases, and in ms when the study has phase times.
 
@@ -32,8 +35,8 @@ import math
 import numpy as np
 
 from . import aha
-from .contours import signed_area
 from .orientation import orientation_of
+from .phases import ed_es, slice_positions
 
 SCHEMA_KEYS = ("study", "level", "phases", "orientation", "slices", "aha", "overall", "notes")
 
@@ -51,47 +54,22 @@ def _mean(a):
     return float(np.nanmean(a)) if np.isfinite(a).any() else float("nan")
 
 
-def slice_positions(study) -> np.ndarray:
-    """Distance (mm) of each slice from the basal one along the slices' normal."""
-    o = study.planes[:, 0]
-    n = np.cross(study.planes[0, 1], study.planes[0, 2])
-    return np.abs((o - o[0]) @ n)
-
-
-def cavity_volumes(study, level: int = 0) -> np.ndarray:
-    """(phases,) cavity volume in ml (endocardial areas x slice spacing); NaN for phases
-    contoured on fewer slices than the fullest phase."""
-    pos = slice_positions(study)
-    spacing = float(np.median(np.diff(pos))) if len(pos) > 1 else 1.0
-    counts = np.array([sum(c is not None for c in study.endo[level][ph]) for ph in range(study.phases)])
-    out = np.full(study.phases, np.nan)
-    for ph in range(study.phases):
-        if counts[ph] and counts[ph] == counts.max():
-            out[ph] = sum(abs(signed_area(c)) for c in study.endo[level][ph] if c is not None) * spacing / 1000.0
-    return out
-
-
-def ed_es(study, level: int = 0):
-    """(ed, es) phase indices from 0 (None where unknown) and a note on how they were found."""
-    meta = study.meta
-    if meta.get("ed_phase") and meta.get("es_phase"):
-        return int(meta["ed_phase"]) - 1, int(meta["es_phase"]) - 1, "ED and ES as the study gives them"
-    vol = cavity_volumes(study, level)
-    if np.isfinite(vol).sum() < 2:
-        return None, None, "ED and ES unknown: the endocardium is contoured in fewer than two phases"
-    ed, es = int(np.nanargmax(vol)), int(np.nanargmin(vol))
-    return ed, es, (f"ED = phase {ed + 1} ({vol[ed]:.0f} ml) and ES = phase {es + 1} ({vol[es]:.0f} ml): "
-                    "the largest and smallest cavity")
-
-
 def percent_thickening(params, ed: int | None, es: int | None) -> np.ndarray:
-    """(L, S, N) (WT_ES - WT_ED) / WT_ED x 100; NaN where either is missing."""
+    """(L, S, N) (WT_ES - WT_ED) / WT_ED x 100 per point; NaN where either is missing."""
     L, _, S, N = params.thickness.shape
     if ed is None or es is None:
         return np.full((L, S, N), np.nan)
     with np.errstate(invalid="ignore", divide="ignore"):
         t_ed, t_es = params.thickness[:, ed], params.thickness[:, es]
         return np.where(t_ed > 0, (t_es - t_ed) / t_ed * 100.0, np.nan)
+
+
+def overall_percent(ed_values: np.ndarray, es_values: np.ndarray) -> float:
+    """The ratio of the means over the points measured at both phases (NaN if none)."""
+    both = np.isfinite(ed_values) & np.isfinite(es_values)
+    if not both.any() or np.mean(ed_values[both]) <= 0:
+        return float("nan")
+    return float((np.mean(es_values[both]) - np.mean(ed_values[both])) / np.mean(ed_values[both]) * 100.0)
 
 
 def report(study, params, level: int = 0) -> dict:
@@ -128,7 +106,8 @@ def report(study, params, level: int = 0) -> dict:
     per_segment = {
         "ed_thickness_mm": aha.segment_means(t[ed], seg) if ed is not None else np.full(17, np.nan),
         "thickening_mm": aha.segment_means(params.thickening[level], seg),
-        "thickening_percent": aha.segment_means(pct, seg),
+        "thickening_percent": (aha.segment_percent_change(t[ed], t[es], seg) if ed is not None and es is not None
+                               else np.full(17, np.nan)),
         "mmt_phases": aha.segment_means(params.mmt[level], seg),
         "speed_mm_per_phase": aha.segment_means(params.speed[level], seg),
     }
@@ -139,7 +118,8 @@ def report(study, params, level: int = 0) -> dict:
                "ed_thickness_nearest_mm": _num(_mean(tn[ed]) if ed is not None else None),
                "es_thickness_mm": _num(_mean(t[es]) if es is not None else None),
                "thickening_mm": _num(_mean(params.thickening[level])),
-               "thickening_percent": _num(_mean(pct))}
+               "thickening_percent": _num(overall_percent(t[ed], t[es]) if ed is not None and es is not None
+                                          else None)}
     return {"study": study.name, "level": level + 1,
             "phases": {"ed": None if ed is None else ed + 1, "es": None if es is None else es + 1},
             "orientation": {"source": orientation_source(study), "septum_sign": int(params.septum_sign)},

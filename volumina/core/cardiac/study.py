@@ -39,6 +39,7 @@ class CardiacStudy:
     meta: dict = field(default_factory=dict)
     sources: dict = field(default_factory=dict)   # ("endo" | "epi", level, phase, slice) -> str
     notes: list = field(default_factory=list)     # what reading and checking changed or left out
+    left_out: dict = field(default_factory=dict)  # (level, phase, slice) -> where, for pairs that cross
 
     def __post_init__(self):
         self.planes = np.asarray(self.planes, float)
@@ -128,6 +129,7 @@ class CardiacStudy:
             self.notes.append(f"{out.sum()} endocardial point(s) at {self.where(lv, ph, s)} lay outside the "
                               f"epicardium by up to {depth.max():.2f} mm; taken as touching it")
             return
+        self.left_out[(lv, ph, s)] = self.where(lv, ph, s)
         self.endo[lv][ph][s] = self.epi[lv][ph][s] = None
         self.notes.append(f"left out {self.where(lv, ph, s)}: the endocardium crosses the epicardium "
                           f"({out.sum()} of {len(endo)} points outside, by up to {depth.max():.1f} mm); "
