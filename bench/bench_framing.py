@@ -36,8 +36,8 @@ def main() -> None:
 
     import volumina
     from volumina.core.volume import Volume
-    from volumina.services.ingest import create_study_object
     from volumina.services.render import render_study
+    from volumina.services.study_object import create_study_object
     volumina.register()
     for obj in list(bpy.data.objects):
         bpy.data.objects.remove(obj)

@@ -7,7 +7,7 @@ import bpy
 from . import cli, properties
 from .operators import assess, cardiac, classify, cutters, import_study, render, tree_edit
 from .panels import assess_panel, cardiac_panel, classify_panel, study_panel
-from .services import assessment, ingest, previews
+from .services import assessment, previews, study_object
 
 _CLASSES = (*import_study.CLASSES, *render.CLASSES, *classify.CLASSES, *tree_edit.CLASSES, *cutters.CLASSES,
             *cardiac.CLASSES, *assess.CLASSES,
@@ -27,7 +27,7 @@ def _restore_pictures_after_load(filepath=None):
     which has no panels)."""
     if bpy.app.background:
         return
-    steps = ingest.restore_study_pictures(bpy.context.scene)
+    steps = study_object.restore_study_pictures(bpy.context.scene)
 
     def tick():
         if steps:

@@ -51,7 +51,7 @@ from .services.cardiac import CardiacSource, study_parameters
 from .services.cardiac_figure import FigureOptions, cardiac_figure
 from .services.figure_board import PanelAxes, render_board
 from .services.framing import frame_study
-from .services.ingest import DEFAULT_BUDGET, MIN_BUDGET, ImportOptions, import_study, load_sample
+from .services.ingest import MIN_BUDGET, ImportOptions, import_study, load_sample
 from .services.render import MAX_SIZE, MIN_SIZE, TURNTABLE_FPS, check_output, check_size, render_study, render_turntable
 from .services.study import Study
 from .services.study_figure import StudyFigureOptions, study_figure, value_axis
@@ -85,8 +85,9 @@ def _add_study_args(p):
     p.add_argument("--spacing", nargs=3, type=SPACING, metavar=("Z", "Y", "X"),
                    help="voxel spacing in mm (image stacks and TIFF, replacing what their files say; raw and .npy "
                    "files)")
-    p.add_argument("--max-voxels", type=_whole(MIN_BUDGET, 4096 ** 3), default=DEFAULT_BUDGET,
-                   help="downsample larger studies to this many voxels (default 256^3)")
+    p.add_argument("--max-voxels", type=_whole(MIN_BUDGET, 4096 ** 3), default=None,
+                   help="downsample larger studies to this many voxels (default: the engine's own: Cycles and "
+                   "EEVEE by this computer's memory, the GPU engine by its 3D texture)")
     p.add_argument("--filter", default="tent", choices=DOWNSAMPLE_FILTERS.names(),
                    help="reconstruction filter for downsampling")
     p.add_argument("--labels", metavar="PATH", help="a segmentation made on the study, placed by its own geometry, "
@@ -197,7 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "Volumina's GPU ray caster, and a gallery of outlines, post-processing and slices")
     d.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     d.add_argument("--phantom-size", type=_whole(8, 512), default=128)
-    d.add_argument("--max-voxels", type=_whole(MIN_BUDGET, 4096 ** 3), default=DEFAULT_BUDGET)
+    d.add_argument("--max-voxels", type=_whole(MIN_BUDGET, 4096 ** 3), default=None)
     d.add_argument("--filter", default="tent", choices=DOWNSAMPLE_FILTERS.names())
     _add_render_args(d, 256, 0)
     a = sub.add_parser("assess", help="a graph slider: how much the image changes along a parameter "
@@ -457,7 +458,8 @@ def _assess(args) -> list[str]:
 
 def _load(args, preset) -> Study:
     options = ImportOptions(preset=preset, max_voxels=args.max_voxels, resample_filter=args.filter,
-                            isotropic=getattr(args, "isotropic", False))
+                            isotropic=getattr(args, "isotropic", False),
+                            engine=getattr(args, "engine", None) or "volumina-gpu")   # (the demo: every engine)
     if getattr(args, "sample", None) or not getattr(args, "input", None):
         obj, summary = load_sample(bpy.context, getattr(args, "sample", None) or "ct-head", args.phantom_size,
                                    options)

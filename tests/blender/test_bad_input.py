@@ -58,7 +58,7 @@ def test_a_bomb_within_the_read_limit_is_read_in_bounded_memory(tmp_path, kind):
     done, peak = run_cli_peak("render", *SMALL, "--input", path, "--out", tmp_path / "b.png",
                               cache=tmp_path / "cache")
     assert done.returncode == 0, done.stderr
-    assert "resampled from (640, 640, 640)" in done.stdout
+    assert "downsampled from 640 x 640 x 640" in done.stdout
     assert peak < PEAK_BOUND, f"{peak / 2**30:.2f} GiB"
 
 

@@ -20,9 +20,9 @@ from volumina.core.volume import Volume
 from volumina.panels.classify_panel import VOLUMINA_PT_classification
 from volumina.services import previews, tree_editing
 from volumina.services.classification import apply_tree, apply_tree_preclassified, mesh_in_study_space
-from volumina.services.ingest import create_study_object
 from volumina.services.render import render_study
 from volumina.services.study import Study
+from volumina.services.study_object import create_study_object
 from volumina.shaders.tree_material import build_tree_material
 
 N = 64          # ramp length (x) and image size

@@ -11,10 +11,10 @@ from volumina.core.io.phantom import ct_head_phantom
 from volumina.core.transfer import TransferFunction1D
 from volumina.core.volume import Volume
 from volumina.services.classification import apply_tree
-from volumina.services.ingest import create_study_object
 from volumina.services.looks import SURFACE_MODIFIER
 from volumina.services.render import render_study
 from volumina.services.study import Study
+from volumina.services.study_object import create_study_object
 
 ENGINES = ("volumina-ref", "volumina-gpu", "cycles", "eevee")
 SIZE = 64

@@ -14,9 +14,9 @@ from volumina.core.transfer import TransferFunction1D
 from volumina.core.volume import Volume
 from volumina.panels.study_panel import VOLUMINA_PT_render
 from volumina.services.classification import apply_tree, apply_tree_preclassified
-from volumina.services.ingest import create_study_object
 from volumina.services.render import render_study
 from volumina.services.study import Study
+from volumina.services.study_object import create_study_object
 from volumina.shaders.compositor import GROUP_NAME, build_post_group, post_compositor
 from volumina.shaders.volume_material import MATERIAL_LUT_SIZE, set_lut
 

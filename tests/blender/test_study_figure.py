@@ -5,9 +5,9 @@ import pytest
 from helpers.images import blender_pixels
 
 from volumina.core.volume import Volume
-from volumina.services.ingest import create_study_object
 from volumina.services.render import render_turntable
 from volumina.services.study_figure import StudyFigureOptions, study_figure
+from volumina.services.study_object import create_study_object
 
 SIZE = 64
 

@@ -254,12 +254,12 @@ def test_the_study_panel_lists_the_studies_and_shows_a_histogram(scene, bl):
     assert bl.ops.volumina.select_study(name=first.name) == {"FINISHED"}
     assert bl.context.view_layer.objects.active == first
     from volumina.services import previews
-    from volumina.services.ingest import study_histogram_name
+    from volumina.services.study_object import study_histogram_name
     # each listed with its thumbnail, the active one's shown large above its histogram
     assert all(p.icon_value is not None for n, p in layout.ops if n == "volumina.select_study")
     assert layout.templates.count("icon") == 2
     from volumina.core.thumbnail import study_thumbnail
-    from volumina.services.ingest import THUMBNAIL_PIXELS, restore_study_pictures, study_thumbnail_name
+    from volumina.services.study_object import THUMBNAIL_PIXELS, restore_study_pictures, study_thumbnail_name
     thumb = previews.pixels(study_thumbnail_name(first.name))
     # (previews hold 8 bits a channel)
     np.testing.assert_allclose(thumb, study_thumbnail(Study(first).volume(), THUMBNAIL_PIXELS), atol=1 / 255)

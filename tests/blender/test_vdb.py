@@ -35,7 +35,8 @@ def test_round_trip_names_voxel_size_and_placement(tmp_path, openvdb):
         arr = g["array"]
         full = np.full(vol.shape, g["background"], np.float32)
         full[z0:z0 + arr.shape[0], y0:y0 + arr.shape[1], x0:x0 + arr.shape[2]] = arr
-        expect = vol.data.astype(np.float32) - lo         # relative to the minimum: background 0
+        expect = vol.data.astype(np.float32) - lo         # relative to the minimum: background 0,
+        expect[expect < (hi - lo) * vdb.BACKGROUND_FRACTION] = 0.0   # within 1/2048 of the range of it too
         assert g["background"] == 0 and np.allclose(full, expect, atol=1e-5)
         assert g["voxel_size"] == pytest.approx((2.5, 0.8, 0.6))
         # Every voxel lands where the volume's own geometry puts it.

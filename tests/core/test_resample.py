@@ -98,3 +98,61 @@ def test_fit_to_budget():
     small = fit_to_budget(vol, 20000)
     assert np.prod(small.shape) <= 20000 and min(small.shape) >= 26
     assert fit_to_budget(vol, 10 ** 6) is vol
+
+
+@pytest.mark.parametrize("suffix", [".nii", ".nii.gz"])
+def test_a_study_downsampled_as_it_is_read_is_the_resampled_study(tmp_path, suffix):
+    """Slice by slice from the file (core/io/streams.py), the same voxels and geometry as
+    resampling the whole study read at once."""
+    import nibabel as nib
+
+    from volumina.core.io import read_volume
+    from volumina.core.io.streams import open_stream
+    from volumina.core.resample import resample, stream_to_shape
+    a = (np.random.default_rng(3).random((30, 41, 52)) * 1000).astype(np.int16)
+    path = str(tmp_path / f"s{suffix}")
+    nib.save(nib.Nifti1Image(a.T.copy(), np.diag([0.7, 0.8, 1.5, 1.0])), path)
+    stream = open_stream(path, "nifti")
+    assert stream is not None and stream.shape == a.shape
+    got = stream_to_shape(stream, (12, 20, 25))
+    want = resample(read_volume(path), (12, 20, 25))
+    np.testing.assert_allclose(got.data, want.data, atol=1e-3)
+    np.testing.assert_allclose(got.index_to_world(), want.index_to_world(), atol=1e-9)
+
+
+def test_a_dicom_series_downsampled_as_it_is_read_is_the_resampled_series(tmp_path):
+    """A tilted series whose file names do not follow its positions: streamed in position
+    order, file by file, it gives the voxels and geometry of the whole series resampled."""
+    from helpers.dicom_factory import write_series
+
+    from volumina.core.io import read_volume
+    from volumina.core.io.streams import open_stream
+    from volumina.core.resample import resample, stream_to_shape
+    c, s = np.cos(0.3), np.sin(0.3)
+    normal = np.cross([c, s, 0.0], [0.0, 0.0, -1.0])
+    positions = [k * 2.5 * normal + np.array([10.0, -5.0, 3.0]) for k in range(14)]
+    names = [f"img{(k * 5) % 14:03d}.dcm" for k in range(14)]
+    write_series(tmp_path / "s", positions, iop=(c, s, 0, 0, 0, -1), names=names)
+    stream = open_stream(str(tmp_path / "s"), "dicom")
+    assert stream is not None and stream.shape == (14, 16, 12)
+    got = stream_to_shape(stream, (6, 8, 5))
+    want = resample(read_volume(str(tmp_path / "s")), (6, 8, 5))
+    np.testing.assert_allclose(got.data, want.data, atol=1e-2)
+    np.testing.assert_allclose(got.index_to_world(), want.index_to_world(), atol=1e-6)
+
+
+def test_a_file_that_breaks_off_mid_stream_says_where(tmp_path):
+    """A .nii.gz cut in half whose header is whole: the streamed read stops at the first
+    slice it cannot inflate, with the file and the slice named."""
+    import nibabel as nib
+
+    from volumina.core.errors import VolumeReadError
+    from volumina.services.ingest import ImportOptions, read_for_import
+    a = (np.random.default_rng(0).random((60, 60, 60)) * 1000).astype(np.int16)
+    whole, cut = tmp_path / "whole.nii.gz", tmp_path / "cut.nii.gz"
+    nib.save(nib.Nifti1Image(a, np.eye(4)), str(whole))
+    data = whole.read_bytes()
+    cut.write_bytes(data[:len(data) // 2])
+    with pytest.raises(VolumeReadError, match=r"cut\.nii\.gz'?: slice \d+ of 60 could not be read"):
+        read_for_import(str(cut), ImportOptions(max_voxels=20 ** 3))
+    assert read_for_import(str(whole), ImportOptions(max_voxels=20 ** 3))[1] == (60, 60, 60)

@@ -14,9 +14,9 @@ from volumina.core.errors import VoluminaError
 from volumina.core.transfer import TransferFunction1D
 from volumina.core.volume import Volume
 from volumina.services.classification import apply_tree
-from volumina.services.ingest import create_study_object
 from volumina.services.render import render_study
 from volumina.services.study import Study
+from volumina.services.study_object import create_study_object
 
 
 def measure(bpy, engine: str, folder: str, study_scale: float = 0.001) -> dict:

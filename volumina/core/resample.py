@@ -10,10 +10,11 @@ so temporary memory stays at a few slices beyond the input and output.
 from __future__ import annotations
 
 import math
+import zlib
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, VolumeReadError
 from .labels import LabelAtlas
 from .vocabulary import Term, Vocabulary
 from .volume import Volume
@@ -85,6 +86,49 @@ def resample_array(data: np.ndarray, shape, filter: str = "tent", slab: int = 16
     return out
 
 
+def stream_to_shape(stream, shape, filter: str = "tent", progress=None) -> Volume:
+    """The study of a core/io/slice_stream.py SliceStream resampled onto ``shape`` (z, y, x)
+    over its extent as it is read, slice by slice: the same weights as :func:`resample`
+    (each output slice a sum of the resampled input slices its filter reaches), so the
+    source is never held whole. Memory: the output (float32), one input slice and its
+    resampled plane. Returns a float32 Volume with the stream's geometry and notes."""
+    nz, ny, nx = stream.shape
+    oz, oy, ox = (int(s) for s in shape)
+    wy, wx, wz = weight_matrix(ny, oy, filter), weight_matrix(nx, ox, filter), weight_matrix(nz, oz, filter)
+    out = np.zeros((oz, oy, ox), dtype=np.float32)
+    try:
+        for z in range(nz):
+            plane = wy @ _slice_of(stream, z).astype(np.float32, copy=False) @ wx.T
+            for zo in np.flatnonzero(wz[:, z]):
+                out[zo] += wz[zo, z] * plane
+            if progress and z % 16 == 15:
+                progress((z + 1) / nz, "reading and downsampling")
+    finally:
+        stream.close()
+    old, new = np.asarray(stream.shape, float), np.asarray(shape, float)
+    spacing = np.asarray(stream.spacing) * old / new
+    origin = np.asarray(stream.origin, float) + np.asarray(stream.direction) @ ((0.5 * old / new - 0.5)
+                                                                               * np.asarray(stream.spacing))
+    return Volume(data=out, spacing=tuple(spacing), origin=origin, direction=stream.direction,
+                  modality=stream.modality, unit=stream.unit, name=stream.name,
+                  meta={**stream.meta, "resampled": filter})
+
+
+def _slice_of(stream, z: int) -> np.ndarray:
+    """Slice z of a stream; a file that breaks off or is corrupt past its header is a
+    VolumeReadError naming the slice (nothing is made of the slices before it)."""
+    where = f"'{stream.path or stream.name}'"
+    try:
+        sl = stream.read(z)
+    except (OSError, EOFError, ValueError, zlib.error) as err:
+        raise VolumeReadError(f"{where}: slice {z + 1} of {stream.shape[0]} could not be read ({err}); "
+                              "the file is damaged or incomplete: copy it again from its source") from err
+    if sl.shape != tuple(stream.shape[1:]):
+        raise VolumeReadError(f"{where}: slice {z + 1} is {sl.shape[1]} x {sl.shape[0]} pixels, the study "
+                              f"{stream.shape[2]} x {stream.shape[1]}: its slices must all be one size")
+    return sl
+
+
 def _nearest(mask: np.ndarray, shape) -> np.ndarray:
     idx = [np.clip(np.round((np.arange(o) + 0.5) * n / o - 0.5).astype(int), 0, n - 1)
            for n, o in zip(mask.shape, shape)]
@@ -130,25 +174,25 @@ def resample_isotropic(volume: Volume, spacing_mm: float | None = None,
     return resample(volume, shape, filter)
 
 
-def fit_to_budget(volume: Volume, max_voxels: int, filter: str = "tent") -> Volume:
-    """Downsample uniformly so the spatial grid holds at most ``max_voxels`` voxels; a volume
-    already within the budget is returned unchanged."""
-    shape = budget_shape(volume.shape, max_voxels)
+def fit_to_budget(volume: Volume, max_voxels: int, filter: str = "tent", max_axis: int | None = None) -> Volume:
+    """Downsample uniformly so the spatial grid holds at most ``max_voxels`` voxels (and
+    ``max_axis`` along any axis); a volume already within the budget is returned unchanged."""
+    shape = budget_shape(volume.shape, max_voxels, max_axis)
     return volume if shape == tuple(volume.shape) else resample(volume, shape, filter)
 
 
-def budget_shape(shape, max_voxels: int) -> tuple:
+def budget_shape(shape, max_voxels: int, max_axis: int | None = None) -> tuple:
     """The spatial grid ``fit_to_budget`` makes of one of ``shape``: the same when it holds
-    at most ``max_voxels`` voxels, else every axis shrunk by one factor (then the longest
-    trimmed until it fits), at least 2 voxels each."""
+    at most ``max_voxels`` voxels and ``max_axis`` along each axis, else every axis shrunk
+    by one factor (then the longest trimmed until it fits), at least 2 voxels each."""
     if max_voxels < 8:
         raise ParameterError(f"a voxel budget of {max_voxels} is too small (at least 8)")
     shape = [int(s) for s in shape]
     n = math.prod(shape)
-    if n <= max_voxels:
+    f = max(1.0, (n / max_voxels) ** (1 / 3), max(shape) / max_axis if max_axis else 1.0)
+    if f == 1.0:
         return tuple(shape)
-    f = (n / max_voxels) ** (1 / 3)
     out = [max(2, int(s / f)) for s in shape]
-    while math.prod(out) > max_voxels:
+    while math.prod(out) > max_voxels or (max_axis and max(out) > max_axis):
         out[int(np.argmax(out))] -= 1
     return tuple(out)

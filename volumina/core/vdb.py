@@ -13,6 +13,13 @@ transposing version at 2-5x the bare write; see BENCHMARKS.md). The transform's 
 is then negative for a standard study; Cycles and EEVEE render such grids correctly (tests
 render them in both).
 
+Grids are sparse: OpenVDB keeps no leaf where every voxel is the grid's background (the
+study's minimum), and a voxel within BACKGROUND_FRACTION of the value range above the
+minimum (1/2048: half a texel of the 1024-texel look-up tables the materials classify
+with, so it is classified as the minimum anyway) is written as the minimum. The files,
+Blender's copy of them and Cycles' memory grow with the tissue, not the box: a study that
+is half air costs half.
+
 Arrays are converted and copied into the grid in contiguous slabs along z, so besides the
 source array and the grids themselves only one slab is ever held. Files are written under a
 temporary name and renamed, so a failed write leaves nothing behind.
@@ -26,6 +33,7 @@ import os
 import shutil
 import tempfile
 import time
+import zipfile
 from collections.abc import Callable
 
 import numpy as np
@@ -34,9 +42,10 @@ from .errors import VoluminaError
 from .io.atomic import STALE_SECONDS, write_atomically
 from .volume import Volume
 
-FORMAT_VERSION = 4  # bump when what a cached entry holds changes (2: (z, y, x) grid index;
+FORMAT_VERSION = 5  # bump when what a cached entry holds changes (2: (z, y, x) grid index;
 #                    3: one 'value' grid relative to the study's minimum, no 'density')
 SLAB_BYTES = 8 << 20  # float32 slab: enough rows for OpenVDB's threads, small in memory
+BACKGROUND_FRACTION = 1 / 2048   # of the value range: voxels this close to the minimum are background
 
 
 def _openvdb():
@@ -57,16 +66,19 @@ def vdb_matrix(volume: Volume) -> list[list[float]]:
     return m.tolist()
 
 
-def shifter(lo: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+def shifter(lo: float, tolerance: float = 0.0) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """Slab function writing ``slab - lo`` (float32) into ``out``: the study's values
-    relative to its minimum, so the grid's background 0 means the minimum. The slab comes
-    in its own dtype and is converted in the same pass."""
-    base = np.float32(lo)
+    relative to its minimum, so the grid's background 0 means the minimum; values less than
+    ``tolerance`` above it become 0 (background: no leaf is kept where all are). The slab
+    comes in its own dtype and is converted in the same pass."""
+    base, tol = np.float32(lo), np.float32(tolerance)
 
     def f(slab: np.ndarray, out: np.ndarray) -> np.ndarray:
         np.subtract(slab, base, out=out, dtype=np.float32, casting="unsafe")
         if slab.dtype.kind == "f":
             np.maximum(out, 0.0, out=out)     # rounding only: lo bounds the data (exact for integers)
+        if tol > 0:
+            out[out < tol] = 0.0
         return out
     return f
 
@@ -187,7 +199,7 @@ def write_study(volume: Volume, folder: str, stem: str = "volume", extra=None,
     frame}). A time series becomes ``stem_0001.vdb``, ``stem_0002.vdb``...; otherwise
     ``stem.vdb``. Returns the file paths."""
     lo, hi = density_domain(volume)
-    shift = shifter(lo)
+    shift = shifter(lo, (hi - lo) * BACKGROUND_FRACTION)
     matrix = vdb_matrix(volume)
     meta = study_metadata(volume, (lo, hi))
     labels = label_grid_names(volume)
@@ -233,7 +245,8 @@ def content_key(volume: Volume, options: dict | None = None) -> str:
     release that writes them."""
     h = hashlib.blake2b(digest_size=16)
     data = np.ascontiguousarray(volume.data)
-    h.update(str((data.shape, data.dtype.str, volume.spacing, FORMAT_VERSION, openvdb_version())).encode())
+    h.update(str((data.shape, data.dtype.str, volume.spacing, FORMAT_VERSION, openvdb_version(),
+                  BACKGROUND_FRACTION)).encode())
     for arr in (volume.origin, volume.direction, volume.times if volume.times is not None else ()):
         h.update(np.asarray(arr, dtype=np.float64).tobytes())
     h.update(json.dumps(options or {}, sort_keys=True, default=str).encode())
@@ -251,12 +264,13 @@ def content_key(volume: Volume, options: dict | None = None) -> str:
 
 
 def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
-                 progress=None, extra: dict | None = None) -> dict:
+                 progress=None, extra: dict | None = None, facts: dict | None = None) -> dict:
     """Write ``volume`` into the content-keyed cache (unless already there) and return its
     manifest: {'files': [...], 'domain': [lo, hi], 'key': ..., 'cached': bool}.
 
     ``extra`` ({name: array (z, y, x) or (3, z, y, x) for a vector grid}) adds derived-field
-    grids; their content is part of the key.
+    grids; their content is part of the key. ``facts`` (JSON, and its 'pictures': {name:
+    array}) is kept with the entry, so the study can be added again without its source.
     An entry is a folder built under a temporary name and renamed whole, so a half-written
     entry never exists under its key."""
     options = dict(options or {})
@@ -286,7 +300,11 @@ def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
                     "atlas": None if volume.atlas is None else {"bits": volume.atlas.bits,
                                                                 "table": volume.atlas.to_json()},
                     "ranges": {name: [float(np.min(a)), float(np.max(a))]
-                               for name, a in (extra or {}).items()}}
+                               for name, a in (extra or {}).items()},
+                    "facts": {k: v for k, v in (facts or {}).items() if k != "pictures"} or None}
+        pictures = (facts or {}).get("pictures") or {}
+        if pictures:
+            np.savez(os.path.join(tmp, PICTURES), **{k: np.asarray(v, np.float32) for k, v in pictures.items()})
         with open(os.path.join(tmp, "manifest.json"), "w") as f:
             json.dump(manifest, f)
         try:
@@ -300,7 +318,42 @@ def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return {**manifest, "files": [os.path.join(entry, p) for p in manifest["files"]],
-            "cached": False, "key": key}
+            "cached": False, "key": key, "pictures": pictures}
+
+
+PICTURES = "pictures.npz"    # an entry's panel pictures (thumbnail, histogram)
+SOURCES = "sources"          # the cache's index: source identity -> entry key
+
+
+def remember_source(cache_dir: str, source_key: str, key: str) -> None:
+    """Note that the source files and options ``source_key`` made the entry ``key``, so
+    the next import of the same unchanged files finds it without reading them."""
+    folder = os.path.join(cache_dir, SOURCES)
+    try:
+        os.makedirs(folder, exist_ok=True)
+
+        def write(tmp):
+            with open(tmp, "w") as f:
+                f.write(key)
+        write_atomically(os.path.join(folder, source_key), write, ".tmp")
+    except (OSError, VoluminaError):
+        pass        # (only a later import's speed depends on it)
+
+
+def recall_source(cache_dir: str, source_key: str) -> dict | None:
+    """The manifest (with its facts and pictures) of the entry the source ``source_key``
+    made, when it is complete and keeps its facts; None otherwise."""
+    try:
+        with open(os.path.join(cache_dir, SOURCES, source_key)) as f:
+            key = f.read().strip()
+    except (OSError, ValueError):
+        return None
+    if not key or not all(c in "0123456789abcdef" for c in key):
+        return None
+    manifest = cache_entry(os.path.join(cache_dir, key))
+    if manifest is None or not manifest.get("facts"):
+        return None
+    return {**manifest, "cached": True, "key": key}
 
 
 def cache_error(cache_dir: str, err: OSError) -> str:
@@ -324,8 +377,12 @@ def cache_entry(entry: str) -> dict | None:
         sizes = manifest.get("sizes") or [None] * len(files)
         if files and all(os.path.isfile(p) and (s is None or os.path.getsize(p) == s) and _grids_readable(p)
                          for p, s in zip(files, sizes)):
-            return {**manifest, "files": files}
-    except (OSError, ValueError, KeyError, TypeError):
+            pictures = {}
+            if os.path.isfile(os.path.join(entry, PICTURES)):
+                with np.load(os.path.join(entry, PICTURES), allow_pickle=False) as z:
+                    pictures = {k: z[k] for k in z.files}
+            return {**manifest, "files": files, "pictures": pictures}
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile):
         pass                     # an unreadable or damaged manifest: the entry is broken
     discard_entry(entry)
     return None

@@ -12,8 +12,16 @@ from ..core.io.samples import SAMPLES
 from ..core.resample import DOWNSAMPLE_FILTERS
 from ..core.transfer import PRESETS
 from ..services.framing import settle_in_scene
-from ..services.ingest import DEFAULT_BUDGET, ImportOptions, add_study, import_summary, load_sample, read_for_import
-from ..services.study import is_study
+from ..services.ingest import (
+    ImportOptions,
+    check_budget,
+    finish_import,
+    import_summary,
+    load_sample,
+    prepare_import,
+    source_key,
+)
+from ..services.study import cache_dir, is_study
 from .common import ModalWork, VoluminaOperator
 
 AUTO_PRESET = [("AUTO", "By the values", "CT bone for Hounsfield units (CT), else MR default fitted to the "
@@ -31,8 +39,9 @@ class VOLUMINA_OT_import_volume(ModalWork, bpy.types.Operator, ImportHelper):
     preset: bpy.props.EnumProperty(name="Transfer function", items=AUTO_PRESET + PRESETS.enum_items(),
                                    default="AUTO")
     max_voxels: bpy.props.IntProperty(
-        name="Voxel budget", default=DEFAULT_BUDGET, min=8,
-        description="Larger studies are downsampled to fit this many voxels")
+        name="Voxel budget", default=0, min=0,
+        description="Larger studies are downsampled to fit this many voxels (0: by this computer's memory, for "
+                    "Cycles and EEVEE)")
     resample_filter: bpy.props.EnumProperty(name="Filter", items=DOWNSAMPLE_FILTERS.enum_items(), default="tent")
     isotropic: bpy.props.BoolProperty(
         name="Isotropic voxels", default=False,
@@ -96,11 +105,14 @@ class VOLUMINA_OT_import_volume(ModalWork, bpy.types.Operator, ImportHelper):
             spacing=tuple(self.spacing) if raw or self._spacing_given(path) else None,
             label_map=bpy.path.abspath(self.label_map) if self.label_map else None,
             label_names=bpy.path.abspath(self.label_names) if self.label_map and self.label_names else None)
-        return read_for_import, (path, self._options)
+        check_budget(self._options.max_voxels)
+        if not path:
+            raise VoluminaError("choose a study file or a DICOM folder")
+        self._key = source_key(path, self._options)
+        return prepare_import, (path, self._options, cache_dir(), self._key)
 
     def finish(self, context, result):
-        volume, original = result
-        return _settled(context, *add_study(context, volume, self._options, original))
+        return _settled(context, *finish_import(context, result, self._options, self._key))
 
 
 class VOLUMINA_OT_load_sample(VoluminaOperator, bpy.types.Operator):
@@ -113,7 +125,8 @@ class VOLUMINA_OT_load_sample(VoluminaOperator, bpy.types.Operator):
     phantom_size: bpy.props.IntProperty(name="Phantom size", default=128, min=8, max=512)
     preset: bpy.props.EnumProperty(name="Transfer function", items=AUTO_PRESET + PRESETS.enum_items(),
                                    default="AUTO")
-    max_voxels: bpy.props.IntProperty(name="Voxel budget", default=DEFAULT_BUDGET, min=8)
+    max_voxels: bpy.props.IntProperty(name="Voxel budget", default=0, min=0,
+                                      description="0: by this computer's memory")
     resample_filter: bpy.props.EnumProperty(name="Filter", items=DOWNSAMPLE_FILTERS.enum_items(), default="tent")
 
     def run(self, context):

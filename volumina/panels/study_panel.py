@@ -10,9 +10,9 @@ from ..core.labels import default_color
 from ..core.volume import true_length
 from ..services import previews
 from ..services.cutters import cutters
-from ..services.ingest import study_histogram_name, study_thumbnail_name, swatch_name
 from ..services.render import ui_output_path
 from ..services.study import Study, active_study, is_study
+from ..services.study_object import study_histogram_name, study_thumbnail_name, swatch_name
 from ..shaders.looks import LIGHT_NAMES
 
 

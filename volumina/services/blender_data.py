@@ -2,6 +2,11 @@
 steps report progress (the status bar in the UI, a line per step in background mode)."""
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import gc
+import sys
+import time
 from contextlib import contextmanager
 
 import bpy
@@ -53,11 +58,44 @@ def progress(wm):
         wm.progress_end()
 
 
+REPORT_EVERY_S = 1.0      # background mode prints a step's progress at most this often
+
+
 def progress_reporter(wm):
     """A ``progress(fraction, what)`` callback for core's long steps: the window manager's
-    progress cursor, and a printed line in background mode."""
+    progress cursor, and in background mode a line at most every second saying what, how
+    far and, once it is seconds long, how long it has taken and about how long is left."""
+    started: dict = {}
+    printed = [0.0]
+
     def report(fraction, what):
-        wm.progress_update(min(max(fraction, 0.0), 1.0))
-        if bpy.app.background:
-            print(f"volumina: {what} {100 * fraction:.0f}%", flush=True)
+        fraction = min(max(fraction, 0.0), 1.0)
+        wm.progress_update(fraction)
+        if not bpy.app.background:
+            return
+        now = time.monotonic()
+        t0 = started.setdefault(what, now)
+        if fraction < 1.0 and now - printed[0] < REPORT_EVERY_S:
+            return
+        printed[0] = now
+        spent = now - t0
+        when = ""
+        if spent >= 2.0 and 0.02 < fraction < 1.0:
+            when = f" ({spent:.0f} s, about {spent * (1 - fraction) / fraction:.0f} s left)"
+        elif spent >= 2.0:
+            when = f" ({spent:.0f} s)"
+        print(f"volumina: {what} {100 * fraction:.0f}%{when}", flush=True)
     return report
+
+
+def give_memory_back() -> None:
+    """Return what an import freed to the system before Blender loads and renders its grids:
+    the reading's arrays and OpenVDB's copy of the grids are gone by then, but the C
+    allocator keeps freed pages for reuse (glibc's malloc_trim hands them back), so without
+    this they would count twice in the peak of a large study."""
+    gc.collect()
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim(0)
+        except (OSError, AttributeError):
+            pass          # (another C library: nothing to trim)

@@ -27,8 +27,8 @@ from ..shaders.gpu_edt import GPULinePass
 from ..shaders.tree_material import build_preclassified_material, build_tree_material, tree_with_current_values
 from ..shaders.volume_material import MATERIAL_LUT_SIZE, build_volume_material, set_density_scale, set_lut
 from .blender_data import progress
-from .ingest import ambient_of
 from .study import Study, cache_dir
+from .study_object import ambient_of
 
 MAX_TREE_FILE_BYTES = 4 << 20     # a transfer-function JSON file is small; anything larger is not one
 

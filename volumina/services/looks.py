@@ -14,8 +14,8 @@ from ..core.transfer import TransferFunction1D
 from ..shaders.looks import LIGHT_NAMES, LOOKS, surface_node_group
 from ..shaders.volume_material import set_material_look
 from .framing import set_world_background
-from .ingest import ambient_of
 from .study import Study, active_study
+from .study_object import ambient_of
 
 SURFACE_MODIFIER = "Volumina surface"
 

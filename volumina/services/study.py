@@ -151,6 +151,12 @@ class Study:
     def labels(self, value: dict) -> None:
         self.obj["volumina_labels"] = json.dumps(value)
 
+    def facts(self) -> dict | None:
+        """What the cache entry of the study's grids says of it (services/study_object.py
+        study_facts), None when the entry keeps no facts or is gone."""
+        entry = vdb.cache_entry(os.path.dirname(self.obj.data.filepath)) if self.obj.data.filepath else None
+        return entry.get("facts") if entry else None
+
     @property
     def atlas(self) -> dict | None:
         """The label atlas that came with the study: {'bits': planes, 'table': {number:

@@ -25,6 +25,7 @@ from pydicom.pixels import get_decoder
 from ..errors import VolumeReadError
 from ..volume import Volume
 from .limits import check_declared
+from .slice_stream import SliceStream
 from .units import luma
 
 _POSITION_TOL_MM = 1e-3
@@ -174,7 +175,10 @@ def _pixel_spacing(ds, notes: list | None = None) -> tuple[float, float]:
     return dy, dx
 
 
-def _read_single_frame_series(headers, progress, limit=None) -> Volume:
+def _series_plan(headers):
+    """The layout of a single-frame series from its headers alone: (slice groups of header
+    indices, each ordered by TriggerTime, slice positions, slice step, its direction, row
+    and column directions, phases)."""
     first = headers[0]
     row, col = _orientation(first)
     normal = np.cross(row, col)
@@ -229,6 +233,13 @@ def _read_single_frame_series(headers, progress, limit=None) -> Volume:
         zdir = step / dz
     else:
         dz, zdir = 1.0, normal
+    return groups, slice_pos, dz, zdir, row, col, n_phases
+
+
+def _read_single_frame_series(headers, progress, limit=None) -> Volume:
+    first = headers[0]
+    groups, slice_pos, dz, zdir, row, col, n_phases = _series_plan(headers)
+    nz = len(groups)
     rows, cols = int(first.Rows), int(first.Columns)
     check_declared(first.filename, (n_phases, len(groups), rows, cols), 4, limit, what="voxels (phases x slices x "
                    "rows x columns)")
@@ -268,6 +279,47 @@ def _read_single_frame_series(headers, progress, limit=None) -> Volume:
                   name=str(first.get("SeriesDescription", "") or modality or "DICOM"),
                   meta={"series_uid": str(first.get("SeriesInstanceUID", "")),
                         "source": "dicom", "notes": notes})
+
+
+def dicom_stream(path: str, series_uid: str | None = None):
+    """The slices of a single-phase DICOM series (a folder, or one file of it) as a
+    core/io/slice_stream.py SliceStream, each file decoded when its slice is asked for (a
+    study larger than its budget is downsampled as it is read); None for a cine series or
+    a multi-frame file: they are read whole."""
+    if os.path.isfile(path):
+        head = pydicom.dcmread(path, stop_before_pixels=True, force=True)
+        if int(head.get("NumberOfFrames", 1) or 1) > 1:
+            return None
+        series_uid = series_uid or str(head.get("SeriesInstanceUID", "")) or None
+        path = os.path.dirname(path) or "."
+    series = list_series(path)
+    if not series or (series_uid is None and len(series) > 1) or (series_uid and series_uid not in series):
+        return None                     # (read_dicom says which series there are)
+    headers = series[series_uid or next(iter(series))]
+    if len(headers) < 2 or any(int(h.get("NumberOfFrames", 1) or 1) > 1 for h in headers):
+        return None
+    groups, slice_pos, dz, zdir, row, col, n_phases = _series_plan(headers)
+    if n_phases > 1:
+        return None
+    first = headers[0]
+    rows, cols = int(first.Rows), int(first.Columns)
+    notes: list = []
+
+    def read(z: int) -> np.ndarray:
+        ds = _read_full(headers[groups[z][0]].filename)
+        if int(ds.Rows) != rows or int(ds.Columns) != cols:
+            raise VolumeReadError(f"'{ds.filename}' is {ds.Rows}x{ds.Columns}, the series {rows}x{cols}")
+        slope = float(ds.get("RescaleSlope", 1) or 1)
+        inter = float(ds.get("RescaleIntercept", 0) or 0)
+        return decoded_pixels(ds, notes) * np.float32(slope) + np.float32(inter)
+    dy, dx = _pixel_spacing(first, notes)
+    modality = str(first.get("Modality", ""))
+    return SliceStream((len(groups), rows, cols), np.dtype(np.float32), (dz, dy, dx), slice_pos[0],
+                       np.column_stack([zdir, col, row]), read, name=str(first.get("SeriesDescription", "")
+                                                                         or modality or "DICOM"),
+                       modality=modality, unit=_unit(first),
+                       meta={"series_uid": str(first.get("SeriesInstanceUID", "")), "source": "dicom", "notes": notes},
+                       path=path)
 
 
 def _read_multiframe(ds, limit=None) -> Volume:

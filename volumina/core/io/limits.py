@@ -1,30 +1,63 @@
 """What a reader may allocate, checked before it allocates: sizes a header declares, in
 Python integers (no overflow), against the bytes the file holds and against a hard cap
-on voxels that follows the voxel budget.
+on voxels that follows the voxel budget; and the budgets themselves.
 
-The budget (``--max-voxels``, 256^3 by default) is what a study is downsampled to after
-reading; a reader may hold up to READ_FACTOR times that many voxels first (a 512 x 512 x
-1000 CT fits the default), which bounds memory for any file, compressed or not: a gzip
-bomb declares its inflated size in its header and is refused before a byte is inflated.
+The voxel budget is what a study is downsampled to after reading. By default it follows
+the engine and this computer's memory (core/engines.py ``voxel_budget``): for Cycles and
+EEVEE the study's grid as float32 takes at most GRID_MEMORY_FRACTION (an eighth) of the
+physical memory (a 24 GiB machine keeps 805 million voxels, a 1024 x 1024 x 512 micro-CT,
+at full resolution; the whole process peaks at about 6 bytes a voxel, so three quarters of
+the memory stay free); Volumina's GPU caster holds at most GPU_TEXTURE_VOXELS in its 3D
+texture. ``--max-voxels`` sets another budget. A reader may hold up to READ_FACTOR times
+the budget before downsampling, and never more than READ_MEMORY_FRACTION of the memory
+as float32, which bounds memory for any file, compressed or not: a gzip bomb declares its
+inflated size in its header and is refused before a byte is inflated.
 """
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
 from ..errors import VolumeReadError
 
-DEFAULT_BUDGET = 256 ** 3
+DEFAULT_BUDGET = 256 ** 3        # the smallest budget any engine gets (and Volumina's NumPy reference caster's)
+GRID_MEMORY_FRACTION = 1 / 8     # of physical memory: a Cycles/EEVEE study's float32 grid at most
+GPU_TEXTURE_VOXELS = 1 << 27     # Volumina's GPU caster: its 3D texture (512 MiB of float32) at most
+READ_MEMORY_FRACTION = 1 / 2     # of physical memory: what a reader holds, as float32, at most
+MAX_GRID_VOXELS = 1 << 32        # a safety bound whatever the memory
+FALLBACK_MEMORY = 8 << 30        # when the system does not say how much memory it has
 READ_FACTOR = 16
 MAX_DIMENSION = 1 << 20          # voxels along one axis
 BYTES_PER_VOXEL = 4              # of the read limit: float32's size
 CHUNK_BYTES = 1 << 24            # what read_into inflates at a time
 
 
+def physical_memory() -> int:
+    """Bytes of physical memory (FALLBACK_MEMORY where the system does not say)."""
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        return FALLBACK_MEMORY
+
+
+def grid_budget() -> int:
+    """Voxels a study keeps for Cycles and EEVEE on this computer (GRID_MEMORY_FRACTION)."""
+    return int(min(MAX_GRID_VOXELS, max(DEFAULT_BUDGET, physical_memory() * GRID_MEMORY_FRACTION // 4)))
+
+
+def gpu_budget() -> int:
+    """Voxels Volumina's GPU caster takes in one 3D texture (GPU_TEXTURE_VOXELS, less on a
+    computer with little memory: a software renderer's textures live in it)."""
+    return int(max(DEFAULT_BUDGET, min(GPU_TEXTURE_VOXELS, physical_memory() // 64)))
+
+
 def read_limit(max_voxels: int | None = None) -> int:
-    """The most voxels a reader holds for a study of budget ``max_voxels``."""
-    return READ_FACTOR * int(max_voxels or DEFAULT_BUDGET)
+    """The most voxels a reader holds for a study of budget ``max_voxels`` (None: the
+    Cycles/EEVEE budget of this computer)."""
+    budget = int(max_voxels or grid_budget())
+    return int(max(budget, min(READ_FACTOR * budget, physical_memory() * READ_MEMORY_FRACTION // 4)))
 
 
 def check_declared(path: str, shape, itemsize: int, limit: int | None = None, available: int | None = None,

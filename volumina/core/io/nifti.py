@@ -56,7 +56,26 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
         arr = arr[..., None]
     if arr.ndim > 4:
         raise VolumeReadError(f"'{path}' has {arr.ndim} dimensions; Volumina reads 3D and 4D")
+    spacing, origin, direction, notes = nifti_geometry(img, path)
+    data = np.moveaxis(arr, [0, 1, 2], [2, 1, 0]) if arr.ndim == 3 else \
+        np.transpose(arr, (3, 2, 1, 0))
+    data = np.ascontiguousarray(data)
+    times = None
+    if data.ndim == 4:
+        zooms = img.header.get_zooms()
+        dt = float(zooms[3]) if len(zooms) > 3 and zooms[3] > 0 else 1.0
+        unit = img.header.get_xyzt_units()[1] if hasattr(img.header, "get_xyzt_units") else "unknown"
+        times = np.arange(data.shape[0]) * dt * _TIME_TO_MS.get(unit, 1.0)
+    source = "nifti" if hasattr(header, "get_xyzt_units") else "analyze"
+    return Volume(data=data, spacing=spacing, origin=origin, direction=direction, times=times, name=_stem(path),
+                  modality=nifti_modality(path, img.header), meta={"source": source, "notes": notes})
+
+
+def nifti_geometry(img, path: str):
+    """(spacing (z, y, x) mm, origin, direction (z, y, x columns), notes) of a NIfTI or
+    Analyze image, its RAS affine taken to LPS and its spatial unit to mm."""
     notes = []
+    header = img.header
     affine = RAS_TO_LPS @ img.affine  # (i, j, k) -> LPS
     if hasattr(header, "get_xyzt_units"):
         unit = header.get_xyzt_units()[0]
@@ -71,19 +90,7 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
     axes = affine[:3, :3]
     spacing_ijk = np.linalg.norm(axes, axis=0)
     direction_ijk = axes / spacing_ijk
-    data = np.moveaxis(arr, [0, 1, 2], [2, 1, 0]) if arr.ndim == 3 else \
-        np.transpose(arr, (3, 2, 1, 0))
-    data = np.ascontiguousarray(data)
-    times = None
-    if data.ndim == 4:
-        zooms = img.header.get_zooms()
-        dt = float(zooms[3]) if len(zooms) > 3 and zooms[3] > 0 else 1.0
-        unit = img.header.get_xyzt_units()[1] if hasattr(img.header, "get_xyzt_units") else "unknown"
-        times = np.arange(data.shape[0]) * dt * _TIME_TO_MS.get(unit, 1.0)
-    source = "nifti" if hasattr(header, "get_xyzt_units") else "analyze"
-    return Volume(data=data, spacing=tuple(spacing_ijk[::-1]), origin=affine[:3, 3],
-                  direction=direction_ijk[:, ::-1], times=times, name=_stem(path),
-                  modality=nifti_modality(path, img.header), meta={"source": source, "notes": notes})
+    return tuple(spacing_ijk[::-1]), affine[:3, 3], direction_ijk[:, ::-1], notes
 
 
 _MODALITY_WORDS = {"CT": "CT", "MR": "MR", "MRI": "MR", "PET": "PT", "PT": "PT", "US": "US"}

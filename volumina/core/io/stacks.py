@@ -30,8 +30,9 @@ import tifffile
 from PIL import Image, UnidentifiedImageError
 
 from ..errors import VolumeReadError
-from ..volume import Volume
+from ..volume import AXIAL, Volume
 from .limits import check_declared
+from .slice_stream import SliceStream
 from .units import DEFAULT_DPI, luma, mm_per
 
 IMAGE_SUFFIXES = {".tif": "TIFF", ".tiff": "TIFF", ".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".bmp": "BMP"}
@@ -388,9 +389,46 @@ def _positive(value, field: str, path: str) -> float:
     return v
 
 
+def stack_stream(path: str, spacing=None):
+    """A folder of slices (or one slice standing for its folder) as a core/io/streams.py
+    SliceStream: each file decoded when its slice is asked for. None for a single TIFF
+    file of its own (multi-page, OME, ImageJ): it is read whole."""
+    folder = path if os.path.isdir(path) else os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(path):
+        kind = IMAGE_SUFFIXES.get(os.path.splitext(path)[1].lower())
+        if not kind or (kind == "TIFF" and not (_one_page(path) and len(image_files(folder).get(kind, [])) > 1)):
+            return None
+    kinds = image_files(folder)
+    if not kinds:
+        return None
+    kind = max(kinds, key=lambda k: len(kinds[k]))
+    files = kinds[kind]
+    notes: list = []
+    first = _slice_info(files[0])
+    sample = _decode_slice(files[0], kind, notes)
+    if sample.shape != first.shape:
+        return None
+    found_yx, z_mm = first.spacing_yx, first.z_mm
+    spacing_zyx = _spacing(found_yx, z_mm, first.source, spacing, notes)
+    notes.append("the files store no orientation: the slices are placed as an axial stack, the first one lowest")
+
+    def read(z: int):
+        arr = sample if z == 0 else _decode_slice(files[z], kind, notes)
+        if arr.shape != first.shape:
+            raise VolumeReadError(f"slice '{os.path.basename(files[z])}' is {arr.shape[1]} x {arr.shape[0]} pixels, "
+                                  f"'{os.path.basename(files[0])}' {first.shape[1]} x {first.shape[0]}: a stack "
+                                  "needs slices of one size")
+        return _cast(arr, sample.dtype, files[z])
+    return SliceStream((len(files), *first.shape), sample.dtype, spacing_zyx, np.zeros(3), AXIAL.copy(), read,
+                       name=os.path.basename(os.path.normpath(folder)) or "stack",
+                       meta={"source": f"{kind.lower()} stack", "notes": notes}, path=folder)
+
+
 # ----------------------------------------------------------------------------- geometry
 
-def _volume(data, found_yx, z_mm, source, given, notes, name, what, times=None) -> Volume:
+def _spacing(found_yx, z_mm, source, given, notes) -> tuple:
+    """The stack's spacing (z, y, x) mm: ``given``, else what the files say, else 1 mm; the
+    notes say which."""
     if given is not None:
         spacing = tuple(float(s) for s in given)
         if found_yx:
@@ -409,6 +447,11 @@ def _volume(data, found_yx, z_mm, source, given, notes, name, what, times=None) 
         spacing = (1.0, 1.0, 1.0)
         notes.append("the files give no pixel size: 1 mm voxels are assumed (give --spacing Z Y X, or the import "
                      "dialog's spacing, to set it)")
+    return spacing
+
+
+def _volume(data, found_yx, z_mm, source, given, notes, name, what, times=None) -> Volume:
+    spacing = _spacing(found_yx, z_mm, source, given, notes)
     notes.append("the files store no orientation: the slices are placed as an axial stack, the first one lowest")
     return Volume(data=data, spacing=spacing, name=name or "stack", times=times,
                   meta={"source": what, "notes": notes})
