@@ -29,8 +29,9 @@ from measure import ROOT, replace_section  # noqa: E402
 CLI = os.path.join(ROOT, "tools", "cli.py")
 ENGINES = {"cycles": ["--samples", "4", "--size", "64"], "volumina-gpu": ["--size", "64"]}
 PEAK = ("import resource, subprocess, sys\n"
-        "rc = subprocess.run(sys.argv[2:], stdout=subprocess.PIPE, stderr=subprocess.STDOUT).returncode\n"
-        "open(sys.argv[1], 'w').write(str(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024))\n")
+        "rc = subprocess.run(sys.argv[2:]).returncode\n"
+        "open(sys.argv[1], 'w').write(str(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024))\n"
+        "sys.exit(rc)\n")
 
 
 def phantom(path: str, shape) -> None:
@@ -142,6 +143,18 @@ the dense float32 grid; warm is the same command again with the cache filled (it
 source voxel). {os.cpu_count()} cores, {mem:.0f} GiB; run {time.strftime('%Y-%m-%d')}.
 
 {table}
+
+Where the time and memory go (1024 x 1024 x 512 in Cycles, measured by stage; the rows vary
+by about 10 % from run to run). The import peaks at about 2.5 GB (the float32 grid beside
+OpenVDB's sparse tree as it is written); the render at Blender's own float grid of the
+active voxels (about 4.2 bytes each) plus Cycles' half-float NanoVDB copy and its conversion
+(about 5.4 bytes each): some 12.7 bytes per voxel of tissue, 6.2 per voxel of a half-air
+box, and Blender's start 0.33 GB more. A warm run reads and downsamples nothing: it is
+Blender's and Volumina's start (1.4 s), Blender's read of the cached grid (0.9 s at 512^3)
+and Cycles' conversion and render (1.3 s), so warm over cold shrinks as studies grow. The
+GPU caster here renders on Mesa's llvmpipe, whose textures are in main memory: its grid is
+what keeps its textures and texels within an eighth of the memory (429^3, 540 x 540 x 270),
+fitted from the header before any voxel is read.
 """
     replace_section(os.path.join(ROOT, "BENCHMARKS.md"), "Studies at full size (`bench/bench_scale.py`)", body)
 

@@ -73,7 +73,25 @@ def test_the_gpu_engines_limits_are_known_before_reading(scene, bl, tmp_path):
                    cache=tmp_path / "cache")
     assert done.returncode == 0, done.stderr[-500:]
     assert f"downsampled from {GPU_TEXTURE_AXIS + 952} x 4 x 4 to {GPU_TEXTURE_AXIS} x" in done.stdout
-    assert "3D texture" in done.stdout
+    assert f"{GPU_TEXTURE_AXIS} along an axis" in done.stdout
+
+
+def test_the_gpu_engine_takes_what_its_gpu_allocates(bl, monkeypatch):
+    """Asked for more than any test GPU holds (1024^3 voxels: 16 GiB of gradient texels),
+    the measure finds a cube whose textures this GPU allocates, the next larger one refused;
+    no study is involved (it runs before a file is read)."""
+    from volumina.shaders import gpu_common
+    monkeypatch.setattr(gpu_common, "_GRID_LIMIT", [])
+    monkeypatch.setattr(gpu_common, "gpu_budget", lambda software: 1024 ** 3)
+    voxels, why = gpu_common.gpu_grid_limit()
+    n = round(voxels ** (1 / 3))
+    assert n ** 3 == voxels and 64 < n <= 1024 and f"{voxels:,} voxels" in why
+    gpu = gpu_common.gpu_module()
+    textures = [gpu.types.GPUTexture((n, n, n), format=fmt) for fmt in gpu_common.GRID_FORMATS]
+    del textures
+    if n < 1024:                                   # (a GPU of more than 20 GiB takes it all)
+        with pytest.raises((ValueError, RuntimeError, SystemError)):
+            gpu.types.GPUTexture((int(n / 0.93) + 1,) * 3, format=gpu_common.GRID_FORMATS[0])
 
 
 def test_cycles_keeps_full_resolution_within_a_share_of_memory(scene, bl, tmp_path, monkeypatch):

@@ -30,6 +30,7 @@ class Case:
     expect: str                      # a phrase its one error line (or, for exit 0, stdout) must hold
     env: dict = field(default_factory=dict)
     exit: int = 2                    # 0: valid, though odd, input that must say what it found
+    writes: str | None = None        # a file that must then exist, whole (an output path as typed)
 
 
 def nifti_header(shape, dtype=np.int16) -> bytes:

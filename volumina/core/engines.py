@@ -29,7 +29,7 @@ def voxel_budget(engine: str) -> tuple[int, int | None, str]:
     caster 256^3."""
     ENGINES[engine]
     if engine == "volumina-gpu":
-        return gpu_budget(), GPU_TEXTURE_AXIS, (f"the GPU engine's 3D texture holds at most {gpu_budget():,} voxels "
+        return gpu_budget(), GPU_TEXTURE_AXIS, (f"the GPU engine takes at most {gpu_budget():,} voxels "
                                                 f"and {GPU_TEXTURE_AXIS} along an axis")
     if engine == "volumina-ref":
         return DEFAULT_BUDGET, None, "the NumPy reference engine renders 256^3 voxels at most"

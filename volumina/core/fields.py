@@ -88,18 +88,22 @@ def _gradient_padded(p, method):
     return np.stack(out)
 
 
-def gradient(vol, spacing=None, method: str = "central", units: str = "mm") -> np.ndarray:
+def gradient(vol, spacing=None, method: str = "central", units: str = "mm", out=None) -> np.ndarray:
     """Gradient (3, z, y, x) float32 by central differences (Eq. 3.4, six neighbours) or the
     smoother 27-neighbour stencil 'sobel27': the same central difference averaged over the
     3x3 cell across it with weights [1, 2, 1] x [1, 2, 1] / 16 (exact on linear ramps).
-    Memory: the output (3 float32 copies) plus a slab."""
+    Memory: the output (3 float32 copies, or ``out``: any float32 (3, z, y, x) view, such
+    as three channels of a texture's texels) plus a slab."""
     arr, sp = _as_array(vol, spacing)
     if method not in GRADIENT_METHODS:
         raise ParameterError(f"unknown gradient method '{method}'; choose {' or '.join(GRADIENT_METHODS)}")
     if units not in ("mm", "voxel"):
         raise ParameterError("gradient units must be 'mm' or 'voxel'")
     scale = (1.0 / sp if units == "mm" else np.ones(3)).astype(np.float32)
-    out = np.empty((3, *arr.shape), np.float32)
+    if out is None:
+        out = np.empty((3, *arr.shape), np.float32)
+    elif out.shape != (3, *arr.shape) or out.dtype != np.float32:
+        raise ParameterError(f"the gradient's output must be float32 (3, {', '.join(map(str, arr.shape))})")
     if method == "central":
         rows = _rows(arr.shape)
         on_every_core(lambda z0: _central_into(out[:, z0:z0 + rows], arr, z0, min(arr.shape[0], z0 + rows), scale),

@@ -368,13 +368,22 @@ def _grow(a, op):
     return out
 
 
-def world_gradient(volume: Volume, fields) -> np.ndarray:
-    """Gradient (3, z, y, x) of the data with world (x, y, z) components (covector map)."""
+def world_gradient(volume: Volume, fields, out=None) -> np.ndarray:
+    """Gradient (3, z, y, x) of the data with world (x, y, z) components (covector map),
+    into ``out`` when given (a float32 (3, z, y, x) view); the axes turned slab by slab in
+    place, so memory is the output and a slab."""
     if fields and "gradient" in fields:
-        return np.asarray(fields["gradient"], np.float32)
-    g = F.gradient(volume.frame(0), volume.spacing, "central", "mm")
+        g = np.asarray(fields["gradient"], np.float32)
+        if out is None:
+            return g
+        out[...] = g
+        return out
+    g = F.gradient(volume.frame(0), volume.spacing, "central", "mm", out=out)
     m = np.linalg.inv(np.asarray(volume.direction, float)).T.astype(np.float32)
-    return np.einsum("ij,j...->i...", m, g)
+    if not np.allclose(m, np.eye(3), atol=0, rtol=0):
+        for z0 in range(0, g.shape[1], 16):
+            g[:, z0:z0 + 16] = np.einsum("ij,j...->i...", m, g[:, z0:z0 + 16])
+    return g
 
 
 # --- the ray caster ---------------------------------------------------------------------

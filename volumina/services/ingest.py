@@ -7,17 +7,20 @@ import hashlib
 import json
 import math
 import os
-from dataclasses import dataclass
+import threading
+from dataclasses import dataclass, replace
 
 from ..core import vdb
 from ..core.engines import voxel_budget
 from ..core.errors import VoluminaError
 from ..core.io import attach_label_map, read_volume
+from ..core.io.limits import DEFAULT_BUDGET
 from ..core.io.read import declared_shape, study_format
 from ..core.io.samples import load_sample as read_sample
 from ..core.io.streams import open_stream
 from ..core.resample import budget_shape, fit_to_budget, resample_isotropic, stream_to_shape
 from ..core.volume import display_magnification, magnified, true_length
+from ..shaders.gpu_common import gpu_grid_limit
 from .blender_data import give_memory_back, progress
 from .study import Study, cache_dir
 from .study_object import create_study_object, object_from_manifest, select_only, summary_of
@@ -36,10 +39,25 @@ def check_budget(max_voxels: int | None) -> None:
 
 def budget_of(options) -> tuple[int, int | None, str]:
     """(voxels, voxels along an axis or None, why) the import fits a study into: the given
-    budget, else the engine's (core/engines.py)."""
+    budget, else the engine's (core/engines.py), for the GPU engine what this GPU was found
+    to take (ImportOptions.gpu_limit)."""
     if options.max_voxels:
         return int(options.max_voxels), None, f"the voxel budget is {int(options.max_voxels):,} (--max-voxels)"
-    return voxel_budget(options.engine)
+    budget, axis, why = voxel_budget(options.engine)
+    if options.engine == "volumina-gpu" and options.gpu_limit:
+        return int(options.gpu_limit[0]), axis, options.gpu_limit[1]
+    return budget, axis, why
+
+
+def measure_gpu(shape, options: ImportOptions) -> ImportOptions:
+    """``options`` with, for the GPU engine with no budget given and a study of ``shape``
+    (from its header, or as read where the header does not say) larger than the smallest
+    budget, what this GPU takes (shaders/gpu_common.py gpu_grid_limit). On Blender's main
+    thread only (the UI imports for Cycles/EEVEE budgets; the command line is on it)."""
+    if options.engine != "volumina-gpu" or options.max_voxels or options.gpu_limit or shape is None \
+            or math.prod(shape[-3:]) <= DEFAULT_BUDGET or threading.current_thread() is not threading.main_thread():
+        return options
+    return replace(options, gpu_limit=gpu_grid_limit())
 
 
 def check_voxel_shape(spacing) -> None:
@@ -58,6 +76,7 @@ class ImportOptions:
     preset: str | None = None          # None: by the values (core.transfer.default_preset)
     max_voxels: int | None = None      # None: the engine's own budget (core/engines.py voxel_budget)
     engine: str = "cycles"             # the engine the study is read for (its budget)
+    gpu_limit: tuple | None = None     # for the GPU engine, (voxels, why) its GPU takes (measure_gpu)
     resample_filter: str = "tent"
     isotropic: bool = False
     series_uid: str | None = None
@@ -74,6 +93,7 @@ def fit_for_import(volume, options: ImportOptions):
     its shape as read)."""
     original = volume.shape
     check_voxel_shape(volume.spacing)
+    options = measure_gpu(volume.shape, options)    # (when the header did not say)
     budget, axis, why = budget_of(options)
     factor = display_magnification(volume)
     if factor > 1.0:
@@ -97,10 +117,13 @@ def read_for_import(path: str, options: ImportOptions, progress=None):
     if not path:
         raise VoluminaError("choose a study file or a DICOM folder")
     check_budget(options.max_voxels)
-    budget, axis, why = budget_of(options)
     fmt = study_format(path) if os.path.exists(path) else ""
     stream = open_stream(path, fmt, options.raw_shape, options.raw_dtype, options.spacing,
                          options.series_uid or None) if fmt else None
+    if options.engine == "volumina-gpu":         # (the header's shape: the GPU is measured before reading)
+        options = measure_gpu(tuple(stream.shape) if stream is not None else declared_shape(path) if fmt else None,
+                              options)
+    budget, axis, why = budget_of(options)
     if stream is not None:
         target = budget_shape(stream.shape, budget, axis)
         if target == tuple(stream.shape):

@@ -323,7 +323,8 @@ class Study:
         axes = np.array([to_world(e) for e in np.eye(3)]) - origin   # rows: z, y, x steps
         spacing = np.linalg.norm(axes, axis=1)
         s = self.settings
-        data = dense(g, self.shape) + np.float32(s.value_offset)     # stored relative to the minimum
+        data = dense(g, self.shape)
+        data += np.float32(s.value_offset)                             # stored relative to the minimum
         atlas = self.atlas
         if atlas:
             planes = [dense(grids[f"{vdb.LABEL_BIT}{k}"], self.shape) for k in range(atlas["bits"])]

@@ -13,6 +13,7 @@ import numpy as np
 from ..core import raycast as R
 from ..core.camera import Camera
 from ..core.errors import ParameterError, VoluminaError
+from ..core.io.limits import gpu_budget
 
 TILE_LIMIT = 4096          # offscreen side used for one batch of tiles
 
@@ -73,6 +74,38 @@ def compiled(gpu, key, make_info, what: str, quad: bool = True):
             batch = batch_for_shader(shader, "TRI_STRIP", {"pos": ((-1, -1), (1, -1), (-1, 1), (1, 1))})
         _COMPILED[key] = (shader, batch)
     return _COMPILED[key]
+
+
+_GRID_LIMIT: list = []
+GRID_FORMATS = ("RGBA32F", "R32F")   # the caster's gradient-value and value textures, held together
+
+
+def gpu_grid_limit() -> tuple[int, str]:
+    """(voxels, why): the most voxels of a study this GPU's ray caster takes, found before
+    a voxel is read: the memory share of core/io/limits.py gpu_budget (counting the
+    textures too on a software renderer, whose textures are in this computer's memory),
+    then the largest cube within it whose textures this GPU allocates, empty (drivers
+    refuse a texture past their limit at once: Mesa's llvmpipe takes under 2 GiB a
+    texture). Measured once per process; main thread only (Blender's GPU context)."""
+    if not _GRID_LIMIT:
+        gpu = gpu_module()
+        software = gpu.platform.device_type_get() == "SOFTWARE"
+        at_most = gpu_budget(software)
+        n = max(1, round(at_most ** (1 / 3)))
+        while n > 64:
+            try:
+                for fmt in GRID_FORMATS:          # the largest first: it is the one refused
+                    tex = gpu.types.GPUTexture((n, n, n), format=fmt)
+                    del tex
+                break
+            except (ValueError, RuntimeError, SystemError):
+                n = int(n * 0.93)                 # 80 % of the voxels a try
+        voxels = min(at_most, n ** 3)
+        where = (f"{gpu.platform.renderer_get().split(' (')[0]} renders in software, its textures in this "
+                 "computer's memory" if software else gpu.platform.renderer_get())
+        _GRID_LIMIT.append((voxels, f"the GPU engine takes {voxels:,} voxels on this computer ({where}; textures and "
+                            f"texels within an eighth of the memory and what the GPU allocates)"))
+    return _GRID_LIMIT[0]
 
 
 def texture(gpu, array: np.ndarray, fmt: str, linear: bool):

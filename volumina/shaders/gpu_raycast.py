@@ -196,13 +196,20 @@ class GPURayCaster:
             self.tf_kind = "lut"
         self.base_tf, self.base_tree = tf, tree
         self.skip_empty = skip_empty and self.tf_kind == "lut"
+        self._reach_cache = OrderedDict()   # (opacities, octant) -> empty reach, most recent last
+        self.max_reach_tables = 0     # how many one block texture holds
+        if self.skip_empty:           # (before the texels: its temporaries and theirs never meet)
+            self._block_lo, self._block_hi = R.trilinear_block_bounds(data, BLOCK)
+            self.max_reach_tables = max(1, MAX_3D_SIZE // self._block_lo.shape[0])
         samplers += [(f"lut{j}", "FLOAT_2D") for j in range(self.n_tf)]
         if model == "shaded" or outline is not None:
-            g = R.world_gradient(volume, fields)
-            k = (data if self.value_in_gradient else np.asarray(fields["curvature"], np.float32)
-                 if fields and "curvature" in fields
-                 else F.curvature(data, volume.spacing) if outline is not None else np.zeros(data.shape, np.float32))
-            self.textures["grad_k"] = texture(gpu, np.stack([g[0], g[1], g[2], k], axis=-1), "RGBA32F", True)
+            texels = np.empty((*data.shape, 4), np.float32)   # filled in place: no stacked copy
+            R.world_gradient(volume, fields, out=np.moveaxis(texels[..., :3], -1, 0))
+            texels[..., 3] = (data if self.value_in_gradient else np.asarray(fields["curvature"], np.float32)
+                              if fields and "curvature" in fields
+                              else F.curvature(data, volume.spacing) if outline is not None else 0.0)
+            self.textures["grad_k"] = texture(gpu, texels, "RGBA32F", True)
+            del texels
         else:   # the shader declares it either way; a 1-texel stand-in
             self.textures["grad_k"] = texture(gpu, np.zeros((1, 1, 1, 4)), "RGBA32F", False)
         samplers.append(("grad_k", "FLOAT_3D"))
@@ -211,11 +218,6 @@ class GPURayCaster:
             raise ParameterError(f"this transfer function needs {len(samplers)} textures, more than the "
                                  f"{MAX_SAMPLERS} a shader may read; use fewer components or fields")
         self.samplers = samplers
-        self._reach_cache = OrderedDict()   # (opacities, octant) -> empty reach, most recent last
-        self.max_reach_tables = 0     # how many one block texture holds
-        if self.skip_empty:
-            self._block_lo, self._block_hi = R.trilinear_block_bounds(data, BLOCK)
-            self.max_reach_tables = max(1, MAX_3D_SIZE // self._block_lo.shape[0])
         self.shader, self.batch = self._compile(src)
 
     def _compile(self, classify_src):

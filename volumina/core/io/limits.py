@@ -8,10 +8,14 @@ EEVEE the study's grid as float32 takes at most GRID_MEMORY_FRACTION (an eighth)
 physical memory (a 24 GiB machine keeps 805 million voxels, a 1024 x 1024 x 512 micro-CT,
 at full resolution; the whole process peaks at about 6 bytes a voxel, so three quarters of
 the memory stay free); Volumina's GPU caster holds at most GPU_TEXTURE_VOXELS in its 3D
-texture. ``--max-voxels`` sets another budget. A reader may hold up to READ_FACTOR times
-the budget before downsampling, and never more than READ_MEMORY_FRACTION of the memory
-as float32, which bounds memory for any file, compressed or not: a gzip bomb declares its
-inflated size in its header and is refused before a byte is inflated.
+textures, and no more than the same share of memory takes as the study and its texels on
+the host (GPU_HOST_BYTES a voxel), with the textures too on a software renderer (whose
+textures are in this computer's memory: GPU_TEXTURE_BYTES more), and no more than its
+GPU allocates (shaders/gpu_common.py gpu_grid_limit). ``--max-voxels`` sets another
+budget. A reader may hold up to READ_FACTOR times the budget before downsampling, and
+never more than READ_MEMORY_FRACTION of the memory as float32, which bounds memory for
+any file, compressed or not: a gzip bomb declares its inflated size in its header and is
+refused before a byte is inflated.
 """
 from __future__ import annotations
 
@@ -25,6 +29,8 @@ from ..errors import VolumeReadError
 DEFAULT_BUDGET = 256 ** 3        # the smallest budget any engine gets (and Volumina's NumPy reference caster's)
 GRID_MEMORY_FRACTION = 1 / 8     # of physical memory: a Cycles/EEVEE study's float32 grid at most
 GPU_TEXTURE_VOXELS = 1 << 27     # Volumina's GPU caster: its 3D texture (512 MiB of float32) at most
+GPU_HOST_BYTES = 20             # a GPU-engine voxel on the host: its float32 value and RGBA32F gradient texels
+GPU_TEXTURE_BYTES = 20          # and on the GPU: the gradient-value texture, and the value's with outlines
 READ_MEMORY_FRACTION = 1 / 2     # of physical memory: what a reader holds, as float32, at most
 MAX_GRID_VOXELS = 1 << 32        # a safety bound whatever the memory
 FALLBACK_MEMORY = 8 << 30        # when the system does not say how much memory it has
@@ -47,10 +53,12 @@ def grid_budget() -> int:
     return int(min(MAX_GRID_VOXELS, max(DEFAULT_BUDGET, physical_memory() * GRID_MEMORY_FRACTION // 4)))
 
 
-def gpu_budget() -> int:
-    """Voxels Volumina's GPU caster takes in one 3D texture (GPU_TEXTURE_VOXELS, less on a
-    computer with little memory: a software renderer's textures live in it)."""
-    return int(max(DEFAULT_BUDGET, min(GPU_TEXTURE_VOXELS, physical_memory() // 64)))
+def gpu_budget(software: bool = False) -> int:
+    """Voxels Volumina's GPU caster takes: GPU_TEXTURE_VOXELS, less when the study and its
+    texels (and, on a software renderer, ``software``, its textures) would take more than
+    GRID_MEMORY_FRACTION of the memory."""
+    per_voxel = GPU_HOST_BYTES + (GPU_TEXTURE_BYTES if software else 0)
+    return int(max(DEFAULT_BUDGET, min(GPU_TEXTURE_VOXELS, physical_memory() * GRID_MEMORY_FRACTION // per_voxel)))
 
 
 def read_limit(max_voxels: int | None = None) -> int:

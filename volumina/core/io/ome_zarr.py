@@ -14,7 +14,6 @@ import math
 import os
 
 import numpy as np
-import zarr
 
 from ..errors import VolumeReadError
 from ..volume import Volume
@@ -30,10 +29,16 @@ def is_zarr(path: str) -> bool:
 
 
 def _open(path: str):
+    import zarr  # (here: its import takes a fifth of a second every start would pay)
     try:
         return zarr.open(path, mode="r")
     except Exception as err:   # zarr raises its own error types and plain ones for bad stores
         raise VolumeReadError(f"'{path}' is not a readable zarr store: {' '.join(str(err).split())[:200]}") from err
+
+
+def _is_array(node) -> bool:
+    import zarr
+    return isinstance(node, zarr.Array)
 
 
 def _multiscales(node) -> list | None:
@@ -68,11 +73,11 @@ def read_ome_zarr(path: str, limit: int | None = None, max_voxels: int | None = 
     """Read the level of an OME-Zarr image (or a plain zarr array) that fits ``max_voxels``."""
     node = _open(path)
     notes = []
-    if isinstance(node, zarr.Array):
+    if _is_array(node):
         return _plain(path, node, limit, notes)
     ms = _multiscales(node)
     if ms is None:
-        arrays = [k for k, v in node.members() if isinstance(v, zarr.Array)]
+        arrays = [k for k, v in node.members() if _is_array(v)]
         if len(arrays) == 1:
             return _plain(path, node[arrays[0]], limit, notes)
         raise VolumeReadError(f"'{path}' is a zarr group without OME multiscales metadata"
@@ -152,7 +157,7 @@ def _plain(path, arr, limit, notes) -> Volume:
 def declared_shape(path: str, max_voxels: int | None = None) -> tuple | None:
     """(z, y, x) of the level :func:`read_ome_zarr` would read, from the metadata alone."""
     node = _open(path)
-    if isinstance(node, zarr.Array):
+    if _is_array(node):
         return tuple(node.shape)
     ms = _multiscales(node)
     if not ms:
