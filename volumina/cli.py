@@ -756,6 +756,7 @@ def execute(argv, debug: bool = False) -> tuple[int, Outcome | None, str | None]
     """Run one command line: (exit code, what it wrote, the one-line error or None). The
     command line and the batch runner's Blender processes both come through here."""
     try:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})   # (tools/cli.py blocks it while Blender starts)
         return 0, run(argv), None
     except SystemExit as done:  # --help
         return int(done.code or 0), None, None

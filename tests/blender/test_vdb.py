@@ -131,6 +131,23 @@ def test_cache_entries_are_verified_before_use(tmp_path, openvdb):
     assert vdb.cached_study(vol, cache)["cached"]
 
 
+def test_a_cache_entry_that_cannot_be_removed_is_one_line_naming_it(tmp_path, openvdb, monkeypatch):
+    """Something in an entry's place that cannot be removed (another user's, a read-only
+    mount: root removes anything here, so the removal is made to fail)."""
+    vol = ct_head_phantom(16)
+    entry = vdb.cached_study(vol, str(tmp_path))["files"][0].rsplit(os.sep, 1)[0]
+    vdb.discard_entry(entry)
+    os.makedirs(entry)                                   # a folder without a manifest
+    open(os.path.join(entry, "stray"), "w").close()
+
+    def refuse(path, *args, **kwargs):
+        raise PermissionError(errno.EACCES, "Permission denied", path)
+    monkeypatch.setattr(vdb.shutil, "rmtree", refuse)
+    with pytest.raises(VoluminaError) as err:
+        vdb.cached_study(vol, str(tmp_path))
+    assert entry in str(err.value) and "VOLUMINA_CACHE" in str(err.value) and "Permission denied" in str(err.value)
+
+
 @pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])
 def test_written_files_get_the_users_umask_permissions(tmp_path, openvdb, umask):
     """.vdb, PNG, JSON and NPZ, all through write_atomically (mkstemp alone would make 0600)."""

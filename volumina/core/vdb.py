@@ -311,6 +311,9 @@ def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
             os.replace(tmp, entry)
         except OSError:  # another writer got there first: theirs is as good as ours
             shutil.rmtree(tmp, ignore_errors=True)
+            if cache_entry(entry) is None:      # ... unless what is there is no entry
+                raise VoluminaError(f"cannot place the grid cache entry '{entry}': something else is in "
+                                    "its way; remove it, or point VOLUMINA_CACHE at another folder") from None
     except OSError as err:
         shutil.rmtree(tmp, ignore_errors=True)
         raise VoluminaError(cache_error(cache_dir, err)) from err
@@ -368,7 +371,10 @@ def cache_entry(entry: str) -> dict | None:
     their grid descriptors readable), or None; a broken entry (empty or damaged manifest, a
     missing, truncated or overwritten file) is removed so that it is built again."""
     manifest_path = os.path.join(entry, "manifest.json")
-    if not os.path.isdir(entry):
+    if not os.path.lexists(entry):
+        return None
+    if os.path.islink(entry) or not os.path.isdir(entry):   # a file or a link in an entry's place
+        discard_entry(entry)
         return None
     try:
         with open(manifest_path) as f:
@@ -398,8 +404,20 @@ def _grids_readable(path: str) -> bool:
 
 
 def discard_entry(entry: str) -> None:
-    """Remove a cache entry (one found broken; the next import writes it again)."""
-    shutil.rmtree(entry, ignore_errors=True)
+    """Remove a cache entry found broken, or whatever occupies an entry's place (a file, a
+    link, a folder without a manifest), so that the next write builds it again; one line
+    naming the path when it cannot be removed (every later run would fail the same way)."""
+    try:
+        if os.path.islink(entry) or not os.path.isdir(entry):
+            os.remove(entry)
+        else:
+            shutil.rmtree(entry)
+    except FileNotFoundError:
+        pass
+    except OSError as err:
+        raise VoluminaError(f"the grid cache entry '{entry}' is broken and cannot be removed: "
+                            f"{err.strerror or err}; remove it by hand, or point VOLUMINA_CACHE at another "
+                            "folder") from err
 
 
 def remove_stale(cache_dir: str, older_than: float = STALE_SECONDS) -> int:

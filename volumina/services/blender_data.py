@@ -99,3 +99,12 @@ def give_memory_back() -> None:
             ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim(0)
         except (OSError, AttributeError):
             pass          # (another C library: nothing to trim)
+
+
+def blender_filepath(path: str) -> str:
+    """``path`` as Blender must be given it to write there: its path templates (Blender 5
+    expands ``{...}``; a folder named ``br{x}ce`` would be read as one) escaped by doubling
+    the braces. (A leading ``//``, Blender's "beside the .blend", never reaches here: outputs
+    are absolute, collapsed by render.check_output; ``#`` is a frame number in a still's file
+    name only, and Volumina's temporaries have none.)"""
+    return path.replace("{", "{{").replace("}", "}}")

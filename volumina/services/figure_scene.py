@@ -16,7 +16,9 @@ import bpy
 import numpy as np
 
 from ..core.io.atomic import write_atomically
+from ..core.io.png import png_complete
 from . import cancel
+from .blender_data import blender_filepath
 from .meshes import mesh_from_arrays
 
 INK = (0.005, 0.005, 0.006)        # text and lines on light paper (linear RGB: near black)
@@ -244,7 +246,7 @@ class FigureScene:
         r.image_settings.file_format = "PNG"
 
         def write(tmp):
-            r.filepath = tmp
+            r.filepath = blender_filepath(tmp)
             with bpy.context.temp_override(scene=self.scene):
                 cancel.render(write_still=True, scene=self.scene.name)
-        return write_atomically(os.path.abspath(path), write, ".png")
+        return write_atomically(os.path.abspath(path), write, ".png", complete=png_complete)

@@ -14,13 +14,14 @@ from mathutils import Matrix, Vector
 
 from ..core.engines import BLENDER_ENGINES, ENGINES
 from ..core.errors import VoluminaError
-from ..core.io.atomic import commit, discard, remove_stale_writes, temporary_beside
-from ..core.io.png import write_png
+from ..core.io.atomic import check_path_limits, commit, discard, incomplete_write, remove_stale_writes, temporary_beside
+from ..core.io.png import png_complete, write_png
 from ..shaders.compositor import post_compositor
 from ..shaders.gpu_common import TILE_LIMIT
 from ..shaders.outline_nodes import apply_outline, remove_outline
 from ..shaders.render_presets import apply_quality, fit_eevee_range
 from . import cancel
+from .blender_data import blender_filepath
 from .classification import attach_fields, check_live_empties
 from .framing import frame_study, set_world_background, world_bounds
 from .looks import apply_look, place_lights
@@ -69,6 +70,9 @@ def check_output(path: str, extensions=(".png",), folder_ok: bool = False) -> st
     (unless ``folder_ok``), ending with one of ``extensions`` (the format is the
     extension: never silently changed), its folder made when missing."""
     path = os.path.abspath(os.path.expanduser(path))
+    if path.startswith("//"):          # (POSIX keeps two leading slashes; Blender reads them as "beside the .blend")
+        path = os.sep + path.lstrip("/")
+    check_path_limits(path)
     if os.path.isdir(path) and not folder_ok:
         raise VoluminaError(f"'{path}' is a folder; give a file name ending with {' or '.join(extensions)}")
     if extensions and not path.lower().endswith(tuple(extensions)) and not folder_ok:
@@ -237,7 +241,7 @@ class BlenderRender:
             scene.render.image_settings.file_format = "PNG"
             scene.render.image_settings.color_depth = "8"     # (an earlier EXR or 16-bit setting would stay)
             self.tmp = temporary_beside(self.path, ".png")
-            scene.render.filepath = self.tmp
+            scene.render.filepath = blender_filepath(self.tmp)
             self.stack.enter_context(post_compositor(scene, post_spec(settings)))
             self.stack.enter_context(outlined(self.context, self.study, settings))
         except BaseException:
@@ -253,10 +257,13 @@ class BlenderRender:
             raise
         finally:
             kept = self.tmp is not None and written and os.path.getsize(self.tmp) > 0
-            if kept:
+            whole = kept and png_complete(self.tmp)      # (Blender's save says nothing of a full disk)
+            if whole:
                 commit(self.tmp, self.path)
             elif self.tmp is not None:
                 discard(self.tmp)
+        if kept and not whole:
+            raise VoluminaError(incomplete_write(self.path))
         if kept and self.stage:
             self.scene.render.filepath = self.path
         return self.path if kept else None

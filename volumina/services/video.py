@@ -14,6 +14,7 @@ import bpy
 from ..core.errors import VoluminaError
 from ..core.io.atomic import write_atomically
 from . import cancel
+from .blender_data import blender_filepath
 
 MAX_FRAMES = 3600
 
@@ -47,7 +48,7 @@ def write_mp4(scene, path: str) -> str:
     r.ffmpeg.format, r.ffmpeg.codec = "MPEG4", "H264"
 
     def write(tmp):
-        r.filepath = tmp
+        r.filepath = blender_filepath(tmp)
         with bpy.context.temp_override(scene=scene):
             cancel.render(animation=True, scene=scene.name)
     return write_atomically(path, write, ".mp4")

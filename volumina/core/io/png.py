@@ -16,6 +16,9 @@ from ..colour_science import colour
 from ..errors import ParameterError
 from .atomic import write_atomically
 
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+PNG_END = struct.pack(">I", 0) + b"IEND" + struct.pack(">I", zlib.crc32(b"IEND") & 0xFFFFFFFF)
+
 
 def to_srgb8(image: np.ndarray, linear: bool = True) -> np.ndarray:
     """(h, w, 3|4) float in [0, 1] -> uint8, RGB sRGB-encoded when ``linear``, alpha kept."""
@@ -38,7 +41,7 @@ def write_png(path: str, image: np.ndarray, linear: bool = True) -> str:
         return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
 
     color_type = 6 if c == 4 else 2
-    data = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, color_type, 0, 0, 0))
+    data = (PNG_SIGNATURE + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, color_type, 0, 0, 0))
             + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
     def write(tmp):
         with open(tmp, "wb") as f:
@@ -46,11 +49,27 @@ def write_png(path: str, image: np.ndarray, linear: bool = True) -> str:
     return write_atomically(path, write, ".png.tmp")
 
 
+def png_complete(path: str) -> bool:
+    """Whether the file at ``path`` is a PNG written to its end: its signature first and its
+    IEND chunk last. A write cut short by a full disk or a quota (Blender's own image save
+    reports success then) fails this, so the image is not put in place of the old one."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8)
+            f.seek(0, 2)
+            if f.tell() < 8 + 25 + len(PNG_END):          # signature, IHDR, IEND at the least
+                return False
+            f.seek(-len(PNG_END), 2)
+            return head == PNG_SIGNATURE and f.read() == PNG_END
+    except OSError:
+        return False
+
+
 def read_png(path: str) -> np.ndarray:
     """Read back a PNG written by :func:`write_png` (8-bit RGB/RGBA, no interlace), uint8."""
     with open(path, "rb") as f:
         data = f.read()
-    if data[:8] != b"\x89PNG\r\n\x1a\n":
+    if data[:8] != PNG_SIGNATURE:
         raise ParameterError(f"{path} is not a PNG file")
     pos, idat, w = 8, b"", None
     while pos < len(data):
