@@ -17,6 +17,7 @@ import signal
 import sys
 import time
 import traceback
+import warnings
 from dataclasses import dataclass
 
 import bpy
@@ -757,7 +758,11 @@ def execute(argv, debug: bool = False) -> tuple[int, Outcome | None, str | None]
     command line and the batch runner's Blender processes both come through here."""
     try:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})   # (tools/cli.py blocks it while Blender starts)
-        return 0, run(argv), None
+        with warnings.catch_warnings(record=True) as caught:    # warnings are never extra lines of output
+            warnings.simplefilter("always")
+            outcome = run(argv)
+        _say_warnings(caught)
+        return 0, outcome, None
     except SystemExit as done:  # --help
         return int(done.code or 0), None, None
     except KeyboardInterrupt:
@@ -768,6 +773,22 @@ def execute(argv, debug: bool = False) -> tuple[int, Outcome | None, str | None]
         return 1, None, _failure(VoluminaError(f"unexpected {type(err).__name__}: {_one_line(str(err))}; this is "
                                                "a bug in Volumina: run with --debug for the traceback and report "
                                                "it"), debug, err)
+
+
+def _say_warnings(caught) -> None:
+    """What libraries warned of during a command that succeeded, as notes (one line each,
+    repeats once): a NumPy RuntimeWarning or a reader's UserWarning may matter to the user;
+    deprecations are for Volumina's developers (its tests show them) and are dropped. When
+    the command fails, its one error line is all that is said."""
+    seen = []
+    for w in caught:
+        if issubclass(w.category, (DeprecationWarning, PendingDeprecationWarning, FutureWarning)):
+            continue
+        text = _one_line(f"{w.category.__name__}: {w.message}", 240)
+        if text not in seen:
+            seen.append(text)
+    for text in seen[:5]:
+        print(f"volumina: note: {text}", flush=True)
 
 
 def _one_line(text: str, limit: int = 300) -> str:

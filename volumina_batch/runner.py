@@ -19,14 +19,15 @@ import json
 import logging
 import os
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 
 import dask
 from distributed import Client, LocalCluster, as_completed
 
-from volumina.core.errors import VoluminaError
-from volumina.core.io.atomic import remove_stale_writes, write_atomically
+from volumina.core.errors import VoluminaError, as_user_error
+from volumina.core.io.atomic import check_path_limits, remove_stale_writes, shown_path, write_atomically
 
 from .jobs import Job, done_before, move_frames, read_jobs, record_done, remove_frames
 from .worker import BlenderProcess, run_command
@@ -239,6 +240,21 @@ def cluster(args):
     return Client(local), local
 
 
+def check_summary_place(path: str) -> str:
+    """The summary's path, its folder made and tried with a temporary file (one line when the
+    place cannot be written: /proc, a read-only folder, a name over the file system's limit)."""
+    path = check_path_limits(os.path.abspath(path))
+    folder = os.path.dirname(path)
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as err:
+        raise VoluminaError(f"cannot write the summary '{shown_path(path)}': {err.strerror or err}; choose a place "
+                            "you may write to") from err
+    return path
+
+
 def run_batch(argv) -> int:
     args = build_parser().parse_args(argv)
     if args.retries < 0:
@@ -247,6 +263,8 @@ def run_batch(argv) -> int:
         raise VoluminaError("--workers takes a whole number from 1")
     if args.summary and not args.summary.lower().endswith(".json"):
         raise VoluminaError("--summary writes a .json file")
+    if args.summary:
+        check_summary_place(args.summary)        # before any job runs: a batch's results are never lost
     cwd = os.getcwd()
     jobs = read_jobs(args.jobs, cwd)
     t = time.time()
@@ -282,8 +300,8 @@ def main(argv=None) -> int:
         return run_batch(sys.argv[1:] if argv is None else argv)
     except SystemExit as done:  # --help
         return int(done.code or 0)
-    except VoluminaError as err:
-        print(f"volumina: error: {err}", file=sys.stderr, flush=True)
+    except (VoluminaError, OSError) as err:
+        print(f"volumina: error: {as_user_error(err)}", file=sys.stderr, flush=True)
         return 2
     except KeyboardInterrupt:
         print("volumina: batch cancelled", file=sys.stderr, flush=True)

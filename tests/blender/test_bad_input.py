@@ -1,5 +1,6 @@
 """Bad input and faults, through the command line as a user meets them: every case of the
-corpus (tests/helpers/bad_inputs.py) ends with exit 2 and one line naming what is wrong,
+corpora (tests/helpers/bad_inputs.py, and bad_values.py: header fields as values, output
+paths as typed) ends with exit 2 and one line naming what is wrong,
 no traceback, in bounded memory; bombs within the read limit are read in bounded memory;
 a killed render or ingest leaves nothing half-written that lasts; the cache heals; Ctrl-C
 cancels."""
@@ -12,6 +13,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 from helpers.bad_inputs import SMALL, build, gzip_zeros, inv3_bomb, nifti_header
+from helpers.bad_values import build as build_values
 from helpers.cli import cli_command, cli_env, run_cli, run_cli_peak
 
 from volumina.core.io.atomic import STALE_SECONDS
@@ -19,8 +21,11 @@ from volumina.core.io.atomic import STALE_SECONDS
 PEAK_BOUND = 2 << 30          # bytes: the issue's bound for bombs (Blender alone takes ~0.3 GiB)
 
 
-def test_every_bad_input_is_one_clear_line(tmp_path):
-    cases = build(tmp_path)
+@pytest.mark.parametrize("corpus", ["first", "header values and output paths"])
+def test_every_bad_input_is_one_clear_line(tmp_path, corpus):
+    """Each case: exit 2 and one line holding its phrase (the field and the file), or for
+    valid input exit 0 with its note and, where it says so, its output where it was asked."""
+    cases = build(tmp_path) if corpus == "first" else build_values(tmp_path)
     assert len(cases) >= 45
 
     def run(case):
@@ -38,6 +43,7 @@ def test_every_bad_input_is_one_clear_line(tmp_path):
                   and case.expect.lower() in lines[0].lower())
         else:
             ok = done.returncode == 0 and case.expect in done.stdout and "Traceback" not in done.stderr
+            ok = ok and (case.writes is None or os.path.isfile(case.writes))
         if not ok or peak > PEAK_BOUND:
             wrong.append(f"{case.name}: exit {done.returncode}, {peak / 2**20:.0f} MiB, stderr {lines[-3:]}")
     assert not wrong, "\n".join(wrong)

@@ -183,3 +183,98 @@ def test_volumina_contours_npz(tmp_path_factory, arrays):
     path = tmp_path_factory.mktemp("z") / "contours.npz"
     np.savez(str(path), **arrays)
     only_volumina_errors(lambda: read_study(str(path)))
+
+
+# --- header fields as values: any number, NaN, infinity or text in a field is a valid read
+# or one VoluminaError, with no warning on the way (warnings would be extra output lines)
+
+field_values = st.floats(allow_nan=True, allow_infinity=True) | st.integers(-(1 << 40), 1 << 40) | \
+    st.sampled_from(["nan", "inf", "-inf", "abc", "", "1e308", "0"])
+
+
+def valid_or_one_error(call):
+    """The read's result (its values finite) or a VoluminaError; a warning fails the test."""
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", category=DeprecationWarning)
+        try:
+            vol = call()
+        except VoluminaError:
+            return None
+    assert np.all(np.isfinite(np.asarray(vol.spacing))) and np.all(np.isfinite(vol.origin))
+    assert np.all(np.isfinite(np.asarray(vol.data, np.float64)))
+    return vol
+
+
+@FUZZ
+@given(st.dictionaries(st.sampled_from(["scl_slope", "scl_inter", "vox_offset", "pixdim1", "pixdim3", "srow_x1",
+                                        "srow_z3", "sform_code", "qform_code", "quatern_b", "dim5"]),
+                       st.floats(allow_nan=True, allow_infinity=True, width=32) | st.integers(-3, 1 << 20),
+                       max_size=4))
+def test_nifti_header_fields(tmp_path_factory, fields):
+    import nibabel as nib
+
+    from volumina.core.io.read import read_volume
+    header = nib.Nifti1Header()
+    header.set_data_dtype(np.int16)
+    frames = fields.pop("dim5", 1)
+    shape = (6, 5, 4, 1, frames if isinstance(frames, int) and 1 <= frames <= 3 else 1)   # (trailing unit dims)
+    header.set_data_shape(shape)
+    header.set_sform(np.eye(4), code=1)
+    header["vox_offset"] = 352
+    for key, value in fields.items():
+        try:
+            if key[-1].isdigit():                       # one element of an array field: pixdim[1], srow_z[3]
+                arr = np.array(header[key[:-1]], float)
+                arr[int(key[-1])] = value
+                header[key[:-1]] = arr
+            else:
+                header[key] = value
+        except (ValueError, OverflowError, TypeError):
+            continue                                    # (a value the field's type cannot hold: not writable)
+    path = tmp_path_factory.mktemp("n") / "f.nii"
+    data = np.arange(np.prod(shape), dtype=np.int16).reshape(shape, order="F")
+    path.write_bytes(header.binaryblock + b"\0" * 4 + data.tobytes(order="F"))
+    valid_or_one_error(lambda: read_volume(str(path)))
+
+
+@FUZZ
+@given(st.dictionaries(st.sampled_from(["space directions", "spacings", "kinds", "space origin", "sizes"]),
+                       st.lists(field_values.map(str) | st.just("none") | st.just("(1,0,0)"), max_size=4).map(" ".join),
+                       max_size=3))
+def test_nrrd_header_fields(tmp_path_factory, fields):
+    from volumina.core.io.read import read_volume
+    head = {"type": "short", "dimension": "3", "sizes": "4 3 2", "endian": "little", "encoding": "raw",
+            "space": "left-posterior-superior", **fields}
+    text = "NRRD0004\n" + "".join(f"{k}: {v}\n" for k, v in head.items()) + "\n"
+    path = tmp_path_factory.mktemp("r") / "f.nrrd"
+    path.write_bytes(text.encode() + np.arange(24, dtype=np.int16).tobytes())
+    valid_or_one_error(lambda: read_volume(str(path)))
+
+
+@FUZZ
+@given(st.sampled_from(["RescaleSlope", "RescaleIntercept", "ImagePositionPatient", "ImageOrientationPatient",
+                        "PixelSpacing"]), st.lists(field_values.map(str), min_size=0, max_size=7))
+def test_dicom_header_fields(tmp_path_factory, field, values):
+    import pydicom
+    from helpers.dicom_factory import write_series
+
+    from volumina.core.io.read import read_volume
+    folder = tmp_path_factory.mktemp("d")
+    write_series(str(folder), [(0, 0, 2.0 * k) for k in range(3)])
+    first = folder / "img000.dcm"
+    ds = pydicom.dcmread(first)
+    elem = ds[pydicom.datadict.tag_for_keyword(field)] if field in ds else None
+    raw = "\\".join(values).encode("ascii", "replace")[:64]
+    if elem is None:
+        ds.add_new(pydicom.datadict.tag_for_keyword(field), "DS", "1")
+        elem = ds[pydicom.datadict.tag_for_keyword(field)]
+    ds.save_as(first, enforce_file_format=False)
+    data = first.read_bytes()                          # the value's bytes as given, past pydicom's checks
+    ds2 = pydicom.dcmread(first)
+    old = ds2.get_item(pydicom.datadict.tag_for_keyword(field)).value
+    old = old if isinstance(old, bytes) else str(old).encode()
+    if old and data.count(old) == 1 and len(raw) <= len(old):
+        first.write_bytes(data.replace(old, raw.ljust(len(old))))
+    valid_or_one_error(lambda: read_volume(str(folder)))

@@ -118,7 +118,8 @@ def build(tmp) -> list[Case]:
     ds.NumberOfFrames = 2
     ds.PixelData = ds.PixelData * 2
     ds.save_as(tmp / "two_frames_one_position.dcm", enforce_file_format=False)
-    add("dicom-multiframe-without-positions", render("--input", tmp / "two_frames_one_position.dcm"), "frame", exit=0)
+    add("dicom-multiframe-without-positions", render("--input", tmp / "two_frames_one_position.dcm"),
+        "without per-frame positions")
 
     # NIfTI
     (tmp / "nan_inter.nii").write_bytes(nifti_bytes((8, 8, 8), scl_slope=2.0, scl_inter=np.nan))
@@ -205,8 +206,8 @@ def build(tmp) -> list[Case]:
         "big-endian", exit=0)
 
     # transfer functions
-    (tmp / "huge_tf.json").write_text(json.dumps({"opacity_points": [[0, 0], [1e308, 1]],
-                                                  "color_stops": [[0, [1, 1, 1]], [1e308, [1, 0, 0]]]}))
+    (tmp / "huge_tf.json").write_text(json.dumps({"type": "component", "field": "scalar", "tf": {
+        "opacity_points": [[0, 0], [1e308, 1]], "color_stops": [[0, [1, 1, 1]], [1e308, [1, 0, 0]]]}}))
     add("tf-1e308", render("--sample", "phantom", "--phantom-size", 16, "--tf", tmp / "huge_tf.json"), "1e+308")
 
     # cardiac contour files

@@ -41,6 +41,11 @@ def catmull_rom(xs, ys, x) -> np.ndarray:
     return np.sum(basis * pts, axis=-1)
 
 
+# The largest data value a transfer function's point may name: beyond every scanner's and
+# derived field's range, and far inside float64's (whose differences the curve takes).
+MAX_VALUE = 1e12
+
+
 @dataclass
 class TransferFunction1D:
     """Opacity points [(value, opacity)] and color stops [(value, (r, g, b))] in data units."""
@@ -59,6 +64,10 @@ class TransferFunction1D:
             values = [p[0] for p in pts]
             if not all(np.isfinite(values)) or not all(np.all(np.isfinite(p[1])) for p in pts):
                 raise ParameterError(f"{what} must be finite numbers")
+            far = [v for v in values if abs(v) > MAX_VALUE]
+            if far:             # (differences of such values overflow: the function would render one color)
+                raise ParameterError(f"{what} lie at data values up to {far[0]:g}; a transfer function's values "
+                                     f"lie within +-{MAX_VALUE:g} (the data's units): check the file")
             for i in range(1, len(values)):
                 if values[i] < values[i - 1]:
                     raise ParameterError(

@@ -16,6 +16,9 @@ TOUCH_FRACTION = 0.05   # two non-neighbouring parts closer than this many point
 MERGE_FRACTION = 1e-3   # neighbouring points closer than this many median spacings are one point
 
 
+MAX_COORDINATE_MM = 1e4     # 10 m from a slice's origin: no heart lies there (a damaged file or wrong units)
+
+
 def check_contour(points, what: str = "contour") -> np.ndarray:
     """(n, 2) float64 of a closed contour (implicitly closed: the last point is not the
     first), or a clear error: too few points, NaN, self-intersection. Neighbouring points
@@ -27,6 +30,10 @@ def check_contour(points, what: str = "contour") -> np.ndarray:
         raise ParameterError(f"{what}: points must be (x, y) pairs, got shape {p.shape}")
     if not np.all(np.isfinite(p)):
         raise ParameterError(f"{what}: coordinates must be finite numbers (found NaN or Inf)")
+    far = float(np.abs(p).max()) if p.size else 0.0
+    if far > MAX_COORDINATE_MM:
+        raise ParameterError(f"{what}: a point lies {far:.3g} mm from the slice's origin, outside any body "
+                             f"(at most {MAX_COORDINATE_MM:g} mm); the contour file is damaged or in other units")
     p = merge_near_points(p)
     if len(p) < MIN_POINTS:
         raise ParameterError(f"{what}: a contour needs at least {MIN_POINTS} distinct points, "

@@ -18,6 +18,8 @@ import numpy as np
 import pydicom
 
 from ..errors import VolumeReadError
+from ..io.dicom import field_of, position_of, trigger_time, unit_axes
+from ..io.header_values import number, numbers
 from .contours import signed_area
 from .study import CardiacStudy
 
@@ -52,21 +54,26 @@ def read_sunnybrook(folder: str) -> CardiacStudy:
     files = sorted(glob.glob(os.path.join(dicom_dir, "*.dcm")))
     if not files:
         raise VolumeReadError(f"no DICOM files in {dicom_dir}")
-    headers = {}
+    headers, times_of, spacing_of, positions = {}, {}, {}, {}
     for f in files:
         try:
             ds = pydicom.dcmread(f, stop_before_pixels=True)
-            headers[int(ds.InstanceNumber)] = ds
-            float(ds.TriggerTime), ds.ImagePositionPatient, ds.ImageOrientationPatient, ds.PixelSpacing
         except (pydicom.errors.InvalidDicomError, AttributeError, OSError, ValueError, TypeError) as err:
             raise VolumeReadError(f"{f} is not a usable cine MRI image ({type(err).__name__}: "
                                   f"{str(err).splitlines()[0] if str(err) else 'missing header'}); "
                                   "a Sunnybrook case folder holds the series' DICOM files only") from err
+        n = number(field_of(ds, "InstanceNumber"), "InstanceNumber", f, whole=True)
+        if n in headers:               # the contour files name images by it: two images cannot share it
+            raise VolumeReadError(f"'{f}': InstanceNumber {n} is also that of '{headers[n].filename}', so a "
+                                  "contour file naming it could belong to either; a case folder needs each "
+                                  "image's own number")
+        headers[n] = ds
+        times_of[n] = trigger_time(ds)
+        positions[n] = position_of(ds, f)
+        spacing_of[n] = tuple(numbers(field_of(ds, "PixelSpacing"), "PixelSpacing", f, 2, positive=True))
     any_ds = next(iter(headers.values()))
-    iop = np.array(any_ds.ImageOrientationPatient, float)
-    row_dir, col_dir = iop[:3], iop[3:]
+    row_dir, col_dir = unit_axes(field_of(any_ds, "ImageOrientationPatient"), any_ds.filename)
     normal = np.cross(row_dir, col_dir)
-    positions = {n: np.array(ds.ImagePositionPatient, float) for n, ds in headers.items()}
     depth = {n: float(p @ normal) for n, p in positions.items()}
     levels = np.unique(np.round(list(depth.values()), 2))
     slice_of = {n: int(np.argmin(np.abs(levels - depth[n]))) for n in headers}
@@ -80,10 +87,10 @@ def read_sunnybrook(folder: str) -> CardiacStudy:
         raise VolumeReadError(f"slices have differing phase counts ({sorted(counts)}) in {dicom_dir}")
     phase_of = {}
     for ns in per_slice.values():
-        for rank, n in enumerate(sorted(ns, key=lambda n: float(headers[n].TriggerTime))):
+        for rank, n in enumerate(sorted(ns, key=lambda n: times_of[n])):
             phase_of[n] = rank
     P, S = counts.pop(), len(levels)
-    times = [float(np.mean([float(headers[n].TriggerTime) for n in headers if phase_of[n] == ph]))
+    times = [float(np.mean([times_of[n] for n in headers if phase_of[n] == ph]))
              for ph in range(P)]
     endo = [[None] * S for _ in range(P)]
     epi = [[None] * S for _ in range(P)]
@@ -97,8 +104,7 @@ def read_sunnybrook(folder: str) -> CardiacStudy:
             inst = int(m.group(1))
             if inst not in headers:
                 raise VolumeReadError(f"{path} refers to image {inst}, which is not in {dicom_dir}")
-            ds = headers[inst]
-            row_mm, col_mm = (float(v) for v in ds.PixelSpacing)     # between rows, between columns
+            row_mm, col_mm = spacing_of[inst]     # between rows, between columns
             px = read_contour_file(path)
             mm = np.stack([px[:, 0] * col_mm, px[:, 1] * row_mm], axis=1)
             target = endo if kind == "i" else epi

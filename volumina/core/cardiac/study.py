@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ParameterError
+from ..io.header_values import number, numbers
 from .contours import check_contour, inside, nearest_points
 
 CROSSING_TOLERANCE_MM = 1.5   # about a pixel of cine MRI: hand-drawn points this far out touch
@@ -62,6 +63,25 @@ class CardiacStudy:
         self.times = np.asarray(self.times, float)
         if self.times.shape != (self.phases,):
             raise ParameterError(f"{self.phases} phases but {self.times.size} phase times")
+        self._check_values()
+
+    def _check_values(self) -> None:
+        """Every number the file gives besides the contours, as values: finite plane axes of
+        length, finite times, phases that exist, a septum angle in degrees."""
+        where = str(self.meta.get("file") or self.name or "the cardiac study")
+        for s, (_, u, v) in enumerate(self.planes):
+            numbers(self.planes[s].ravel(), f"planes[{s}] (origin, row and column axes)", where, 9)
+            if not (np.linalg.norm(u) > 0 and np.linalg.norm(v) > 0):
+                raise ParameterError(f"'{where}': planes[{s}] has an axis of length 0; every slice plane needs two "
+                                     "axes")
+        self.times = numbers(self.times, "times_ms", where, self.phases)
+        for key in ("ed_phase", "es_phase"):
+            if self.meta.get(key) is not None:
+                self.meta[key] = number(self.meta[key], key, where, whole=True, lo=0, hi=self.phases - 1,
+                                        fix=f"phases are numbered from 0 to {self.phases - 1} in this file")
+        if self.meta.get("septum_angle_deg") is not None:
+            self.meta["septum_angle_deg"] = number(self.meta["septum_angle_deg"], "septum_angle_deg", where,
+                                                   lo=-360, hi=360, fix="give the septum's angle in degrees")
 
     @property
     def levels(self) -> int:

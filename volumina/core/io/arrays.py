@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import sys
 import zipfile
 import zlib
 
@@ -9,6 +10,7 @@ import numpy as np
 
 from ..errors import ParameterError, VolumeReadError, missing_file
 from ..volume import AXIAL, Volume
+from .header_values import numbers
 from .limits import check_declared, read_limit
 
 # .npz keys Volumina writes and reads; 'data' may also be the only array in the file.
@@ -50,9 +52,11 @@ def check_numpy(path: str, limit: int | None = None) -> None:
         try:
             with zipfile.ZipFile(path) as z:
                 total = 0
-                for info in z.infolist():
-                    if not info.filename.endswith(".npy"):
-                        continue
+                for info in z.infolist():     # every member, whatever its name: NumPy loads any that it is asked
+                    with z.open(info) as member:
+                        if member.read(6) != NPY_MAGIC:
+                            raise VolumeReadError(f"'{path}' holds a member '{info.filename}' that is not a NumPy "
+                                                  "array; save the volume with numpy.savez alone")
                     with z.open(info) as member:
                         shape, dtype = _npy_header(member, f"{path}:{info.filename}")
                     total += check_declared(f"{path}:{info.filename}", shape or (1,), dtype.itemsize, limit,
@@ -60,8 +64,9 @@ def check_numpy(path: str, limit: int | None = None) -> None:
                 if total > 8 * (limit or read_limit()):
                     raise VolumeReadError(f"'{path}' holds {total / 2**30:.1f} GiB of arrays in all; more than "
                                           "Volumina reads at once (raise --max-voxels)")
-        except (zipfile.BadZipFile, OSError, EOFError, ValueError) as err:
-            raise VolumeReadError(f"'{path}' is not a readable .npz archive: {err}") from err
+        except (zipfile.BadZipFile, OSError, EOFError, ValueError, zlib.error) as err:
+            raise VolumeReadError(f"'{path}' is a damaged .npz archive (truncated, or not written whole): {err}; "
+                                  "save it again") from err
     else:
         raise VolumeReadError(f"'{path}' is not a NumPy file (no .npy or .npz signature); save volumes with "
                               "numpy.save or numpy.savez")
@@ -109,6 +114,16 @@ def read_numpy(path: str, spacing=None, limit: int | None = None) -> Volume:
         raise VolumeReadError(
             f"'{path}' holds pickled Python objects, which Volumina never loads (they can "
             "run code); save plain numeric arrays with numpy.savez") from err
+    except (OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+        raise VolumeReadError(f"'{path}' is a damaged .npz archive (truncated, or not written whole): {err}; "
+                              "save it again") from err
+    for key, count, positive in (("spacing", 3, True), ("origin", 3, False), ("direction", 9, False)):
+        if key in meta:
+            meta[key] = numbers(meta[key], f"its '{key}' array", path, count, positive=positive)
+    if "direction" in meta:
+        meta["direction"] = meta["direction"].reshape(3, 3)
+    if "times" in meta:
+        meta["times"] = numbers(meta["times"], "its 'times' array", path)
     if spacing is not None:
         meta["spacing"] = spacing
     return Volume(data=data, spacing=tuple(meta.get("spacing", (1.0, 1.0, 1.0))),
@@ -126,17 +141,36 @@ def write_npz(volume: Volume, path: str) -> None:
                         origin=volume.origin, direction=volume.direction, **extra, **labels)
 
 
-def read_raw(path: str, shape, dtype, spacing=(1.0, 1.0, 1.0), byte_order: str = "little",
-             offset: int = 0, limit: int | None = None) -> Volume:
-    """Raw voxels with an explicit ``shape`` (z, y, x), ``dtype``, ``spacing`` (mm, z y x),
-    byte order and header ``offset`` in bytes."""
+def raw_dtype(dtype, byte_order: str | None = None) -> tuple[np.dtype, list[str]]:
+    """(the NumPy dtype of raw voxels, notes): a number type (bool, integers, floats); its
+    byte order the one the dtype names (``>i2``: big-endian), else ``byte_order``, else
+    little-endian, said in a note when it is not this machine's."""
     try:
         dt = np.dtype(dtype)
-    except TypeError as err:
-        raise ParameterError(f"'{dtype}' is not a NumPy dtype (try int16, uint8, float32)") from err
-    if byte_order not in ("little", "big"):
+    except (TypeError, ValueError) as err:
+        raise ParameterError(f"'{dtype}' is not a NumPy dtype (--raw-dtype: try int16, uint8, float32)") from err
+    if dt.kind not in "biuf" or dt.itemsize > 8:
+        raise ParameterError(f"raw voxels are numbers: '{dtype}' ({dt}) is not a number type; give --raw-dtype as "
+                             "one of int8, int16, int32, uint8, uint16, uint32, float32, float64 ('>' before it "
+                             "for big-endian)")
+    if byte_order not in (None, "little", "big"):
         raise ParameterError("byte order must be 'little' or 'big'")
-    dt = dt.newbyteorder("<" if byte_order == "little" else ">")
+    named = {"<": "little", ">": "big"}.get(dt.byteorder) if dt.itemsize > 1 else None
+    if named and byte_order and named != byte_order:
+        raise ParameterError(f"'{dtype}' is {named}-endian but the byte order given is {byte_order}; give one")
+    order = named or byte_order or "little"
+    notes = [] if dt.itemsize == 1 or order == sys.byteorder else \
+        [f"the raw voxels are read as {order}-endian {dt.name}" + ("" if named else " (give '>' before --raw-dtype "
+                                                                   "for big-endian)")]
+    return dt.newbyteorder("<" if order == "little" else ">"), notes
+
+
+def read_raw(path: str, shape, dtype, spacing=(1.0, 1.0, 1.0), byte_order: str | None = None,
+             offset: int = 0, limit: int | None = None) -> Volume:
+    """Raw voxels with an explicit ``shape`` (z, y, x), ``dtype`` (raw_dtype: its byte order,
+    else ``byte_order``, else little-endian), ``spacing`` (mm, z y x) and header ``offset``
+    in bytes."""
+    dt, notes = raw_dtype(dtype, byte_order)
     shape = tuple(int(s) for s in shape)
     if len(shape) != 3:
         raise ParameterError(f"a raw volume's shape is three sizes (z, y, x), got {shape}")
@@ -150,4 +184,4 @@ def read_raw(path: str, shape, dtype, spacing=(1.0, 1.0, 1.0), byte_order: str =
             f"{dt.name} needs {need}; check the shape, dtype and header size")
     data = np.fromfile(path, dtype=dt, offset=offset).reshape(shape)
     return Volume(data=data.astype(dt.newbyteorder("="), copy=False), spacing=spacing,
-                  name=os.path.splitext(os.path.basename(path))[0], meta={"source": "raw"})
+                  name=os.path.splitext(os.path.basename(path))[0], meta={"source": "raw", "notes": notes})

@@ -24,6 +24,7 @@ from pydicom.pixels import get_decoder
 
 from ..errors import VolumeReadError
 from ..volume import Volume
+from .header_values import FLOAT32_SAFE, number, numbers
 from .limits import check_declared
 from .slice_stream import SliceStream
 from .units import luma
@@ -100,15 +101,38 @@ def _regular_file(path: str) -> bool:
         return False
 
 
+def field_of(ds, keyword: str, default=None):
+    """A header field's value, its raw text when pydicom cannot convert it (header_values
+    then says what is wrong with it), ``default`` when the field is missing or empty."""
+    try:
+        value = ds.get(keyword, default)
+    except Exception:            # pydicom converts on access and raises many types for bad text
+        raw = ds.get_item(keyword)
+        value = getattr(raw, "value", default)
+        value = value.decode("latin-1", "replace").strip("\0 ") if isinstance(value, bytes) else value
+    if value is None or (isinstance(value, str) and not value.strip()):
+        return default
+    return value
+
+
+def rescale_of(ds, where: str | None = None) -> tuple[float, float]:
+    """(RescaleSlope, RescaleIntercept), checked finite (a slope of 0 would erase the image)."""
+    where = where or getattr(ds, "filename", "?")
+    return (number(field_of(ds, "RescaleSlope", 1), "RescaleSlope", where, nonzero=True, lo=-FLOAT32_SAFE,
+                   hi=FLOAT32_SAFE),
+            number(field_of(ds, "RescaleIntercept", 0), "RescaleIntercept", where, lo=-FLOAT32_SAFE, hi=FLOAT32_SAFE))
+
+
+def position_of(ds, where: str | None = None) -> np.ndarray:
+    """ImagePositionPatient as three finite millimetre values."""
+    return numbers(field_of(ds, "ImagePositionPatient"), "ImagePositionPatient",
+                   where or getattr(ds, "filename", "?"), 3)
+
+
 def unit_axes(iop, where: str) -> tuple[np.ndarray, np.ndarray]:
     """The row and column directions of an ImageOrientationPatient, checked: six finite
     numbers, two non-zero, non-parallel vectors."""
-    try:
-        iop = np.asarray([float(v) for v in iop], dtype=float)
-    except (TypeError, ValueError) as err:
-        raise VolumeReadError(f"'{where}': ImageOrientationPatient is not six numbers: {err}") from err
-    if iop.shape != (6,) or not np.all(np.isfinite(iop)):
-        raise VolumeReadError(f"'{where}': ImageOrientationPatient must be six finite numbers, got {iop.tolist()}")
+    iop = numbers(iop, "ImageOrientationPatient", where, 6)
     row, col = iop[:3], iop[3:]  # row: direction of increasing column (x); col: of rows (y)
     nr, nc = np.linalg.norm(row), np.linalg.norm(col)
     if nr < 1e-6 or nc < 1e-6 or np.linalg.norm(np.cross(row / nr, col / nc)) < 1e-3:
@@ -122,7 +146,7 @@ def _orientation(ds) -> tuple[np.ndarray, np.ndarray]:
         raise VolumeReadError(
             f"'{getattr(ds, 'filename', '?')}' has no ImagePositionPatient/"
             "ImageOrientationPatient, so its place in the body is unknown")
-    return unit_axes(ds.ImageOrientationPatient, getattr(ds, "filename", "?"))
+    return unit_axes(field_of(ds, "ImageOrientationPatient"), getattr(ds, "filename", "?"))
 
 
 def decoded_pixels(ds, notes: list) -> np.ndarray:
@@ -161,18 +185,20 @@ def decode_failure(ds, err: BaseException) -> str:
 
 
 def _pixel_spacing(ds, notes: list | None = None) -> tuple[float, float]:
-    ps = ds.get("PixelSpacing") or ds.get("ImagerPixelSpacing")
-    if not ps:
-        if notes is not None:
-            notes.append("the DICOM images give no PixelSpacing: 1 mm pixels are assumed (give --spacing to set it)")
-        ps = [1.0, 1.0]
-    try:
-        dy, dx = float(ps[0]), float(ps[1])   # (between rows = y, between columns = x)
-    except (TypeError, ValueError, IndexError) as err:
-        raise VolumeReadError(f"'{getattr(ds, 'filename', '?')}': PixelSpacing is not two numbers") from err
-    if not (np.isfinite(dy) and np.isfinite(dx) and dy > 0 and dx > 0):
-        raise VolumeReadError(f"'{getattr(ds, 'filename', '?')}': PixelSpacing {dy}, {dx} must be positive mm")
-    return dy, dx
+    keyword = "PixelSpacing" if field_of(ds, "PixelSpacing") is not None else "ImagerPixelSpacing"
+    ps = field_of(ds, keyword)
+    if ps is None:
+        note = "the DICOM images give no PixelSpacing: 1 mm pixels are assumed (give --spacing to set it)"
+        if notes is not None and note not in notes:
+            notes.append(note)
+        return 1.0, 1.0
+    dy, dx = numbers(ps, keyword, getattr(ds, "filename", "?"), 2, positive=True)
+    return float(dy), float(dx)        # (between rows = y, between columns = x)
+
+
+def trigger_time(ds) -> float:
+    """TriggerTime (ms) of a cine image, checked finite."""
+    return number(field_of(ds, "TriggerTime"), "TriggerTime", getattr(ds, "filename", "?"))
 
 
 def _series_plan(headers):
@@ -188,7 +214,7 @@ def _series_plan(headers):
             raise VolumeReadError(
                 f"image '{h.filename}' is oriented differently from the rest of the series; "
                 "a volume needs parallel slices (choose another series)")
-    positions = np.array([[float(v) for v in h.ImagePositionPatient] for h in headers])
+    positions = np.array([position_of(h) for h in headers])
     dist = positions @ normal
     order = np.argsort(dist, kind="stable")
     # Group images that share a position (cine phases).
@@ -210,7 +236,7 @@ def _series_plan(headers):
                 raise VolumeReadError(
                     "several images share a slice position but have no TriggerTime, so they "
                     "cannot be ordered into phases; choose one series of unique positions")
-            g.sort(key=lambda i: float(headers[i].TriggerTime))
+            g.sort(key=lambda i: trigger_time(headers[i]))
     slice_pos = np.array([positions[g[0]] for g in groups])
     nz = len(groups)
     if nz > 1:
@@ -255,8 +281,7 @@ def _read_single_frame_series(headers, progress, limit=None) -> Volume:
                 raise VolumeReadError(
                     f"'{ds.filename}' is {ds.Rows}x{ds.Columns}, the series {rows}x{cols}")
             pix = decoded_pixels(ds, notes)
-            slope = float(ds.get("RescaleSlope", 1) or 1)
-            inter = float(ds.get("RescaleIntercept", 0) or 0)
+            slope, inter = rescale_of(ds)
             if data is None:
                 data = np.empty((n_phases, nz, rows, cols), dtype=np.float32)
             data[t, z] = pix * np.float32(slope) + np.float32(inter)
@@ -270,7 +295,7 @@ def _read_single_frame_series(headers, progress, limit=None) -> Volume:
     modality = str(first.get("Modality", ""))
     times = None
     if n_phases > 1:
-        times = np.array([np.mean([float(headers[g[t]].TriggerTime) for g in groups])
+        times = np.array([np.mean([trigger_time(headers[g[t]]) for g in groups])
                           for t in range(n_phases)])
     else:
         data = data[0]
@@ -309,8 +334,7 @@ def dicom_stream(path: str, series_uid: str | None = None):
         ds = _read_full(headers[groups[z][0]].filename)
         if int(ds.Rows) != rows or int(ds.Columns) != cols:
             raise VolumeReadError(f"'{ds.filename}' is {ds.Rows}x{ds.Columns}, the series {rows}x{cols}")
-        slope = float(ds.get("RescaleSlope", 1) or 1)
-        inter = float(ds.get("RescaleIntercept", 0) or 0)
+        slope, inter = rescale_of(ds)
         return decoded_pixels(ds, notes) * np.float32(slope) + np.float32(inter)
     dy, dx = _pixel_spacing(first, notes)
     modality = str(first.get("Modality", ""))
@@ -332,7 +356,8 @@ def _read_multiframe(ds, limit=None) -> Volume:
     if per_frame is None or len(per_frame) != n:
         raise VolumeReadError(
             f"'{ds.filename}' is a multi-frame file without per-frame positions "
-            "(PerFrameFunctionalGroupsSequence); it cannot be placed as a volume")
+            "(PerFrameFunctionalGroupsSequence), so its frames cannot be placed as a volume; export the series "
+            "as single-frame images, each with its ImagePositionPatient")
 
     def item(frame, seq):
         for group in (frame, shared):
@@ -349,13 +374,14 @@ def _read_multiframe(ds, limit=None) -> Volume:
         meas = item(f, "PixelMeasuresSequence")
         if pos is None or ori is None:
             raise VolumeReadError(f"'{ds.filename}': a frame has no plane position/orientation")
-        positions.append([float(v) for v in pos.ImagePositionPatient])
-        row, col = unit_axes(ori.ImageOrientationPatient, ds.filename)
-        if meas is not None and "PixelSpacing" in meas:
-            spacing = (float(meas.PixelSpacing[0]), float(meas.PixelSpacing[1]))
-        pvt = item(f, "PixelValueTransformationSequence")
-        slopes.append(float(pvt.RescaleSlope) if pvt is not None else float(ds.get("RescaleSlope", 1) or 1))
-        inters.append(float(pvt.RescaleIntercept) if pvt is not None else float(ds.get("RescaleIntercept", 0) or 0))
+        positions.append(position_of(pos, ds.filename))
+        row, col = unit_axes(field_of(ori, "ImageOrientationPatient"), ds.filename)
+        if meas is not None and field_of(meas, "PixelSpacing") is not None:
+            spacing = tuple(float(v) for v in numbers(field_of(meas, "PixelSpacing"), "PixelSpacing", ds.filename,
+                                                      2, positive=True))
+        slope, inter = rescale_of(item(f, "PixelValueTransformationSequence") or ds, ds.filename)
+        slopes.append(slope)
+        inters.append(inter)
     positions = np.array(positions)
     normal = np.cross(row, col)
     order = np.argsort(positions @ normal, kind="stable")

@@ -14,10 +14,15 @@ import numpy as np
 
 from ..errors import VolumeReadError
 
+# Scale factors and offsets beyond this would overflow float32 (3.4e38) on 16-bit values.
+FLOAT32_SAFE = 1e30
+
 FIX = "the file's header is damaged or was written wrongly: export the study again, or correct the field"
 
 
 def _shown(value) -> str:
+    if isinstance(value, (float, np.floating)):
+        return f"{float(value):.7g}"
     text = repr(value) if not isinstance(value, (list, tuple, np.ndarray)) else \
         "[" + ", ".join(_shown(v) for v in list(np.asarray(value, dtype=object).ravel())[:12]) + \
         (", ..." if np.size(value) > 12 else "") + "]"
@@ -38,18 +43,19 @@ def _as_float(value) -> float | None:
 
 
 def number(value, field: str, where: str, *, positive: bool = False, nonnegative: bool = False,
-           whole: bool = False, lo: float | None = None, hi: float | None = None, fix: str = FIX) -> float:
+           nonzero: bool = False, whole: bool = False, lo: float | None = None, hi: float | None = None,
+           fix: str = FIX) -> float:
     """``value`` as a finite float (an int when ``whole``), or a VolumeReadError naming
     ``field`` and ``where`` (the file) with what it must be."""
     what = ("a whole number" if whole else "a number") + (" above 0" if positive else " of 0 or more"
-                                                          if nonnegative else "")
+                                                          if nonnegative else " other than 0" if nonzero else "")
     if lo is not None or hi is not None:
         what += f" from {lo:g}" if lo is not None else ""
         what += f" to {hi:g}" if hi is not None else " up"
     x = _as_float(value)
     if x is None or not math.isfinite(x):
         _fail(where, field, value, "a finite number" if x is not None else what, fix)
-    if (positive and not x > 0) or (nonnegative and x < 0) or (whole and x != int(x)) \
+    if (positive and not x > 0) or (nonnegative and x < 0) or (nonzero and x == 0) or (whole and x != int(x)) \
             or (lo is not None and x < lo) or (hi is not None and x > hi):
         _fail(where, field, value, what, fix)
     return int(x) if whole else x

@@ -33,6 +33,8 @@ import numpy as np
 from ..colour_science import colour
 from ..errors import VolumeReadError
 from ..labels import LabelEntry
+from . import header_values
+from .limits import MAX_FRAMES
 
 LUT_BYTES = 768
 SIDE_BY_SIDE = (".nii.txt", ".txt", ".lut", ".ctbl", "_LUT.txt", "LUT.txt", ".label", ".labels.txt", ".json",
@@ -275,14 +277,16 @@ def table_for(path: str, names_path: str | None = None, notes: list | None = Non
     return table, files
 
 
-def seg_nrrd_table(header: dict) -> dict:
-    """{(layer, label value): LabelEntry} from a 3D Slicer .seg.nrrd header."""
+def seg_nrrd_table(header: dict, where: str = "the .seg.nrrd") -> dict:
+    """{(layer, label value): LabelEntry} from a 3D Slicer .seg.nrrd header (``where``: its path)."""
     out = {}
     i = 0
     while f"Segment{i}_Name" in header or f"Segment{i}_LabelValue" in header:
         name = str(header.get(f"Segment{i}_Name", f"Segment_{i + 1}"))
-        value = int(float(header.get(f"Segment{i}_LabelValue", i + 1)))
-        layer = int(float(header.get(f"Segment{i}_Layer", 0)))
+        value = header_values.number(header.get(f"Segment{i}_LabelValue", i + 1), f"Segment{i}_LabelValue",
+                                     where, whole=True, lo=0, hi=65535)
+        layer = header_values.number(header.get(f"Segment{i}_Layer", 0), f"Segment{i}_Layer", where, whole=True,
+                                     lo=0, hi=MAX_FRAMES)
         color = header.get(f"Segment{i}_Color")
         rgb = None
         if color is not None:

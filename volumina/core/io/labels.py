@@ -166,7 +166,7 @@ def _seg_nrrd(path: str, labels: Volume):
     """A Slicer segmentation: one layer (3D) or several (4D, layers first); each segment's
     (layer, value) gets a number of its own, a later layer over an earlier one."""
     header = nrrd.read_header(path)
-    segments = seg_nrrd_table(header)
+    segments = seg_nrrd_table(header, path)
     layers = labels.data if labels.is_time_series else labels.data[None]
     ids = np.zeros(labels.shape, np.uint16)
     table = {}

@@ -36,6 +36,7 @@ MAX_GRID_VOXELS = 1 << 32        # a safety bound whatever the memory
 FALLBACK_MEMORY = 8 << 30        # when the system does not say how much memory it has
 READ_FACTOR = 16
 MAX_DIMENSION = 1 << 20          # voxels along one axis
+MAX_FRAMES = 1024                # frames (phases, time points) of a 4D study: each is a grid and a Blender frame
 BYTES_PER_VOXEL = 4              # of the read limit: float32's size
 CHUNK_BYTES = 1 << 24            # what read_into inflates at a time
 
@@ -66,6 +67,16 @@ def read_limit(max_voxels: int | None = None) -> int:
     Cycles/EEVEE budget of this computer)."""
     budget = int(max_voxels or grid_budget())
     return int(max(budget, min(READ_FACTOR * budget, physical_memory() * READ_MEMORY_FRACTION // 4)))
+
+
+def check_frame_count(path: str, frames: int, field: str) -> int:
+    """Refuse, from the header, more frames than Volumina reads (each frame is a grid in the
+    cache and a frame in Blender: a million would take hours of writing)."""
+    if int(frames) > MAX_FRAMES:
+        raise VolumeReadError(f"'{path}': {field} declares {int(frames)} frames, more than Volumina reads "
+                              f"({MAX_FRAMES}); keep the frames you need (e.g. fslroi, or a tool that splits the "
+                              "series) and load those")
+    return int(frames)
 
 
 def check_declared(path: str, shape, itemsize: int, limit: int | None = None, available: int | None = None,

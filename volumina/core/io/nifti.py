@@ -10,6 +10,7 @@ with NIfTI's magic is a NIfTI pair and read as NIfTI.
 from __future__ import annotations
 
 import gzip
+import io
 import json
 import math
 import os
@@ -21,7 +22,8 @@ import numpy as np
 
 from ..errors import VolumeReadError, missing_file
 from ..volume import Volume
-from .limits import check_declared, read_into
+from .header_values import FLOAT32_SAFE, number, numbers
+from .limits import check_declared, check_frame_count, read_into
 from .units import mm_per
 
 RAS_TO_LPS = np.diag([-1.0, -1.0, 1.0, 1.0])
@@ -35,7 +37,8 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
     try:
         img = nib.load(path)
         header = img.header
-        need = check_declared(path, header.get_data_shape(), header.get_data_dtype().itemsize, limit)
+        shape, _, _ = checked_header(img, path)
+        need = check_declared(path, shape, header.get_data_dtype().itemsize, limit)
         data_file = img.file_map["image"].filename or path
         if not data_file.lower().endswith(".gz"):
             available = os.path.getsize(data_file) - int(img.dataobj.offset)
@@ -43,10 +46,17 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
                 raise VolumeReadError(f"'{data_file}' is truncated: its header declares {need} bytes of data but "
                                       f"the file holds {max(available, 0)}")
             arr = np.asanyarray(img.dataobj)          # a memory map: pages are read as used
+            arr = arr.reshape(shape, order="F") if arr.shape != shape else arr
         else:
             arr = _inflate(data_file, img.dataobj)
+            arr = arr.reshape(shape, order="F") if arr.shape != shape else arr
     except FileNotFoundError as err:
         raise missing_file(path) from err
+    except nib.spatialimages.HeaderDataError as err:     # nibabel refused a field: name it from the raw header
+        header = raw_header(path)
+        if header is not None:
+            checked_header(None, path, header)
+        raise VolumeReadError(f"'{path}' has a damaged header: {_one_line(err)}") from err
     except (OSError, EOFError, ValueError, zlib.error, nib.filebasedimages.ImageFileError) as err:
         raise VolumeReadError(
             f"'{path}' is not a readable NIfTI file (truncated or damaged?): {_one_line(err)}") from err
@@ -69,6 +79,75 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
     source = "nifti" if hasattr(header, "get_xyzt_units") else "analyze"
     return Volume(data=data, spacing=spacing, origin=origin, direction=direction, times=times, name=_stem(path),
                   modality=nifti_modality(path, img.header), meta={"source": source, "notes": notes})
+
+
+def raw_header(path: str):
+    """The header of a single-file NIfTI as stored (nibabel's loaded image resets some fields,
+    and refuses some bad ones before they can be named); None when it is not one."""
+    try:
+        with (gzip.open(path, "rb") if path.lower().endswith(".gz") else open(path, "rb")) as f:
+            block = f.read(540)
+    except (OSError, EOFError, zlib.error):
+        return None
+    for kind in (nib.Nifti1Header, nib.Nifti2Header):
+        size = kind.template_dtype.itemsize          # sizeof_hdr: 348 or 540, in either byte order
+        if len(block) >= size and size in (int.from_bytes(block[:4], "little"), int.from_bytes(block[:4], "big")):
+            return kind.from_fileobj(io.BytesIO(block[:size]), check=False)
+    return None
+
+
+def checked_header(img, path: str, header=None):
+    """(shape without trailing unit dimensions, slope, intercept) of a NIfTI or Analyze
+    image, every header field the read depends on checked as a value first: dims (3D or
+    4D once trailing 1s are dropped, frames bounded), scl_slope and scl_inter (finite;
+    a slope of 0 or NaN means unscaled, as the standard says; scaled values within
+    float32), vox_offset (past the header in a single file), and the geometry's pixdim or
+    sform (finite, every axis a length)."""
+    header = img.header if header is None else header
+    shape = tuple(int(d) for d in header.get_data_shape())
+    while len(shape) > 3 and shape[-1] == 1:
+        shape = shape[:-1]
+    if len(shape) > 4:
+        raise VolumeReadError(f"'{path}' has {len(shape)} dimensions {shape}; Volumina reads 3D and 4D")
+    if len(shape) == 4:
+        check_frame_count(path, shape[3], "dim[4]")
+    slope, inter = 1.0, 0.0
+    stored = header if img is None else raw_header(path)   # (a loaded image's header has its scale moved out)
+    if stored is not None and "scl_slope" in stored.keys():
+        raw, raw_inter = float(stored["scl_slope"]), float(stored["scl_inter"])
+    elif img is not None and getattr(img.dataobj, "slope", None) is not None:
+        raw, raw_inter = float(img.dataobj.slope), float(img.dataobj.inter)
+    else:
+        raw, raw_inter = 0.0, 0.0
+    if raw != 0 and not math.isnan(raw):
+        slope = number(raw, "scl_slope", path, lo=-FLOAT32_SAFE, hi=FLOAT32_SAFE)
+        inter = number(raw_inter, "scl_inter", path, lo=-FLOAT32_SAFE, hi=FLOAT32_SAFE)
+        dtype = header.get_data_dtype()
+        top = float(max(abs(np.iinfo(dtype).min), np.iinfo(dtype).max)) if dtype.kind in "iu" else 0.0
+        if abs(slope) * top + abs(inter) > float(np.finfo(np.float32).max):      # (integer data: its range known)
+            raise VolumeReadError(f"'{path}': scl_slope is {slope:g}, so the scaled values of its {dtype} data "
+                                  "overflow float32; the header's scale is damaged: correct scl_slope")
+    if img is not None and hasattr(header, "get_xyzt_units") and img.file_map["image"].filename in (None, path):
+        first = int(header.sizeof_hdr) + 4               # (the header and its extension flag)
+        number(float(img.dataobj.offset), "vox_offset", path, lo=first,
+               fix=f"a single-file NIfTI's data starts after its {first}-byte header: correct vox_offset")
+    nifti = hasattr(header, "get_xyzt_units")
+    if nifti and int(header["sform_code"]) > 0:           # the geometry is the sform's
+        srows = np.stack([header["srow_x"], header["srow_y"], header["srow_z"]]).astype(float)
+        numbers(srows.ravel(), "the sform (srow_x, srow_y, srow_z)", path, 12)
+        for k, col in enumerate(srows[:, :3].T):
+            if not np.linalg.norm(col) > 0:
+                raise VolumeReadError(f"'{path}': the sform's column {k + 1} (srow_x/y/z[{k}]) is zero, so voxel "
+                                      f"axis {'ijk'[k]} has no length; correct the sform, or set sform_code to 0 "
+                                      "to use the qform")
+    else:                                                 # the qform's, or pixdim's alone: both scale by pixdim
+        zooms = numbers(header["pixdim"][1:4], "pixdim[1:4]", path, 3)
+        if not np.all(zooms != 0):
+            raise VolumeReadError(f"'{path}': pixdim[1:4] is {zooms.tolist()}, a voxel size of 0; correct pixdim")
+        if nifti and int(header["qform_code"]) > 0:
+            numbers([header[k] for k in ("quatern_b", "quatern_c", "quatern_d", "qoffset_x", "qoffset_y",
+                                         "qoffset_z")], "the qform (quatern_*, qoffset_*)", path, 6)
+    return shape, slope, inter
 
 
 def nifti_geometry(img, path: str):

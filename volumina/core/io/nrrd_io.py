@@ -9,7 +9,8 @@ import numpy as np
 
 from ..errors import VolumeReadError, missing_file
 from ..volume import Volume
-from .limits import check_declared
+from .header_values import numbers
+from .limits import check_declared, check_frame_count
 
 # Sign flips from each NRRD space to LPS.
 _SPACE_TO_LPS = {
@@ -24,25 +25,38 @@ def read_nrrd(path: str, limit: int | None = None) -> Volume:
     """Read a NRRD study (.nrrd or .nhdr), converting its space to LPS; the header's sizes
     are checked against ``limit`` voxels before the data is read."""
     try:
-        head = nrrd.read_header(path)
+        with np.errstate(all="ignore"):      # (pynrrd casts any text it is given; its results are checked here)
+            head = nrrd.read_header(path)
+        sizes = numbers(head.get("sizes"), "sizes", path, whole=True, positive=True)
         try:
             itemsize = np.dtype(nrrd.reader._determine_datatype(head)).itemsize
         except (KeyError, TypeError, nrrd.NRRDError):
             itemsize = 8
-        check_declared(path, [int(s) for s in np.atleast_1d(head.get("sizes", []))], itemsize, limit)
+        check_declared(path, [int(s) for s in sizes], itemsize, limit)
+        if len(sizes) == 4:                       # the frames: the axis without a direction, else the slowest
+            dirs = head.get("space directions")
+            dirs = _directions(dirs, 4, path) if dirs is not None else [0, 0, 0, None]
+            check_frame_count(path, int(sizes[next((k for k, d in enumerate(dirs) if d is None), 3)]), "sizes")
         arr, header = nrrd.read(path, index_order="C")  # arr[z, y, x] (and t first if 4D)
     except FileNotFoundError as err:
-        raise missing_file(path) from err
-    except (nrrd.NRRDError, OSError, ValueError, EOFError, zlib.error, TypeError, KeyError) as err:
+        data = err.filename if err.filename and os.path.abspath(err.filename) != os.path.abspath(path) else None
+        raise missing_file(data or path, f"the data file that '{path}' names, " if data else "") from err
+    except (nrrd.NRRDError, OSError, ValueError, EOFError, zlib.error, TypeError, KeyError, IndexError,
+            AttributeError) as err:
         raise VolumeReadError(f"'{path}' is not a readable NRRD file: {err}") from err
     n_space = 3
     flips = np.asarray(_SPACE_TO_LPS.get(header.get("space", "LPS"), (1, 1, 1)), dtype=float)
-    dirs = header.get("space directions")
     kinds = header.get("kinds", ["domain"] * arr.ndim)
+    if len(kinds) != arr.ndim:
+        raise VolumeReadError(f"'{path}': kinds lists {len(kinds)} axes ({' '.join(map(str, kinds))}), not the "
+                              f"{arr.ndim} its sizes give; correct the header's kinds")
+    dirs = header.get("space directions")
     if dirs is not None:
-        dirs = [None if d is None or np.any(np.isnan(np.asarray(d, dtype=float)))
-                else np.asarray(d, dtype=float) for d in dirs]
+        dirs = _directions(dirs, arr.ndim, path)
         spatial = [k for k, d in enumerate(dirs) if d is not None]  # file order: fastest first
+        if len(spatial) != n_space:
+            raise VolumeReadError(f"'{path}': space directions give {len(spatial)} axes a direction (the others "
+                                  "'none'); Volumina reads 3D volumes: give three axes their directions")
     else:
         spatial = list(range(arr.ndim))[:n_space]
     if len(spatial) != 3:
@@ -51,11 +65,15 @@ def read_nrrd(path: str, limit: int | None = None) -> Volume:
     if dirs is not None:
         cols = [dirs[k] * flips for k in spatial]       # x, y, z
     else:
-        sp = header.get("spacings", [1.0] * arr.ndim)
-        cols = [np.eye(3)[i] * float(sp[k]) for i, k in enumerate(spatial)]
+        sp = header.get("spacings")
+        if sp is not None and len(sp) != arr.ndim:
+            raise VolumeReadError(f"'{path}': spacings lists {len(sp)} axes, not the {arr.ndim} its sizes give; "
+                                  "correct the header's spacings")
+        sp = np.ones(3) if sp is None else numbers([sp[k] for k in spatial], "spacings", path, 3, positive=True)
+        cols = [np.eye(3)[i] * float(sp[i]) for i in range(3)]
     axes = np.column_stack(cols[::-1])                   # z, y, x
     spacing = np.linalg.norm(axes, axis=0)
-    origin = np.asarray(header.get("space origin", np.zeros(3)), dtype=float) * flips
+    origin = numbers(header.get("space origin", np.zeros(3)), "space origin", path, 3) * flips
     non_spatial = [k for k in range(arr.ndim) if k not in spatial]
     if non_spatial:
         t_axis = arr.ndim - 1 - non_spatial[0]
@@ -66,6 +84,27 @@ def read_nrrd(path: str, limit: int | None = None) -> Volume:
     return Volume(data=np.ascontiguousarray(arr), spacing=tuple(spacing), origin=origin,
                   direction=axes / spacing, name=os.path.splitext(os.path.basename(path))[0],
                   modality=modality, unit=unit, meta={"source": "nrrd"})
+
+
+def _directions(dirs, ndim: int, path: str) -> list:
+    """The header's space directions, one per axis: None for 'none' (a non-spatial axis),
+    else a finite, non-zero 3-vector; anything else is one line naming the field."""
+    rows = list(dirs) if np.ndim(dirs) >= 1 else []
+    if len(rows) != ndim:
+        raise VolumeReadError(f"'{path}': space directions lists {len(rows)} axes, not the {ndim} its sizes give; "
+                              "correct the header's space directions")
+    out = []
+    for k, row in enumerate(rows):
+        d = None if row is None else np.asarray(row, dtype=float).ravel()
+        if d is None or d.size == 0 or np.all(np.isnan(d)):
+            out.append(None)
+            continue
+        d = numbers(d, f"space directions (axis {k + 1})", path, 3)
+        if not np.linalg.norm(d) > 0:
+            raise VolumeReadError(f"'{path}': space directions give axis {k + 1} the direction (0, 0, 0), so it "
+                                  "has no length; correct the header's space directions")
+        out.append(d)
+    return out
 
 
 # Keys under which NRRD writers keep the modality and the value unit: custom key/value pairs

@@ -20,9 +20,10 @@ import numpy as np
 
 from ..errors import VolumeReadError
 from ..volume import AXIAL
+from .arrays import raw_dtype
 from .dicom import dicom_stream
 from .limits import read_into
-from .nifti import nifti_geometry
+from .nifti import checked_header, nifti_geometry
 from .slice_stream import SliceStream
 from .stacks import stack_stream
 
@@ -35,9 +36,7 @@ def nifti_stream(path: str) -> SliceStream | None:
     except (OSError, ValueError, nib.filebasedimages.ImageFileError):
         return None                       # (read_nifti says what is wrong with it)
     header = img.header
-    shape = tuple(int(d) for d in header.get_data_shape())
-    while len(shape) > 3 and shape[-1] == 1:
-        shape = shape[:-1]
+    shape, slope, inter = checked_header(img, path)      # (a bad field is the read's one error)
     if len(shape) != 3 or not hasattr(header, "get_xyzt_units"):
         return None
     data_file = img.file_map["image"].filename or path
@@ -47,8 +46,7 @@ def nifti_stream(path: str) -> SliceStream | None:
     if dtype.kind not in "biuf":
         return None
     nx, ny, nz = shape
-    slope, inter = (float(v) if v is not None and np.isfinite(v) else None for v in header.get_slope_inter())
-    scaled = slope not in (None, 1.0) or inter not in (None, 0.0)
+    scaled = slope != 1.0 or inter != 0.0
     offset = int(img.dataobj.offset)
     size = nx * ny * dtype.itemsize
     gz = path.lower().endswith(".gz")
@@ -66,7 +64,7 @@ def nifti_stream(path: str) -> SliceStream | None:
         at[0] = z + 1
         sl = read_into(f, dtype, nx * ny, path).reshape(ny, nx)     # x fastest: a (y, x) slice
         if scaled:
-            sl = sl.astype(np.float32) * np.float32(slope or 1.0) + np.float32(inter or 0.0)
+            sl = sl.astype(np.float32) * np.float32(slope) + np.float32(inter)
         return sl
     spacing, origin, direction, notes = nifti_geometry(img, path)
     return SliceStream((nz, ny, nx), np.dtype(np.float32) if scaled else dtype.newbyteorder("="), spacing, origin,
@@ -75,7 +73,7 @@ def nifti_stream(path: str) -> SliceStream | None:
 
 def raw_stream(path: str, shape, dtype, spacing) -> SliceStream:
     """The slices of a raw file of ``shape`` (z, y, x) and ``dtype``."""
-    dt = np.dtype(dtype)
+    dt, notes = raw_dtype(dtype)
     nz, ny, nx = (int(s) for s in shape)
     if os.path.getsize(path) != nz * ny * nx * dt.itemsize:
         raise VolumeReadError(f"'{path}' holds {os.path.getsize(path)} bytes, but shape {tuple(shape)} of {dt.name} "
@@ -87,7 +85,7 @@ def raw_stream(path: str, shape, dtype, spacing) -> SliceStream:
         return read_into(f, dt, ny * nx, path).reshape(ny, nx).astype(dt.newbyteorder("="), copy=False)
     return SliceStream((nz, ny, nx), dt.newbyteorder("="), tuple(float(s) for s in spacing), np.zeros(3),
                        AXIAL.copy(), read, f.close, name=os.path.splitext(os.path.basename(path))[0],
-                       meta={"source": "raw", "notes": []}, path=path)
+                       meta={"source": "raw", "notes": notes}, path=path)
 
 
 def open_stream(path: str, fmt: str, raw_shape=None, raw_dtype=None, spacing=None,
