@@ -73,10 +73,6 @@ class LabelAtlas:
         """Bit planes needed for the structures' indices (at least 1)."""
         return max(1, len(self.table).bit_length())
 
-    def index_of(self, number: int) -> int:
-        """The structure's index (from 1, in the order of the numbers)."""
-        return self.numbers.index(int(number)) + 1
-
     def index_map(self) -> np.ndarray:
         """(z, y, x) uint16 indices (0 background): the 'labels' field."""
         lookup = np.zeros(int(self.ids.max(initial=0)) + 1, np.uint16)

@@ -239,7 +239,6 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
         me = mesh_from_arrays("LV bull's-eye", v, f, units_per_mm)
         made.append(me)
         for key, vals in values.items():
-            lv_of = lambda k: int(k.rsplit("_l", 1)[1]) if "_l" in k else 0  # noqa: E731
             if stress_bands:
                 if not key.endswith("_l0"):
                     continue
@@ -251,7 +250,6 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
             else:
                 float_attribute(me, key, vals[fs, fk], "FACE")
                 float_attribute(me, key + "_aha", segment_values(key, vals)[seg[fs, fk] - 1], "FACE")
-            del lv_of
         float_attribute(me, "aha_segment", seg[fs, fk].astype(float), "FACE")
         face_vals = (np.stack([values[attr_name(parameter, lv, phase, L)] for lv in range(L)])[fl, fs, fk]
                      if stress_bands else values[shown][fs, fk])

@@ -166,11 +166,6 @@ def check_camera(volume, camera):
     R.ray_segments(volume, camera, 33, 33)
 
 
-def gl_matrix(m) -> list:
-    """Column-major flat list, as GLSL's mat4 expects."""
-    return [float(x) for x in np.asarray(m, float).T.ravel()]
-
-
 def half_extent(cam: Camera, width, height):
     hx, hy = (0.5, 0.5 * height / width) if width >= height else (0.5 * width / height, 0.5)
     f = cam.scale_mm if cam.projection == "ortho" else 2 * math.tan(cam.fov / 2)

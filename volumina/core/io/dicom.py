@@ -33,12 +33,20 @@ _POSITION_TOL_MM = 1e-3
 _SPACING_REL_TOL = 0.05
 
 
+MAX_FILES = 100_000       # files below a DICOM folder, as for image stacks (core/io/stacks.py MAX_SLICES)
+
+
 def list_series(folder: str) -> dict[str, list[pydicom.Dataset]]:
     """Headers of every DICOM image below ``folder``, grouped by SeriesInstanceUID."""
     if not os.path.isdir(folder):
         raise VolumeReadError(f"'{folder}' is not a folder; give the folder holding the DICOM series")
     series: dict[str, list] = defaultdict(list)
+    seen = 0
     for dirpath, _, names in os.walk(folder):
+        seen += len(names)
+        if seen > MAX_FILES:             # bounded before the headers are read (each read takes a while)
+            raise VolumeReadError(f"'{folder}' holds more than {MAX_FILES} files; Volumina reads one series "
+                                  "folder at a time: give the folder of the series you want")
         for name in sorted(names):
             path = os.path.join(dirpath, name)
             if not _regular_file(path):

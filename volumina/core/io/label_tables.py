@@ -33,7 +33,7 @@ import numpy as np
 from ..colour_science import colour
 from ..errors import VolumeReadError
 from ..labels import LabelEntry
-from . import header_values
+from .header_values import number as field_number
 from .limits import MAX_FRAMES
 
 LUT_BYTES = 768
@@ -283,10 +283,10 @@ def seg_nrrd_table(header: dict, where: str = "the .seg.nrrd") -> dict:
     i = 0
     while f"Segment{i}_Name" in header or f"Segment{i}_LabelValue" in header:
         name = str(header.get(f"Segment{i}_Name", f"Segment_{i + 1}"))
-        value = header_values.number(header.get(f"Segment{i}_LabelValue", i + 1), f"Segment{i}_LabelValue",
-                                     where, whole=True, lo=0, hi=65535)
-        layer = header_values.number(header.get(f"Segment{i}_Layer", 0), f"Segment{i}_Layer", where, whole=True,
-                                     lo=0, hi=MAX_FRAMES)
+        value = field_number(header.get(f"Segment{i}_LabelValue", i + 1), f"Segment{i}_LabelValue", where,
+                             whole=True, lo=0, hi=65535)
+        layer = field_number(header.get(f"Segment{i}_Layer", 0), f"Segment{i}_Layer", where, whole=True, lo=0,
+                             hi=MAX_FRAMES)
         color = header.get(f"Segment{i}_Color")
         rgb = None
         if color is not None:
