@@ -248,7 +248,7 @@ def check_summary_place(path: str) -> str:
     try:
         os.makedirs(folder, exist_ok=True)
         with tempfile.TemporaryFile(dir=folder):
-            pass
+            pass                 # (a file made and removed: the place takes writes)
     except OSError as err:
         raise VoluminaError(f"cannot write the summary '{shown_path(path)}': {err.strerror or err}; choose a place "
                             "you may write to") from err

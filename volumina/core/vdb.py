@@ -413,7 +413,7 @@ def discard_entry(entry: str) -> None:
         else:
             shutil.rmtree(entry)
     except FileNotFoundError:
-        pass
+        pass                     # (gone already: another run removed it)
     except OSError as err:
         raise VoluminaError(f"the grid cache entry '{entry}' is broken and cannot be removed: "
                             f"{err.strerror or err}; remove it by hand, or point VOLUMINA_CACHE at another "

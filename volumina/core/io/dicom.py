@@ -102,6 +102,17 @@ def _read_full(path: str) -> pydicom.Dataset:
         raise VolumeReadError(f"'{path}' is not a readable DICOM file: {err}") from err
 
 
+def has_dicom_preamble(path: str) -> bool:
+    """Whether ``path`` is a DICOM Part 10 file by its signature ('DICM' after the 128-byte
+    preamble), whatever its name."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(128)
+            return f.read(4) == b"DICM"
+    except OSError:
+        return False
+
+
 def _regular_file(path: str) -> bool:
     try:
         return stat.S_ISREG(os.stat(path).st_mode)

@@ -27,6 +27,7 @@ from ..errors import ParameterError, VolumeReadError, missing_file
 from ..labels import MAX_LABEL, LabelAtlas, LabelEntry
 from ..vocabulary import Term, Vocabulary
 from ..volume import Volume
+from .dicom import has_dicom_preamble
 from .dicom_seg import is_dicom_seg, read_dicom_seg
 from .label_tables import nifti_extension_table, seg_nrrd_table, table_for
 from .mask_folder import read_mask_folder
@@ -56,7 +57,7 @@ def segmentation_format(path: str) -> str:
     low = path.lower()
     if low.endswith(".seg.nrrd"):
         return "seg-nrrd"
-    if low.endswith((".dcm", ".ima")) or _dicm(path):
+    if low.endswith((".dcm", ".ima")) or has_dicom_preamble(path):
         try:
             ds = pydicom.dcmread(path, stop_before_pixels=True, force=True)
         except (InvalidDicomError, OSError, EOFError, ValueError) as err:
@@ -130,15 +131,6 @@ def _nifti_table(path: str) -> dict:
     except (OSError, ValueError, nibabel.filebasedimages.ImageFileError):
         return {}      # (read_volume has read it already; a header nibabel now refuses holds no table)
     return nifti_extension_table(header, f"'{path}'")
-
-
-def _dicm(path: str) -> bool:
-    try:
-        with open(path, "rb") as f:
-            f.seek(128)
-            return f.read(4) == b"DICM"
-    except OSError:
-        return False
 
 
 def _name(path: str) -> str:

@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import ParameterError, VolumeReadError, missing_file
 from ..vocabulary import Term, Vocabulary
 from .arrays import read_numpy, read_raw
-from .dicom import read_dicom
+from .dicom import has_dicom_preamble, read_dicom
 from .inv3 import read_inv3
 from .limits import read_limit
 from .metaimage import declared_shape as metaimage_shape
@@ -151,7 +151,7 @@ def study_format(path: str) -> str:
         if low.endswith(suffix):
             return name
     try:
-        if os.path.isfile(path) and _looks_like_dicom(path):
+        if os.path.isfile(path) and has_dicom_preamble(path):
             return "dicom"
     except OSError:           # unreadable here: the reader says why when the import runs
         pass
@@ -170,7 +170,7 @@ def folder_format(folder: str) -> str:
         raise VolumeReadError(f"cannot list the folder '{folder}': {err.strerror}") from err
     files = [n for n in names if os.path.isfile(os.path.join(folder, n))]
     dicom = [n for n in files[:2000] if n.lower().endswith((".dcm", ".ima"))
-             or _looks_like_dicom(os.path.join(folder, n))]
+             or has_dicom_preamble(os.path.join(folder, n))]
     if not dicom and image_files(folder):
         return "image-stack"
     if not dicom:
@@ -220,12 +220,4 @@ def declared_shape(path: str, max_voxels: int | None = None) -> tuple | None:
         frames *= d
     return (frames, *spatial[::-1]) if frames > 1 else tuple(spatial[::-1])
 
-
-def _looks_like_dicom(path: str) -> bool:
-    try:
-        with open(path, "rb") as f:
-            f.seek(128)
-            return f.read(4) == b"DICM"
-    except OSError:
-        return False
 
