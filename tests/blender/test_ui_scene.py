@@ -240,6 +240,35 @@ def test_a_render_job_saves_the_image_and_gives_the_scene_back(scene, bl, tmp_pa
     assert sorted(p.name for p in tmp_path.iterdir()) == ["job.png", "sync.png"]
 
 
+def test_a_render_job_whose_image_comes_out_incomplete_keeps_the_old_one(scene, bl, tmp_path, monkeypatch):
+    """A full disk under the UI's render job: Blender's save cuts the image short and reports
+    success (simulated by cutting the saved image before the check); the old image stays, the job says
+    why in one line (its timer has no operator to report through), the scene comes back."""
+    from volumina.services import render as render_service
+    obj = phantom(bl)
+    cam, light = users_scene(bl)
+    before = state(bl, cam, light)
+    out = tmp_path / "kept.png"
+    out.write_bytes(b"the old image")
+    job = render_service.RenderJob(render_service.blender_render(bl.context, Study(obj), str(out), "cycles", 32, 4))
+    job.render.begin()
+    bl.ops.render.render()
+    job._complete(bl.context.scene, None)
+    whole = render_service.png_complete
+
+    def cut_short(path):              # the saved image cut short before the check, as a full disk leaves it
+        with open(path, "r+b") as f:
+            f.truncate(os.path.getsize(path) // 2)
+        return whole(path)
+    monkeypatch.setattr(render_service, "png_complete", cut_short)
+    told = []
+    monkeypatch.setattr(render_service, "_tell_user", told.append)
+    assert job._poll() is None
+    assert out.read_bytes() == b"the old image" and state(bl, cam, light) == before
+    assert told and str(out) in told[0] and "incomplete" in told[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kept.png"]
+
+
 def test_the_study_panel_lists_the_studies_and_shows_a_histogram(scene, bl):
     """With two studies the panel lists both with their thumbnails (the one the panels edit
     pressed) and picking one makes it active; the thumbnail is the study's front-view

@@ -13,7 +13,7 @@ import bpy
 from mathutils import Matrix, Vector
 
 from ..core.engines import BLENDER_ENGINES, ENGINES
-from ..core.errors import VoluminaError
+from ..core.errors import VoluminaError, as_user_error
 from ..core.io.atomic import check_path_limits, commit, discard, incomplete_write, remove_stale_writes, temporary_beside
 from ..core.io.png import png_complete, write_png
 from ..shaders.compositor import post_compositor
@@ -324,7 +324,7 @@ class RenderJob:
     scene back (``finish``)."""
 
     def __init__(self, render: BlenderRender):
-        self.render, self.state, self.path = render, "running", None
+        self.render, self.state, self.path, self.error = render, "running", None, None
 
     def start(self) -> None:
         self.render.begin()
@@ -350,7 +350,12 @@ class RenderJob:
     def _poll(self):
         if self.state == "running":
             return 0.2
-        self.finish()
+        try:
+            self.finish()
+        except (VoluminaError, OSError, RuntimeError) as err:   # a timer has no operator to report through
+            self.error = str(as_user_error(err) or err)
+            print(f"Volumina: error: {self.error}", flush=True)
+            _tell_user(self.error)
         return None
 
     def finish(self) -> str | None:
@@ -360,13 +365,30 @@ class RenderJob:
         for lst, fn in ((handlers.render_complete, self._complete), (handlers.render_cancel, self._cancelled)):
             if fn in lst:
                 lst.remove(fn)
-        saved = False
+        saved, failed = False, None
         if self.state == "complete":
             result = bpy.data.images.get("Render Result")
             if result is not None:
-                result.save_render(self.render.tmp, scene=self.render.scene)
-                saved = True
+                try:
+                    result.save_render(self.render.tmp, scene=self.render.scene)
+                    saved = True
+                except RuntimeError as err:          # (Blender's own write failed: the scene is still put back)
+                    failed = VoluminaError(f"could not write '{self.render.path}': {' '.join(str(err).split())}; "
+                                           "the old file is kept")
         self.path = self.render.end(saved)
+        if failed is not None:
+            raise failed
         print(f"Volumina: {'rendered ' + self.path if self.path else 'render stopped; nothing written'}",
               flush=True)
         return self.path
+
+
+def _tell_user(text: str) -> None:
+    """An error popup where no operator can report (a render job's end, in a timer)."""
+    wm = bpy.context.window_manager
+    if wm is None or not wm.windows:
+        return
+
+    def draw(menu, _context):
+        menu.layout.label(text=text)
+    wm.popup_menu(draw, title="Volumina could not write the image", icon="ERROR")
