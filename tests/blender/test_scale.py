@@ -9,10 +9,11 @@ from helpers.cli import run_cli
 from helpers.images import blender_pixels
 
 from volumina.core import vdb
+from volumina.core.derived import FieldOptions
 from volumina.core.engines import GPU_TEXTURE_AXIS, voxel_budget
 from volumina.core.io import limits
 from volumina.core.volume import Volume
-from volumina.services import ingest, previews
+from volumina.services import classification, ingest, previews
 from volumina.services.ingest import ImportOptions, import_study, import_summary
 from volumina.services.render import render_study
 from volumina.services.study import Study
@@ -57,6 +58,30 @@ def test_a_warm_import_reads_no_source_voxel(scene, bl, tmp_path, monkeypatch):
     os.utime(path, ns=(1, 1))                                              # the file changed: read again
     with pytest.raises(AssertionError, match="read the source"):
         import_study(bl.context, path)
+
+
+def test_fields_asked_again_are_found_not_computed(scene, bl, tmp_path, monkeypatch):
+    """The same study (imported again from the cache) asking for the same fields with the
+    same options gets the entry an earlier run wrote: no voxel read, no field computed; a
+    changed option computes again."""
+    path = write_nifti(tmp_path / "ct.nii", ball())
+    study = Study(import_study(bl.context, path)[0])
+    ranges = classification.attach_fields(bl.context, study, ["gradient_magnitude"])
+    first = (study.obj.data.filepath, study.fields)
+    for o in list(bl.data.objects):
+        bl.data.objects.remove(o)
+    study = Study(import_study(bl.context, path)[0])
+    assert "gradient_magnitude" not in study.fields
+
+    def refuse(*a, **k):
+        raise AssertionError("fields were computed again")
+    monkeypatch.setattr(classification, "compute_fields", refuse)
+    monkeypatch.setattr(Study, "time_series", refuse)
+    assert classification.attach_fields(bl.context, study, ["gradient_magnitude"]) == ranges
+    assert (study.obj.data.filepath, study.fields) == first
+    with pytest.raises(AssertionError, match="computed again"):
+        classification.attach_fields(bl.context, study, ["gradient_magnitude"],
+                                     FieldOptions(gradient_method="central"))
 
 
 def test_the_gpu_engines_limits_are_known_before_reading(scene, bl, tmp_path):

@@ -2,6 +2,9 @@
 core/transfer_tree.FIELDS) from a Volume, with their options in one place."""
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +42,19 @@ class FieldOptions:
     visibility_preset: str = "ct-bone"        # opacity used to accumulate visibility
     line_pass: object = None                  # a faster exact EDT line pass (distance.squared_edt)
     gpu_edt: bool = False                     # Blender glue: use the GPU line pass (opt-in)
+
+    def identity(self, names) -> str:
+        """A key for what computing ``names`` with these options gives: every option that
+        changes a value, the mesh by its vertices and faces (the line pass is how, not what:
+        the GPU and CPU passes give the same distances)."""
+        h = hashlib.blake2b(digest_size=16)
+        plain = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in ("mesh", "line_pass")}
+        h.update(json.dumps({"names": sorted(set(names)), **plain}, sort_keys=True, default=str).encode())
+        for part in self.mesh or ():
+            a = np.ascontiguousarray(part)
+            h.update(str((a.shape, a.dtype.str)).encode())
+            h.update(a.tobytes())
+        return h.hexdigest()
 
 
 def compute_fields(volume, names, options: FieldOptions | None = None, progress=None) -> dict:

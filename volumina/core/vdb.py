@@ -343,9 +343,10 @@ def remember_source(cache_dir: str, source_key: str, key: str) -> None:
         pass        # (only a later import's speed depends on it)
 
 
-def recall_source(cache_dir: str, source_key: str) -> dict | None:
+def recall_source(cache_dir: str, source_key: str, need_facts: bool = True) -> dict | None:
     """The manifest (with its facts and pictures) of the entry the source ``source_key``
-    made, when it is complete and keeps its facts; None otherwise."""
+    made, when it is complete (and keeps its facts, unless ``need_facts`` is False: an
+    entry of derived fields has none); None otherwise."""
     try:
         with open(os.path.join(cache_dir, SOURCES, source_key)) as f:
             key = f.read().strip()
@@ -354,7 +355,7 @@ def recall_source(cache_dir: str, source_key: str) -> dict | None:
     if not key or not all(c in "0123456789abcdef" for c in key):
         return None
     manifest = cache_entry(os.path.join(cache_dir, key))
-    if manifest is None or not manifest.get("facts"):
+    if manifest is None or (need_facts and not manifest.get("facts")):
         return None
     return {**manifest, "cached": True, "key": key}
 
@@ -364,6 +365,17 @@ def cache_error(cache_dir: str, err: OSError) -> str:
     why = "the disk is full" if err.errno == errno.ENOSPC else (err.strerror or str(err))
     return (f"cannot write the grid cache in '{cache_dir}': {why}; free space there, or point VOLUMINA_CACHE "
             "at a folder you may write to")
+
+
+def entry_of(grid_file: str, cache_dir: str) -> str | None:
+    """The cache entry folder ``grid_file`` lies in, or None when the file is not in one
+    (a user's own .vdb): only what is the cache's is ever checked, and removed if broken."""
+    folder = os.path.dirname(os.path.abspath(grid_file))
+    name = os.path.basename(folder)
+    if (os.path.dirname(folder) != os.path.abspath(cache_dir) or len(name) != 32
+            or not all(c in "0123456789abcdef" for c in name)):
+        return None
+    return folder
 
 
 def cache_entry(entry: str) -> dict | None:

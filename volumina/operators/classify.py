@@ -45,9 +45,8 @@ class VOLUMINA_OT_compute_fields(NeedsStudy, ModalWork, bpy.types.Operator):
                                gpu_edt=self.gpu_edt)
         if "distance" in self.fields and self.distance_kind == "mesh":
             opts.mesh = C.mesh_in_study_space(context, study, bpy.data.objects.get(self.mesh_object))
-        job = C.fields_job(study, sorted(self.fields), opts)
         self._study = study
-        return (C.field_grids, job) if job is not None else ((lambda progress: None), ())
+        return C.fields_job(study, sorted(self.fields), opts) or ((lambda progress: None), ())
 
     def finish(self, context, manifest):
         try:

@@ -6,6 +6,7 @@ casters through arrays). Every change leaves the previous material in place if i
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import os
 from dataclasses import dataclass
 
@@ -50,34 +51,62 @@ def _with_gpu_edt(options: FieldOptions | None, names) -> FieldOptions:
 
 
 def attach_fields(context, study: Study, names, options: FieldOptions | None = None) -> dict:
-    """Compute ``names`` and rewrite the study's grids with them (cached by content); the
-    fields already attached are kept. Nothing on the object changes unless every step
-    succeeds. Returns the study's field ranges. (The UI runs the three halves below: the
-    middle one in a worker thread.)"""
+    """Compute ``names`` and rewrite the study's grids with them (cached by content, and
+    found again without computing when the same study asked for the same fields with the
+    same options before); the fields already attached are kept. Nothing on the object
+    changes unless every step succeeds. Returns the study's field ranges. (The UI runs the
+    three halves below: the middle one in a worker thread.)"""
     job = fields_job(study, names, options)
     if job is None:
         return study.ranges()
+    work, args = job
     with progress(context.window_manager) as report:
-        manifest = field_grids(*job, progress=report)
+        manifest = work(*args, progress=report)
     return attach_field_grids(study, manifest)
 
 
 def fields_job(study: Study, names, options: FieldOptions | None = None):
-    """What computing ``names`` needs, read from the study on the main thread: (its volume,
-    every field it will hold, the options), or None when there is nothing to compute."""
+    """What computing ``names`` needs, read from the study on the main thread: (function,
+    its arguments) for the worker, or None when there is nothing to compute. When an
+    earlier run made these fields of this study's cache entry with these options, the
+    function only hands back that entry: no voxel is read and no field computed."""
     names = [n for n in names if n != "scalar" and not tt.is_label_field(n)]
     if not names:
         return None
     wanted = list(dict.fromkeys([*study.fields, *names]))
-    return study.time_series(), wanted, _with_gpu_edt(options, wanted)
+    options = _with_gpu_edt(options, wanted)
+    key = fields_key(study, wanted, options)
+    known = vdb.recall_source(cache_dir(), key, need_facts=False) if key else None
+    if known is not None:
+        return _known_entry, (known,)
+    return field_grids, (study.time_series(), wanted, options, key)
 
 
-def field_grids(volume, wanted, options: FieldOptions, progress=None) -> dict:
+def fields_key(study: Study, wanted, options: FieldOptions) -> str | None:
+    """The identity of a field computation: the study's cache entry (named by its content
+    key), the fields it will hold and the options that change them; None for a study
+    whose grids are not a cache entry (nothing then says what they hold)."""
+    entry = vdb.entry_of(study.frame_files()[0], cache_dir())
+    if entry is None or vdb.cache_entry(entry) is None:
+        return None
+    return "fields-" + hashlib.blake2b(f"{os.path.basename(entry)} {options.identity(wanted)} "
+                                       f"{list(wanted)}".encode(), digest_size=16).hexdigest()
+
+
+def _known_entry(manifest: dict, progress=None) -> dict:
+    return manifest
+
+
+def field_grids(volume, wanted, options: FieldOptions, key: str | None = None, progress=None) -> dict:
     """The core half: the fields computed and the study's grids with them written (cached
-    by content); no Blender data is touched (a worker thread may run it, unless
-    ``options.gpu_edt``: the GPU works on the main thread). Returns the cache manifest."""
+    by content, and noted under ``key``, fields_key's identity); no Blender data is
+    touched (a worker thread may run it, unless ``options.gpu_edt``: the GPU works on the
+    main thread). Returns the cache manifest."""
     arrays = compute_fields(volume, wanted, options, progress=progress)
-    return vdb.cached_study(volume, cache_dir(), progress=progress, extra=arrays)
+    manifest = vdb.cached_study(volume, cache_dir(), progress=progress, extra=arrays)
+    if key:
+        vdb.remember_source(cache_dir(), key, manifest["key"])
+    return manifest
 
 
 def attach_field_grids(study: Study, manifest: dict) -> dict:

@@ -154,7 +154,8 @@ class Study:
     def facts(self) -> dict | None:
         """What the cache entry of the study's grids says of it (services/study_object.py
         study_facts), None when the entry keeps no facts or is gone."""
-        entry = vdb.cache_entry(os.path.dirname(self.obj.data.filepath)) if self.obj.data.filepath else None
+        folder = vdb.entry_of(bpy.path.abspath(self.obj.data.filepath), cache_dir()) if self.obj.data.filepath else None
+        entry = vdb.cache_entry(folder) if folder else None
         return entry.get("facts") if entry else None
 
     @property
