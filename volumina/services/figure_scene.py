@@ -17,6 +17,7 @@ import numpy as np
 
 from ..core.io.atomic import write_atomically
 from ..core.io.png import png_complete
+from ..shaders.figure_materials import picture_material, unlit_material
 from . import cancel
 from .blender_data import blender_filepath
 from .meshes import mesh_from_arrays
@@ -28,15 +29,9 @@ LIGHT_INK = (0.85, 0.85, 0.85)     # text and lines on dark paper
 
 
 def emission(name, color, made):
-    """An unlit material of ``color`` (linear RGB)."""
-    mat = bpy.data.materials.new(name)
+    """An unlit material of ``color`` (linear RGB), noted in ``made``."""
+    mat = unlit_material(name, color)
     made.append(mat)
-    nt = mat.node_tree
-    nt.nodes.clear()
-    em = nt.nodes.new("ShaderNodeEmission")
-    em.inputs["Color"].default_value = (*color, 1.0)
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    nt.links.new(em.outputs[0], out.inputs["Surface"])
     return mat
 
 
@@ -190,22 +185,8 @@ class FigureScene:
         hw, hh = width / 2, height / 2
         me.from_pydata([(-hw, 0, -hh), (hw, 0, -hh), (hw, 0, hh), (-hw, 0, hh)], [], [(0, 1, 2, 3)])
         me.uv_layers.new().data.foreach_set("uv", [0, 0, 1, 0, 1, 1, 0, 1])
-        mat = bpy.data.materials.new(name)
+        mat = picture_material(name, img)
         self.made.append(mat)
-        nt = mat.node_tree
-        nt.nodes.clear()
-        tex = nt.nodes.new("ShaderNodeTexImage")
-        tex.image, tex.interpolation = img, "Closest"
-        em = nt.nodes.new("ShaderNodeEmission")
-        clear = nt.nodes.new("ShaderNodeBsdfTransparent")
-        mix = nt.nodes.new("ShaderNodeMixShader")
-        out = nt.nodes.new("ShaderNodeOutputMaterial")
-        nt.links.new(tex.outputs["Color"], em.inputs["Color"])
-        nt.links.new(tex.outputs["Alpha"], mix.inputs["Fac"])
-        nt.links.new(clear.outputs[0], mix.inputs[1])
-        nt.links.new(em.outputs[0], mix.inputs[2])
-        nt.links.new(mix.outputs[0], out.inputs["Surface"])
-        mat.surface_render_method = "BLENDED"
         me.materials.append(mat)
         obj = bpy.data.objects.new(name, me)
         self.made.append(obj)

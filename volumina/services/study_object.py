@@ -95,6 +95,10 @@ def object_from_manifest(context, manifest: dict, preset: str | None = None, opa
         # Density and step size in object space: the object's units are the grid's
         # millimetres, so extinction stays per mm whatever the scene scale.
         data.render.space = "OBJECT"
+        # No clipping: the grids are sparse already (background voxels are inactive), and
+        # any clipping makes Cycles deep-copy the whole grid before its NanoVDB conversion
+        # (another ~4 bytes per active voxel at the render's peak).
+        data.render.clipping = 0.0
         data.grids.load()  # checks the first file; a sequence's frames load per scene frame
         if not data.grids.is_loaded and manifest.get("cached"):
             # damaged inside, where the cache's checks do not look; Blender remembers the
@@ -220,7 +224,8 @@ def restore_study_pictures(scene) -> list:
         def step():
             try:
                 study = Study(obj)
-                entry = vdb.cache_entry(os.path.dirname(study.obj.data.filepath))
+                folder = vdb.entry_of(bpy.path.abspath(study.obj.data.filepath), cache_dir())
+                entry = vdb.cache_entry(folder) if folder else None
                 if entry is None or not entry.get("pictures"):
                     volume = study.volume()
                     entry = {**(entry or {}), "pictures": study_facts(volume)["pictures"],

@@ -14,6 +14,7 @@ from ..core.derived import FieldOptions
 from ..core.errors import VoluminaError
 from ..core.raycast import label_mask
 from ..core.transfer import TransferFunction1D
+from ..shaders.node_builder import NodeBuilder
 from . import previews
 from .classification import apply_tree, attach_fields, current_tree
 from .study import Study
@@ -71,9 +72,7 @@ def ramp_node():
     if ng is None:
         ng = bpy.data.node_groups.new(EDITOR_GROUP, "ShaderNodeTree")
         ng.use_fake_user = True
-    node = ng.nodes.get("Color") or ng.nodes.new("ShaderNodeValToRGB")
-    node.name = "Color"
-    return node
+    return ng.nodes.get("Color") or NodeBuilder(ng).node("ShaderNodeValToRGB", "Color")
 
 
 def _component(study: Study, index: int):

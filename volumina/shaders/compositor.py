@@ -15,6 +15,7 @@ import bpy
 import numpy as np
 
 from ..core import enhance as E
+from .node_builder import NodeBuilder
 
 GROUP_NAME = "Volumina Post-processing"
 
@@ -49,34 +50,18 @@ def build_post_group(spec: str, source=None) -> bpy.types.NodeTree:
         bpy.data.node_groups.remove(ng)
     ng = bpy.data.node_groups.new(GROUP_NAME, "CompositorNodeTree")
     ng.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
-    if source is None:
-        src = ng.nodes.new("CompositorNodeRLayers")
-    else:
-        src = ng.nodes.new("CompositorNodeImage")
-        src.image = source
-    kern = ng.nodes.new("CompositorNodeImage")
-    kern.image = _kernel_image(f"{GROUP_NAME} kernel", kernel)
-    conv = ng.nodes.new("CompositorNodeConvolve")
-    conv.inputs["Kernel Data Type"].default_value = "Color"
-    conv.inputs["Normalize Kernel"].default_value = False
-    ng.links.new(src.outputs["Image"], conv.inputs["Image"])
+    b = NodeBuilder(ng)
+    src = b.node("CompositorNodeRLayers") if source is None else b.node("CompositorNodeImage", image=source)
+    kern = b.node("CompositorNodeImage", image=_kernel_image(f"{GROUP_NAME} kernel", kernel))
+    conv = b.node("CompositorNodeConvolve", inputs={"Image": src.outputs["Image"], "Kernel Data Type": "Color",
+                                                    "Normalize Kernel": False})
     color_kernel = [s for s in conv.inputs if s.name == "Kernel" and s.bl_idname == "NodeSocketColor"][0]
-    ng.links.new(kern.outputs["Image"], color_kernel)
-    out = ng.nodes.new("NodeGroupOutput")
+    b.link(kern.outputs["Image"], color_kernel)
     result = conv.outputs["Image"]
     if name == "highpass":
-        mix = ng.nodes.new("ShaderNodeMix")
-        mix.data_type, mix.blend_type, mix.clamp_result = "RGBA", "SCREEN", True
-        _socket(mix.inputs, "Factor_Float").default_value = 1.0
-        ng.links.new(src.outputs["Image"], _socket(mix.inputs, "A_Color"))
-        ng.links.new(conv.outputs["Image"], _socket(mix.inputs, "B_Color"))
-        result = _socket(mix.outputs, "Result_Color")
-    ng.links.new(result, out.inputs[0])
+        result = b.mix_color(1.0, src.outputs["Image"], conv.outputs["Image"], blend_type="SCREEN", clamp_result=True)
+    b.link(result, b.node("NodeGroupOutput").inputs[0])
     return ng
-
-
-def _socket(sockets, identifier):
-    return next(s for s in sockets if s.identifier == identifier)
 
 
 class post_compositor:

@@ -22,6 +22,7 @@ import bpy
 import numpy as np
 
 from ..core.vocabulary import Term, Vocabulary
+from .node_builder import NodeBuilder
 
 
 @dataclass(frozen=True)
@@ -66,39 +67,29 @@ def surface_node_group(threshold_in_grid: float, color, smoothing: int = 2) -> b
     ng = bpy.data.node_groups.new(SURFACE_GROUP, "GeometryNodeTree")
     ng.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
     ng.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    nodes, links = ng.nodes, ng.links
-    gin, gout = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
-    grid = nodes.new("GeometryNodeGetNamedGrid")
-    grid.data_type = "FLOAT"
-    grid.inputs["Name"].default_value = "value"
-    links.new(gin.outputs["Geometry"], grid.inputs["Volume"])
-    mesh = nodes.new("GeometryNodeGridToMesh")
-    mesh.name = mesh.label = "Threshold"
-    mesh.inputs["Threshold"].default_value = float(threshold_in_grid)
-    links.new(grid.outputs["Grid"], mesh.inputs["Grid"])
-    position = nodes.new("GeometryNodeInputPosition")
-    blur = nodes.new("GeometryNodeBlurAttribute")
-    blur.data_type = "FLOAT_VECTOR"
-    blur.inputs["Iterations"].default_value = int(smoothing)
-    links.new(position.outputs["Position"], blur.inputs["Value"])
-    setpos = nodes.new("GeometryNodeSetPosition")
-    links.new(mesh.outputs["Mesh"], setpos.inputs["Geometry"])
-    links.new(blur.outputs["Value"], setpos.inputs["Position"])
-    smooth = nodes.new("GeometryNodeSetShadeSmooth")
-    links.new(setpos.outputs["Geometry"], smooth.inputs["Geometry"])
-    setmat = nodes.new("GeometryNodeSetMaterial")
-    setmat.inputs["Material"].default_value = surface_material(color)
-    links.new(smooth.outputs["Geometry"], setmat.inputs["Geometry"])
-    links.new(setmat.outputs["Geometry"], gout.inputs["Geometry"])
+    b = NodeBuilder(ng)
+    gin, gout = b.node("NodeGroupInput"), b.node("NodeGroupOutput")
+    grid = b.node("GeometryNodeGetNamedGrid", inputs={"Volume": gin.outputs["Geometry"], "Name": "value"},
+                  data_type="FLOAT")
+    mesh = b.node("GeometryNodeGridToMesh", "Threshold", {"Grid": grid.outputs["Grid"],
+                                                          "Threshold": float(threshold_in_grid)})
+    position = b.node("GeometryNodeInputPosition")
+    blur = b.node("GeometryNodeBlurAttribute", inputs={"Value": position.outputs["Position"],
+                                                       "Iterations": int(smoothing)}, data_type="FLOAT_VECTOR")
+    moved = b.node("GeometryNodeSetPosition", inputs={"Geometry": mesh.outputs["Mesh"],
+                                                      "Position": blur.outputs["Value"]})
+    smooth = b.node("GeometryNodeSetShadeSmooth", inputs={"Geometry": moved.outputs["Geometry"]})
+    dressed = b.node("GeometryNodeSetMaterial", inputs={"Geometry": smooth.outputs["Geometry"],
+                                                        "Material": surface_material(color)})
+    b.link(dressed.outputs["Geometry"], gout.inputs["Geometry"])
     return ng
 
 
 def surface_material(color) -> bpy.types.Material:
     """A glossy tissue surface in ``color`` (linear RGB)."""
     mat = bpy.data.materials.new("Volumina surface")
-    bsdf = mat.node_tree.nodes.get("Principled BSDF")
-    bsdf.inputs["Base Color"].default_value = (*np.clip(color, 0, 1), 1.0)
-    bsdf.inputs["Roughness"].default_value = 0.35
-    bsdf.inputs["Specular IOR Level"].default_value = 0.6
-    bsdf.inputs["Coat Weight"].default_value = 0.15
+    b = NodeBuilder(mat.node_tree, clear=True)
+    bsdf = b.node("ShaderNodeBsdfPrincipled", inputs={"Base Color": (*np.clip(color, 0, 1), 1.0), "Roughness": 0.35,
+                                                      "Specular IOR Level": 0.6, "Coat Weight": 0.15})
+    b.link(bsdf.outputs["BSDF"], b.node("ShaderNodeOutputMaterial").inputs["Surface"])
     return mat

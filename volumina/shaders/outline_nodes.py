@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import bpy
 
+from .node_builder import NodeBuilder, socket
+
 GROUP = "Volumina Outline"
 NODE = "Volumina outline"
 
@@ -36,49 +38,20 @@ def outline_group() -> bpy.types.NodeTree:
                        ("Outline Color", "NodeSocketColor")):
         iface.new_socket(name, in_out="INPUT", socket_type=kind)
     iface.new_socket("Color", in_out="OUTPUT", socket_type="NodeSocketColor")
-    nodes, links = ng.nodes, ng.links
-    gin, gout = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
-
-    def math(op, a, b=None, clamp=False):
-        n = nodes.new("ShaderNodeMath")
-        n.operation, n.use_clamp = op, clamp
-        for sock, v in ((n.inputs[0], a), (n.inputs[1], b)):
-            if v is None:
-                continue
-            if isinstance(v, (int, float)):
-                sock.default_value = float(v)
-            else:
-                links.new(v, sock)
-        return n.outputs[0]
-
-    def vec(op, a, b=None):
-        n = nodes.new("ShaderNodeVectorMath")
-        n.operation = op
-        links.new(a, n.inputs[0])
-        if b is not None:
-            links.new(b, n.inputs[1])
-        return n.outputs["Value"] if op in ("DOT_PRODUCT", "LENGTH") else n.outputs["Vector"]
-
-    vn = math("ABSOLUTE", vec("DOT_PRODUCT", vec("NORMALIZE", gin.outputs["Normal"]),
-                              vec("NORMALIZE", gin.outputs["View"])))
+    b = NodeBuilder(ng)
+    gin, gout = b.node("NodeGroupInput"), b.node("NodeGroupOutput")
+    vn = b.math("ABSOLUTE", b.vector("DOT_PRODUCT", b.vector("NORMALIZE", gin.outputs["Normal"]),
+                                     b.vector("NORMALIZE", gin.outputs["View"])))
     # a normal of zero length (flat field) has no outline: |v . n| = 0 must not count
-    has_normal = math("GREATER_THAN", vec("LENGTH", gin.outputs["Normal"]), 1e-12)
-    tk = math("MULTIPLY", gin.outputs["Thickness"], math("MAXIMUM", gin.outputs["Curvature"], 0.0), clamp=True)
-    mdot = math("SQRT", math("MULTIPLY", tk, math("SUBTRACT", 2.0, tk)))
-    smooth = math("DIVIDE", vn, math("MAXIMUM", mdot, 1e-12), clamp=True)
-    sharp = math("GREATER_THAN", math("ADD", math("SUBTRACT", vn, mdot), 1e-12), 0.0)  # vn >= mdot
-    t = nodes.new("ShaderNodeMix")
-    t.data_type = "FLOAT"
-    links.new(gin.outputs["Sharp"], t.inputs["Factor"])
-    links.new(smooth, t.inputs["A"])
-    links.new(sharp, t.inputs["B"])
-    keep = math("MAXIMUM", t.outputs["Result"], math("SUBTRACT", 1.0, has_normal))
-    mix = nodes.new("ShaderNodeMix")
-    mix.data_type = "RGBA"
-    links.new(keep, mix.inputs["Factor"])
-    links.new(gin.outputs["Outline Color"], [s for s in mix.inputs if s.identifier == "A_Color"][0])
-    links.new(gin.outputs["Color"], [s for s in mix.inputs if s.identifier == "B_Color"][0])
-    links.new([s for s in mix.outputs if s.identifier == "Result_Color"][0], gout.inputs["Color"])
+    has_normal = b.math("GREATER_THAN", b.vector("LENGTH", gin.outputs["Normal"]), 1e-12)
+    tk = b.math("MULTIPLY", gin.outputs["Thickness"], b.math("MAXIMUM", gin.outputs["Curvature"], 0.0), clamp=True)
+    mdot = b.math("SQRT", b.math("MULTIPLY", tk, b.math("SUBTRACT", 2.0, tk)))
+    smooth = b.math("DIVIDE", vn, b.math("MAXIMUM", mdot, 1e-12), clamp=True)
+    sharp = b.math("GREATER_THAN", b.math("ADD", b.math("SUBTRACT", vn, mdot), 1e-12), 0.0)  # vn >= mdot
+    pick = b.node("ShaderNodeMix", data_type="FLOAT",
+                  inputs={"Factor_Float": gin.outputs["Sharp"], "A_Float": smooth, "B_Float": sharp})
+    keep = b.math("MAXIMUM", socket(pick.outputs, "Result_Float"), b.math("SUBTRACT", 1.0, has_normal))
+    b.link(b.mix_color(keep, gin.outputs["Outline Color"], gin.outputs["Color"]), gout.inputs["Color"])
     return ng
 
 
@@ -118,27 +91,17 @@ def apply_outline(mat, camera_obj, thickness_mm: float, sharp: bool, color=(0.0,
             raise ValueError(f"material '{mat.name}' has no color input to outline")
         src = src_sock.links[0].from_socket
         targets = [link.to_socket for link in nt.links if link.from_socket == src]   # emission, albedo
-        node = nt.nodes.new("ShaderNodeGroup")
-        node.name = node.label = NODE
-        node.node_tree = outline_group()
-        nt.links.new(src, node.inputs["Color"])
-        normal = nt.nodes.new("ShaderNodeAttribute")
-        normal.name, normal.attribute_type, normal.attribute_name = NODE + " normal", "GEOMETRY", "normal"
-        to_cam = nt.nodes.new("ShaderNodeVectorTransform")
-        to_cam.name, to_cam.vector_type = NODE + " to camera", "VECTOR"
-        to_cam.convert_from, to_cam.convert_to = "OBJECT", "CAMERA"
-        nt.links.new(normal.outputs["Vector"], to_cam.inputs["Vector"])
-        nt.links.new(to_cam.outputs["Vector"], node.inputs["Normal"])
-        curv = nt.nodes.new("ShaderNodeAttribute")
-        curv.name, curv.attribute_type, curv.attribute_name = NODE + " curvature", "GEOMETRY", "curvature"
-        nt.links.new(curv.outputs["Fac"], node.inputs["Curvature"])
-        view = nt.nodes.new("ShaderNodeTexCoord")
-        view.name = NODE + " view"
-        ortho = nt.nodes.new("ShaderNodeCombineXYZ")
-        ortho.name = NODE + " ortho"
-        ortho.inputs["Z"].default_value = -1.0
+        b = NodeBuilder(nt)
+        normal = b.attribute("normal", NODE + " normal").outputs["Vector"]
+        to_cam = b.node("ShaderNodeVectorTransform", NODE + " to camera", {"Vector": normal},
+                        vector_type="VECTOR", convert_from="OBJECT", convert_to="CAMERA")
+        curvature = b.attribute("curvature", NODE + " curvature").outputs["Fac"]
+        node = b.node("ShaderNodeGroup", NODE, {"Color": src, "Normal": to_cam.outputs["Vector"],
+                                                "Curvature": curvature}, node_tree=outline_group())
+        b.node("ShaderNodeTexCoord", NODE + " view")
+        b.node("ShaderNodeCombineXYZ", NODE + " ortho", {"Z": -1.0})
         for sock in targets:
-            nt.links.new(node.outputs["Color"], sock)
+            b.link(node.outputs["Color"], sock)
     view, ortho = nt.nodes[NODE + " view"], nt.nodes[NODE + " ortho"]
     view.object = camera_obj
     if camera_obj is not None and camera_obj.data.type == "ORTHO":

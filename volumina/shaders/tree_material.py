@@ -13,14 +13,14 @@ root's opacity becomes extinction -ln(1 - a) per mm. Two optical models:
 from __future__ import annotations
 
 import bpy
-import numpy as np
 
 from ..core import transfer_tree as tt
 from ..core.errors import ParameterError
 from ..core.transfer import TransferFunction1D
 from ..core.vdb import LABEL_BIT
 from ..core.vocabulary import Term, Vocabulary
-from .volume_material import ALBEDO, AMBIENT, DENSITY_SCALE, MATERIAL_LUT_SIZE, MIN_TRANSMISSION, VOLUME, lut_image
+from .node_builder import NodeBuilder
+from .volume_material import MATERIAL_LUT_SIZE, density_scale, extinction, lut_image, volume_shader
 
 MODELS = Vocabulary("optical model", [
     Term("emission-absorption", "Emission-absorption", "Absorbing, glowing, scattering volume (for pictures)"),
@@ -29,39 +29,20 @@ MODELS = Vocabulary("optical model", [
 SOCKET_KINDS = ("weight", "threshold")   # tunables held by node sockets (points live in LUTs)
 
 
-class _Builder:
+class _Builder(NodeBuilder):
+    """Builds a tree's nodes into ``mat``: each tree node becomes (color, opacity) sockets."""
+
     def __init__(self, mat, tree=None, ranges=None, grid_names=None, study=None, units_per_mm=0.001,
                  offsets=None, label_fields=None):
+        super().__init__(mat.node_tree)
         self.study, self.units_per_mm = study, units_per_mm
         self.label_fields = label_fields or {}
         self.offsets = offsets or {}
         self.tree = tree
         self.numbers = tt.numbers(tree) if tree else {}
         self.labels = {(t.kind, t.number): t.label for t in tt.tunables(tree)} if tree else {}
-        self.nodes, self.links = mat.node_tree.nodes, mat.node_tree.links
         self.ranges, self.grid_names = ranges or {}, grid_names or {}
         self.mat_name = mat.name
-        self.count = 0
-        self.tunables = []   # node names of the weights and thresholds, in canonical order
-
-    def node(self, kind, **props):
-        n = self.nodes.new(kind)
-        self.count += 1
-        n.location = (-200 * (self.count % 8), -150 * (self.count // 8))
-        for k, v in props.items():
-            setattr(n, k, v)
-        return n
-
-    def math(self, op, a, b=None, c=None):
-        n = self.node("ShaderNodeMath", operation=op)
-        for i, v in enumerate((a, b, c)):
-            if v is None:
-                continue
-            if isinstance(v, bpy.types.NodeSocket):
-                self.links.new(v, n.inputs[i])
-            else:
-                n.inputs[i].default_value = float(v)
-        return n.outputs[0]
 
     def tunable(self, socket, kind, number):
         """Name the node holding weight or threshold ``number`` (core/transfer_tree.py's
@@ -71,14 +52,13 @@ class _Builder:
         node.name = node.label = self.labels[(kind, number)]
         return socket
 
-    def attribute(self, field):
+    def field_value(self, field):
         """The field's value at the shading point (its grid, plus the grid's offset: the
         study's values are stored relative to their minimum)."""
         if field in self.label_fields:
             return self.atlas_mask(field, *self.label_fields[field])
         grid = self.grid_names.get(field, field)
-        n = self.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=grid,
-                      label=f"Field {field}")
+        n = self.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name=grid, label=f"Field {field}")
         offset = self.offsets.get(field, 0.0)
         return self.math("ADD", n.outputs["Fac"], offset) if offset else n.outputs["Fac"]
 
@@ -99,26 +79,6 @@ class _Builder:
                 out = bit if out is None else self.math("MULTIPLY", out, bit)
         return out
 
-    def mix_color(self, fac, a, b):
-        """a where fac = 0, b where fac = 1."""
-        n = self.node("ShaderNodeMix", data_type="RGBA", clamp_factor=True)
-        self.links.new(fac, n.inputs["Factor"])
-        self.links.new(a, n.inputs[6])
-        self.links.new(b, n.inputs[7])
-        return n.outputs[2]
-
-    def scale_color(self, color, s):
-        n = self.node("ShaderNodeVectorMath", operation="SCALE")
-        self.links.new(color, n.inputs[0])
-        self.links.new(s, n.inputs["Scale"])
-        return n.outputs[0]
-
-    def add_color(self, a, b):
-        n = self.node("ShaderNodeVectorMath", operation="ADD")
-        self.links.new(a, n.inputs[0])
-        self.links.new(b, n.inputs[1])
-        return n.outputs[0]
-
     def build(self, path=()):
         node = tt.node_at(self.tree, path)
         num = self.numbers[path]
@@ -129,23 +89,24 @@ class _Builder:
         if kind == "field":
             white = self.node("ShaderNodeRGB")
             white.outputs[0].default_value = (1, 1, 1, 1)
-            return white.outputs[0], self.math("MINIMUM", self.math("MAXIMUM", self.attribute(node["field"]), 0.0), 1.0)
+            clamped = self.math("MINIMUM", self.math("MAXIMUM", self.field_value(node["field"]), 0.0), 1.0)
+            return white.outputs[0], clamped
         if kind == "threshold":
             (bc, ba), (ac, aa) = parts
-            source = self.live_distance(node["live"]) if "live" in node else self.attribute(node["field"])
+            source = self.live_distance(node["live"]) if "live" in node else self.field_value(node["field"])
             low = self.tunable(self.math("LESS_THAN", source, node["threshold"]), "threshold", num["threshold"][0])
             alpha = self.math("ADD", aa, self.math("MULTIPLY", low, self.math("SUBTRACT", ba, aa)))
-            return self.mix_color(low, ac, bc), alpha
+            return self.mix_color(low, ac, bc, clamp_factor=True), alpha
         if kind == "sum":
             weights = node.get("weights", [1.0] * len(parts))
             total, color = None, None
             for (c, a), w, number in zip(parts, weights, num["weight"]):
                 wa = self.tunable(self.math("MULTIPLY", a, w), "weight", number)
                 total = wa if total is None else self.math("ADD", total, wa)
-                wc = self.scale_color(c, wa)
-                color = wc if color is None else self.add_color(color, wc)
+                wc = self.vector("SCALE", c, scale=wa)
+                color = wc if color is None else self.vector("ADD", color, wc)
             inv = self.math("DIVIDE", 1.0, self.math("MAXIMUM", total, 1e-12))
-            return self.scale_color(color, inv), self.math("MINIMUM", total, 1.0)
+            return self.vector("SCALE", color, scale=inv), self.math("MINIMUM", total, 1.0)
         if kind == "product":
             alpha = parts[0][1]
             for _, a in parts[1:]:
@@ -156,37 +117,9 @@ class _Builder:
         for c, a in parts[1:]:   # min / max fold: keep the running pick unless the next wins
             op = "LESS_THAN" if kind == "min" else "GREATER_THAN"
             wins = self.math(op, a, alpha)
-            color = self.mix_color(wins, color, c)
+            color = self.mix_color(wins, color, c, clamp_factor=True)
             alpha = self.math("MINIMUM" if kind == "min" else "MAXIMUM", alpha, a)
         return color, alpha
-
-    def volume_output(self):
-        """The Principled Volume (named for the looks) wired to the material output."""
-        vol = self.node("ShaderNodeVolumePrincipled")
-        vol.name = vol.label = VOLUME
-        vol.inputs["Density Attribute"].default_value = ""
-        out = self.node("ShaderNodeOutputMaterial")
-        out.location, vol.location = (400, 0), (200, 0)
-        self.links.new(vol.outputs[0], out.inputs["Volume"])
-        return vol
-
-    def look_nodes(self, color, sigma, vol, ambient):
-        """The named 'Albedo' (scattering color) and 'Ambient' (emission) nodes a look sets."""
-        albedo = self.node("ShaderNodeVectorMath", operation="SCALE")
-        albedo.name = albedo.label = ALBEDO
-        albedo.inputs["Scale"].default_value = 1.0
-        self.links.new(color, albedo.inputs[0])
-        self.links.new(albedo.outputs[0], vol.inputs["Color"])
-        glow = self.math("MULTIPLY", sigma if sigma is not None else 0.0, ambient)
-        glow.node.name = glow.node.label = AMBIENT
-        if sigma is not None:
-            self.links.new(glow, vol.inputs["Emission Strength"])
-
-    def density_scale(self, socket, scale):
-        """``socket`` times the opacity scale, in the node the scale slider edits."""
-        out = self.math("MULTIPLY", socket, float(scale))
-        out.node.name = out.node.label = DENSITY_SCALE
-        return out
 
     def study_units_per_mm(self):
         """The study object's current world scale (Blender units per mm), live: a driver
@@ -215,22 +148,15 @@ class _Builder:
         empty = bpy.data.objects.get(live.get("empty", ""))
         if empty is None:
             raise ParameterError(f"the Empty '{live.get('empty')}' driving the distance does not exist")
-        tc = self.node("ShaderNodeTexCoord", object=empty, label=f"Empty {empty.name}")
+        here = self.node("ShaderNodeTexCoord", object=empty, label=f"Empty {empty.name}").outputs["Object"]
         kind = live.get("kind", "point")
         if kind == "plane":
-            sep = self.node("ShaderNodeSeparateXYZ")
-            self.links.new(tc.outputs["Object"], sep.inputs[0])
-            local = sep.outputs["Z"]
+            local = self.node("ShaderNodeSeparateXYZ", inputs={0: here}).outputs["Z"]
         elif kind == "box":
-            magnitude = self.node("ShaderNodeVectorMath", operation="ABSOLUTE")
-            self.links.new(tc.outputs["Object"], magnitude.inputs[0])
-            sep = self.node("ShaderNodeSeparateXYZ")
-            self.links.new(magnitude.outputs["Vector"], sep.inputs[0])
+            sep = self.node("ShaderNodeSeparateXYZ", inputs={0: self.vector("ABSOLUTE", here)})
             local = self.math("MAXIMUM", self.math("MAXIMUM", sep.outputs["X"], sep.outputs["Y"]), sep.outputs["Z"])
         else:
-            length = self.node("ShaderNodeVectorMath", operation="LENGTH")
-            self.links.new(tc.outputs["Object"], length.inputs[0])
-            local = length.outputs["Value"]
+            local = self.vector("LENGTH", here)
         return self.math("DIVIDE", local, self.study_units_per_mm())
 
     def component(self, node):
@@ -239,7 +165,7 @@ class _Builder:
         if "live" in node:
             source = self.live_distance(node["live"])
         elif field in self.ranges:
-            source = self.attribute(field)
+            source = self.field_value(field)
         else:
             raise ParameterError(f"field '{field}' is not attached to this volume; compute it first")
         # The LUT spans the function's own control points; beyond them it is constant,
@@ -251,13 +177,10 @@ class _Builder:
         t = self.math("MULTIPLY_ADD", source, 1.0 / (hi - lo), -lo / (hi - lo))
         t = self.math("MINIMUM", self.math("MAXIMUM", t, 0.0), 1.0)
         t = self.math("MULTIPLY_ADD", t, (MATERIAL_LUT_SIZE - 1) / MATERIAL_LUT_SIZE, 0.5 / MATERIAL_LUT_SIZE)
-        uv = self.node("ShaderNodeCombineXYZ")
-        uv.inputs["Y"].default_value = 0.5
-        self.links.new(t, uv.inputs["X"])
+        uv = self.node("ShaderNodeCombineXYZ", inputs={"X": t, "Y": 0.5})
         img = lut_image(f"{self.mat_name} LUT {self.count}", lut)
-        tex = self.node("ShaderNodeTexImage", image=img, interpolation="Closest", extension="EXTEND",
-                        label=f"TF {field}")
-        self.links.new(uv.outputs[0], tex.inputs["Vector"])
+        tex = self.node("ShaderNodeTexImage", inputs={"Vector": uv.outputs[0]}, image=img, interpolation="Closest",
+                        extension="EXTEND", label=f"TF {field}")
         return tex.outputs["Color"], tex.outputs["Alpha"]
 
 
@@ -301,17 +224,10 @@ def build_tree_material(name: str, tree: dict, ranges: dict, density_per_mm: flo
             bpy.data.images.remove(img)
     mat["volumina_tunables"] = [t.label for t in tt.tunables(tree) if t.kind in SOCKET_KINDS]
     mat["volumina_model"] = model
-    vol = b.volume_output()
-    b.links.new(color, vol.inputs["Emission Color"])
     if model == "emission":
-        vol.inputs["Density"].default_value = 0.0
-        b.links.new(b.density_scale(alpha, density_per_mm), vol.inputs["Emission Strength"])
-        b.look_nodes(color, None, vol, ambient)
+        volume_shader(b, color, None, ambient, emission=density_scale(b, alpha, density_per_mm))
     else:
-        floor = b.math("MAXIMUM", b.math("SUBTRACT", 1.0, alpha), MIN_TRANSMISSION)
-        sigma = b.density_scale(b.math("MULTIPLY", b.math("LOGARITHM", floor, float(np.e)), -1.0), density_per_mm)
-        b.links.new(sigma, vol.inputs["Density"])
-        b.look_nodes(color, sigma, vol, ambient)
+        volume_shader(b, color, extinction(b, alpha, density_per_mm), ambient)
     return mat
 
 
@@ -331,13 +247,8 @@ def build_preclassified_material(name: str, density_per_mm: float = 1.0,
     """Pre-classification (3.1.1): color and extinction were baked into the grids
     'pre_color' (vector) and 'pre_sigma' (per mm); the shader only reads them."""
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
-    mat.node_tree.nodes.clear()
-    b = _Builder(mat)
-    color = b.node("ShaderNodeAttribute", attribute_type="GEOMETRY", attribute_name="pre_color",
-                   label="Pre-classified color").outputs["Color"]
-    sigma = b.density_scale(b.attribute("pre_sigma"), density_per_mm)
-    vol = b.volume_output()
-    b.links.new(sigma, vol.inputs["Density"])
-    b.links.new(color, vol.inputs["Emission Color"])
-    b.look_nodes(color, sigma, vol, ambient)
+    b = NodeBuilder(mat.node_tree, clear=True)
+    color = b.attribute("pre_color", "Pre-classified color").outputs["Color"]
+    sigma = density_scale(b, b.attribute("pre_sigma", "Field pre_sigma").outputs["Fac"], density_per_mm)
+    volume_shader(b, color, sigma, ambient)
     return mat

@@ -25,6 +25,8 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
+from .node_builder import NodeBuilder
+
 # The LUT is sampled with 'Closest' interpolation: EEVEE filters a linearly interpolated
 # image in a volume shader with screen-space derivatives (mip levels), and where the data
 # value jumps between neighbouring froxels that shows as stripes and blur (seen with bpy
@@ -57,66 +59,48 @@ def build_volume_material(name: str, lut: np.ndarray, density_per_mm: float,
     if not value_span > 0:
         value_span = 1.0
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
-    tree = mat.node_tree
-    tree.nodes.clear()
-    nodes, links = tree.nodes, tree.links
-
-    def node(kind, x, y, label=None, **props):
-        n = nodes.new(kind)
-        n.location = (x, y)
-        if label:
-            n.label = label
-            n.name = label
-        for k, v in props.items():
-            setattr(n, k, v)
-        return n
-
-    def math(op, x, y, a=None, b=None, label=None):
-        n = node("ShaderNodeMath", x, y, label=label, operation=op)
-        if a is not None:
-            n.inputs[0].default_value = a
-        if b is not None:
-            n.inputs[1].default_value = b
-        return n
-
-    attr = node("ShaderNodeAttribute", -1200, 0, label="Value grid",
-                attribute_type="GEOMETRY", attribute_name="value")
+    b = NodeBuilder(mat.node_tree, clear=True)
     n = lut.shape[0]
-    texel = math("MULTIPLY_ADD", -1000, 0, label="Texel centres")
-    texel.use_clamp = True
-    texel.inputs[1].default_value = (n - 1) / n / float(value_span)
-    texel.inputs[2].default_value = 0.5 / n
-    links.new(attr.outputs["Fac"], texel.inputs[0])
-    uv = node("ShaderNodeCombineXYZ", -800, 0)
-    uv.inputs["Y"].default_value = 0.5
-    links.new(texel.outputs[0], uv.inputs["X"])
-    tex = node("ShaderNodeTexImage", -600, 0, label="Transfer function",
-               image=lut_image(f"{name} LUT", lut), interpolation="Closest", extension="EXTEND")
-    links.new(uv.outputs[0], tex.inputs["Vector"])
-    one_minus = math("SUBTRACT", -300, -200, a=1.0)
-    links.new(tex.outputs["Alpha"], one_minus.inputs[1])
-    floor = math("MAXIMUM", -150, -200, b=MIN_TRANSMISSION)
-    links.new(one_minus.outputs[0], floor.inputs[0])
-    log = math("LOGARITHM", 0, -200, b=float(np.e))
-    links.new(floor.outputs[0], log.inputs[0])
-    neg = math("MULTIPLY", 75, -200, b=-1.0)
-    links.new(log.outputs[0], neg.inputs[0])
-    sigma = math("MULTIPLY", 150, -200, b=float(density_per_mm), label=DENSITY_SCALE)
-    links.new(neg.outputs[0], sigma.inputs[0])
-    glow = math("MULTIPLY", 300, -350, b=float(ambient), label=AMBIENT)
-    links.new(sigma.outputs[0], glow.inputs[0])
-    vol = node("ShaderNodeVolumePrincipled", 500, 0, label=VOLUME)
-    vol.inputs["Density Attribute"].default_value = ""
-    albedo = node("ShaderNodeVectorMath", 300, 150, label=ALBEDO, operation="SCALE")
-    albedo.inputs["Scale"].default_value = 1.0
-    links.new(tex.outputs["Color"], albedo.inputs[0])
-    links.new(albedo.outputs[0], vol.inputs["Color"])
-    links.new(sigma.outputs[0], vol.inputs["Density"])
-    links.new(tex.outputs["Color"], vol.inputs["Emission Color"])
-    links.new(glow.outputs[0], vol.inputs["Emission Strength"])
-    out = node("ShaderNodeOutputMaterial", 800, 0)
-    links.new(vol.outputs[0], out.inputs["Volume"])
+    value = b.attribute("value", "Value grid").outputs["Fac"]
+    texel = b.math("MULTIPLY_ADD", value, (n - 1) / n / float(value_span), 0.5 / n, name="Texel centres", clamp=True)
+    uv = b.node("ShaderNodeCombineXYZ", inputs={"X": texel, "Y": 0.5})
+    tex = b.node("ShaderNodeTexImage", "Transfer function", {"Vector": uv.outputs[0]},
+                 image=lut_image(f"{name} LUT", lut), interpolation="Closest", extension="EXTEND")
+    sigma = extinction(b, tex.outputs["Alpha"], density_per_mm)
+    volume_shader(b, tex.outputs["Color"], sigma, ambient)
     return mat
+
+
+def extinction(b: NodeBuilder, alpha, density_per_mm: float):
+    """sigma = -ln(1 - alpha) per mm (transmission floored at MIN_TRANSMISSION) times the
+    opacity scale, the scale in the node named DENSITY_SCALE (:func:`set_density_scale`)."""
+    floor = b.math("MAXIMUM", b.math("SUBTRACT", 1.0, alpha), MIN_TRANSMISSION)
+    return density_scale(b, b.math("MULTIPLY", b.math("LOGARITHM", floor, float(np.e)), -1.0), density_per_mm)
+
+
+def density_scale(b: NodeBuilder, socket, density_per_mm: float):
+    """``socket`` times the opacity scale, in the node the scale slider edits."""
+    return b.math("MULTIPLY", socket, float(density_per_mm), name=DENSITY_SCALE)
+
+
+def volume_shader(b: NodeBuilder, color, sigma, ambient: float, emission=None):
+    """The end of every Volumina volume material: the Principled Volume ('Volume') with
+    the look nodes, 'Albedo' (scattering color = albedo x ``color``) and 'Ambient'
+    (emission strength = ambient x ``sigma``), wired to the material output. Without
+    ``sigma`` (the emission-only model) nothing absorbs and ``emission`` is the strength."""
+    vol = b.node("ShaderNodeVolumePrincipled", VOLUME, {"Density Attribute": ""})
+    b.link(b.vector("SCALE", color, name=ALBEDO, scale=1.0), vol.inputs["Color"])
+    b.link(color, vol.inputs["Emission Color"])
+    glow = b.math("MULTIPLY", sigma if sigma is not None else 0.0, ambient, name=AMBIENT)
+    if sigma is not None:
+        b.link(sigma, vol.inputs["Density"])
+        b.link(glow, vol.inputs["Emission Strength"])
+    else:
+        vol.inputs["Density"].default_value = 0.0
+        b.link(emission, vol.inputs["Emission Strength"])
+    out = b.node("ShaderNodeOutputMaterial")
+    b.link(vol.outputs[0], out.inputs["Volume"])
+    return vol
 
 
 def set_material_look(mat: bpy.types.Material, ambient: float, albedo: float, anisotropy: float) -> None:
