@@ -5,8 +5,9 @@ zip holds the pure-Python wheels and its platform's compiled ones). Prints each 
 and size.
 
 Only an allow-list goes in: the files git tracks under volumina/ (as committed or edited,
-never untracked ones: a stray render or a scratch script stays out) and the manifest's
-wheels, staged in a temporary folder that the build reads.
+never untracked ones: a stray render or a scratch script stays out; in a copy without git,
+its Python, GLSL and manifest files) and the manifest's wheels, staged in a temporary
+folder that the build reads.
 
     python tools/build_extension.py [--output-dir build]
 """
@@ -79,13 +80,24 @@ def fetch_wheels() -> None:
         sys.exit(f"build: pip did not produce {still}")
 
 
+SOURCE_SUFFIXES = (".py", ".toml", ".glsl")   # what the extension is made of, outside git
+
+
 def tracked_files() -> list[str]:
-    """The extension's files git tracks (paths relative to volumina/)."""
-    run = subprocess.run(["git", "-C", ROOT, "ls-files", "-z", "--", "volumina"], capture_output=True, check=True)
-    names = [n for n in run.stdout.decode().split("\0") if n]
-    if not names:
-        sys.exit("build: git lists no files under volumina/; build from a clone of the repository")
-    return [os.path.relpath(n, "volumina") for n in names if os.path.isfile(os.path.join(ROOT, n))]
+    """The extension's files git tracks (paths relative to volumina/); in a copy without
+    git (a release tarball, a copied folder), its source files by suffix instead: Python,
+    GLSL and the manifest, never a stray render or a cache."""
+    run = subprocess.run(["git", "-C", ROOT, "ls-files", "-z", "--", "volumina"], capture_output=True)
+    if run.returncode == 0:
+        names = [n for n in run.stdout.decode().split("\0") if n]
+        if not names:
+            sys.exit("build: git lists no files under volumina/; add them (git add volumina) and build again")
+        return [os.path.relpath(n, "volumina") for n in names if os.path.isfile(os.path.join(ROOT, n))]
+    found = []
+    for folder, dirs, files in os.walk(PACKAGE):
+        dirs[:] = sorted(d for d in dirs if d not in ("__pycache__", "wheels") and not d.startswith("."))
+        found += [os.path.relpath(os.path.join(folder, f), PACKAGE) for f in sorted(files) if f.endswith(SOURCE_SUFFIXES)]
+    return found
 
 
 def stage(folder: str) -> str:

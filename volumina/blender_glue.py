@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import bpy
 
-from . import cli, properties
+from . import cli, panels, properties
 from .operators import assess, cardiac, classify, cutters, import_study, render, tree_edit
-from .panels import assess_panel, cardiac_panel, classify_panel, study_panel
 from .services import assessment, previews, study_object
 
 _CLASSES = (*import_study.CLASSES, *render.CLASSES, *classify.CLASSES, *tree_edit.CLASSES, *cutters.CLASSES,
-            *cardiac.CLASSES, *assess.CLASSES,
-            *study_panel.CLASSES, *classify_panel.CLASSES, *assess_panel.CLASSES, *cardiac_panel.CLASSES)
+            *cardiac.CLASSES, *assess.CLASSES, *panels.CLASSES)
 _cli_handle = None
 
 

@@ -109,3 +109,18 @@ def test_the_versions_tested_are_the_versions_claimed():
     assert ".".join(map(str, bpy.app.version)) in (minimum, newest[0][len("bpy=="):])
     with open(os.path.join(ROOT, ".ci", "run")) as f:
         assert "./volumina.sh test --all-versions" in f.read()
+
+
+def test_a_copy_without_git_builds_from_its_source_files(tmp_path, monkeypatch):
+    """Outside a git clone the allow-list is the package's source files: the same files git
+    tracks, and a stray render beside them stays out."""
+    import shutil
+    sys.path.insert(0, os.path.join(ROOT, "tools"))
+    import build_extension
+    tracked = sorted(build_extension.tracked_files())
+    copy = tmp_path / "volumina-copy"
+    shutil.copytree(ROOT, copy, ignore=shutil.ignore_patterns(".git", ".venv*", "wheels", "__pycache__", "build"))
+    (copy / "volumina" / "stray.png").write_bytes(b"not part of the extension")
+    monkeypatch.setattr(build_extension, "ROOT", str(copy))
+    monkeypatch.setattr(build_extension, "PACKAGE", str(copy / "volumina"))
+    assert sorted(build_extension.tracked_files()) == tracked

@@ -22,7 +22,7 @@ from pydicom.sr.codedict import codes
 from volumina.core.io import write_nifti
 from volumina.core.io.read import read_volume
 from volumina.core.volume import Volume
-from volumina.panels.study_panel import VOLUMINA_PT_structures
+from volumina.panels.import_study_panel import VOLUMINA_PT_structures
 from volumina.services.ingest import ImportOptions, import_study
 from volumina.services.study import Study
 from volumina.services.study_figure import structure_legend

@@ -12,7 +12,7 @@ from volumina.core.engines import ENGINES
 from volumina.core.io.png import read_png
 from volumina.core.transfer import TransferFunction1D
 from volumina.core.volume import Volume
-from volumina.panels.study_panel import VOLUMINA_PT_render
+from volumina.panels.render_panel import VOLUMINA_PT_render
 from volumina.services.classification import apply_tree, apply_tree_preclassified
 from volumina.services.render import render_study
 from volumina.services.study import Study

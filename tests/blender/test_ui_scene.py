@@ -15,13 +15,10 @@ from mathutils import Matrix, Vector
 
 from volumina.operators.cutters import VOLUMINA_OT_add_cutter
 from volumina.operators.import_study import VOLUMINA_OT_import_volume, VOLUMINA_OT_load_sample
-from volumina.panels.study_panel import (
-    CLASSES,
-    VOLUMINA_PT_appearance,
-    VOLUMINA_PT_lighting,
-    VOLUMINA_PT_render,
-    VOLUMINA_PT_study,
-)
+from volumina.panels import CLASSES
+from volumina.panels.classify_panel import VOLUMINA_PT_appearance
+from volumina.panels.import_study_panel import VOLUMINA_PT_study
+from volumina.panels.render_panel import VOLUMINA_PT_lighting, VOLUMINA_PT_render
 from volumina.services.framing import CAMERA_NAME
 from volumina.services.render import ui_output_path
 from volumina.services.study import Study
@@ -134,8 +131,9 @@ def test_the_panels_follow_the_work_with_the_controls_in_place(scene, bl, tmp_pa
     Render (engine, quality, output, size, Frame, Render; outlines and post-processing as
     sub-panels), in that order in the sidebar; no Apply button."""
     phantom(bl)
-    order = [c.bl_idname for c in CLASSES if not getattr(c, "bl_parent_id", None)]
-    assert order == ["VOLUMINA_PT_study", "VOLUMINA_PT_appearance", "VOLUMINA_PT_lighting", "VOLUMINA_PT_render"]
+    order = [c.__name__ for c in CLASSES if issubclass(c, bl.types.Panel) and not getattr(c, "bl_parent_id", None)]
+    assert order == ["VOLUMINA_PT_study", "VOLUMINA_PT_appearance", "VOLUMINA_PT_lighting", "VOLUMINA_PT_render",
+                     "VOLUMINA_PT_assess", "VOLUMINA_PT_cardiac"]
     props = lambda panel: [n for n, _ in draw_panel(panel, bl.context).props]      # noqa: E731
     assert {"look", "preset", "opacity_scale"} <= set(props(VOLUMINA_PT_appearance))
     # one button per cutter kind: plane, sphere, box

@@ -7,7 +7,7 @@ import bpy
 
 from ..services import assessment, previews
 from ..services.study import active_study
-from .study_panel import VoluminaSidebar
+from .common import VoluminaSidebar
 
 
 class VOLUMINA_PT_assess(VoluminaSidebar, bpy.types.Panel):

@@ -5,7 +5,7 @@ import bpy
 
 from ..services.cardiac import current_lv
 from ..services.study import is_study
-from .study_panel import VoluminaSidebar
+from .common import VoluminaSidebar
 
 
 class VOLUMINA_PT_cardiac(VoluminaSidebar, bpy.types.Panel):

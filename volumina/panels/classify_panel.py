@@ -1,13 +1,37 @@
-"""The Classification panel: attached fields, and the multidimensional transfer function's
-weights and thresholds (the material's own node sockets, so they are live and animatable)."""
+"""The Appearance panel (look, preset, opacity, the cutters' row) and its sub-panel of
+fields and the multidimensional transfer function: the attached fields, the tree's
+components and its weights and thresholds (the material's own node sockets, so they are
+live and animatable): the face of operators/classify.py."""
 from __future__ import annotations
 
 import bpy
 
 from ..core import transfer_tree as tt
-from ..services import previews, tree_editing
 from ..services.study import Study, active_study
-from .study_panel import VoluminaSidebar, analyze
+from .common import VoluminaSidebar, aligned, analyze
+from .cutters_panel import draw_cutters
+from .tree_edit_panel import draw_component_editor
+
+
+class VOLUMINA_PT_appearance(VoluminaSidebar, bpy.types.Panel):
+    """How the study looks: the look, its transfer function and opacity (the tree editor is
+    the sub-panel below)."""
+    bl_label = "Appearance"
+    bl_idname = "VOLUMINA_PT_appearance"
+
+    @classmethod
+    def poll(cls, context):
+        return active_study(context) is not None
+
+    def draw(self, context):
+        layout = aligned(self.layout)
+        layout.prop(context.scene.volumina_render, "look")
+        s = active_study(context).volumina
+        layout.prop(s, "preset")
+        row = layout.row(align=True)
+        row.prop(s, "opacity_scale")
+        analyze(row, "opacity_scale")
+        draw_cutters(layout, Study(active_study(context)))
 
 
 class VOLUMINA_PT_classification(VoluminaSidebar, bpy.types.Panel):
@@ -65,35 +89,4 @@ class VOLUMINA_PT_classification(VoluminaSidebar, bpy.types.Panel):
                 analyze(row, t.kind, t.number)
 
 
-
-def draw_component_editor(layout, e):
-    """The edited component: histogram of its field, Color Ramp, opacity points, Apply."""
-    box = layout.box()
-    box.label(text=f"Component {e.index + 1} on {e.field.replace('_', ' ')}: {e.lo:.4g} to {e.hi:.4g}",
-              icon="GREASEPENCIL")
-    icon = previews.icon(tree_editing.HISTOGRAM_PREVIEW)
-    if icon is not None:
-        box.template_icon(icon_value=icon, scale=3.0)
-    ramp = bpy.data.node_groups.get(tree_editing.EDITOR_GROUP)
-    if ramp is not None and "Color" in ramp.nodes:
-        box.template_color_ramp(ramp.nodes["Color"], "color_ramp", expand=True)
-    row = box.row()
-    row.template_list("VOLUMINA_UL_points", "", e, "points", e, "active", rows=4)
-    col = row.column(align=True)
-    col.operator("volumina.component_point", text="", icon="ADD").action = "ADD"
-    col.operator("volumina.component_point", text="", icon="REMOVE").action = "REMOVE"
-    box.operator("volumina.apply_component", icon="CHECKMARK")
-
-
-
-
-class VOLUMINA_UL_points(bpy.types.UIList):
-    """Opacity control points: value and opacity side by side."""
-
-    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
-        row = layout.row(align=True)
-        row.prop(item, "value", text="")
-        row.prop(item, "opacity", text="")
-
-
-CLASSES = (VOLUMINA_UL_points, VOLUMINA_PT_classification)
+CLASSES = (VOLUMINA_PT_appearance, VOLUMINA_PT_classification)
