@@ -101,8 +101,8 @@ def child_vtk(renderer: str, sizes, frames: int) -> dict:
     import vtk
     from vtk.util import numpy_support
 
+    from volumina.core.cast_settings import Shading
     from volumina.core.io.samples import load_sample
-    from volumina.core.raycast import Shading
     from volumina.core.transfer import preset
     volume = load_sample("ct-head")
     tf, shading = preset("ct-bone"), Shading()

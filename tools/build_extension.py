@@ -96,7 +96,8 @@ def tracked_files() -> list[str]:
     found = []
     for folder, dirs, files in os.walk(PACKAGE):
         dirs[:] = sorted(d for d in dirs if d not in ("__pycache__", "wheels") and not d.startswith("."))
-        found += [os.path.relpath(os.path.join(folder, f), PACKAGE) for f in sorted(files) if f.endswith(SOURCE_SUFFIXES)]
+        found += [os.path.relpath(os.path.join(folder, f), PACKAGE)
+                  for f in sorted(files) if f.endswith(SOURCE_SUFFIXES)]
     return found
 
 

@@ -33,6 +33,7 @@ from .core.cardiac.io_masks import CONVENTIONS
 from .core.cardiac.parameters import PARAMETERS
 from .core.cardiac.report import format_table
 from .core.cardiac.report import report as cardiac_report
+from .core.cast_settings import OUTLINE_MODES
 from .core.derived import DISTANCE_KINDS, GRADIENT_METHODS
 from .core.engines import ENGINES
 from .core.enhance import parse_post
@@ -44,7 +45,6 @@ from .core.io.png import read_png, write_png
 from .core.io.read import FORMATS
 from .core.io.samples import SAMPLES
 from .core.labels import LABELS_PRESET
-from .core.raycast import OUTLINE_MODES
 from .core.resample import DOWNSAMPLE_FILTERS
 from .core.transfer import PRESETS
 from .services import assessment, classification

@@ -9,6 +9,8 @@ import pytest
 from volumina.core import fields as F
 from volumina.core import raycast as R
 from volumina.core.camera import Camera
+from volumina.core.cast_settings import Outline, Shading
+from volumina.core.empty_space import empty_reach
 from volumina.core.errors import ParameterError
 from volumina.core.io.phantom import ct_head_phantom
 from volumina.core.transfer import TransferFunction1D as TF
@@ -121,7 +123,7 @@ def test_empty_reach_is_the_edge_of_the_empty_cube_ahead_in_each_octant(density)
     cells = np.argwhere(np.ones_like(visible))
     seen = np.argwhere(visible)
     for signs in itertools.product((1, -1), repeat=3):
-        reach = R.empty_reach(visible, signs)
+        reach = empty_reach(visible, signs)
         if not visible.any():
             assert np.all(reach == 14)                   # nothing ahead: past the grid's size
             continue
@@ -129,7 +131,7 @@ def test_empty_reach_is_the_edge_of_the_empty_cube_ahead_in_each_octant(density)
         dist = np.where((offset >= 0).all(axis=2), offset.max(axis=2), 14).min(axis=1)
         np.testing.assert_array_equal(reach, dist.reshape(visible.shape))
     with pytest.raises(ValueError, match="signs"):
-        R.empty_reach(visible, (1, 0, 1))
+        empty_reach(visible, (1, 0, 1))
 
 
 def test_post_classification_shows_a_thin_peak_that_pre_classification_misses():
@@ -155,7 +157,7 @@ def test_shading_follows_the_blinn_phong_of_a_tilted_light():
     tf = constant_tf(0.2, (0.6, 0.4, 0.2))
     theta = math.radians(60)
     light = (math.sin(theta), 0.0, math.cos(theta))      # camera looks along -z
-    s = R.Shading(ambient=0.1, diffuse=0.9, specular=0.2, shininess=20, light=light)
+    s = Shading(ambient=0.1, diffuse=0.9, specular=0.2, shininess=20, light=light)
     cam = top_camera(v, 6.0)
     img = R.render(v, cam, 4, 4, tf=tf, model="shaded", shading=s).image
     lit = np.array([0.6, 0.4, 0.2]) * (0.1 + 0.9 * math.cos(theta)) + 0.2 * math.cos(theta / 2) ** 20
@@ -182,9 +184,9 @@ def test_outline_ring_width_grows_with_thickness():
     widths = []
     for t in (2.0, 4.0, 8.0):
         sharp = R.render(v, cam, 128, 128, tf=tf, fields={"curvature": k},
-                         outline=R.Outline(t, "sharp"), step_voxels=0.25).image
+                         outline=Outline(t, "sharp"), step_voxels=0.25).image
         smooth = R.render(v, cam, 128, 128, tf=tf, fields={"curvature": k},
-                          outline=R.Outline(t, "smooth"), step_voxels=0.25).image
+                          outline=Outline(t, "smooth"), step_voxels=0.25).image
         row = sharp[64, :, 0]
         covered = sharp[64, :, 3] > 0.5
         dark = covered & (row < 0.5)

@@ -12,6 +12,7 @@ from volumina.core import fields as F
 from volumina.core import raycast as R
 from volumina.core import transfer_tree as tt
 from volumina.core.camera import Camera
+from volumina.core.cast_settings import Outline
 from volumina.core.errors import ParameterError
 from volumina.core.io.phantom import ct_head_phantom
 from volumina.core.transfer import TransferFunction1D as TF
@@ -48,7 +49,7 @@ def assert_agree(gpu_img, ref_img, max_diff=MAX_DIFF):
 @pytest.mark.parametrize("kwargs", [
     {}, {"model": "shaded"}, {"model": "absorption", "background": (1.0, 1.0, 1.0)},
     {"model": "emission"}, {"classification": "pre"},
-    {"outline": R.Outline(3.0, "smooth")}, {"outline": R.Outline(3.0, "sharp")},
+    {"outline": Outline(3.0, "smooth")}, {"outline": Outline(3.0, "sharp")},
 ])
 def test_gpu_matches_the_numpy_reference(gpu_rc, head, kwargs):
     kw = dict(kwargs)

@@ -161,6 +161,35 @@ def _ranges(values: dict) -> dict:
 LV_KEY, LV_ROLE = "volumina_lv_number", "volumina_lv_part"   # on each object of an LV: its number, its part
 
 
+@dataclass
+class _LVValues:
+    """What every part of an LV shows, computed once: the slices kept (both contours on the
+    shown level and phase), their values per attribute name and ranges, AHA segments."""
+    params: object
+    rings: np.ndarray
+    levels: int
+    values: dict            # attribute name -> (slices, points)
+    ranges: dict            # parameter -> (lo, hi)
+    parameter: str          # the parameter colored
+    shown: str              # its attribute at the level and phase shown
+    seg: np.ndarray         # (slices, points) AHA segment numbers
+    ed: int | None
+    es: int | None
+
+    def segment_values(self, key, vals):
+        """Per AHA segment: the mean, or for percent thickening the ratio of the means
+        (as the report gives it)."""
+        if key.split("_")[0] == "percent" and self.ed is not None and self.es is not None:
+            lv = int(key.rsplit("_l", 1)[1]) if "_l" in key else 0
+            return aha.segment_percent_change(self.params.thickness[lv, self.ed], self.params.thickness[lv, self.es],
+                                              self.seg)
+        return aha.segment_means(vals, self.seg)
+
+    def level_stack(self, plain):
+        """(levels, slices, points) of one parameter over every stress level."""
+        return np.stack([self.values[f"{plain}_l{lv}"] for lv in range(self.levels)])
+
+
 def build_lv(context, study, params, parameter="thickening", level=0, phase=0, range_name=colormap.DEFAULT_RANGE,
              mapping="linear", steps=5, units_per_mm=0.001, stress_bands=False, lens_parameter=None):
     """Add 'LV epicardium', 'LV endocardium' and "LV bull's-eye" (and a 'LV lens' Empty when
@@ -168,145 +197,15 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
     ``stress_bands`` (studies with several stress levels): each slice's band on the
     epicardium and each bull's-eye ring split into one sub-band per level. The bull's-eye
     is laid out as AHA's (anterior at the top, septum on the left). Returns the objects."""
-    rings_all = aha.slice_rings_of(study)
+    colors = (range_name, mapping, steps)
     with Made() as made:
-        keep = ~np.isnan(params.epi_points[level, phase]).any(axis=(1, 2)) & \
-            ~np.isnan(params.endo_points[level, phase]).any(axis=(1, 2))
-        if keep.sum() < 2:
-            raise VoluminaError(too_few_slices(study, params, level, phase, int(keep.sum())))
-        if stress_bands and study.levels < 2:
-            raise VoluminaError("stress bands need a study with several stress levels")
-        params = _slices_of(params, keep)
-        rings = rings_all[keep]
-        L = study.levels
-        values = all_values(params, L)
-        ranges = _ranges(values)
-        PARAMETERS[parameter]
-        shown = attr_name(parameter, level, phase, L)
-        if not np.isfinite(values[shown]).any():
-            raise VoluminaError(f"{parameter} could not be computed for this study: "
-                                + "; ".join(params.notes or ["no values"]))
-        lo, hi = ranges[parameter]
-        S, N = values[shown].shape
-        objs = {}
-        seg = aha.segments(S, N, params.septum_sign, rings)
-        ed, es, _ = ed_es(study)
-
-        def segment_values(key, vals):
-            """Per AHA segment: the mean, or for percent thickening the ratio of the means
-            (as the report gives it)."""
-            if key.split("_")[0] == "percent" and ed is not None and es is not None:
-                lv = int(key.rsplit("_l", 1)[1]) if "_l" in key else 0
-                return aha.segment_percent_change(params.thickness[lv, ed], params.thickness[lv, es], seg)
-            return aha.segment_means(vals, seg)
-        for which, pts in (("epicardium", params.epi_points), ("endocardium", params.endo_points)):
-            if stress_bands and which == "epicardium":
-                verts, faces, fl, fs, fk = banded_wall_mesh(pts[:, phase])
-                me = mesh_from_arrays(f"LV {which}", verts, faces, units_per_mm)
-                me.shade_smooth()
-                for key in values:
-                    if key.endswith("_l0"):
-                        plain = key[:-3]
-                        stack = np.stack([values[f"{plain}_l{lv}"] for lv in range(L)])
-                        float_attribute(me, plain, stack[fl, fs, fk], "FACE")
-                extra = None
-            else:
-                verts, faces = wall_mesh(pts[level, phase], dome_rings=DOME_RINGS)
-                me = mesh_from_arrays(f"LV {which}", verts, faces, units_per_mm)
-                me.shade_smooth()                   # a smooth surface: lit for shape, no facets
-                extra = len(verts) - S * N          # the apical dome: its rings and tip
-
-                def per_vertex(a):
-                    """Values per vertex: the dome's rings repeat the apical slice's, its tip
-                    takes their mean."""
-                    a = np.asarray(a, float).reshape(S * N)
-                    tip = np.nanmean(a[-N:]) if np.isfinite(a[-N:]).any() else np.nan
-                    return np.concatenate([a, np.tile(a[-N:], DOME_RINGS), [tip]])
-                for key, v in values.items():
-                    float_attribute(me, key, per_vertex(v), "POINT")
-                color_attribute(me, "parameter_color",
-                                colormap.colors(per_vertex(values[shown]), lo, hi, range_name, mapping, steps), "POINT")
-            made.append(me)
-            obj = bpy.data.objects.new(f"LV {which}", me)
-            made.append(obj)
-            if extra is not None:
-                _shape_keys(obj, pts[level], phase, units_per_mm)
-            obj["volumina_ranges"] = json.dumps(ranges)
-            obj["volumina_levels"] = L
-            objs[which] = obj
-        v, f, fs, fl, fk = bullseye_mesh(S, N, L if stress_bands else 1, radius=60.0,
-                                         septum_sign=params.septum_sign)
-        me = mesh_from_arrays("LV bull's-eye", v, f, units_per_mm)
-        made.append(me)
-        for key, vals in values.items():
-            if stress_bands:
-                if not key.endswith("_l0"):
-                    continue
-                plain = key[:-3]
-                stack = np.stack([values[f"{plain}_l{lv}"] for lv in range(L)])
-                float_attribute(me, plain, stack[fl, fs, fk], "FACE")
-                means = np.stack([segment_values(f"{plain}_l{lv}", values[f"{plain}_l{lv}"]) for lv in range(L)])
-                float_attribute(me, plain + "_aha", means[fl, seg[fs, fk] - 1], "FACE")
-            else:
-                float_attribute(me, key, vals[fs, fk], "FACE")
-                float_attribute(me, key + "_aha", segment_values(key, vals)[seg[fs, fk] - 1], "FACE")
-        float_attribute(me, "aha_segment", seg[fs, fk].astype(float), "FACE")
-        face_vals = (np.stack([values[attr_name(parameter, lv, phase, L)] for lv in range(L)])[fl, fs, fk]
-                     if stress_bands else values[shown][fs, fk])
-        color_attribute(me, "parameter_color", colormap.colors(face_vals, lo, hi, range_name, mapping, steps), "FACE")
-        bull = bpy.data.objects.new("LV bull's-eye", me)
-        made.append(bull)
-        # the AHA 17-segment plot: its own flat mesh, one mean per segment
-        av, af, aseg = aha_plot_mesh(radius=60.0)
-        ame = mesh_from_arrays("LV AHA plot", av, af, units_per_mm)
-        made.append(ame)
-        for key, vals in values.items():
-            float_attribute(ame, key, segment_values(key, vals)[aseg - 1], "FACE")
-        float_attribute(ame, "aha_segment", aseg.astype(float), "FACE")
-        aha_obj = bpy.data.objects.new("LV AHA plot", ame)
-        made.append(aha_obj)
-        aha_obj.location = (0.25, 0.0, 0.0)
-        bull["volumina_ranges"] = json.dumps(ranges)
-        bull["volumina_levels"] = L
-        bull["volumina_bands"] = bool(stress_bands)
-        objs["epicardium"]["volumina_bands"] = bool(stress_bands)
-        bull.location = (0.12, 0.0, 0.0)
-        lens = None
-        if lens_parameter:
-            empty = bpy.data.objects.new("LV lens", None)
-            made.append(empty)
-            empty.empty_display_type = "SPHERE"
-            empty.scale = (0.02,) * 3
-            empty.location = bull.location
-            llo, lhi = ranges[lens_parameter]
-            lens = dict(empty=empty, attribute=attr_name(lens_parameter, level, phase, 1 if stress_bands else L),
-                        lo=llo, hi=lhi, range_name="dark-yellow")
-            objs["lens"] = empty
-        shown_attr = attr_name(parameter, level, phase, 1 if stress_bands else L)
-        mat = cardiac_material("Volumina LV", shown_attr, lo, hi, range_name, mapping, steps, lens=lens)
-        made.append(mat)
-        objs["epicardium"].data.materials.append(mat)
-        bull_mat = mat.copy()               # its own: the bull's-eye may show AHA segment means
-        bull_mat.name = "Volumina LV bull's-eye"
-        made.append(bull_mat)
-        bull.data.materials.append(bull_mat)
-        aha_mat = cardiac_material("Volumina LV AHA plot", attr_name(parameter, level, phase, L), lo, hi,
-                                   range_name, mapping, steps)
-        made.append(aha_mat)
-        aha_obj.data.materials.append(aha_mat)
-        objs["aha"] = aha_obj
-        objs["bullseye"] = bull
-        objs["epicardium"][LV_INFO] = json.dumps({
-            "study": study.name, "phases": study.phases, "levels": L, "phase": phase, "level": level,
-            "ed": ed, "es": es, "parameter": parameter, "rings": [int(r) for r in rings], "points": int(N),
-            "dome_rings": DOME_RINGS, "modality": study.meta.get("modality", ""),
-            "description": study.meta.get("description", ""), "patient": study.meta.get("patient", ""),
-            "source": study.meta.get("source", ""),
-            "septum_sign": int(params.septum_sign), "orientation": orientation_of(study).source,
-            "phase_ms": float(np.median(np.diff(study.times))) if study.phases > 1 else None,
-            "times_ms": (None if np.array_equal(study.times, np.arange(study.phases)) else
-                         [float(t) for t in study.times]),          # (phase numbers only: no times known)
-            "notes": list(params.notes)})
+        d = _lv_values(study, params, parameter, level, phase, stress_bands)
+        objs = {which: _wall_object(made, d, which, pts, level, phase, units_per_mm, stress_bands, colors)
+                for which, pts in (("epicardium", d.params.epi_points), ("endocardium", d.params.endo_points))}
+        objs["bullseye"] = _bullseye_object(made, d, parameter, phase, units_per_mm, stress_bands, colors)
+        objs["aha"] = _aha_object(made, d, units_per_mm)
+        objs.update(_lv_materials(made, objs, d, parameter, level, phase, stress_bands, lens_parameter, colors))
+        objs["epicardium"][LV_INFO] = json.dumps(_lv_info(study, d, parameter, level, phase))
         serial = 1 + max((int(o.get(LV_KEY, 0)) for o in bpy.data.objects), default=0)
         for role, o in objs.items():
             o[LV_KEY], o[LV_ROLE] = serial, role      # this LV's own: the panel edits one LV at a time
@@ -314,6 +213,158 @@ def build_lv(context, study, params, parameter="thickening", level=0, phase=0, r
         if context.view_layer.objects.get(objs["epicardium"].name) is not None:
             context.view_layer.objects.active = objs["epicardium"]
         return objs
+
+
+def _lv_values(study, params, parameter, level, phase, stress_bands) -> _LVValues:
+    """The slices with both contours at ``level`` and ``phase`` and their values; an error
+    when fewer than two remain or the parameter has no value."""
+    keep = ~np.isnan(params.epi_points[level, phase]).any(axis=(1, 2)) & \
+        ~np.isnan(params.endo_points[level, phase]).any(axis=(1, 2))
+    if keep.sum() < 2:
+        raise VoluminaError(too_few_slices(study, params, level, phase, int(keep.sum())))
+    if stress_bands and study.levels < 2:
+        raise VoluminaError("stress bands need a study with several stress levels")
+    rings = aha.slice_rings_of(study)[keep]
+    params = _slices_of(params, keep)
+    values = all_values(params, study.levels)
+    PARAMETERS[parameter]
+    shown = attr_name(parameter, level, phase, study.levels)
+    if not np.isfinite(values[shown]).any():
+        raise VoluminaError(f"{parameter} could not be computed for this study: "
+                            + "; ".join(params.notes or ["no values"]))
+    S, N = values[shown].shape
+    ed, es, _ = ed_es(study)
+    return _LVValues(params, rings, study.levels, values, _ranges(values), parameter, shown,
+                     aha.segments(S, N, params.septum_sign, rings), ed, es)
+
+
+def _wall_object(made, d: _LVValues, which, pts, level, phase, units_per_mm, stress_bands, colors):
+    """One wall (epicardium or endocardium) as a smooth mesh with every value as an
+    attribute: per vertex (the apical dome's rings repeat the apical slice's, its tip their
+    mean) with the phases as shape keys, or with stress bands one face band per level."""
+    lo, hi = d.ranges[d.parameter]
+    if stress_bands and which == "epicardium":
+        verts, faces, fl, fs, fk = banded_wall_mesh(pts[:, phase])
+        me = mesh_from_arrays(f"LV {which}", verts, faces, units_per_mm)
+        me.shade_smooth()
+        for key in d.values:
+            if key.endswith("_l0"):
+                float_attribute(me, key[:-3], d.level_stack(key[:-3])[fl, fs, fk], "FACE")
+        dome = False
+    else:
+        verts, faces = wall_mesh(pts[level, phase], dome_rings=DOME_RINGS)
+        me = mesh_from_arrays(f"LV {which}", verts, faces, units_per_mm)
+        me.shade_smooth()                   # a smooth surface: lit for shape, no facets
+        n = d.values[d.shown].shape[1]
+
+        def per_vertex(a):
+            a = np.asarray(a, float).reshape(-1)
+            tip = np.nanmean(a[-n:]) if np.isfinite(a[-n:]).any() else np.nan
+            return np.concatenate([a, np.tile(a[-n:], DOME_RINGS), [tip]])
+        for key, v in d.values.items():
+            float_attribute(me, key, per_vertex(v), "POINT")
+        color_attribute(me, "parameter_color", colormap.colors(per_vertex(d.values[d.shown]), lo, hi, *colors), "POINT")
+        dome = True
+    made.append(me)
+    obj = bpy.data.objects.new(f"LV {which}", me)
+    made.append(obj)
+    if dome:
+        _shape_keys(obj, pts[level], phase, units_per_mm)
+    obj["volumina_ranges"] = json.dumps(d.ranges)
+    obj["volumina_levels"] = d.levels
+    if which == "epicardium":
+        obj["volumina_bands"] = bool(stress_bands)
+    return obj
+def _bullseye_object(made, d: _LVValues, parameter, phase, units_per_mm, stress_bands, colors):
+    """The bull's-eye (AHA's layout): one face per slice and point, every value and its AHA
+    segment mean as face attributes (with stress bands one sub-ring per level)."""
+    L = d.levels
+    v, f, fs, fl, fk = bullseye_mesh(*d.values[d.shown].shape, L if stress_bands else 1, radius=60.0,
+                                     septum_sign=d.params.septum_sign)
+    me = mesh_from_arrays("LV bull's-eye", v, f, units_per_mm)
+    made.append(me)
+    for key, vals in d.values.items():
+        if stress_bands:
+            if not key.endswith("_l0"):
+                continue
+            plain = key[:-3]
+            float_attribute(me, plain, d.level_stack(plain)[fl, fs, fk], "FACE")
+            means = np.stack([d.segment_values(f"{plain}_l{lv}", d.values[f"{plain}_l{lv}"]) for lv in range(L)])
+            float_attribute(me, plain + "_aha", means[fl, d.seg[fs, fk] - 1], "FACE")
+        else:
+            float_attribute(me, key, vals[fs, fk], "FACE")
+            float_attribute(me, key + "_aha", d.segment_values(key, vals)[d.seg[fs, fk] - 1], "FACE")
+    float_attribute(me, "aha_segment", d.seg[fs, fk].astype(float), "FACE")
+    face_vals = (np.stack([d.values[attr_name(parameter, lv, phase, L)] for lv in range(L)])[fl, fs, fk]
+                 if stress_bands else d.values[d.shown][fs, fk])
+    lo, hi = d.ranges[parameter]
+    color_attribute(me, "parameter_color", colormap.colors(face_vals, lo, hi, *colors), "FACE")
+    bull = bpy.data.objects.new("LV bull's-eye", me)
+    made.append(bull)
+    bull["volumina_ranges"] = json.dumps(d.ranges)
+    bull["volumina_levels"] = L
+    bull["volumina_bands"] = bool(stress_bands)
+    bull.location = (0.12, 0.0, 0.0)
+    return bull
+
+
+def _aha_object(made, d: _LVValues, units_per_mm):
+    """The AHA 17-segment plot: its own flat mesh, one mean per segment."""
+    av, af, aseg = aha_plot_mesh(radius=60.0)
+    me = mesh_from_arrays("LV AHA plot", av, af, units_per_mm)
+    made.append(me)
+    for key, vals in d.values.items():
+        float_attribute(me, key, d.segment_values(key, vals)[aseg - 1], "FACE")
+    float_attribute(me, "aha_segment", aseg.astype(float), "FACE")
+    obj = bpy.data.objects.new("LV AHA plot", me)
+    made.append(obj)
+    obj.location = (0.25, 0.0, 0.0)
+    return obj
+
+
+def _lv_materials(made, objs, d: _LVValues, parameter, level, phase, stress_bands, lens_parameter, colors) -> dict:
+    """The walls', the bull's-eye's (its own: it may show segment means) and the AHA plot's
+    materials, with the lens Empty when ``lens_parameter`` is given. Returns {'lens': Empty}
+    or nothing."""
+    lo, hi = d.ranges[parameter]
+    extra, lens = {}, None
+    if lens_parameter:
+        empty = bpy.data.objects.new("LV lens", None)
+        made.append(empty)
+        empty.empty_display_type = "SPHERE"
+        empty.scale = (0.02,) * 3
+        empty.location = objs["bullseye"].location
+        llo, lhi = d.ranges[lens_parameter]
+        lens = dict(empty=empty, attribute=attr_name(lens_parameter, level, phase, 1 if stress_bands else d.levels),
+                    lo=llo, hi=lhi, range_name="dark-yellow")
+        extra["lens"] = empty
+    shown_attr = attr_name(parameter, level, phase, 1 if stress_bands else d.levels)
+    mat = cardiac_material("Volumina LV", shown_attr, lo, hi, *colors, lens=lens)
+    made.append(mat)
+    objs["epicardium"].data.materials.append(mat)
+    bull_mat = mat.copy()
+    bull_mat.name = "Volumina LV bull's-eye"
+    made.append(bull_mat)
+    objs["bullseye"].data.materials.append(bull_mat)
+    aha_mat = cardiac_material("Volumina LV AHA plot", d.shown, lo, hi, *colors)
+    made.append(aha_mat)
+    objs["aha"].data.materials.append(aha_mat)
+    return extra
+
+
+def _lv_info(study, d: _LVValues, parameter, level, phase) -> dict:
+    """What the LV keeps of its study (the panel, the figure and the report read it)."""
+    return {
+        "study": study.name, "phases": study.phases, "levels": d.levels, "phase": phase, "level": level,
+        "ed": d.ed, "es": d.es, "parameter": parameter, "rings": [int(r) for r in d.rings],
+        "points": int(d.values[d.shown].shape[1]), "dome_rings": DOME_RINGS,
+        "modality": study.meta.get("modality", ""), "description": study.meta.get("description", ""),
+        "patient": study.meta.get("patient", ""), "source": study.meta.get("source", ""),
+        "septum_sign": int(d.params.septum_sign), "orientation": orientation_of(study).source,
+        "phase_ms": float(np.median(np.diff(study.times))) if study.phases > 1 else None,
+        "times_ms": (None if np.array_equal(study.times, np.arange(study.phases)) else
+                     [float(t) for t in study.times]),          # (phase numbers only: no times known)
+        "notes": list(d.params.notes)}
 
 
 def current_lv(context) -> dict:

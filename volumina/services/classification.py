@@ -14,9 +14,10 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-from ..core import raycast as R
 from ..core import transfer_tree as tt
 from ..core import vdb
+from ..core.cast_settings import Preclassified
+from ..core.classifier import field_array
 from ..core.derived import FieldOptions, compute_fields
 from ..core.distance import distance_in_frame
 from ..core.errors import ParameterError, VoluminaError
@@ -204,7 +205,7 @@ def apply_tree_preclassified(context, study: Study, tree: dict, options: FieldOp
         volume = study.volume()
         names = sorted(tt.grid_fields(tree))
         fields = compute_fields(volume, names, _with_gpu_edt(options, names))
-        fields.update({n: R.field_array(volume, fields, n) for n in tt.fields_used(tree) if n not in fields})
+        fields.update({n: field_array(volume, fields, n) for n in tt.fields_used(tree) if n not in fields})
         color, sigma = tt.preclassify(tree, fields)
         manifest = vdb.cached_study(volume, cache_dir(), progress=report,
                                     extra={"pre_color": color, "pre_sigma": sigma})
@@ -317,7 +318,7 @@ class Classification:
     tf: TransferFunction1D | None = None
     tree: dict | None = None
     fields: dict = dataclasses.field(default_factory=dict)
-    preclassified: R.Preclassified | None = None
+    preclassified: Preclassified | None = None
 
 
 def live_distance_fields(study: Study, volume, specs) -> dict:
@@ -341,7 +342,7 @@ def for_renderers(study: Study, volume, frame: int = 0) -> Classification:
         return Classification(tf=study.preset_tf())
     if is_preclassified(study):
         color, sigma = study.preclassified_arrays(frame)
-        return Classification(preclassified=R.Preclassified.from_extinction(color, sigma))
+        return Classification(preclassified=Preclassified.from_extinction(color, sigma))
     tree = current_tree(study)
     check_live_empties(tree)
     fields = study.field_arrays(tt.grid_fields(tree), frame)

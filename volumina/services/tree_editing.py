@@ -10,9 +10,9 @@ import numpy as np
 
 from ..core import transfer_tree as tt
 from ..core.assess.draw import histogram_picture
+from ..core.classifier import label_mask
 from ..core.derived import FieldOptions
 from ..core.errors import VoluminaError
-from ..core.raycast import label_mask
 from ..core.transfer import TransferFunction1D
 from ..shaders.node_builder import NodeBuilder
 from . import previews

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..core import raycast as R
 from ..core.camera import Camera
+from ..core.cast_settings import Outline, Shading
 from ..core.enhance import parse_post, post_process
 from ..core.errors import VoluminaError
 from ..core.transfer import TransferFunction1D
@@ -79,8 +80,8 @@ class CasterSetup:
     volume: object
     classification: Classification
     camera: Camera
-    shading: R.Shading
-    outline: R.Outline | None
+    shading: Shading
+    outline: Outline | None
     model: str
     step_voxels: float
     opacity_scale: float
@@ -96,9 +97,9 @@ def caster_setup(scene, study: Study, outline_always: bool = False) -> CasterSet
     volume = study.volume(frame)
     cls = for_renderers(study, volume, frame)
     shading_src = (cls.tf.shading if cls.tf is not None else {}) or {}
-    shading = R.Shading(ambient=shading_src.get("ambient", 0.1), diffuse=shading_src.get("diffuse", 0.9),
+    shading = Shading(ambient=shading_src.get("ambient", 0.1), diffuse=shading_src.get("diffuse", 0.9),
                         specular=shading_src.get("specular", 0.2), light=study_light(scene, study))
-    outline = (R.Outline(settings.outline_thickness, settings.outline_mode.lower(), tuple(settings.outline_color))
+    outline = (Outline(settings.outline_thickness, settings.outline_mode.lower(), tuple(settings.outline_color))
                if settings.use_outline or outline_always else None)
     if settings.look == "surface" and cls.tf is not None:
         cls = Classification(tf=surface_function(cls.tf))

@@ -24,9 +24,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core import fields as F
-from ..core import raycast as R
 from ..core import transfer_tree as tt
 from ..core.camera import Camera, check_image_size
+from ..core.cast_settings import CastSettings, Preclassified, Shading, check_sources
+from ..core.classifier import Classifier, field_array, value_domain, world_gradient
+from ..core.empty_space import empty_reach, trilinear_block_bounds, visible_blocks
 from ..core.errors import ParameterError
 from ..core.transfer import TransferFunction1D
 from ..core.volume import Volume
@@ -141,20 +143,24 @@ class GPURayCaster:
     """Textures and a compiled shader for one study, transfer-function shape and model."""
 
     def __init__(self, volume: Volume, *, tf: TransferFunction1D | None = None, tree: dict | None = None,
-                 fields: dict | None = None, classification: str = "post",
-                 model: str = "emission-absorption", shading: R.Shading | None = None,
-                 outline: R.Outline | None = None, early_termination: float | None = 1e-3,
-                 skip_empty: bool = True, lut_size: int = R.RAYCAST_LUT_SIZE,
-                 preclassified: R.Preclassified | None = None):
-        R.check_arguments(volume, tf, tree, 1.0, model, "trilinear", classification, 1.0, preclassified)
-        if early_termination is not None and not 0 <= early_termination < 1:
-            raise ParameterError("early_termination is a transmittance in [0, 1)")
+                 fields: dict | None = None, preclassified: Preclassified | None = None,
+                 settings: CastSettings | None = None, **options):
+        """How it casts: ``settings`` (core.cast_settings.CastSettings, as the NumPy caster
+        takes) with ``options`` changed; its step, opacity scale and background are each
+        View's, its filter trilinear."""
+        s = CastSettings.of(settings, **options)
+        check_sources(volume, tf, tree, preclassified)
+        if s.filter != "trilinear":
+            raise ParameterError(f"the GPU caster filters trilinearly (its textures do); '{s.filter}' is the "
+                                 "NumPy reference's (core.raycast.render)")
+        model, classification, outline = s.model, s.classification, s.outline
         self.gpu = gpu = gpu_module()
         self.volume, self.model, self.classification = volume, model, classification
-        self.shading = shading or R.Shading()
+        self.shading = s.shading or Shading()
         self.outline = outline
-        self.ert = 0.0 if early_termination is None else float(early_termination)
-        self.lut_size = int(lut_size)
+        self.ert = 0.0 if s.early_termination is None else float(s.early_termination)
+        self.lut_size = lut_size = int(s.lut_size)
+        skip_empty = s.skip_empty
         self.max_size = int(gpu.capabilities.max_texture_size_get())
         data = volume.frame(0)
         self.value_in_gradient = False
@@ -165,13 +171,13 @@ class GPURayCaster:
             src, names, n_tf, n_th, n_w = tree_glsl(tree)
             self.n_tf, self.n_th, self.n_w = n_tf, n_th, n_w
             for name, sampler in glsl_names(names).items():
-                arr = R.field_array(volume, fields, name)
+                arr = field_array(volume, fields, name)
                 self.textures[sampler] = texture(gpu, arr, "R32F", not tt.is_label_field(name))
                 samplers.append((sampler, "FLOAT_3D"))
-            self.domains = [R.value_domain(R.field_array(volume, fields, c["field"])) for c in tt.components(tree)]
+            self.domains = [value_domain(field_array(volume, fields, c["field"])) for c in tt.components(tree)]
             self.tf_kind = "tree"
         elif classification == "pre" or preclassified is not None:
-            cls = R.Classifier(volume, tf, tree, fields, "pre", lut_size, preclassified)
+            cls = Classifier(volume, tf, tree, fields, "pre", lut_size, preclassified)
             rgba = np.stack(cls.arrays, axis=-1)
             self.textures["pre_rgba"] = texture(gpu, rgba, "RGBA32F", True)
             samplers.append(("pre_rgba", "FLOAT_3D"))
@@ -191,7 +197,7 @@ class GPURayCaster:
                 samplers.append(("f_scalar", "FLOAT_3D"))
                 src = ("vec4 classify(vec3 p)\n{\n  return lut_lookup(lut0, texture(f_scalar, tex_coord(p)).r, "
                        "P.dom0_4.xy, lut_row);\n}\n")
-            self.domains = [R.value_domain(data)]
+            self.domains = [value_domain(data)]
             self.n_tf, self.n_th, self.n_w = 1, 0, 0
             self.tf_kind = "lut"
         self.base_tf, self.base_tree = tf, tree
@@ -199,12 +205,12 @@ class GPURayCaster:
         self._reach_cache = OrderedDict()   # (opacities, octant) -> empty reach, most recent last
         self.max_reach_tables = 0     # how many one block texture holds
         if self.skip_empty:           # (before the texels: its temporaries and theirs never meet)
-            self._block_lo, self._block_hi = R.trilinear_block_bounds(data, BLOCK)
+            self._block_lo, self._block_hi = trilinear_block_bounds(data, BLOCK)
             self.max_reach_tables = max(1, MAX_3D_SIZE // self._block_lo.shape[0])
         samplers += [(f"lut{j}", "FLOAT_2D") for j in range(self.n_tf)]
         if model == "shaded" or outline is not None:
             texels = np.empty((*data.shape, 4), np.float32)   # filled in place: no stacked copy
-            R.world_gradient(volume, fields, out=np.moveaxis(texels[..., :3], -1, 0))
+            world_gradient(volume, fields, out=np.moveaxis(texels[..., :3], -1, 0))
             texels[..., 3] = (data if self.value_in_gradient else np.asarray(fields["curvature"], np.float32)
                               if fields and "curvature" in fields
                               else F.curvature(data, volume.spacing) if outline is not None else 0.0)
@@ -313,9 +319,9 @@ class GPURayCaster:
             self._reach_cache.move_to_end(key)
             return self._reach_cache[key]
         alpha, octant = np.frombuffer(key[0], np.float64), key[1]
-        visible = R.visible_blocks(self._block_lo, self._block_hi, alpha, self.domains[0])
+        visible = visible_blocks(self._block_lo, self._block_hi, alpha, self.domains[0])
         signs = tuple(-1 if octant & (1 << a) else 1 for a in (2, 1, 0))      # (z, y, x)
-        reach = R.empty_reach(visible, signs).astype(np.float32)
+        reach = empty_reach(visible, signs).astype(np.float32)
         self._reach_cache[key] = reach
         while len(self._reach_cache) > REACH_CACHE:
             self._reach_cache.popitem(last=False)

@@ -12,8 +12,9 @@ import os
 
 import numpy as np
 
-from ..core import raycast as R
 from ..core.camera import Camera, check_image_size
+from ..core.cast_settings import RAYCAST_LUT_SIZE
+from ..core.classifier import value_domain
 from ..core.errors import ParameterError
 from ..core.transfer import TransferFunction1D
 from ..core.volume import Volume
@@ -88,13 +89,13 @@ def slice_planes(volume: Volume, camera: Camera, slices: int, mode: str):
 class GPUSliceRenderer:
     """A 1D transfer function's volume as a stack of textured slices."""
 
-    def __init__(self, volume: Volume, tf: TransferFunction1D, lut_size: int = R.RAYCAST_LUT_SIZE):
+    def __init__(self, volume: Volume, tf: TransferFunction1D, lut_size: int = RAYCAST_LUT_SIZE):
         if not isinstance(volume, Volume) or not isinstance(tf, TransferFunction1D):
             raise ParameterError("slices need a Volume and a TransferFunction1D")
         self.gpu = gpu = gpu_module()
         self.volume, self.tf = volume, tf
         data = volume.frame(0)
-        self.domain = R.value_domain(data)
+        self.domain = value_domain(data)
         self.scalar = texture(gpu, data, "R32F", True)
         self.lut = texture(gpu, tf.lut(lut_size, self.domain)[None], "RGBA32F", True)
         with open(_FRAG) as f:
