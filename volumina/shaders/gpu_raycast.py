@@ -159,14 +159,36 @@ class GPURayCaster:
         self.shading = s.shading or Shading()
         self.outline = outline
         self.ert = 0.0 if s.early_termination is None else float(s.early_termination)
-        self.lut_size = lut_size = int(s.lut_size)
+        self.lut_size = int(s.lut_size)
         skip_empty = s.skip_empty
         self.max_size = int(gpu.capabilities.max_texture_size_get())
         data = volume.frame(0)
         self.value_in_gradient = False
         self.textures = {}   # uniform name -> texture
         samplers = []        # (name, GLSL type)
-        if tree is not None and classification == "post":
+        src = self._classifier_source(tf, tree, fields, preclassified, samplers)
+        self.base_tf, self.base_tree = tf, tree
+        self.skip_empty = skip_empty and self.tf_kind == "lut"
+        self._reach_cache = OrderedDict()   # (opacities, octant) -> empty reach, most recent last
+        self.max_reach_tables = 0     # how many one block texture holds
+        if self.skip_empty:           # (before the texels: its temporaries and theirs never meet)
+            self._block_lo, self._block_hi = trilinear_block_bounds(data, BLOCK)
+            self.max_reach_tables = max(1, MAX_3D_SIZE // self._block_lo.shape[0])
+        samplers += [(f"lut{j}", "FLOAT_2D") for j in range(self.n_tf)]
+        self._gradient_texture(fields, data)
+        samplers.append(("grad_k", "FLOAT_3D"))
+        samplers.append(("blocks", "FLOAT_3D"))
+        if len(samplers) > MAX_SAMPLERS:
+            raise ParameterError(f"this transfer function needs {len(samplers)} textures, more than the "
+                                 f"{MAX_SAMPLERS} a shader may read; use fewer components or fields")
+        self.samplers = samplers
+        self.shader, self.batch = self._compile(src)
+
+    def _classifier_source(self, tf, tree, fields, preclassified, samplers) -> str:
+        """The GLSL classify() of this caster's kind (a tree on field textures, pre-classified
+        RGBA, a 1D look-up), its textures made and their samplers added to ``samplers``."""
+        gpu, volume, data = self.gpu, self.volume, self.volume.frame(0)
+        if tree is not None and self.classification == "post":
             self.shape = tt.shape(tree)
             src, names, n_tf, n_th, n_w = tree_glsl(tree)
             self.n_tf, self.n_th, self.n_w = n_tf, n_th, n_w
@@ -176,8 +198,8 @@ class GPURayCaster:
                 samplers.append((sampler, "FLOAT_3D"))
             self.domains = [value_domain(field_array(volume, fields, c["field"])) for c in tt.components(tree)]
             self.tf_kind = "tree"
-        elif classification == "pre" or preclassified is not None:
-            cls = Classifier(volume, tf, tree, fields, "pre", lut_size, preclassified)
+        elif self.classification == "pre" or preclassified is not None:
+            cls = Classifier(volume, tf, tree, fields, "pre", self.lut_size, preclassified)
             rgba = np.stack(cls.arrays, axis=-1)
             self.textures["pre_rgba"] = texture(gpu, rgba, "RGBA32F", True)
             samplers.append(("pre_rgba", "FLOAT_3D"))
@@ -188,7 +210,7 @@ class GPURayCaster:
         else:
             # shaded without outlines: the value rides in the gradient texture's fourth channel,
             # so one fetch per step gives both (the gradient is read where the sample is lit)
-            self.value_in_gradient = model == "shaded" and outline is None
+            self.value_in_gradient = self.model == "shaded" and self.outline is None
             if self.value_in_gradient:
                 src = ("vec4 classify(vec3 p)\n{\n  gk_sample = texture(grad_k, tex_coord(p));\n"
                        "  return lut_lookup(lut0, gk_sample.a, P.dom0_4.xy, lut_row);\n}\n")
@@ -200,31 +222,22 @@ class GPURayCaster:
             self.domains = [value_domain(data)]
             self.n_tf, self.n_th, self.n_w = 1, 0, 0
             self.tf_kind = "lut"
-        self.base_tf, self.base_tree = tf, tree
-        self.skip_empty = skip_empty and self.tf_kind == "lut"
-        self._reach_cache = OrderedDict()   # (opacities, octant) -> empty reach, most recent last
-        self.max_reach_tables = 0     # how many one block texture holds
-        if self.skip_empty:           # (before the texels: its temporaries and theirs never meet)
-            self._block_lo, self._block_hi = trilinear_block_bounds(data, BLOCK)
-            self.max_reach_tables = max(1, MAX_3D_SIZE // self._block_lo.shape[0])
-        samplers += [(f"lut{j}", "FLOAT_2D") for j in range(self.n_tf)]
-        if model == "shaded" or outline is not None:
+        return src
+
+    def _gradient_texture(self, fields, data) -> None:
+        """'grad_k': world gradient and, in the fourth channel, the curvature (outlines) or
+        the value (shaded, no outlines); filled in place, no stacked copy. A 1-texel
+        stand-in when nothing reads it (the shader declares it either way)."""
+        if self.model == "shaded" or self.outline is not None:
             texels = np.empty((*data.shape, 4), np.float32)   # filled in place: no stacked copy
-            world_gradient(volume, fields, out=np.moveaxis(texels[..., :3], -1, 0))
+            world_gradient(self.volume, fields, out=np.moveaxis(texels[..., :3], -1, 0))
             texels[..., 3] = (data if self.value_in_gradient else np.asarray(fields["curvature"], np.float32)
                               if fields and "curvature" in fields
-                              else F.curvature(data, volume.spacing) if outline is not None else 0.0)
-            self.textures["grad_k"] = texture(gpu, texels, "RGBA32F", True)
+                              else F.curvature(data, self.volume.spacing) if self.outline is not None else 0.0)
+            self.textures["grad_k"] = texture(self.gpu, texels, "RGBA32F", True)
             del texels
         else:   # the shader declares it either way; a 1-texel stand-in
-            self.textures["grad_k"] = texture(gpu, np.zeros((1, 1, 1, 4)), "RGBA32F", False)
-        samplers.append(("grad_k", "FLOAT_3D"))
-        samplers.append(("blocks", "FLOAT_3D"))
-        if len(samplers) > MAX_SAMPLERS:
-            raise ParameterError(f"this transfer function needs {len(samplers)} textures, more than the "
-                                 f"{MAX_SAMPLERS} a shader may read; use fewer components or fields")
-        self.samplers = samplers
-        self.shader, self.batch = self._compile(src)
+            self.textures["grad_k"] = texture(self.gpu, np.zeros((1, 1, 1, 4)), "RGBA32F", False)
 
     def _compile(self, classify_src):
         gpu = self.gpu
