@@ -325,6 +325,40 @@ def _segment_values(bull, attribute) -> dict:
     return {int(s): float(v) for s, v in zip(seg, val) if s >= 1}
 
 
+def _place_wall(fig, made, labels, wall, info, pr) -> bool:
+    """The LV wall turned to show its free wall (FACING_WALL_DEG), the septum's line and the
+    base, apex and septum labels placed around it. Returns whether the septum is on the left."""
+    wall_matrix, m, rings, pts, scale = _fit_lv(wall, info, FACING_WALL_DEG)
+    wall.matrix_world = wall_matrix
+    line_ink = labels.light if labels.fig_dark else labels.dark
+    septum = _septum_line(fig, made, wall, rings, pts, info, line_ink, 0.9 * pr.pt / scale)
+    base = np.array([_to_figure(m, p) for p in rings[0]])
+    septum_top = _to_figure(m, septum[0])
+    septum_left = septum_top[0] <= float(np.mean(base[:, 0]))     # where the data's anatomy puts it
+    apex = pts[-1] if len(pts) % rings.shape[1] else rings[-1].mean(axis=0)
+    lv_labels(labels, (float(base[:, 0].min()), float(base[:, 0].max()), float(base[:, 1].max())),
+              _to_figure(m, apex), septum_top, septum_left)
+    return septum_left
+
+
+def _legends(fig, made, labels, shown_attr, lo, hi, o, term, lens, values, pr) -> dict:
+    """The color legend (and the lens's beside it); returns what the figure reports: the
+    legend's colors, ticks and labels, every text with its size in points and contrast,
+    the segments' value texts."""
+    legend = _legend(fig, made, labels, shown_attr, lo, hi, o, LEGEND_X, term.unit)
+    if lens is not None:
+        lterm = PARAMETERS[o.lens]
+        lopts = FigureOptions(mapping="linear", color_range="dark-yellow")
+        _legend(fig, made, labels, lens["attribute"], lens["lo"], lens["hi"], lopts, LEGEND_X + 0.2,
+                f"inside the lens:\n{lterm.label.lower()}\n({lterm.unit})")
+    legend["text"] = [(t, size / pr.pt, None if ink is None or under is None else contrast_ratio(ink, under))
+                      for t, _, _, size, ink, under in labels.placed]
+    legend["placed"] = [(t, x, z, size) for t, x, z, size, _, _ in labels.placed]
+    legend["segments"] = {str(n): value_text(v, lo, hi) for n, v in sorted((values or {}).items())}
+    legend["notes"] = []
+    return legend
+
+
 def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, phase: int | None = None):
     """Compose and render the figure of the LV ``objs`` (build_lv's) showing ``parameter``
     (at ``phase``, default the one built); returns (path, legend {'colors': sRGB 0-255 as
@@ -357,20 +391,11 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, phase
         flat = cardiac_material("Volumina figure bull's-eye", shown_attr + ("_aha" if segments else ""), lo, hi,
                                 o.color_range, o.mapping, o.steps, lens=lens, shading="unlit")
         made += [shape, flat]
-        wall_matrix, m, rings, pts, scale = _fit_lv(wall, info, FACING_WALL_DEG)
         for ob, mat in ((wall, shape), (bull, flat)):
             fig.link(ob)
             ob.material_slots[0].material = mat
             ob.hide_render = False
-        wall.matrix_world = wall_matrix
-        line_ink = labels.light if labels.fig_dark else labels.dark
-        septum = _septum_line(fig, made, wall, rings, pts, info, line_ink, 0.9 * pr.pt / scale)
-        base = np.array([_to_figure(m, p) for p in rings[0]])
-        septum_top = _to_figure(m, septum[0])
-        septum_left = septum_top[0] <= float(np.mean(base[:, 0]))     # where the data's anatomy puts it
-        apex = pts[-1] if len(pts) % rings.shape[1] else rings[-1].mean(axis=0)
-        lv_labels(labels, (float(base[:, 0].min()), float(base[:, 0].max()), float(base[:, 1].max())),
-                  _to_figure(m, apex), septum_top, septum_left)
+        septum_left = _place_wall(fig, made, labels, wall, info, pr)
         bull_old = bull.matrix_world.copy()
         bull_m = (Matrix.Translation((BULL_X, 0.0, BULL_Z)) @ Matrix.Rotation(math.pi / 2, 4, "X")
                   @ Matrix.Scale(BULL_R / 0.06, 4))
@@ -390,17 +415,7 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, phase
             levels = int(bull.get("volumina_levels", 1))
             labels.on_paper(f"Stress bands: in each ring level 1 lies outermost, level {levels} innermost; on the "
                             "LV level 1 lies nearest the base", BULL_X, -0.47, SMALL_PT, grey=True)
-        legend = _legend(fig, made, labels, shown_attr, lo, hi, o, LEGEND_X, term.unit)
-        if lens is not None:
-            lterm = PARAMETERS[o.lens]
-            lopts = FigureOptions(mapping="linear", color_range="dark-yellow")
-            _legend(fig, made, labels, lens["attribute"], lens["lo"], lens["hi"], lopts, LEGEND_X + 0.2,
-                    f"inside the lens:\n{lterm.label.lower()}\n({lterm.unit})")
-        legend["text"] = [(t, size / pr.pt, None if ink is None or under is None else contrast_ratio(ink, under))
-                          for t, _, _, size, ink, under in labels.placed]
-        legend["placed"] = [(t, x, z, size) for t, x, z, size, _, _ in labels.placed]
-        legend["segments"] = {str(n): value_text(v, lo, hi) for n, v in sorted((values or {}).items())}
-        legend["notes"] = []
+        legend = _legends(fig, made, labels, shown_attr, lo, hi, o, term, lens, values, pr)
         frames = None
         if o.animate:
             frames = _Frames(fig, labels, info, parameter, shown_attr, (shape, flat), segments, value_texts, bull,

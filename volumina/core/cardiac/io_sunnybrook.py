@@ -54,23 +54,7 @@ def read_sunnybrook(folder: str) -> CardiacStudy:
     files = sorted(glob.glob(os.path.join(dicom_dir, "*.dcm")))
     if not files:
         raise VolumeReadError(f"no DICOM files in {dicom_dir}")
-    headers, times_of, spacing_of, positions = {}, {}, {}, {}
-    for f in files:
-        try:
-            ds = pydicom.dcmread(f, stop_before_pixels=True)
-        except (pydicom.errors.InvalidDicomError, AttributeError, OSError, ValueError, TypeError) as err:
-            raise VolumeReadError(f"{f} is not a usable cine MRI image ({type(err).__name__}: "
-                                  f"{str(err).splitlines()[0] if str(err) else 'missing header'}); "
-                                  "a Sunnybrook case folder holds the series' DICOM files only") from err
-        n = number(field_of(ds, "InstanceNumber"), "InstanceNumber", f, whole=True)
-        if n in headers:               # the contour files name images by it: two images cannot share it
-            raise VolumeReadError(f"'{f}': InstanceNumber {n} is also that of '{headers[n].filename}', so a "
-                                  "contour file naming it could belong to either; a case folder needs each "
-                                  "image's own number")
-        headers[n] = ds
-        times_of[n] = trigger_time(ds)
-        positions[n] = position_of(ds, f)
-        spacing_of[n] = tuple(numbers(field_of(ds, "PixelSpacing"), "PixelSpacing", f, 2, positive=True))
+    headers, times_of, spacing_of, positions = _read_headers(files)
     any_ds = next(iter(headers.values()))
     row_dir, col_dir = unit_axes(field_of(any_ds, "ImageOrientationPatient"), any_ds.filename)
     normal = np.cross(row_dir, col_dir)
@@ -92,6 +76,54 @@ def read_sunnybrook(folder: str) -> CardiacStudy:
     P, S = counts.pop(), len(levels)
     times = [float(np.mean([times_of[n] for n in headers if phase_of[n] == ph]))
              for ph in range(P)]
+    endo, epi, files = _read_contours(folder, dicom_dir, headers, spacing_of, phase_of, slice_of, P, S)
+    origins = [None] * S
+    for n, s in slice_of.items():
+        origins[s] = positions[n] - (positions[n] @ normal - levels[s]) * normal
+    planes = np.array([[o, row_dir, col_dir] for o in origins])
+    order = _base_to_apex(endo, S)
+    endo = [[ph[s] for s in order] for ph in endo]
+    epi = [[ph[s] for s in order] for ph in epi]
+    planes = planes[order]
+    rank = {s: i for i, s in enumerate(order)}
+    sources = {(kind, 0, ph, rank[s]): name for (kind, ph, s), name in files.items()}
+    return CardiacStudy(endo=[endo], epi=[epi], planes=planes, times=np.array(times),
+                        name=os.path.basename(os.path.normpath(folder)),
+                        meta={"source": "sunnybrook", "folder": folder, "modality": str(any_ds.get("Modality", "")),
+                              "description": str(any_ds.get("SeriesDescription", "")
+                                                 or any_ds.get("StudyDescription", "") or ""),
+                              "patient": " ".join(str(v) for v in (any_ds.get("PatientName", ""),
+                                                                  any_ds.get("PatientID", "")) if str(v)),
+                              "slice_depth_mm": [float(levels[s]) for s in order]},
+                        sources=sources).validate()
+
+
+def _read_headers(files):
+    """{InstanceNumber: header}, and per image its trigger time, pixel spacing and position
+    (each number checked), from the case's DICOM files; an image's number is unique."""
+    headers, times_of, spacing_of, positions = {}, {}, {}, {}
+    for f in files:
+        try:
+            ds = pydicom.dcmread(f, stop_before_pixels=True)
+        except (pydicom.errors.InvalidDicomError, AttributeError, OSError, ValueError, TypeError) as err:
+            raise VolumeReadError(f"{f} is not a usable cine MRI image ({type(err).__name__}: "
+                                  f"{str(err).splitlines()[0] if str(err) else 'missing header'}); "
+                                  "a Sunnybrook case folder holds the series' DICOM files only") from err
+        n = number(field_of(ds, "InstanceNumber"), "InstanceNumber", f, whole=True)
+        if n in headers:               # the contour files name images by it: two images cannot share it
+            raise VolumeReadError(f"'{f}': InstanceNumber {n} is also that of '{headers[n].filename}', so a "
+                                  "contour file naming it could belong to either; a case folder needs each "
+                                  "image's own number")
+        headers[n] = ds
+        times_of[n] = trigger_time(ds)
+        positions[n] = position_of(ds, f)
+        spacing_of[n] = tuple(numbers(field_of(ds, "PixelSpacing"), "PixelSpacing", f, 2, positive=True))
+    return headers, times_of, spacing_of, positions
+
+
+def _read_contours(folder, dicom_dir, headers, spacing_of, phase_of, slice_of, P, S):
+    """The manual contours (i-contours: endocardium, o-contours: epicardium) in mm of their
+    image, as [phase][slice] lists, and which file gave each."""
     endo = [[None] * S for _ in range(P)]
     epi = [[None] * S for _ in range(P)]
     files = {}
@@ -113,25 +145,7 @@ def read_sunnybrook(folder: str) -> CardiacStudy:
             found += 1
     if not found:
         raise VolumeReadError(f"no contour files (IM-...-icontour-manual.txt) under {folder}")
-    origins = [None] * S
-    for n, s in slice_of.items():
-        origins[s] = positions[n] - (positions[n] @ normal - levels[s]) * normal
-    planes = np.array([[o, row_dir, col_dir] for o in origins])
-    order = _base_to_apex(endo, S)
-    endo = [[ph[s] for s in order] for ph in endo]
-    epi = [[ph[s] for s in order] for ph in epi]
-    planes = planes[order]
-    rank = {s: i for i, s in enumerate(order)}
-    sources = {(kind, 0, ph, rank[s]): name for (kind, ph, s), name in files.items()}
-    return CardiacStudy(endo=[endo], epi=[epi], planes=planes, times=np.array(times),
-                        name=os.path.basename(os.path.normpath(folder)),
-                        meta={"source": "sunnybrook", "folder": folder, "modality": str(any_ds.get("Modality", "")),
-                              "description": str(any_ds.get("SeriesDescription", "")
-                                                 or any_ds.get("StudyDescription", "") or ""),
-                              "patient": " ".join(str(v) for v in (any_ds.get("PatientName", ""),
-                                                                  any_ds.get("PatientID", "")) if str(v)),
-                              "slice_depth_mm": [float(levels[s]) for s in order]},
-                        sources=sources).validate()
+    return endo, epi, files
 
 
 def _base_to_apex(endo, S):
