@@ -64,8 +64,7 @@ def main() -> None:
     volumina.unregister()
     lines = [f"256 x 256 x 25 voxels of 0.9 x 0.9 x 6.5 mm, {args.size} px, preview quality, the default "
              "oblique camera framed by `services/framing.frame_study`. Offset of the subject's box centre from "
-             "the image centre in % of the image (down and right positive); the issue measured 45 px low "
-             f"(23 %) at 192 px with the leaf-rounded bound box. {os.cpu_count()} cores, one run.", "",
+             f"the image centre in % of the image (down and right positive). {os.cpu_count()} cores, one run.", "",
              "| engine | vertical offset | horizontal offset | time |", "|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['engine']} | {r['offset_rows_pct']:+.1f} % | {r['offset_cols_pct']:+.1f} % | "

@@ -30,7 +30,7 @@ def main(argv) -> int:
     print(f"fuzz: {line}")
     if done.returncode == 0:
         replace_section(os.path.join(ROOT, "BENCHMARKS.md"), "Fuzzing (`bench/bench_fuzz.py`)",
-                        line + " CI runs 150 per parser; bugs found by fuzzing are listed in the issue notes.")
+                        line + " CI runs 150 per parser.")
     return done.returncode
 
 

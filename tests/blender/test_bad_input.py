@@ -18,7 +18,7 @@ from helpers.cli import cli_command, cli_env, run_cli, run_cli_peak
 
 from volumina.core.io.atomic import STALE_SECONDS
 
-PEAK_BOUND = 2 << 30          # bytes: the bound for bombs (Blender alone takes ~0.3 GiB)
+PEAK_BOUND = 2 << 30          # bytes a decompression bomb may cost at most (Blender alone takes ~0.3 GiB)
 
 
 @pytest.mark.parametrize("corpus", ["first", "header values and output paths"])

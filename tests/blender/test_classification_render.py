@@ -222,7 +222,7 @@ def test_thresholded_function_shows_skin_and_skull_where_scalar_cannot(scene, bl
     thresh_dev = np.abs(thresh[skull][:, :3] - bone_rgb).mean()
     # measured (Cycles ray marching, 16 samples): 0.49 of the scalar function's deviation when
     # run alone, 0.53 after other renders in the same session (an unexplained session
-    # dependence of Cycles in the bpy module, noted on the classification issue)
+    # dependence of Cycles in the bpy module)
     assert thresh_dev < 0.6 * scalar_dev, (thresh_dev, scalar_dev)
     # Both show skin around the skull: alpha outside the bone silhouette but inside the head.
     ring = (scalar[..., 3] > 0.3) & (only_bone[..., 3] < 0.05)

@@ -63,7 +63,7 @@ def test_outside_the_active_voxels_every_engine_sees_the_studys_background(scene
 # Cycles 1.14 / 0.64, EEVEE 1.53 / 0.50 (a smooth phantom on few pixels: the volume steps'
 # and froxels' blur weigh more than on the CT head at 128 px, where BENCHMARKS.md "Fidelity"
 # has Cycles 0.43 / 0.77, EEVEE 0.73 / 0.67). With Blender's default 1.5 px pixel filter
-# this phantom measured 0.49 and 0.35. Bounds: the issue's dE (Cycles <= 4, EEVEE <= 6);
+# this phantom measured 0.49 and 0.35. Bounds: dE within 4 (Cycles) and 6 (EEVEE), the engines' sampling;
 # sharpness a little under these measurements.
 FIDELITY = {"volumina-gpu": (0.1, 0.95), "cycles": (4.0, 0.55), "eevee": (6.0, 0.42)}
 

@@ -153,7 +153,7 @@ def test_distance_to_isosurface_is_sub_voxel_on_anisotropic_spheres(spacing, pro
     err = np.abs(distance.distance_to_isosurface(vol, iso) - truth)
     sp = np.asarray(spacing)
     # measured along each grid axis through the centre: within half that axis's spacing
-    # (issue 19's bound; the binary-mask placement missed it by 0.94 mm at 1.5 mm)
+    # (placing the surface at voxel centres misses it: 0.94 mm off at 1.5 mm)
     for axis in range(3):
         line = list(centre)
         line[axis] = slice(None)

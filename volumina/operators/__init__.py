@@ -1,1 +1,2 @@
-"""Blender operators: parse properties, call core, hand arrays to Blender, report."""
+"""Blender operators: read their properties, call one service (services/), report; long work
+runs in a worker thread through common.ModalWork."""
