@@ -20,7 +20,7 @@ import shutil
 import tomllib
 from dataclasses import dataclass, field
 
-from volumina.cli import build_parser
+from volumina.commands import build_parser
 from volumina.core.errors import VoluminaError
 from volumina.core.io.atomic import write_atomically
 from volumina.services.video import frame_name

@@ -10,8 +10,8 @@ from helpers.paths import ROOT
 
 PACKAGE = os.path.join(ROOT, "volumina")
 # a layer may import the layers below it (and itself)
-RANKS = {"core": 0, "shaders": 1, "services": 2, "properties": 3, "operators": 3, "cli": 3, "panels": 4,
-         "blender_glue": 5, "__init__": 5}
+RANKS = {"core": 0, "shaders": 1, "services": 2, "properties": 3, "operators": 3, "cli": 3, "commands": 3,
+         "panels": 4, "blender_glue": 5, "__init__": 5}
 LAZY_OK = ("bpy", "gpu", "gpu_extras", "openvdb",      # Blender's modules, importable only inside it
            "colour", "zarr")   # slow to import (0.33 s, 0.2 s by -X importtime), which every start would pay
 
