@@ -1,7 +1,9 @@
-"""The package's layering, read from its source (no imports run): modules outside core use
-only core's public names, imports run one way (panels -> operators -> services -> shaders
--> core; properties -> services), there are no import circles, and nothing is imported
-inside a function but Blender's own modules."""
+"""The package's layout, read from its source (no imports run): modules outside core use
+only core's public names, imports run one way (panels, operators, the CLI and its commands
+-> services -> shaders -> core; properties -> services), there are no import circles,
+nothing is imported inside a function but Blender's own modules and two slow libraries, no
+function is longer than a screen without saying why, and ARCHITECTURE.md's groups of
+services are the files there, in an order their imports follow."""
 import ast
 import os
 
@@ -16,6 +18,9 @@ LAZY_OK = ("bpy", "gpu", "gpu_extras", "openvdb",      # Blender's modules, impo
            "colour", "zarr")   # slow to import (0.33 s, 0.2 s by -X importtime), which every start would pay
 
 
+PATHS = {}    # module -> its file
+
+
 def modules():
     out = {}
     for folder, _, files in os.walk(PACKAGE):
@@ -28,6 +33,7 @@ def modules():
                 name = rel[:-len(".__init__")] if rel.endswith(".__init__") else rel
                 with open(path) as fh:
                     out[name] = ast.parse(fh.read(), path)
+                PATHS[name] = path
     return out
 
 
@@ -145,3 +151,45 @@ def test_core_never_imports_blender(module):
         names = ([a.name for a in node.names] if isinstance(node, ast.Import)
                  else [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else [])
         assert not any(n.split(".")[0] in ("bpy", "gpu", "mathutils", "gpu_extras") for n in names), module
+
+
+MAX_FUNCTION_LINES = 80
+
+
+def test_no_function_is_longer_than_a_screen():
+    """A function over MAX_FUNCTION_LINES lines carries a comment saying why it is one
+    piece ('# one piece: ...')."""
+    bad = []
+    for module, tree in MODS.items():
+        with open(PATHS[module]) as f:
+            lines = f.read().splitlines()
+        for fn in ast.walk(tree):
+            if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                body = lines[fn.lineno - 1:fn.end_lineno]
+                if len(body) > MAX_FUNCTION_LINES and not any("# one piece:" in line for line in body):
+                    bad.append(f"{module}.{fn.name}: {len(body)} lines")
+    assert not bad, bad
+
+
+def test_the_services_groups_in_architecture_md_are_the_files_and_their_order():
+    """ARCHITECTURE.md lists services/ by what they serve, in reading order: each file is
+    listed once, and imports only from its own group or one listed before it."""
+    import re
+    with open(os.path.join(ROOT, "ARCHITECTURE.md")) as f:
+        text = f.read()
+    start = text.index("\n  services/ ")
+    block = text[start:text.index("\n  operators/ ", start)]
+    groups, current = [], None
+    for line in block.splitlines()[3:]:
+        head = re.match(r"\s{23}([a-z ]+): (.*)", line)
+        if head:
+            current = (head.group(1), [])
+            groups.append(current)
+            line = head.group(2)
+        current[1].extend(re.findall(r"(\w+)\.py", line))
+    rank = {f"services.{f}": i for i, (_, files) in enumerate(groups) for f in files}
+    listed = [f for _, files in groups for f in files]
+    actual = sorted(m for m in MODS if layer(m) == "services" and m != "services")
+    assert sorted(f"services.{f}" for f in listed) == actual and len(listed) == len(set(listed))
+    bad = [f"{m} -> {t}" for m in actual for t, _, _ in IMPORTS[m] if t in rank and rank[t] > rank[m]]
+    assert not bad, bad
