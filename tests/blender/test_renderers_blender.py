@@ -277,6 +277,31 @@ def test_volumina_engines_render_pre_classified_studies(scene, bl, tmp_path):
     assert abs(cover(pre["volumina-ref"]) - cover(post)) < 0.1 * cover(post) + 0.02
 
 
+def test_the_command_line_pre_classifies_a_tree_when_asked(bl, tmp_path):
+    """render --tf T --pre-classify bakes the tree per voxel and renders it in Cycles: the
+    same subject as post-classified, its edges a little softer (colors interpolated after
+    classification); --pre-classify without a tree is one line, exit 2."""
+    bone = TransferFunction1D([(-3000, 0), (250, 0), (600, 0.8), (4000, 0.8)],
+                              [(-3000, (0.9, 0.85, 0.7)), (4000, (1, 1, 1))])
+    tree = tmp_path / "bone.json"
+    tree.write_text(tt.to_json(tt.component("scalar", bone)))
+    common = ["render", "--sample", "phantom", "--phantom-size", "40", "--engine", "cycles", "--samples", "4",
+              "--size", "48", "--tf", str(tree)]
+    images = {}
+    for how, extra in (("pre", ["--pre-classify"]), ("post", [])):
+        done = run_cli(*common, *extra, "--out", str(tmp_path / f"{how}.png"), cache=tmp_path / "cache")
+        assert done.returncode == 0, done.stderr[-800:]
+        images[how] = png_pixels(bl, tmp_path / f"{how}.png")
+    bg = images["post"][0, 0, :3]
+    cover = {k: (np.abs(im[..., :3] - bg).max(axis=2) > 20).mean() for k, im in images.items()}
+    assert cover["post"] > 0.1 and abs(cover["pre"] - cover["post"]) < 0.1 * cover["post"] + 0.02, cover
+    assert not np.array_equal(images["pre"], images["post"])          # a different classification ran
+    done = run_cli("render", "--sample", "phantom", "--pre-classify", "--out", str(tmp_path / "x.png"),
+                   cache=tmp_path / "cache")
+    assert done.returncode == 2 and "--pre-classify goes with --tf" in done.stderr
+    assert not (tmp_path / "x.png").exists()
+
+
 def test_render_operator_keeps_a_volumina_image_to_look_at(scene, bl, tmp_path):
     load_phantom(bl)
     path = str(tmp_path / "op.png")

@@ -156,6 +156,9 @@ def add_classification_args(p):
     p.add_argument("--iso", type=FINITE, default=300.0, help="iso value for --distance isosurface")
     p.add_argument("--gpu-edt", action="store_true", help="exact distances to iso-surfaces and meshes "
                    "with a GPU compute shader (same results; for hardware GPUs)")
+    p.add_argument("--pre-classify", action="store_true", help="with --tf: evaluate the tree once per voxel "
+                   "and render the baked colors and extinction (pre-classification, thesis 3.1.1); by default "
+                   "the tree is evaluated at every sample (post-classification)")
 
 
 def add_render_args(p, size, samples):
@@ -254,6 +257,8 @@ def show_frame(study: Study, frame: int | None) -> Study:
 def load_classified(args) -> Study:
     """The study of render and figure, loaded and classified as their arguments say: by
     --preset (the labels' table for ``--preset labels``), then by a --tf tree."""
+    if args.pre_classify and not args.tf:
+        raise VoluminaError("--pre-classify goes with --tf (the tree it evaluates per voxel)")
     study = load(args, None if args.preset == LABELS_PRESET else args.preset)
     if args.preset == LABELS_PRESET:
         if args.tf:
@@ -279,7 +284,10 @@ def classify(study: Study, args) -> None:
         if not args.mesh:
             raise VoluminaError("--distance mesh needs --mesh PATH")
         opts.mesh = read_mesh(args.mesh)
-    classification.apply_tree(bpy.context, study, tree, options=opts)
+    if args.pre_classify:
+        classification.apply_tree_preclassified(bpy.context, study, tree, options=opts)
+    else:
+        classification.apply_tree(bpy.context, study, tree, options=opts)
 
 
 def apply_render_settings(args):
