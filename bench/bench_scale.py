@@ -144,17 +144,19 @@ source voxel). {os.cpu_count()} cores, {mem:.0f} GiB; run {time.strftime('%Y-%m-
 
 {table}
 
-Where the time and memory go (1024 x 1024 x 512 in Cycles, measured by stage; the rows vary
-by about 10 % from run to run). The import peaks at about 2.5 GB (the float32 grid beside
-OpenVDB's sparse tree as it is written); the render at Blender's own float grid of the
-active voxels (about 4.2 bytes each) plus Cycles' half-float NanoVDB copy and its conversion
-(about 5.4 bytes each): some 12.7 bytes per voxel of tissue, 6.2 per voxel of a half-air
-box, and Blender's start 0.33 GB more. A warm run reads and downsamples nothing: it is
-Blender's and Volumina's start (1.4 s), Blender's read of the cached grid (0.9 s at 512^3)
-and Cycles' conversion and render (1.3 s), so warm over cold shrinks as studies grow. The
-GPU caster here renders on Mesa's llvmpipe, whose textures are in main memory: its grid is
-what keeps its textures and texels within an eighth of the memory (429^3, 540 x 540 x 270),
-fitted from the header before any voxel is read.
+Where the time and memory go (1024 x 1024 x 512 in Cycles; the rows vary by about 10 % from
+run to run). The import peaks at about 2.5 GB (the float32 grid beside OpenVDB's sparse tree
+as it is written); the render at Blender's own float grid of the active voxels (about 4.2
+bytes each) plus Cycles' half-float NanoVDB copy and its conversion. Volumina sets each
+volume's clipping to 0: its grids are sparse already, and with Blender's default (0.001)
+Cycles deep-copies the whole grid to deactivate the voxels under it before converting, which
+measured 6.45 bytes a voxel here instead of 5.5. A warm run reads and downsamples nothing: it
+is Blender's and Volumina's start (1.4 s), Blender's read of the cached grid (0.9 s at 512^3)
+and Cycles' conversion and render (1.3 s), so warm over cold shrinks as studies grow: about
+a half at 512^3, a third at 1024 x 1024 x 512. The GPU caster here renders on Mesa's
+llvmpipe, whose textures are in main memory: its grid is what keeps its textures and texels
+within an eighth of the memory (429^3, 540 x 540 x 270), fitted from the header before any
+voxel is read.
 """
     replace_section(os.path.join(ROOT, "BENCHMARKS.md"), "Studies at full size (`bench/bench_scale.py`)", body)
 

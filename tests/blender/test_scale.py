@@ -144,6 +144,7 @@ def test_sparse_grids_render_as_the_dense_ones(scene, bl, tmp_path, monkeypatch,
         for o in list(bl.data.objects):
             bl.data.objects.remove(o)
         obj = create_study_object(bl.context, vol, preset="ct-skin-bone")
+        assert obj.data.render.clipping == 0.0     # sparse already: Cycles would copy the grid to clip it
         grid = vdb.read_grids(obj.data.filepath)["grids"]["value"]
         active[mode] = int(np.count_nonzero(grid["array"]))
         out = tmp_path / f"{mode}.png"
