@@ -31,7 +31,7 @@ def modules():
                 path = os.path.join(folder, f)
                 rel = os.path.relpath(path, PACKAGE)[:-3].replace(os.sep, ".")
                 name = rel[:-len(".__init__")] if rel.endswith(".__init__") else rel
-                with open(path) as fh:
+                with open(path, encoding="utf-8") as fh:
                     out[name] = ast.parse(fh.read(), path)
                 PATHS[name] = path
     return out
@@ -161,7 +161,7 @@ def test_no_function_is_longer_than_a_screen():
     piece ('# one piece: ...')."""
     bad = []
     for module, tree in MODS.items():
-        with open(PATHS[module]) as f:
+        with open(PATHS[module], encoding="utf-8") as f:
             lines = f.read().splitlines()
         for fn in ast.walk(tree):
             if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
@@ -175,7 +175,7 @@ def test_the_services_groups_in_architecture_md_are_the_files_and_their_order():
     """ARCHITECTURE.md lists services/ by what they serve, in reading order: each file is
     listed once, and imports only from its own group or one listed before it."""
     import re
-    with open(os.path.join(ROOT, "ARCHITECTURE.md")) as f:
+    with open(os.path.join(ROOT, "ARCHITECTURE.md"), encoding="utf-8") as f:
         text = f.read()
     start = text.index("\n  services/ ")
     block = text[start:text.index("\n  operators/ ", start)]

@@ -9,14 +9,15 @@ transform) so that it is exact near the surface and accurate far away.
 from __future__ import annotations
 
 import numpy as np
-import trimesh
-from trimesh.triangles import closest_point
 
 from .edt import squared_edt
 from .errors import ParameterError
 from .fields import _rows
+from .lazy import lazy_module
 from .parallel import on_every_core
 from .volume import Volume
+
+trimesh = lazy_module("trimesh")
 
 
 def _world_slab(volume: Volume, z0, z1):
@@ -365,7 +366,7 @@ def _band_closest_points(volume: Volume, tris: np.ndarray, band_mm: float):
         iz, iy, ix = iz[near_plane], iy[near_plane], ix[near_plane]
         if not len(pts):
             continue
-        cp = closest_point(tris[tri_of], pts)
+        cp = trimesh.triangles.closest_point(tris[tri_of], pts)
         d2 = ((pts - cp) ** 2).sum(axis=1)
         keep = d2 <= band_mm * band_mm
         pending.append((((iz * shape[1] + iy) * shape[2] + ix)[keep], d2[keep], cp[keep]))

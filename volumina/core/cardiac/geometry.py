@@ -13,9 +13,11 @@ sub-band l.
 from __future__ import annotations
 
 import numpy as np
-import trimesh
 
+from ..lazy import lazy_module
 from .aha import segments
+
+trimesh = lazy_module("trimesh")
 
 DOME_HEIGHT = 0.7     # a domed apex reaches this many mean radii of the apical contour beyond it
 

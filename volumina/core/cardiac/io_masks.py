@@ -10,13 +10,15 @@ what they could not compute).
 """
 from __future__ import annotations
 
-import nibabel as nib
 import numpy as np
 
 from ..errors import ParameterError, VolumeReadError
+from ..lazy import lazy_module
 from ..vocabulary import Term, Vocabulary
 from .orientation import from_rv_contact
 from .study import CardiacStudy
+
+nib = lazy_module("nibabel")
 
 CONVENTIONS = Vocabulary("label convention", [
     Term("acdc", "ACDC", "1 right ventricle, 2 myocardium, 3 left-ventricle cavity",

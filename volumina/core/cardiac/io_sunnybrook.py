@@ -15,13 +15,15 @@ import os
 import re
 
 import numpy as np
-import pydicom
 
 from ..errors import VolumeReadError
 from ..io.dicom import field_of, position_of, trigger_time, unit_axes
 from ..io.header_values import number, numbers
+from ..lazy import lazy_module
 from .contours import signed_area
 from .study import CardiacStudy
+
+pydicom = lazy_module("pydicom")
 
 _NAME = re.compile(r"IM-\d+-(\d+)-([io])contour-manual\.txt$")
 MAX_CONTOUR_BYTES = 4 << 20

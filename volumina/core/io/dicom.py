@@ -18,16 +18,16 @@ import stat
 from collections import defaultdict
 
 import numpy as np
-import pydicom
-from pydicom.errors import InvalidDicomError
-from pydicom.pixels import get_decoder
 
 from ..errors import VolumeReadError
+from ..lazy import lazy_module
 from ..volume import Volume
 from .header_values import FLOAT32_SAFE, number, numbers
 from .limits import check_declared
 from .slice_stream import SliceStream
 from .units import luma
+
+pydicom = lazy_module("pydicom")
 
 _POSITION_TOL_MM = 1e-3
 _SPACING_REL_TOL = 0.05
@@ -53,7 +53,7 @@ def list_series(folder: str) -> dict[str, list[pydicom.Dataset]]:
                 continue  # a FIFO, socket or device would block or never end
             try:
                 ds = pydicom.dcmread(path, stop_before_pixels=True)
-            except (InvalidDicomError, OSError, EOFError, ValueError, TypeError):
+            except (pydicom.errors.InvalidDicomError, OSError, EOFError, ValueError, TypeError):
                 continue  # not a DICOM file (README, thumbnails, DICOMDIR-less junk)
             if "PixelData" not in ds and "Rows" not in ds:
                 continue
@@ -98,7 +98,7 @@ def read_dicom(path: str, series_uid: str | None = None, progress=None, limit: i
 def _read_full(path: str) -> pydicom.Dataset:
     try:
         return pydicom.dcmread(path)
-    except (InvalidDicomError, OSError, EOFError, ValueError) as err:
+    except (pydicom.errors.InvalidDicomError, OSError, EOFError, ValueError) as err:
         raise VolumeReadError(f"'{path}' is not a readable DICOM file: {err}") from err
 
 
@@ -192,7 +192,7 @@ def decode_failure(ds, err: BaseException) -> str:
     ts = getattr(getattr(ds, "file_meta", None), "TransferSyntaxUID", None)
     name = f"{ts.name} ({ts})" if ts is not None and ts.name != str(ts) else f"transfer syntax {ts or 'unknown'}"
     try:
-        available = ts is not None and get_decoder(ts).is_available
+        available = ts is not None and pydicom.pixels.get_decoder(ts).is_available
     except (NotImplementedError, ValueError):          # a transfer syntax pydicom has no decoder for at all
         available = False
     if ts is not None and ts.is_compressed and not available:

@@ -13,14 +13,16 @@ CIELAB, D65, decoded with colour-science to linear RGB).
 from __future__ import annotations
 
 import numpy as np
-import pydicom
 
 from ..colour_science import colour
 from ..errors import VolumeReadError
 from ..labels import LabelEntry
+from ..lazy import lazy_module
 from ..volume import Volume
 from .dicom import decode_failure, unit_axes
 from .placement import PlaneWriter
+
+pydicom = lazy_module("pydicom")
 
 SEG_SOP_CLASSES = ("1.2.840.10008.5.1.4.1.1.66.4", "1.2.840.10008.5.1.4.1.1.66.7")   # SEG, Label Map SEG
 

@@ -17,14 +17,11 @@ from __future__ import annotations
 
 import os
 
-import nibabel
-import nrrd
 import numpy as np
-import pydicom
-from pydicom.errors import InvalidDicomError
 
 from ..errors import ParameterError, VolumeReadError, missing_file
 from ..labels import MAX_LABEL, LabelAtlas, LabelEntry
+from ..lazy import lazy_module
 from ..vocabulary import Term, Vocabulary
 from ..volume import Volume
 from .dicom import has_dicom_preamble
@@ -34,6 +31,10 @@ from .mask_folder import read_mask_folder
 from .placement import resample_labels
 from .read import read_volume
 from .rtstruct import is_rtstruct, read_rtstruct
+
+nibabel = lazy_module("nibabel")
+nrrd = lazy_module("nrrd")
+pydicom = lazy_module("pydicom")
 
 MAX_IMAGE_LIKE = 4096      # more distinct values than this in a float map: an image, not a segmentation
 
@@ -60,7 +61,7 @@ def segmentation_format(path: str) -> str:
     if low.endswith((".dcm", ".ima")) or has_dicom_preamble(path):
         try:
             ds = pydicom.dcmread(path, stop_before_pixels=True, force=True)
-        except (InvalidDicomError, OSError, EOFError, ValueError) as err:
+        except (pydicom.errors.InvalidDicomError, OSError, EOFError, ValueError) as err:
             raise VolumeReadError(f"'{path}' is not a readable DICOM file: {err}") from err
         if is_dicom_seg(ds):
             return "dicom-seg"

@@ -5,9 +5,11 @@ from __future__ import annotations
 import os
 
 import numpy as np
-import trimesh
 
 from ..errors import VolumeReadError, missing_file
+from ..lazy import lazy_module
+
+trimesh = lazy_module("trimesh")
 
 
 def read_mesh(path: str) -> tuple[np.ndarray, np.ndarray]:

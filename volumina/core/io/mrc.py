@@ -13,13 +13,15 @@ from __future__ import annotations
 import os
 import warnings
 
-import mrcfile
 import numpy as np
 
 from ..errors import VolumeReadError
+from ..lazy import lazy_module
 from ..volume import Volume
 from .limits import check_declared
 from .units import mm_per
+
+mrcfile = lazy_module("mrcfile")
 
 MRC_SUFFIXES = (".mrc", ".map", ".rec", ".ccp4", ".mrcs", ".st", ".ali", ".mrc.gz", ".map.gz", ".ccp4.gz")
 _MODES = {0: np.int8, 1: np.int16, 2: np.float32, 6: np.uint16, 12: np.float16}

@@ -17,14 +17,16 @@ import os
 import re
 import zlib
 
-import nibabel as nib
 import numpy as np
 
 from ..errors import VolumeReadError, missing_file
+from ..lazy import lazy_module
 from ..volume import Volume
 from .header_values import FLOAT32_SAFE, number, numbers
 from .limits import check_declared, check_frame_count, read_into
 from .units import mm_per
+
+nib = lazy_module("nibabel")
 
 RAS_TO_LPS = np.diag([-1.0, -1.0, 1.0, 1.0])
 _TIME_TO_MS = {"sec": 1000.0, "msec": 1.0, "usec": 1e-3, "unknown": 1.0}

@@ -4,13 +4,15 @@ from __future__ import annotations
 import os
 import zlib
 
-import nrrd
 import numpy as np
 
 from ..errors import VolumeReadError, missing_file
+from ..lazy import lazy_module
 from ..volume import Volume
 from .header_values import numbers
 from .limits import check_declared, check_frame_count
+
+nrrd = lazy_module("nrrd")
 
 # Sign flips from each NRRD space to LPS.
 _SPACE_TO_LPS = {

@@ -8,11 +8,10 @@ import stat
 from collections import Counter
 from dataclasses import dataclass
 
-import nibabel
-import nrrd
 import numpy as np
 
 from ..errors import ParameterError, VolumeReadError, missing_file
+from ..lazy import lazy_module
 from ..vocabulary import Term, Vocabulary
 from .arrays import read_numpy, read_raw
 from .dicom import has_dicom_preamble, read_dicom
@@ -27,6 +26,9 @@ from .nrrd_io import read_nrrd
 from .ome_zarr import declared_shape as zarr_shape
 from .ome_zarr import is_zarr, read_ome_zarr
 from .stacks import image_files, read_image_stack
+
+nibabel = lazy_module("nibabel")
+nrrd = lazy_module("nrrd")
 
 
 @dataclass(frozen=True)

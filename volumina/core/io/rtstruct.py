@@ -11,12 +11,14 @@ voxel two ROIs claim goes to the later, said in a note. Contours that are not cl
 from __future__ import annotations
 
 import numpy as np
-import pydicom
 
 from ..errors import VolumeReadError
 from ..labels import LabelEntry
+from ..lazy import lazy_module
 from ..volume import Volume
 from .label_tables import srgb_to_linear
+
+pydicom = lazy_module("pydicom")
 
 RTSTRUCT_SOP_CLASS = "1.2.840.10008.5.1.4.1.1.481.3"
 PLANE_TOL = 0.25             # slices: a contour's points within this of its mean plane are one plane

@@ -26,14 +26,16 @@ import re
 import xml.etree.ElementTree as ET
 
 import numpy as np
-import tifffile
 from PIL import Image, UnidentifiedImageError
 
 from ..errors import VolumeReadError
+from ..lazy import lazy_module
 from ..volume import AXIAL, Volume
 from .limits import check_declared
 from .slice_stream import SliceStream
 from .units import DEFAULT_DPI, luma, mm_per
+
+tifffile = lazy_module("tifffile")
 
 IMAGE_SUFFIXES = {".tif": "TIFF", ".tiff": "TIFF", ".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".bmp": "BMP"}
 MAX_SLICES = 100_000           # files in one stack folder

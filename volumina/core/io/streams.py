@@ -15,10 +15,10 @@ import gzip
 import math
 import os
 
-import nibabel as nib
 import numpy as np
 
 from ..errors import VolumeReadError
+from ..lazy import lazy_module
 from ..volume import AXIAL
 from .arrays import raw_dtype
 from .dicom import dicom_stream
@@ -26,6 +26,8 @@ from .limits import read_into
 from .nifti import checked_header, nifti_geometry
 from .slice_stream import SliceStream
 from .stacks import stack_stream
+
+nib = lazy_module("nibabel")
 
 
 def nifti_stream(path: str) -> SliceStream | None:
