@@ -150,10 +150,13 @@ as it is written); the render at Blender's own float grid of the active voxels (
 bytes each) plus Cycles' half-float NanoVDB copy and its conversion. Volumina sets each
 volume's clipping to 0: its grids are sparse already, and with Blender's default (0.001)
 Cycles deep-copies the whole grid to deactivate the voxels under it before converting, which
-measured 6.45 bytes a voxel here instead of 5.5. A warm run reads and downsamples nothing: it
-is Blender's and Volumina's start (1.4 s), Blender's read of the cached grid (0.9 s at 512^3)
-and Cycles' conversion and render (1.3 s), so warm over cold shrinks as studies grow: about
-a half at 512^3, a third at 1024 x 1024 x 512. The GPU caster here renders on Mesa's
+measured 6.45 bytes a voxel here instead of 5.1-5.5. A warm run reads and downsamples
+nothing: at 512^3 (profiled) it is Blender's and Volumina's start (1.4 s, importing bpy 0.9 s
+of it; the readers' libraries are not imported), Blender's read of the cached grid (0.7 s)
+and Cycles' conversion and render (1.0 s), about a third of the cold run; those three are
+Blender's own, so a warm run cannot go below about 3 s here. The GPU caster builds its
+textures and compiles its shader in every run (at 256^3 that is most of the run, so warm is
+no faster there). The GPU caster here renders on Mesa's
 llvmpipe, whose textures are in main memory: its grid is what keeps its textures and texels
 within an eighth of the memory (429^3, 540 x 540 x 270), fitted from the header before any
 voxel is read.
