@@ -173,9 +173,8 @@ def add_render_args(p, size, samples):
     p.add_argument("--slices", type=whole(1, 4096), metavar="N", help="volumina-gpu: draw N textured slices "
                    "instead of ray casting (the object-order methods of thesis 2.4.1)")
     p.add_argument("--slice-mode", choices=("axis", "view"), default="axis")
-    p.add_argument("--look", choices=LOOKS.names(), default="standard", help="standard, cinematic (scattering, "
-                   "a light rig, AgX), surface (an iso-surface) or unshaded (emission-absorption only), in every "
-                   "engine")
+    p.add_argument("--look", choices=LOOKS.names(), default="standard", help="the look, in every engine: "
+                   + "; ".join(f"{t.name}: {t.description}" for t in LOOKS.values()))
     p.add_argument("--unshaded", action="store_true", help="the same as --look unshaded")
     p.add_argument("--background", type=rgb, metavar="R,G,B", default=(0.02, 0.02, 0.025),
                    help="background color, 0-1 each, in every engine")

@@ -56,7 +56,8 @@ LOOKS = Vocabulary("look", [
     Term("unshaded", "Unshaded", "Emission-absorption only: no lights, no scattering (the reference integral)",
          value=LookSettings(1.0, 0.0, 0.0, "Standard", "None", (), 0)),
 ])
-LIGHT_NAMES = ("Volumina Key Light", "Volumina Fill Light", "Volumina Rim Light")
+# every light a look places (a look's change removes the others): from the looks themselves
+LIGHT_NAMES = tuple(dict.fromkeys(light[0] for term in LOOKS.values() for light in term.value.lights))
 SURFACE_GROUP = "Volumina iso-surface"
 
 

@@ -1,6 +1,8 @@
 """Reading a study from a path: the formats Volumina reads (one vocabulary, ``FORMATS``: the
-import dialog's file filter, the command line's help and the README's table come from it),
-and the reader for a path, picked from its name, its magic number or what a folder holds."""
+import dialog's file filter and the command line's help come from it; a test holds the
+README's table to its labels), and the reader for a path, picked from its name, its magic
+number or what a folder holds (``read_volume``; ``declared_shape`` reads the size a header
+declares, for the import dialog's line before reading)."""
 from __future__ import annotations
 
 import os
