@@ -70,6 +70,17 @@ def test_truncated_nifti_is_reported(tmp_path):
         read_volume(str(path))
 
 
+@pytest.mark.parametrize("offset", [np.inf, -np.inf, np.nan])
+def test_a_nifti_vox_offset_that_is_no_number_is_named(tmp_path, offset):
+    """nibabel turns vox_offset into an int as it loads (an OverflowError for infinity):
+    the error names the field from the header as stored (found by tests/core/test_fuzz.py)."""
+    from helpers.bad_values import nifti_bytes
+    path = tmp_path / "offset.nii"
+    path.write_bytes(nifti_bytes((8, 8, 8), vox_offset=offset))
+    with pytest.raises(VolumeReadError, match="vox_offset"):
+        read_volume(str(path))
+
+
 def test_nrrd_space_directions_in_ras(tmp_path):
     data = np.arange(4 * 5 * 6, dtype=np.float32).reshape(4, 5, 6)  # z, y, x (C order)
     header = {"space": "right-anterior-superior",

@@ -54,7 +54,8 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
             arr = arr.reshape(shape, order="F") if arr.shape != shape else arr
     except FileNotFoundError as err:
         raise missing_file(path) from err
-    except nib.spatialimages.HeaderDataError as err:     # nibabel refused a field: name it from the raw header
+    except (nib.spatialimages.HeaderDataError, OverflowError) as err:   # nibabel refused (or choked on) a
+        # field, e.g. an infinite vox_offset it turns into an int: name it from the raw header
         header = raw_header(path)
         if header is not None:
             checked_header(None, path, header)
@@ -129,9 +130,12 @@ def checked_header(img, path: str, header=None):
         if abs(slope) * top + abs(inter) > float(np.finfo(np.float32).max):      # (integer data: its range known)
             raise VolumeReadError(f"'{path}': scl_slope is {slope:g}, so the scaled values of its {dtype} data "
                                   "overflow float32; the header's scale is damaged: correct scl_slope")
-    if img is not None and hasattr(header, "get_xyzt_units") and img.file_map["image"].filename in (None, path):
+    single = (img.file_map["image"].filename in (None, path) if img is not None
+              else not path.lower().endswith((".hdr", ".hdr.gz")))          # (the data in the same file)
+    if hasattr(header, "get_xyzt_units") and single:
         first = int(header.sizeof_hdr) + 4               # (the header and its extension flag)
-        number(float(img.dataobj.offset), "vox_offset", path, lo=first,
+        offset = float(img.dataobj.offset) if img is not None else float(header["vox_offset"])
+        number(offset, "vox_offset", path, lo=first,
                fix=f"a single-file NIfTI's data starts after its {first}-byte header: correct vox_offset")
     nifti = hasattr(header, "get_xyzt_units")
     if nifti and int(header["sform_code"]) > 0:           # the geometry is the sform's
