@@ -161,39 +161,47 @@ def add_cached_study(context, manifest: dict, options: ImportOptions):
     return obj, summary_of(obj, manifest["facts"]) + "; read from the cache (its files are unchanged)"
 
 
-SOURCE_INDEX_VERSION = 1         # bump when what a source identity covers changes
+SOURCE_INDEX_VERSION = 2         # bump when what a source identity covers changes (2: the given paths)
+
+
+def source_files(path: str) -> list[str]:
+    """Every file reading ``path`` may look at: a folder's files below it; a file's
+    companions of the same stem (.hdr/.img, .mhd/.raw); a DICOM file's whole folder (its
+    series is gathered from there)."""
+    p = os.path.abspath(os.path.expanduser(path))
+    if os.path.isdir(p):
+        found = []
+        for folder, dirs, names in os.walk(p):
+            dirs.sort()
+            found += [os.path.join(folder, n) for n in sorted(names)]
+        return found
+    folder, name = os.path.split(p)
+    if study_format(p) == "dicom":
+        return source_files(folder)
+    stem = name.split(".")[0]
+    return [os.path.join(folder, n) for n in sorted(os.listdir(folder)) if n.split(".")[0] == stem] or [p]
 
 
 def source_key(path: str, options: ImportOptions) -> str | None:
-    """The identity of a study's source as an import sees it: every file it reads (its
-    path, size and modification time: for a file, its folder's files of the same name; for
-    a folder, every file below it), the segmentation's and its table's the same way, and
-    the options and budget that shape the result. None when a file cannot be looked at."""
-    def files_of(p):
-        p = os.path.abspath(os.path.expanduser(p))
-        if os.path.isdir(p):
-            found = []
-            for folder, dirs, names in os.walk(p):
-                dirs.sort()
-                found += [os.path.join(folder, n) for n in sorted(names)]
-            return found
-        folder, name = os.path.split(p)
-        stem = name.split(".")[0]
-        same = [os.path.join(folder, n) for n in sorted(os.listdir(folder)) if n.split(".")[0] == stem]
-        if study_format(p) == "dicom":                 # one file of a series stands for its folder
-            return files_of(folder)
-        return same or [p]
-
+    """The identity of the study an import reads: the paths given (a file of a DICOM folder
+    reads its own series, so two files of one folder are two sources, never one), every
+    file reading them may look at (source_files: path, size, modification and change time,
+    inode), the segmentation and its table the same way, and every option that changes the
+    voxels (budget, filter, series, raw layout, spacing). None when a file cannot be looked
+    at (the import then reads, and nothing is recalled)."""
     try:
         h = hashlib.blake2b(digest_size=16)
         budget = budget_of(options)
         h.update(json.dumps([SOURCE_INDEX_VERSION, vdb.FORMAT_VERSION, vdb.openvdb_version(), budget[:2],
                              options.resample_filter, options.isotropic, options.series_uid, options.raw_shape,
                              options.raw_dtype, options.spacing], default=str).encode())
-        for p in [path] + [q for q in (options.label_map, options.label_names) if q]:
-            for f in files_of(p):
+        for role, p in (("study", path), ("labels", options.label_map), ("names", options.label_names)):
+            if not p:
+                continue
+            h.update(f"{role}\0{os.path.abspath(os.path.expanduser(p))}\0".encode())
+            for f in source_files(p):
                 st = os.stat(f)
-                h.update(f"{f}\0{st.st_size}\0{st.st_mtime_ns}\0".encode())
+                h.update(f"{f}\0{st.st_size}\0{st.st_mtime_ns}\0{st.st_ctime_ns}\0{st.st_ino}\0".encode())
         return h.hexdigest()
     except OSError:
         return None

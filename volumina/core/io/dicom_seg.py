@@ -101,7 +101,7 @@ def read_dicom_seg(path: str, volume: Volume) -> tuple[np.ndarray, dict, list[st
         if kind == "LABELMAP":
             writer.write(plane > 0, plane.astype(np.uint16), position, row, col, spacing)
             continue
-        ident = _item(frame, None, "SegmentIdentificationSequence")
+        ident = _item(frame, shared, "SegmentIdentificationSequence")   # (highdicom shares it for one segment)
         if ident is None:
             raise VolumeReadError(f"'{path}': frame {k + 1} does not say its segment (SegmentIdentificationSequence)")
         writer.write(plane >= threshold, int(ident.ReferencedSegmentNumber), position, row, col, spacing)
