@@ -5,6 +5,7 @@ import pytest
 from volumina.core.resample import (
     DOWNSAMPLE_FILTERS,
     box,
+    budget_shape,
     cubic_bspline,
     fit_to_budget,
     resample,
@@ -156,3 +157,11 @@ def test_a_file_that_breaks_off_mid_stream_says_where(tmp_path):
     with pytest.raises(VolumeReadError, match=r"cut\.nii\.gz'?: slice \d+ of 60 could not be read"):
         read_for_import(str(cut), ImportOptions(max_voxels=20 ** 3))
     assert read_for_import(str(whole), ImportOptions(max_voxels=20 ** 3))[1] == (60, 60, 60)
+
+
+def test_a_single_slice_stays_one_slice_when_it_is_downsampled():
+    assert budget_shape((1, 2000, 1000), 20_000) == (1, 200, 100)
+    vol = Volume(np.arange(400 * 300, dtype=np.float32).reshape(1, 400, 300), spacing=(1.0, 0.5, 0.5))
+    small = fit_to_budget(vol, 3000)
+    assert small.shape[0] == 1 and np.prod(small.shape) <= 3000 and small.shape[1] > 2 * small.shape[2] * 0.6
+    assert small.spacing[0] == 1.0 and abs(small.spacing[1] * small.shape[1] - 200.0) < 1e-6

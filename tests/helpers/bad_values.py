@@ -119,7 +119,7 @@ def build(tmp) -> list[Case]:
     ds.PixelData = ds.PixelData * 2
     ds.save_as(tmp / "two_frames_one_position.dcm", enforce_file_format=False)
     add("dicom-multiframe-without-positions", render("--input", tmp / "two_frames_one_position.dcm"),
-        "without per-frame positions")
+        "carry no positions of their own", exit=0)
 
     # NIfTI
     (tmp / "nan_inter.nii").write_bytes(nifti_bytes((8, 8, 8), scl_slope=2.0, scl_inter=np.nan))

@@ -184,15 +184,17 @@ def fit_to_budget(volume: Volume, max_voxels: int, filter: str = "tent", max_axi
 def budget_shape(shape, max_voxels: int, max_axis: int | None = None) -> tuple:
     """The spatial grid ``fit_to_budget`` makes of one of ``shape``: the same when it holds
     at most ``max_voxels`` voxels and ``max_axis`` along each axis, else every axis shrunk
-    by one factor (then the longest trimmed until it fits), at least 2 voxels each."""
+    by one factor (then the longest trimmed until it fits), at least 2 voxels each (an axis of
+    one voxel, a single slice, stays one)."""
     if max_voxels < 8:
         raise ParameterError(f"a voxel budget of {max_voxels} is too small (at least 8)")
     shape = [int(s) for s in shape]
     n = math.prod(shape)
-    f = max(1.0, (n / max_voxels) ** (1 / 3), max(shape) / max_axis if max_axis else 1.0)
+    thick = max(1, sum(s > 1 for s in shape))      # a single slice stays one: only its other axes shrink
+    f = max(1.0, (n / max_voxels) ** (1 / thick), max(shape) / max_axis if max_axis else 1.0)
     if f == 1.0:
         return tuple(shape)
-    out = [max(2, int(s / f)) for s in shape]
+    out = [max(min(2, s), int(s / f)) for s in shape]
     while math.prod(out) > max_voxels or (max_axis and max(out) > max_axis):
         out[int(np.argmax(out))] -= 1
     return tuple(out)

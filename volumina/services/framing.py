@@ -43,10 +43,29 @@ def world_bounds(obj):
     return Vector(c.min(axis=0)), Vector(c.max(axis=0))
 
 
+def view_of(obj) -> tuple[Vector, Vector]:
+    """(direction from the study toward the camera, the camera's up) for framing ``obj``: a
+    single slice (a 2D image, a cine frame) is seen face on as DICOM viewers show it (its
+    rows running down, its columns to the right: from the side its row x column normal points
+    away from), a volume from VIEW_DIRECTION with its head up."""
+    nx, ny, nz = obj.volumina.dims
+    if nz != 1 or nx == 1 or ny == 1:
+        return VIEW_DIRECTION, Vector((0.0, 0.0, 1.0))
+    if not obj.data.grids.is_loaded:
+        obj.data.grids.load()
+    grid = obj.data.grids.get("value") or (obj.data.grids[0] if len(obj.data.grids) else None)
+    if grid is None:
+        return VIEW_DIRECTION, Vector((0.0, 0.0, 1.0))
+    axes = (obj.matrix_world @ Matrix(grid.matrix_object)).to_3x3()
+    col, row = axes.col[1].normalized(), axes.col[2].normalized()       # index (z, y, x): y between rows
+    return -row.cross(col).normalized(), -col
+
+
 def frame_study(scene, obj, fov_deg: float = 30.0):
     """Aim a "Volumina Camera" at ``obj``, fitting its voxel box (the lights belong to the
-    look: services/looks.py). Returns the camera and the (near, far) distances that
-    enclose the study."""
+    look: services/looks.py), from view_of's side. Returns the camera and the (near, far)
+    distances that enclose the study."""
+    view, view_up = view_of(obj)
     corners = [Vector(c) for c in study_corners(obj)]
     lo = Vector([min(c[i] for c in corners) for i in range(3)])
     hi = Vector([max(c[i] for c in corners) for i in range(3)])
@@ -57,17 +76,17 @@ def frame_study(scene, obj, fov_deg: float = 30.0):
     if cam.name not in scene.collection.objects:
         scene.collection.objects.link(cam)
     cam.data.angle = math.radians(fov_deg)
-    rot = (-VIEW_DIRECTION).to_track_quat("-Z", "Y").to_matrix()
+    rot = _looking(-view, view_up)
     tan_half = math.tan(cam.data.angle / 2) / 1.06          # 6 % margin
     # Closest distance at which all eight corners fit the (square) frame, centred on the box
     right, up = rot @ Vector((1, 0, 0)), rot @ Vector((0, 1, 0))
     distance = 0.0
     for c in corners:
         rel = c - centre
-        towards = rel.dot(VIEW_DIRECTION)
+        towards = rel.dot(view)
         spread = max(abs(rel.dot(right)), abs(rel.dot(up)))
         distance = max(distance, towards + spread / tan_half)
-    eye = centre + VIEW_DIRECTION * distance
+    eye = centre + view * distance
     # In perspective the near corners spread more than the far ones, so the box's image is
     # not centred on its centre's: turn the camera toward the middle of the corners' image
     # and move it to fit them, a few times (each turn changes the image a little less).
@@ -78,7 +97,7 @@ def frame_study(scene, obj, fov_deg: float = 30.0):
         mid_u, mid_v = (max(u) + min(u)) / 2, (max(v) + min(v)) / 2
         half = max(max(u) - min(u), max(v) - min(v)) / 2
         target = (forward + right * mid_u + up * mid_v).normalized()
-        rot = target.to_track_quat("-Z", "Y").to_matrix()
+        rot = _looking(target, view_up)
         # moving along the view changes the corners' spread nearly in proportion
         along = (centre - eye).dot(target)
         eye = eye + target * (along - along * half / tan_half)
@@ -88,6 +107,17 @@ def frame_study(scene, obj, fov_deg: float = 30.0):
     cam.data.clip_end = distance * 4
     scene.camera = cam
     return cam, (distance - radius, distance + radius)
+
+
+def _looking(forward: Vector, up: Vector) -> Matrix:
+    """A camera rotation looking along ``forward`` with ``up`` (made orthogonal) up."""
+    f = forward.normalized()
+    u = (up - f * up.dot(f))
+    if u.length < 1e-6:
+        return f.to_track_quat("-Z", "Y").to_matrix()
+    u.normalize()
+    r = f.cross(u)
+    return Matrix((r, u, -f)).transposed()
 
 
 def set_world_background(scene, color, strength: float) -> None:

@@ -15,6 +15,7 @@ from ..core.engines import voxel_budget
 from ..core.errors import VoluminaError
 from ..core.io import attach_label_map, read_volume
 from ..core.io.limits import DEFAULT_BUDGET
+from ..core.io.quiet import quiet_libraries
 from ..core.io.read import declared_shape, study_format
 from ..core.io.samples import load_sample as read_sample
 from ..core.io.streams import open_stream
@@ -117,6 +118,11 @@ def read_for_import(path: str, options: ImportOptions, progress=None):
     if not path:
         raise VoluminaError("choose a study file or a DICOM folder")
     check_budget(options.max_voxels)
+    with quiet_libraries():                # (the readers name what their libraries would warn of)
+        return _read_for_import(path, options, progress)
+
+
+def _read_for_import(path: str, options: ImportOptions, progress=None):
     fmt = study_format(path) if os.path.exists(path) else ""
     stream = open_stream(path, fmt, options.raw_shape, options.raw_dtype, options.spacing,
                          options.series_uid or None) if fmt else None

@@ -19,7 +19,8 @@ from ..errors import VolumeReadError
 from ..labels import LabelEntry
 from ..lazy import lazy_module
 from ..volume import Volume
-from .dicom import decode_failure, unit_axes
+from .dicom_frames import unit_axes
+from .dicom_pixels import decode_failure
 from .placement import PlaneWriter
 
 pydicom = lazy_module("pydicom")

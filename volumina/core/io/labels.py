@@ -29,6 +29,7 @@ from .dicom_seg import is_dicom_seg, read_dicom_seg
 from .label_tables import nifti_extension_table, seg_nrrd_table, table_for
 from .mask_folder import read_mask_folder
 from .placement import resample_labels
+from .quiet import quiet_libraries
 from .read import read_volume
 from .rtstruct import is_rtstruct, read_rtstruct
 
@@ -73,6 +74,13 @@ def segmentation_format(path: str) -> str:
 
 
 def attach_label_map(volume: Volume, path: str, names_path: str | None = None) -> list[str]:
+    """Read the segmentation at ``path`` onto the study (see _attach_label_map), the
+    readers' libraries quiet (core/io/quiet.py)."""
+    with quiet_libraries():
+        return _attach_label_map(volume, path, names_path)
+
+
+def _attach_label_map(volume: Volume, path: str, names_path: str | None = None) -> list[str]:
     """Read the segmentation at ``path`` (any kind in SEGMENTATION_FORMATS) onto the study's
     grid and set ``volume.atlas``; names and colors from ``names_path``, else the
     segmentation's own, else the tables beside it. Returns the files its names came from

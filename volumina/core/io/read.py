@@ -27,6 +27,7 @@ from .nifti import read_nifti
 from .nrrd_io import read_nrrd
 from .ome_zarr import declared_shape as zarr_shape
 from .ome_zarr import is_zarr, read_ome_zarr
+from .quiet import quiet_libraries
 from .stacks import image_files, read_image_stack
 
 nibabel = lazy_module("nibabel")
@@ -87,7 +88,7 @@ FORMATS = Vocabulary("study format", [
 ])
 SUPPORTED_EXTENSIONS = tuple(dict.fromkeys(s for f in FORMATS.values() for s in f.value.suffixes))
 # the formats that may take a --spacing (their files give none, or may lack one)
-SPACING_FORMATS = ("image-stack", "tiff", "numpy", "raw")
+SPACING_FORMATS = ("image-stack", "tiff", "numpy", "raw", "dicom")   # (DICOM: images without positions)
 
 
 def file_filter() -> str:
@@ -97,6 +98,14 @@ def file_filter() -> str:
 
 def read_volume(path: str, series_uid: str | None = None, raw_shape=None, raw_dtype=None,
                 spacing=None, progress=None, max_voxels: int | None = None):
+    """Read a study from ``path`` (see _read_volume), the readers' libraries quiet
+    (core/io/quiet.py: what they would warn of, the readers check and name)."""
+    with quiet_libraries():
+        return _read_volume(path, series_uid, raw_shape, raw_dtype, spacing, progress, max_voxels)
+
+
+def _read_volume(path: str, series_uid: str | None = None, raw_shape=None, raw_dtype=None,
+                 spacing=None, progress=None, max_voxels: int | None = None):
     """Read a study from ``path``, a file or folder of any format in FORMATS (a raw file
     needs ``raw_shape``, ``raw_dtype`` and ``spacing``). What a file declares is checked
     against the file and against the read limit of the voxel budget ``max_voxels`` before
@@ -108,12 +117,13 @@ def read_volume(path: str, series_uid: str | None = None, raw_shape=None, raw_dt
     limit = read_limit(max_voxels)
     fmt = folder_format(path) if os.path.isdir(path) else study_format(path)
     if spacing is not None and fmt not in SPACING_FORMATS:
-        raise ParameterError(f"--spacing is for image stacks, NumPy and raw files; '{os.path.basename(path)}' is "
+        raise ParameterError(f"--spacing is for image stacks, NumPy and raw files and DICOM images without "
+                             f"positions; '{os.path.basename(path)}' is "
                              f"{FORMATS[fmt].label}, whose file gives its own geometry: leave --spacing out")
     if not os.path.isdir(path) and not stat.S_ISREG(os.stat(path).st_mode):
         raise VolumeReadError(f"'{path}' is not a regular file (a pipe or device?); give a study file")
     if fmt == "dicom":
-        return read_dicom(path, series_uid=series_uid, progress=progress, limit=limit)
+        return read_dicom(path, series_uid=series_uid, progress=progress, limit=limit, spacing=spacing)
     if fmt in ("nifti", "analyze"):
         return read_nifti(path, limit=limit)
     if fmt == "nrrd":
