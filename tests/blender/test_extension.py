@@ -45,7 +45,7 @@ PLATFORM_TAGS = {"linux-x64": "manylinux", "macos-arm64": "macosx_", "macos-x64"
 def test_one_zip_per_platform_with_its_own_wheels(built_zip):
     manifest = _manifest()
     assert sorted(built_zip) == sorted(manifest["platforms"]) == sorted(PLATFORM_TAGS)
-    compiled = {"pylibjpeg_libjpeg", "pylibjpeg_openjpeg", "pillow", "numcodecs", "google_crc32c", "pyyaml"}
+    compiled = {"pylibjpeg_libjpeg", "pylibjpeg_openjpeg", "pillow", "numcodecs", "google_crc32c", "pyyaml", "h5py"}
     for plat, path in built_zip.items():
         names = zipfile.ZipFile(path).namelist()
         assert "blender_manifest.toml" in names and "__init__.py" in names

@@ -478,3 +478,15 @@ def test_the_formats_table_of_the_readme_is_the_vocabulary():
     rows = [line for line in table.splitlines() if line.startswith("|")][2:]
     labels = [r.split("|")[1].strip() for r in rows]
     assert labels[:len(FORMATS)] == [t.label for t in FORMATS.values()]
+
+
+def test_an_mrc_image_whose_z_cell_is_0_keeps_its_x_and_y_voxel_sizes(tmp_path):
+    data = np.random.default_rng(7).normal(size=(1, 9, 11)).astype(np.float32)
+    write_mrc_by_hand(tmp_path / "img.mrc", data, voxel=(0.85, 0.67, 1.0))
+    raw = bytearray((tmp_path / "img.mrc").read_bytes())
+    struct.pack_into("<f", raw, 48, 0.0)                            # the z cell: 0
+    (tmp_path / "img.mrc").write_bytes(bytes(raw))
+    vol = read_volume(str(tmp_path / "img.mrc"))
+    assert vol.shape == (1, 9, 11) and np.array_equal(vol.data, data)
+    assert np.allclose(vol.spacing, (0.76e-7, 0.67e-7, 0.85e-7))
+    assert any("along z" in n for n in vol.meta["notes"])

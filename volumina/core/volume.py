@@ -42,6 +42,8 @@ class Volume:
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self):
+        if "source" in self.meta:            # read from a file: NaN and infinity are its "no data"
+            self.data = non_finite_as_background(self.data, self.meta)
         self.data = validate_array(self.data)
         self.spacing = tuple(float(s) for s in np.asarray(self.spacing, dtype=float).ravel())
         if len(self.spacing) != 3 or not all(np.isfinite(s) and s > 0 for s in self.spacing):
@@ -176,6 +178,34 @@ def validate_array(data) -> np.ndarray:
                 f"the volume holds {bad} NaN or infinite voxel(s); replace them "
                 "(e.g. numpy.nan_to_num) before loading")
     return arr
+
+
+def non_finite_as_background(data, meta: dict, slab: int = 16):
+    """A file's NaN and infinite voxels (its "no data") as background: the lowest finite
+    value, which the value grid keeps inactive (transparent in every engine); a note in
+    ``meta`` says how many. Slab by slab (no full-size mask); the array is copied only when
+    it holds such voxels and cannot be written (a memory map)."""
+    arr = np.asarray(data)
+    if arr.dtype.kind != "f" or arr.size < 2:
+        return data
+    bad = _count_nonfinite(arr, slab)
+    if not bad:
+        return data
+    flat = arr.reshape(-1, *arr.shape[-2:])
+    lows = [np.nanmin(np.where(np.isfinite(p), p, np.nan)) for p in
+            (flat[i:i + slab] for i in range(0, flat.shape[0], slab)) if np.isfinite(p).any()]
+    if not lows:
+        raise VolumeDataError("every voxel of the study is NaN or infinite: the file holds no data")
+    low = arr.dtype.type(min(lows))
+    out = arr if arr.flags.writeable else arr.copy()
+    out_flat = out.reshape(-1, *out.shape[-2:])
+    for i in range(0, out_flat.shape[0], slab):
+        part = out_flat[i:i + slab]
+        part[~np.isfinite(part)] = low
+    meta.setdefault("notes", []).append(
+        f"{bad} voxel(s) are NaN or infinite (no data): read as background, the study's lowest value "
+        f"({float(low):.6g}), transparent")
+    return out
 
 
 def _count_nonfinite(arr: np.ndarray, slab: int = 16) -> int:

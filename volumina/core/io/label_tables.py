@@ -37,8 +37,11 @@ from .header_values import number as field_number
 from .limits import MAX_FRAMES
 
 LUT_BYTES = 768
-SIDE_BY_SIDE = (".nii.txt", ".txt", ".lut", ".ctbl", "_LUT.txt", "LUT.txt", ".label", ".labels.txt", ".json",
-                ".csv", "_labels.json", "_labels.csv")
+# what a label map's table may be called beside it, after its name (atlas.nii.gz), its name
+# without .gz (atlas.nii) or its stem (atlas), the way the atlases' distributions name them
+TABLE_ENDINGS = (".txt", ".lut", ".ctbl", ".label", ".labels", ".json", ".csv", ".tsv")
+STEM_ENDINGS = ("_LUT.txt", "LUT.txt", ".labels.txt", "_labels.txt", "_labels.json", "_labels.csv", "_labels.tsv",
+                "_labels.lut", "_lut.txt")
 
 
 def srgb_to_linear(rgb) -> tuple:
@@ -235,12 +238,18 @@ def _stem(path: str) -> str:
 
 
 def tables_beside(path: str) -> list[str]:
-    """Table files next to the label map ``path`` with its name: atlas.nii.txt, atlas.txt,
-    atlas.lut, atlas.ctbl, atlas_LUT.txt..., in that order."""
-    folder, stem = os.path.dirname(os.path.abspath(path)), _stem(path)
+    """Table files next to the label map ``path`` under any name its distribution uses:
+    atlas.nii.gz.txt, atlas.nii.txt, atlas.nii.lut, atlas.txt, atlas.lut, atlas.ctbl...,
+    atlas_labels.csv, atlas_LUT.txt (TABLE_ENDINGS after each of its names, STEM_ENDINGS
+    after its stem), in that order."""
+    full = os.path.abspath(path)
+    folder, name, stem = os.path.dirname(full), os.path.basename(full), _stem(path)
+    bases = list(dict.fromkeys([name, name[:-3] if name.lower().endswith(".gz") else name, stem]))
+    candidates = [os.path.join(folder, b + e) for b in bases for e in TABLE_ENDINGS]
+    candidates += [os.path.join(folder, stem + e) for e in STEM_ENDINGS]
     seen = []
-    for cand in [os.path.abspath(path) + ".txt"] + [os.path.join(folder, stem + s) for s in SIDE_BY_SIDE]:
-        if os.path.isfile(cand) and cand not in seen and cand != os.path.abspath(path):
+    for cand in candidates:
+        if os.path.isfile(cand) and cand not in seen and cand != full:
             if cand.lower().endswith(".json") and not _json_is_table(cand):
                 continue        # a BIDS sidecar beside the map, not its table
             seen.append(cand)

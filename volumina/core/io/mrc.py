@@ -81,9 +81,7 @@ def read_mrc(path: str, limit: int | None = None) -> Volume:
         raise VolumeReadError(f"'{path}' is not a readable MRC/CCP4 map: {_line(err)}") from err
     if data.dtype == np.float16:
         data = data.astype(np.float32)
-    if not np.all(np.isfinite(voxel)) or np.any(voxel <= 0):
-        notes.append("the map gives no voxel size (its cell is empty): 1 Å voxels are assumed")
-        voxel = np.ones(3)
+    voxel = _voxel_sizes(voxel, notes)
     starts = {axes[0]: int(h.nxstart), axes[1]: int(h.nystart), axes[2]: int(h.nzstart)}
     origin = np.array([float(h.origin.x), float(h.origin.y), float(h.origin.z)])
     if not np.all(np.isfinite(origin)) or not np.any(origin):
@@ -93,6 +91,24 @@ def read_mrc(path: str, limit: int | None = None) -> Volume:
     angstrom = mm_per("Å")
     return Volume(data=data, spacing=tuple(voxel[::-1] * angstrom), origin=origin * angstrom,
                   name=_stem(path), modality="EM", meta={"source": "mrc", "notes": notes})
+
+
+def _voxel_sizes(voxel: np.ndarray, notes: list) -> np.ndarray:
+    """Each axis's voxel size on its own (ångström, x, y, z): an axis whose cell or sampling
+    is 0 (common for the z of a 2D image or a stack) takes the others' mean, or 1 Å when no
+    axis has one; a note says which."""
+    good = np.isfinite(voxel) & (voxel > 0)
+    if good.all():
+        return voxel
+    names = [a for a, ok in zip("xyz", good) if not ok]
+    if good.any():
+        fill = float(voxel[good].mean())
+        notes.append(f"the map gives no voxel size along {', '.join(names)} (its cell is 0 there): "
+                     f"{fill:.4g} Å is assumed, the other axes' size")
+    else:
+        fill = 1.0
+        notes.append("the map gives no voxel size (its cell is empty): 1 Å voxels are assumed")
+    return np.where(good, voxel, fill)
 
 
 def _stem(path: str) -> str:

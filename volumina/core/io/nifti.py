@@ -39,6 +39,9 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
     try:
         img = nib.load(path)
         header = img.header
+        if not hasattr(header, "get_data_shape") or 3000 <= int(_intent(header)) < 3100:
+            raise VolumeReadError(f"'{path}' is a CIFTI-2 file (grayordinate data on surfaces and voxels), not a "
+                                  "volume; Volumina reads volumes: give the volume it was made from")
         shape, _, _ = checked_header(img, path)
         need = check_declared(path, shape, header.get_data_dtype().itemsize, limit)
         data_file = img.file_map["image"].filename or path
@@ -53,6 +56,10 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
             arr = _inflate(data_file, img.dataobj)
             arr = arr.reshape(shape, order="F") if arr.shape != shape else arr
     except FileNotFoundError as err:
+        missing = str(err.filename or path)
+        if os.path.abspath(missing) != os.path.abspath(path):        # the other half of a .hdr/.img pair
+            raise VolumeReadError(f"'{path}' needs its data file '{missing}', which does not exist: keep the .hdr "
+                                  "and .img of the image together") from err
         raise missing_file(path) from err
     except (nib.spatialimages.HeaderDataError, OverflowError) as err:   # nibabel refused (or choked on) a
         # field, e.g. an infinite vox_offset it turns into an int: name it from the raw header
@@ -82,6 +89,14 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
     source = "nifti" if hasattr(header, "get_xyzt_units") else "analyze"
     return Volume(data=data, spacing=spacing, origin=origin, direction=direction, times=times, name=_stem(path),
                   modality=nifti_modality(path, img.header), meta={"source": source, "notes": notes})
+
+
+def _intent(header) -> int:
+    """A NIfTI header's intent code (CIFTI-2 uses 3000-3099), 0 for Analyze."""
+    try:
+        return int(header["intent_code"])
+    except (KeyError, TypeError, ValueError):
+        return 0
 
 
 def raw_header(path: str):
@@ -169,6 +184,8 @@ def nifti_geometry(img, path: str):
             affine = affine.copy()
             affine[:3, :] *= per                      # lengths in mm
             notes.append(f"lengths in the header are in {unit}s, read as mm")
+        note = _sform_qform_note(header)
+        notes += [note] if note else []
     else:
         notes.append("Analyze 7.5 stores no orientation: nibabel's convention is used (x from right to left, "
                      "radiological)")
@@ -176,6 +193,25 @@ def nifti_geometry(img, path: str):
     spacing_ijk = np.linalg.norm(axes, axis=0)
     direction_ijk = axes / spacing_ijk
     return tuple(spacing_ijk[::-1]), affine[:3, 3], direction_ijk[:, ::-1], notes
+
+
+def _sform_qform_note(header) -> str | None:
+    """A note when a NIfTI's sform and qform both hold and place its corners more than
+    0.01 mm apart: the sform is used (as nibabel, ITK and 3D Slicer do) and by how much
+    they differ."""
+    try:
+        if int(header["sform_code"]) <= 0 or int(header["qform_code"]) <= 0:
+            return None
+        sform, qform = header.get_sform(), header.get_qform()
+    except (KeyError, TypeError, ValueError, np.linalg.LinAlgError):
+        return None
+    dims = [max(int(d), 1) for d in header.get_data_shape()[:3]]
+    corners = np.array([[i, j, k, 1.0] for i in (0, dims[0] - 1) for j in (0, dims[1] - 1) for k in (0, dims[2] - 1)])
+    apart = float(np.max(np.linalg.norm((corners @ (sform - qform).T)[:, :3], axis=1)))
+    if not np.isfinite(apart) or apart <= 0.01:
+        return None
+    return (f"the header's sform and qform disagree (they place its corners up to {apart:.3g} mm apart); the "
+            "sform is used, as nibabel, ITK and 3D Slicer do")
 
 
 _MODALITY_WORDS = {"CT": "CT", "MR": "MR", "MRI": "MR", "PET": "PT", "PT": "PT", "US": "US"}

@@ -14,6 +14,9 @@ from .limits import check_declared, check_frame_count
 
 nrrd = lazy_module("nrrd")
 
+NON_SPATIAL_KINDS = ("time", "vector", "RGB-color", "RGBA-color", "3-vector", "list", "point", "complex",
+                     "2-vector", "4-vector", "covariant-vector", "normal", "quaternion")
+
 # Sign flips from each NRRD space to LPS.
 _SPACE_TO_LPS = {
     "left-posterior-superior": (1, 1, 1), "LPS": (1, 1, 1),
@@ -46,7 +49,6 @@ def read_nrrd(path: str, limit: int | None = None) -> Volume:
     except (nrrd.NRRDError, OSError, ValueError, EOFError, zlib.error, TypeError, KeyError, IndexError,
             AttributeError) as err:
         raise VolumeReadError(f"'{path}' is not a readable NRRD file: {err}") from err
-    n_space = 3
     flips = np.asarray(_SPACE_TO_LPS.get(header.get("space", "LPS"), (1, 1, 1)), dtype=float)
     kinds = header.get("kinds", ["domain"] * arr.ndim)
     if len(kinds) != arr.ndim:
@@ -56,36 +58,43 @@ def read_nrrd(path: str, limit: int | None = None) -> Volume:
     if dirs is not None:
         dirs = _directions(dirs, arr.ndim, path)
         spatial = [k for k, d in enumerate(dirs) if d is not None]  # file order: fastest first
-        if len(spatial) != n_space:
-            raise VolumeReadError(f"'{path}': space directions give {len(spatial)} axes a direction (the others "
-                                  "'none'); Volumina reads 3D volumes: give three axes their directions")
     else:
-        spatial = list(range(arr.ndim))[:n_space]
-    if len(spatial) != 3:
-        raise VolumeReadError(f"'{path}' has {len(spatial)} spatial axes; Volumina reads 3D volumes")
+        spatial = [k for k in range(arr.ndim) if str(kinds[k]) not in NON_SPATIAL_KINDS][:3]
+    if len(spatial) not in (2, 3):
+        raise VolumeReadError(f"'{path}' has {len(spatial)} spatial axes; Volumina reads 2D images (as one slice) "
+                              "and 3D volumes: give two or three axes their directions")
     # file axis k (fastest first) is array axis ndim-1-k in C order
     if dirs is not None:
-        cols = [dirs[k] * flips for k in spatial]       # x, y, z
+        cols = [dirs[k] * flips for k in spatial]       # x, y (, z)
     else:
         sp = header.get("spacings")
         if sp is not None and len(sp) != arr.ndim:
             raise VolumeReadError(f"'{path}': spacings lists {len(sp)} axes, not the {arr.ndim} its sizes give; "
                                   "correct the header's spacings")
-        sp = np.ones(3) if sp is None else numbers([sp[k] for k in spatial], "spacings", path, 3, positive=True)
-        cols = [np.eye(3)[i] * float(sp[i]) for i in range(3)]
-    axes = np.column_stack(cols[::-1])                   # z, y, x
-    spacing = np.linalg.norm(axes, axis=0)
-    origin = numbers(header.get("space origin", np.zeros(3)), "space origin", path, 3) * flips
+        n = len(spatial)
+        sp = np.ones(n) if sp is None else numbers([sp[k] for k in spatial], "spacings", path, n, positive=True)
+        cols = [np.eye(3)[i] * float(sp[i]) for i in range(n)]
     non_spatial = [k for k in range(arr.ndim) if k not in spatial]
-    if non_spatial:
-        t_axis = arr.ndim - 1 - non_spatial[0]
-        arr = np.moveaxis(arr, t_axis, 0)
+    if non_spatial:                                      # frames first: (t, z, y, x)
         if kinds[non_spatial[0]] in ("vector", "RGB-color", "RGBA-color", "3-vector"):
             raise VolumeReadError(f"'{path}' holds vectors per voxel; Volumina reads scalar volumes")
+        arr = np.moveaxis(arr, arr.ndim - 1 - non_spatial[0], 0)
+    notes = []
+    if len(spatial) == 2:                                # a 2D image: one slice, 1 mm thick, along its normal
+        normal = np.cross(cols[0], cols[1])
+        if not np.linalg.norm(normal) > 0:
+            raise VolumeReadError(f"'{path}': its two space directions are parallel; correct the header")
+        cols.append(normal / np.linalg.norm(normal))
+        arr = np.expand_dims(arr, axis=arr.ndim - 2)
+        notes.append("a 2D image: read as one slice, 1 mm thick")
+    axes = np.column_stack(cols[::-1])                   # z, y, x
+    spacing = np.linalg.norm(axes, axis=0)
+    origin = numbers(header.get("space origin", np.zeros(3)), "space origin", path, (2, 3))
+    origin = np.concatenate([origin, np.zeros(3 - origin.size)]) * flips
     modality, unit = header_modality(header)
     return Volume(data=np.ascontiguousarray(arr), spacing=tuple(spacing), origin=origin,
                   direction=axes / spacing, name=os.path.splitext(os.path.basename(path))[0],
-                  modality=modality, unit=unit, meta={"source": "nrrd"})
+                  modality=modality, unit=unit, meta={"source": "nrrd", "notes": notes})
 
 
 def _directions(dirs, ndim: int, path: str) -> list:
@@ -101,7 +110,8 @@ def _directions(dirs, ndim: int, path: str) -> list:
         if d is None or d.size == 0 or np.all(np.isnan(d)):
             out.append(None)
             continue
-        d = numbers(d, f"space directions (axis {k + 1})", path, 3)
+        d = numbers(d, f"space directions (axis {k + 1})", path, (2, 3))
+        d = np.concatenate([d, np.zeros(3 - d.size)])      # (a 2D space's vectors lie in its plane)
         if not np.linalg.norm(d) > 0:
             raise VolumeReadError(f"'{path}': space directions give axis {k + 1} the direction (0, 0, 0), so it "
                                   "has no length; correct the header's space directions")

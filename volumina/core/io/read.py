@@ -23,6 +23,7 @@ from .metaimage import declared_shape as metaimage_shape
 from .metaimage import read_metaimage
 from .mrc import MRC_SUFFIXES, read_mrc
 from .mrc import declared_shape as mrc_shape
+from .neuroimaging import NEURO_SUFFIXES, read_neuroimaging
 from .nifti import read_nifti
 from .nrrd_io import read_nrrd
 from .ome_zarr import declared_shape as zarr_shape
@@ -45,27 +46,46 @@ class StudyFormat:
 
 
 FORMATS = Vocabulary("study format", [
-    Term("dicom", "DICOM", "A DICOM folder or file (its whole series): CT, MR, enhanced multi-frame; uncompressed, "
-         "RLE, deflate, JPEG (baseline, extended, lossless), JPEG-LS, JPEG 2000, HTJ2K",
+    Term("dicom", "DICOM", "A DICOM folder or file (its own series): CT, MR, PET, NM, US, RT Dose, secondary capture, "
+         "enhanced multi-frame; uncompressed, RLE, deflate, JPEG (baseline, extended, lossless), JPEG-LS, JPEG 2000, "
+         "HTJ2K",
          value=StudyFormat((".dcm", ".ima"), "pydicom, pylibjpeg (libjpeg, openjpeg)",
-                           "geometry (positions, orientation, spacing), modality, units (HU), cine phases",
-                           "1 mm pixels without PixelSpacing; color images read as luma")),
+                           "geometry (positions, orientation, spacing; RT Dose grid offsets, NM detector planes), "
+                           "modality, units (HU, Gy), cine phases and frame times",
+                           "images without a position at the origin as axial slices (a folder's stacked in "
+                           "InstanceNumber order); PixelSpacing, else ImagerPixelSpacing, an ultrasound region's "
+                           "size or 1 mm; color read as luma")),
     Term("nifti", "NIfTI", "NIfTI-1/2 (.nii, .nii.gz), 3D or 4D",
-         value=StudyFormat((".nii", ".nii.gz"), "nibabel", "geometry (sform/qform), spatial unit, time step",
-                           "modality from a BIDS sidecar or the description; mm when the unit is unknown")),
+         value=StudyFormat((".nii", ".nii.gz"), "nibabel", "geometry (sform, else qform), spatial unit, time step",
+                           "modality from a BIDS sidecar or the description; mm when the unit is unknown; NaN voxels "
+                           "as background")),
     Term("analyze", "Analyze 7.5", "Analyze (.hdr + .img), read as nibabel reads it",
          value=StudyFormat((".hdr", ".img", ".hdr.gz", ".img.gz"), "nibabel", "spacing, SPM's origin",
                            "no orientation: nibabel's radiological convention (x from right to left)")),
+    Term("mgh", "FreeSurfer MGH", "FreeSurfer volumes (.mgz, .mgh), 3D or 4D",
+         value=StudyFormat(NEURO_SUFFIXES["mgh"], "nibabel", "geometry (vox2ras), TR",
+                           "frames 1 ms apart when no TR is set; per-vertex surface overlays are refused")),
+    Term("minc", "MINC", "MINC 1 (netCDF) and MINC 2 (HDF5) volumes (.mnc)",
+         value=StudyFormat(NEURO_SUFFIXES["minc"], "nibabel, h5py (MINC 2)",
+                           "geometry (world coordinates of each dimension), time step", "1 mm when a step is missing")),
+    Term("parrec", "PAR/REC", "Philips PAR/REC (.PAR with its .REC)",
+         value=StudyFormat((".par",), "nibabel", "geometry (patient axes, angulation), scaling",
+                           "several dynamics, echoes or image types read as frames in the REC's order")),
+    Term("afni", "AFNI", "AFNI BRIK/HEAD datasets",
+         value=StudyFormat(NEURO_SUFFIXES["afni"], "nibabel", "geometry (orientation codes, origin), TR",
+                           "frames 1 ms apart when no TR is set")),
     Term("nrrd", "NRRD", "NRRD (.nrrd, .nhdr with its data file), attached, detached, gzip",
          value=StudyFormat((".nrrd", ".nhdr"), "pynrrd", "geometry (space, directions, origin), modality keys",
-                           "LPS when no space is named")),
+                           "LPS when no space is named; a 2D image as one slice 1 mm thick")),
     Term("metaimage", "MetaImage", "ITK MetaImage (.mha, or .mhd with .raw/.zraw or a LIST of slices)",
          value=StudyFormat((".mha", ".mhd"), "Volumina (text header; zlib)",
                            "geometry (Offset, TransformMatrix, ElementSpacing, AnatomicalOrientation)",
-                           "an axial stack without a matrix or orientation letters; 1 mm without spacing")),
+                           "an axial stack without a matrix or orientation letters; 1 mm without spacing; a 2D "
+                           "image as one slice")),
     Term("mrc", "MRC/CCP4", "Cryo-EM and tomography density maps (.mrc, .map, .rec, .ccp4, gzip too)",
-         value=StudyFormat(MRC_SUFFIXES, "mrcfile", "voxel size (Å), origin, axis order",
-                           "x, y, z as an axial stack; presets fit the values above the noise")),
+         value=StudyFormat(MRC_SUFFIXES, "mrcfile", "voxel size (Å, per axis), origin, axis order",
+                           "x, y, z as an axial stack; an axis of cell 0 takes the others' voxel size (1 Å when "
+                           "none has one); presets fit the values above the noise")),
     Term("ome-zarr", "OME-Zarr", "OME-NGFF multiscale images (zarr v2 and v3) and plain zarr arrays",
          value=StudyFormat((".zarr",), "zarr, numcodecs", "scale, translation and units per level",
                            "micrometres when an axis names no unit; the first time point and channel")),
@@ -115,6 +135,7 @@ def _read_volume(path: str, series_uid: str | None = None, raw_shape=None, raw_d
     if not os.path.exists(path):
         raise missing_file(path)
     limit = read_limit(max_voxels)
+    refuse_non_volume(path)
     fmt = folder_format(path) if os.path.isdir(path) else study_format(path)
     if spacing is not None and fmt not in SPACING_FORMATS:
         raise ParameterError(f"--spacing is for image stacks, NumPy and raw files and DICOM images without "
@@ -126,6 +147,8 @@ def _read_volume(path: str, series_uid: str | None = None, raw_shape=None, raw_d
         return read_dicom(path, series_uid=series_uid, progress=progress, limit=limit, spacing=spacing)
     if fmt in ("nifti", "analyze"):
         return read_nifti(path, limit=limit)
+    if fmt in ("mgh", "minc", "parrec", "afni"):
+        return read_neuroimaging(path, limit=limit)
     if fmt == "nrrd":
         return read_nrrd(path, limit=limit)
     if fmt == "metaimage":
@@ -158,6 +181,8 @@ def study_format(path: str) -> str:
         except VolumeReadError:
             return "dicom"
     low = path.lower()
+    if low.endswith(".rec") and _has_par(path):      # Philips REC beside its PAR; else IMOD's MRC .rec
+        return "parrec"
     # longest endings first: '.ome.tif' before '.tif', '.nii.gz' before '.gz'
     endings = sorted(((s, name) for name, t in FORMATS.items() for s in t.value.suffixes),
                      key=lambda p: -len(p[0]))
@@ -170,6 +195,31 @@ def study_format(path: str) -> str:
     except OSError:           # unreadable here: the reader says why when the import runs
         pass
     return "raw"
+
+
+def _has_par(path: str) -> bool:
+    stem = os.path.splitext(path)[0]
+    return any(os.path.isfile(stem + e) for e in (".PAR", ".par", ".Par"))
+
+
+# files people bring that hold no volume: refused in one line saying what they are
+NOT_VOLUMES = {
+    ".gii": "a GIFTI file (surface meshes and per-vertex data)",
+    ".trk": "a TrackVis file (streamlines)", ".tck": "an MRtrix file (streamlines)",
+    ".dconn.nii": "a CIFTI-2 file (grayordinate data)", ".dtseries.nii": "a CIFTI-2 file (grayordinate data)",
+    ".dscalar.nii": "a CIFTI-2 file (grayordinate data)", ".dlabel.nii": "a CIFTI-2 file (grayordinate data)",
+    ".pconn.nii": "a CIFTI-2 file (parcel data)", ".ptseries.nii": "a CIFTI-2 file (parcel data)",
+    ".pscalar.nii": "a CIFTI-2 file (parcel data)", ".dpconn.nii": "a CIFTI-2 file (grayordinate data)",
+}
+
+
+def refuse_non_volume(path: str) -> None:
+    """One line for a file that holds surfaces, streamlines or grayordinates, not voxels."""
+    low = path.lower()
+    for ending, what in NOT_VOLUMES.items():
+        if low.endswith(ending) or low.endswith(ending + ".gz"):
+            raise VolumeReadError(f"'{path}' is {what}, not a volume; Volumina reads volumes (voxels): give the "
+                                  "volume it was made from")
 
 
 def folder_format(folder: str) -> str:
@@ -214,6 +264,8 @@ def declared_shape(path: str, max_voxels: int | None = None) -> tuple | None:
         fmt = study_format(path)
         if fmt in ("nifti", "analyze"):        # (the header only: nibabel reads the data lazily)
             dims = tuple(int(d) for d in nibabel.load(path).header.get_data_shape())
+        elif fmt in ("mgh", "minc", "parrec", "afni"):
+            dims = tuple(int(d) for d in nibabel.load(path).shape)
         elif fmt == "nrrd":
             dims = tuple(int(d) for d in nrrd.read_header(path)["sizes"])
         elif fmt == "numpy" and path.lower().endswith(".npy"):
