@@ -119,7 +119,7 @@ def test_a_rotated_2d_metaimage_and_2d_nrrd_read_as_one_slice_where_simpleitk_pl
     img = sitk.GetImageFromArray(a)
     img.SetSpacing((0.5, 0.7))
     img.SetOrigin((3.0, 4.0))
-    c, s = np.cos(0.3), np.sin(0.3)
+    c, s = np.cos(0.8), np.sin(0.8)          # (45 degrees and more: a turn once read as singular)
     img.SetDirection((c, -s, s, c))
     sitk.WriteImage(img, str(tmp_path / "rot.mha"))
     nrrd.write(str(tmp_path / "plane.nrrd"), a, {"space": "left-posterior-superior",

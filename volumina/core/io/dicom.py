@@ -380,7 +380,7 @@ def _plan(headers, notes, spacing):
     if has_place(headers[0]):
         if spacing is not None:
             raise ParameterError(f"'{where_of(headers[0])}' gives its own geometry (ImagePositionPatient, "
-                                 "PixelSpacing); leave --spacing out")
+                                 "PixelSpacing); leave the spacing (--spacing) unset")
         return _series_plan(headers, notes)
     return _unplaced_plan(headers, notes, spacing)
 

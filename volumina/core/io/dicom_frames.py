@@ -112,7 +112,7 @@ def read_multiframe(ds, limit=None, spacing=None) -> Volume:
     if per_frame is not None and len(per_frame) == n and len(per_frame):
         return _enhanced(ds, n, rows, cols)
     if spacing is not None and has_place(ds):
-        raise VolumeReadError(f"'{where_of(ds)}' gives its own geometry; leave --spacing out")
+        raise VolumeReadError(f"'{where_of(ds)}' gives its own geometry; leave the spacing (--spacing) unset")
     if str(ds.get("Modality", "")) == "RTDOSE" and field_of(ds, "GridFrameOffsetVector") is not None:
         return _rt_dose(ds, n, rows, cols)
     if str(ds.get("Modality", "")) == "NM" and _nm_tomogram(ds):

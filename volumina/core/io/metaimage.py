@@ -164,9 +164,11 @@ def _axes(fields, nd, path, notes) -> list[np.ndarray]:
         else:
             notes.append("the MetaImage stores no orientation: the identity (an axial stack) is assumed")
             axes = [np.eye(3)[i] for i in range(n)]
-    while len(axes) < 3:
-        rest = [v for v in np.eye(3) if all(abs(np.dot(v, a)) < 0.9 for a in axes)]
-        axes.append(rest[0])
+    if len(axes) == 2:                  # a 2D image: its slice normal, however its plane is turned
+        normal = np.cross(axes[0], axes[1])
+        if not np.linalg.norm(normal) > 1e-9:
+            raise VolumeReadError(f"'{path}': its TransformMatrix gives two parallel axes; correct the header")
+        axes.append(normal / np.linalg.norm(normal))
     return axes
 
 
