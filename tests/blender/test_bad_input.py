@@ -1,18 +1,22 @@
 """Bad input and faults, through the command line as a user meets them: every case of the
-corpora (tests/helpers/bad_inputs.py, and bad_values.py: header fields as values, output
-paths as typed) ends with exit 2 and one line naming what is wrong,
+corpora (tests/helpers/bad_inputs.py; bad_values.py: header fields as values, output paths
+as typed; bad_inputs_round3.py: the newer readers, segmentations, contours, video frames),
+one test each, ends with exit 2 and one line naming what is wrong,
 no traceback, in bounded memory; bombs within the read limit are read in bounded memory;
 a killed render or ingest leaves nothing half-written that lasts; the cache heals; Ctrl-C
 cancels."""
 import os
+import pathlib
 import signal
 import subprocess
+import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
 from helpers.bad_inputs import SMALL, build, gzip_zeros, inv3_bomb, nifti_header
+from helpers.bad_inputs_round3 import build as build_round3
 from helpers.bad_values import build as build_values
 from helpers.cli import cli_command, cli_env, run_cli, run_cli_peak
 
@@ -21,32 +25,69 @@ from volumina.core.io.atomic import STALE_SECONDS
 PEAK_BOUND = 2 << 30          # bytes a decompression bomb may cost at most (Blender alone takes ~0.3 GiB)
 
 
-@pytest.mark.parametrize("corpus", ["first", "header values and output paths"])
-def test_every_bad_input_is_one_clear_line(tmp_path, corpus):
-    """Each case: exit 2 and one line holding its phrase (the field and the file), or for
-    valid input exit 0 with its note and, where it says so, its output where it was asked."""
-    cases = build(tmp_path) if corpus == "first" else build_values(tmp_path)
-    assert len(cases) >= 45
+CORPORA = {"first": build, "values": build_values, "round3": build_round3}
+CASE_SECONDS = 120            # each case ends within this (a hang is a failure, not a wait)
 
-    def run(case):
-        done, peak = run_cli_peak(*case.args, env={"VOLUMINA_CACHE": str(tmp_path / "cache"), **case.env},
-                                  timeout=300)
-        return case, done, peak
+
+def _case_names() -> list[tuple[str, str]]:
+    """(corpus, case name) of every case, from corpora built in a throwaway folder (a second
+    or two: their files are small) so that each case is a test of its own."""
+    names = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for corpus, make in CORPORA.items():
+            folder = pathlib.Path(tmp) / corpus
+            folder.mkdir()
+            names += [(corpus, case.name) for case in make(folder)]
+    return names
+
+
+CASES = _case_names()
+
+
+@pytest.fixture(scope="module")
+def corpus_results(request, tmp_path_factory):
+    """The corpora built once, and the cases this session selected run two at a time:
+    {(corpus, name): (case, completed process, peak resident bytes)}."""
+    selected = {tuple(item.callspec.params[k] for k in ("corpus", "name")) for item in request.session.items
+                if getattr(item, "originalname", "") == "test_a_bad_input_is_one_clear_line"}
+    tmp = tmp_path_factory.mktemp("corpora")
+    cases = []
+    for corpus, make in CORPORA.items():
+        folder = tmp / corpus
+        folder.mkdir()
+        cases += [(corpus, case) for case in make(folder) if (corpus, case.name) in selected]
+
+    def run(pair):
+        corpus, case = pair
+        try:
+            done, peak = run_cli_peak(*case.args, env={"VOLUMINA_CACHE": str(tmp / "cache"), **case.env},
+                                      timeout=CASE_SECONDS)
+        except subprocess.TimeoutExpired:
+            done, peak = None, 0
+        return (corpus, case.name), (case, done, peak)
 
     with ThreadPoolExecutor(2) as pool:
-        results = list(pool.map(run, cases))
-    wrong = []
-    for case, done, peak in results:
-        lines = done.stderr.strip().splitlines()
-        if case.exit:
-            ok = (done.returncode == case.exit and len(lines) == 1 and lines[0].startswith("volumina: error: ")
-                  and case.expect.lower() in lines[0].lower())
-        else:
-            ok = done.returncode == 0 and case.expect in done.stdout and "Traceback" not in done.stderr
-            ok = ok and (case.writes is None or os.path.isfile(case.writes))
-        if not ok or peak > PEAK_BOUND:
-            wrong.append(f"{case.name}: exit {done.returncode}, {peak / 2**20:.0f} MiB, stderr {lines[-3:]}")
-    assert not wrong, "\n".join(wrong)
+        return dict(pool.map(run, cases))
+
+
+@pytest.mark.parametrize("corpus, name", CASES, ids=[f"{c}/{n}" for c, n in CASES])
+def test_a_bad_input_is_one_clear_line(corpus_results, corpus, name):
+    """Each case of the corpora (tests/helpers/bad_inputs.py, bad_values.py,
+    bad_inputs_round3.py): exit 2 and one line holding its phrase (the field and the file),
+    or for valid input exit 0 with its note and, where it says so, its output where it was
+    asked; within CASE_SECONDS and PEAK_BOUND."""
+    case, done, peak = corpus_results[(corpus, name)]
+    assert done is not None, f"{name}: still running after {CASE_SECONDS} s"
+    lines = done.stderr.strip().splitlines()
+    if case.exit:
+        assert done.returncode == case.exit and len(lines) == 1 and lines[0].startswith("volumina: error: "), \
+            (done.returncode, lines[-3:])
+        assert case.expect.lower() in lines[0].lower(), lines[0]
+    else:
+        assert done.returncode == 0 and "Traceback" not in done.stderr, (done.returncode, lines[-3:])
+        assert case.expect in done.stdout, done.stdout[-600:]
+        assert case.writes is None or os.path.isfile(case.writes), case.writes
+    assert peak <= PEAK_BOUND, f"{peak / 2**20:.0f} MiB"
 
 
 @pytest.mark.parametrize("kind", ["nifti-float32", "inv3-int16"])

@@ -7,16 +7,18 @@ from __future__ import annotations
 
 import glob
 import os
-import struct
 
 import bpy
 
 from ..core.errors import VoluminaError
 from ..core.io.atomic import write_atomically
+from ..core.io.mp4 import mp4_complete
+from ..core.io.png import check_frames as check_frame_files
 from . import cancel
 from .blender_data import blender_filepath
 
 MAX_FRAMES = 3600
+MAX_FRAME_SIDE = 8192        # pixels a side of a video frame (the render size's own limit)
 
 
 def frame_name(index: int) -> str:
@@ -41,7 +43,9 @@ def frame_files(folder: str) -> list[str]:
 
 
 def write_mp4(scene, path: str) -> str:
-    """Render ``scene``'s frame range at its resolution and fps into the MP4 ``path``."""
+    """Render ``scene``'s frame range at its resolution and fps into the MP4 ``path``; it
+    replaces an older file only when it is whole (core/io/mp4.py: FFmpeg says success over
+    a full disk)."""
     r = scene.render
     r.image_settings.media_type = "VIDEO"     # (Blender 5: video formats are a media type)
     r.image_settings.file_format = "FFMPEG"
@@ -51,16 +55,8 @@ def write_mp4(scene, path: str) -> str:
         r.filepath = blender_filepath(tmp)
         with bpy.context.temp_override(scene=scene):
             cancel.render(animation=True, scene=scene.name)
-    return write_atomically(path, write, ".mp4")
-
-
-def png_size(path: str) -> tuple[int, int]:
-    """(width, height) from a PNG's header."""
-    with open(path, "rb") as f:
-        head = f.read(24)
-    if len(head) < 24 or head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
-        raise VoluminaError(f"'{path}' is not a PNG frame")
-    return struct.unpack(">II", head[16:24])
+    frames = len(range(scene.frame_start, scene.frame_end + 1, max(1, scene.frame_step)))
+    return write_atomically(path, write, ".mp4", complete=lambda tmp: mp4_complete(tmp, frames))
 
 
 def frames_to_video(frames, path: str, fps: int) -> str:
@@ -73,23 +69,21 @@ def frames_to_video(frames, path: str, fps: int) -> str:
         raise VoluminaError(f"{len(frames)} frames: a video takes up to {MAX_FRAMES}")
     if not 1 <= int(fps) <= 240:
         raise VoluminaError(f"{fps} frames per second: choose 1 to 240")
-    width, height = png_size(frames[0])
     folder = os.path.dirname(os.path.abspath(frames[0]))
     if any(os.path.dirname(os.path.abspath(f)) != folder for f in frames):
         raise VoluminaError("a video's frames must lie in one folder")
-    odd = [f for f in frames[1:] if png_size(f) != (width, height)]
-    if odd:
-        raise VoluminaError(f"'{odd[0]}' is {png_size(odd[0])[0]}x{png_size(odd[0])[1]}, the first frame "
-                            f"{width}x{height}: a video's frames must be one size")
+    width, height = check_frame_files(frames, MAX_FRAME_SIDE)
     scene = bpy.data.scenes.new("Volumina video")
     try:
         strips = scene.sequence_editor_create().strips
+        scene.tool_settings.sequencer_tool_settings.fit_method = "ORIGINAL"   # pixel for pixel (new strips take it)
         strip = strips.new_image("frames", frames[0], 1, 1)
+        strip.transform.filter = "NEAREST"   # an odd size gets a border to the even one, not a resampling
         for f in frames[1:]:
             strip.elements.append(os.path.basename(f))
         scene.frame_start, scene.frame_end = 1, len(frames)
         r = scene.render
-        r.resolution_x, r.resolution_y = width, height
+        r.resolution_x, r.resolution_y = width + width % 2, height + height % 2    # (H.264 4:2:0: even sizes)
         r.resolution_percentage, r.fps = 100, int(fps)
         return write_mp4(scene, path)
     finally:

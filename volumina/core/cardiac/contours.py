@@ -11,6 +11,7 @@ import numpy as np
 from ..errors import ParameterError
 
 MIN_POINTS = 8
+MAX_POINTS = 5000   # a contour's points at most: its checks are O(n^2) for shapes that are not star-shaped
 OPEN_GAP = 10.0     # a closing gap this many times the median point spacing: an open contour
 TOUCH_FRACTION = 0.05   # two non-neighbouring parts closer than this many point spacings touch
 MERGE_FRACTION = 1e-3   # neighbouring points closer than this many median spacings are one point
@@ -34,6 +35,9 @@ def check_contour(points, what: str = "contour") -> np.ndarray:
     if far > MAX_COORDINATE_MM:
         raise ParameterError(f"{what}: a point lies {far:.3g} mm from the slice's origin, outside any body "
                              f"(at most {MAX_COORDINATE_MM:g} mm); the contour file is damaged or in other units")
+    if len(p) > MAX_POINTS:
+        raise ParameterError(f"{what}: a contour of {len(p)} points, more than Volumina takes ({MAX_POINTS}; drawn "
+                             "contours have tens to hundreds); resample it to fewer points")
     p = merge_near_points(p)
     if len(p) < MIN_POINTS:
         raise ParameterError(f"{what}: a contour needs at least {MIN_POINTS} distinct points, "
@@ -43,14 +47,24 @@ def check_contour(points, what: str = "contour") -> np.ndarray:
     if gap > OPEN_GAP * float(np.median(steps)):
         raise ParameterError(f"{what}: the contour looks open: {gap:.3g} between its last and first "
                              f"point, {np.median(steps):.3g} between neighbours; draw it all the way round")
-    if abs(signed_area(p)) < 1e-9:
+    if _collinear(p):
         raise ParameterError(f"{what}: the contour encloses no area (its points lie on a line)")
     if self_intersects(p):
         raise ParameterError(f"{what}: the contour crosses itself; redraw it as a simple loop")
-    if self_touches(p):
+    if self_touches(p):                 # (a figure-eight through one point: its lobes' areas cancel)
         raise ParameterError(f"{what}: the contour touches itself (a figure-eight or pinched loop); "
                              "redraw it as one simple loop round the wall")
+    if abs(signed_area(p)) < 1e-9:
+        raise ParameterError(f"{what}: the contour encloses no area")
     return p
+
+
+def _collinear(p: np.ndarray) -> bool:
+    """Whether the points lie on one line (their spread across their main direction is
+    nothing against their length)."""
+    centred = p - p.mean(axis=0)
+    sv = np.linalg.svd(centred, compute_uv=False)
+    return bool(sv[-1] <= 1e-9 * max(sv[0], 1e-300))
 
 
 def merge_near_points(p: np.ndarray, fraction: float = MERGE_FRACTION) -> np.ndarray:

@@ -35,6 +35,7 @@ from .study import CardiacStudy
 FORMAT = "volumina-cardiac"
 OPTIONAL = ("septum_angle_deg", "ed_phase", "es_phase")
 MAX_JSON_BYTES = 64 << 20
+MAX_CONTOUR_SLOTS = 100_000    # levels x phases x slices: 16 stress levels of a 60-phase, 100-slice cine
 
 
 def write_study(study: CardiacStudy, path: str) -> str:
@@ -102,8 +103,10 @@ def read_study(path: str) -> CardiacStudy:
         if path.endswith(".npz"):
             with np.load(path, allow_pickle=False) as z:
                 L, P, S = (int(v) for v in z["shape"])
-                if not (0 < L <= 16 and 0 < P <= 1000 and 0 < S <= 1000):
-                    raise VolumeReadError(f"{path}: shape {[L, P, S]} is not a plausible [levels, phases, slices]")
+                if not (0 < L <= 16 and 0 < P <= 1000 and 0 < S <= 1000) or L * P * S > MAX_CONTOUR_SLOTS:
+                    raise VolumeReadError(f"{path}: shape {[L, P, S]} declares {L * P * S:,} contour slots (levels x "
+                                          f"phases x slices), not a plausible study (at most 16, 1000 and 1000, and "
+                                          f"{MAX_CONTOUR_SLOTS:,} in all); correct its 'shape'")
 
                 def get(k):
                     return np.asarray(z[k], float) if k in z.files else None

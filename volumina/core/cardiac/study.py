@@ -27,6 +27,7 @@ from .contours import check_contour, inside, nearest_points
 
 CROSSING_TOLERANCE_MM = 1.5   # about a pixel of cine MRI: hand-drawn points this far out touch
 CROSSING_SPAN = 0.25          # ... on at most this share of the endocardium's points
+AXIS_TOLERANCE = 1e-3         # a plane's axes: unit length and at right angles, to this
 
 
 @dataclass
@@ -74,6 +75,14 @@ class CardiacStudy:
             if not (np.linalg.norm(u) > 0 and np.linalg.norm(v) > 0):
                 raise ParameterError(f"'{where}': planes[{s}] has an axis of length 0; every slice plane needs two "
                                      "axes")
+            lengths = (float(np.linalg.norm(u)), float(np.linalg.norm(v)))
+            if max(abs(n - 1.0) for n in lengths) > AXIS_TOLERANCE:
+                raise ParameterError(f"'{where}': planes[{s}]'s row and column axes are {lengths[0]:.4g} and "
+                                     f"{lengths[1]:.4g} long, not 1: a plane's axes are unit vectors (contour points "
+                                     "are in mm along them); correct the file")
+            if abs(float(np.dot(u, v))) > AXIS_TOLERANCE:
+                raise ParameterError(f"'{where}': planes[{s}]'s row and column axes are not at right angles (their "
+                                     f"dot product is {float(np.dot(u, v)):.3g}); correct the file")
         self.times = numbers(self.times, "times_ms", where, self.phases)
         for key in ("ed_phase", "es_phase"):
             if self.meta.get(key) is not None:

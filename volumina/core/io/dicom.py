@@ -202,12 +202,9 @@ def _stack_key(ds) -> tuple:
     """What images of one stack share: size, samples, modality, kind, whether they are
     placed, and their orientation (rounded)."""
     iop = ()
-    if has_place(ds):
-        try:
-            row, col = unit_axes(field_of(ds, "ImageOrientationPatient"), where_of(ds))
-            iop = tuple(np.round(np.concatenate([row, col]), 2))
-        except VolumeReadError:
-            iop = ("damaged",)          # (the series plan names the file)
+    if has_place(ds):             # (a damaged orientation is one line naming its file, here)
+        row, col = unit_axes(field_of(ds, "ImageOrientationPatient"), where_of(ds))
+        iop = tuple(np.round(np.concatenate([row, col]), 2))
     try:
         multi = frame_count(ds) > 1
     except VolumeReadError:

@@ -20,10 +20,14 @@ from ..labels import LabelEntry
 from ..lazy import lazy_module
 from ..volume import Volume
 from .dicom_frames import unit_axes
-from .dicom_pixels import decode_failure
+from .dicom_pixels import decode_failure, field_of, frame_count
+from .header_values import number as header_number
+from .header_values import numbers as header_numbers
 from .placement import PlaneWriter
 
 pydicom = lazy_module("pydicom")
+
+MAX_PIXEL_MM = 1000.0        # a segmentation pixel wider than a metre is a damaged header
 
 SEG_SOP_CLASSES = ("1.2.840.10008.5.1.4.1.1.66.4", "1.2.840.10008.5.1.4.1.1.66.7")   # SEG, Label Map SEG
 
@@ -64,14 +68,15 @@ def read_dicom_seg(path: str, volume: Volume) -> tuple[np.ndarray, dict, list[st
         raise VolumeReadError(f"'{path}': SegmentationType {kind} is not BINARY, FRACTIONAL or LABELMAP")
     table = {}
     for seg in ds.get("SegmentSequence", []):
-        number = int(seg.SegmentNumber)
+        number = int(header_number(field_of(seg, "SegmentNumber"), "SegmentNumber (of a SegmentSequence item)",
+                                   path, whole=True, lo=1, hi=65535))
         name = str(seg.get("SegmentLabel", "") or seg.get("SegmentDescription", "") or f"segment {number}")
         color = seg.get("RecommendedDisplayCIELabValue")
         table[number] = LabelEntry(name, dicom_lab_to_linear_rgb(color) if color is not None and len(color) == 3
                                    else None)
     if not table and kind != "LABELMAP":
         raise VolumeReadError(f"'{path}' is a DICOM-SEG without segments (no SegmentSequence)")
-    n = int(ds.get("NumberOfFrames", 1) or 1)
+    n = frame_count(ds)
     try:
         pix = ds.pixel_array
     except Exception as err:  # pydicom raises many types for bad or undecodable pixel data
@@ -97,7 +102,8 @@ def read_dicom_seg(path: str, volume: Volume) -> tuple[np.ndarray, dict, list[st
             raise VolumeReadError(f"'{path}': frame {k + 1}'s ImagePositionPatient is not three numbers") from err
         if position.shape != (3,) or not np.all(np.isfinite(position)):
             raise VolumeReadError(f"'{path}': frame {k + 1}'s ImagePositionPatient is not three finite numbers")
-        spacing = (float(meas.PixelSpacing[0]), float(meas.PixelSpacing[1]))
+        spacing = tuple(float(v) for v in header_numbers(field_of(meas, "PixelSpacing"), f"frame {k + 1}'s "
+                                                          "PixelSpacing", path, 2, positive=True, hi=MAX_PIXEL_MM))
         plane = pix[k]
         if kind == "LABELMAP":
             writer.write(plane > 0, plane.astype(np.uint16), position, row, col, spacing)
@@ -105,9 +111,17 @@ def read_dicom_seg(path: str, volume: Volume) -> tuple[np.ndarray, dict, list[st
         ident = _item(frame, shared, "SegmentIdentificationSequence")   # (highdicom shares it for one segment)
         if ident is None:
             raise VolumeReadError(f"'{path}': frame {k + 1} does not say its segment (SegmentIdentificationSequence)")
-        writer.write(plane >= threshold, int(ident.ReferencedSegmentNumber), position, row, col, spacing)
+        segment = int(header_number(field_of(ident, "ReferencedSegmentNumber"), f"frame {k + 1}'s "
+                                    "ReferencedSegmentNumber", path, whole=True, lo=1, hi=65535))
+        writer.write(plane >= threshold, segment, position, row, col, spacing)
     notes = writer.notes(f"the segmentation '{_name(path)}'")
     present = set(int(v) for v in np.unique(writer.ids) if v)
+    undescribed = sorted(n for n in present if n not in table)
+    if undescribed and kind != "LABELMAP":
+        notes.append(f"frames of '{_name(path)}' point at segment(s) {', '.join(map(str, undescribed))}, which its "
+                     "SegmentSequence does not describe: read as " + ", ".join(f"'segment {n}'" for n in undescribed))
+    if undescribed:
+        table = {**table, **{n: LabelEntry(f"segment {n}") for n in undescribed}}
     if kind == "LABELMAP":
         table = {n: table.get(n, LabelEntry(f"segment {n}")) for n in present}
     empty = [table[n].name for n in table if n not in present]

@@ -62,11 +62,17 @@ def gpu_budget(software: bool = False) -> int:
     return int(max(DEFAULT_BUDGET, min(GPU_TEXTURE_VOXELS, physical_memory() * GRID_MEMORY_FRACTION // per_voxel)))
 
 
+def memory_limit() -> int:
+    """The most voxels this computer holds for reading, as float32 (READ_MEMORY_FRACTION)."""
+    return int(physical_memory() * READ_MEMORY_FRACTION // BYTES_PER_VOXEL)
+
+
 def read_limit(max_voxels: int | None = None) -> int:
     """The most voxels a reader holds for a study of budget ``max_voxels`` (None: the
-    Cycles/EEVEE budget of this computer)."""
+    Cycles/EEVEE budget of this computer): READ_FACTOR times the budget, and never more than
+    memory_limit (a budget larger than the memory does not make room)."""
     budget = int(max_voxels or grid_budget())
-    return int(max(budget, min(READ_FACTOR * budget, physical_memory() * READ_MEMORY_FRACTION // 4)))
+    return int(min(max(budget, min(READ_FACTOR * budget, memory_limit())), max(memory_limit(), DEFAULT_BUDGET)))
 
 
 def check_frame_count(path: str, frames: int, field: str) -> int:
@@ -91,10 +97,14 @@ def check_declared(path: str, shape, itemsize: int, limit: int | None = None, av
     count = math.prod(dims)
     limit = read_limit() if limit is None else int(limit)
     if count > limit:
+        memory = limit >= memory_limit()
+        why = (f"what this computer's memory holds for reading ({limit:.3g} voxels, half of its "
+               f"{physical_memory() / 2**30:.0f} GiB as float32)" if memory else
+               f"what Volumina reads at once ({limit:.3g}, {READ_FACTOR} times the voxel budget)")
         raise VolumeReadError(
-            f"'{path}' declares {' x '.join(map(str, dims))} {what} ({count:.3g}), more than Volumina reads "
-            f"at once ({limit:.3g}, {READ_FACTOR} times the voxel budget; it needs about "
-            f"{count * max(itemsize, 4) / 2**30:.1f} GiB); raise --max-voxels if this machine has the memory")
+            f"'{path}' declares {' x '.join(map(str, dims))} {what} ({count:.3g}), more than {why}; it needs about "
+            f"{count * max(itemsize, 4) / 2**30:.1f} GiB" + ("" if memory else
+                                                             "; raise --max-voxels if this machine has the memory"))
     need = count * int(itemsize)
     if need > limit * BYTES_PER_VOXEL:
         raise VolumeReadError(

@@ -44,6 +44,34 @@ def _stem(path: str) -> str:
     return name
 
 
+MAX_PARTS = 16         # labels one mask file may hold and be split into structures
+
+
+def _mask_parts(path: str, read, notes: list):
+    """(index-to-world matrix, [(structure name, bool mask)]) of one mask file: one
+    structure, or, for a file holding labels 1..n (n <= MAX_PARTS), one per label, named
+    'name 1', 'name 2'... with a note; its reading notes (NaN voxels) named with it."""
+    mask = read(path)
+    name = _stem(path)
+    if mask.is_time_series:
+        raise VolumeReadError(f"mask '{os.path.basename(path)}' has {mask.data.shape[0]} frames; a mask is 3D")
+    for note in mask.meta.get("notes", []):
+        if "NaN" in note:
+            notes.append(f"mask '{os.path.basename(path)}': {note}")
+    values = mask.data
+    if values.dtype.kind == "f" and not np.all((values == 0) | (values == 1)):
+        return mask.index_to_world(), [(name, values >= 0.5)]
+    labels = [int(v) for v in np.unique(values) if v != 0]
+    if len(labels) <= 1:
+        return mask.index_to_world(), [(name, values != 0)]
+    if len(labels) > MAX_PARTS:
+        raise VolumeReadError(f"mask '{path}' holds {len(labels)} labels: a label map, not one structure's mask; "
+                              "give it as the segmentation itself (--labels)")
+    notes.append(f"mask '{os.path.basename(path)}' holds {len(labels)} labels ({', '.join(map(str, labels))}): "
+                 f"read as {len(labels)} structures, '{name} {labels[0]}' to '{name} {labels[-1]}'")
+    return mask.index_to_world(), [(f"{name} {v}", values == v) for v in labels]
+
+
 def read_mask_folder(folder: str, volume: Volume, read) -> tuple[np.ndarray, dict, list[str]]:
     """(label numbers on the study's grid, {number: LabelEntry}, notes) from the masks in
     ``folder``; ``read(path) -> Volume`` reads one mask file (core/io/read.read_volume)."""
@@ -63,31 +91,34 @@ def read_mask_folder(folder: str, volume: Volume, read) -> tuple[np.ndarray, dic
             raise VolumeReadError(f"'{class_map}' does not number the mask(s) {', '.join(missing[:5])}; give every "
                                   "mask of the folder a number, or remove the class map")
         numbers = {s: by_name[s] for s in numbers}
-    kept = []        # (voxel count, number, name, (z0, y0, x0), box shape, packed bits)
-    empty = 0
+    twins = {}
     for f in files:
-        mask = read(f)
-        if mask.is_time_series:
-            raise VolumeReadError(f"mask '{os.path.basename(f)}' has {mask.data.shape[0]} frames; a mask is 3D")
-        values = mask.data
-        if values.dtype.kind == "f" and not np.all((values == 0) | (values == 1)):
-            on = values >= 0.5
-        else:
-            on = values != 0
-        ids, note = resample_labels(on.astype(np.uint16), mask.index_to_world(), volume,
-                                    f"mask '{os.path.basename(f)}'")
-        regrid = "the masks are on another grid than the study's: each study voxel takes the nearest mask voxel"
-        if note and regrid not in notes:
-            notes.append(regrid)
-        on = ids != 0
-        count = int(np.count_nonzero(on))
-        if count == 0:
-            empty += 1
-            continue
-        box = tuple(slice(int(a.min()), int(a.max()) + 1) for a in np.nonzero(on))
-        crop = on[box]
-        kept.append((count, numbers[_stem(f)], _stem(f), tuple(b.start for b in box), crop.shape,
-                     np.packbits(crop, axis=None)))
+        twins.setdefault(_stem(f), []).append(os.path.basename(f))
+    for stem, names in twins.items():
+        if len(names) > 1:
+            notes.append(f"{len(names)} files are masks of '{stem}' ({', '.join(names)}): their voxels are merged "
+                         "into that one structure")
+    kept = []        # (voxel count, number, name, (z0, y0, x0), box shape, packed bits)
+    empty, extra = 0, max(numbers.values(), default=0)
+    for f in files:
+        world, parts = _mask_parts(f, read, notes)
+        for name, on in parts:
+            ids, note = resample_labels(on.astype(np.uint16), world, volume, f"mask '{os.path.basename(f)}'")
+            regrid = "the masks are on another grid than the study's: each study voxel takes the nearest mask voxel"
+            if note and regrid not in notes:
+                notes.append(regrid)
+            on = ids != 0
+            count = int(np.count_nonzero(on))
+            if count == 0:
+                empty += 1
+                continue
+            if name not in numbers:
+                extra += 1
+                numbers[name] = extra
+            box = tuple(slice(int(a.min()), int(a.max()) + 1) for a in np.nonzero(on))
+            crop = on[box]
+            kept.append((count, numbers[name], name, tuple(b.start for b in box), crop.shape,
+                         np.packbits(crop, axis=None)))
     if not kept:
         raise VolumeReadError(f"every mask in '{folder}' is empty; the segmentation marks nothing")
     out = np.zeros(volume.shape, np.uint16)

@@ -21,7 +21,8 @@ import numpy as np
 
 from ..errors import VolumeReadError, missing_file
 from ..volume import Volume
-from .limits import CHUNK_BYTES, check_declared, read_into
+from .header_values import number, numbers
+from .limits import CHUNK_BYTES, check_declared, check_frame_count, read_into
 from .units import luma
 
 HEADER_LIMIT = 1 << 16       # bytes of header text before ElementDataFile
@@ -47,6 +48,8 @@ def read_header(path: str) -> tuple[dict, int]:
     fields, pos = {}, 0
     while True:
         end = head.find(b"\n", pos)
+        if end < 0 and len(head) < HEADER_LIMIT and head[pos:].strip().lower().startswith(b"elementdatafile"):
+            end = len(head)                 # a last line without its newline (a .mhd: SimpleITK reads it)
         if end < 0:
             raise VolumeReadError(f"'{path}' is not a MetaImage header: no 'ElementDataFile = ...' line in its "
                                   f"first {HEADER_LIMIT // 1024} KiB")
@@ -70,16 +73,20 @@ def _get(fields: dict, *keys, default=None):
     return default
 
 
-def _numbers(fields: dict, keys, n: int, path: str, default=None) -> np.ndarray | None:
+def _numbers(fields: dict, keys, n: int, path: str, default=None, whole: bool = False,
+             positive: bool = False) -> np.ndarray | None:
+    """The first ``n`` numbers of the first of ``keys`` the header has (``default`` when
+    none), checked: finite, whole numbers or above 0 where asked; else one line naming the
+    field and the file."""
     text = _get(fields, *keys)
     if text is None:
         return None if default is None else np.asarray(default, float)
-    try:
-        values = np.array([float(t) for t in text.split()], float)
-    except ValueError:
-        values = np.array([])
-    if values.size < n or not np.all(np.isfinite(values[:n])):
-        raise VolumeReadError(f"'{path}': {keys[0]} = '{text[:60]}' is not {n} finite numbers")
+    field = next(k for k in keys if _get(fields, k) is not None)
+    what = "whole numbers above 0" if whole else "numbers above 0" if positive else "finite numbers"
+    values = numbers(text.split(), field, path, None, whole=whole, positive=positive or whole,
+                     fix=f"'{field} = {text[:60]}' must hold {n} {what}: correct the header")
+    if values.size < n:
+        raise VolumeReadError(f"'{path}': {field} = '{text[:60]}' is not {n} {what}; correct the header")
     return values[:n]
 
 
@@ -90,7 +97,7 @@ def _flag(fields: dict, *keys) -> bool:
 def declared_shape(path: str) -> tuple:
     """(z, y, x) or (t, z, y, x) from the header alone."""
     fields, _ = read_header(path)
-    dims = [int(d) for d in _numbers(fields, ("DimSize",), int(_ndims(fields, path)), path)]
+    dims = [int(d) for d in _numbers(fields, ("DimSize",), int(_ndims(fields, path)), path, whole=True)]
     shape = dims[::-1]
     return tuple(shape) if len(shape) != 2 else (1, *shape)
 
@@ -108,12 +115,15 @@ def read_metaimage(path: str, limit: int | None = None) -> Volume:
     if str(_get(fields, "ObjectType", default="Image")).lower() != "image":
         raise VolumeReadError(f"'{path}' holds a MetaIO '{_get(fields, 'ObjectType')}', not an image")
     nd = _ndims(fields, path)
-    dims = [int(d) for d in _numbers(fields, ("DimSize",), nd, path)]
+    dims = [int(d) for d in _numbers(fields, ("DimSize",), nd, path, whole=True)]
+    if nd == 4:
+        check_frame_count(path, dims[3], "DimSize (its fourth axis)")
     etype = str(_get(fields, "ElementType", default=""))
     if etype.upper() not in ELEMENT_TYPES:
         raise VolumeReadError(f"'{path}': ElementType '{etype}' is not one Volumina reads "
                               f"({', '.join(ELEMENT_TYPES)})")
-    channels = int(float(_get(fields, "ElementNumberOfChannels", default="1")))
+    channels = int(number(_get(fields, "ElementNumberOfChannels", default="1"), "ElementNumberOfChannels", path,
+                          whole=True, lo=1, hi=64, fix="give the number of values per voxel (1, 3 for RGB...)"))
     if channels not in (1, 3, 4):
         raise VolumeReadError(f"'{path}' holds {channels} values per voxel; Volumina reads one value per voxel "
                               "(or RGB, read as luma)")
@@ -131,7 +141,7 @@ def read_metaimage(path: str, limit: int | None = None) -> Volume:
     arr = arr.astype(dtype.newbyteorder("="), copy=False)
     if nd == 2:
         arr = arr[None]
-    spacing = _numbers(fields, ("ElementSpacing", "ElementSize"), nd, path, default=[1.0] * nd)
+    spacing = _numbers(fields, ("ElementSpacing", "ElementSize"), nd, path, default=[1.0] * nd, positive=True)
     if _get(fields, "ElementSpacing", "ElementSize") is None:
         notes.append("the MetaImage gives no ElementSpacing: 1 mm voxels are assumed")
     origin = _numbers(fields, ("Offset", "Position", "Origin"), min(nd, 3), path, default=[0.0] * min(nd, 3))
@@ -156,6 +166,10 @@ def _axes(fields, nd, path, notes) -> list[np.ndarray]:
     matrix = _numbers(fields, ("TransformMatrix", "Rotation", "Orientation"), nd * nd, path)
     if matrix is not None:
         m = matrix.reshape(nd, nd)[:n, :n]              # row i: the direction of axis i
+        if abs(np.linalg.det(m)) < 1e-6 or np.any(np.linalg.norm(m, axis=1) < 1e-9):
+            field = next(k for k in ("TransformMatrix", "Rotation", "Orientation") if _get(fields, k) is not None)
+            raise VolumeReadError(f"'{path}': {field} = '{_get(fields, field)[:60]}' is singular (two axes point the "
+                                  "same way, or one has no length); correct the header")
         axes = [np.array(list(m[i]) + [0.0] * (3 - n)) for i in range(n)]
     else:
         letters = str(_get(fields, "AnatomicalOrientation", default="")).strip().upper()

@@ -12,18 +12,21 @@ from __future__ import annotations
 
 import os
 import warnings
+import zlib
 
 import numpy as np
 
 from ..errors import VolumeReadError
 from ..lazy import lazy_module
 from ..volume import Volume
+from .header_values import numbers
 from .limits import check_declared
 from .units import mm_per
 
 mrcfile = lazy_module("mrcfile")
 
 MRC_SUFFIXES = (".mrc", ".map", ".rec", ".ccp4", ".mrcs", ".st", ".ali", ".mrc.gz", ".map.gz", ".ccp4.gz")
+MAX_ORIGIN_A = 1e10           # 1 m in ångström: no map lies farther from its origin
 _MODES = {0: np.int8, 1: np.int16, 2: np.float32, 6: np.uint16, 12: np.float16}
 
 
@@ -77,8 +80,9 @@ def read_mrc(path: str, limit: int | None = None) -> Volume:
             # file axis of x, y and z: columns are file axis 2, rows 1, sections 0
             file_axis = {axes[0]: 2, axes[1]: 1, axes[2]: 0}
             data = np.ascontiguousarray(np.transpose(stored, (file_axis[3], file_axis[2], file_axis[1])))
-    except ValueError as err:
-        raise VolumeReadError(f"'{path}' is not a readable MRC/CCP4 map: {_line(err)}") from err
+    except (ValueError, EOFError, OSError, zlib.error) as err:      # (a truncated .gz ends early)
+        raise VolumeReadError(f"'{path}' is not a readable MRC/CCP4 map (truncated or damaged?): "
+                              f"{_line(err)}") from err
     if data.dtype == np.float16:
         data = data.astype(np.float32)
     voxel = _voxel_sizes(voxel, notes)
@@ -86,6 +90,8 @@ def read_mrc(path: str, limit: int | None = None) -> Volume:
     origin = np.array([float(h.origin.x), float(h.origin.y), float(h.origin.z)])
     if not np.all(np.isfinite(origin)) or not np.any(origin):
         origin = np.array([starts[1], starts[2], starts[3]], float) * voxel
+    numbers(origin, "the map's origin (Å)", path, 3, lo=-MAX_ORIGIN_A, hi=MAX_ORIGIN_A,
+            fix="a map lies within a metre of its origin: correct the header's ORIGIN (or NXSTART...)")
     if int(h.ispg) == 0 and ns > 1:
         notes.append("the file is an image stack (space group 0); its images are placed as slices")
     angstrom = mm_per("Å")

@@ -61,8 +61,9 @@ def read_nrrd(path: str, limit: int | None = None) -> Volume:
     else:
         spatial = [k for k in range(arr.ndim) if str(kinds[k]) not in NON_SPATIAL_KINDS][:3]
     if len(spatial) not in (2, 3):
-        raise VolumeReadError(f"'{path}' has {len(spatial)} spatial axes; Volumina reads 2D images (as one slice) "
-                              "and 3D volumes: give two or three axes their directions")
+        given = "its space directions give" if dirs is not None else "its kinds give"
+        raise VolumeReadError(f"'{path}': {given} {len(spatial)} axes a direction in space; Volumina reads 2D images "
+                              "(as one slice) and 3D volumes: give two or three axes their space directions")
     # file axis k (fastest first) is array axis ndim-1-k in C order
     if dirs is not None:
         cols = [dirs[k] * flips for k in spatial]       # x, y (, z)

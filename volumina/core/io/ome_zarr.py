@@ -10,6 +10,7 @@ are read, each said in a note. A plain array carries no geometry: 1 mm voxels ar
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 
@@ -17,6 +18,7 @@ import numpy as np
 
 from ..errors import VolumeReadError
 from ..volume import Volume
+from .header_values import numbers
 from .limits import DEFAULT_BUDGET, check_declared
 from .units import mm_per
 
@@ -30,10 +32,27 @@ def is_zarr(path: str) -> bool:
 
 def _open(path: str):
     import zarr  # (here: its import takes a fifth of a second every start would pay)
+    broken = _broken_metadata(path)
+    if broken:
+        raise VolumeReadError(f"'{path}': its metadata file '{broken[0]}' is not valid JSON ({broken[1]}); correct "
+                              "it, or copy the store again")
     try:
         return zarr.open(path, mode="r")
     except Exception as err:   # zarr raises its own error types and plain ones for bad stores
         raise VolumeReadError(f"'{path}' is not a readable zarr store: {' '.join(str(err).split())[:200]}") from err
+
+
+def _broken_metadata(path: str):
+    """(name, what is wrong) of the store's first top-level metadata file that is not JSON."""
+    for name in MARKERS:
+        f = os.path.join(path, name)
+        if os.path.isfile(f):
+            try:
+                with open(f, encoding="utf-8") as fh:
+                    json.load(fh)
+            except (OSError, ValueError) as err:
+                return name, " ".join(str(err).split())[:120]
+    return None
 
 
 def _is_array(node) -> bool:
@@ -51,22 +70,47 @@ def _multiscales(node) -> list | None:
 
 def _transform(transforms, n: int, path: str) -> tuple[np.ndarray, np.ndarray]:
     scale, shift = np.ones(n), np.zeros(n)
-    for t in transforms or []:
-        kind = t.get("type")
+    if not isinstance(transforms, (list, tuple)):
+        transforms = [] if transforms is None else [transforms]
+    for t in transforms:
+        kind = t.get("type") if isinstance(t, dict) else None
         if kind == "scale":
-            s = np.asarray(t.get("scale", []), float)
-            if s.shape != (n,) or not np.all(np.isfinite(s)) or np.any(s <= 0):
-                raise VolumeReadError(f"'{path}': a scale transformation {t.get('scale')} is not {n} positive sizes")
+            s = numbers(t.get("scale"), "a scale coordinate transformation", path, n, positive=True)
             scale, shift = scale * s, shift * s
         elif kind == "translation":
-            v = np.asarray(t.get("translation", []), float)
-            if v.shape != (n,) or not np.all(np.isfinite(v)):
-                raise VolumeReadError(f"'{path}': a translation {t.get('translation')} is not {n} numbers")
+            v = numbers(t.get("translation"), "a translation coordinate transformation", path, n)
             shift = shift + v
         elif kind != "identity":
             raise VolumeReadError(f"'{path}' uses a '{kind}' coordinate transformation; Volumina reads scale and "
                                   "translation")
     return scale, shift
+
+
+def _level(node, level, path: str):
+    """The array of one multiscale level (a dataset entry), or one line saying what is wrong:
+    no path, a path the store lacks, an array zarr cannot open (a codec it lacks)."""
+    where = level.get("path") if isinstance(level, dict) else None
+    if not isinstance(where, str) or not where:
+        raise VolumeReadError(f"'{path}': a multiscales dataset names no path ({str(level)[:80]}); correct its "
+                              ".zattrs / zarr.json")
+    try:
+        arr = node[where]
+    except KeyError as err:
+        raise VolumeReadError(f"'{path}': its multiscales name the level '{where}', which the store does not "
+                              "hold; correct the metadata or copy the store whole") from err
+    except Exception as err:       # zarr raises many types for an array it cannot open (codec, metadata)
+        raise VolumeReadError(f"'{path}': its level '{where}' cannot be opened ({' '.join(str(err).split())[:160]}); "
+                              "its codec or metadata is one zarr here does not read") from err
+    if not _is_array(arr):
+        raise VolumeReadError(f"'{path}': its level '{where}' is a group, not an array")
+    return arr
+
+
+def _finest_first(node, levels, path: str, space) -> list:
+    """(index in the metadata, array) of each level, the finest (most spatial voxels)
+    first, whatever order the metadata lists them in."""
+    arrays = [(k, _level(node, lv, path)) for k, lv in enumerate(levels)]
+    return sorted(arrays, key=lambda ka: -math.prod(ka[1].shape[i] for i in space if i < len(ka[1].shape)))
 
 
 def read_ome_zarr(path: str, limit: int | None = None, max_voxels: int | None = None) -> Volume:
@@ -97,21 +141,15 @@ def read_ome_zarr(path: str, limit: int | None = None, max_voxels: int | None = 
     levels = image.get("datasets") or []
     if not levels:
         raise VolumeReadError(f"'{path}': its multiscales name no datasets")
-    chosen = None
-    for k, level in enumerate(levels):
-        arr = node[level["path"]]
-        if math.prod(arr.shape[i] for i in space) <= budget:
-            chosen = k
-            break
-    if chosen is None:
-        chosen = len(levels) - 1
-    arr = node[levels[chosen]["path"]]
+    ordered = _finest_first(node, levels, path, space)
+    chosen, arr = next(((k, a) for k, a in ordered if math.prod(a.shape[i] for i in space) <= budget), ordered[-1])
     if len(arr.shape) != len(axes):
         raise VolumeReadError(f"'{path}': level '{levels[chosen]['path']}' has {len(arr.shape)} axes, the "
                               f"metadata {len(axes)}")
-    if chosen:
-        full = node[levels[0]["path"]].shape
-        notes.append(f"level {chosen} of {len(levels)} ({' x '.join(str(arr.shape[i]) for i in space[::-1])} of "
+    if chosen != ordered[0][0]:
+        full = ordered[0][1].shape
+        kept = " x ".join(str(arr.shape[i]) for i in space[::-1])
+        notes.append(f"level '{levels[chosen]['path']}' of {len(levels)} ({kept} of "
                      f"{' x '.join(str(full[i]) for i in space[::-1])} voxels) is read: the finest within the voxel "
                      "budget")
     scale, shift = _transform(levels[chosen].get("coordinateTransformations"), len(axes), path)
@@ -163,8 +201,7 @@ def declared_shape(path: str, max_voxels: int | None = None) -> tuple | None:
     if not ms:
         return None
     levels = ms[0].get("datasets") or []
-    shapes = [node[lv["path"]].shape for lv in levels]
-    spatial = [s[-3:] for s in shapes]
+    spatial = [a.shape[-3:] for _, a in _finest_first(node, levels, path, range(-3, 0))]
     budget = int(max_voxels or DEFAULT_BUDGET)
     for s in spatial:
         if math.prod(s) <= budget:

@@ -11,6 +11,7 @@ import struct
 import zlib
 
 import numpy as np
+from PIL import Image
 
 from ..colour_science import colour
 from ..errors import ParameterError
@@ -87,3 +88,37 @@ def read_png(path: str) -> np.ndarray:
     if np.any(rows[:, 0]):
         raise ParameterError(f"{path}: filtered PNG rows are not read here")
     return rows[:, 1:].reshape(h, w, c)
+
+
+def png_size(path: str) -> tuple[int, int]:
+    """(width, height) from a PNG's header (IHDR), read before any pixel is."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(24)
+    except OSError as err:
+        raise ParameterError(f"cannot read the frame '{path}': {err.strerror}") from err
+    if len(head) < 24 or head[:8] != PNG_SIGNATURE or head[12:16] != b"IHDR":
+        raise ParameterError(f"'{path}' is not a PNG frame")
+    return struct.unpack(">II", head[16:24])
+
+
+def check_frames(frames, max_side: int) -> tuple[int, int]:
+    """(width, height) of video frames, each checked from its header before it is decoded
+    (every side 1 to ``max_side``, all one size), then decoded once (Pillow) so a damaged
+    frame is one line naming it, not a crash in the video writer."""
+    width, height = png_size(frames[0])
+    for f in frames:
+        w, h = png_size(f)
+        if not (1 <= w <= max_side and 1 <= h <= max_side):
+            raise ParameterError(f"'{f}' declares {w} x {h} pixels; a video frame is 1 to {max_side} pixels a side")
+        if (w, h) != (width, height):
+            raise ParameterError(f"'{f}' is {w}x{h}, the first frame {width}x{height}: a video's frames must be "
+                                 "one size")
+    for f in frames:
+        try:
+            with Image.open(f) as image:
+                image.load()
+        except Exception as err:            # Pillow raises many types for damaged image data
+            raise ParameterError(f"the frame '{f}' cannot be decoded: its image data is damaged or truncated "
+                                 f"({' '.join(str(err).split())[:160]})") from err
+    return width, height

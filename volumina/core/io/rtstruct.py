@@ -16,11 +16,14 @@ from ..errors import VolumeReadError
 from ..labels import LabelEntry
 from ..lazy import lazy_module
 from ..volume import Volume
+from .dicom_pixels import field_of
+from .header_values import number as header_number
 from .label_tables import srgb_to_linear
 
 pydicom = lazy_module("pydicom")
 
 RTSTRUCT_SOP_CLASS = "1.2.840.10008.5.1.4.1.1.481.3"
+MAX_COORDINATE_MM = 1e5      # 100 m from the origin: no contour point of a body lies there
 PLANE_TOL = 0.25             # slices: a contour's points within this of its mean plane are one plane
 
 
@@ -66,18 +69,17 @@ def read_rtstruct(path: str, volume: Volume) -> tuple[np.ndarray, dict, list[str
         ds = pydicom.dcmread(path, force=True)
     except (pydicom.errors.InvalidDicomError, OSError, EOFError, ValueError) as err:
         raise VolumeReadError(f"'{path}' is not a readable DICOM file: {err}") from err
-    names = {int(r.ROINumber): str(r.get("ROIName", "") or f"ROI {r.ROINumber}")
+    names = {_roi_number(r, "ROINumber", path): str(r.get("ROIName", "") or f"ROI {r.get('ROINumber')}")
              for r in ds.get("StructureSetROISequence", [])}
     to_index = np.linalg.inv(volume.index_to_world())
     nz, ny, nx = volume.shape
     ids = np.zeros(volume.shape, np.uint16)
     table, notes = {}, []
-    skipped = {"not closed planar": 0, "not parallel to the slices": 0, "outside the study": 0}
-    overlap = 0
-    for roi in sorted(ds.get("ROIContourSequence", []), key=lambda r: int(r.ReferencedROINumber)):
-        number = int(roi.ReferencedROINumber)
-        if not 1 <= number <= 65535:
-            raise VolumeReadError(f"'{path}': ROI number {number} is outside 1 to 65535")
+    skipped = {"not closed planar (or of fewer than 3 points)": 0, "not parallel to the slices": 0,
+               "outside the study": 0}
+    overlap, contours = 0, 0
+    rois = [(_roi_number(r, "ReferencedROINumber", path), r) for r in ds.get("ROIContourSequence", [])]
+    for number, roi in sorted(rois, key=lambda nr: nr[0]):
         by_slice: dict[int, list] = {}
         for contour in roi.get("ContourSequence", []):
             kind = str(contour.get("ContourGeometricType", "CLOSED_PLANAR"))
@@ -86,10 +88,16 @@ def read_rtstruct(path: str, volume: Volume) -> tuple[np.ndarray, dict, list[str
             except (AttributeError, TypeError, ValueError) as err:
                 raise VolumeReadError(f"'{path}': a contour of ROI {number} has ContourData that is not x, y, z "
                                       "numbers") from err
+            contours += 1
             if not np.all(np.isfinite(pts)):
                 raise VolumeReadError(f"'{path}': a contour of ROI {number} has points that are not finite numbers")
+            far = float(np.abs(pts).max()) if pts.size else 0.0
+            if far > MAX_COORDINATE_MM:
+                raise VolumeReadError(f"'{path}': a contour of ROI {number} has a point {far:.3g} mm from the "
+                                      f"origin, outside any body (at most {MAX_COORDINATE_MM:g} mm); the file is "
+                                      "damaged")
             if kind != "CLOSED_PLANAR" or len(pts) < 3:
-                skipped["not closed planar"] += 1
+                skipped["not closed planar (or of fewer than 3 points)"] += 1
                 continue
             idx = (np.c_[pts, np.ones(len(pts))] @ to_index.T)[:, :3]
             z = float(np.mean(idx[:, 0]))
@@ -118,12 +126,22 @@ def read_rtstruct(path: str, volume: Volume) -> tuple[np.ndarray, dict, list[str
         notes.append(f"{overlap} voxels lie in more than one ROI; each goes to the later ROI")
     present = set(int(v) for v in np.unique(ids) if v)
     if not present:
-        raise VolumeReadError(f"no contour of '{path}' fills a voxel of the study: it was drawn on another scan "
-                              f"({sum(skipped.values())} contours left out)")
+        if not contours:
+            raise VolumeReadError(f"'{path}' holds no contour (its ROIs have no ContourData): nothing to fill")
+        if skipped["outside the study"] == contours:
+            raise VolumeReadError(f"no contour of '{path}' fills a voxel of the study: it was drawn on another scan "
+                                  f"(all {contours} contours lie outside it)")
+        why = "; ".join(f"{n} {what}" for what, n in skipped.items() if n)
+        raise VolumeReadError(f"no contour of '{path}' fills a voxel of the study: of its {contours} contours, {why}")
     empty = [n for n in names if n not in present]
     if empty:
         notes.append(f"ROI(s) {', '.join(names[n] for n in empty)} fill no voxel of the study")
     return ids, {n: e for n, e in table.items() if n in present}, notes
+
+
+def _roi_number(item, keyword: str, path: str) -> int:
+    """An ROI's number (ROINumber, ReferencedROINumber) checked: a whole number 1 to 65535."""
+    return int(header_number(field_of(item, keyword), keyword, path, whole=True, lo=1, hi=65535))
 
 
 def _name(path: str) -> str:

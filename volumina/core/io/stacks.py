@@ -31,7 +31,8 @@ from PIL import Image, UnidentifiedImageError
 from ..errors import VolumeReadError
 from ..lazy import lazy_module
 from ..volume import AXIAL, Volume
-from .limits import check_declared
+from .header_values import number
+from .limits import check_declared, check_frame_count
 from .slice_stream import SliceStream
 from .units import DEFAULT_DPI, luma, mm_per
 
@@ -39,6 +40,7 @@ tifffile = lazy_module("tifffile")
 
 IMAGE_SUFFIXES = {".tif": "TIFF", ".tiff": "TIFF", ".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".bmp": "BMP"}
 MAX_SLICES = 100_000           # files in one stack folder
+MAX_SLICE_PIXELS = 1 << 28     # pixels of one slice (16384 x 16384), checked from its header before decoding
 _XML_LIMIT = 1 << 22           # bytes of OME-XML parsed
 
 
@@ -82,11 +84,19 @@ def read_image_stack(path: str, spacing=None, limit: int | None = None, progress
 
 
 def _one_page(path: str) -> bool:
+    """Whether ``path`` is a whole one-page TIFF (a slice of its folder's stack); a file
+    whose page data runs past its end is not (it is read alone, and said truncated)."""
     try:
+        size = os.path.getsize(path)
         with tifffile.TiffFile(path) as tif:
-            return len(tif.pages) == 1
-    except (tifffile.TiffFileError, OSError, ValueError):
-        return False          # (the reader says what is wrong with it)
+            if len(tif.pages) != 1:
+                return False
+            page = tif.pages[0]
+            declared = int(np.prod(tif.series[0].shape[:-2])) if tif.series and len(tif.series[0].shape) > 2 \
+                and tif.series[0].shape[-1] not in (3, 4) else 1       # (a writer's metadata says how many pages)
+            return declared == 1 and all(o + n <= size for o, n in zip(page.dataoffsets, page.databytecounts))
+    except Exception:         # (tifffile raises many types for damaged files: the reader says what is wrong)
+        return False
 
 
 # ----------------------------------------------------------------------------- folders
@@ -137,7 +147,16 @@ class _SliceInfo:
 
 
 def _slice_info(path: str) -> _SliceInfo:
-    """Size, value type and what the file says of its pixel size, from its header only."""
+    """Size, value type and what the file says of its pixel size, from its header only; a
+    slice larger than MAX_SLICE_PIXELS is refused before it is decoded."""
+    info = _header_info(path)
+    if info.shape[0] * info.shape[1] > MAX_SLICE_PIXELS:
+        raise VolumeReadError(f"'{path}' declares {info.shape[1]} x {info.shape[0]} pixels, more than a slice "
+                              f"Volumina decodes ({MAX_SLICE_PIXELS:.3g} pixels); downsample the slices first")
+    return info
+
+
+def _header_info(path: str) -> _SliceInfo:
     if path.lower().endswith((".tif", ".tiff")):
         try:
             with tifffile.TiffFile(path) as tif:
@@ -165,10 +184,17 @@ def _slice_info(path: str) -> _SliceInfo:
 
 
 def _open_pillow(path: str):
+    """The image at ``path`` opened (its header only, until pixels are asked for). Pillow's
+    own bomb check is off: every slice's size is checked against the read limit from its
+    header (check_declared) before a pixel is decoded, with the sizes named."""
+    previous = Image.MAX_IMAGE_PIXELS
+    Image.MAX_IMAGE_PIXELS = None
     try:
-        return Image.open(path)          # (lazy: the header only, until pixels are asked for)
+        return Image.open(path)
     except (UnidentifiedImageError, OSError, ValueError) as err:
         raise VolumeReadError(f"'{path}' is not a readable image: {_line(err)}") from err
+    finally:
+        Image.MAX_IMAGE_PIXELS = previous
 
 
 def _decode_slice(path: str, kind: str, notes: list) -> np.ndarray:
@@ -246,6 +272,7 @@ def _read_tiff_file(path: str, spacing, limit, progress) -> Volume:
             slices = next((a for a in axes if a in _SLICE_AXES), None)
             nz = sizes.get(slices, 1)
             nt, nc = sizes.get("T", 1), sizes.get("C", 1)
+            check_frame_count(path, nt, "its time axis (T)")
             h, w = shape[axes.index("Y")], shape[axes.index("X")]
             dtype = series.dtype
             check_declared(path, (nt, nz, h, w), dtype.itemsize, limit, what="voxels (frames x slices x rows x "
@@ -267,8 +294,8 @@ def _read_tiff_file(path: str, spacing, limit, progress) -> Volume:
                     done += 1
                     if progress and done % 8 == 0:
                         progress(done / total, "reading TIFF pages")
-            spacing_yx, z_mm, source = _tiff_spacing(tif, tif.pages[0], path)
-            times = _tiff_times(tif, nt)
+            spacing_yx, z_mm, source = _tiff_spacing(tif, tif.pages[0], path, notes)
+            times = _tiff_times(tif, nt, path)
     except (tifffile.TiffFileError, OSError, ValueError, KeyError, IndexError) as err:
         raise VolumeReadError(f"'{path}' is not a readable TIFF file: {_line(err)}") from err
     name = os.path.basename(path)
@@ -284,9 +311,10 @@ def _tiff_page(tif, page, index: int, path: str) -> np.ndarray:
     """One page's pixels: tifffile's decoders, else Pillow's libtiff (LZW, JPEG...)."""
     try:
         return page.asarray()
-    except (KeyError, ValueError, NotImplementedError) as err:
+    except Exception as err:         # tifffile's decoders (zlib, LZW...) raise many types for damaged pages
         if "imagecodecs" not in str(err):
-            raise VolumeReadError(f"cannot decode page {index + 1} of '{path}': {_line(err)}") from err
+            raise VolumeReadError(f"cannot decode page {index + 1} of '{path}': its data is damaged or truncated "
+                                  f"({_line(err)})") from err
         compression = getattr(getattr(page, "compression", None), "name", "this compression")
     try:
         return _pillow_pixels(path, index)
@@ -307,10 +335,10 @@ def _rational(tag) -> float | None:
     return r if np.isfinite(r) and r > 0 else None
 
 
-def _tiff_spacing(tif, page, path: str):
+def _tiff_spacing(tif, page, path: str, notes: list | None = None):
     """((dy, dx) mm or None, slice distance in mm or None, where they come from)."""
     if tif.is_ome:
-        pixels = _ome_pixels(tif.ome_metadata, path)
+        pixels = _ome_pixels(tif.ome_metadata, path, notes)
         if pixels is not None:
             sizes = []
             for ax in "YXZ":
@@ -347,7 +375,9 @@ def _measured_dpi(dpi) -> bool:
     return np.isfinite(d) and d > 1.0 and not any(abs(d - x) < 0.5 for x in DEFAULT_DPI)
 
 
-def _ome_pixels(xml: str | None, path: str) -> dict | None:
+def _ome_pixels(xml: str | None, path: str, notes: list | None = None) -> dict | None:
+    """The OME-XML's Pixels attributes; None (and a note) when the XML is not well-formed:
+    the pixels are read without its sizes."""
     if not xml:
         return None
     if len(xml) > _XML_LIMIT:
@@ -356,26 +386,32 @@ def _ome_pixels(xml: str | None, path: str) -> dict | None:
     try:
         root = ET.fromstring(xml)
     except ET.ParseError as err:
-        raise VolumeReadError(f"'{path}': its OME-XML metadata is not well-formed ({err})") from err
+        note = f"its OME-XML metadata is not well-formed ({err}): its sizes and times are not used"
+        if notes is not None and note not in notes:
+            notes.append(note)
+        return None
     for el in root.iter():
         if el.tag.rsplit("}", 1)[-1] == "Pixels":
             return dict(el.attrib)
     return None
 
 
-def _tiff_times(tif, nt: int):
+def _tiff_times(tif, nt: int, path: str = ""):
+    """The frames' times (ms) from ImageJ's finterval or OME's TimeIncrement (each checked
+    as a number naming its field), None when neither says."""
     if nt <= 1:
         return None
     step_ms = None
     if tif.is_imagej:
         fi = (tif.imagej_metadata or {}).get("finterval")
         if fi is not None:
-            step_ms = float(fi) * 1000.0
+            step_ms = number(fi, "the ImageJ finterval", path, positive=True) * 1000.0
     elif tif.is_ome:
-        pixels = _ome_pixels(tif.ome_metadata, "") or {}
+        pixels = _ome_pixels(tif.ome_metadata, path) or {}
         if "TimeIncrement" in pixels:
             per = {"s": 1000.0, "ms": 1.0, "min": 60000.0, "h": 3.6e6, "µs": 1e-3}
-            step_ms = float(pixels["TimeIncrement"]) * per.get(pixels.get("TimeIncrementUnit", "s"), 1000.0)
+            step_ms = number(pixels["TimeIncrement"], "the OME TimeIncrement", path, positive=True) \
+                * per.get(pixels.get("TimeIncrementUnit", "s"), 1000.0)
     if step_ms is None or not np.isfinite(step_ms) or step_ms <= 0:
         return None
     return np.arange(nt) * step_ms
