@@ -9,9 +9,13 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 from helpers.bad_inputs import SMALL
 from helpers.cli import cli_command, cli_env, run_cli
+
+from volumina.core.io.mp4 import mp4_complete
+from volumina.core.io.png import write_png
 
 # A render that cannot finish in the test's time, so an interrupt always finds it running.
 SLOW = ("render", "--engine", "cycles", "--size", 256, "--samples", 4096, "--sample", "phantom",
@@ -117,5 +121,34 @@ def test_a_full_disk_never_loses_the_old_image(tmp_path, engine):
     lines = [x for x in done.stderr.strip().splitlines() if not x.startswith("EGL Error")]
     assert done.returncode == 2 and len(lines) == 1, done.stderr[-2000:]
     assert str(out) in lines[0] and ("large" in lines[0] or "full" in lines[0] or "space" in lines[0]), lines
+    assert out.read_bytes() == before
+    assert not [n for n in os.listdir(tmp_path) if n.startswith(".")]
+
+
+def _noise_frames(folder, n, size=96, seed=0):
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    for k in range(1, n + 1):
+        write_png(str(folder / f"frame_{k:04d}.png"), rng.random((size, size, 3)).astype(np.float32))
+    return folder
+
+
+def test_a_full_disk_during_video_keeps_the_old_video_and_exits_2(tmp_path):
+    """FFmpeg reports success over a full disk; the MP4 is checked whole (core/io/mp4.py)
+    before it replaces the old one."""
+    out = tmp_path / "clip.mp4"
+    short = _noise_frames(tmp_path / "short", 3)
+    done = run_cli("video", "--frames", short, "--out", out)
+    assert done.returncode == 0, done.stderr
+    before = out.read_bytes()
+    assert mp4_complete(str(out), 3) and not mp4_complete(str(out), 4)
+    (tmp_path / "cut.mp4").write_bytes(before[:len(before) * 2 // 3])
+    assert not mp4_complete(str(tmp_path / "cut.mp4"))
+    long = _noise_frames(tmp_path / "long", 40, seed=1)
+    done = subprocess.run(_fill_disk_child(len(before) + 4096, cli_command("video", "--frames", long, "--out", out)),
+                          capture_output=True, text=True, env=cli_env(), timeout=600)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1 and lines[0].startswith("volumina: error: "), done.stderr[-2000:]
+    assert "clip.mp4" in lines[0] and ("incomplete" in lines[0] or "large" in lines[0] or "space" in lines[0])
     assert out.read_bytes() == before
     assert not [n for n in os.listdir(tmp_path) if n.startswith(".")]

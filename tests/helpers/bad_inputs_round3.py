@@ -34,7 +34,7 @@ def _mha(path, header: dict, data: bytes = b"", final_newline=True):
     path.write_bytes(text.encode() + data)
 
 
-def _png(path, width, height, idat: bytes | None = None):
+def png_with(path, width, height, idat: bytes | None = None):
     """A PNG whose IHDR says ``width`` x ``height`` (8-bit gray) and whose IDAT holds
     ``idat`` (default: a valid deflate of that many zero rows, when small)."""
     def chunk(kind, body):
@@ -186,8 +186,8 @@ def build(tmp) -> list[Case]:
                      metadata={"axes": "TZYX", "finterval": "soon"})
     add("imagej-text-finterval", render("--input", tmp / "finterval.tif"), "finterval")
     (tmp / "bomb_png").mkdir()
-    _png(tmp / "bomb_png" / "s1.png", 20000, 20000, zlib.compress(b"\0" * 1000))
-    _png(tmp / "bomb_png" / "s2.png", 20000, 20000, zlib.compress(b"\0" * 1000))
+    png_with(tmp / "bomb_png" / "s1.png", 20000, 20000, zlib.compress(b"\0" * 1000))
+    png_with(tmp / "bomb_png" / "s2.png", 20000, 20000, zlib.compress(b"\0" * 1000))
     add("png-slices-20000-square", render("--input", tmp / "bomb_png"), "20000 x 20000")
 
     # ---- MRC
@@ -336,7 +336,7 @@ def build(tmp) -> list[Case]:
         folder = tmp / name
         folder.mkdir()
         for k, (w, h, idat) in enumerate(pngs, 1):
-            _png(folder / f"frame_{k:04d}.png", w, h, idat)
+            png_with(folder / f"frame_{k:04d}.png", w, h, idat)
         return ["video", "--frames", folder, "--out", tmp / f"{name}.mp4"]
     garbage = os.urandom(4096)
     add("video-png-garbage-idat-huge-header", frames("garbage", (4_000_000, 6_000_000, garbage),
@@ -350,4 +350,8 @@ def build(tmp) -> list[Case]:
     # ---- a device given as a study
     if os.path.exists("/dev/zero"):
         add("dev-zero-as-input", render("--input", "/dev/zero"), "not a regular file")
+        add("dev-zero-as-contours", ["cardiac-report", "--contours", "/dev/zero"], "not a regular file")
+        add("dev-zero-as-frames", ["video", "--frames", "/dev/zero", "--out", tmp / "z.mp4"], "not a folder")
+    add("labels-with-a-sample", ["render", *SMALL, "--sample", "phantom", "--phantom-size", 16, "--labels",
+                                 tmp / "masks", "--out", tmp / "out.png"], "--labels goes with --input")
     return cases

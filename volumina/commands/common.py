@@ -223,6 +223,11 @@ def load(args, preset) -> Study:
                             isotropic=getattr(args, "isotropic", False),
                             engine=getattr(args, "engine", None) or "volumina-gpu")   # (the demo: every engine)
     if getattr(args, "sample", None) or not getattr(args, "input", None):
+        given = [f"--{k.replace('_', '-')}" for k in ("labels", "label_names", "series", "spacing", "raw_shape")
+                 if getattr(args, k, None)]
+        if given:
+            raise VoluminaError(f"{', '.join(given)} {'goes' if len(given) == 1 else 'go'} with --input (a study "
+                                "file); a sample brings its own")
         obj, summary = load_sample(bpy.context, getattr(args, "sample", None) or "ct-head", args.phantom_size,
                                    options)
         print(f"volumina: {summary}", flush=True)

@@ -19,6 +19,9 @@ def add_arguments(p):
 
 
 def run(args) -> Outcome:
+    if not os.path.isdir(args.frames):
+        raise VoluminaError(f"'{args.frames}' {'is not a folder' if os.path.exists(args.frames) else 'does not exist'}"
+                            "; --frames takes the folder of frame_0001.png, ...")
     frames = frame_files(os.path.abspath(args.frames))
     if not frames:
         raise VoluminaError(f"'{args.frames}' holds no frames (frame_0001.png, ...)")

@@ -74,8 +74,10 @@ def write_study(study: CardiacStudy, path: str) -> str:
 def read_study(path: str) -> CardiacStudy:
     """Read Volumina's .json or .npz contours into a CardiacStudy (checked; each contour's
     source is its place in the file)."""
-    if not os.path.isfile(path):
+    if not os.path.exists(path):
         raise VolumeReadError(f"no such file: {path}")
+    if not os.path.isfile(path):
+        raise VolumeReadError(f"'{path}' is not a regular file (a folder, pipe or device?); give a contour file")
     name = os.path.basename(path)
     try:
         if path.endswith(".json"):
