@@ -36,11 +36,13 @@ def test_an_ultrasound_image_without_position_is_a_slice_at_an_assumed_place(tmp
     path = alone(tmp_path, "examples_rgb_color.dcm")
     vol = read_volume(path)
     ref = pydicom.dcmread(path).pixel_array
-    assert vol.shape == (1, 240, 320)
-    assert np.array_equal(vol.data[0], luma(ref))
+    assert vol.shape == (1, 240, 320) and vol.true_color
+    assert np.array_equal(vol.data[0], luma(ref))                   # its scalar: the luma
+    for k in range(3):
+        assert np.array_equal(vol.channels[k].data[0], ref[..., k])  # its colors: the file's
     assert np.allclose(vol.origin, 0) and np.allclose(vol.direction, np.eye(3)[::-1])
     notes = " ".join(vol.meta["notes"])
-    assert "no place in the body" in notes and "luma" in notes and vol.unit == ""
+    assert "no place in the body" in notes and "own colors" in notes and vol.unit == ""
 
 
 def test_spacing_may_be_given_for_images_without_geometry_and_is_refused_for_the_others(tmp_path):
@@ -55,7 +57,10 @@ def test_palette_color_is_its_palette_s_luma_never_its_indices(tmp_path):
     path = alone(tmp_path, "examples_palette.dcm")
     ds = pydicom.dcmread(path)
     vol = read_volume(path)
-    assert np.allclose(vol.data[0], luma(apply_color_lut(ds.pixel_array, ds)), atol=0.5)
+    rgb = apply_color_lut(ds.pixel_array, ds)
+    for k in range(3):
+        assert np.array_equal(vol.channels[k].data[0], rgb[..., k])
+    assert np.allclose(vol.data[0], luma(rgb), atol=0.5)
     region = ds.SequenceOfUltrasoundRegions[0]
     assert vol.spacing[1] == pytest.approx(10 * region.PhysicalDeltaY)
     assert any("PALETTE COLOR" in n for n in vol.meta["notes"])
@@ -67,8 +72,10 @@ def test_ybr_jpeg_reads_as_the_same_picture_as_its_lossless_rgb(tmp_path):
         sub = tmp_path / name.replace("+", "_")
         sub.mkdir()
         ybr = read_volume(alone(sub, name))
-        assert ybr.shape == rgb.shape
-        assert np.abs(ybr.data.astype(float) - rgb.data).mean() < 3.0, name
+        assert ybr.shape == rgb.shape and ybr.true_color
+        for k in range(3):
+            diff = np.abs(ybr.channels[k].data.astype(float) - rgb.channels[k].data)
+            assert diff.mean() < 6.0, (name, k, diff.mean())       # (lossy JPEG, chroma subsampled)
 
 
 def test_a_color_ct_screenshot_gets_no_hounsfield_rescale(tmp_path):
@@ -77,7 +84,7 @@ def test_a_color_ct_screenshot_gets_no_hounsfield_rescale(tmp_path):
     ds.RescaleSlope, ds.RescaleIntercept = 1.0, -1024.0
     ds.save_as(tmp_path / "color_ct.dcm", enforce_file_format=False)
     vol = read_volume(str(tmp_path / "color_ct.dcm"))
-    assert vol.unit != "HU" and vol.data.min() >= 0 and vol.data.max() == 255
+    assert vol.unit != "HU" and vol.data.min() >= 0 and max(c.data.max() for c in vol.channels) == 255
 
 
 def test_rt_dose_is_placed_by_its_grid_frame_offsets_and_scaled_to_its_unit(tmp_path):
@@ -139,8 +146,9 @@ def test_an_ultrasound_cine_is_a_2d_image_through_time(tmp_path):
     path = alone(tmp_path, "examples_ybr_color.dcm")
     ds = pydicom.dcmread(path)
     vol = read_volume(path)
-    assert vol.data.shape == (30, 1, 240, 320)
+    assert vol.data.shape == (30, 1, 240, 320) and vol.true_color
     assert np.allclose(vol.times, np.arange(30) * float(ds.FrameTime))
+    assert np.array_equal(vol.channels[1].data[7, 0], ds.pixel_array[7][..., 1])
     assert np.array_equal(vol.data[7, 0], luma(ds.pixel_array[7]))
 
 
@@ -148,7 +156,8 @@ def test_a_multiframe_file_without_functional_groups_is_a_stack_with_its_assumpt
     path = alone(tmp_path, "SC_rgb_rle_2frame.dcm")
     vol = read_volume(path)
     assert vol.shape == (2, 100, 100)
-    assert np.array_equal(vol.data, luma(pydicom.dcmread(path).pixel_array))
+    rgb = pydicom.dcmread(path).pixel_array
+    assert np.array_equal(vol.data, luma(rgb)) and np.array_equal(vol.channels[2].data, rgb[..., 2])
     assert any("carry no positions" in n for n in vol.meta["notes"])
 
 

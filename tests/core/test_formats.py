@@ -242,7 +242,8 @@ def test_multipage_rgb_and_lzw_tiffs(tmp_path):
     tifffile.imwrite(tmp_path / "rgb.tif", rgb, photometric="rgb")
     vol = read_volume(str(tmp_path / "rgb.tif"))
     assert np.abs(vol.data - rgb @ [0.2126, 0.7152, 0.0722]).max() <= 0.5
-    assert any("luma" in n for n in vol.meta["notes"])
+    assert vol.true_color and any("own colors" in n for n in vol.meta["notes"])
+    assert all(np.array_equal(vol.channels[k].data, rgb[..., k]) for k in range(3))
     frames = [Image.fromarray(d) for d in data]
     for compression, code in (("tiff_lzw", 5), ("packbits", 32773), ("tiff_adobe_deflate", 8)):
         path = tmp_path / f"{compression}.tif"
@@ -294,7 +295,8 @@ def test_imagej_hyperstack_spacing_time_and_channels(tmp_path):
     assert vol.data.shape == (3, 5, 10, 12) and np.array_equal(vol.data, data[:, :, 0])
     assert np.allclose(vol.spacing, (1.5e-3, 0.25e-3, 0.25e-3))
     assert np.allclose(vol.times, [0, 500, 1000])
-    assert any("2 channels; the first" in n for n in vol.meta["notes"])
+    assert any("2 channels" in n for n in vol.meta["notes"]) and len(vol.channels) == 2
+    assert np.array_equal(vol.channels[1].data, data[:, :, 1])
 
 
 def test_slices_of_different_sizes_and_empty_folders_are_refused(tmp_path):
@@ -454,7 +456,7 @@ def test_ome_zarr_reads_the_level_that_fits_the_budget(tmp_path):
     assert_marker(vol, np.array([20.0 + 5 * 0.5, 10.0 + 7 * 0.5, 100.0 + 2 * 2.0]) * 1e-3)
     small = read_volume(str(tmp_path / "img.zarr"), max_voxels=4096)     # level 1 fits, level 0 does not
     assert np.array_equal(small.data, half) and np.allclose(small.spacing, (4e-3, 1e-3, 1e-3))
-    assert any("level 1 of 2" in n for n in small.meta["notes"])
+    assert any("level '1' of 2" in n for n in small.meta["notes"])
     assert declared_shape(str(tmp_path / "img.zarr"), 4096) == half.shape
 
 

@@ -116,6 +116,13 @@ def field_array(volume: Volume, fields, name: str) -> np.ndarray:
         return data
     if tt.is_label_field(name):
         return label_mask(volume, name)
+    if tt.is_channel_field(name) and not (fields and name in fields):
+        k = int(name.split(":")[1]) - 1
+        if not 0 <= k < len(volume.channels):
+            raise ParameterError(f"the transfer function reads {name}, and the study has "
+                                 f"{len(volume.channels)} channel(s)")
+        ch = volume.channels[k].data
+        return ch[0] if ch.ndim == 4 else ch
     if not fields or name not in fields:
         raise ParameterError(f"the transfer function needs the '{name}' field; compute it first "
                              f"(core.derived.compute_fields) and pass it in fields=")

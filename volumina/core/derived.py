@@ -11,6 +11,7 @@ import numpy as np
 
 from . import distance as D
 from . import fields as F
+from .channels import Channel, background_distance, border_color
 from .errors import ParameterError
 from .fields import GRADIENT_METHODS  # noqa: F401  (re-exported: the options name it)
 from .transfer import PRESETS, preset
@@ -40,6 +41,8 @@ class FieldOptions:
     mesh_signed: bool | None = None           # negative inside; None: when the mesh is closed
     view_direction: tuple = (0.0, 1.0, 0.0)   # visibility: world direction the camera looks
     visibility_preset: str = "ct-bone"        # opacity used to accumulate visibility
+    background: tuple | None = None           # color distance: the background's stored (R, G, B); None: the
+                                              # color around the subject (core.channels.border_color)
     line_pass: object = None                  # a faster exact EDT line pass (distance.squared_edt)
     gpu_edt: bool = False                     # Blender glue: use the GPU line pass (opt-in)
 
@@ -67,7 +70,9 @@ def compute_fields(volume, names, options: FieldOptions | None = None, progress=
         for t in range(n):
             one = Volume(volume.data[t], spacing=volume.spacing, origin=volume.origin,
                          direction=volume.direction, modality=volume.modality, unit=volume.unit,
-                         labels=volume.labels, atlas=volume.atlas, name=volume.name)
+                         labels=volume.labels, atlas=volume.atlas, name=volume.name,
+                         channels=[Channel(c.name, c.data[t], c.color, c.window) for c in volume.channels],
+                         true_color=volume.true_color)
             step = (lambda f, what, t=t: progress((t + f) / n, f"frame {t + 1}/{n}: {what}")) if progress else None
             frames.append(compute_fields(one, names, options, step))
         return {k: np.stack([f[k] for f in frames]) for k in frames[0]}
@@ -97,6 +102,12 @@ def compute_fields(volume, names, options: FieldOptions | None = None, progress=
             else:
                 raise ParameterError(f"unknown distance kind '{o.distance_kind}' "
                                      "(point, plane, isosurface or mesh)")
+        elif name == "color_distance":
+            if not volume.true_color:
+                raise ParameterError("the color distance is a color study's (red, green and blue channels); this "
+                                     "study has none")
+            bg = np.asarray(o.background, np.float32) if o.background is not None else border_color(volume.channels)
+            out[name] = background_distance(volume.channels, bg)
         elif name == "visibility":
             if o.visibility_preset not in PRESETS:
                 raise ParameterError(f"unknown preset '{o.visibility_preset}' for visibility")

@@ -9,6 +9,7 @@ so temporary memory stays at a few slices beyond the input and output.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import zlib
 
@@ -143,16 +144,20 @@ def resample(volume: Volume, shape, filter: str = "tent") -> Volume:
     spacing = np.asarray(volume.spacing) * old / new
     shift = (0.5 * old / new - 0.5) * np.asarray(volume.spacing)  # first new centre, old axes
     origin = volume.origin + volume.direction @ shift
-    if volume.is_time_series:
-        data = np.stack([resample_array(f, shape, filter) for f in volume.data])
-    else:
-        data = resample_array(volume.data, shape, filter)
+    def resampled(arr):
+        if arr.ndim == 4:
+            return np.stack([resample_array(f, shape, filter) for f in arr])
+        return resample_array(arr, shape, filter)
+    data = resampled(volume.data)
+    channels = [dataclasses.replace(c, data=data if c.data is volume.data else resampled(c.data))  # (one array
+                for c in volume.channels]                                                  # when shared)
     return Volume(data=data, spacing=tuple(spacing), origin=origin, direction=volume.direction,
                   modality=volume.modality, unit=volume.unit, times=volume.times,
                   labels={k: _nearest(v, shape) for k, v in volume.labels.items()},
                   atlas=None if volume.atlas is None else LabelAtlas(_nearest(volume.atlas.ids, shape),
                                                                      volume.atlas.table),
-                  name=volume.name, meta={**volume.meta, "resampled": filter})
+                  name=volume.name, meta={**volume.meta, "resampled": filter}, channels=channels,
+                  true_color=volume.true_color)
 
 
 def resample_isotropic(volume: Volume, spacing_mm: float | None = None,

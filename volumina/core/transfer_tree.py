@@ -12,14 +12,26 @@ A tree of plain dicts (so it is its own JSON form; nothing is ever ``eval``-ed):
     {"type": "threshold", "field": F, "threshold": th, "below": node, "above": node}  Eq. 3.8
         (a threshold on "distance" may be "live" like a component: the lens of Fig. 3.16 is
         a live threshold on the distance to an Empty, see :func:`lens`)
+    {"type": "mixture", "inputs": [...], "weights": [...]}    media mixed (channels, Eq. 2.13)
+    {"type": "color", "fields": [R, G, B], "range": [lo, hi], "srgb": bool, "opacity": node}
+        the voxel's own color (a color image's red, green and blue fields), the opacity of
+        its ``opacity`` node
 
-F names a field: "scalar", "gradient_magnitude", "curvature", "distance", "visibility", or
-"label:<name>". Every node evaluates to (color (..., 3), opacity (...)) on arrays:
+F names a field: "scalar", "gradient_magnitude", "curvature", "distance", "visibility",
+"label:<name>", or "channel:<n>" (a multichannel study's channel n, from 1: core/channels.py).
+Every node evaluates to (color (..., 3), opacity (...)) on arrays:
 - sum: opacity = clamp(sum w_i a_i); color = the opacity-weighted mean of the colors;
 - product: opacity = clamp(w prod a_i); color of the first input (the one being modulated),
   so Eq. 3.11 is product(inputs=[sum(Tf_d, Tf_g with w_d, w_g), field(curvature)], weight=w_k);
 - min / max: opacity min / max; color of the input that gives it;
-- threshold: ``below`` where field < th, else ``above``.
+- threshold: ``below`` where field < th, else ``above``;
+- mixture: the inputs are media in one volume: their extinctions sigma_i = -ln(1 - a_i) per
+  mm add (times w_i) and each emits in proportion to its extinction, so the emission-
+  absorption integral (Eq. 2.13) of the mixture is that of the summed medium: opacity
+  1 - exp(-sum w_i sigma_i), color sum w_i sigma_i c_i / sum w_i sigma_i. Where channels
+  overlap neither paints over the other (a sum of opacities saturates instead);
+- color: color = the fields mapped from ``range`` to [0, 1] (sRGB-decoded to linear when
+  ``srgb``), opacity = its ``opacity`` node's (a ramp on luminance, a background cut...).
 """
 from __future__ import annotations
 
@@ -42,14 +54,18 @@ FIELDS = Vocabulary("field", [
     Term("curvature", "Curvature", "Curvature of the iso-surfaces, 1/mm (thesis 3.1.4)"),
     Term("distance", "Distance", "Distance in mm to a point, plane, iso-surface or mesh (thesis 3.1.5)"),
     Term("visibility", "Visibility", "How much of each voxel the camera sees (thesis 3.1.6)"),
+    Term("color_distance", "Color distance", "Distance in color to the background (color studies: the "
+         "embedding medium around a cryosection)"),
 ])
 OPERATORS = Vocabulary("operator", [
     Term("sum", "Sum", "Weighted sum of the opacities (Eq. 3.10)"),
+    Term("mixture", "Mixture", "Media mixed: extinctions add, each glows by its own (channels that overlap)"),
     Term("max", "Max", "The more opaque one"),
     Term("min", "Min", "The less opaque one"),
     Term("product", "Product", "Modulation: the first scaled by the others (Eq. 3.11)"),
 ])
 MAX_DEPTH = 32
+WEIGHTED = ("sum", "mixture")     # operators with one weight per input
 
 
 def is_label_field(name: str) -> bool:
@@ -71,8 +87,19 @@ def is_live_field(name: str) -> bool:
     return name.startswith(LIVE_FIELD) and name[len(LIVE_FIELD):].isdigit()
 
 
+CHANNEL_FIELD = "channel:"     # + the channel's number from 1 (core/channels.py)
+MIN_TRANSMISSION = 1e-4        # a mixture's opacities are capped at 1 - this before -ln (finite extinction)
+
+
+def is_channel_field(name: str) -> bool:
+    """A multichannel study's channel ('channel:1', 'channel:2', ...)."""
+    return isinstance(name, str) and name.startswith(CHANNEL_FIELD) and name[len(CHANNEL_FIELD):].isdigit() \
+        and int(name[len(CHANNEL_FIELD):]) >= 1
+
+
 def _field_name_ok(name) -> bool:
-    return isinstance(name, str) and (name in FIELDS or is_label_field(name) or is_live_field(name))
+    return isinstance(name, str) and (name in FIELDS or is_label_field(name) or is_live_field(name)
+                                      or is_channel_field(name))
 
 
 def validate(node, _seen=None, _depth=0) -> None:
@@ -88,7 +115,7 @@ def validate(node, _seen=None, _depth=0) -> None:
     kind = node.get("type")
     if kind in ("component", "field", "threshold") and not _field_name_ok(node.get("field")):
         raise ParameterError(f"unknown field '{node.get('field')}'; use one of "
-                             f"{', '.join(FIELDS)}, 'label:<name>' or '{LABELS_FIELD}'")
+                             f"{', '.join(FIELDS)}, 'label:<name>', 'channel:<n>' or '{LABELS_FIELD}'")
     live = node.get("live")
     if live is not None and (kind not in ("component", "threshold") or node.get("field") != "distance"
                              or not isinstance(live, dict) or not live.get("empty")
@@ -103,9 +130,9 @@ def validate(node, _seen=None, _depth=0) -> None:
         inputs = node.get("inputs")
         if not isinstance(inputs, list) or not inputs:
             raise ParameterError(f"'{kind}' needs a non-empty list of inputs")
-        weights = node.get("weights", [1.0] * len(inputs)) if kind == "sum" else [node.get("weight", 1.0)]
-        if kind == "sum" and len(weights) != len(inputs):
-            raise ParameterError(f"'sum' has {len(inputs)} inputs but {len(weights)} weights")
+        weights = node.get("weights", [1.0] * len(inputs)) if kind in WEIGHTED else [node.get("weight", 1.0)]
+        if kind in WEIGHTED and len(weights) != len(inputs):
+            raise ParameterError(f"'{kind}' has {len(inputs)} inputs but {len(weights)} weights")
         for w in weights:
             if not isinstance(w, (int, float)) or not math.isfinite(w):
                 raise ParameterError(f"weight {w!r} is not a finite number")
@@ -119,10 +146,26 @@ def validate(node, _seen=None, _depth=0) -> None:
             if side not in node:
                 raise ParameterError(f"'threshold' needs a '{side}' node")
             validate(node[side], _seen, _depth + 1)
+    elif kind == "color":
+        _validate_color(node)
+        validate(node["opacity"], _seen, _depth + 1)
     elif kind != "field":
         raise ParameterError(("a transfer-function node has no 'type'" if kind is None else
                               f"unknown node type '{kind}'") + "; use component, field, "
-                             f"{', '.join(OPERATORS)} or threshold")
+                             f"{', '.join(OPERATORS)}, threshold or color")
+
+
+def _validate_color(node) -> None:
+    fields = node.get("fields")
+    if not isinstance(fields, list) or len(fields) != 3 or not all(_field_name_ok(f) for f in fields):
+        raise ParameterError("a 'color' node needs 'fields': the three fields of its red, green and blue")
+    lo_hi = node.get("range", [0.0, 1.0])
+    if not (isinstance(lo_hi, list) and len(lo_hi) == 2 and all(isinstance(v, (int, float)) and math.isfinite(v)
+                                                               for v in lo_hi) and lo_hi[1] > lo_hi[0]):
+        raise ParameterError(f"a 'color' node's range {lo_hi!r} is not two increasing numbers (the values of "
+                             "black and full color)")
+    if "opacity" not in node:
+        raise ParameterError("a 'color' node needs an 'opacity' node")
 
 
 # --- the one canonical walk and numbering ------------------------------------------------
@@ -150,9 +193,11 @@ TUNABLE_LABELS = {"weight": "Weight", "threshold": "Threshold", "point_x": "Poin
 
 
 def children(node: dict) -> list:
-    """A node's children in canonical order (inputs; or below, above)."""
+    """A node's children in canonical order (inputs; or below, above; or a color's opacity)."""
     if node.get("type") == "threshold":
         return [node["below"], node["above"]]
+    if node.get("type") == "color":
+        return [node["opacity"]]
     return list(node.get("inputs", []))
 
 
@@ -195,7 +240,7 @@ class Tunable:
 def _node_tunables(node: dict):
     """(kind, slot, value, field) of one node, in canonical order."""
     kind = node["type"]
-    if kind == "sum":
+    if kind in WEIGHTED:
         for i, w in enumerate(node.get("weights", [1.0] * len(node["inputs"]))):
             yield "weight", i, float(w), None
     elif kind == "product":
@@ -260,7 +305,7 @@ def with_tunables(tree: dict, kind: str, values) -> dict:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise ParameterError(f"{t.label} must be a finite number, got {v!r}")
         node = node_at(out, t.path)
-        if kind == "weight" and node["type"] == "sum":
+        if kind == "weight" and node["type"] in WEIGHTED:
             node["weights"] = list(node.get("weights", [1.0] * len(node["inputs"])))
             node["weights"][t.slot] = float(v)
         elif kind == "weight":
@@ -294,17 +339,31 @@ def shape(tree: dict):
         return (kind, tree["field"], "live" in tree)
     if kind == "threshold":
         return (kind, tree["field"], "live" in tree, shape(tree["below"]), shape(tree["above"]))
+    if kind == "color":
+        return (kind, tuple(tree["fields"]), bool(tree.get("srgb")), shape(tree["opacity"]))
     return (kind, tuple(shape(c) for c in tree["inputs"]))
+
+
+def _node_fields(node) -> list:
+    """The fields one node reads itself (a color node reads three)."""
+    if node.get("type") == "color":
+        return list(node["fields"])
+    return [node["field"]] if "field" in node else []
 
 
 def fields_used(node) -> set[str]:
     """The field names a (valid) tree reads."""
-    return {n["field"] for _, n in walk(node) if "field" in n}
+    return {f for _, n in walk(node) for f in _node_fields(n)}
+
+
+def fields_in_order(node) -> list[str]:
+    """The field names a tree reads, each once, in the canonical walk's order."""
+    return list(dict.fromkeys(f for _, n in walk(node) for f in _node_fields(n)))
 
 
 def grid_fields(node) -> set[str]:
     """The fields a tree reads from grids (live Empty distances are computed in shaders)."""
-    return {n["field"] for _, n in walk(node) if "field" in n and "live" not in n}
+    return {f for _, n in walk(node) if "live" not in n for f in _node_fields(n)}
 
 
 def with_live_fields(tree: dict) -> tuple[dict, list[dict]]:
@@ -362,9 +421,17 @@ def _eval(node, fields):
         above_c, above_a = _eval(node["above"], fields)
         low = np.asarray(fields[node["field"]]) < node["threshold"]
         return np.where(low[..., None], below_c, above_c), np.where(low, below_a, above_a)
+    if kind == "color":
+        return _eval_color(node, fields), _eval(node["opacity"], fields)[1]
     parts = [_eval(child, fields) for child in node["inputs"]]
     colors = np.stack([c for c, _ in parts])
     alphas = np.stack([a for _, a in parts])
+    if kind == "mixture":
+        w = np.asarray(node.get("weights", [1.0] * len(parts)), np.float32).reshape(-1, *[1] * alphas[0].ndim)
+        sigma = w * -np.log(np.maximum(1.0 - alphas, np.float32(MIN_TRANSMISSION)))
+        total = sigma.sum(axis=0)
+        color = (sigma[..., None] * colors).sum(axis=0) / np.maximum(total, 1e-12)[..., None]
+        return color.astype(np.float32), (1.0 - np.exp(-total)).astype(np.float32)
     if kind == "sum":
         w = np.asarray(node.get("weights", [1.0] * len(parts)), np.float32).reshape(-1, *[1] * alphas[0].ndim)
         wa = w * alphas
@@ -376,6 +443,19 @@ def _eval(node, fields):
     pick = alphas.argmin(axis=0) if kind == "min" else alphas.argmax(axis=0)
     color = np.take_along_axis(colors, pick[None, ..., None].repeat(3, axis=-1), axis=0)[0]
     return color, np.take_along_axis(alphas, pick[None], axis=0)[0]
+
+
+def srgb_decode(x):
+    """sRGB-encoded values in [0, 1] -> linear (IEC 61966-2-1), as the shaders compute it."""
+    x = np.clip(np.asarray(x, np.float32), 0.0, 1.0)
+    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def _eval_color(node, fields) -> np.ndarray:
+    lo, hi = (float(v) for v in node.get("range", [0.0, 1.0]))
+    rgb = np.stack([(np.asarray(fields[f], np.float32) - lo) / np.float32(hi - lo) for f in node["fields"]], -1)
+    rgb = np.clip(rgb, 0.0, 1.0)
+    return srgb_decode(rgb) if node.get("srgb") else rgb.astype(np.float32)
 
 
 def to_json(tree: dict) -> str:
@@ -464,9 +544,9 @@ def add_input(tree: dict | None, node: dict, op: str = "sum", weight: float = 1.
         return node
     tree = json.loads(json.dumps(tree))
     if tree.get("type") != op:
-        tree = {"type": op, "inputs": [tree], **({"weights": [1.0]} if op == "sum" else {})}
+        tree = {"type": op, "inputs": [tree], **({"weights": [1.0]} if op in WEIGHTED else {})}
     tree["inputs"].append(node)
-    if op == "sum":
+    if op in WEIGHTED:
         tree["weights"] = [*tree.get("weights", [1.0] * (len(tree["inputs"]) - 1)), float(weight)]
     validate(tree)
     return tree
@@ -515,4 +595,6 @@ def describe(node: dict) -> str:
         return f"{node['field'].replace('_', ' ')} as opacity"
     if kind == "threshold":
         return f"threshold on {node['field'].replace('_', ' ')} at {node['threshold']:.4g}"
+    if kind == "color":
+        return "the voxels' own color"
     return f"{kind} of {len(node['inputs'])}"

@@ -38,12 +38,14 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .channels import with_defaults
 from .errors import VoluminaError
 from .io.atomic import STALE_SECONDS, write_atomically
 from .volume import Volume
 
-FORMAT_VERSION = 5  # bump when what a cached entry holds changes (2: (z, y, x) grid index;
-#                    3: one 'value' grid relative to the study's minimum, no 'density')
+FORMAT_VERSION = 6  # bump when what a cached entry holds changes (2: (z, y, x) grid index;
+#                    3: one 'value' grid relative to the study's minimum, no 'density';
+#                    6: channel grids and their metadata)
 SLAB_BYTES = 8 << 20  # float32 slab: enough rows for OpenVDB's threads, small in memory
 BACKGROUND_FRACTION = 1 / 2048   # of the value range: voxels this close to the minimum are background
 
@@ -181,6 +183,22 @@ def study_metadata(volume: Volume, domain) -> dict:
 
 
 LABEL_BIT = "label_bit_"     # an atlas's bit planes: label_bit_0, label_bit_1... (core/labels.py)
+CHANNEL_GRID = "channel_"    # a multichannel study's channels: channel_1, channel_2... (core/channels.py)
+
+
+def channel_facts(volume: Volume) -> list[dict]:
+    """What the .vdb's metadata says of each channel: its name, color (display sRGB), window,
+    value range, the offset its grid's values are relative to (its minimum) and the grid
+    holding it ('value' for the channel that is the study's own data: one array, one grid)."""
+    out = []
+    for k, c in enumerate(with_defaults(volume.channels)):
+        lo, hi = float(c.data.min()), float(c.data.max())
+        shared = c.data is volume.data
+        out.append({"name": c.name, "color": [float(v) for v in c.color], "window": [float(v) for v in c.window],
+                    "range": [lo, hi if hi > lo else lo + 1.0],
+                    "offset": float(volume.data.min()) if shared else lo,
+                    "grid": "value" if shared else f"{CHANNEL_GRID}{k + 1}"})
+    return out
 
 
 def label_grid_names(volume: Volume) -> dict:
@@ -209,11 +227,20 @@ def write_study(volume: Volume, folder: str, stem: str = "volume", extra=None,
         planes = volume.atlas.planes()
         meta["volumina_label_table"] = json.dumps(volume.atlas.to_json())
         meta["volumina_label_bits"] = str(len(planes))
+    channels = channel_facts(volume)
+    if channels:
+        meta["volumina_channels"] = json.dumps(channels)
+        meta["volumina_true_color"] = bool(volume.true_color)
     n = volume.data.shape[0] if volume.is_time_series else 1
     paths = []
     for t in range(n):
         frame = volume.frame(t)
         grids = {"value": (frame, shift, 0.0)}
+        for c, facts in zip(volume.channels, channels):
+            if facts["grid"] != "value":
+                lo_c, hi_c = facts["range"]
+                grids[facts["grid"]] = (c.data[t] if c.data.ndim == 4 else c.data,
+                                        shifter(lo_c, (hi_c - lo_c) * BACKGROUND_FRACTION), 0.0)
         for name, grid in labels.items():
             grids[grid] = (volume.labels[name], None, 0.0)
         if volume.atlas is not None:
@@ -256,10 +283,13 @@ def content_key(volume: Volume, options: dict | None = None) -> str:
     if volume.atlas is not None:
         h.update(json.dumps(volume.atlas.to_json(), sort_keys=True).encode())
         h.update(np.ascontiguousarray(volume.atlas.ids).tobytes())
-    flat = data.reshape(-1)
+    h.update(json.dumps([[c.name, c.color, c.window, c.data is volume.data] for c in volume.channels]
+                        + [volume.true_color], default=str).encode())
     step = 1 << 24
-    for i in range(0, flat.size, step):
-        h.update(memoryview(flat[i:i + step]).cast("B"))
+    for arr in [data] + [np.ascontiguousarray(c.data) for c in volume.channels if c.data is not volume.data]:
+        flat = arr.reshape(-1)
+        for i in range(0, flat.size, step):
+            h.update(memoryview(flat[i:i + step]).cast("B"))
     return h.hexdigest()
 
 
@@ -299,6 +329,7 @@ def cached_study(volume: Volume, cache_dir: str, options: dict | None = None,
                     "labels": label_grid_names(volume),
                     "atlas": None if volume.atlas is None else {"bits": volume.atlas.bits,
                                                                 "table": volume.atlas.to_json()},
+                    "channels": channel_facts(volume), "true_color": bool(volume.true_color),
                     "ranges": {name: [float(np.min(a)), float(np.max(a))]
                                for name, a in (extra or {}).items()},
                     "facts": {k: v for k, v in (facts or {}).items() if k != "pictures"} or None}

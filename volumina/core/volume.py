@@ -40,11 +40,21 @@ class Volume:
     name: str = "volume"
     atlas: LabelAtlas | None = None  # a label map with its names and colors (core/labels.py)
     meta: dict = field(default_factory=dict)
+    channels: list = field(default_factory=list)  # core/channels.py Channel: fluorescence, or R, G, B
+    true_color: bool = False         # the channels are a color image's red, green, blue (data: its luma)
 
     def __post_init__(self):
         if "source" in self.meta:            # read from a file: NaN and infinity are its "no data"
             self.data = non_finite_as_background(self.data, self.meta)
+            for c in self.channels:
+                c.data = non_finite_as_background(c.data, self.meta)
         self.data = validate_array(self.data)
+        for c in self.channels:
+            c.data = validate_array(c.data)
+            if c.data.shape != self.data.shape:
+                raise VolumeDataError(f"channel '{c.name}' has shape {c.data.shape}, the study {self.data.shape}")
+        if self.true_color and len(self.channels) < 3:
+            raise VolumeDataError("a color study needs its red, green and blue channels")
         self.spacing = tuple(float(s) for s in np.asarray(self.spacing, dtype=float).ravel())
         if len(self.spacing) != 3 or not all(np.isfinite(s) and s > 0 for s in self.spacing):
             raise VolumeDataError(
@@ -142,7 +152,8 @@ def magnified(volume: Volume, factor: float) -> Volume:
     meta = {**volume.meta, "magnified": float(volume.meta.get("magnified", 1.0)) * factor}
     return Volume(data=volume.data, spacing=tuple(s * factor for s in volume.spacing), origin=volume.origin * factor,
                   direction=volume.direction, modality=volume.modality, unit=volume.unit, times=volume.times,
-                  labels=volume.labels, name=volume.name, atlas=volume.atlas, meta=meta)
+                  labels=volume.labels, name=volume.name, atlas=volume.atlas, meta=meta, channels=volume.channels,
+                  true_color=volume.true_color)
 
 
 def true_length(mm: float) -> str:

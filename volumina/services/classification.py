@@ -188,7 +188,7 @@ def apply_tree(context, study: Study, tree: dict, model: str = "emission-absorpt
     ranges = {**ranges, **{f: (0.0, 1.0) for f in label_fields if f != tt.LABELS_FIELD}}
     mat = build_tree_material(f"Volumina tree {study.name}", tree, ranges, scale, model,
                               grid_names=study.grid_names(), study=study.obj,
-                              offsets={"scalar": study.settings.value_offset}, label_fields=label_fields)
+                              offsets=study.offsets(), label_fields=label_fields)
     study.material = mat
     study.tree = tree
     return mat

@@ -17,10 +17,11 @@ import bpy
 import numpy as np
 
 from ..core import vdb
+from ..core.channels import Channel, channel_field, channel_index
 from ..core.errors import VoluminaError
 from ..core.labels import LABELS_FIELD, LabelAtlas
 from ..core.transfer import preset as tf_preset
-from ..core.transfer_tree import is_label_field
+from ..core.transfer_tree import is_channel_field, is_label_field
 from ..core.volume import Volume
 
 _GRIDS_CACHE: dict = {}      # (path, size, mtime) -> read grids; the last few files
@@ -213,6 +214,32 @@ class Study:
         return field[6:] in self.labels or self.label_number(field) is not None
 
     @property
+    def channels(self) -> list[dict]:
+        """The study's channels, each {'name', 'color' (display sRGB), 'window', 'range',
+        'offset', 'grid', 'visible', 'opacity'} (core/vdb.py channel_facts and the Channels
+        list's settings); empty for a one-value study."""
+        return self._json("volumina_channels", [])
+
+    @channels.setter
+    def channels(self, value: list) -> None:
+        self.obj["volumina_channels"] = json.dumps(value)
+
+    @property
+    def true_color(self) -> bool:
+        """Whether the channels are a color image's red, green and blue."""
+        return bool(self.obj.get("volumina_true_color", False))
+
+    @true_color.setter
+    def true_color(self, value: bool) -> None:
+        self.obj["volumina_true_color"] = bool(value)
+
+    def offsets(self) -> dict:
+        """Field -> what to add to its grid's values (they are stored relative to their
+        minimum: core/vdb.py)."""
+        return {"scalar": self.settings.value_offset,
+                **{channel_field(k): c["offset"] for k, c in enumerate(self.channels)}}
+
+    @property
     def fields(self) -> dict:
         """{derived field: (min, max)} attached as grids."""
         return {k: tuple(v) for k, v in self._json("volumina_fields", {}).items()}
@@ -250,11 +277,13 @@ class Study:
         out.update({f"label:{e.name}": (0.0, 1.0) for e in table.values()})
         if table:
             out[LABELS_FIELD] = (0.0, float(len(table)))
+        out.update({channel_field(k): tuple(c["range"]) for k, c in enumerate(self.channels)})
         return out
 
     def grid_names(self) -> dict:
         """Field name -> grid name for the fields whose grid is not named like the field."""
-        return {"scalar": "value", **{f"label:{n}": g for n, g in self.labels.items()}}
+        return {"scalar": "value", **{f"label:{n}": g for n, g in self.labels.items()},
+                **{channel_field(k): c["grid"] for k, c in enumerate(self.channels)}}
 
     @property
     def material(self):
@@ -330,9 +359,18 @@ class Study:
         if atlas:
             planes = [dense(grids[f"{vdb.LABEL_BIT}{k}"], self.shape) for k in range(atlas["bits"])]
             atlas = LabelAtlas.from_planes(planes, LabelAtlas.table_from_json(atlas["table"]))
+        channels = [Channel(c["name"], data if c["grid"] == "value" else self.channel_array(grids, c),
+                            tuple(c["color"]), tuple(c["window"])) for c in self.channels]
         return Volume(data=data, spacing=tuple(spacing), origin=origin,
                       direction=(axes / spacing[:, None]).T, modality=s.modality, unit=s.unit,
-                      name=self.name, labels=labels, atlas=atlas)
+                      name=self.name, labels=labels, atlas=atlas, channels=channels, true_color=self.true_color)
+
+    def channel_array(self, grids: dict, channel: dict) -> np.ndarray:
+        """A channel's values (z, y, x) from its grid (stored relative to its minimum)."""
+        if channel["grid"] not in grids:
+            raise VoluminaError(f"the study's grids hold no '{channel['grid']}' for channel '{channel['name']}'; "
+                                "import the study again")
+        return dense(grids[channel["grid"]], self.shape) + np.float32(channel["offset"])
 
     def time_series(self) -> Volume:
         """Every frame (t, z, y, x) with the first frame's geometry and labels."""
@@ -351,6 +389,15 @@ class Study:
         out = {}
         for name in names:
             if name == "scalar" or is_label_field(name):
+                continue
+            if is_channel_field(name):
+                k = channel_index(name)
+                if k >= len(self.channels):
+                    raise VoluminaError(f"the transfer function reads {name}, and the study has "
+                                        f"{len(self.channels)} channel(s)")
+                c = self.channels[k]
+                out[name] = (dense(grids["value"], self.shape) + np.float32(self.settings.value_offset)
+                             if c["grid"] == "value" else self.channel_array(grids, c))
                 continue
             if name not in grids:
                 raise VoluminaError(f"the field '{name}' is not attached to this study; compute it first")

@@ -16,13 +16,17 @@ import numpy as np
 
 from ..core import vdb
 from ..core.assess.draw import histogram_picture
+from ..core.channels import mixture_tree, true_color_tree
 from ..core.colour_science import colour
+from ..core.derived import compute_fields
 from ..core.errors import VoluminaError
 from ..core.labels import LabelAtlas, default_color
 from ..core.thumbnail import study_thumbnail
 from ..core.transfer import default_preset
 from ..core.transfer import preset as tf_preset
+from ..core.transfer_tree import FIELDS
 from ..core.value_scale import DENSITY_MODALITIES, value_scale
+from ..shaders.tree_material import build_tree_material
 from ..shaders.volume_material import MATERIAL_LUT_SIZE, build_volume_material
 from . import previews
 from .blender_data import Made, progress_reporter
@@ -64,10 +68,12 @@ def create_study_object(context, volume, preset: str | None = None, opacity_scal
     is removed again."""
     facts = study_facts(volume, original)
     _preset_for(facts, preset)                     # a bad preset fails before anything is written
+    # a color study's distance to its background comes with it: its classification cuts by it
+    extra = compute_fields(volume, ["color_distance"]) if volume.true_color else None
     wm = context.window_manager
     wm.progress_begin(0.0, 1.0)
     try:
-        manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm), facts=facts)
+        manifest = vdb.cached_study(volume, cache_dir(), progress=progress_reporter(wm), facts=facts, extra=extra)
     finally:
         wm.progress_end()
     if source_key:
@@ -132,17 +138,47 @@ def object_from_manifest(context, manifest: dict, preset: str | None = None, opa
         study = Study(obj)
         study.labels = manifest.get("labels", {})
         study.atlas = manifest.get("atlas")
+        study.channels = [{**c, "visible": True, "opacity": 0.5} for c in manifest.get("channels", [])]
+        study.true_color = bool(manifest.get("true_color"))
+        study.fields = {k: tuple(v) for k, v in (manifest.get("ranges") or {}).items() if k in FIELDS}
         s.preset = preset              # no material yet, so these updates rebuild nothing
         s.opacity_scale = opacity_scale
         lo, hi = manifest["domain"]
-        mat = build_volume_material(f"Volumina {obj.name}", tf.lut(MATERIAL_LUT_SIZE, (lo, hi)),
-                                    opacity_scale, ambient_of(tf), value_span=hi - lo)
-        made.append(mat)
-        made.append(mat.node_tree.nodes["Transfer function"].image)
-        data.materials.append(mat)
+        if study.channels:             # (a tree of its channels, not the 1D preset)
+            made += classify_channels(study, opacity_scale)
+        else:
+            mat = build_volume_material(f"Volumina {obj.name}", tf.lut(MATERIAL_LUT_SIZE, (lo, hi)),
+                                        opacity_scale, ambient_of(tf), value_span=hi - lo)
+            made.append(mat)
+            made.append(mat.node_tree.nodes["Transfer function"].image)
+            data.materials.append(mat)
         context.collection.objects.link(obj)
     set_study_pictures(obj.name, manifest)
     return obj
+
+
+def channels_tree(study: Study) -> dict:
+    """The classification of a study's channels as its Channels list sets them: the
+    channels' mixture (fluorescence), or the voxels' own colors cut at the background (a
+    color study), core/channels.py."""
+    if study.true_color:
+        hi = max(c["range"][1] for c in study.channels[:3])
+        top = 255.0 if hi <= 255 else 65535.0 if hi <= 65535 else float(hi)
+        lo, up = study.settings.window
+        return true_color_tree((lo, lo + 0.25 * (up - lo)), "color_distance" in study.fields, (0.0, top))
+    return mixture_tree(study.channels)
+
+
+def classify_channels(study: Study, opacity_scale: float) -> list:
+    """The study's material becomes its channels' classification (channels_tree) in one
+    tree material (shaders/tree_material.py), the same in every engine. Returns what it made
+    (the material and its tables)."""
+    tree = channels_tree(study)
+    mat = build_tree_material(f"Volumina tree {study.name}", tree, study.ranges(), opacity_scale,
+                              grid_names=study.grid_names(), study=study.obj, offsets=study.offsets())
+    study.material = mat
+    study.tree = tree
+    return [mat] + [n.image for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage" and n.image]
 
 
 def summary_of(obj, facts: dict) -> str:

@@ -94,7 +94,7 @@ def tree_glsl(tree: dict):
     weights). Components, thresholds and weights are numbered by core/transfer_tree.py's
     canonical order (``numbers``), the order the packer fills them in."""
     lines = []
-    fields_ = list(dict.fromkeys(node["field"] for _, node in tt.walk(tree) if "field" in node))
+    fields_ = tt.fields_in_order(tree)
     sampler = glsl_names(fields_)
     numbering = tt.numbers(tree)
 
@@ -120,6 +120,23 @@ def tree_glsl(tree: dict):
             mix_ = " + ".join(f"{w} * {k}.a * {k}.rgb" for w, k in zip(ws, kids))
             lines.append(f"float {var}_t = {total};")
             lines.append(f"vec4 {var} = vec4(({mix_}) / max({var}_t, 1e-12), clamp({var}_t, 0.0, 1.0));")
+        elif kind == "mixture":          # extinctions add; each medium glows by its own (transfer_tree)
+            ws = [f"w({j})" for j in num["weight"]]
+            sig = [f"{w} * -log(max(1.0 - {k}.a, {tt.MIN_TRANSMISSION}))" for w, k in zip(ws, kids)]
+            for i, sg in enumerate(sig):
+                lines.append(f"float {var}_s{i} = {sg};")
+            total = " + ".join(f"{var}_s{i}" for i in range(len(sig)))
+            mix_ = " + ".join(f"{var}_s{i} * {k}.rgb" for i, k in enumerate(kids))
+            lines.append(f"float {var}_t = {total};")
+            lines.append(f"vec4 {var} = vec4(({mix_}) / max({var}_t, 1e-12), 1.0 - exp(-{var}_t));")
+        elif kind == "color":
+            lo, hi = (float(v) for v in node.get("range", [0.0, 1.0]))
+            rgb = ", ".join(f"clamp(({value(f)} - {lo!r}) / {hi - lo!r}, 0.0, 1.0)" for f in node["fields"])
+            lines.append(f"vec3 {var}_c = vec3({rgb});")
+            if node.get("srgb"):
+                lines.append(f"{var}_c = mix(pow(({var}_c + 0.055) / 1.055, vec3(2.4)), {var}_c / 12.92, "
+                             f"vec3(lessThanEqual({var}_c, vec3(0.04045))));")
+            lines.append(f"vec4 {var} = vec4({var}_c, {kids[0]}.a);")
         elif kind == "product":
             prod = " * ".join(f"{k}.a" for k in kids)
             lines.append(f"vec4 {var} = vec4({kids[0]}.rgb, clamp(w({num['weight'][0]}) * {prod}, 0.0, 1.0));")

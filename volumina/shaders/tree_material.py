@@ -107,6 +107,10 @@ class _Builder(NodeBuilder):
                 color = wc if color is None else self.vector("ADD", color, wc)
             inv = self.math("DIVIDE", 1.0, self.math("MAXIMUM", total, 1e-12))
             return self.vector("SCALE", color, scale=inv), self.math("MINIMUM", total, 1.0)
+        if kind == "mixture":
+            return self.mixture(node, parts, num["weight"])
+        if kind == "color":
+            return self.voxel_color(node), parts[0][1]
         if kind == "product":
             alpha = parts[0][1]
             for _, a in parts[1:]:
@@ -120,6 +124,37 @@ class _Builder(NodeBuilder):
             color = self.mix_color(wins, color, c, clamp_factor=True)
             alpha = self.math("MINIMUM" if kind == "min" else "MAXIMUM", alpha, a)
         return color, alpha
+
+    def mixture(self, node, parts, numbers):
+        """Media mixed (transfer_tree 'mixture'): extinctions w_i sigma_i add, each glows by
+        its own; opacity 1 - exp(-sum), color the extinction-weighted mean."""
+        weights = node.get("weights", [1.0] * len(parts))
+        total, color = None, None
+        for (c, a), w, number in zip(parts, weights, numbers):
+            floor = self.math("MAXIMUM", self.math("SUBTRACT", 1.0, a), tt.MIN_TRANSMISSION)
+            sigma = self.math("MULTIPLY", self.math("LOGARITHM", floor, 2.718281828459045), -1.0)
+            ws = self.tunable(self.math("MULTIPLY", sigma, w), "weight", number)
+            total = ws if total is None else self.math("ADD", total, ws)
+            wc = self.vector("SCALE", c, scale=ws)
+            color = wc if color is None else self.vector("ADD", color, wc)
+        inv = self.math("DIVIDE", 1.0, self.math("MAXIMUM", total, 1e-12))
+        alpha = self.math("SUBTRACT", 1.0, self.math("EXPONENT", self.math("MULTIPLY", total, -1.0)))
+        return self.vector("SCALE", color, scale=inv), alpha
+
+    def voxel_color(self, node):
+        """A color node's color: its three fields mapped from its range to [0, 1], sRGB-
+        decoded to linear when it says so (as transfer_tree.srgb_decode)."""
+        lo, hi = (float(v) for v in node.get("range", [0.0, 1.0]))
+        parts = []
+        for f in node["fields"]:
+            x = self.math("MULTIPLY_ADD", self.field_value(f), 1.0 / (hi - lo), -lo / (hi - lo), clamp=True)
+            if node.get("srgb"):
+                curve = self.math("POWER", self.math("MULTIPLY_ADD", x, 1.0 / 1.055, 0.055 / 1.055), 2.4)
+                low = self.math("LESS_THAN", x, 0.04045)
+                x = self.math("ADD", curve, self.math("MULTIPLY", low,
+                                                      self.math("SUBTRACT", self.math("DIVIDE", x, 12.92), curve)))
+            parts.append(x)
+        return self.node("ShaderNodeCombineXYZ", inputs={"X": parts[0], "Y": parts[1], "Z": parts[2]}).outputs[0]
 
     def study_units_per_mm(self):
         """The study object's current world scale (Blender units per mm), live: a driver
@@ -205,9 +240,9 @@ def build_tree_material(name: str, tree: dict, ranges: dict, density_per_mm: flo
     for live in tt.live_nodes(tree):
         if bpy.data.objects.get(live["empty"]) is None:
             raise ParameterError(f"the Empty '{live['empty']}' driving the distance does not exist")
-    for node in tt.components(tree):
-        if "live" not in node and node["field"] not in ranges:
-            raise ParameterError(f"field '{node['field']}' is not attached to this volume; compute it first")
+    for field in tt.grid_fields(tree):
+        if field not in ranges and not tt.is_label_field(field):
+            raise ParameterError(f"field '{field}' is not attached to this volume; compute it first")
     existed = name in bpy.data.materials
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     old_images = [n.image for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage" and n.image]

@@ -27,11 +27,13 @@ from collections import defaultdict
 
 import numpy as np
 
+from ..channels import luma_of_channels
 from ..errors import ParameterError, VolumeReadError
 from ..lazy import lazy_module
 from ..volume import Volume
 from .dicom_frames import (
     assumed_plane,
+    color_channels,
     even_step,
     has_place,
     pixel_spacing,
@@ -45,6 +47,7 @@ from .dicom_pixels import (
     field_of,
     frame_count,
     holds_image,
+    is_color,
     is_segmentation,
     kind_of,
     narrow,
@@ -390,7 +393,8 @@ def _read_single_frame_series(headers, progress, limit=None, spacing=None, notes
     rows, cols = int(first.Rows), int(first.Columns)
     check_declared(first.filename, (n_phases, nz, rows, cols), 4, limit, what="voxels (phases x slices x "
                    "rows x columns)")
-    data = np.empty((n_phases, nz, rows, cols), dtype=np.float32)
+    color = is_color(first)
+    data = np.empty((n_phases, nz, rows, cols, *((3,) if color else ())), dtype=np.float32)
     total = nz * n_phases
     float_needed = False
     done = 0
@@ -400,26 +404,28 @@ def _read_single_frame_series(headers, progress, limit=None, spacing=None, notes
             if int(ds.Rows) != rows or int(ds.Columns) != cols:
                 raise VolumeReadError(
                     f"'{ds.filename}' is {ds.Rows}x{ds.Columns}, the series {rows}x{cols}")
-            pix = decoded_pixels(ds, notes, expected=(rows, cols))
+            pix = decoded_pixels(ds, notes, expected=(rows, cols), keep_color=color)
             slope, inter = rescale_of(ds)
-            data[t, z] = pix.reshape(rows, cols) * np.float32(slope) + np.float32(inter)
+            data[t, z] = pix.reshape(data.shape[2:]) * np.float32(slope) + np.float32(inter)
             float_needed |= (slope != int(slope)) or (inter != int(inter))
             done += 1
             if progress and done % 8 == 0:
                 progress(done / total, "reading DICOM")
-    data = narrow(data, float_needed)
+    channels = color_channels(data if n_phases > 1 else data[0]) if color else []
+    data = luma_of_channels(channels) if color else narrow(data, float_needed)
     dy, dx = (float(spacing[1]), float(spacing[2])) if spacing is not None else pixel_spacing(first, notes)
     times = None
     if n_phases > 1:
         timed = all("TriggerTime" in headers[g[t]] for g in groups for t in range(n_phases))
         times = np.array([np.mean([trigger_time(headers[g[t]]) for g in groups]) for t in range(n_phases)]) \
             if timed else None
-    else:
+    elif not color:
         data = data[0]
     return Volume(data=data, spacing=(dz, dy, dx), origin=slice_pos[0], direction=np.column_stack([zdir, col, row]),
                   modality=str(first.get("Modality", "")), unit=unit_of(first), times=times,
                   name=str(first.get("SeriesDescription", "") or first.get("Modality", "") or "DICOM"),
-                  meta={"series_uid": str(first.get("SeriesInstanceUID", "")), "source": "dicom", "notes": notes})
+                  meta={"series_uid": str(first.get("SeriesInstanceUID", "")), "source": "dicom", "notes": notes},
+                  channels=channels, true_color=color)
 
 
 def dicom_stream(path: str, series_uid: str | None = None):
@@ -432,8 +438,9 @@ def dicom_stream(path: str, series_uid: str | None = None):
         headers, notes = series_headers(path, series_uid)
     except VolumeReadError:
         return None
-    if len(headers) < 2 or not has_place(headers[0]) or any(frame_count(h) > 1 for h in headers):
-        return None
+    if len(headers) < 2 or not has_place(headers[0]) or is_color(headers[0]) \
+            or any(frame_count(h) > 1 for h in headers):
+        return None                  # (color series are read whole: their channels come too)
     groups, slice_pos, dz, zdir, row, col, n_phases = _series_plan(headers, notes)
     if n_phases > 1:
         return None

@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..channels import RGB_NAMES, Channel, luma_of_channels
 from ..errors import VolumeReadError
 from ..volume import Volume
-from .dicom_pixels import decoded_pixels, field_of, frame_count, narrow, rescale_of, unit_of, where_of
+from .dicom_pixels import decoded_pixels, field_of, frame_count, is_color, narrow, rescale_of, unit_of, where_of
 from .header_values import number, numbers
 from .limits import check_declared, check_frame_count
 
@@ -123,17 +124,34 @@ def read_multiframe(ds, limit=None, spacing=None) -> Volume:
 
 
 def _frames(ds, n, rows, cols, notes):
-    """The decoded frames (n, rows, cols), rescaled as floats, and whether they need floats."""
-    pix = decoded_pixels(ds, notes, expected=(n, rows, cols)).reshape(n, rows, cols)
+    """The decoded frames (n, rows, cols), or (n, rows, cols, 3) for color, with their
+    (slope, intercept)."""
+    pix = decoded_pixels(ds, notes, expected=(n, rows, cols), keep_color=True)
+    pix = pix.reshape(n, rows, cols, 3) if is_color(ds) else pix.reshape(n, rows, cols)
     slope, inter = rescale_of(ds)
     return pix, slope, inter
 
 
 def _volume(ds, data, spacing, origin, direction, notes, times=None, float_needed=False) -> Volume:
-    return Volume(data=narrow(data, float_needed), spacing=spacing, origin=origin, direction=direction,
-                  modality=str(ds.get("Modality", "")), unit=unit_of(ds), times=times,
+    """The Volume of a multi-frame object's ``data``; color data (a last axis of 3) becomes a
+    color study: its red, green and blue channels, its luma the scalar."""
+    channels = []
+    if is_color(ds) and data.shape[-1] == 3:
+        channels = color_channels(data)
+        data = luma_of_channels(channels)
+    return Volume(data=narrow(data, float_needed) if not channels else data, spacing=spacing, origin=origin,
+                  direction=direction, modality=str(ds.get("Modality", "")), unit=unit_of(ds), times=times,
                   name=str(ds.get("SeriesDescription", "") or ds.get("Modality", "") or "DICOM"),
-                  meta={"series_uid": str(ds.get("SeriesInstanceUID", "")), "source": "dicom", "notes": notes})
+                  meta={"series_uid": str(ds.get("SeriesInstanceUID", "")), "source": "dicom", "notes": notes},
+                  channels=channels, true_color=bool(channels))
+
+
+def color_channels(rgb: np.ndarray) -> list:
+    """Red, green and blue channels (each contiguous, in the smallest integer type that holds
+    them) of an array whose last axis is R, G, B."""
+    top = float(rgb.max()) if rgb.size else 0.0
+    dtype = np.uint8 if top <= 255 and float(rgb.min()) >= 0 else np.uint16 if top <= 65535 else np.float32
+    return [Channel(RGB_NAMES[k], np.ascontiguousarray(rgb[..., k]).astype(dtype, copy=False)) for k in range(3)]
 
 
 def even_step(positions: np.ndarray, where: str, what: str = "frames") -> tuple[float, np.ndarray]:
@@ -185,7 +203,7 @@ def _enhanced(ds, n, rows, cols) -> Volume:
     positions = np.array(positions)
     normal = np.cross(row, col)
     order = np.argsort(positions @ normal, kind="stable")
-    pix = decoded_pixels(ds, notes, expected=(n, rows, cols)).reshape(n, rows, cols)
+    pix = decoded_pixels(ds, notes, expected=(n, rows, cols)).reshape(n, rows, cols)      # (color: its luma)
     s = np.asarray(slopes, dtype=np.float32)[order, None, None]
     c = np.asarray(inters, dtype=np.float32)[order, None, None]
     data = pix[order] * s + c
@@ -267,7 +285,7 @@ def _cine(ds, n, rows, cols, spacing=None) -> Volume:
         if has_place(ds) else assumed_plane(ds, notes)
     dy, dx = (float(spacing[1]), float(spacing[2])) if spacing is not None else pixel_spacing(ds, notes)
     pix, slope, inter = _frames(ds, n, rows, cols, notes)
-    data = pix.reshape(n, 1, rows, cols) * np.float32(slope) + np.float32(inter)
+    data = pix.reshape(n, 1, rows, cols, *pix.shape[3:]) * np.float32(slope) + np.float32(inter)
     notes.append(f"a cine of {n} frames ({frame_times(ds, n)[-1] / 1000:.3g} s): one image a time frame")
     return _volume(ds, data, (1.0, dy, dx), origin, np.column_stack([np.cross(row, col), col, row]), notes,
                    times=frame_times(ds, n), float_needed=slope != int(slope) or inter != int(inter))

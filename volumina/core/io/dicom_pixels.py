@@ -80,7 +80,7 @@ def is_color(ds) -> bool:
         "PALETTE")
 
 
-def decoded_pixels(ds, notes: list, expected=None) -> np.ndarray:
+def decoded_pixels(ds, notes: list, expected=None, keep_color: bool = False) -> np.ndarray:
     """The pixels of ``ds`` (frames first when several), decoded whatever their transfer
     syntax; color samples reduced to their luma (a note says so). A compressed file without
     a decoder here, a stream that fails to decode, ends early (check_code_streams) or decodes
@@ -101,14 +101,20 @@ def decoded_pixels(ds, notes: list, expected=None) -> np.ndarray:
             raise VolumeReadError(f"'{where_of(ds)}' is PALETTE COLOR but its palette cannot be applied: "
                                   f"{' '.join(str(err).split())[:200]}") from err
     if is_color(ds) and pix.shape[-1] in (3, 4):
-        note = (f"the images are color ({photometric or 'RGB'}); each pixel is read as its luma "
-                "(0.2126 R + 0.7152 G + 0.0722 B of the RGB values), without the rescale of monochrome images")
+        if keep_color:
+            note = (f"the images are color ({photometric or 'RGB'}): shown in their own colors, without the "
+                    "rescale of monochrome images")
+            pix = pix[..., :3]
+        else:
+            note = (f"the images are color ({photometric or 'RGB'}); each pixel is read as its luma "
+                    "(0.2126 R + 0.7152 G + 0.0722 B of the RGB values), without the rescale of monochrome images")
+            pix = luma(pix)
         if note not in notes:
             notes.append(note)
-        pix = luma(pix)
-    if expected is not None and pix.size != int(np.prod(expected)):
+    count = pix.size // (3 if keep_color and is_color(ds) and pix.shape[-1] == 3 else 1)
+    if expected is not None and count != int(np.prod(expected)):
         raise VolumeReadError(decode_failure(ds, RuntimeError(
-            f"it decodes to {pix.size} pixels where its header declares {int(np.prod(expected))}")))
+            f"it decodes to {count} pixels where its header declares {int(np.prod(expected))}")))
     return pix
 
 

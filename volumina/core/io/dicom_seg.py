@@ -69,7 +69,7 @@ def read_dicom_seg(path: str, volume: Volume) -> tuple[np.ndarray, dict, list[st
     table = {}
     for seg in ds.get("SegmentSequence", []):
         number = int(header_number(field_of(seg, "SegmentNumber"), "SegmentNumber (of a SegmentSequence item)",
-                                   path, whole=True, lo=1, hi=65535))
+                                   path, whole=True, lo=0, hi=65535))         # (a LABELMAP's 0: background)
         name = str(seg.get("SegmentLabel", "") or seg.get("SegmentDescription", "") or f"segment {number}")
         color = seg.get("RecommendedDisplayCIELabValue")
         table[number] = LabelEntry(name, dicom_lab_to_linear_rgb(color) if color is not None and len(color) == 3

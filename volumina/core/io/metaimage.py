@@ -19,11 +19,11 @@ import zlib
 
 import numpy as np
 
+from ..channels import MAX_CHANNELS, RGB_NAMES, Channel, luma_of_channels
 from ..errors import VolumeReadError, missing_file
 from ..volume import Volume
 from .header_values import number, numbers
 from .limits import CHUNK_BYTES, check_declared, check_frame_count, read_into
-from .units import luma
 
 HEADER_LIMIT = 1 << 16       # bytes of header text before ElementDataFile
 ELEMENT_TYPES = {
@@ -135,11 +135,28 @@ def read_metaimage(path: str, limit: int | None = None) -> Volume:
     notes = []
     shape = dims[::-1] + ([channels] if channels > 1 else [])
     arr = flat.reshape(shape)
+    planes = []
     if channels > 1:
-        notes.append(f"the MetaImage holds {channels} color values per voxel; each voxel is read as its luma")
-        arr = luma(arr)
+        if channels > MAX_CHANNELS:
+            raise VolumeReadError(f"'{path}' holds {channels} values per voxel; Volumina shows up to {MAX_CHANNELS} "
+                                  "channels")
+        planes = [np.ascontiguousarray(arr[..., k]).astype(dtype.newbyteorder("="), copy=False)
+                  for k in range(channels)]
+        if nd == 2:
+            planes = [p[None] for p in planes]
+        color = channels == 3 and dtype.kind == "u" and dtype.itemsize == 1    # (ITK's RGB pixels; 4 values
+        #                                                                           are read as channels)
+        chans = [Channel(RGB_NAMES[k] if color else f"channel {k + 1}", p) for k, p in enumerate(planes)]
+        if color:
+            chans = chans[:3]
+            notes.append("a color image (RGB bytes): shown in its own colors")
+            arr = luma_of_channels(chans)
+        else:
+            notes.append(f"{channels} channels per voxel, each in its own color")
+            arr = chans[0].data
+        planes = chans
     arr = arr.astype(dtype.newbyteorder("="), copy=False)
-    if nd == 2:
+    if nd == 2 and arr.ndim == 2:
         arr = arr[None]
     spacing = _numbers(fields, ("ElementSpacing", "ElementSize"), nd, path, default=[1.0] * nd, positive=True)
     if _get(fields, "ElementSpacing", "ElementSize") is None:
@@ -157,7 +174,8 @@ def read_metaimage(path: str, limit: int | None = None) -> Volume:
     return Volume(data=np.ascontiguousarray(arr), spacing=(sp3[2], sp3[1], sp3[0]), origin=np.array(org3),
                   direction=direction, times=times, name=name, modality=str(_get(fields, "Modality", default="")
                                                                                ).replace("MET_MOD_", ""),
-                  meta={"source": "metaimage", "notes": notes})
+                  meta={"source": "metaimage", "notes": notes}, channels=planes,
+                  true_color=bool(planes) and planes[0].name == RGB_NAMES[0])
 
 
 def _axes(fields, nd, path, notes) -> list[np.ndarray]:

@@ -19,6 +19,7 @@ import zlib
 
 import numpy as np
 
+from ..channels import MAX_CHANNELS, RGB_NAMES, Channel, luma_of_channels
 from ..errors import VolumeReadError, missing_file
 from ..lazy import lazy_module
 from ..volume import Volume
@@ -70,16 +71,36 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
     except (OSError, EOFError, ValueError, zlib.error, nib.filebasedimages.ImageFileError) as err:
         raise VolumeReadError(
             f"'{path}' is not a readable NIfTI file (truncated or damaged?): {_one_line(err)}") from err
+    planes, color = [], False
+    if arr.dtype.names:                               # RGB24 / RGBA32: a color per voxel
+        color = all(n in arr.dtype.names for n in "RGB")
+        if not color:
+            raise VolumeReadError(f"'{path}' holds {arr.dtype} values; Volumina reads numbers or RGB colors")
+        planes = [np.asarray(arr[n]) for n in "RGB"]
+        arr = planes[0]
+    elif arr.ndim == 5:                               # dim[4] 1, dim[5] the vector's values: channels
+        planes = [arr[:, :, :, 0, k] for k in range(arr.shape[4])]
+        arr = planes[0]
     if not np.issubdtype(arr.dtype, np.number) and arr.dtype != bool:
         raise VolumeReadError(f"'{path}' holds {arr.dtype} values; Volumina reads numeric volumes")
     if arr.ndim == 2:
         arr = arr[..., None]
+        planes = [p[..., None] for p in planes]
     if arr.ndim > 4:
         raise VolumeReadError(f"'{path}' has {arr.ndim} dimensions; Volumina reads 3D and 4D")
     spacing, origin, direction, notes = nifti_geometry(img, path)
-    data = np.moveaxis(arr, [0, 1, 2], [2, 1, 0]) if arr.ndim == 3 else \
-        np.transpose(arr, (3, 2, 1, 0))
-    data = np.ascontiguousarray(data)
+
+    def zyx(a):
+        return np.ascontiguousarray(np.moveaxis(a, [0, 1, 2], [2, 1, 0]) if a.ndim == 3 else
+                                    np.transpose(a, (3, 2, 1, 0)))
+    data = zyx(arr)
+    channels = [Channel(RGB_NAMES[k] if color else f"channel {k + 1}", data if k == 0 and not color else zyx(p))
+                for k, p in enumerate(planes)]
+    if color:
+        data = luma_of_channels(channels)
+        notes.append("a color image (RGB per voxel): shown in its own colors")
+    elif channels:
+        notes.append(f"{len(channels)} values per voxel (a vector): read as channels, each in its own color")
     times = None
     if data.ndim == 4:
         zooms = img.header.get_zooms()
@@ -88,7 +109,8 @@ def read_nifti(path: str, limit: int | None = None) -> Volume:
         times = np.arange(data.shape[0]) * dt * _TIME_TO_MS.get(unit, 1.0)
     source = "nifti" if hasattr(header, "get_xyzt_units") else "analyze"
     return Volume(data=data, spacing=spacing, origin=origin, direction=direction, times=times, name=_stem(path),
-                  modality=nifti_modality(path, img.header), meta={"source": source, "notes": notes})
+                  modality=nifti_modality(path, img.header), meta={"source": source, "notes": notes},
+                  channels=channels, true_color=color)
 
 
 def _intent(header) -> int:
@@ -125,10 +147,18 @@ def checked_header(img, path: str, header=None):
     shape = tuple(int(d) for d in header.get_data_shape())
     while len(shape) > 3 and shape[-1] == 1:
         shape = shape[:-1]
+    if len(shape) == 5 and shape[3] == 1 and shape[4] <= MAX_CHANNELS:      # a vector per voxel (dim[5])
+        return shape, *_scale_of(img, header, path)
     if len(shape) > 4:
         raise VolumeReadError(f"'{path}' has {len(shape)} dimensions {shape}; Volumina reads 3D and 4D")
     if len(shape) == 4:
         check_frame_count(path, shape[3], "dim[4]")
+    return shape, *_scale_of(img, header, path)
+
+
+def _scale_of(img, header, path: str) -> tuple[float, float]:
+    """(slope, intercept) of a NIfTI or Analyze image, with its offset and geometry fields
+    checked (see checked_header)."""
     slope, inter = 1.0, 0.0
     stored = header if img is None else raw_header(path)   # (a loaded image's header has its scale moved out)
     if stored is not None and "scl_slope" in stored.keys():
@@ -168,7 +198,7 @@ def checked_header(img, path: str, header=None):
         if nifti and int(header["qform_code"]) > 0:
             numbers([header[k] for k in ("quatern_b", "quatern_c", "quatern_d", "qoffset_x", "qoffset_y",
                                          "qoffset_z")], "the qform (quatern_*, qoffset_*)", path, 6)
-    return shape, slope, inter
+    return slope, inter
 
 
 def nifti_geometry(img, path: str):

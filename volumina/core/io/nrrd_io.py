@@ -6,6 +6,7 @@ import zlib
 
 import numpy as np
 
+from ..channels import MAX_CHANNELS, RGB_NAMES, Channel, luma_of_channels
 from ..errors import VolumeReadError, missing_file
 from ..lazy import lazy_module
 from ..volume import Volume
@@ -14,6 +15,8 @@ from .limits import check_declared, check_frame_count
 
 nrrd = lazy_module("nrrd")
 
+CHANNEL_KINDS = ("vector", "RGB-color", "RGBA-color", "3-vector", "4-vector", "2-vector", "list", "3-color",
+                 "4-color")             # an axis of these kinds holds channels, not frames
 NON_SPATIAL_KINDS = ("time", "vector", "RGB-color", "RGBA-color", "3-vector", "list", "point", "complex",
                      "2-vector", "4-vector", "covariant-vector", "normal", "quaternion")
 
@@ -29,26 +32,7 @@ _SPACE_TO_LPS = {
 def read_nrrd(path: str, limit: int | None = None) -> Volume:
     """Read a NRRD study (.nrrd or .nhdr), converting its space to LPS; the header's sizes
     are checked against ``limit`` voxels before the data is read."""
-    try:
-        with np.errstate(all="ignore"):      # (pynrrd casts any text it is given; its results are checked here)
-            head = nrrd.read_header(path)
-        sizes = numbers(head.get("sizes"), "sizes", path, whole=True, positive=True)
-        try:
-            itemsize = np.dtype(nrrd.reader._determine_datatype(head)).itemsize
-        except (KeyError, TypeError, nrrd.NRRDError):
-            itemsize = 8
-        check_declared(path, [int(s) for s in sizes], itemsize, limit)
-        if len(sizes) == 4:                       # the frames: the axis without a direction, else the slowest
-            dirs = head.get("space directions")
-            dirs = _directions(dirs, 4, path) if dirs is not None else [0, 0, 0, None]
-            check_frame_count(path, int(sizes[next((k for k, d in enumerate(dirs) if d is None), 3)]), "sizes")
-        arr, header = nrrd.read(path, index_order="C")  # arr[z, y, x] (and t first if 4D)
-    except FileNotFoundError as err:
-        data = err.filename if err.filename and os.path.abspath(err.filename) != os.path.abspath(path) else None
-        raise missing_file(data or path, f"the data file that '{path}' names, " if data else "") from err
-    except (nrrd.NRRDError, OSError, ValueError, EOFError, zlib.error, TypeError, KeyError, IndexError,
-            AttributeError) as err:
-        raise VolumeReadError(f"'{path}' is not a readable NRRD file: {err}") from err
+    arr, header = _read_checked(path, limit)
     flips = np.asarray(_SPACE_TO_LPS.get(header.get("space", "LPS"), (1, 1, 1)), dtype=float)
     kinds = header.get("kinds", ["domain"] * arr.ndim)
     if len(kinds) != arr.ndim:
@@ -76,9 +60,14 @@ def read_nrrd(path: str, limit: int | None = None) -> Volume:
         sp = np.ones(n) if sp is None else numbers([sp[k] for k in spatial], "spacings", path, n, positive=True)
         cols = [np.eye(3)[i] * float(sp[i]) for i in range(n)]
     non_spatial = [k for k in range(arr.ndim) if k not in spatial]
-    if non_spatial:                                      # frames first: (t, z, y, x)
-        if kinds[non_spatial[0]] in ("vector", "RGB-color", "RGBA-color", "3-vector"):
-            raise VolumeReadError(f"'{path}' holds vectors per voxel; Volumina reads scalar volumes")
+    channel_kind = None
+    if len(non_spatial) > 1:
+        raise VolumeReadError(f"'{path}' has {len(non_spatial)} axes besides its space axes; Volumina reads one "
+                              "(frames or channels)")
+    if non_spatial:                                      # frames or channels first: (t|c, z, y, x)
+        kind = str(kinds[non_spatial[0]])
+        if kind in CHANNEL_KINDS:
+            channel_kind = kind
         arr = np.moveaxis(arr, arr.ndim - 1 - non_spatial[0], 0)
     notes = []
     if len(spatial) == 2:                                # a 2D image: one slice, 1 mm thick, along its normal
@@ -93,9 +82,54 @@ def read_nrrd(path: str, limit: int | None = None) -> Volume:
     origin = numbers(header.get("space origin", np.zeros(3)), "space origin", path, (2, 3))
     origin = np.concatenate([origin, np.zeros(3 - origin.size)]) * flips
     modality, unit = header_modality(header)
+    channels, color = [], False
+    if channel_kind is not None:
+        arr, channels, color = _channels(arr, channel_kind, path, notes)
     return Volume(data=np.ascontiguousarray(arr), spacing=tuple(spacing), origin=origin,
                   direction=axes / spacing, name=os.path.splitext(os.path.basename(path))[0],
-                  modality=modality, unit=unit, meta={"source": "nrrd", "notes": notes})
+                  modality=modality, unit=unit, meta={"source": "nrrd", "notes": notes}, channels=channels,
+                  true_color=color)
+
+
+
+
+def _read_checked(path: str, limit):
+    """(array in C order, header) of a NRRD file whose sizes were checked first."""
+    try:
+        with np.errstate(all="ignore"):      # (pynrrd casts any text it is given; its results are checked here)
+            head = nrrd.read_header(path)
+        sizes = numbers(head.get("sizes"), "sizes", path, whole=True, positive=True)
+        try:
+            itemsize = np.dtype(nrrd.reader._determine_datatype(head)).itemsize
+        except (KeyError, TypeError, nrrd.NRRDError):
+            itemsize = 8
+        check_declared(path, [int(s) for s in sizes], itemsize, limit)
+        if len(sizes) == 4:                       # the frames: the axis without a direction, else the slowest
+            dirs = head.get("space directions")
+            dirs = _directions(dirs, 4, path) if dirs is not None else [0, 0, 0, None]
+            check_frame_count(path, int(sizes[next((k for k, d in enumerate(dirs) if d is None), 3)]), "sizes")
+        return nrrd.read(path, index_order="C")  # arr[z, y, x] (and t first if 4D)
+    except FileNotFoundError as err:
+        data = err.filename if err.filename and os.path.abspath(err.filename) != os.path.abspath(path) else None
+        raise missing_file(data or path, f"the data file that '{path}' names, " if data else "") from err
+    except (nrrd.NRRDError, OSError, ValueError, EOFError, zlib.error, TypeError, KeyError, IndexError,
+            AttributeError) as err:
+        raise VolumeReadError(f"'{path}' is not a readable NRRD file: {err}") from err
+
+
+def _channels(arr, kind: str, path: str, notes: list):
+    """(scalar, channels, color) of data whose first axis holds values of ``kind`` per voxel:
+    a color image's red, green, blue (its luma the scalar), or channels (the first the
+    scalar)."""
+    if arr.shape[0] > MAX_CHANNELS:
+        raise VolumeReadError(f"'{path}' holds {arr.shape[0]} values per voxel ({kind}); Volumina shows up to "
+                              f"{MAX_CHANNELS} channels")
+    color = kind in ("RGB-color", "RGBA-color")
+    channels = [Channel(RGB_NAMES[k] if color else f"channel {k + 1}", np.ascontiguousarray(arr[k]))
+                for k in range(3 if color else arr.shape[0])]
+    notes.append("a color image: shown in its own colors" if color else
+                 f"{len(channels)} values per voxel ({kind}): read as channels, each in its own color")
+    return (luma_of_channels(channels) if color else channels[0].data), channels, color
 
 
 def _directions(dirs, ndim: int, path: str) -> list:

@@ -16,6 +16,7 @@ import os
 
 import numpy as np
 
+from ..channels import MAX_CHANNELS, Channel, color_from_hex
 from ..errors import VolumeReadError
 from ..volume import Volume
 from .header_values import numbers
@@ -130,19 +131,19 @@ def read_ome_zarr(path: str, limit: int | None = None, max_voxels: int | None = 
     if len(ms) > 1:
         notes.append(f"the store holds {len(ms)} multiscale images; the first is read")
     image = ms[0]
-    axes = image.get("axes") or [{"name": n} for n in "tczyx"[-len(node[image['datasets'][0]['path']].shape):]]
-    names = [str(a.get("name", a) if isinstance(a, dict) else a).lower() for a in axes]
-    units = [str(a.get("unit", "")) if isinstance(a, dict) else "" for a in axes]
-    space = [i for i, a in enumerate(axes) if (a.get("type") if isinstance(a, dict) else None) == "space"
-             or names[i] in ("z", "y", "x")]
-    if len(space) not in (2, 3):
-        raise VolumeReadError(f"'{path}' has {len(space)} space axes ({', '.join(names)}); Volumina reads 3D images")
+    axes, names, units, space = _axes(node, image, path)
     budget = int(max_voxels or DEFAULT_BUDGET)
     levels = image.get("datasets") or []
     if not levels:
         raise VolumeReadError(f"'{path}': its multiscales name no datasets")
+    c_axis = next((i for i, a in enumerate(axes) if (a.get("type") if isinstance(a, dict) else None) == "channel"
+                   or names[i] == "c"), None)
     ordered = _finest_first(node, levels, path, space)
-    chosen, arr = next(((k, a) for k, a in ordered if math.prod(a.shape[i] for i in space) <= budget), ordered[-1])
+    nc = min(ordered[0][1].shape[c_axis], MAX_CHANNELS) if c_axis is not None else 1
+    if c_axis is not None and ordered[0][1].shape[c_axis] > MAX_CHANNELS:
+        notes.append(f"the image has {ordered[0][1].shape[c_axis]} channels; the first {MAX_CHANNELS} are read")
+    chosen, arr = next(((k, a) for k, a in ordered if math.prod(a.shape[i] for i in space) * nc <= budget),
+                       ordered[-1])      # (every channel counts in the voxel budget)
     if len(arr.shape) != len(axes):
         raise VolumeReadError(f"'{path}': level '{levels[chosen]['path']}' has {len(arr.shape)} axes, the "
                               f"metadata {len(axes)}")
@@ -157,29 +158,70 @@ def read_ome_zarr(path: str, limit: int | None = None, max_voxels: int | None = 
     scale, shift = scale * s2, shift * s2 + t2
     index = []
     for i, name in enumerate(names):
-        if i in space:
+        if i in space or i == c_axis:
             index.append(slice(None))
         else:
             if arr.shape[i] > 1:
                 notes.append(f"the image has {arr.shape[i]} along its '{name}' axis; the first is read")
             index.append(0)
-    check_declared(path, [arr.shape[i] for i in space], arr.dtype.itemsize, limit)
-    try:
-        data = np.asarray(arr[tuple(index)])
-    except Exception as err:       # a missing or damaged chunk, a codec zarr lacks
-        raise VolumeReadError(f"cannot read '{path}' level {levels[chosen]['path']}: "
-                              f"{' '.join(str(err).split())[:200]}") from err
+    check_declared(path, [arr.shape[i] for i in space] + [nc], arr.dtype.itemsize, limit)
+    planes = []
+    for c in range(nc):
+        if c_axis is not None:
+            index[c_axis] = c
+        try:
+            planes.append(np.ascontiguousarray(arr[tuple(index)]))
+        except Exception as err:       # a missing or damaged chunk, a codec zarr lacks
+            raise VolumeReadError(f"cannot read '{path}' level {levels[chosen]['path']}: "
+                                  f"{' '.join(str(err).split())[:200]}") from err
+    data = planes[0]
     per = [mm_per(units[i], path, default="micrometer") for i in space]
     if any(not units[i] for i in space):
         notes.append("an axis names no unit: micrometres are assumed (OME-NGFF's usual unit)")
     spacing = [scale[i] * p for i, p in zip(space, per)]
     origin_zyx = [shift[i] * p for i, p in zip(space, per)]
     if len(space) == 2:
-        data, spacing, origin_zyx = data[None], [spacing[0]] + spacing, [0.0] + origin_zyx
+        planes = [p[None] for p in planes]
+        data, spacing, origin_zyx = planes[0], [spacing[0]] + spacing, [0.0] + origin_zyx
     notes.append("OME-Zarr stores no anatomical orientation: the axes are taken as x, y, z of an axial stack")
-    return Volume(data=np.ascontiguousarray(data), spacing=tuple(spacing), origin=np.array(origin_zyx[::-1]),
+    channels = _channels(node, planes) if nc > 1 else []
+    if channels:
+        notes.append(f"{nc} channels: {', '.join(c.name for c in channels)}, each in its own color")
+    return Volume(data=data, spacing=tuple(spacing), origin=np.array(origin_zyx[::-1]),
                   name=str(image.get("name") or os.path.basename(os.path.normpath(path))),
-                  meta={"source": "ome-zarr", "notes": notes})
+                  meta={"source": "ome-zarr", "notes": notes}, channels=channels)
+
+
+def _axes(node, image, path: str):
+    """(axes as the metadata gives them, their names, units, the indices of the space axes)."""
+    first = image["datasets"][0]["path"] if image.get("datasets") else None
+    axes = image.get("axes") or ([{"name": n} for n in "tczyx"[-len(node[first].shape):]] if first else [])
+    names = [str(a.get("name", a) if isinstance(a, dict) else a).lower() for a in axes]
+    units = [str(a.get("unit", "")) if isinstance(a, dict) else "" for a in axes]
+    space = [i for i, a in enumerate(axes) if (a.get("type") if isinstance(a, dict) else None) == "space"
+             or names[i] in ("z", "y", "x")]
+    if len(space) not in (2, 3):
+        raise VolumeReadError(f"'{path}' has {len(space)} space axes ({', '.join(names)}); Volumina reads 3D images")
+    return axes, names, units, space
+
+
+def _channels(node, planes) -> list:
+    """The channels of an image with their OMERO metadata (label, color, window) where the
+    store gives it (``omero.channels``, NGFF 0.4 and 0.5)."""
+    attrs = dict(node.attrs)
+    attrs = attrs.get("ome", attrs) if isinstance(attrs.get("ome"), dict) else attrs
+    omero = attrs.get("omero") if isinstance(attrs.get("omero"), dict) else {}
+    described = omero.get("channels") if isinstance(omero.get("channels"), list) else []
+    out = []
+    for k, plane in enumerate(planes):
+        d = described[k] if k < len(described) and isinstance(described[k], dict) else {}
+        window = d.get("window") if isinstance(d.get("window"), dict) else {}
+        lo, hi = window.get("start"), window.get("end")
+        ok = all(isinstance(v, (int, float)) and math.isfinite(v) for v in (lo, hi)) and hi > lo
+        name = str(d.get("label") or f"channel {k + 1}")
+        out.append(Channel(name if name not in [c.name for c in out] else f"{name} ({k + 1})", plane,
+                           color_from_hex(d.get("color", "")), (float(lo), float(hi)) if ok else None))
+    return out
 
 
 def _plain(path, arr, limit, notes) -> Volume:

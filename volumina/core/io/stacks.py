@@ -28,6 +28,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
+from ..channels import MAX_CHANNELS, RGB_NAMES, Channel, color_from_int, color_from_wavelength, luma_of_channels
 from ..errors import VolumeReadError
 from ..lazy import lazy_module
 from ..volume import AXIAL, Volume
@@ -122,9 +123,12 @@ def _read_folder(folder: str, spacing, limit, progress) -> Volume:
                                   f"'{os.path.basename(files[0])}' {first.shape[1]} x {first.shape[0]}: a stack "
                                   "needs slices of one size")
     h, w = first.shape
-    check_declared(folder, (len(files), h, w), max(first.dtype.itemsize, 1), limit,
-                   what="voxels (slices x rows x columns)")
-    sample = _decode_slice(files[0], kind, notes)          # its type is the stack's
+    check_declared(folder, (len(files), h, w), max(first.dtype.itemsize, 1) * (4 if first.color else 1), limit,
+                   what="voxels (slices x rows x columns)")        # (color: red, green, blue and luma)
+    sample = _decode_raw(files[0], kind)                   # its type (and color) is the stack's
+    if sample.ndim == 3 and sample.shape[-1] in (3, 4):     # color slices: red, green, blue kept
+        return _read_color_folder(folder, files, kind, sample, first, spacing, notes, progress)
+    sample = _one_value(sample, notes, files[0])
     data = np.empty((len(files), h, w), sample.dtype)
     data[0] = sample
     for z, f in enumerate(files[1:], 1):
@@ -140,10 +144,43 @@ def _read_folder(folder: str, spacing, limit, progress) -> Volume:
                    f"{kind.lower()} stack")
 
 
+def _read_color_folder(folder, files, kind, sample, first, spacing, notes, progress) -> Volume:
+    """A folder of color slices: their red, green and blue as channels (a color study, its
+    luma the scalar); alpha is left out."""
+    h, w = sample.shape[:2]
+    rgb = np.empty((3, len(files), h, w), sample.dtype)
+    for z, f in enumerate(files):
+        arr = sample if z == 0 else _decode_raw(f, kind)
+        if arr.ndim != 3 or arr.shape[-1] not in (3, 4):
+            raise VolumeReadError(f"slice '{os.path.basename(f)}' is not a color image like "
+                                  f"'{os.path.basename(files[0])}': a stack needs slices of one kind")
+        rgb[:, z] = np.moveaxis(_cast(arr[..., :3], sample.dtype, f), -1, 0)
+        if progress and z % 8 == 7:
+            progress((z + 1) / len(files), f"reading {kind} slices")
+    channels = [Channel(RGB_NAMES[k], rgb[k]) for k in range(3)]
+    notes.append("color slices: shown in their own colors" + ("; their alpha is left out"
+                                                              if sample.shape[-1] == 4 else ""))
+    return _volume(luma_of_channels(channels), first.spacing_yx, first.z_mm, first.source, spacing, notes,
+                   os.path.basename(os.path.normpath(folder)), f"{kind.lower()} stack", channels=channels,
+                   true_color=True)
+
+
+def _decode_raw(path: str, kind: str) -> np.ndarray:
+    """A slice's pixels as its file holds them (color samples last), decoded."""
+    if kind == "TIFF":
+        try:
+            with tifffile.TiffFile(path) as tif:
+                return _tiff_page(tif, tif.pages[0], 0, path)
+        except (tifffile.TiffFileError, OSError, ValueError) as err:
+            raise VolumeReadError(f"'{path}' is not a readable TIFF file: {_line(err)}") from err
+    return _pillow_pixels(path, 0)
+
+
 class _SliceInfo:
-    def __init__(self, shape, dtype, spacing_yx=None, z_mm=None, source="", pages=1):
+    def __init__(self, shape, dtype, spacing_yx=None, z_mm=None, source="", pages=1, color=False):
         self.shape, self.dtype, self.spacing_yx, self.z_mm, self.source, self.pages = \
             tuple(shape), np.dtype(dtype), spacing_yx, z_mm, source, pages
+        self.color = color
 
 
 def _slice_info(path: str) -> _SliceInfo:
@@ -166,11 +203,12 @@ def _header_info(path: str) -> _SliceInfo:
                 pages = len(tif.pages)
         except (tifffile.TiffFileError, OSError, ValueError, KeyError, IndexError) as err:
             raise VolumeReadError(f"'{path}' is not a readable TIFF file: {_line(err)}") from err
-        if len(shape) == 3 and shape[-1] in (3, 4):
+        color = len(shape) == 3 and shape[-1] in (3, 4)
+        if color:
             shape = shape[:2]
         elif len(shape) != 2:
             raise VolumeReadError(f"'{path}' holds a page of shape {shape}; a slice is one 2D image")
-        return _SliceInfo(shape, dtype if dtype is not None else np.uint8, spacing, z_mm, source, pages)
+        return _SliceInfo(shape, dtype if dtype is not None else np.uint8, spacing, z_mm, source, pages, color)
     image = _open_pillow(path)
     with image:
         mode, size = image.mode, image.size
@@ -180,7 +218,8 @@ def _header_info(path: str) -> _SliceInfo:
     spacing = None
     if dpi and all(_measured_dpi(d) for d in dpi[:2]):
         spacing = (25.4 / float(dpi[1]), 25.4 / float(dpi[0]))
-    return _SliceInfo((size[1], size[0]), dtype, spacing, None, "the images' resolution" if spacing else "")
+    return _SliceInfo((size[1], size[0]), dtype, spacing, None, "the images' resolution" if spacing else "",
+                      color=mode in ("RGB", "RGBA", "P", "PA", "CMYK", "YCbCr", "LAB", "HSV"))
 
 
 def _open_pillow(path: str):
@@ -273,29 +312,42 @@ def _read_tiff_file(path: str, spacing, limit, progress) -> Volume:
             nz = sizes.get(slices, 1)
             nt, nc = sizes.get("T", 1), sizes.get("C", 1)
             check_frame_count(path, nt, "its time axis (T)")
+            samples = shape[axes.index("S")] if "S" in axes else 1
             h, w = shape[axes.index("Y")], shape[axes.index("X")]
             dtype = series.dtype
-            check_declared(path, (nt, nz, h, w), dtype.itemsize, limit, what="voxels (frames x slices x rows x "
-                           "columns)")
-            if nc > 1:
-                notes.append(f"the TIFF holds {nc} channels; the first is read")
+            if nc > MAX_CHANNELS:
+                raise VolumeReadError(f"'{path}' holds {nc} channels; Volumina shows up to {MAX_CHANNELS}: keep "
+                                      "the ones you need (Fiji: Image > Color > Arrange Channels)")
+            color = samples in (3, 4) and nc == 1
+            planes = samples if color else nc
+            check_declared(path, (nt, nz, h, w), dtype.itemsize * max(planes, 1), limit,
+                           what="voxels (frames x slices x rows x columns)")
             page_shape = [n for a, n in planar]
-            data = np.empty((nt, nz, h, w), dtype)
             pages = series.pages
             if len(pages) != int(np.prod(page_shape, dtype=np.int64)):
                 raise VolumeReadError(f"'{path}' declares {int(np.prod(page_shape))} images but holds {len(pages)}; "
                                       "the file is incomplete")
-            total, done = nt * nz, 0
-            for t in range(nt):
-                for z in range(nz):
-                    index = {"T": t, "C": 0, **({slices: z} if slices else {})}
-                    k = int(np.ravel_multi_index([index.get(a, 0) for a, _ in planar], page_shape)) if planar else 0
-                    data[t, z] = _one_value(_tiff_page(tif, pages[k], k, path), notes, path)
-                    done += 1
-                    if progress and done % 8 == 0:
-                        progress(done / total, "reading TIFF pages")
+            stack = np.empty((planes, nt, nz, h, w), dtype)
+            total, done = nt * nz * nc, 0
+            for c in range(nc):
+                for t in range(nt):
+                    for z in range(nz):
+                        index = {"T": t, "C": c, **({slices: z} if slices else {})}
+                        k = int(np.ravel_multi_index([index.get(a, 0) for a, _ in planar], page_shape)) \
+                            if planar else 0
+                        page = _tiff_page(tif, pages[k], k, path)
+                        if color:            # (contiguous samples come last, planar ones first)
+                            stack[:, t, z] = page if page.shape == (samples, h, w) else \
+                                np.moveaxis(page.reshape(h, w, samples), -1, 0)
+                        else:
+                            stack[c, t, z] = page.reshape(h, w) if page.ndim == 2 or samples == 1 else \
+                                _one_value(page, notes, path)
+                        done += 1
+                        if progress and done % 8 == 0:
+                            progress(done / total, "reading TIFF pages")
             spacing_yx, z_mm, source = _tiff_spacing(tif, tif.pages[0], path, notes)
             times = _tiff_times(tif, nt, path)
+            described = _tiff_channels(tif, planes, color, path)
     except (tifffile.TiffFileError, OSError, ValueError, KeyError, IndexError) as err:
         raise VolumeReadError(f"'{path}' is not a readable TIFF file: {_line(err)}") from err
     name = os.path.basename(path)
@@ -303,8 +355,78 @@ def _read_tiff_file(path: str, spacing, limit, progress) -> Volume:
         if name.lower().endswith(ext):
             name = name[:-len(ext)]
             break
-    vol_data = data if nt > 1 else data[0]
-    return _volume(vol_data, spacing_yx, z_mm, source, spacing, notes, name, "tiff", times)
+    if nt == 1:
+        stack = stack[:, 0]
+    channels = [Channel(d["name"], stack[k], d.get("color"), d.get("window")) for k, d in enumerate(described)]
+    if color:
+        notes.append(f"a color image ({'RGBA' if samples == 4 else 'RGB'}): shown in its own colors")
+        return _volume(luma_of_channels(channels), spacing_yx, z_mm, source, spacing, notes, name, "tiff", times,
+                       channels=channels[:3], true_color=True)
+    if nc > 1:
+        notes.append(f"{nc} channels: {', '.join(c.name for c in channels)}, each in its own color")
+        return _volume(channels[0].data, spacing_yx, z_mm, source, spacing, notes, name, "tiff", times,
+                       channels=channels)
+    return _volume(stack[0], spacing_yx, z_mm, source, spacing, notes, name, "tiff", times)
+
+
+def _tiff_channels(tif, planes: int, color: bool, path: str) -> list[dict]:
+    """{'name', 'color', 'window'} of each channel as the file says it: OME's Channel
+    elements (Name, Color, EmissionWavelength), ImageJ's LUTs and Ranges; a color image's
+    red, green, blue (alpha)."""
+    if color:
+        return [{"name": RGB_NAMES[k]} for k in range(planes)]
+    out = [{"name": f"channel {k + 1}"} for k in range(planes)]
+    if tif.is_ome:
+        for k, ch in enumerate(_ome_channels(tif.ome_metadata)[:planes]):
+            if ch.get("Name"):
+                out[k]["name"] = str(ch["Name"])
+            if ch.get("Color") is not None:
+                try:
+                    out[k]["color"] = color_from_int(int(ch["Color"]))
+                except ValueError:
+                    pass          # (a color that is no number: the defaults choose one)
+            elif ch.get("EmissionWavelength") is not None:
+                out[k]["color"] = color_from_wavelength(number(ch["EmissionWavelength"], "EmissionWavelength", path,
+                                                               positive=True))
+    elif tif.is_imagej:
+        meta = tif.imagej_metadata or {}
+        luts = meta.get("LUTs") or []
+        for k, lut in enumerate(luts[:planes]):
+            lut = np.asarray(lut)
+            if lut.shape == (3, 256):
+                top = lut[:, 255].astype(float) / 255.0
+                if top.max() > 0:
+                    out[k]["color"] = tuple(float(v) for v in top / top.max())
+        ranges = meta.get("Ranges")
+        if ranges is not None and len(ranges) >= 2 * planes:
+            for k in range(planes):
+                lo, hi = float(ranges[2 * k]), float(ranges[2 * k + 1])
+                if np.isfinite(lo) and np.isfinite(hi) and hi > lo:
+                    out[k]["window"] = (lo, hi)
+        labels = meta.get("Labels")
+        if isinstance(labels, (list, tuple)) and len(labels) == planes and all(isinstance(x, str) and x
+                                                                              for x in labels):
+            for k, label in enumerate(labels):
+                out[k]["name"] = label
+    names = [d["name"] for d in out]
+    for k, d in enumerate(out):              # two channels of one name stay two
+        if names.count(d["name"]) > 1:
+            d["name"] = f"{d['name']} ({k + 1})"
+    return out
+
+
+def _ome_channels(xml: str | None) -> list[dict]:
+    """The attributes of the OME-XML's first Pixels' Channel elements, in order."""
+    if not xml or len(xml) > _XML_LIMIT:
+        return []
+    try:
+        root = ET.fromstring(xml)
+    except ET.ParseError:
+        return []
+    for el in root.iter():
+        if el.tag.rsplit("}", 1)[-1] == "Pixels":
+            return [dict(c.attrib) for c in el if c.tag.rsplit("}", 1)[-1] == "Channel"]
+    return []
 
 
 def _tiff_page(tif, page, index: int, path: str) -> np.ndarray:
@@ -443,7 +565,10 @@ def stack_stream(path: str, spacing=None):
     files = kinds[kind]
     notes: list = []
     first = _slice_info(files[0])
-    sample = _decode_slice(files[0], kind, notes)
+    raw = _decode_raw(files[0], kind)
+    if raw.ndim == 3 and raw.shape[-1] in (3, 4):
+        return None          # color slices are read whole: their channels come too (_read_color_folder)
+    sample = _one_value(raw, notes, files[0])
     if sample.shape != first.shape:
         return None
     found_yx, z_mm = first.spacing_yx, first.z_mm
@@ -488,11 +613,12 @@ def _spacing(found_yx, z_mm, source, given, notes) -> tuple:
     return spacing
 
 
-def _volume(data, found_yx, z_mm, source, given, notes, name, what, times=None) -> Volume:
+def _volume(data, found_yx, z_mm, source, given, notes, name, what, times=None, channels=(),
+            true_color=False) -> Volume:
     spacing = _spacing(found_yx, z_mm, source, given, notes)
     notes.append("the files store no orientation: the slices are placed as an axial stack, the first one lowest")
     return Volume(data=data, spacing=spacing, name=name or "stack", times=times,
-                  meta={"source": what, "notes": notes})
+                  meta={"source": what, "notes": notes}, channels=list(channels), true_color=true_color)
 
 
 def _mm(zyx) -> str:
