@@ -11,7 +11,7 @@ from .core.cardiac.parameters import PARAMETERS
 from .core.engines import ENGINES
 from .core.enhance import POST_FILTERS
 from .core.transfer import PRESETS
-from .services import assessment, cardiac, classification, looks
+from .services import assessment, cardiac, channels, classification, looks
 from .services.study import Study, is_study
 from .shaders.looks import LOOKS
 from .shaders.render_presets import QUALITY
@@ -25,6 +25,28 @@ def _update_preset(self, context):
 def _update_opacity(self, context):
     if is_study(self.id_data):
         classification.apply_opacity_scale(Study(self.id_data))
+
+
+def _update_channels(self, context):
+    obj = self.id_data
+    if is_study(obj) and obj.volumina.channels_live:
+        channels.apply_channels(Study(obj))
+
+
+class VoluminaChannel(bpy.types.PropertyGroup):
+    """One channel of a multichannel study as the Channels list shows and edits it (its facts,
+    range and grid, are the study's: services/study.py)."""
+    name: bpy.props.StringProperty(name="Name")
+    visible: bpy.props.BoolProperty(name="Visible", default=True, update=_update_channels,
+                                    description="Show this channel (hidden channels add nothing to the mixture)")
+    color: bpy.props.FloatVectorProperty(name="Color", subtype="COLOR_GAMMA", size=3, min=0.0, max=1.0,
+                                         default=(1.0, 1.0, 1.0), update=_update_channels,
+                                         description="The color the channel glows and absorbs in")
+    window: bpy.props.FloatVectorProperty(name="Window", size=2, update=_update_channels,
+                                          description="The channel's values from transparent to its full opacity")
+    opacity: bpy.props.FloatProperty(name="Opacity", min=0.0, max=1.0, default=0.1, precision=4,
+                                     update=_update_channels,
+                                     description="Opacity per mm at the top of the window")
 
 
 class VoluminaStudy(bpy.types.PropertyGroup):
@@ -56,6 +78,9 @@ class VoluminaStudy(bpy.types.PropertyGroup):
         name="Opacity scale", default=1.0, min=0.0, soft_max=10.0,
         description="Multiplies the extinction of the transfer function",
         update=_update_opacity)
+    channels: bpy.props.CollectionProperty(type=VoluminaChannel)
+    channel_index: bpy.props.IntProperty(name="Channel", default=0)
+    channels_live: bpy.props.BoolProperty(default=False, description="Channel edits rebuild the material")
 
 
 POST_ITEMS = [("NONE", "None", "No post-processing")] + [(n.upper(), label, d) for n, label, d in
@@ -185,6 +210,7 @@ def register():
     bpy.utils.register_class(VoluminaTFPoint)
     bpy.utils.register_class(VoluminaComponentEdit)
     bpy.types.Scene.volumina_component_edit = bpy.props.PointerProperty(type=VoluminaComponentEdit)
+    bpy.utils.register_class(VoluminaChannel)
     bpy.utils.register_class(VoluminaStudy)
     bpy.utils.register_class(VoluminaAssess)
     bpy.types.Scene.volumina_assess = bpy.props.PointerProperty(type=VoluminaAssess)
@@ -211,3 +237,4 @@ def unregister():
     del bpy.types.Scene.volumina_quality
     del bpy.types.Object.volumina
     bpy.utils.unregister_class(VoluminaStudy)
+    bpy.utils.unregister_class(VoluminaChannel)

@@ -27,7 +27,7 @@ from ..core.io.samples import SAMPLES
 from ..core.labels import LABELS_PRESET
 from ..core.resample import DOWNSAMPLE_FILTERS
 from ..core.transfer import PRESETS
-from ..services import classification
+from ..services import channels, classification
 from ..services.cardiac import CardiacSource
 from ..services.framing import frame_study
 from ..services.ingest import MIN_BUDGET, ImportOptions, import_study, load_sample
@@ -108,6 +108,27 @@ def rgb(text: str) -> tuple:
     return color
 
 
+def channel_color(text: str) -> tuple:
+    """--channel-color NAME=R,G,B (0 to 1 each; NAME a channel's name or number from 1)."""
+    name, eq, value = text.rpartition("=")
+    if not eq or not name:
+        raise argparse.ArgumentTypeError(f"'{text}' is not NAME=R,G,B (a channel's name or number, then its color)")
+    return name, rgb(value)
+
+
+def channel_window(text: str) -> tuple:
+    """--channel-window NAME=LO,HI (the channel's values from transparent to full opacity)."""
+    name, eq, value = text.rpartition("=")
+    try:
+        lo, hi = (float(v) for v in value.split(","))
+    except ValueError:
+        lo = hi = float("nan")
+    if not eq or not name or not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+        raise argparse.ArgumentTypeError(f"'{text}' is not NAME=LO,HI with LO below HI (a channel's name or number, "
+                                         "then its window)")
+    return name, (lo, hi)
+
+
 def add_study_args(p):
     src = p.add_mutually_exclusive_group()
     src.add_argument("--input", metavar="PATH", help="study: a file or folder of " + ", ".join(
@@ -144,6 +165,12 @@ def add_classification_args(p):
                    f"window; '{LABELS_PRESET}' colors every structure of --labels from its table)")
     p.add_argument("--tf", metavar="JSON", help="multidimensional transfer function (a "
                    "core/transfer_tree.py tree); its fields are computed first")
+    p.add_argument("--channels", metavar="NAMES", help="a multichannel study's channels to show, by name or number "
+                   "from 1, comma-separated (default: all)")
+    p.add_argument("--channel-color", type=channel_color, action="append", metavar="NAME=R,G,B",
+                   help="a channel's color, 0 to 1 each (repeat for several channels)")
+    p.add_argument("--channel-window", type=channel_window, action="append", metavar="NAME=LO,HI",
+                   help="a channel's window: its values from transparent to full opacity (repeat for several)")
     p.add_argument("--gradient", choices=GRADIENT_METHODS.names(), default="sobel27",
                    help="gradient stencil for gradient magnitude and curvature fields")
     p.add_argument("--distance", choices=DISTANCE_KINDS.names(), default="point",
@@ -264,6 +291,11 @@ def load_classified(args) -> Study:
     if args.pre_classify and not args.tf:
         raise VoluminaError("--pre-classify goes with --tf (the tree it evaluates per voxel)")
     study = load(args, None if args.preset == LABELS_PRESET else args.preset)
+    if args.channels or args.channel_color or args.channel_window:
+        channels.set_channels(study, visible=args.channels.split(",") if args.channels else None,
+                              colors=dict(args.channel_color or []), windows=dict(args.channel_window or []))
+    if args.preset and args.preset != LABELS_PRESET and study.channels:
+        classification.apply_preset(study)            # a preset asked for: its 1D function on the first channel
     if args.preset == LABELS_PRESET:
         if args.tf:
             raise VoluminaError(f"--preset {LABELS_PRESET} and --tf both choose the classification; "

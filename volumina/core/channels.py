@@ -163,6 +163,17 @@ def mixture_tree(settings) -> dict:
     return tree
 
 
+HALF_DEPTH_FRACTION = 1 / 20       # a channel's bright structure this thick (of the study) lets half through
+
+
+def default_opacity(extent_mm: float) -> float:
+    """A channel's opacity per mm at the top of its window: a structure HALF_DEPTH_FRACTION
+    of the study's extent thick lets half the light through (so cells or a brain look the
+    same at any size; the opacity scale and each channel's opacity tune it)."""
+    depth = max(float(extent_mm) * HALF_DEPTH_FRACTION, 1e-6)
+    return float(min(0.9, 1.0 - 0.5 ** (1.0 / depth)))
+
+
 def channel_settings(channels) -> list[dict]:
     """The starting settings of the Channels list: each channel's name, color and window
     (its file's, else the defaults), visible, opacity 0.5."""

@@ -215,14 +215,34 @@ class Study:
 
     @property
     def channels(self) -> list[dict]:
-        """The study's channels, each {'name', 'color' (display sRGB), 'window', 'range',
-        'offset', 'grid', 'visible', 'opacity'} (core/vdb.py channel_facts and the Channels
-        list's settings); empty for a one-value study."""
-        return self._json("volumina_channels", [])
+        """The study's channels, each {'name', 'range', 'offset', 'grid'} (core/vdb.py
+        channel_facts) with the Channels list's settings {'color' (display sRGB), 'window',
+        'visible', 'opacity'} as they are now; empty for a one-value study."""
+        facts = self._json("volumina_channels", [])
+        items = self.settings.channels
+        return [{**f, **({"color": tuple(items[k].color), "window": tuple(items[k].window),
+                          "visible": bool(items[k].visible), "opacity": float(items[k].opacity)}
+                         if k < len(items) else {})} for k, f in enumerate(facts)]
 
     @channels.setter
     def channels(self, value: list) -> None:
-        self.obj["volumina_channels"] = json.dumps(value)
+        """The channels' facts and settings (the settings go to the Channels list, without
+        rebuilding the material: classify after)."""
+        self.obj["volumina_channels"] = json.dumps([{k: c[k] for k in ("name", "range", "offset", "grid")}
+                                                    for c in value])
+        s = self.settings
+        live, s.channels_live = s.channels_live, False
+        try:
+            s.channels.clear()
+            for c in value:
+                item = s.channels.add()
+                item.name = c["name"]
+                item.color = tuple(c.get("color", (1.0, 1.0, 1.0)))
+                item.window = tuple(c.get("window", c["range"]))
+                item.opacity = float(c.get("opacity", 0.1))
+                item.visible = bool(c.get("visible", True))
+        finally:
+            s.channels_live = live
 
     @property
     def true_color(self) -> bool:

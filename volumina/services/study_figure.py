@@ -20,6 +20,7 @@ import numpy as np
 from mathutils import Matrix, Vector
 
 from ..core.anatomy import DEFAULT_VIEWS, VIEWS, edge_letters, view_axes
+from ..core.channels import channel_field, to_linear
 from ..core.engines import ENGINES
 from ..core.errors import VoluminaError
 from ..core.io.png import to_srgb8
@@ -171,6 +172,8 @@ def color_bar_function(study: Study) -> tuple[TransferFunction1D | None, str]:
     tree = study.tree
     if tree is None:
         return study.preset_tf(), "value"
+    if study.channels:             # channels show in their own colors (the legend names them), not a bar
+        return None, ""
     for node in components(tree):
         if node["field"] == "scalar":
             return TransferFunction1D.from_dict(node["tf"]), "value"
@@ -196,6 +199,18 @@ def structure_legend(study: Study, views) -> list:
     if len(shown) > LEGEND_MAX:
         entries.append((f"and {len(shown) - LEGEND_MAX} more", None, 0.0))
     return entries
+
+
+def channel_legend(study: Study) -> list:
+    """[(name, linear RGB, 1)] of the channels a figure of a multichannel study shows (the
+    visible ones, in their colors); [] for a color study (its colors are its voxels') or
+    when its classification is no longer its channels'."""
+    tree = study.tree
+    if not study.channels or study.true_color or tree is None:
+        return []
+    fields = {n["field"] for n in components(tree)}
+    return [(c["name"], to_linear(c["color"]), 1.0) for k, c in enumerate(study.channels)
+            if c.get("visible", True) and channel_field(k) in fields]
 
 
 def _legend(fig, entries, width, z_top, text) -> float:
@@ -301,7 +316,7 @@ def _compose(study: Study, o: StudyFigureOptions, look: str, views, mm_per_px: f
         if o.scale_bar:
             bottom, bar_mm = _scale_bar(fig, -total / 2 + gap, bottom, size, mm_per_px, text,
                                         study.settings.length_scale or 1.0)
-        legend = structure_legend(study, [v for v, _, _ in views]) if o.color_bar else []
+        legend = (structure_legend(study, [v for v, _, _ in views]) or channel_legend(study)) if o.color_bar else []
         tf, _ = color_bar_function(study) if o.color_bar and not legend else (None, "")
         if legend:
             bottom = _legend(fig, legend, total - 2 * gap, bottom - 1.2 * text, text)

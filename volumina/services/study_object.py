@@ -16,7 +16,7 @@ import numpy as np
 
 from ..core import vdb
 from ..core.assess.draw import histogram_picture
-from ..core.channels import mixture_tree, true_color_tree
+from ..core.channels import default_opacity, mixture_tree, true_color_tree
 from ..core.colour_science import colour
 from ..core.derived import compute_fields
 from ..core.errors import VoluminaError
@@ -55,8 +55,17 @@ def study_facts(volume, original=None) -> dict:
             "magnified": float(volume.meta.get("magnified", 1.0)), "constant": lo == hi, "minimum": lo,
             "downsampled": volume.meta.get("downsampled"), "notes": list(volume.meta.get("notes", [])),
             "structures": 0 if volume.atlas is None else len(volume.atlas.table),
+            "channels": len(volume.channels),
             "pictures": {"histogram": histogram_picture(sample, float(sample.min()), float(sample.max()), 256, 40),
-                         "thumbnail": study_thumbnail(volume, THUMBNAIL_PIXELS)}}
+                         "thumbnail": study_thumbnail(volume, THUMBNAIL_PIXELS),
+                         **{f"histogram_channel_{k}": _channel_histogram(c.data, step)
+                            for k, c in enumerate(volume.channels)}}}
+
+
+def _channel_histogram(data, step: int):
+    frame = data[0] if data.ndim == 4 else data
+    sample = frame[::step, ::step, ::step]
+    return histogram_picture(sample, float(sample.min()), float(sample.max()), 256, 40)
 
 
 def create_study_object(context, volume, preset: str | None = None, opacity_scale: float = 1.0,
@@ -138,7 +147,9 @@ def object_from_manifest(context, manifest: dict, preset: str | None = None, opa
         study = Study(obj)
         study.labels = manifest.get("labels", {})
         study.atlas = manifest.get("atlas")
-        study.channels = [{**c, "visible": True, "opacity": 0.5} for c in manifest.get("channels", [])]
+        extent = max(n * sp for n, sp in zip(facts["shape"], facts["spacing"]))
+        study.channels = [{**c, "visible": True, "opacity": default_opacity(extent)}
+                          for c in manifest.get("channels", [])]
         study.true_color = bool(manifest.get("true_color"))
         study.fields = {k: tuple(v) for k, v in (manifest.get("ranges") or {}).items() if k in FIELDS}
         s.preset = preset              # no material yet, so these updates rebuild nothing
@@ -146,6 +157,7 @@ def object_from_manifest(context, manifest: dict, preset: str | None = None, opa
         lo, hi = manifest["domain"]
         if study.channels:             # (a tree of its channels, not the 1D preset)
             made += classify_channels(study, opacity_scale)
+            s.channels_live = True
         else:
             mat = build_volume_material(f"Volumina {obj.name}", tf.lut(MATERIAL_LUT_SIZE, (lo, hi)),
                                         opacity_scale, ambient_of(tf), value_span=hi - lo)
@@ -215,6 +227,11 @@ def study_histogram_name(name: str) -> str:
     return f"study histogram:{name}"
 
 
+def channel_histogram_name(name: str, index: int) -> str:
+    """The preview holding the histogram of study ``name``'s channel ``index`` (from 0)."""
+    return f"study histogram:{name}:channel {index}"
+
+
 def study_thumbnail_name(name: str) -> str:
     """The preview holding study ``name``'s thumbnail (core/thumbnail.py)."""
     return f"study thumbnail:{name}"
@@ -229,6 +246,9 @@ def set_study_pictures(name: str, manifest: dict) -> None:
         previews.set_picture(study_histogram_name(name), pictures["histogram"])
     if "thumbnail" in pictures:
         previews.set_picture(study_thumbnail_name(name), pictures["thumbnail"])
+    for key, picture in pictures.items():
+        if key.startswith("histogram_channel_"):
+            previews.set_picture(channel_histogram_name(name, int(key.rsplit("_", 1)[1])), picture)
     atlas = manifest.get("atlas")
     if atlas:
         for n, e in LabelAtlas.table_from_json(atlas["table"]).items():

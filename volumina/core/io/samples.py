@@ -6,12 +6,14 @@ import os
 
 from ..errors import ParameterError, VolumeReadError
 from ..vocabulary import Term, Vocabulary
+from .cells import cells_sample
 from .inv3 import read_inv3
 from .phantom import ct_head_phantom
 
 SAMPLES = Vocabulary("sample", [
     Term("ct-head", "CT head", "The InVesalius example CT head (the phantom when it is not installed)"),
     Term("phantom", "Phantom", "A synthetic CT head in HU"),
+    Term("cells", "Cells (2 channels)", "Fluorescent cells: nuclei and membranes, each channel in its own color"),
 ])
 _CT_HEAD_GLOBS = (
     "/usr/share/doc/invesalius-examples/examples/Cranium.inv3",
@@ -41,6 +43,8 @@ def load_sample(name: str = "ct-head", phantom_size: int = 128):
     the returned Volume's meta['sample'] says which one it is."""
     if name not in SAMPLES:
         raise ParameterError(f"unknown sample '{name}'; choose one of {', '.join(SAMPLES)}")
+    if name == "cells":
+        return cells_sample(max(32, min(phantom_size, 256)))
     path = ct_head_path() if name == "ct-head" else None
     if path:
         vol = read_inv3(path)
