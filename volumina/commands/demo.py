@@ -54,6 +54,7 @@ def run(args) -> Outcome:
     paths += _demo_pictures(args, study)
     paths.append(_demo_cardiac(args))
     paths += _demo_assess(args, study)
+    paths += _demo_cells(args)
     for p in paths:
         print(p)
     return Outcome(paths)
@@ -127,6 +128,22 @@ def _demo_assess(args, study: Study):
                               f"{axis}; a longer arrow: more change that way", "opacity", PanelAxes(*span))],
                             os.path.join(args.out, "assess_stability.png")))
     return out
+
+
+def _demo_cells(args) -> list[str]:
+    """The two-channel cells sample (nuclei and membranes, each in its own color) in Cycles
+    and the GPU engine, in a scene of its own."""
+    scene = bpy.data.scenes.new("Volumina cells demo")
+    window_scene = bpy.context.window.scene if bpy.context.window else None
+    cells = argparse.Namespace(**{**vars(args), "sample": "cells", "input": None, "phantom_size": 96})
+    paths = []
+    with bpy.context.temp_override(scene=scene):
+        load(cells, None)
+        for engine in ("cycles", "volumina-gpu"):
+            paths.append(render_image(engine, os.path.join(args.out, f"cells_{engine}.png"), cells))
+    if window_scene is not None:
+        bpy.context.window.scene = window_scene
+    return paths
 
 
 def _demo_cardiac(args):

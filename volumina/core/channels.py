@@ -27,7 +27,6 @@ import numpy as np
 
 from .colour_science import colour
 from .errors import ParameterError
-from .io.units import luma
 from .transfer import TransferFunction1D
 from .transfer_tree import CHANNEL_FIELD, is_channel_field, validate
 
@@ -203,9 +202,23 @@ def true_color_tree(luma_window, background: bool = True, value_range=(0.0, 255.
     return tree
 
 
+def luma(rgb: np.ndarray) -> np.ndarray:
+    """One value per pixel from (..., 3|4) color samples: Rec. 709 luma of the stored values
+    (0.2126 R + 0.7152 G + 0.0722 B, alpha dropped), rounded to the samples' own integer type
+    (float32 for float samples). The stored values are taken as they are (not linearized):
+    they are data to classify, not light."""
+    rgb = np.asarray(rgb)
+    w = np.array([0.2126, 0.7152, 0.0722], np.float32)
+    y = rgb[..., :3].astype(np.float32) @ w
+    if rgb.dtype.kind in "iu":
+        info = np.iinfo(rgb.dtype)
+        return np.clip(np.rint(y), info.min, info.max).astype(rgb.dtype)
+    return y
+
+
 def luma_of_channels(channels) -> np.ndarray:
     """A color study's scalar: the Rec. 709 luma of its red, green and blue channels in
-    their own integer type (core/io/units.py luma), slab by slab."""
+    their own integer type (:func:`luma`), slab by slab."""
     rgb = [c.data for c in channels[:3]]
     out = np.empty(rgb[0].shape, rgb[0].dtype)
     flat_out = out.reshape(-1, *out.shape[-2:])

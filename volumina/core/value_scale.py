@@ -83,10 +83,13 @@ def looks_like_hounsfield(data: np.ndarray) -> bool:
     return -3100.0 <= lo <= -900.0 and hi > 100.0
 
 
-def value_scale(data: np.ndarray, modality: str = "", unit: str = "") -> ValueScale:
-    """How a study's values are to be read (see the module's note)."""
+def value_scale(data: np.ndarray, modality: str = "", unit: str = "", color: bool = False) -> ValueScale:
+    """How a study's values are to be read (see the module's note); a color study's (its
+    luma) are relative whatever its modality (a color screenshot of a CT is not in HU)."""
     window = percentile_window(data)
     modality, unit = (modality or "").strip().upper(), (unit or "").strip()
+    if color:
+        return ValueScale(False, window, modality, "", "a color image: its luma is relative, its colors its own")
     if modality in ABSOLUTE_MODALITIES or unit.upper() == "HU":
         return ValueScale(True, window, modality or "CT", unit or "HU", f"{modality or unit} values are absolute")
     if modality in DENSITY_MODALITIES:

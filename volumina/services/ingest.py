@@ -102,6 +102,9 @@ def fit_for_import(volume, options: ImportOptions):
         volume.meta.setdefault("notes", []).append(
             f"the study is {true_length(max(n * s for n, s in zip(volume.shape, volume.spacing)) / factor)} across: "
             f"it is shown {factor:.0e} times enlarged in the scene (scale bars and the panel give true lengths)")
+    grids = 1 + sum(c.data is not volume.data for c in volume.channels)    # (each channel is a grid)
+    if grids > 1:
+        budget, why = budget // grids, f"{why}, shared by its {grids} grids (value and channels)"
     if options.isotropic and len(set(volume.spacing)) > 1:
         volume = resample_isotropic(volume, filter=options.resample_filter, max_voxels=budget)
     fitted = fit_to_budget(volume, budget, options.resample_filter, axis)

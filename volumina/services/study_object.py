@@ -43,7 +43,7 @@ def ambient_of(tf) -> float:
 def study_facts(volume, original=None) -> dict:
     """What a study is, for its object, panel and summary, in JSON (the cache keeps it),
     and its pictures ({'thumbnail', 'histogram'}: (h, w, 4) float32) under 'pictures'."""
-    scale = value_scale(volume.data, volume.modality, volume.unit)
+    scale = value_scale(volume.data, volume.modality, volume.unit, volume.true_color)
     data = volume.data[0] if volume.is_time_series else volume.data
     step = max(1, round((data.size / 2_000_000) ** (1 / 3)))        # a few million voxels are plenty
     sample = data[::step, ::step, ::step]

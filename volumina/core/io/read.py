@@ -51,10 +51,10 @@ FORMATS = Vocabulary("study format", [
          "HTJ2K",
          value=StudyFormat((".dcm", ".ima"), "pydicom, pylibjpeg (libjpeg, openjpeg)",
                            "geometry (positions, orientation, spacing; RT Dose grid offsets, NM detector planes), "
-                           "modality, units (HU, Gy), cine phases and frame times",
+                           "modality, units (HU, Gy), cine phases and frame times, color (RGB, YBR, palette)",
                            "images without a position at the origin as axial slices (a folder's stacked in "
                            "InstanceNumber order); PixelSpacing, else ImagerPixelSpacing, an ultrasound region's "
-                           "size or 1 mm; color read as luma")),
+                           "size or 1 mm; color in its own colors")),
     Term("nifti", "NIfTI", "NIfTI-1/2 (.nii, .nii.gz), 3D or 4D",
          value=StudyFormat((".nii", ".nii.gz"), "nibabel", "geometry (sform, else qform), spatial unit, time step",
                            "modality from a BIDS sidecar or the description; mm when the unit is unknown; NaN voxels "
@@ -88,16 +88,17 @@ FORMATS = Vocabulary("study format", [
                            "none has one); presets fit the values above the noise")),
     Term("ome-zarr", "OME-Zarr", "OME-NGFF multiscale images (zarr v2 and v3) and plain zarr arrays",
          value=StudyFormat((".zarr",), "zarr, numcodecs", "scale, translation and units per level",
-                           "micrometres when an axis names no unit; the first time point and channel")),
+                           "micrometres when an axis names no unit; the first time point; channels count in "
+                           "the budget")),
     Term("tiff", "TIFF", "A multi-page TIFF, OME-TIFF or ImageJ hyperstack (one file)",
          value=StudyFormat((".tif", ".tiff", ".ome.tif", ".ome.tiff"), "tifffile (Pillow for LZW and JPEG pages)",
                            "pixel size (OME PhysicalSize, ImageJ spacing and unit, resolution tags), time step",
-                           "slice distance = pixel width, or 1 mm voxels, when no file says; the first channel")),
+                           "slice distance = pixel width, or 1 mm voxels, when no file says; up to 8 channels")),
     Term("image-stack", "Image stack", "A folder of TIFF, PNG, JPEG or BMP slices, in natural order of their names "
          "(or one of its slices)",
          value=StudyFormat((".png", ".jpg", ".jpeg", ".bmp"), "tifffile, Pillow",
                            "pixel size where the files hold it (not 72/96 dpi)",
-                           "slice distance = pixel width, or 1 mm voxels; color read as luma; an axial stack")),
+                           "slice distance = pixel width, or 1 mm voxels; an axial stack")),
     Term("inv3", "InVesalius", "An InVesalius project (.inv3) with its masks",
          value=StudyFormat((".inv3",), "Volumina (tar + plist)", "spacing, modality, masks", "")),
     Term("numpy", "NumPy", "A .npy array (z, y, x) or Volumina's .npz (data, spacing, origin, direction, labels)",

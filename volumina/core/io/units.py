@@ -1,13 +1,12 @@
-"""Lengths as files write them, in millimetres (Volumina's one length unit), and the pixel
-reduction every reader of color images shares.
+"""Lengths as files write them, in millimetres (Volumina's one length unit); the luma of
+color pixels every reader shares is core/channels.py's (re-exported here).
 
 Formats name their units in many ways: OME ("µm", "nm", "Å"), ImageJ ("micron", "\\u00B5m"),
 NIfTI ("micron", "meter"), OME-Zarr/NGFF ("micrometer", "angstrom"), TIFF (inch, centimetre).
 """
 from __future__ import annotations
 
-import numpy as np
-
+from ..channels import luma  # noqa: F401  (the readers' luma: core/channels.py owns color math)
 from ..errors import VolumeReadError
 
 MM_PER_UNIT = {
@@ -40,17 +39,3 @@ def mm_per(unit: str | None, where: str = "", default: str | None = None) -> flo
         raise VolumeReadError(f"{where + ': ' if where else ''}the length unit '{text}' is not one Volumina knows "
                               f"(m, cm, mm, µm, nm, Å, inch); give the spacing in mm with --spacing")
     return MM_PER_UNIT[key]
-
-
-def luma(rgb: np.ndarray) -> np.ndarray:
-    """One value per pixel from (..., 3|4) color samples: Rec. 709 luma of the stored values
-    (0.2126 R + 0.7152 G + 0.0722 B, alpha dropped), rounded to the samples' own integer type
-    (float32 for float samples). The stored values are taken as they are (not linearized):
-    they are data to classify, not light."""
-    rgb = np.asarray(rgb)
-    w = np.array([0.2126, 0.7152, 0.0722], np.float32)
-    y = rgb[..., :3].astype(np.float32) @ w
-    if rgb.dtype.kind in "iu":
-        info = np.iinfo(rgb.dtype)
-        return np.clip(np.rint(y), info.min, info.max).astype(rgb.dtype)
-    return y
