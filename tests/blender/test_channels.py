@@ -13,10 +13,12 @@ import pydicom
 import pytest
 import tifffile
 from helpers.dicom_factory import write_series
+from helpers.layout import draw_panel
 from PIL import Image
 
 from volumina.core.channels import Channel, to_linear
 from volumina.core.volume import Volume
+from volumina.panels.channels_panel import VOLUMINA_PT_channels
 from volumina.services import channels
 from volumina.services.ingest import ImportOptions, import_study, load_sample
 from volumina.services.render import render_study
@@ -182,3 +184,25 @@ def test_a_color_dicom_series_renders_in_its_colors(scene, bl, tmp_path):
     r, g, b = (px[colored][:, k].mean() for k in range(3))
     assert g > 2 * r and g > 2 * b, (r, g, b)
     assert os.path.isfile(tmp_path / "green.png")
+
+
+def test_the_channels_panel_lists_the_channels_and_its_edits_change_the_material(scene, bl):
+    assert bl.ops.volumina.load_sample(sample="cells", phantom_size=32) == {"FINISHED"}
+    obj = bl.context.view_layer.objects.active
+    study = Study(obj)
+    drawn = draw_panel(VOLUMINA_PT_channels, bl.context)
+    assert drawn is not None and "list" in drawn.templates and "icon" in drawn.templates     # list, histogram
+    assert {"window", "opacity"} <= {n for n, _ in drawn.props}
+    item = obj.volumina.channels[1]
+    item.visible = False
+    assert study.tree["weights"] == [1.0, 0.0]
+    item.visible = True
+    item.color = (1.0, 0.0, 0.0)
+    assert study.tree["inputs"][1]["tf"]["color_stops"][0][1] == pytest.approx([1.0, 0.0, 0.0])
+    assert bl.ops.volumina.solo_channel(index=0) == {"FINISHED"}
+    assert [c.visible for c in obj.volumina.channels] == [True, False] and study.tree["weights"] == [1.0, 0.0]
+    assert bl.ops.volumina.solo_channel(index=0) == {"FINISHED"}
+    assert study.tree["weights"] == [1.0, 1.0]
+    assert draw_panel(VOLUMINA_PT_channels, bl.context) is not None
+    bl.ops.volumina.load_sample(sample="phantom", phantom_size=16)
+    assert draw_panel(VOLUMINA_PT_channels, bl.context) is None          # a one-value study has no list
