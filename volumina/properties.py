@@ -33,6 +33,12 @@ def _update_channels(self, context):
         channels.apply_channels(Study(obj))
 
 
+def _update_background(self, context):
+    obj = self.id_data
+    if is_study(obj) and obj.volumina.channels_live:
+        channels.set_background(context, Study(obj), tuple(obj.volumina.background_color))
+
+
 class VoluminaChannel(bpy.types.PropertyGroup):
     """One channel of a multichannel study as the Channels list shows and edits it (its facts,
     range and grid, are the study's: services/study.py)."""
@@ -79,6 +85,10 @@ class VoluminaStudy(bpy.types.PropertyGroup):
         description="Multiplies the extinction of the transfer function",
         update=_update_opacity)
     channels: bpy.props.CollectionProperty(type=VoluminaChannel)
+    background_color: bpy.props.FloatVectorProperty(
+        name="Background", subtype="COLOR_GAMMA", size=3, min=0.0, max=1.0, default=(0.0, 0.0, 0.0),
+        update=_update_background,
+        description="A color study's background (the embedding medium): voxels near this color are transparent")
     channel_index: bpy.props.IntProperty(name="Channel", default=0)
     channels_live: bpy.props.BoolProperty(default=False, description="Channel edits rebuild the material")
 

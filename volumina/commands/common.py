@@ -171,6 +171,9 @@ def add_classification_args(p):
                    help="a channel's color, 0 to 1 each (repeat for several channels)")
     p.add_argument("--channel-window", type=channel_window, action="append", metavar="NAME=LO,HI",
                    help="a channel's window: its values from transparent to full opacity (repeat for several)")
+    p.add_argument("--color-background", type=rgb, metavar="R,G,B",
+                   help="a color study's background (the embedding medium), 0 to 1 each: voxels near it are "
+                   "transparent (default: the color around the subject)")
     p.add_argument("--gradient", choices=GRADIENT_METHODS.names(), default="sobel27",
                    help="gradient stencil for gradient magnitude and curvature fields")
     p.add_argument("--distance", choices=DISTANCE_KINDS.names(), default="point",
@@ -294,6 +297,8 @@ def load_classified(args) -> Study:
     if args.channels or args.channel_color or args.channel_window:
         channels.set_channels(study, visible=args.channels.split(",") if args.channels else None,
                               colors=dict(args.channel_color or []), windows=dict(args.channel_window or []))
+    if args.color_background:
+        channels.set_background(bpy.context, study, args.color_background)
     if args.preset and args.preset != LABELS_PRESET and study.channels:
         classification.apply_preset(study)            # a preset asked for: its 1D function on the first channel
     if args.preset == LABELS_PRESET:

@@ -22,4 +22,16 @@ class VOLUMINA_OT_solo_channel(NeedsStudy, VoluminaOperator, bpy.types.Operator)
         return channels.solo(Study.require(context), self.index)
 
 
-CLASSES = (VOLUMINA_OT_solo_channel,)
+class VOLUMINA_OT_apply_channels(NeedsStudy, VoluminaOperator, bpy.types.Operator):
+    """Show the study's channels in their colors again (after a preset or tree replaced them)"""
+    bl_idname = "volumina.apply_channels"
+    bl_label = "Show Channels"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def run(self, context):
+        study = Study.require(context)
+        channels.apply_channels(study)
+        return f"{study.name}: its channels in their colors"
+
+
+CLASSES = (VOLUMINA_OT_solo_channel, VOLUMINA_OT_apply_channels)

@@ -39,6 +39,8 @@ class VOLUMINA_PT_channels(VoluminaSidebar, bpy.types.Panel):
         layout = self.layout
         if Study(obj).true_color:
             layout.label(text="A color image: shown in its own colors", icon="COLOR")
+            layout.prop(s, "background_color")
+        layout.operator("volumina.apply_channels", icon="COLOR")
         layout.template_list("VOLUMINA_UL_channels", "", s, "channels", s, "channel_index",
                              rows=min(4, len(s.channels)))
         if not 0 <= s.channel_index < len(s.channels):

@@ -4,7 +4,9 @@ study's channel classification (core/channels.py: a mixture of the channels, or 
 study's own colors) in its one tree material; nothing is recomputed from the voxels."""
 from __future__ import annotations
 
+from ..core.derived import FieldOptions
 from ..core.errors import VoluminaError
+from .classification import attach_fields
 from .study import Study
 from .study_object import classify_channels
 
@@ -70,3 +72,18 @@ def channel_number(study: Study, key) -> int:
         return int(text) - 1
     raise VoluminaError(f"the study has no channel '{text}'; its channels: "
                         + ", ".join(f"{k + 1} '{n}'" for k, n in enumerate(names)))
+
+
+def set_background(context, study: Study, rgb) -> str:
+    """A color study's background picked (display RGB 0-1, as the color picker gives it):
+    its distance in color is computed anew (core/channels.py background_distance) and
+    the study cut there. Returns what it did, in a line."""
+    if not study.true_color:
+        raise VoluminaError(f"a background color is for color studies; '{study.name}' is not one")
+    top = max(c["range"][1] for c in study.channels[:3])
+    top = 255.0 if top <= 255 else 65535.0 if top <= 65535 else float(top)
+    stored = tuple(float(v) * top for v in rgb)
+    attach_fields(context, study, ["color_distance"], FieldOptions(background=stored))
+    study.background = stored
+    apply_channels(study)
+    return "the background is " + ", ".join(f"{v:.0f}" for v in stored)

@@ -71,11 +71,13 @@ def fields_job(study: Study, names, options: FieldOptions | None = None):
     its arguments) for the worker, or None when there is nothing to compute. When an
     earlier run made these fields of this study's cache entry with these options, the
     function only hands back that entry: no voxel is read and no field computed."""
-    names = [n for n in names if n != "scalar" and not tt.is_label_field(n)]
+    names = [n for n in names if n != "scalar" and not tt.is_label_field(n) and not tt.is_channel_field(n)]
     if not names:
         return None
     wanted = list(dict.fromkeys([*study.fields, *names]))
     options = _with_gpu_edt(options, wanted)
+    if options.background is None and study.background is not None:       # (a picked background stays)
+        options = dataclasses.replace(options, background=study.background)
     key = fields_key(study, wanted, options)
     known = vdb.recall_source(cache_dir(), key, need_facts=False) if key else None
     if known is not None:

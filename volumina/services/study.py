@@ -253,6 +253,17 @@ class Study:
     def true_color(self, value: bool) -> None:
         self.obj["volumina_true_color"] = bool(value)
 
+    @property
+    def background(self) -> tuple | None:
+        """A color study's background color in stored values (R, G, B), as picked; None:
+        the color around the subject (core/channels.py border_color)."""
+        value = self._json("volumina_background", None)
+        return None if value is None else tuple(value)
+
+    @background.setter
+    def background(self, value) -> None:
+        self.obj["volumina_background"] = json.dumps(None if value is None else [float(v) for v in value])
+
     def offsets(self) -> dict:
         """Field -> what to add to its grid's values (they are stored relative to their
         minimum: core/vdb.py)."""
