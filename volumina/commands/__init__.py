@@ -7,12 +7,12 @@ from __future__ import annotations
 import argparse
 
 from ..services.render import check_size
-from . import assess, cardiac_figure, cardiac_report, demo, figure, render, stability, video
+from . import assess, cardiac_figure, cardiac_report, demo, figure, render, stability, surfaces, video
 from .common import Outcome, Parser, clear_scene
 
 # in the order ``volumina --help`` lists them
 COMMANDS = {"render": render, "figure": figure, "demo": demo, "assess": assess, "stability": stability,
-            "cardiac-figure": cardiac_figure, "cardiac-report": cardiac_report, "video": video}
+            "surfaces": surfaces, "cardiac-figure": cardiac_figure, "cardiac-report": cardiac_report, "video": video}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -255,6 +255,28 @@ def write_study(volume: Volume, folder: str, stem: str = "volume", extra=None,
     return paths
 
 
+def mesh_from_array(arr: np.ndarray, matrix, iso: float, adaptivity: float = 0.0, origin_index=(0, 0, 0),
+                    background: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (n, 3) world mm, triangles (m, 3), wound outward in the world) of the iso-surface at
+    ``iso`` of ``arr`` (z, y, x; float32), whose voxel (0, 0, 0) is index ``origin_index`` of
+    the grid transform ``matrix`` (vdb_matrix): OpenVDB's volume-to-mesh (Blender's own
+    Volume to Mesh), ``adaptivity`` 0 (every voxel) to 1 (fewest polygons). Values below
+    ``iso`` are outside; ``background`` (default: below ``iso``) fills the rest of space."""
+    vdb = _openvdb()
+    bg = float(iso) - 1.0 if background is None else float(background)
+    grid = vdb.FloatGrid(bg)
+    grid.transform = vdb.createLinearTransform(matrix)
+    grid.copyFromArray(np.ascontiguousarray(arr, np.float32), ijk=tuple(int(v) for v in origin_index))
+    points, tris, quads = grid.convertToPolygons(float(iso), float(adaptivity))
+    del grid
+    faces = np.concatenate([np.asarray(tris, np.int64).reshape(-1, 3), np.asarray(quads, np.int64)[:, [0, 1, 2]],
+                            np.asarray(quads, np.int64)[:, [0, 2, 3]]])
+    # OpenVDB winds the faces inward in index space; a transform that mirrors (Volumina's
+    # (z, y, x) index to world (x, y, z) does) turns them outward in the world
+    mirrors = np.linalg.det(np.asarray(matrix, float)[:3, :3]) < 0
+    return np.asarray(points, np.float64), (faces if mirrors else faces[:, ::-1]).copy()
+
+
 def openvdb_version() -> str:
     """The OpenVDB library that writes (and reads back) the grids: part of the cache key,
     because each Blender reads the files of its own OpenVDB release best (Blender 5.0's

@@ -39,3 +39,20 @@ def color_attribute(me, name, rgb, domain):
     c = me.color_attributes.new(name, "FLOAT_COLOR", domain)
     rgba = np.concatenate([rgb, np.ones(rgb.shape[:-1] + (1,))], axis=-1).astype(np.float32)
     c.data.foreach_set("color", rgba.ravel())
+
+
+def mesh_from_triangles(name, verts, tris, units_per_mm=1.0):
+    """A mesh from vertices (n, 3) and triangles (m, 3), every array set at once (a surface
+    of a million triangles in a second)."""
+    tris = np.asarray(tris, np.int32)
+    me = bpy.data.meshes.new(name)
+    me.vertices.add(len(verts))
+    me.vertices.foreach_set("co", (np.asarray(verts, np.float32) * units_per_mm).ravel())
+    me.loops.add(tris.size)
+    me.loops.foreach_set("vertex_index", tris.ravel())
+    me.polygons.add(len(tris))
+    me.polygons.foreach_set("loop_start", np.arange(0, tris.size, 3, dtype=np.int32))
+    me.polygons.foreach_set("loop_total", np.full(len(tris), 3, np.int32))
+    me.update(calc_edges=True)
+    me.validate(verbose=False)
+    return me

@@ -1,0 +1,73 @@
+"""Surfaces of a study (core/surfaces.py) for the UI and the command line alike: made from its
+structures or an iso-value, then either objects in the scene (one mesh a structure, in its
+color, in a collection of the study's, parented to the study so they move with it) or files
+(core/io/mesh_files.py: STL, OBJ, PLY, glTF), in true millimetres (a study shown enlarged is
+written at its own size)."""
+from __future__ import annotations
+
+import bpy
+
+from ..core.errors import VoluminaError
+from ..core.io.mesh_files import write_surfaces
+from ..core.surfaces import Surface, SurfaceOptions, iso_surface, structure_surfaces
+from ..core.vdb import openvdb_version
+from ..shaders.surface_material import surface_material
+from .blender_data import Made, progress
+from .meshes import mesh_from_triangles
+from .study import Study
+
+
+def study_surfaces(context, study: Study, names=None, iso: float | None = None,
+                   options: SurfaceOptions | None = None) -> list[Surface]:
+    """The surfaces of ``study``: of its structures (``names``, else all), or at ``iso`` of
+    its values, in the scene's millimetres (the study's grid space)."""
+    if openvdb_version() == "none":
+        raise VoluminaError("surfaces are meshed by Blender's OpenVDB, which is not available here")
+    volume = study.volume()
+    with progress(context.window_manager) as report:
+        if iso is not None:
+            return [iso_surface(volume, float(iso), options=options)]
+        return structure_surfaces(volume, names, options, progress=report)
+
+
+def add_surface_objects(context, study: Study, surfaces) -> list:
+    """One mesh object a surface, named and colored, in the collection '<study> surfaces'
+    (made under the study's own collection), parented to the study; objects of the same
+    names made before are replaced. Nothing is added when anything fails."""
+    home = study.obj.users_collection[0] if study.obj.users_collection else context.scene.collection
+    name = f"{study.name} surfaces"
+    with Made() as made:
+        coll = bpy.data.collections.get(name)
+        if coll is None:
+            coll = bpy.data.collections.new(name)
+            made.append(coll)
+            home.children.link(coll)
+        objects = []
+        for s in surfaces:
+            old = coll.objects.get(s.name)
+            if old is not None:
+                bpy.data.objects.remove(old)
+            me = mesh_from_triangles(s.name, s.vertices, s.faces)
+            made.append(me)
+            mat = surface_material(f"Volumina surface {s.name}", s.color)
+            made.append(mat)
+            me.materials.append(mat)
+            obj = bpy.data.objects.new(s.name, me)
+            made.append(obj)
+            obj.parent = study.obj                   # (its vertices are in the study's grid millimetres)
+            coll.objects.link(obj)
+            objects.append(obj)
+    return objects
+
+
+def export_surfaces(study: Study, surfaces, path: str) -> tuple[list[str], list[str]]:
+    """(files written, notes) of ``surfaces`` at ``path`` (a file by its extension, or a
+    folder), in the study's true millimetres."""
+    notes: list[str] = []
+    scale = 1.0 / float(study.settings.length_scale or 1.0)
+    if scale != 1.0:
+        notes.append(f"the study is shown {1 / scale:.0e} times enlarged; its surfaces are written at its own size")
+    true = [Surface(s.name, s.color, s.vertices * scale, s.faces, s.notes) for s in surfaces]
+    for s in true:
+        notes += s.notes
+    return write_surfaces(path, true, notes), notes
