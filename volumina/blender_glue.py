@@ -5,11 +5,11 @@ from __future__ import annotations
 import bpy
 
 from . import cli, panels, properties
-from .operators import assess, cardiac, channels, classify, cutters, import_study, render, tree_edit
+from .operators import assess, cardiac, channels, classify, cutters, import_study, render, surfaces, tree_edit
 from .services import assessment, previews, study_object
 
-_CLASSES = (*import_study.CLASSES, *channels.CLASSES, *render.CLASSES, *classify.CLASSES, *tree_edit.CLASSES,
-            *cutters.CLASSES, *cardiac.CLASSES, *assess.CLASSES, *panels.CLASSES)
+_CLASSES = (*import_study.CLASSES, *channels.CLASSES, *surfaces.CLASSES, *render.CLASSES, *classify.CLASSES,
+            *tree_edit.CLASSES, *cutters.CLASSES, *cardiac.CLASSES, *assess.CLASSES, *panels.CLASSES)
 _cli_handle = None
 
 

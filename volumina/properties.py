@@ -84,6 +84,9 @@ class VoluminaStudy(bpy.types.PropertyGroup):
         name="Opacity scale", default=1.0, min=0.0, soft_max=10.0,
         description="Multiplies the extinction of the transfer function",
         update=_update_opacity)
+    surface_iso: bpy.props.FloatProperty(name="Iso-value", default=300.0,
+                                         description="Where the iso-surface lies in the study's values (bone in a "
+                                                     "CT: 300 HU)")
     channels: bpy.props.CollectionProperty(type=VoluminaChannel)
     background_color: bpy.props.FloatVectorProperty(
         name="Background", subtype="COLOR_GAMMA", size=3, min=0.0, max=1.0, default=(0.0, 0.0, 0.0),

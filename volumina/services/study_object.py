@@ -143,6 +143,7 @@ def object_from_manifest(context, manifest: dict, preset: str | None = None, opa
         s.value_min, s.value_max = manifest["domain"]
         s.value_offset = manifest["value_offset"]
         s.mm_to_units = mm_to_units
+        s.surface_iso = 300.0 if facts["unit"] == "HU" else float(sum(facts["window"]) / 2)
         s.length_scale = facts["magnified"]
         study = Study(obj)
         study.labels = manifest.get("labels", {})
