@@ -1,5 +1,5 @@
 // What the model pages need of three.js (tools/js/package.json bundles this into one script).
-export { ACESFilmicToneMapping, AmbientLight, Box3, Color, DirectionalLight, PerspectiveCamera, Scene, SRGBColorSpace,
+export { AmbientLight, AnimationMixer, Box3, Clock, Color, DirectionalLight, PerspectiveCamera, Scene, SRGBColorSpace,
          Vector3, WebGLRenderer } from "three";
 export { OrbitControls } from "three/examples/jsm/controls/OrbitControls.js";
 export { GLTFLoader } from "three/examples/jsm/loaders/GLTFLoader.js";

@@ -11,6 +11,7 @@ from ..core.cardiac.colormap import DEFAULT_RANGE, MAPPINGS, RANGES
 from ..core.cardiac.parameters import PARAMETERS
 from ..core.engines import ENGINES
 from ..services.cardiac_figure import FigureOptions, cardiac_figure
+from ..services.cardiac_model import MODEL_FORMATS
 from ..services.render import check_output
 from .common import Outcome, add_cardiac_source, cardiac_source, frame_list, ranged, rgb, whole
 
@@ -45,8 +46,11 @@ def add_arguments(p):
     p.add_argument("--background", type=rgb, default=(1.0, 1.0, 1.0), metavar="R,G,B",
                    help="background color, 0-1 each (default white)")
     p.add_argument("--transparent", action="store_true", help="a transparent background")
-    p.add_argument("--export-mesh", metavar="FILE", help="also write the closed epicardium of the shown "
-                   "phase (patient mm) as .stl, .ply or .obj (trimesh)")
+    p.add_argument("--export-mesh", metavar="FILE", help="also write the color-coded LV as a model: .glb (glTF: "
+                   "vertex colors, the cycle as morph targets), .ply (vertex colors), .stl or .obj (the closed wall, "
+                   "to print); a .glb or .ply gets its legend beside it as FILE_legend.png")
+    p.add_argument("--html", metavar="FILE", help="also a self-contained web page (.html) showing the colored LV "
+                   "(beating, when the study has phases) with orbit controls and its legend")
     p.add_argument("--report", metavar="FILE", help="also write the report (JSON, as cardiac-report)")
     p.add_argument("--animate", metavar="OUT", help="the beating LV over the cycle instead of a still: OUT.mp4 "
                    "(a video) or a folder of PNG frames")
@@ -61,18 +65,19 @@ def run(args) -> Outcome:
         lens=args.lens, stress_bands=args.stress_bands, level=args.level - 1,
         phase=None if args.phase == 0 else args.phase - 1, points=args.points, engine=ENGINES.value(args.engine),
         size=args.size, dpi=args.dpi, aha_grid=not args.no_aha_grid, background=tuple(args.background),
-        transparent=args.transparent, export_mesh=args.export_mesh, report=args.report, animate=args.animate,
+        transparent=args.transparent, export_mesh=args.export_mesh, html=args.html, report=args.report,
+        animate=args.animate,
         only_frames=args.only_frames, segments=args.bullseye == "segments", title=args.title,
         show_patient=args.show_patient)
     out = check_output(args.animate, (".mp4",), folder_ok=True) if args.animate else check_output(args.out)
-    for extra, ext in ((args.report, ".json"), (args.export_mesh, (".stl", ".ply", ".obj"))):
+    for extra, ext in ((args.report, ".json"), (args.export_mesh, MODEL_FORMATS), (args.html, (".html", ".htm"))):
         if extra:
             check_output(extra, (ext,) if isinstance(ext, str) else ext)
     result = cardiac_figure(bpy.context, cardiac_source(args), out, options)
     for note in result.notes:
         print(f"volumina: note: {note}", flush=True)
-    if result.mesh:
-        print(f"volumina: epicardium mesh -> {result.mesh}", flush=True)
+    for path in result.mesh:
+        print(f"volumina: LV model -> {path}", flush=True)
     if args.report:
         print(f"volumina: report -> {os.path.abspath(args.report)}", flush=True)
     print(f"volumina: cardiac figure -> {result.path}", flush=True)

@@ -31,17 +31,22 @@ def add_arguments(p):
     p.add_argument("--out", default="surfaces", help="a .stl (all in one, mm), .obj (+ .mtl), .ply (vertex colors) "
                    "or .glb (metres, a node a structure); or a folder: an STL a structure and all of them as "
                    "surfaces.glb, .obj, .ply (default: surfaces/)")
+    p.add_argument("--html", metavar="FILE", help="also a self-contained web page (.html) showing the surfaces "
+                   "with orbit controls and their names in their colors (no network needed to view it)")
 
 
 def run(args) -> Outcome:
     if args.iso is None and not (args.labels or args.sample):
         raise VoluminaError("give the structures' segmentation (--labels) or an iso-value (--iso VALUE)")
+    if args.html and not args.html.lower().endswith((".html", ".htm")):
+        raise VoluminaError(f"--html writes a web page: give a .html file, not '{os.path.basename(args.html)}'")
     study = load(args, None)
     options = SurfaceOptions(smooth=args.smooth, fill_holes=args.fill_holes, largest=args.largest,
                              max_triangles=args.max_triangles)
     names = [n.strip() for n in args.structures.split(",") if n.strip()] if args.structures else None
     surfaces = study_surfaces(bpy.context, study, names, args.iso, options)
-    paths, notes = export_surfaces(study, surfaces, os.path.abspath(args.out))
+    paths, notes = export_surfaces(study, surfaces, os.path.abspath(args.out),
+                                   os.path.abspath(args.html) if args.html else None)
     enlarged = float(study.settings.length_scale or 1.0) ** 3
     for s in surfaces:
         print(f"volumina: {s.name}: {len(s.faces)} triangles, {abs(s.volume_mm3) / 1000 / enlarged:.4g} cm^3",

@@ -272,6 +272,7 @@ def _wall_object(made, d: _LVValues, which, pts, level, phase, units_per_mm, str
         _shape_keys(obj, pts[level], phase, units_per_mm)
     obj["volumina_ranges"] = json.dumps(d.ranges)
     obj["volumina_levels"] = d.levels
+    obj["volumina_units_per_mm"] = units_per_mm         # (services/cardiac_model.py reads the mesh back in mm)
     if which == "epicardium":
         obj["volumina_bands"] = bool(stress_bands)
     return obj

@@ -1,6 +1,7 @@
 """A patient-education figure of a left ventricle built by services/cardiac.py, to print as
 it is: the LV seen from a fixed viewpoint (the front: the anterior septum towards the
-viewer, the septum at left (FACING_WALL_DEG); long axis up, base at the top, its apex closed by a dome), lit
+viewer, the septum at left: core/cardiac/geometry.py FACING_WALL_DEG; long axis up, base
+at the top, its apex closed by a dome), lit
 for shape without changing its colors (each color times one light factor: the hue and
 chromaticity of every pixel stay the color map's), its septum marked by a line; its
 bull's-eye plot in AHA's layout (anterior at the top, septum on the left) with one color
@@ -36,7 +37,7 @@ import numpy as np
 from mathutils import Matrix
 
 from ..core.cardiac import colormap
-from ..core.cardiac.geometry import to_trimesh, wall_mesh
+from ..core.cardiac.geometry import FACING_WALL_DEG, facing_view
 from ..core.cardiac.parameters import PARAMETERS
 from ..core.cardiac.report import report as cardiac_report
 from ..core.errors import VoluminaError
@@ -68,13 +69,12 @@ from .cardiac_figure_layout import (
     title,
     value_text,
 )
+from .cardiac_model import check_model_path, export_lv_model
 from .figure_scene import FigureScene
 from .meshes import float_attribute, mesh_from_arrays
 from .video import check_frames, frame_name, frames_to_video
 
 LV_X, LV_Z, LV_H, LV_W = -0.62, -0.07, 0.5, 0.46     # figure units: the frame is 2 x 1
-FACING_WALL_DEG = 30.0      # the wall angle turned towards the viewer (aha.py): the anterior wall and the
-                            # septum's front half face the viewer, the septum at left
 SEPTUM_LINE_DEG = 60.0      # the line drawn down the septum: its middle (the septum spans 0-120 degrees)
 
 
@@ -100,7 +100,8 @@ class FigureOptions:
     background: tuple = (1.0, 1.0, 1.0)
     transparent: bool = False
     samples: int = 16
-    export_mesh: str | None = None
+    export_mesh: str | None = None      # the color-coded LV as a model (services/cardiac_model.py MODEL_FORMATS)
+    html: str | None = None             # ... and as a web page to turn it in a browser
     report: str | None = None           # also write the report (JSON) here
     animate: str | None = None          # an .mp4 or a folder of PNG frames: the cycle instead of a still
     only_frames: tuple | None = None    # with a folder: just these frames (from 1)
@@ -110,7 +111,7 @@ class FigureOptions:
 class FigureResult:
     path: str
     notes: list = field(default_factory=list)
-    mesh: str | None = None
+    mesh: list = field(default_factory=list)     # the model's files (the model, its legend, its page)
     report: dict | None = None
     frames: int = 0                     # an animation's frame count and rate (0 for a still)
     fps: int = 0
@@ -134,23 +135,14 @@ def check_options(o: FigureOptions) -> None:
     if o.mapping != "discrete" and o.steps != 5:
         raise VoluminaError(f"--steps {o.steps} sets the colors of the discrete mapping; add --mapping discrete "
                             "(the linear and smooth-step mappings have no steps)")
-    if o.export_mesh and os.path.splitext(o.export_mesh)[1].lower() not in (".stl", ".ply", ".obj"):
-        raise VoluminaError("--export-mesh writes .stl, .ply or .obj files")
+    check_model_path(o.export_mesh)
+    if o.html and not o.html.lower().endswith((".html", ".htm")):
+        raise VoluminaError(f"--html writes a web page: give a .html file, not '{os.path.basename(o.html)}'")
     if o.only_frames and not o.animate:
         raise VoluminaError("only some frames: that is for an animation (--animate FOLDER)")
     if o.only_frames and o.animate.lower().endswith(".mp4"):
         raise VoluminaError("rendering only some frames writes them into a folder: give --animate a folder, "
                             "not an .mp4")
-
-
-def export_epicardium(params, level: int, phase: int, path: str) -> str:
-    """The closed epicardium of one phase (patient mm) as .stl, .ply or .obj (trimesh)."""
-    pts = params.epi_points[level, phase]
-    pts = pts[~np.isnan(pts).any(axis=(1, 2))]
-    if len(pts) < 2:
-        raise VoluminaError(f"phase {phase + 1} has epicardia on fewer than two slices: no mesh to export")
-    mesh = to_trimesh(*wall_mesh(pts, apex_cap=True, base_cap=True))
-    return write_atomically(os.path.abspath(path), mesh.export, os.path.splitext(path)[1].lower())
 
 
 def cardiac_figure(context, source: CardiacSource, out: str, options: FigureOptions | None = None) -> FigureResult:
@@ -175,9 +167,9 @@ def cardiac_figure(context, source: CardiacSource, out: str, options: FigureOpti
         if name is not None and not np.isfinite(_values_of(params, name, o.level, phase)).any():
             raise VoluminaError(f"{what} {name}: {PARAMETERS[name].label.lower()} cannot be computed for this study ("
                                 f"{_why_missing(name)}); choose {', '.join(_computable(params, o.level, phase))}")
-    mesh_path = export_epicardium(params, o.level, phase, o.export_mesh) if o.export_mesh else None
     objs = build_lv(context, study, params, parameter, o.level, phase, o.color_range, o.mapping, o.steps,
                     stress_bands=o.stress_bands, lens_parameter=o.lens)
+    model = export_lv_model(objs, parameter, o, o.export_mesh, o.html) if o.export_mesh or o.html else []
     doc = cardiac_report(study, params, o.level)
     doc["notes"] = notes + doc["notes"]
     path, legend = render_lv_figure(context, objs, parameter, o, out)
@@ -186,7 +178,7 @@ def cardiac_figure(context, source: CardiacSource, out: str, options: FigureOpti
     if o.report:
         write_report(doc, o.report)
     frames, fps = animation_timing(lv_info(objs["epicardium"])) if o.animate else (0, 0)
-    return FigureResult(path, doc["notes"], mesh_path, doc, frames, fps)
+    return FigureResult(path, doc["notes"], model, doc, frames, fps)
 
 
 def animation_timing(info) -> tuple[int, int]:
@@ -231,18 +223,7 @@ def _fit_lv(wall, info, facing_deg):
     points = int(info.get("points") or (len(pts) - 1) // max(len(info["rings"]), 1))
     rows = len(pts) // points                 # the slices' rings, then the dome's (or a banded wall's rows)
     rings = pts[:rows * points].reshape(rows, points, 3)
-    n_slices = rows
-    centres = rings.mean(axis=1)
-    # up: the slices' normal (the base ring's plane, by SVD), pointing from apex to base, so
-    # the base rim is seen edge-on whatever way the stack of centres leans
-    up = np.linalg.svd(rings[0] - centres[0])[2][2]
-    if up @ (centres[0] - centres[-1]) < 0:
-        up = -up
-    mid = n_slices // 2
-    k = int(round(facing_deg * info.get("septum_sign", 1) / 360.0 * points)) % points
-    toward = rings[mid, k] - centres[mid]
-    toward -= up * (toward @ up)
-    toward /= max(np.linalg.norm(toward), 1e-12)
+    up, toward = facing_view(rings, int(info.get("septum_sign", 1)), facing_deg)
     e_y, e_z = -toward, up                              # figure: x right, y away from the camera, z up
     rot = np.stack([np.cross(e_y, e_z), e_y, e_z])
     mean = pts.mean(axis=0)

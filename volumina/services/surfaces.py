@@ -8,7 +8,8 @@ from __future__ import annotations
 import bpy
 
 from ..core.errors import VoluminaError
-from ..core.io.mesh_files import write_surfaces
+from ..core.io.mesh_files import glb_bytes, srgb8, write_surfaces
+from ..core.io.model_page import write_model_page
 from ..core.surfaces import Surface, SurfaceOptions, iso_surface, structure_surfaces
 from ..core.vdb import openvdb_version
 from ..shaders.surface_material import surface_material
@@ -60,9 +61,10 @@ def add_surface_objects(context, study: Study, surfaces) -> list:
     return objects
 
 
-def export_surfaces(study: Study, surfaces, path: str) -> tuple[list[str], list[str]]:
+def export_surfaces(study: Study, surfaces, path: str | None, html: str | None = None) -> tuple[list[str], list[str]]:
     """(files written, notes) of ``surfaces`` at ``path`` (a file by its extension, or a
-    folder), in the study's true millimetres."""
+    folder), in the study's true millimetres; ``html``: also a self-contained web page showing
+    them (core/io/model_page.py), their names in their colors."""
     notes: list[str] = []
     scale = 1.0 / float(study.settings.length_scale or 1.0)
     if scale != 1.0:
@@ -70,4 +72,9 @@ def export_surfaces(study: Study, surfaces, path: str) -> tuple[list[str], list[
     true = [Surface(s.name, s.color, s.vertices * scale, s.faces, s.notes) for s in surfaces]
     for s in true:
         notes += s.notes
-    return write_surfaces(path, true, notes), notes
+    paths = write_surfaces(path, true, notes) if path else []
+    if html:
+        legend = [(s.name, srgb8(s.color) / 255.0) for s in true]
+        paths.append(write_model_page(html, glb_bytes(true), study.name, legend,
+                                      caption=f"{len(true)} surface(s), from {study.name}"))
+    return paths, notes

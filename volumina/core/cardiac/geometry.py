@@ -19,6 +19,8 @@ from .aha import segments
 
 trimesh = lazy_module("trimesh")
 
+FACING_WALL_DEG = 30.0      # the wall angle a figure or a model page turns towards the viewer (aha.py): the
+                            # anterior wall and the septum's front half face the viewer, the septum at left
 DOME_HEIGHT = 0.7     # a domed apex reaches this many mean radii of the apical contour beyond it
 
 
@@ -86,6 +88,23 @@ def wall_mesh(points3: np.ndarray, apex_cap: bool = True, base_cap: bool = False
         if turn @ (points3[-1].mean(axis=0) - c0) > 0:
             faces = faces[:, ::-1]
     return verts, faces
+
+
+def facing_view(rings: np.ndarray, septum_sign: int, facing_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """(up, toward) unit vectors from a wall's rings (rows, N, 3), base ring first: up the
+    slices' normal (the base ring's plane, by SVD) pointing from apex to base, so the base
+    rim is seen edge-on whatever way the stack of centres leans; toward the viewer the wall
+    at ``facing_deg`` (aha.py's wall angle) of the middle ring, square to up."""
+    points = rings.shape[1]
+    centres = rings.mean(axis=1)
+    up = np.linalg.svd(rings[0] - centres[0])[2][2]
+    if up @ (centres[0] - centres[-1]) < 0:
+        up = -up
+    mid = len(rings) // 2
+    k = int(round(facing_deg * septum_sign / 360.0 * points)) % points
+    toward = rings[mid, k] - centres[mid]
+    toward = toward - up * (toward @ up)
+    return up, toward / max(np.linalg.norm(toward), 1e-12)
 
 
 def to_trimesh(verts: np.ndarray, faces: np.ndarray):

@@ -20,6 +20,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..lazy import lazy_module
 from .atomic import write_atomically
+from .png import to_srgb8
 
 trimesh = lazy_module("trimesh")
 
@@ -28,10 +29,9 @@ LPS_TO_GLTF = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])   #
 
 
 def srgb8(linear) -> np.ndarray:
-    """Linear RGB (0-1) -> display sRGB bytes."""
-    c = np.clip(np.asarray(linear, float), 0.0, 1.0)
-    s = np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
-    return np.round(s * 255).astype(np.uint8)
+    """Linear RGB (..., 3) in 0-1 -> display sRGB bytes (png.to_srgb8's encoding)."""
+    c = np.asarray(linear, float)
+    return to_srgb8(c.reshape(1, -1, 3)).reshape(c.shape)
 
 
 def mesh_of(surface):
@@ -101,9 +101,9 @@ def write_ply(path: str, surfaces) -> str:
     return write_atomically(path, lambda tmp: joined.export(tmp, file_type="ply", encoding="binary"), ".ply")
 
 
-def write_glb(path: str, surfaces) -> str:
-    """A binary glTF (metres, +Y up): one node per structure with its name and a PBR
-    material of its color; meshes with vertex colors keep them."""
+def glb_scene(surfaces):
+    """The trimesh Scene a .glb holds (metres, +Y up): one node per structure with its name
+    and a PBR material of its color; meshes with vertex colors keep them."""
     scene = trimesh.Scene()
     for s, name in zip(surfaces, _unique([getattr(s, "name", None) or "surface" for s in surfaces])):
         if hasattr(s, "visual"):
@@ -115,7 +115,22 @@ def write_glb(path: str, surfaces) -> str:
             m.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
                 name=name, baseColorFactor=rgba, metallicFactor=0.0, roughnessFactor=0.6, doubleSided=False))
         scene.add_geometry(m, node_name=name, geom_name=name)
-    return write_atomically(path, lambda tmp: scene.export(tmp, file_type="glb"), ".glb")
+    return scene
+
+
+def glb_bytes(surfaces) -> bytes:
+    """The binary glTF of ``surfaces`` (glb_scene) as bytes."""
+    return glb_scene(surfaces).export(file_type="glb")
+
+
+def write_glb(path: str, surfaces) -> str:
+    """A binary glTF of ``surfaces`` (glb_bytes) at ``path``."""
+    data = glb_bytes(surfaces)
+
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            f.write(data)
+    return write_atomically(path, write, ".glb")
 
 
 def write_surfaces(path: str, surfaces, notes: list) -> list[str]:

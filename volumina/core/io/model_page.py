@@ -11,14 +11,21 @@ import html
 import json
 import os
 
+import numpy as np
+
 from ..errors import VoluminaError
 from .atomic import write_atomically
+from .mesh_files import LPS_TO_GLTF
 
 BUNDLE = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "viewer",
                       "three-bundle.js")
 
 _VIEWER = r"""
 const T = VOLUMINA_THREE;
+window.addEventListener("error", e => {             // said on the page (and to a test) rather than a blank view
+  document.body.dataset.error = e.message;
+  document.getElementById("error").textContent = "The model could not be shown: " + e.message;
+});
 const data = Uint8Array.from(atob(document.getElementById("model").textContent), c => c.charCodeAt(0));
 const renderer = new T.WebGLRenderer({antialias: true, preserveDrawingBuffer: true});
 renderer.setPixelRatio(window.devicePixelRatio || 1);
@@ -34,6 +41,8 @@ key.position.set(0.5, 1.0, 2.0);
 camera.add(key);
 scene.add(camera);
 const controls = new T.OrbitControls(camera, renderer.domElement);
+const clock = new T.Clock();
+let mixer = null;
 controls.enableDamping = true;
 function resize() {
   const w = view.clientWidth, h = view.clientHeight;
@@ -46,13 +55,26 @@ new T.GLTFLoader().parse(data.buffer, "", gltf => {
   const box = new T.Box3().setFromObject(gltf.scene);
   const size = box.getSize(new T.Vector3()).length(), centre = box.getCenter(new T.Vector3());
   controls.target.copy(centre);
-  camera.position.copy(centre).add(new T.Vector3(0, 0, size * 1.6));   // glTF +Z: toward the viewer (anterior)
+  // VIEW: [toward the viewer, up] in glTF axes (default: from the front, +Z, anterior; head up, +Y)
+  camera.up.fromArray(VIEW[1]).normalize();
+  camera.position.copy(centre).addScaledVector(new T.Vector3().fromArray(VIEW[0]).normalize(), size * 1.3);
   camera.near = size / 100; camera.far = size * 20; camera.updateProjectionMatrix();
+  if (gltf.animations.length) {             // the LV's cycle: its phases as morph targets, looping
+    mixer = new T.AnimationMixer(gltf.scene);
+    gltf.animations.forEach(clip => mixer.clipAction(clip).play());
+  }
   document.body.dataset.loaded = "yes";
-}, err => { document.getElementById("error").textContent = "The model could not be shown: " + err; });
+}, err => {
+  document.body.dataset.error = String(err);
+  document.getElementById("error").textContent = "The model could not be shown: " + err;
+});
 window.addEventListener("resize", resize);
 resize();
-renderer.setAnimationLoop(() => { controls.update(); renderer.render(scene, camera); });
+renderer.setAnimationLoop(() => {
+  if (mixer) mixer.update(clock.getDelta());
+  controls.update();
+  renderer.render(scene, camera);
+});
 """
 
 
@@ -66,11 +88,17 @@ def bundle_source() -> str:
                             "build it with 'npm install && npm run bundle' in tools/js") from err
 
 
-def write_model_page(path: str, glb: bytes, title: str, legend, caption: str = "", dark: bool = False) -> str:
-    """Write the page at ``path``: the model ``glb`` (bytes), ``title``, ``legend`` [(name,
-    display sRGB 0-1)] and ``caption`` (a unit or what the colors mean)."""
+def write_model_page(path: str, glb: bytes, title: str, legend, caption: str = "", dark: bool = False,
+                     legend_png: bytes | None = None, view=None) -> str:
+    """Write the page at ``path``: the model ``glb`` (bytes; its animations play), ``title``,
+    ``legend`` [(name, display sRGB 0-1)], ``caption`` (what the colors mean),
+    ``legend_png`` (a color bar's PNG, shown under the caption) and ``view`` ((toward the
+    viewer, up) in patient LPS; default from the front, head up)."""
+    view = [[float(c) for c in LPS_TO_GLTF @ np.asarray(v, float)] for v in (view or ((0, -1, 0), (0, 0, 1)))]
     items = "".join(f'<li><span class="sw" style="background:#{_hex(rgb)}"></span>{html.escape(str(name))}</li>'
                     for name, rgb in legend)
+    bar = (f'<img class="bar" alt="color legend" src="data:image/png;base64,{base64.b64encode(legend_png).decode()}">'
+           if legend_png else "")
     bg = "#202124" if dark else "#f4f4f2"
     ink = "#f0f0f0" if dark else "#202124"
     page = f"""<!doctype html>
@@ -78,24 +106,26 @@ def write_model_page(path: str, glb: bytes, title: str, legend, caption: str = "
 <title>{html.escape(title)}</title>
 <style>
 html, body {{ margin: 0; height: 100%; background: {bg}; color: {ink}; font: 16px/1.35 system-ui, sans-serif; }}
-#view {{ position: absolute; inset: 0; }}
+body {{ display: flex; flex-direction: column; }}
+#view {{ position: relative; flex: 1; min-height: 200px; }}
 #view canvas {{ width: 100%; height: 100%; display: block; touch-action: none; }}
-header {{ position: absolute; left: 16px; top: 12px; right: 16px; pointer-events: none; }}
+header {{ padding: 12px 16px 0; }}
 h1 {{ font-size: 22px; margin: 0 0 4px; }}
-ul {{ list-style: none; padding: 0; margin: 8px 0 0; }}
-li {{ margin: 2px 0; }}
+ul {{ list-style: none; padding: 0; margin: 6px 0 0; display: flex; flex-wrap: wrap; gap: 2px 18px; }}
 .sw {{ display: inline-block; width: 14px; height: 14px; margin-right: 8px; vertical-align: -2px;
        border: 1px solid #888; }}
-#help {{ position: absolute; left: 16px; bottom: 10px; font-size: 13px; opacity: 0.7; }}
+#help {{ padding: 4px 16px 10px; font-size: 13px; opacity: 0.7; }}
 #error {{ color: #c00; }}
+.bar {{ width: min(420px, 80vw); margin-top: 6px; border-radius: 4px; }}
 </style></head>
 <body>
+<header><h1>{html.escape(title)}</h1><div>{html.escape(caption)}</div><ul>{items}</ul>{bar}
+<div id="error"></div></header>
 <div id="view"></div>
-<header><h1>{html.escape(title)}</h1><div>{html.escape(caption)}</div><ul>{items}</ul><div id="error"></div></header>
 <div id="help">Drag to turn, scroll or pinch to zoom, right-drag to move.</div>
 <script id="model" type="application/octet-stream">{base64.b64encode(glb).decode()}</script>
 <script>{bundle_source()}</script>
-<script>const BACKGROUND = {json.dumps(bg)};{_VIEWER}</script>
+<script>const BACKGROUND = {json.dumps(bg)}, VIEW = {json.dumps(view)};{_VIEWER}</script>
 </body></html>
 """
 
