@@ -61,12 +61,36 @@ sample_data() {
       || echo "volumina: could not install invesalius-examples; the built-in phantom will be used" >&2
 }
 
+test_tools() {
+    # What the tests check files with, best-effort (a test whose tool is missing says so and
+    # skips): the Khronos glTF validator from npm (tools/js, pinned by its package-lock.json),
+    # headless Chromium for the model pages.
+    if command -v npm >/dev/null 2>&1; then
+        local stamp="$root/tools/js/node_modules/.lock.sha" want
+        want="$(sha256sum "$root/tools/js/package-lock.json" | cut -d' ' -f1)"
+        if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+            echo "volumina: installing the test tools of tools/js (npm ci: the glTF validator)"
+            if (cd "$root/tools/js" && npm ci --silent --no-audit --no-fund >/dev/null 2>&1); then
+                echo "$want" > "$stamp"
+            else
+                echo "volumina: npm ci failed in tools/js; the glTF validator test will be skipped" >&2
+            fi
+        fi
+    fi
+    if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1 \
+       && command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" -eq 0 ]; then
+        echo "volumina: installing headless Chromium (Debian package chromium) for the model page tests"
+        apt-get install -y -qq chromium >/dev/null 2>&1 \
+          || echo "volumina: could not install chromium; the model page tests will be skipped" >&2
+    fi
+}
+
 job="${1:-demo}"
 [ $# -gt 0 ] && shift
 setup
 case "$job" in
     demo)   sample_data; exec "$venv/bin/python" "$root"/tools/cli.py demo "$@" ;;
-    test)   sample_data
+    test)   sample_data; test_tools
             all=0; args=()
             for a in "$@"; do if [ "$a" = --all-versions ]; then all=1; else args+=("$a"); fi; done
             "$venv/bin/python" -m ruff check --quiet "$root" || { echo "volumina: ruff found problems (above)" >&2; exit 1; }

@@ -80,7 +80,8 @@ def fetch_wheels() -> None:
         sys.exit(f"build: pip did not produce {still}")
 
 
-SOURCE_SUFFIXES = (".py", ".toml", ".glsl")   # what the extension is made of, outside git
+SOURCE_SUFFIXES = (".py", ".toml", ".glsl", ".js")   # what the extension is made of, outside git (.js: the
+#                                                       model pages' inlined viewer, volumina/viewer)
 
 
 def tracked_files() -> list[str]:

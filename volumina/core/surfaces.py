@@ -134,12 +134,15 @@ def face_components(faces: np.ndarray, n_vertices: int) -> np.ndarray:
 
 
 def largest_part(vertices, faces, notes: list, what: str):
-    """The largest connected part (by faces) of a mesh; a note says what was dropped."""
+    """The largest connected part of a mesh by the volume it encloses (a CT's table, a thin
+    slab, can have more triangles than the head on it); a note says what was dropped."""
     parts = face_components(faces, len(vertices))
-    values, counts = np.unique(parts, return_counts=True)
+    values, index = np.unique(parts, return_inverse=True)
     if len(values) <= 1:
         return vertices, faces
-    keep = faces[parts == values[np.argmax(counts)]]
+    t = vertices[faces]
+    volumes = np.bincount(index, weights=np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2])))
+    keep = faces[index == np.argmax(np.abs(volumes))]
     used = np.unique(keep)
     remap = np.full(len(vertices), -1, np.int64)
     remap[used] = np.arange(len(used))

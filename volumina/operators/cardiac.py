@@ -1,6 +1,8 @@
 """Building the color-coded left ventricle from a cardiac study (services/cardiac.py)."""
 from __future__ import annotations
 
+import os
+
 import bpy
 
 from ..core.cardiac.colormap import DEFAULT_RANGE, MAPPINGS, RANGES
@@ -16,7 +18,7 @@ from ..services.cardiac import (
     default_phase,
     study_parameters,
 )
-from ..services.cardiac_figure import FigureOptions, figure_of_scene
+from ..services.cardiac_figure import FigureOptions, figure_of_scene, model_of_scene
 from .common import ModalWork, VoluminaOperator
 
 
@@ -140,6 +142,33 @@ class VOLUMINA_OT_render_cardiac_figure(VoluminaOperator, bpy.types.Operator):
         return context.window_manager.invoke_props_dialog(self)
 
 
+class VOLUMINA_OT_export_lv_model(VoluminaOperator, bpy.types.Operator):
+    """Write the left ventricle colored as the Cardiac panel shows it: glTF (.glb, beating when the study has
+    phases) or PLY with its colors and a legend PNG beside it, STL or OBJ to print"""
+    bl_idname = "volumina.export_lv_model"
+    bl_label = "Export Model"
+    bl_options = {"REGISTER"}
+
+    filepath: bpy.props.StringProperty(name="Output", subtype="FILE_PATH", default="//lv_model.glb")
+    filter_glob: bpy.props.StringProperty(default="*.glb;*.ply;*.stl;*.obj", options={"HIDDEN"})
+    web_page: bpy.props.BoolProperty(name="Web page too", default=True,
+                                     description="Also a self-contained .html beside the file that shows the colored "
+                                                 "LV in a browser (no network needed)")
+
+    @classmethod
+    def poll(cls, context):
+        return bool(current_lv(context))
+
+    def run(self, context):
+        path = bpy.path.abspath(self.filepath)
+        written = model_of_scene(context, path, os.path.splitext(path)[0] + ".html" if self.web_page else None)
+        return f"wrote {', '.join(os.path.basename(p) for p in written)}"
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+
 def _read_and_measure(source, points, progress=None):
     """The core half of Build LV (a worker thread may run it): the study read and its wall
     parameters computed."""
@@ -148,4 +177,4 @@ def _read_and_measure(source, points, progress=None):
     return study_parameters(source, points)
 
 
-CLASSES = (VOLUMINA_OT_build_lv, VOLUMINA_OT_render_cardiac_figure)
+CLASSES = (VOLUMINA_OT_build_lv, VOLUMINA_OT_render_cardiac_figure, VOLUMINA_OT_export_lv_model)

@@ -3,6 +3,8 @@ iso-value, as mesh objects in the scene, or as files (STL for printing, OBJ, PLY
 Both run services/surfaces.py, as the command line's 'surfaces' does."""
 from __future__ import annotations
 
+import os
+
 import bpy
 
 from ..core.surfaces import SurfaceOptions
@@ -54,10 +56,15 @@ class VOLUMINA_OT_export_surfaces(NeedsStudy, SurfaceSettings, VoluminaOperator,
 
     filepath: bpy.props.StringProperty(subtype="FILE_PATH", default="//surfaces.stl")
     filter_glob: bpy.props.StringProperty(default="*.stl;*.obj;*.ply;*.glb", options={"HIDDEN"})
+    web_page: bpy.props.BoolProperty(name="Web page too", default=False,
+                                     description="Also a self-contained .html beside the file that shows the surfaces "
+                                                 "in a browser (no network needed)")
 
     def run(self, context):
         study, surfaces = self.surfaces(context)
-        paths, notes = export_surfaces(study, surfaces, bpy.path.abspath(self.filepath))
+        path = bpy.path.abspath(self.filepath)
+        html = os.path.splitext(path)[0] + ".html" if self.web_page else None
+        paths, notes = export_surfaces(study, surfaces, path, html)
         return f"wrote {paths[0]}" + (f" and {len(paths) - 1} more" if len(paths) > 1 else "") + \
             "".join(f"; {n}" for n in notes[:3])
 

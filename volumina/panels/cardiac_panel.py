@@ -41,7 +41,9 @@ class VOLUMINA_PT_cardiac(VoluminaSidebar, bpy.types.Panel):
         row.prop(s, "level")
         row.prop(s, "phase")
         layout.prop(s, "aha_segments")
-        layout.operator("volumina.render_cardiac_figure", icon="RENDER_STILL")
+        row = layout.row(align=True)
+        row.operator("volumina.render_cardiac_figure", icon="RENDER_STILL")
+        row.operator("volumina.export_lv_model", icon="EXPORT")
         box = layout.box()
         box.prop(s, "lens_parameter")
         if s.lens_parameter != "NONE":

@@ -81,6 +81,9 @@ class VOLUMINA_PT_structures(VoluminaSidebar, bpy.types.Panel):
             col.label(text=f"{number}  {entry.name}", **kw)
         if len(table) > STRUCTURES_SHOWN:
             col.label(text=f"... and {len(table) - STRUCTURES_SHOWN} more (trees name them label:<name>)")
+        row = self.layout.row(align=True)            # (the Surfaces sub-panel holds the options and iso-surfaces)
+        row.operator("volumina.make_surfaces", text="Make Surfaces", icon="MESH_ICOSPHERE").use_iso = False
+        row.operator("volumina.export_surfaces", text="", icon="EXPORT").use_iso = False
 
 
 CLASSES = (VOLUMINA_PT_study, VOLUMINA_PT_structures)

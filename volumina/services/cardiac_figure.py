@@ -245,9 +245,8 @@ def scene_lv_objects(context=None) -> dict:
     return {k: v for k, v in objs.items() if k in ("epicardium", "endocardium", "bullseye", "lens")}
 
 
-def figure_of_scene(context, out: str, options: FigureOptions | None = None) -> str:
-    """The figure of the LV in the scene as the Cardiac panel shows it (its parameter,
-    mapping, colors, phase and lens): the UI's road to the same figure as the CLI's."""
+def panel_options(context, options: FigureOptions | None = None) -> FigureOptions:
+    """``options`` with what the Cardiac panel shows: its parameter, mapping, colors, lens."""
     o = options or FigureOptions()
     s = context.scene.volumina_cardiac
     o.parameter, o.mapping, o.color_range, o.steps = s.parameter, s.mapping, s.color_range, s.steps
@@ -255,6 +254,22 @@ def figure_of_scene(context, out: str, options: FigureOptions | None = None) -> 
     if o.mapping != "discrete":
         o.steps = 5
     check_options(o)
+    return o
+
+
+def model_of_scene(context, path: str | None, html: str | None = None) -> list[str]:
+    """The model (and/or page) of the LV in the scene colored as the Cardiac panel shows it:
+    the UI's road to what ``cardiac-figure --export-mesh --html`` writes."""
+    o = panel_options(context)
+    phase = context.scene.volumina_cardiac.phase - 1
+    return export_lv_model(scene_lv_objects(context), o.parameter, o, path, html, phase)
+
+
+def figure_of_scene(context, out: str, options: FigureOptions | None = None) -> str:
+    """The figure of the LV in the scene as the Cardiac panel shows it (its parameter,
+    mapping, colors, phase and lens): the UI's road to the same figure as the CLI's."""
+    o = panel_options(context, options)
+    s = context.scene.volumina_cardiac
     objs = scene_lv_objects(context)
     if o.lens and "lens" not in objs:
         o.lens = None

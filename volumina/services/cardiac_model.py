@@ -24,7 +24,7 @@ from ..core.cardiac.parameters import PARAMETERS
 from ..core.errors import VoluminaError
 from ..core.io.atomic import write_atomically
 from ..core.io.gltf_model import model_glb
-from ..core.io.legend_image import legend_image, write_legend_png
+from ..core.io.legend_image import legend_png, write_legend_png
 from ..core.io.mesh_files import closed_note, srgb8
 from ..core.io.model_page import write_model_page
 from ..core.lazy import lazy_module
@@ -69,10 +69,11 @@ def _phases(epi, endo) -> list:
     return [(n, keys[0][n], keys[1][n]) for n in names]
 
 
-def lv_model_of(objs: dict, parameter: str, o) -> tuple[LVModel, dict]:
+def lv_model_of(objs: dict, parameter: str, o, phase: int | None = None) -> tuple[LVModel, dict]:
     """(the closed model of the LV ``objs`` colored by the values its wall shows through
-    ``o``'s mapping, colors and steps (a FigureOptions), its legend {lo, hi, ticks,
-    labels, caption, colors_at})."""
+    ``o``'s mapping, colors and steps (a FigureOptions), in the shape of ``phase`` (from 0;
+    default the one it was built at), its legend {lo, hi, ticks, labels, caption, colors_at,
+    study, view})."""
     epi, endo = objs.get("epicardium"), objs.get("endocardium")
     if epi is None or endo is None:
         raise VoluminaError("the LV has no epicardium and endocardium to export: build it (Build LV) first")
@@ -88,7 +89,7 @@ def lv_model_of(objs: dict, parameter: str, o) -> tuple[LVModel, dict]:
         return colormap.colors(values, lo, hi, o.color_range, o.mapping, o.steps)
     colors = colors_at(np.concatenate([_values(epi, shown), _values(endo, shown)]))
     phases = _phases(epi, endo)
-    phase = int(info.get("phase", 0))
+    phase = int(info.get("phase", 0)) if phase is None else int(phase)
     base = phases[phase] if 0 <= phase < len(phases) else None
     walls = [_wall(ob, units, key) for ob, key in ((epi, base and base[1]), (endo, base and base[2]))]
     if walls[0][0].shape != walls[1][0].shape:
@@ -108,11 +109,12 @@ def lv_model_of(objs: dict, parameter: str, o) -> tuple[LVModel, dict]:
                    "study": info.get("study", ""), "view": (toward, up)}
 
 
-def export_lv_model(objs: dict, parameter: str, o, path: str | None, html: str | None = None) -> list[str]:
-    """Write the LV's model at ``path`` (MODEL_FORMATS; a .glb or .ply with its legend PNG
-    beside it) and/or its web page at ``html``; returns the files written."""
+def export_lv_model(objs: dict, parameter: str, o, path: str | None, html: str | None = None,
+                    phase: int | None = None) -> list[str]:
+    """Write the LV's model (lv_model_of) at ``path`` (MODEL_FORMATS; a .glb or .ply with
+    its legend PNG beside it) and/or its web page at ``html``; returns the files written."""
     check_model_path(path)
-    model, legend = lv_model_of(objs, parameter, o)
+    model, legend = lv_model_of(objs, parameter, o, phase)
     written = []
     bar = (legend["colors_at"], legend["lo"], legend["hi"], legend["ticks"], legend["labels"], legend["caption"])
     if path:
@@ -133,7 +135,7 @@ def export_lv_model(objs: dict, parameter: str, o, path: str | None, html: str |
         if ext in (".glb", ".ply"):
             written.append(write_legend_png(os.path.splitext(path)[0] + "_legend.png", *bar))
     if html:
-        png = _png_bytes(legend_image(*bar))
+        png = legend_png(*bar)
         phases = f"; the cycle plays ({len(model.targets)} phases)" if model.targets else ""
         written.append(write_model_page(os.path.abspath(html), model_glb(model), f"{legend['study']}: the left "
                                         f"ventricle", [], caption=f"colored by {legend['caption'].lower()}{phases}",
@@ -145,11 +147,3 @@ def _write_bytes(tmp: str, data: bytes) -> None:
     with open(tmp, "wb") as f:
         f.write(data)
 
-
-def _png_bytes(image: np.ndarray) -> bytes:
-    import io
-
-    from PIL import Image
-    out = io.BytesIO()
-    Image.fromarray(image).save(out, format="PNG")
-    return out.getvalue()

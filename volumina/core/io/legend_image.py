@@ -4,6 +4,8 @@ sRGB of the same linear colors), its ticks or class edges labelled below it, the
 and its unit above; dark ink on white, sized to read at a slide's or a page's width."""
 from __future__ import annotations
 
+import io
+
 import numpy as np
 
 from ..lazy import lazy_module
@@ -37,6 +39,13 @@ def legend_image(colors_at, lo: float, hi: float, ticks, labels, caption: str) -
         w = draw.textlength(str(text), font=font)
         draw.text((min(max(x - w / 2, 4), WIDTH - w - 4), top + BAR_H + 12), str(text), fill=(32, 33, 36), font=font)
     return np.asarray(img)
+
+
+def legend_png(colors_at, lo: float, hi: float, ticks, labels, caption: str) -> bytes:
+    """The legend_image as PNG bytes (for a page that inlines it)."""
+    out = io.BytesIO()
+    Image.fromarray(legend_image(colors_at, lo, hi, ticks, labels, caption)).save(out, format="PNG")
+    return out.getvalue()
 
 
 def write_legend_png(path: str, colors_at, lo: float, hi: float, ticks, labels, caption: str) -> str:
