@@ -7,7 +7,7 @@
 #   ./volumina.sh batch JOBS.json ...   many command lines on a dask cluster (see README)
 #   ./volumina.sh scheduler | worker ADDRESS    a dask scheduler, a batch worker on this machine
 #   ./volumina.sh build                 build the extension zip into build/
-#   ./volumina.sh bench [ingest|fields|render|cardiac|assess|scale|channels|...]   run a benchmark, write BENCHMARKS.md
+#   ./volumina.sh bench [ingest|fields|render|cardiac|assess|scale|channels|surfaces|...]   run a benchmark, write BENCHMARKS.md
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 caller="$PWD"       # the command line and the batch take relative paths from where they are run
@@ -110,8 +110,8 @@ case "$job" in
                 echo "volumina: installing the benchmarks' own dependencies (bench/requirements.txt: vtk, scipy)"
                 "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$root/bench/requirements.txt"; }
             case "$which" in
-                ingest|fields|render|cardiac|assess|fidelity|framing|fuzz|batch|scale|channels) exec "$venv/bin/python" "$root/bench/bench_$which.py" "$@" ;;
-                *) echo "volumina: bench takes ingest, fields, render, cardiac, assess, fidelity, framing, fuzz, batch, scale or channels" >&2; exit 2 ;;
+                ingest|fields|render|cardiac|assess|fidelity|framing|fuzz|batch|scale|channels|surfaces) exec "$venv/bin/python" "$root/bench/bench_$which.py" "$@" ;;
+                *) echo "volumina: bench takes ingest, fields, render, cardiac, assess, fidelity, framing, fuzz, batch, scale, channels or surfaces" >&2; exit 2 ;;
             esac ;;
     setup)  sample_data ;;
     *)      cd "$caller"

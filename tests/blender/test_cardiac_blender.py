@@ -274,3 +274,35 @@ def test_a_study_whose_pairs_all_cross_says_so_with_its_files(scene, bl):
     text = str(err.value)
     assert "3 pair(s) there cross" in text and "endo0.txt" in text and "phases with both contours" in text
     assert text.endswith(": 2")
+
+
+def test_export_model_from_the_panel_is_the_lv_as_shown(scene, bl, tmp_path):
+    """The Cardiac panel's Export Model: the LV closed into one wall, each vertex in the
+    color the panel's parameter, mapping and colors give its value; the phases as glTF
+    morph targets."""
+    objs = build(bl, phases=8, slices=6, points=32)
+    s = bl.context.scene.volumina_cardiac
+    s.parameter, s.color_range, s.mapping, s.steps = "speed", "viridis", "discrete", 6
+    try:
+        out = tmp_path / "lv.ply"
+        assert bl.ops.volumina.export_lv_model(filepath=str(out), web_page=False) == {"FINISHED"}
+        mesh = trimesh.load(str(out), process=False)
+        assert mesh.is_watertight and mesh.volume > 0
+        epi, endo = objs["epicardium"].data, objs["endocardium"].data
+        values = np.concatenate([attr(epi, "speed"), attr(endo, "speed")])
+        lo, hi = json.loads(objs["epicardium"]["volumina_ranges"])["speed"]
+        want = colormap.colors(values, lo, hi, "viridis", "discrete", 6)
+        from volumina.core.io.png import to_srgb8
+        np.testing.assert_array_equal(mesh.visual.vertex_colors[:, :3], to_srgb8(want[None])[0])
+        assert len(np.unique(mesh.visual.vertex_colors[:, :3], axis=0)) <= 6 + 1      # six classes (+ no value)
+        assert (tmp_path / "lv_legend.png").exists()
+        glb = tmp_path / "lv.glb"
+        assert bl.ops.volumina.export_lv_model(filepath=str(glb), web_page=True) == {"FINISHED"}
+        assert (tmp_path / "lv.html").exists()
+        loaded = trimesh.load(str(glb))
+        assert len(loaded.geometry) == 1
+        bad = bl.ops.volumina.export_lv_model
+        with pytest.raises(RuntimeError, match="writes .glb, .ply, .stl, .obj"):
+            bad(filepath=str(tmp_path / "lv.fbx"), web_page=False)
+    finally:
+        s.parameter, s.color_range, s.mapping, s.steps = "thickening", "red-blue", "linear", 5

@@ -158,14 +158,15 @@ def taubin(vertices: np.ndarray, faces: np.ndarray, iterations: int) -> np.ndarr
         return vertices
     edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     edges = np.concatenate([edges, edges[:, ::-1]])
-    degree = np.bincount(edges[:, 0], minlength=len(vertices)).astype(np.float64)[:, None]
+    n = len(vertices)
+    degree = np.bincount(edges[:, 0], minlength=n).astype(np.float64)[:, None]
     degree[degree == 0] = 1.0
     before = _volume(vertices, faces)
     v = vertices.copy()
     for _ in range(int(iterations)):
         for w in TAUBIN:
-            mean = np.zeros_like(v)
-            np.add.at(mean, edges[:, 0], v[edges[:, 1]])
+            # the neighbours' mean per coordinate (bincount: many times faster than np.add.at)
+            mean = np.stack([np.bincount(edges[:, 0], weights=v[edges[:, 1], c], minlength=n) for c in range(3)], 1)
             v = v + w * (mean / degree - v)
     after = _volume(v, faces)
     if after > 0 and before > 0:

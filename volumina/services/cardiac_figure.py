@@ -253,7 +253,6 @@ def panel_options(context, options: FigureOptions | None = None) -> FigureOption
     o.lens = None if s.lens_parameter == "NONE" else s.lens_parameter
     if o.mapping != "discrete":
         o.steps = 5
-    check_options(o)
     return o
 
 
@@ -269,6 +268,7 @@ def figure_of_scene(context, out: str, options: FigureOptions | None = None) -> 
     """The figure of the LV in the scene as the Cardiac panel shows it (its parameter,
     mapping, colors, phase and lens): the UI's road to the same figure as the CLI's."""
     o = panel_options(context, options)
+    check_options(o)
     s = context.scene.volumina_cardiac
     objs = scene_lv_objects(context)
     if o.lens and "lens" not in objs:

@@ -74,8 +74,8 @@ def write_obj(path: str, surfaces) -> str:
             base = 1
             for s, name in zip(surfaces, names):
                 f.write(f"o {name}\nusemtl {name}\n")
-                np.savetxt(f, s.vertices, fmt="v %.5f %.5f %.5f")
-                np.savetxt(f, s.faces + base, fmt="f %d %d %d")
+                f.write(_rows("v %.5f %.5f %.5f\n", s.vertices))
+                f.write(_rows("f %d %d %d\n", np.asarray(s.faces, np.int64) + base))
                 base += len(s.vertices)
 
     def mtl(tmp):
@@ -156,6 +156,13 @@ def write_surfaces(path: str, surfaces, notes: list) -> list[str]:
     if low.endswith(".ply"):
         return [write_ply(path, surfaces)]
     return [write_glb(path, surfaces)]
+
+
+def _rows(line: str, array) -> str:
+    """Every row of ``array`` formatted by ``line`` (one %-format for the whole array: C
+    speed, where np.savetxt formats row by row in Python)."""
+    a = np.asarray(array)
+    return (line * len(a)) % tuple(a.ravel().tolist())
 
 
 def _file_name(name: str) -> str:
