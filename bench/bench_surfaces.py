@@ -7,7 +7,8 @@ with an empty cache, Blender's start included.
 Baseline, timed in the same run on the same map: VTK's vtkSurfaceNets3D (the multi-label
 surface extractor, all labels in one pass, in this process; no smoothing, no files), a
 well-kept library's fastest answer to the same question. Rows: voxels, structures,
-triangles, seconds (Volumina's whole command; VTK's extraction), their ratio, peak resident
+triangles, seconds (Volumina's whole command; its meshing alone in this process; VTK's
+extraction), meshing over VTK, peak resident
 memory of Volumina's process and its ratio to the label map's own size. Writes the table to
 BENCHMARKS.md.
 
@@ -69,6 +70,23 @@ def vtk_surface_nets(labels) -> tuple[float, int]:
     return seconds, nets.GetOutput().GetNumberOfPolys()
 
 
+def volumina_meshing(labels) -> float:
+    """Seconds of core/surfaces.py structure_surfaces on ``labels`` in this process (every
+    structure: its smoothed mask meshed by OpenVDB, Taubin-smoothed; no files): the same
+    work as VTK's extraction plus the smoothing."""
+    import bpy  # noqa: F401  -- Blender's OpenVDB module comes with bpy
+    import numpy as np
+
+    from volumina.core.labels import LabelAtlas, LabelEntry
+    from volumina.core.surfaces import structure_surfaces
+    from volumina.core.volume import Volume
+    atlas = LabelAtlas(labels.astype(np.uint16), {int(k): LabelEntry(f"label {k}") for k in np.unique(labels) if k})
+    volume = Volume(np.zeros(labels.shape, np.uint8), (0.7, 0.7, 0.7), atlas=atlas)
+    t = time.perf_counter()
+    structure_surfaces(volume)
+    return time.perf_counter() - t
+
+
 def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--sizes", default="256,512")
@@ -86,6 +104,7 @@ def main() -> int:
                 src = os.path.join(work, f"labels_{n}_{count}.nii.gz")
                 nib.save(nib.Nifti1Image(labels.transpose(2, 1, 0), np.diag([0.7, 0.7, 0.7, 1.0])), src)
                 vtk_s, vtk_tris = vtk_surface_nets(labels)
+                mesh_s = volumina_meshing(labels)
                 size = labels.nbytes
                 del labels
                 out = os.path.join(work, "out")
@@ -95,9 +114,10 @@ def main() -> int:
                 tris = sum(int(t) for t in re.findall(r": (\d+) triangles", log))
                 made = len(re.findall(r": \d+ triangles", log))
                 row = {"voxels": n ** 3, "structures": count, "made": made, "triangles": tris,
-                       "seconds": round(seconds, 2), "vtk_seconds": round(vtk_s, 2), "vtk_triangles": vtk_tris,
-                       "over_vtk": round(seconds / vtk_s, 2), "peak_rss_gb": round(rss / 2**30, 3),
-                       "peak_over_map": round(rss / size, 2)}
+                       "seconds": round(seconds, 2), "vtk_seconds": round(vtk_s, 3), "vtk_triangles": vtk_tris,
+                       "over_vtk": round(seconds / vtk_s, 2),
+                       "meshing_seconds": round(mesh_s, 2), "meshing_over_vtk": round(mesh_s / vtk_s, 2),
+                       "peak_rss_gb": round(rss / 2**30, 3), "peak_over_map": round(rss / size, 2)}
                 rows.append(row)
                 print(json.dumps(row), flush=True)
                 shutil.rmtree(out, ignore_errors=True)
@@ -108,12 +128,12 @@ def main() -> int:
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"rows": rows, "cores": os.cpu_count()}, f, indent=1)
-    table = ["| voxels | structures | triangles | Volumina s (whole command) | VTK SurfaceNets3D s | ratio "
-             "| peak GB | peak / map's bytes |", "|---|---|---|---|---|---|---|---|"]
+    table = ["| voxels | structures | triangles | whole command s | meshing s | VTK SurfaceNets3D s "
+             "| meshing / VTK | peak GB | peak / map's bytes |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         table.append(f"| {round(r['voxels'] ** (1 / 3))}^3 | {r['made']} of {r['structures']} | {r['triangles']:,} "
-                     f"| {r['seconds']:.1f} | {r['vtk_seconds']:.1f} | {r['over_vtk']:.1f} | {r['peak_rss_gb']:.2f} "
-                     f"| {r['peak_over_map']:.1f} |")
+                     f"| {r['seconds']:.1f} | {r['meshing_seconds']:.1f} | {r['vtk_seconds']:.2f} "
+                     f"| {r['meshing_over_vtk']:.0f} | {r['peak_rss_gb']:.2f} | {r['peak_over_map']:.1f} |")
     text = "\n".join(table)
     print(text)
     if not args.no_write_md:
@@ -121,10 +141,14 @@ def main() -> int:
         replace_section(os.path.join(ROOT, "BENCHMARKS.md"), "Surfaces of label maps (`bench/bench_surfaces.py`)",
                         f"""Whole command lines (`surfaces --input MAP --labels MAP --out DIR`: each structure's
 STL checked closed, and all of them as .glb, .obj and .ply; default smoothing, 10 Taubin
-iterations), each a fresh process with an empty cache, Blender's start included; the map a
-uint8 NIfTI of ellipsoids on a lattice (0.7 mm voxels). Baseline in the same run: VTK's
-vtkSurfaceNets3D on the same array (every label in one pass, unsmoothed, nothing written:
-extraction alone, so the ratio overstates what the meshing costs). Each structure is meshed
+iterations), each a fresh process with an empty cache, Blender's start, the import and the
+files included; the map a uint8 NIfTI of ellipsoids on a lattice (0.7 mm voxels). *Meshing*
+is core/surfaces.py `structure_surfaces` alone on the same array in the bench's process
+(every structure's smoothed mask meshed by OpenVDB and Taubin-smoothed, no files). Baseline
+in the same run: VTK's vtkSurfaceNets3D on the same array (every label in one pass,
+unsmoothed), a multi-label extractor that answers the voxel-faithful question at memory speed;
+Volumina's surfaces cost more per structure for sub-voxel placement and smoothing that keeps
+the volume. Each structure is meshed
 on its own box (its smoothed mask), so memory is the map plus one structure's box and the
 meshes, whatever the count. {os.cpu_count()} cores, {mem:.0f} GiB; run {time.strftime('%Y-%m-%d')}.
 

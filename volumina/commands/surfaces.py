@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import os
 
-import bpy
-
 from ..core.errors import VoluminaError
 from ..core.surfaces import SurfaceOptions
-from ..services.surfaces import export_surfaces, study_surfaces
-from .common import Outcome, add_study_args, load, whole
+from ..services.ingest import ImportOptions, read_surface_study
+from ..services.surfaces import export_surfaces, make_surfaces
+from .common import Outcome, add_study_args, whole
 
 HELP = "a study's structures or an iso-value as surfaces: STL (printing), OBJ, PLY, glTF"
 
@@ -35,19 +34,40 @@ def add_arguments(p):
                    "with orbit controls and their names in their colors (no network needed to view it)")
 
 
+def read(args):
+    """The study's voxels alone (services/ingest.py read_surface_study): nothing is added to
+    a scene and no grid written, as surfaces need neither."""
+    options = ImportOptions(max_voxels=args.max_voxels, resample_filter=args.filter, series_uid=args.series,
+                            raw_shape=tuple(args.raw_shape) if args.raw_shape else None, raw_dtype=args.raw_dtype,
+                            spacing=tuple(args.spacing) if args.spacing else None,
+                            label_map=os.path.abspath(args.labels) if args.labels else None,
+                            label_names=os.path.abspath(args.label_names) if args.label_names else None)
+    if args.label_names and not args.labels:
+        raise VoluminaError("--label-names goes with --labels (the label map it names)")
+    if args.sample or not args.input:
+        if args.labels:
+            raise VoluminaError("--labels goes with --input (a study file); a sample brings its own")
+        volume = read_surface_study(None, options, args.sample or "ct-head", args.phantom_size)
+    else:
+        volume = read_surface_study(os.path.abspath(args.input), options)
+    print(f"volumina: {volume.name} {volume.shape[-3:][::-1]} voxels", flush=True)
+    return volume
+
+
 def run(args) -> Outcome:
     if args.iso is None and not (args.labels or args.sample):
         raise VoluminaError("give the structures' segmentation (--labels) or an iso-value (--iso VALUE)")
     if args.html and not args.html.lower().endswith((".html", ".htm")):
         raise VoluminaError(f"--html writes a web page: give a .html file, not '{os.path.basename(args.html)}'")
-    study = load(args, None)
+    volume = read(args)
     options = SurfaceOptions(smooth=args.smooth, fill_holes=args.fill_holes, largest=args.largest,
                              max_triangles=args.max_triangles)
     names = [n.strip() for n in args.structures.split(",") if n.strip()] if args.structures else None
-    surfaces = study_surfaces(bpy.context, study, names, args.iso, options)
-    paths, notes = export_surfaces(study, surfaces, os.path.abspath(args.out),
+    surfaces = make_surfaces(volume, names, args.iso, options)
+    magnified = float(volume.meta.get("magnified", 1.0))
+    paths, notes = export_surfaces(volume.name, magnified, surfaces, os.path.abspath(args.out),
                                    os.path.abspath(args.html) if args.html else None)
-    enlarged = float(study.settings.length_scale or 1.0) ** 3
+    enlarged = magnified ** 3
     for s in surfaces:
         print(f"volumina: {s.name}: {len(s.faces)} triangles, {abs(s.volume_mm3) / 1000 / enlarged:.4g} cm^3",
               flush=True)

@@ -64,7 +64,7 @@ class VOLUMINA_OT_export_surfaces(NeedsStudy, SurfaceSettings, VoluminaOperator,
         study, surfaces = self.surfaces(context)
         path = bpy.path.abspath(self.filepath)
         html = os.path.splitext(path)[0] + ".html" if self.web_page else None
-        paths, notes = export_surfaces(study, surfaces, path, html)
+        paths, notes = export_surfaces(study.name, study.settings.length_scale, surfaces, path, html)
         return f"wrote {paths[0]}" + (f" and {len(paths) - 1} more" if len(paths) > 1 else "") + \
             "".join(f"; {n}" for n in notes[:3])
 

@@ -154,6 +154,17 @@ def _read_for_import(path: str, options: ImportOptions, progress=None):
     return fit_for_import(volume, options)
 
 
+def read_surface_study(path: str | None, options: ImportOptions, sample: str | None = None, phantom_size: int = 128):
+    """The study at ``path`` (or the ``sample``) read and fitted as an import reads it, but
+    not added: for work on its voxels alone (surfaces), no grid written, no cache. The
+    budget is the Cycles one (this computer's memory) unless ``options`` sets one, so a
+    segmentation keeps its full resolution."""
+    options = replace(options, engine="cycles")
+    if sample:
+        return fit_for_import(read_sample(sample, phantom_size), options)[0]
+    return read_for_import(path, options)[0]
+
+
 def add_study(context, volume, options: ImportOptions, original=None, source_key: str | None = None):
     """The Blender half of an import: the study object (its grids and facts written),
     selected and active. Returns (object, a one-line summary)."""

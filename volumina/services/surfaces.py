@@ -1,5 +1,7 @@
 """Surfaces of a study (core/surfaces.py) for the UI and the command line alike: made from its
-structures or an iso-value, then either objects in the scene (one mesh a structure, in its
+structures or an iso-value (of the study in the scene, or of the file alone read by the
+command line: no grids to write, so a 512^3 label map needs a fraction of an import's
+memory), then either objects in the scene (one mesh a structure, in its
 color, in a collection of the study's, parented to the study so they move with it) or files
 (core/io/mesh_files.py: STL, OBJ, PLY, glTF), in true millimetres (a study shown enlarged is
 written at its own size)."""
@@ -18,17 +20,24 @@ from .meshes import mesh_from_triangles
 from .study import Study
 
 
-def study_surfaces(context, study: Study, names=None, iso: float | None = None,
-                   options: SurfaceOptions | None = None) -> list[Surface]:
-    """The surfaces of ``study``: of its structures (``names``, else all), or at ``iso`` of
-    its values, in the scene's millimetres (the study's grid space)."""
+def make_surfaces(volume, names=None, iso: float | None = None, options: SurfaceOptions | None = None,
+                  progress=None) -> list[Surface]:
+    """The surfaces of ``volume``: of its structures (``names``, else all), or at ``iso`` of
+    its values, in its grid's millimetres (patient LPS)."""
     if openvdb_version() == "none":
         raise VoluminaError("surfaces are meshed by Blender's OpenVDB, which is not available here")
+    if iso is not None:
+        return [iso_surface(volume, float(iso), options=options)]
+    return structure_surfaces(volume, names, options, progress=progress)
+
+
+def study_surfaces(context, study: Study, names=None, iso: float | None = None,
+                   options: SurfaceOptions | None = None) -> list[Surface]:
+    """make_surfaces of a study in the scene (the UI's road; the command line reads the
+    file alone, services/ingest.py read_surface_study, as no grid is needed)."""
     volume = study.volume()
     with progress(context.window_manager) as report:
-        if iso is not None:
-            return [iso_surface(volume, float(iso), options=options)]
-        return structure_surfaces(volume, names, options, progress=report)
+        return make_surfaces(volume, names, iso, options, report)
 
 
 def add_surface_objects(context, study: Study, surfaces) -> list:
@@ -61,12 +70,14 @@ def add_surface_objects(context, study: Study, surfaces) -> list:
     return objects
 
 
-def export_surfaces(study: Study, surfaces, path: str | None, html: str | None = None) -> tuple[list[str], list[str]]:
-    """(files written, notes) of ``surfaces`` at ``path`` (a file by its extension, or a
-    folder), in the study's true millimetres; ``html``: also a self-contained web page showing
-    them (core/io/model_page.py), their names in their colors."""
+def export_surfaces(name: str, enlarged: float, surfaces, path: str | None,
+                    html: str | None = None) -> tuple[list[str], list[str]]:
+    """(files written, notes) of ``surfaces`` of the study ``name`` at ``path`` (a file by
+    its extension, or a folder), in true millimetres (a study shown ``enlarged`` times is
+    written at its own size); ``html``: also a self-contained web page showing them
+    (core/io/model_page.py), their names in their colors."""
     notes: list[str] = []
-    scale = 1.0 / float(study.settings.length_scale or 1.0)
+    scale = 1.0 / float(enlarged or 1.0)
     if scale != 1.0:
         notes.append(f"the study is shown {1 / scale:.0e} times enlarged; its surfaces are written at its own size")
     true = [Surface(s.name, s.color, s.vertices * scale, s.faces, s.notes) for s in surfaces]
@@ -75,6 +86,6 @@ def export_surfaces(study: Study, surfaces, path: str | None, html: str | None =
     paths = write_surfaces(path, true, notes) if path else []
     if html:
         legend = [(s.name, srgb8(s.color) / 255.0) for s in true]
-        paths.append(write_model_page(html, glb_bytes(true), study.name, legend,
-                                      caption=f"{len(true)} surface(s), from {study.name}"))
+        paths.append(write_model_page(html, glb_bytes(true), name, legend,
+                                      caption=f"{len(true)} surface(s), from {name}"))
     return paths, notes
