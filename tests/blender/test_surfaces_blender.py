@@ -80,6 +80,31 @@ def test_sphere_surface_is_accurate_closed_and_keeps_its_volume(bl, scene, tmp_p
     assert abs(s.volume_mm3 - rough.volume_mm3) / rough.volume_mm3 < 0.02
 
 
+def test_triangle_budget_and_filled_cavities(bl, scene, tmp_path):
+    """--max-triangles coarsens a surface to its budget and keeps it closed; --fill-holes
+    fills a hollow structure's cavity (a shell becomes a ball)."""
+    x, y, z = _grid((64, 64, 64))
+    r = np.sqrt((x - 28) ** 2 + (y - 25) ** 2 + (z - 40) ** 2)
+    shell = ((r <= 16) & (r >= 10)).astype(np.uint8)
+    affine = np.diag([*SPACING, 1.0])
+    nib.save(nib.Nifti1Image(shell * 100, affine), str(tmp_path / "img.nii.gz"))
+    nib.save(nib.Nifti1Image(shell, affine), str(tmp_path / "shell.nii.gz"))
+    obj, _ = import_study(bl.context, str(tmp_path / "img.nii.gz"),
+                          ImportOptions(label_map=str(tmp_path / "shell.nii.gz")))
+    study = Study(obj)
+    full = study_surfaces(bl.context, study, None, None, SurfaceOptions())[0]
+    small = study_surfaces(bl.context, study, None, None, SurfaceOptions(max_triangles=3000))[0]
+    assert len(small.faces) <= 3000 < len(full.faces)
+    assert trimesh.Trimesh(small.vertices, small.faces).is_watertight
+    assert abs(small.volume_mm3 - full.volume_mm3) / full.volume_mm3 < 0.05
+    shell_volume = 4 / 3 * np.pi * (16 ** 3 - 10 ** 3)
+    assert abs(full.volume_mm3 - shell_volume) / shell_volume < 0.03          # the cavity's surface faces inwards
+    filled = study_surfaces(bl.context, study, None, None, SurfaceOptions(fill_holes=True))[0]
+    ball = 4 / 3 * np.pi * 16 ** 3
+    assert abs(filled.volume_mm3 - ball) / ball < 0.03
+    assert any("cavities filled" in n for n in filled.notes)
+
+
 def test_two_structures_become_named_colored_objects_and_glb_nodes(bl, scene, tmp_path):
     ct, seg, _ = _label_study(tmp_path)
     obj, _ = import_study(bl.context, str(ct), ImportOptions(label_map=str(seg), label_names=str(tmp_path / "seg.json"),
