@@ -74,7 +74,8 @@ def volumina_meshing(labels) -> float:
     """Seconds of core/surfaces.py structure_surfaces on ``labels`` in this process (every
     structure: its smoothed mask meshed by OpenVDB, Taubin-smoothed; no files): the same
     work as VTK's extraction plus the smoothing."""
-    import bpy  # noqa: F401  -- Blender's OpenVDB module comes with bpy
+    import bpy  # Blender's OpenVDB module comes with bpy, importable once exposed
+    bpy.utils.expose_bundled_modules()
     import numpy as np
 
     from volumina.core.labels import LabelAtlas, LabelEntry
