@@ -142,7 +142,7 @@ def main() -> int:
         replace_section(os.path.join(ROOT, "BENCHMARKS.md"), "Surfaces of label maps (`bench/bench_surfaces.py`)",
                         f"""Whole command lines (`surfaces --input MAP --labels MAP --out DIR`: each structure's
 STL checked closed, and all of them as .glb, .obj and .ply; default smoothing, 10 Taubin
-iterations), each a fresh process with an empty cache, Blender's start, the import and the
+iterations), each a fresh process with an empty cache, Blender's start, reading the map and the
 files included; the map a uint8 NIfTI of ellipsoids on a lattice (0.7 mm voxels). *Meshing*
 is core/surfaces.py `structure_surfaces` alone on the same array in the bench's process
 (every structure's smoothed mask meshed by OpenVDB and Taubin-smoothed, no files). Baseline
