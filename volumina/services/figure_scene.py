@@ -106,7 +106,9 @@ class FigureScene:
         groups: dict = {}
         for obj in texts:
             me = bpy.data.meshes.new_from_object(obj.evaluated_get(depsgraph))
-            me.transform(obj.matrix_world)
+            # its own placement (texts have no parent): matrix_world can be stale here after the
+            # scene's frame_set (an animation's frames), which left every label flat at the origin
+            me.transform(obj.matrix_basis)
             mat = obj.data.materials[0] if obj.data.materials else self.ink
             groups.setdefault(mat, []).append(me)
             self.scene.collection.objects.unlink(obj)
