@@ -64,7 +64,7 @@ sample_data() {
 test_tools() {
     # What the tests check files with, best-effort (a test whose tool is missing says so and
     # skips): the Khronos glTF validator from npm (tools/js, pinned by its package-lock.json),
-    # headless Chromium for the model pages.
+    # headless Chromium for the model pages, ffmpeg/ffprobe to decode the videos Volumina writes.
     if command -v npm >/dev/null 2>&1; then
         local stamp="$root/tools/js/node_modules/.lock.sha" want
         want="$(sha256sum "$root/tools/js/package-lock.json" | cut -d' ' -f1)"
@@ -77,11 +77,14 @@ test_tools() {
             fi
         fi
     fi
-    if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1 \
-       && command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" -eq 0 ]; then
-        echo "volumina: installing headless Chromium (Debian package chromium) for the model page tests"
-        apt-get install -y -qq chromium >/dev/null 2>&1 \
-          || echo "volumina: could not install chromium; the model page tests will be skipped" >&2
+    local missing=""
+    command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1 || missing=" chromium"
+    command -v ffprobe >/dev/null 2>&1 || missing="$missing ffmpeg"
+    if [ -n "$missing" ] && command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" -eq 0 ]; then
+        echo "volumina: installing the test tools$missing (Debian packages: the model pages, decoding videos)"
+        # shellcheck disable=SC2086
+        apt-get install -y -qq $missing >/dev/null 2>&1 \
+          || echo "volumina: could not install$missing; the tests that need them will be skipped" >&2
     fi
 }
 

@@ -6,7 +6,9 @@ carry their phase, clear errors for what a study cannot give, and the user's sce
 it was."""
 import json
 import os
+import shutil
 import struct
+import subprocess
 import zlib
 
 import numpy as np
@@ -14,6 +16,7 @@ import pytest
 from helpers.cli import run_cli
 from helpers.images import blender_pixels
 from helpers.paths import SUNNYBROOK_CASES
+from PIL import Image
 
 from volumina.core.assess.compare import to_lab
 from volumina.core.cardiac import colormap
@@ -115,7 +118,7 @@ def test_figures_have_the_print_resolution_and_leave_the_scene(bl, tmp_path):
 
 def test_the_cycle_as_a_video(bl, tmp_path):
     path = tmp_path / "lv.mp4"
-    o = FigureOptions(points=32, size=200, dpi=30, samples=2, animate=str(path))
+    o = FigureOptions(points=32, size=200, dpi=30, samples=2, animate=str(path), cycles=1)
     cardiac_figure(bl.context, CardiacSource("phantom", phases=6, slices=4), str(path), o)
     assert not [n for n in os.listdir(tmp_path) if n.startswith(".")]      # its frames are gone
     clip = bl.data.movieclips.load(str(path))
@@ -290,6 +293,69 @@ def test_animation_frames_change_and_say_their_phase(bl, tmp_path):
     assert np.abs(a[label] - b[label]).max() > 100                      # its phase label differs
     assert phase_label({"phases": 6, "ed": 0, "times_ms": [0, 50, 100, 150, 200, 250]}, 3) == "phase 4 of 6  ·  150 ms"
     assert not any("identical" in n for n in res.notes)
+
+
+def _outside_the_lv(img):
+    """``img`` with the LV's box and the phase label's strip (what moves) blanked."""
+    out = img.astype(float).copy()
+    top, bottom = sorted(pixel(LV_X, LV_Z + LV_H / 2 + 0.04)[0:1] + pixel(LV_X, LV_Z - LV_H / 2 - 0.04)[0:1])
+    left, right = sorted(pixel(LV_X - LV_W / 2 - 0.04, 0)[1:2] + pixel(LV_X + LV_W / 2 + 0.04, 0)[1:2])
+    out[top:bottom, left:right] = 0
+    out[pixel(0, -0.42)[0]:, :WIDTH // 2] = 0
+    return out
+
+
+FFMPEG = shutil.which("ffmpeg")
+
+
+def test_every_frame_is_the_whole_figure_and_every_kind_keeps_its_colors(bl, tmp_path):
+    """A frame is the still (title, legend and its numbers, segment values, labels) with the
+    wall of its phase and its phase label; the MP4 decodes to the still's colors (dE2000 < 2
+    on the paper, the legend and the segments), lasts its cycles at its rate; GIF and APNG
+    loop over the phases."""
+    src = CardiacSource("phantom", phases=6, slices=4)
+    kw = dict(points=32, size=WIDTH, dpi=DPI, samples=2)
+    still = cardiac_figure(bl.context, src, str(tmp_path / "still.png"), FigureOptions(**kw))
+    frames = tmp_path / "frames"
+    cardiac_figure(bl.context, src, str(frames), FigureOptions(**kw, animate=str(frames), only_frames=(1,)))
+    a = blender_pixels(bl, still.path)[..., :3]
+    b = blender_pixels(bl, frames / "frame_0001.png")[..., :3]
+    assert np.abs(_outside_the_lv(a) - _outside_the_lv(b)).mean() < 0.5          # the same figure around the LV
+    assert (np.abs(_outside_the_lv(a) - 255).max(axis=-1) > 60).mean() > 0.05   # ... and that figure has ink
+    video = tmp_path / "beat.mp4"
+    res = cardiac_figure(bl.context, src, str(video), FigureOptions(**kw, animate=str(video), fps=12, cycles=2))
+    assert res.frames == 6 and res.fps == 12
+    if FFMPEG:
+        probe = subprocess.run([shutil.which("ffprobe"), "-v", "error", "-select_streams", "v", "-count_frames",
+                                "-show_entries", "stream=nb_read_frames,r_frame_rate,color_primaries", "-of", "json",
+                                str(video)], capture_output=True, text=True)
+        stream = json.loads(probe.stdout)["streams"][0]
+        assert int(stream["nb_read_frames"]) == 12 and stream["r_frame_rate"] == "12/1"
+        assert stream["color_primaries"] == "bt709"
+        decoded = tmp_path / "decoded.png"
+        subprocess.run([FFMPEG, "-v", "error", "-i", str(video), "-frames:v", "1", str(decoded)], check=True)
+        c = np.asarray(Image.open(decoded).convert("RGB"))
+        first = blender_pixels(bl, _frame_one(bl, src, kw, tmp_path))[..., :3]
+        patches = [pixel(-0.95, 0.35), pixel(LEGEND_X + LEGEND_W / 2, (LEGEND_Z0 + LEGEND_Z1) / 2),
+                   pixel(BULL_X, BULL_Z + BULL_R * 0.83), pixel(BULL_X + BULL_R * 0.55, BULL_Z - BULL_R * 0.2)]
+        for r, col in patches:
+            want, got = (np.median(img[r - 2:r + 3, col - 2:col + 3].reshape(-1, 3), 0) for img in (first, c))
+            d = colour.delta_E(to_lab(want / 255, encoded=True), to_lab(got / 255, encoded=True), method="CIE 2000")
+            assert d < 2.0, ((r, col), want, got)
+    for kind in ("gif", "apng"):
+        path = tmp_path / f"beat.{kind}"
+        cardiac_figure(bl.context, src, str(path), FigureOptions(**kw, animate=str(path), fps=10))
+        with Image.open(path) as im:
+            assert im.n_frames == 6 and im.info.get("loop") == 0 and im.info.get("duration") == 100
+    with pytest.raises(Exception, match=r"\.mp4 \(video\), \.gif, \.apng"):
+        cardiac_figure(bl.context, src, str(tmp_path / "x.avi"), FigureOptions(**kw, animate=str(tmp_path / "x.avi")))
+    assert not (tmp_path / "x.avi").exists()
+
+
+def _frame_one(bl, src, kw, tmp_path):
+    folder = tmp_path / "one"
+    cardiac_figure(bl.context, src, str(folder), FigureOptions(**kw, animate=str(folder), only_frames=(1,)))
+    return folder / "frame_0001.png"
 
 
 def test_a_one_phase_animation_says_its_frames_are_identical(bl, tmp_path):

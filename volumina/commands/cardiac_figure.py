@@ -10,9 +10,11 @@ import bpy
 from ..core.cardiac.colormap import DEFAULT_RANGE, MAPPINGS, RANGES
 from ..core.cardiac.parameters import PARAMETERS
 from ..core.engines import ENGINES
+from ..core.errors import VoluminaError
 from ..services.cardiac_figure import FigureOptions, cardiac_figure
 from ..services.cardiac_model import MODEL_FORMATS
 from ..services.render import check_output
+from ..services.video import ANIMATION_KINDS, animation_kind
 from .common import Outcome, add_cardiac_source, cardiac_source, frame_list, ranged, rgb, whole
 
 HELP = ("a color-coded left ventricle, its bull's-eye plot and a legend from segmented short-axis MRI (or the "
@@ -52,8 +54,12 @@ def add_arguments(p):
     p.add_argument("--html", metavar="FILE", help="also a self-contained web page (.html) showing the colored LV "
                    "(beating, when the study has phases) with orbit controls and its legend")
     p.add_argument("--report", metavar="FILE", help="also write the report (JSON, as cardiac-report)")
-    p.add_argument("--animate", metavar="OUT", help="the beating LV over the cycle instead of a still: OUT.mp4 "
-                   "(a video) or a folder of PNG frames")
+    p.add_argument("--fps", type=whole(1, 60), metavar="N", help="with --animate: frames per second (default: the "
+                   "study's phase interval)")
+    p.add_argument("--cycles", type=whole(1, 100), metavar="N", help="with --animate: cycles in a video (default: "
+                   "whole cycles lasting at least 2 s; a GIF or APNG loops)")
+    p.add_argument("--animate", metavar="OUT", help="the beating LV over the cycle instead of a still, every "
+                   "frame the whole figure: OUT.mp4 (a video), OUT.gif, OUT.apng (looping) or a folder of PNG frames")
     p.add_argument("--only-frames", type=frame_list, metavar="LIST", help="with --animate FOLDER: render just "
                    "these frames (from 1, e.g. 1-10,15)")
     p.add_argument("--out", default="cardiac.png")
@@ -66,10 +72,14 @@ def run(args) -> Outcome:
         phase=None if args.phase == 0 else args.phase - 1, points=args.points, engine=ENGINES.value(args.engine),
         size=args.size, dpi=args.dpi, aha_grid=not args.no_aha_grid, background=tuple(args.background),
         transparent=args.transparent, export_mesh=args.export_mesh, html=args.html, report=args.report,
-        animate=args.animate,
+        animate=args.animate, fps=args.fps, cycles=args.cycles,
         only_frames=args.only_frames, segments=args.bullseye == "segments", title=args.title,
         show_patient=args.show_patient)
-    out = check_output(args.animate, (".mp4",), folder_ok=True) if args.animate else check_output(args.out)
+    if args.animate:
+        animation_kind(args.animate)           # (before check_output makes a folder of 'x.avi')
+    elif args.fps or args.cycles:
+        raise VoluminaError("--fps and --cycles go with --animate")
+    out = check_output(args.animate, tuple(ANIMATION_KINDS), folder_ok=True) if args.animate else check_output(args.out)
     for extra, ext in ((args.report, ".json"), (args.export_mesh, MODEL_FORMATS), (args.html, (".html", ".htm"))):
         if extra:
             check_output(extra, (ext,) if isinstance(ext, str) else ext)

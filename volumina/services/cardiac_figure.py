@@ -11,8 +11,8 @@ edges or nice ticks, with the unit; a title with the parameter, its unit, the ph
 phase N to ES phase M) and the study's name (never the patient's unless asked). Text is
 sized in points at the printed size (``size`` / ``dpi``; cardiac_figure_layout.py) and
 legible on light, dark and transparent backgrounds. Rendered by Cycles or EEVEE, as a PNG
-(with its DPI) or, with ``animate``, the cycle as an MP4 (Blender's FFmpeg) or a folder of PNG
-frames.
+(with its DPI) or, with ``animate``, the cycle, every frame the whole figure, as an MP4
+(Blender's FFmpeg), a looping GIF or APNG, or a folder of PNG frames.
 
 Colors are the data's: the bull's-eye and the legend are emission (unlit) with the Standard
 view transform, so a pixel is the color map's color (tested within dE*ab 2); the legend
@@ -72,7 +72,7 @@ from .cardiac_figure_layout import (
 from .cardiac_model import check_model_path, export_lv_model
 from .figure_scene import FigureScene
 from .meshes import float_attribute, mesh_from_arrays
-from .video import check_frames, frame_name, frames_to_video
+from .video import animation_kind, check_frames, cycles_for, frame_name, frames_to_animation
 
 LV_X, LV_Z, LV_H, LV_W = -0.62, -0.07, 0.5, 0.46     # figure units: the frame is 2 x 1
 SEPTUM_LINE_DEG = 60.0      # the line drawn down the septum: its middle (the septum spans 0-120 degrees)
@@ -103,7 +103,9 @@ class FigureOptions:
     export_mesh: str | None = None      # the color-coded LV as a model (services/cardiac_model.py MODEL_FORMATS)
     html: str | None = None             # ... and as a web page to turn it in a browser
     report: str | None = None           # also write the report (JSON) here
-    animate: str | None = None          # an .mp4 or a folder of PNG frames: the cycle instead of a still
+    animate: str | None = None          # the cycle instead of a still: .mp4, .gif, .apng or a folder of PNG frames
+    fps: int | None = None              # None: the study's phase interval (animation_timing)
+    cycles: int | None = None           # None: whole cycles lasting at least 2 s (video.cycles_for)
     only_frames: tuple | None = None    # with a folder: just these frames (from 1)
 
 
@@ -140,9 +142,13 @@ def check_options(o: FigureOptions) -> None:
         raise VoluminaError(f"--html writes a web page: give a .html file, not '{os.path.basename(o.html)}'")
     if o.only_frames and not o.animate:
         raise VoluminaError("only some frames: that is for an animation (--animate FOLDER)")
-    if o.only_frames and o.animate.lower().endswith(".mp4"):
+    if o.animate and animation_kind(o.animate) != "folder" and o.only_frames:
         raise VoluminaError("rendering only some frames writes them into a folder: give --animate a folder, "
-                            "not an .mp4")
+                            f"not '{os.path.basename(o.animate)}'")
+    if o.fps is not None and not 1 <= o.fps <= 60:
+        raise VoluminaError(f"--fps {o.fps}: choose 1 to 60 frames per second")
+    if o.cycles is not None:
+        cycles_for(1, 1, o.cycles)
 
 
 def cardiac_figure(context, source: CardiacSource, out: str, options: FigureOptions | None = None) -> FigureResult:
@@ -177,15 +183,16 @@ def cardiac_figure(context, source: CardiacSource, out: str, options: FigureOpti
     doc["legend"] = legend
     if o.report:
         write_report(doc, o.report)
-    frames, fps = animation_timing(lv_info(objs["epicardium"])) if o.animate else (0, 0)
+    frames, fps = animation_timing(lv_info(objs["epicardium"]), o.fps) if o.animate else (0, 0)
     return FigureResult(path, doc["notes"], model, doc, frames, fps)
 
 
-def animation_timing(info) -> tuple[int, int]:
-    """(frames, frames per second) of the beating LV: one frame per phase, at the study's
-    phase interval (4 to 30 fps; 20 fps when the study does not say)."""
+def animation_timing(info, fps: int | None = None) -> tuple[int, int]:
+    """(frames, frames per second) of the beating LV: one frame per phase, at ``fps`` or the
+    study's phase interval (4 to 30 fps; 20 fps when the study does not say)."""
     ms = info.get("phase_ms") or 50.0
-    return max(int(info.get("phases", 1)), 1), int(min(30, max(4, round(1000.0 / ms))))
+    rate = int(fps) if fps else int(min(30, max(4, round(1000.0 / ms))))
+    return max(int(info.get("phases", 1)), 1), rate
 
 
 def write_report(doc: dict, path: str) -> str:
@@ -533,18 +540,20 @@ def _render(fig, o: FigureOptions, out: str, info, frames: _Frames | None = None
     if not o.animate:
         return fig.render_still(out)
     path = os.path.abspath(out)
-    count, r.fps = animation_timing(info)
+    count, r.fps = animation_timing(info, o.fps)
     scene.frame_start, scene.frame_end = 1, count
-    video = path.lower().endswith(".mp4")
-    folder = tempfile.mkdtemp(prefix=".volumina-frames-", dir=os.path.dirname(path)) if video else path
+    whole = animation_kind(path) != "folder"      # one file (video, GIF, APNG) made from the frames
+    folder = tempfile.mkdtemp(prefix=".volumina-frames-", dir=os.path.dirname(path)) if whole else path
     os.makedirs(folder, exist_ok=True)
     try:
         stills = []
-        for k in (range(1, count + 1) if video else check_frames(o.only_frames, count)):
+        for k in (range(1, count + 1) if whole else check_frames(o.only_frames, count)):
             scene.frame_set(k)                       # the walls' shape keys: phase k
             frames.show(k - 1)
             stills.append(fig.render_still(os.path.join(folder, frame_name(k))))
-        return frames_to_video(stills, path, r.fps) if video else path
+        if not whole:
+            return path
+        return frames_to_animation(stills, path, r.fps, cycles_for(count, r.fps, o.cycles))
     finally:
-        if video:
+        if whole:
             shutil.rmtree(folder, ignore_errors=True)
