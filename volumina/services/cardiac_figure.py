@@ -491,6 +491,14 @@ class _Frames:
                 fig.dynamic.add(value)
         del pt
 
+    def moving(self):
+        """The part of the figure that changes between frames (x0, z0, x1, z1): the LV (with
+        room for its motion) and the phase label; None when the values change too (all of
+        the figure moves then)."""
+        if self.per_phase:
+            return None
+        return (-1.0, -0.5, LV_X + LV_W / 2 + 0.08, LV_Z + LV_H / 2 + 0.08)
+
     def attribute_of(self, phase: int) -> str:
         return re.sub(r"_p\d\d", f"_p{phase:02d}", self.attribute) if self.per_phase else self.attribute
 
@@ -550,7 +558,10 @@ def _render(fig, o: FigureOptions, out: str, info, frames: _Frames | None = None
         for k in (range(1, count + 1) if whole else check_frames(o.only_frames, count)):
             scene.frame_set(k)                       # the walls' shape keys: phase k
             frames.show(k - 1)
-            stills.append(fig.render_still(os.path.join(folder, frame_name(k))))
+            name = os.path.join(folder, frame_name(k))
+            box = frames.moving()
+            # the first frame whole; then only what moves, over it (a still's pixels elsewhere)
+            stills.append(fig.render_region(name, stills[0], box) if stills and box else fig.render_still(name))
         if not whole:
             return path
         return frames_to_animation(stills, path, r.fps, cycles_for(count, r.fps, o.cycles))

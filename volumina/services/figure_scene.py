@@ -17,10 +17,13 @@ import numpy as np
 
 from ..core.io.atomic import write_atomically
 from ..core.io.png import png_complete
+from ..core.lazy import lazy_module
 from ..shaders.figure_materials import picture_material, unlit_material
 from . import cancel
 from .blender_data import blender_filepath
 from .meshes import mesh_from_arrays
+
+Image = lazy_module("PIL.Image")
 
 INK = (0.005, 0.005, 0.006)        # text and lines on light paper (linear RGB: near black)
 GREY = (0.06, 0.06, 0.065)         # secondary text (a dark grey on screen)
@@ -220,6 +223,36 @@ class FigureScene:
         scene.cycles.samples, scene.cycles.use_denoising, scene.cycles.device = samples, False, "CPU"
         scene.eevee.taa_render_samples = samples
         return cam
+
+    def render_region(self, path: str, base: str, box) -> str:
+        """Render only ``box`` (x0, z0, x1, z1 in figure units) and write it over the figure
+        ``base`` already rendered (a PNG) as the PNG ``path``: an animation's frames re-render
+        only what moves (Cycles' border render), so each costs a part of a still."""
+        self.merge_text(self.dynamic)
+        r = self.scene.render
+        cam = self.scene.camera
+        width = cam.data.ortho_scale
+        height = width * r.resolution_y / r.resolution_x
+        x0, z0, x1, z1 = box
+        fx = [min(max((x - cam.location.x) / width + 0.5, 0.0), 1.0) for x in (x0, x1)]
+        fz = [min(max((z - cam.location.z) / height + 0.5, 0.0), 1.0) for z in (z0, z1)]
+        r.use_border, r.use_crop_to_border = True, False
+        r.border_min_x, r.border_max_x, r.border_min_y, r.border_max_y = fx[0], fx[1], fz[0], fz[1]
+        part = path + ".part.png"
+        try:
+            self.render_still(part)
+        finally:
+            r.use_border = False
+        with Image.open(base) as b, Image.open(part) as p:
+            out, new = np.array(b), np.asarray(p.convert(b.mode))
+            dpi = b.info.get("dpi")
+        os.remove(part)
+        W, H = r.resolution_x, r.resolution_y
+        c0, c1 = int(round(fx[0] * W)) + 2, int(round(fx[1] * W)) - 2       # (2 px inside the border's edge)
+        r0, r1 = int(round((1 - fz[1]) * H)) + 2, int(round((1 - fz[0]) * H)) - 2
+        out[r0:r1, c0:c1] = new[r0:r1, c0:c1]
+        return write_atomically(os.path.abspath(path), lambda tmp: Image.fromarray(out).save(
+            tmp, format="PNG", **({"dpi": dpi} if dpi else {})), ".png")
 
     def render_still(self, path: str) -> str:
         """Render to the PNG ``path`` (written whole: Blender's own write, then a rename); the
