@@ -173,7 +173,8 @@ def test_the_segment_grid_and_its_numbers_are_drawn(bl, tmp_path):
     # (a line 1.2 px wide: its pixels are the data color darkened by at least half)
     darker = [with_grid[r - 1:r + 2, c - 1:c + 2].max(axis=2).min() < 0.6 * without[r, c].max() for r, c in spoke]
     assert np.mean(darker) > 0.6, darker
-    row, col = pixel(BULL_X, BULL_Z + (5 / 6) * BULL_R)        # segment 1's number disc (mid basal ring, top)
+    row, col = pixel(BULL_X, BULL_Z + (7 / 8) * BULL_R)        # segment 1's number disc (mid basal ring, top: AHA's
+    #                                                            rings are equal bands, the basal one R to 3/4 R)
     assert with_grid[row - 3:row + 4, col - 5:col - 2].min() > 230   # white beside the digit
 
 
@@ -273,7 +274,7 @@ def test_numbers_and_labels_are_legible_on_black_and_on_transparent_paper(bl, tm
         assert ratios and min(ratios) >= 4.5, (kw, min(ratios))
         if "background" in kw:             # the pixels: segment 8's value, light or dark on its color
             img = _linear(blender_pixels(bl, res.path)[..., :3])
-            x, z, _ = segment_places([0, 0, 1, 1, 2, 2])[0][8]
+            x, z = segment_places([0, 0, 1, 1, 2, 2])[0][8][:2]
             r, c = pixel(x, z + 0.55 * 10.5 * 2 / 72 / 8)
             patch = img[r - 4:r + 5, c - 8:c + 9]
             lum = patch @ [0.2126, 0.7152, 0.0722]

@@ -32,6 +32,7 @@ from ..shaders.cardiac_material import cardiac_material, set_mapping, set_ramp
 from .blender_data import Made
 from .meshes import color_attribute, float_attribute, mesh_from_arrays
 
+SMOOTH_LEVELS = 2             # Catmull-Clark levels of the walls (16 faces for each quad of the rings)
 DOME_RINGS = 3                # rings of the walls' apical dome (core/cardiac/geometry.py apex_dome)
 LV_INFO = "volumina_lv"       # on the epicardium: the study's name, phases, ED/ES, orientation
 SOURCES = Vocabulary("cardiac source", [
@@ -270,6 +271,10 @@ def _wall_object(made, d: _LVValues, which, pts, level, phase, units_per_mm, str
     made.append(obj)
     if dome:
         _shape_keys(obj, pts[level], phase, units_per_mm)
+    # a smooth wall between the slices' rings (Catmull-Clark, Blender's own): no zigzag outline
+    # on a study of a few slices; its values are interpolated with it, so colors stay smooth
+    smooth = obj.modifiers.new("Smooth wall", "SUBSURF")
+    smooth.levels = smooth.render_levels = SMOOTH_LEVELS
     obj["volumina_ranges"] = json.dumps(d.ranges)
     obj["volumina_levels"] = d.levels
     obj["volumina_units_per_mm"] = units_per_mm         # (services/cardiac_model.py reads the mesh back in mm)
@@ -281,7 +286,7 @@ def _bullseye_object(made, d: _LVValues, parameter, phase, units_per_mm, stress_
     segment mean as face attributes (with stress bands one sub-ring per level)."""
     L = d.levels
     v, f, fs, fl, fk = bullseye_mesh(*d.values[d.shown].shape, L if stress_bands else 1, radius=60.0,
-                                     septum_sign=d.params.septum_sign)
+                                     septum_sign=d.params.septum_sign, slice_rings=d.rings)
     me = mesh_from_arrays("LV bull's-eye", v, f, units_per_mm)
     made.append(me)
     for key, vals in d.values.items():

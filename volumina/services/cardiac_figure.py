@@ -291,24 +291,42 @@ def _septum_line(fig, made, wall, rings, pts, info, mat, width_local):
     tip = [pts[-1]] if len(pts) % points else []          # the dome's tip, when the wall has one
     column = [rings[s, k] for s in range(rows)] + tip
     centres = [rings[s].mean(axis=0) for s in range(rows)] + tip
-    line = []
-    for p, c in zip(column, centres):
-        out = p - c
-        norm = np.linalg.norm(out)
-        line.append(p + (out / norm if norm > 1e-12 else 0.0) * width_local)
-    curve = bpy.data.curves.new("LV septum line", "CURVE")
+    line = np.asarray([_off_surface(p, c, width_local) for p, c in zip(column, centres)])
+    _surface_curve(fig, made, wall, "LV septum line", line, mat, width_local, closed=False)
+    return line
+
+
+def _base_ring(fig, made, wall, rings, mat, width_local):
+    """The base's rim as a ring just off the wall: where the valve plane closes the LV."""
+    c = rings[0].mean(axis=0)
+    ring = np.asarray([_off_surface(p, c, width_local) for p in rings[0][::max(1, len(rings[0]) // 32)]])
+    _surface_curve(fig, made, wall, "LV base ring", ring, mat, 1.4 * width_local, closed=True)
+
+
+def _off_surface(p, centre, by):
+    out = p - centre
+    norm = np.linalg.norm(out)
+    return p + (out / norm if norm > 1e-12 else 0.0) * by
+
+
+def _surface_curve(fig, made, wall, name, points, mat, width_local, closed):
+    """A smooth tube (a Bezier through ``points``, automatic handles) of radius
+    ``width_local`` in the wall's space, placed with the wall."""
+    curve = bpy.data.curves.new(name, "CURVE")
     made.append(curve)
     curve.dimensions = "3D"
     curve.bevel_depth = width_local
-    spline = curve.splines.new("POLY")
-    spline.points.add(len(line) - 1)
-    spline.points.foreach_set("co", np.concatenate([np.asarray(line), np.ones((len(line), 1))], 1).ravel())
+    spline = curve.splines.new("BEZIER")
+    spline.bezier_points.add(len(points) - 1)
+    spline.bezier_points.foreach_set("co", np.asarray(points, float).ravel())
+    for bp in spline.bezier_points:
+        bp.handle_left_type = bp.handle_right_type = "AUTO"
+    spline.use_cyclic_u = closed
     curve.materials.append(mat)
-    obj = bpy.data.objects.new("LV septum line", curve)
+    obj = bpy.data.objects.new(name, curve)
     made.append(obj)
     fig.link(obj)
     obj.matrix_world = wall.matrix_world
-    return np.asarray(line)
 
 
 def _to_figure(m, p):
@@ -335,6 +353,7 @@ def _place_wall(fig, made, labels, wall, info, pr) -> bool:
     wall.matrix_world = wall_matrix
     line_ink = labels.light if labels.fig_dark else labels.dark
     septum = _septum_line(fig, made, wall, rings, pts, info, line_ink, 0.9 * pr.pt / scale)
+    _base_ring(fig, made, wall, rings, line_ink, 0.9 * pr.pt / scale)
     base = np.array([_to_figure(m, p) for p in rings[0]])
     septum_top = _to_figure(m, septum[0])
     septum_left = septum_top[0] <= float(np.mean(base[:, 0]))     # where the data's anatomy puts it

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.cardiac import colormap
+from ..core.cardiac.geometry import slice_bands
 from ..core.errors import VoluminaError
 from ..core.ticks import edge_label, nice_ticks, tick_label
 from .figure_scene import GREY, INK, LIGHT_INK, PAPER, emission, is_dark
@@ -173,34 +174,43 @@ def _circle(cx, cz, r, n=180):
 
 
 def segment_places(rings):
-    """{segment: (x, z, ring band width)} where each AHA segment's label goes on the
+    """{segment: (x, z, room up-down, room across)} where each AHA segment's label goes on the
     bull's-eye (base outside, apex at the centre; anterior at the top, septum left), and the
     grid's lines."""
     r, cx, cz = BULL_R, BULL_X, BULL_Z
-    S = len(rings)
-    radius = [r * (1 - s / S) for s in range(S + 1)]      # slice s spans radius[s] .. radius[s + 1]
+    bands = slice_bands(rings, r)                         # slice s spans bands[s] (outer, inner)
     spans = {}
     for s, ring in enumerate(rings):
-        lo_r, hi_r = radius[s + 1], radius[s]
+        hi_r, lo_r = bands[s]
         a, b = spans.get(ring, (hi_r, lo_r))
         spans[ring] = (max(a, hi_r), min(b, lo_r))
     places, segs = {}, list(_circle(cx, cz, r))
     for ring, (outer, inner) in spans.items():
+        segs += _circle(cx, cz, outer) if outer < r - 1e-9 else []      # (a ring outside it may be empty)
         if ring < 3:
             segs += _circle(cx, cz, inner)
             for deg in (range(0, 360, 60) if ring < 2 else range(45, 360, 90)):
                 a = math.radians(deg)
                 segs.append(((cx + inner * math.cos(a), cz + inner * math.sin(a)),
                              (cx + outer * math.cos(a), cz + outer * math.sin(a))))
-        mid = (outer + inner) / 2
+        disc = inner <= 1e-9                  # the innermost ring reaches the centre (no apex cap)
+        mid = 0.58 * outer if disc else (outer + inner) / 2     # (a disc's quarters: off the crossing lines)
         numbers = ([(1 + 6 * ring + i, 90 + 60 * i) for i in range(6)] if ring < 2 else
                    [(13, 90), (14, 180), (15, 270), (16, 0)] if ring == 2 else [(17, None)])
         for number, deg in numbers:
             x, z = (cx, cz) if deg is None else (cx + mid * math.cos(math.radians(deg)),
                                                  cz + mid * math.sin(math.radians(deg)))
-            # room for a second line (the segment's number): the ring's depth, and its arc
-            room = min(outer - inner, mid * math.radians(60 if ring < 2 else 90)) if deg is not None else outer
-            places[number] = (x, z, room)
+            # room across and up-down: a ring's depth runs radially and its arc round, so a
+            # segment at the top has its arc across and its depth up-down, at the side the reverse
+            if deg is None:
+                across = updown = 2 * outer
+            elif disc:
+                across = updown = 1.16 * outer        # (a quarter's chord at 0.58 of the radius: 2 tan 45 x 0.58)
+            else:
+                depth, arc = outer - inner, mid * math.radians(60 if ring < 2 else 90)
+                c, s_ = abs(math.cos(math.radians(deg))), abs(math.sin(math.radians(deg)))
+                across, updown = c * depth + s_ * arc, c * arc + s_ * depth
+            places[number] = (x, z, updown, across)
     return places, segs
 
 
@@ -211,6 +221,17 @@ def value_text(v: float, lo: float, hi: float) -> str:
     span = abs(hi - lo)
     decimals = 0 if span >= 20 else 1 if span >= 2 else 2
     return f"{v:.{decimals}f}"
+
+
+CHAR_W = 0.55          # a character's mean width in sizes of its font (the figure's sans serif)
+
+
+def side_by_side(x: float, value: str, number: str, pt: float) -> tuple[float, float]:
+    """Centres of a segment's value and its number on one line centred at ``x``, a small
+    gap between them."""
+    wv, wn, gap = CHAR_W * VALUE_PT * pt * len(value), CHAR_W * SMALL_PT * pt * len(number), 0.35 * VALUE_PT * pt
+    left = x - (wv + gap + wn) / 2
+    return left + wv / 2, left + wv + gap + wn / 2
 
 
 def bullseye_labels(labels: Labels, info, grid: bool, values=None, colors=None, lo=0.0, hi=1.0) -> dict:
@@ -230,17 +251,21 @@ def bullseye_labels(labels: Labels, info, grid: bool, values=None, colors=None, 
     if not grid:
         return texts
     places, segs = segment_places(info["rings"])
-    for number, (x, z, band) in places.items():
+    for number, (x, z, updown, _across) in places.items():
         if values is not None:
             under = colors.get(number, (0.5, 0.5, 0.5))
             ink = ink_on(under)
             mat = labels.dark if ink == INK else labels.light
-            two_lines = band > 2.6 * VALUE_PT * pt and number != 17
-            dz = 0.55 * VALUE_PT * pt if two_lines else 0.0
-            value = labels.text(value_text(values.get(number, float("nan")), lo, hi), x, z + dz, VALUE_PT, mat=mat,
-                                ink=ink, under=under)
-            label = labels.text(str(number), x, z - 0.75 * VALUE_PT * pt, SMALL_PT, mat=mat, ink=ink,
-                                under=under) if two_lines else None
+            shown = value_text(values.get(number, float("nan")), lo, hi)
+            if updown > 2.6 * VALUE_PT * pt:                          # the number under the value
+                value = labels.text(shown, x, z + 0.55 * VALUE_PT * pt, VALUE_PT, mat=mat, ink=ink, under=under)
+                label = labels.text(str(number), x, z - 0.75 * VALUE_PT * pt, SMALL_PT, mat=mat, ink=ink,
+                                    under=under)
+            else:                   # no room up and down (a ring's top and bottom): the number beside it
+                xv, xn = side_by_side(x, shown, str(number), pt)
+                value = labels.text(shown, xv, z, VALUE_PT, mat=mat, ink=ink, under=under)
+                label = labels.text(str(number), xn, z - 0.08 * VALUE_PT * pt, SMALL_PT, mat=mat, ink=ink,
+                                    under=under)
             texts[number] = (value, label)
         else:
             fig.disc("segment number plate", x, z, 0.75 * SMALL_PT * pt)

@@ -129,31 +129,65 @@ def plot_angle(theta, septum_sign: int = 1):
     return np.radians(PLOT_REFERENCE_DEG) + septum_sign * np.asarray(theta, float)
 
 
-def bullseye_mesh(slices: int, points: int, levels: int = 1, radius: float = 1.0, septum_sign: int = 1):
-    """(vertices (V, 3) with z = 0, faces (S * L * N, 4) (the innermost ring's are
+AHA_ZONES = 4      # the bull's-eye's rings: basal, mid, apical, the apex (segment 17) at the centre
+
+
+def slice_bands(slice_rings, radius: float = 1.0) -> np.ndarray:
+    """(S, 2) outer and inner radius of each slice on the bull's-eye, base outermost: AHA
+    ring g (0 basal, 1 mid, 2 apical, 3 the apex) is the band radius x (1 - g/4) to
+    (1 - (g + 1)/4), as AHA draws it, its slices equal parts of it; a ring no slice falls
+    in stays empty (nothing was measured there), so every ring's segments have the same
+    room for their value and number however few slices it has. Slices whose rings do not
+    run from base to apex fall back to equal bands per slice."""
+    rings = [int(r) for r in slice_rings]
+    S = len(rings)
+    if S == 0 or any(b < a for a, b in zip(rings, rings[1:])) or not all(0 <= r < AHA_ZONES for r in rings):
+        r = radius * (1 - np.arange(S + 1) / max(S, 1))
+        return np.stack([r[:-1], r[1:]], axis=1)
+    width = radius / AHA_ZONES
+    out = []
+    for s, g in enumerate(rings):
+        members = [i for i, r in enumerate(rings) if r == g]
+        outer = radius - g * width - members.index(s) * width / len(members)
+        out.append((outer, outer - width / len(members)))
+    return np.asarray(out)
+
+
+def bullseye_mesh(slices: int, points: int, levels: int = 1, radius: float = 1.0, septum_sign: int = 1,
+                  slice_rings=None):
+    """(vertices (V, 3) with z = 0, faces (S * L * N, 4) (a band reaching the centre is
     triangles, their last vertex repeated), face slice (F,), face level (F,), face point
     (F,)): base slice outermost, apex at the centre, point k at :func:`plot_angle` of
-    2 pi k / N."""
-    rings = slices * levels
-    r = radius * (1 - np.arange(rings + 1) / rings)
+    2 pi k / N; each slice's band by its AHA ring (:func:`slice_bands`) when
+    ``slice_rings`` is given, else equal bands down to the centre. With ``levels`` each
+    slice's band is split into one sub-band per stress level."""
+    bands = (slice_bands(slice_rings, radius) if slice_rings is not None else
+             np.stack([radius * (1 - np.arange(slices) / slices), radius * (1 - np.arange(1, slices + 1) / slices)], 1))
     ang = plot_angle(2 * np.pi * (np.arange(points) - 0.5) / points, septum_sign)   # face k centred on its angle
-    verts = np.stack([np.outer(r, np.cos(ang)).ravel(), np.outer(r, np.sin(ang)).ravel(),
-                      np.zeros((rings + 1) * points)], axis=1)
-    verts = np.concatenate([verts[:rings * points], [[0.0, 0.0, 0.0]]])   # the apex: one vertex
-    centre = rings * points
     k = np.arange(points)
-    faces, fs, fl, fk = [], [], [], []
-    for ring in range(rings):
-        a, b = ring * points, (ring + 1) * points
-        if ring == rings - 1:                       # the innermost ring: triangles to the centre
-            tip = np.full(points, centre)
-            faces.append(np.stack([a + k, a + (k + 1) % points, tip, tip], axis=1))
-        else:
-            faces.append(np.stack([a + k, a + (k + 1) % points, b + (k + 1) % points, b + k], axis=1))
-        fs.append(np.full(points, ring // levels))
-        fl.append(np.full(points, ring % levels))
-        fk.append(k)
-    return verts, np.concatenate(faces), np.concatenate(fs), np.concatenate(fl), np.concatenate(fk)
+    verts, faces, fs, fl, fk = [], [], [], [], []
+    count = 0
+    for s in range(slices):
+        edges = np.linspace(bands[s, 0], bands[s, 1], levels + 1)
+        for lv in range(levels):
+            ro, ri = edges[lv], edges[lv + 1]
+            outer = np.stack([ro * np.cos(ang), ro * np.sin(ang), np.zeros(points)], axis=1)
+            if ri <= 1e-12:                          # a band reaching the centre: triangles to it
+                verts += [outer, [[0.0, 0.0, 0.0]]]
+                tip = np.full(points, count + points)
+                faces.append(np.stack([count + k, count + (k + 1) % points, tip, tip], axis=1))
+                count += points + 1
+            else:
+                inner = np.stack([ri * np.cos(ang), ri * np.sin(ang), np.zeros(points)], axis=1)
+                verts += [outer, inner]
+                a, b = count, count + points
+                faces.append(np.stack([a + k, a + (k + 1) % points, b + (k + 1) % points, b + k], axis=1))
+                count += 2 * points
+            fs.append(np.full(points, s))
+            fl.append(np.full(points, lv))
+            fk.append(k)
+    return (np.concatenate(verts).astype(float), np.concatenate(faces), np.concatenate(fs), np.concatenate(fl),
+            np.concatenate(fk))
 
 
 def banded_wall_mesh(points3_by_level: np.ndarray):

@@ -126,7 +126,10 @@ def lv_phantom(spec: PhantomSpec | None = None):
             peak[lv, s] = np.argmax(t, axis=0)
     med = np.median(peak.reshape(L, -1), axis=1)[:, None, None]
     truth["peak_deviation"] = -(np.mod(-(peak - med) + P / 2.0, P) - P / 2.0)
-    planes = np.array([[[0.0, 0.0, zz], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] for zz in z])
+    # the slices' second in-plane axis points to -y: the heart is placed as a real one is (the
+    # septum at the viewer's left in the figure's anterior view), while every in-plane
+    # coordinate, angle and parameter stays as defined above
+    planes = np.array([[[0.0, 0.0, zz], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]] for zz in z])
     orientation = Orientation(np.zeros(S), 1, "the phantom's reference direction (where segment 1 begins)")
     study = CardiacStudy(endo=endo, epi=epi, planes=planes, times=phi * sp.period_ms,
                          name="LV phantom", meta={"source": "phantom", "spec": sp, "orientation": orientation})
