@@ -250,6 +250,46 @@ def test_segment_values_are_the_reports(default_figure):
     assert len({printed[n] for n in want}) >= 3                          # the phantom's regions differ
 
 
+def test_values_on_class_edges_take_the_class_of_the_number_printed(bl, tmp_path):
+    """The phantom's normal wall thickens by 50 %, on a class edge of --edges 0,10,...,60:
+    every segment printing '50' is drawn in one color, the class of 50 (above the edge),
+    whatever float its mean came out as; and the colormap says the same for 49.96 (printed
+    '50') as for 50.001. The legend's edges are the ones given."""
+    edges = tuple(range(0, 70, 10))
+    res = cardiac_figure(bl.context, CardiacSource("phantom", phases=8, slices=6), str(tmp_path / "edges.png"),
+                         FigureOptions(points=32, size=WIDTH, dpi=DPI, samples=2, edges=edges))
+    doc = res.report
+    assert [float(t) for t in doc["legend"]["ticks"]] == list(map(float, edges))
+    printed = doc["legend"]["segments"]
+    on_edge = [int(n) for n, t in printed.items() if t == "50"]
+    assert len(on_edge) >= 4, printed
+    want = colormap.colors(np.array([55.0]), 0, 60, colormap.DEFAULT_RANGE, "discrete", 6)[0]
+    for v in (49.96, 50.0, 50.001):
+        np.testing.assert_allclose(colormap.colors(np.array([v]), 0, 60, colormap.DEFAULT_RANGE, "discrete", 6)[0],
+                                   want, atol=1e-9)
+    img = blender_pixels(bl, res.path)[..., :3]
+    colors = [c for c in (_segment_patch(img, n) for n in on_edge) if c is not None]
+    assert len(colors) >= 2
+    assert np.ptp(np.asarray(colors), axis=0).max() <= 3, colors
+    drawn = np.asarray(colors).mean(axis=0)
+    assert delta_e(drawn, colormap_srgb8(want)) < 3
+
+
+def colormap_srgb8(linear):
+    return np.round(colour.cctf_encoding(np.clip(linear, 0, 1), function="sRGB") * 255)
+
+
+def _segment_patch(img, number):
+    """The median color of a small patch of segment ``number`` off its label (the
+    bull's-eye's outer edge for the basal ring)."""
+    if number > 6:
+        return None
+    deg = 90 + 60 * (number - 1)
+    r = BULL_R * 0.97
+    row, col = pixel(BULL_X + r * np.cos(np.radians(deg + 12)), BULL_Z + r * np.sin(np.radians(deg + 12)))
+    return np.median(img[row - 1:row + 2, col - 1:col + 2].reshape(-1, 3), axis=0)
+
+
 def test_text_is_set_in_points_at_the_printed_size(bl, tmp_path):
     """At 8 inches (600 px at 75 dpi, 1200 px at 150): the title 14 pt, nothing under 9 pt,
     the same printed height at both resolutions."""

@@ -499,3 +499,37 @@ def test_a_mean_shape_whose_contours_repeat_points_reads_whole():
     assert np.isfinite(params.thickness).all()
     np.testing.assert_allclose(params.thickness, 4.0, atol=0.05)
     assert C.merge_near_points(np.array([[0.0, 0.0], [1.0, 0.0], [1.0 + 1e-18, 0.0], [1.0, 1.0]])).shape == (3, 2)
+
+
+def test_round_class_edges_scales_and_their_refusals():
+    from volumina.core.cardiac.colormap import display_range, round_classes, uniform_edges
+    assert round_classes(10, 60, 5) == (10.0, 60.0)
+    assert round_classes(2.1, 13.7, 5) == (0.0, 15.0)           # edges 0, 3, 6, ... (not 2.1, 4.42, ...)
+    lo, hi = round_classes(11.3, 57.9, 7)
+    step = (hi - lo) / 7
+    assert lo <= 11.3 and hi >= 57.9 and step in (10.0, 20.0) and lo % step == 0
+    assert display_range((3.2, 17.9), "linear", 5) == (3.2, 17.9)            # a continuous map keeps the data's
+    assert display_range((3.2, 17.9), "discrete", 5, scale=(0, 20)) == (0.0, 20.0)
+    assert uniform_edges((0, 5, 10, 15)) == (0.0, 15.0, 3)
+    for bad in ((0, 5, 12), (0, 5), (5, 0, -5)):
+        with pytest.raises(Exception, match="class edges"):
+            uniform_edges(bad)
+
+
+def test_the_default_classes_stay_apart_for_every_reader():
+    """5 viridis classes (the default): neighbours at least dE2000 10 apart for normal
+    vision, protan, deutan and tritan readers (Machado 2009, simulated here with
+    colour-science's matrices directly) and in grayscale; 7 do not, and the figure says so."""
+    import colour
+
+    from volumina.core.cardiac.colormap import colors, separation_note
+    lin = np.clip(colors((np.arange(5) + 0.5) / 5, 0, 1, "viridis", "discrete", 5), 0, 1)
+    views = [lin, np.repeat((lin @ [0.2126, 0.7152, 0.0722])[:, None], 3, 1)]
+    views += [np.clip(lin @ colour.blindness.matrix_cvd_Machado2009(k, 1.0).T, 0, 1)
+              for k in ("Protanomaly", "Deuteranomaly", "Tritanomaly")]
+    for v in views:
+        lab = colour.XYZ_to_Lab(colour.sRGB_to_XYZ(colour.cctf_encoding(v, function="sRGB")))
+        assert min(colour.delta_E(lab[i], lab[i + 1], method="CIE 2000") for i in range(4)) >= 10
+    assert separation_note("viridis", 5) is None
+    note = separation_note("viridis", 7)
+    assert note and "protan" in note and "5 or fewer" in note

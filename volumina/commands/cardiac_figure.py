@@ -3,6 +3,7 @@ legend from segmented short-axis MRI (or the phantom), as one image or, with --a
 beating LV over the cycle."""
 from __future__ import annotations
 
+import argparse
 import os
 
 import bpy
@@ -33,7 +34,13 @@ def add_arguments(p):
     p.add_argument("--range", dest="color_range", default=DEFAULT_RANGE, choices=RANGES.names(),
                    help=f"color range (default {DEFAULT_RANGE}: perceptual and color-blind safe; red-blue is the "
                    "thesis's)")
-    p.add_argument("--steps", type=whole(2, 32), default=5, help="colors of the discrete mapping")
+    p.add_argument("--steps", type=whole(2, 32), default=5, help="colors of the discrete mapping (default 5: "
+                   "neighbours stay apart for color-blind readers and in grayscale)")
+    p.add_argument("--scale", type=scale_arg, metavar="LO,HI|clinical", help="the values the colors span: LO,HI in "
+                   "the parameter's unit, or 'clinical' (a fixed scale per parameter: thickness 0-20 mm, systolic "
+                   "thickening -20-80 %%, ...), so figures of different patients compare (default: the data's range)")
+    p.add_argument("--edges", type=edges_arg, metavar="E0,E1,...", help="a discrete mapping's class edges, equally "
+                   "spaced (e.g. 0,5,10,15,20): sets --mapping discrete, its classes and scale")
     p.add_argument("--lens", choices=PARAMETERS.names(), help="a second parameter shown inside a lens on the "
                    "bull's-eye")
     p.add_argument("--stress-bands", action="store_true", help="one sub-band per stress level (5D studies)")
@@ -65,6 +72,25 @@ def add_arguments(p):
     p.add_argument("--out", default="cardiac.png")
 
 
+def scale_arg(text: str):
+    if text.strip().lower() == "clinical":
+        return "clinical"
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not LO,HI (two numbers) or 'clinical'") from None
+    if not lo < hi:
+        raise argparse.ArgumentTypeError(f"'{text}': the scale goes from a lower to a higher value")
+    return (lo, hi)
+
+
+def edges_arg(text: str) -> tuple:
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not class edges like 0,5,10,15,20") from None
+
+
 def run(args) -> Outcome:
     options = FigureOptions(
         parameter=args.parameter, mapping=args.mapping, color_range=args.color_range, steps=args.steps,
@@ -72,7 +98,7 @@ def run(args) -> Outcome:
         phase=None if args.phase == 0 else args.phase - 1, points=args.points, engine=ENGINES.value(args.engine),
         size=args.size, dpi=args.dpi, aha_grid=not args.no_aha_grid, background=tuple(args.background),
         transparent=args.transparent, export_mesh=args.export_mesh, html=args.html, report=args.report,
-        animate=args.animate, fps=args.fps, cycles=args.cycles,
+        animate=args.animate, fps=args.fps, cycles=args.cycles, scale=args.scale, edges=args.edges,
         only_frames=args.only_frames, segments=args.bullseye == "segments", title=args.title,
         show_patient=args.show_patient)
     if args.animate:

@@ -93,3 +93,17 @@ def edge_label(value: float, edges) -> str:
     if "." in text:
         text = text.rstrip("0").rstrip(".")
     return "0" if float(text) == 0 else text
+
+
+def printed_decimals(lo: float, hi: float) -> int:
+    """The decimals a value of the range lo..hi is printed with (23 %, 7.4 mm, 0.85)."""
+    span = abs(hi - lo)
+    return 0 if span >= 20 else 1 if span >= 2 else 2
+
+
+def as_printed(values, lo: float, hi: float):
+    """``values`` rounded as they are printed (printed_decimals; halves up, as a shader's
+    floor(x + 0.5) does): a value's class is taken from the number people read, so a
+    segment printing '50' is never colored as 49.8 and 50.001 differently."""
+    scale = 10.0 ** printed_decimals(lo, hi)
+    return np.floor(np.asarray(values, float) * scale + 0.5) / scale

@@ -60,6 +60,7 @@ from .cardiac_figure_layout import (
     Labels,
     bullseye_labels,
     contrast_ratio,
+    figure_range,
     ink_on,
     legend_colors,
     legend_ticks,
@@ -94,6 +95,8 @@ class FigureOptions:
     phase: int | None = None            # 0-based; None: default_phase
     points: int = 128
     engine: str = "CYCLES"               # the figure is unlit: Cycles renders it in a second on a CPU
+    scale: tuple | str | None = None    # (lo, hi) the colors span, 'clinical' (CLINICAL_SCALES), None: the data's
+    edges: tuple | None = None          # a discrete mapping's class edges (equally spaced): sets scale and steps
     size: int = 900                     # width in pixels; the height is half
     dpi: int = 150
     aha_grid: bool = True
@@ -134,6 +137,15 @@ def check_options(o: FigureOptions) -> None:
     if not 30 <= o.dpi <= 2400:
         raise VoluminaError(f"--dpi {o.dpi} is out of range (30 to 2400)")
     print_of(o.size, o.dpi)
+    if o.edges is not None:
+        if o.mapping == "smoothstep":
+            raise VoluminaError("--edges sets a discrete mapping's classes; it does not go with --mapping smoothstep")
+        if o.scale is not None:
+            raise VoluminaError("--edges sets the scale (its first and last edge): give one of --edges and --scale")
+        lo, hi, o.steps = colormap.uniform_edges(o.edges)
+        o.scale, o.mapping, o.edges = (lo, hi), "discrete", None
+    if o.scale is not None and o.scale != "clinical":
+        colormap.display_range((0.0, 1.0), o.mapping, o.steps, o.scale)
     if o.mapping != "discrete" and o.steps != 5:
         raise VoluminaError(f"--steps {o.steps} sets the colors of the discrete mapping; add --mapping discrete "
                             "(the linear and smooth-step mappings have no steps)")
@@ -164,6 +176,10 @@ def cardiac_figure(context, source: CardiacSource, out: str, options: FigureOpti
         parameter, why = default_parameter(params)
         if why:
             notes.append(why)
+    if o.mapping == "discrete":
+        close = colormap.separation_note(o.color_range, o.steps)
+        if close:
+            notes.append(close)
     phase = default_phase(study, params, o.points) if o.phase is None else o.phase
     if not 0 <= phase < study.phases:
         raise VoluminaError(f"--phase {phase + 1}: the study has {study.phases} phase(s), numbered from 1")
@@ -391,7 +407,7 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, phase
     if phase is not None:
         info["phase"] = min(max(phase, 0), info.get("phases", 1) - 1)
     ranges = json.loads(wall["volumina_ranges"])
-    lo, hi = ranges[parameter]
+    lo, hi = figure_range(ranges, parameter, o)
     term = PARAMETERS[parameter]
     pr = print_of(o.size, o.dpi)
     shown_attr = wall.data.materials[0].node_tree.nodes["Parameter"].attribute_name

@@ -21,8 +21,9 @@ import numpy as np
 
 from ..core.cardiac import colormap
 from ..core.cardiac.geometry import slice_bands
+from ..core.cardiac.parameters import CLINICAL_SCALES
 from ..core.errors import VoluminaError
-from ..core.ticks import edge_label, nice_ticks, tick_label
+from ..core.ticks import as_printed, edge_label, nice_ticks, printed_decimals, tick_label
 from .figure_scene import GREY, INK, LIGHT_INK, PAPER, emission, is_dark
 
 FIGURE_WIDTH = 2.0                   # figure units; the frame is 2 x 1
@@ -218,9 +219,7 @@ def value_text(v: float, lo: float, hi: float) -> str:
     """A segment's value with the decimals its range needs (23 %, 7.4 mm, 0.85)."""
     if not np.isfinite(v):
         return "n/a"
-    span = abs(hi - lo)
-    decimals = 0 if span >= 20 else 1 if span >= 2 else 2
-    return f"{v:.{decimals}f}"
+    return f"{float(as_printed(v, lo, hi)):.{printed_decimals(lo, hi)}f}"
 
 
 CHAR_W = 0.55          # a character's mean width in sizes of its font (the figure's sans serif)
@@ -275,6 +274,16 @@ def bullseye_labels(labels: Labels, info, grid: bool, values=None, colors=None, 
 
 
 # --- the legend -------------------------------------------------------------------------------
+
+def figure_range(ranges: dict, parameter: str, o) -> tuple[float, float]:
+    """The values a figure's colors span for ``parameter``: ``o.scale`` ((lo, hi), or
+    'clinical': core/cardiac/parameters.py CLINICAL_SCALES), else the LV's data range,
+    widened to round class edges for a discrete mapping (colormap.display_range)."""
+    scale = getattr(o, "scale", None)
+    if scale == "clinical":
+        scale = CLINICAL_SCALES[parameter]
+    return colormap.display_range(tuple(ranges[parameter]), o.mapping, o.steps, scale)
+
 
 def legend_ticks(lo: float, hi: float, o) -> tuple[list, list]:
     """(values, labels) along a legend: the class edges of a discrete mapping (every one up to

@@ -29,7 +29,7 @@ from ..core.io.mesh_files import closed_note, srgb8
 from ..core.io.model_page import write_model_page
 from ..core.lazy import lazy_module
 from .cardiac import lv_info
-from .cardiac_figure_layout import legend_ticks
+from .cardiac_figure_layout import figure_range, legend_ticks
 
 trimesh = lazy_module("trimesh")
 
@@ -83,7 +83,7 @@ def lv_model_of(objs: dict, parameter: str, o, phase: int | None = None) -> tupl
     info = lv_info(epi)
     units = float(epi.get("volumina_units_per_mm", 0.001))
     shown = epi.data.materials[0].node_tree.nodes["Parameter"].attribute_name
-    lo, hi = json.loads(epi["volumina_ranges"])[parameter]
+    lo, hi = figure_range(json.loads(epi["volumina_ranges"]), parameter, o)
 
     def colors_at(values):
         return colormap.colors(values, lo, hi, o.color_range, o.mapping, o.steps)

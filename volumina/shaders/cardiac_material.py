@@ -17,6 +17,7 @@ from __future__ import annotations
 import bpy
 
 from ..core.cardiac import colormap
+from ..core.ticks import printed_decimals
 from ..core.vocabulary import Term, Vocabulary
 from .node_builder import NodeBuilder
 
@@ -41,8 +42,17 @@ def set_ramp(ramp, range_name):
 
 
 def set_mapping(mr, lo, hi, mapping, steps=5, p_left=None, p_right=None):
-    """The Map Range node doing what colormap.position does."""
+    """The Map Range node doing what colormap.position does (with the value rounded as
+    printed before a discrete mapping's classes: the '... printed' nodes before it)."""
     mr.clamp = True
+    prefix = mr.name[:-len("mapping")] if mr.name.endswith("mapping") else mr.name[:-len("Mapping")]
+    nodes = mr.id_data.nodes
+    if f"{prefix}Printed scale" in nodes:
+        scale = 10.0 ** printed_decimals(lo, hi) if mapping == "discrete" else 1e6
+        nodes[f"{prefix}Printed scale"].inputs[1].default_value = scale
+        nodes[f"{prefix}Printed unscale"].inputs[1].default_value = scale
+        nodes[f"{prefix}Printed nudge"].inputs[1].default_value = (colormap.CLASS_NUDGE * (hi - lo)
+                                                                   if mapping == "discrete" else 0.0)
     if mapping == "smoothstep":
         pl = lo if p_left is None else p_left
         pr = hi if p_right is None else p_right
@@ -59,6 +69,13 @@ def set_mapping(mr, lo, hi, mapping, steps=5, p_left=None, p_right=None):
 def _chain(b: NodeBuilder, prefix, attribute, lo, hi, range_name, mapping, steps, p_left, p_right):
     """Attribute -> Map Range -> Color Ramp: the parameter's color (the names the panel edits)."""
     value = b.attribute(attribute, f"{prefix} parameter" if prefix else "Parameter").outputs["Fac"]
+    # rounded as printed (core/ticks.py as_printed: floor(x + 0.5)), then nudged into the class
+    # above a printed edge, as colormap.position does; set_mapping sets the numbers
+    named = f"{prefix} " if prefix else ""
+    value = b.math("MULTIPLY", value, 1e6, name=f"{named}Printed scale")
+    value = b.math("FLOOR", b.math("ADD", value, 0.5))
+    value = b.math("DIVIDE", value, 1e6, name=f"{named}Printed unscale")
+    value = b.math("ADD", value, 0.0, name=f"{named}Printed nudge")
     mr = b.node("ShaderNodeMapRange", f"{prefix} mapping" if prefix else "Mapping", {"Value": value})
     set_mapping(mr, lo, hi, mapping, steps, p_left, p_right)
     ramp = b.node("ShaderNodeValToRGB", f"{prefix} colors" if prefix else "Color range", {"Fac": mr.outputs["Result"]})

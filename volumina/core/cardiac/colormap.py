@@ -24,6 +24,7 @@ import numpy as np
 
 from ..colour_science import colour
 from ..errors import ParameterError
+from ..ticks import as_printed
 from ..vocabulary import Term, Vocabulary
 
 MAPPINGS = Vocabulary("color mapping", [
@@ -76,6 +77,9 @@ RANGES = Vocabulary("color range", [
 ])
 
 
+CLASS_NUDGE = 1e-5      # of the range: a value printed on a class edge (its float a hair below) is in the upper class
+
+
 def position(values, lo: float, hi: float, mapping: str = "linear", steps: int = 5,
              p_left: float | None = None, p_right: float | None = None) -> np.ndarray:
     """Position t in [0, 1] on the color range for each value (NaN stays NaN)."""
@@ -93,6 +97,8 @@ def position(values, lo: float, hi: float, mapping: str = "linear", steps: int =
             return np.where(np.isnan(p), np.nan, (p >= pl).astype(float))
         u = np.clip((p - pl) / (pr - pl), 0.0, 1.0)
         return u * u * (3.0 - 2.0 * u)
+    if mapping == "discrete":           # classes of the values as printed (core/ticks.py as_printed),
+        p = as_printed(p, lo, hi) + CLASS_NUDGE * (hi - lo)     # a printed edge value in the class above
     u = np.clip((p - lo) / (hi - lo), 0.0, 1.0)
     if mapping == "discrete":
         if int(steps) < 2:
@@ -100,6 +106,82 @@ def position(values, lo: float, hi: float, mapping: str = "linear", steps: int =
         n = int(steps)
         return np.minimum(np.floor(u * n) / (n - 1), 1.0)
     return u
+
+
+NICE_STEPS = (1.0, 2.0, 2.5, 3.0, 4.0, 5.0)
+
+
+def round_classes(lo: float, hi: float, steps: int) -> tuple[float, float]:
+    """(lo, hi) widened so that each of ``steps`` classes spans a round width (NICE_STEPS
+    times a power of ten, the narrowest that covers the data) from a multiple of it: class
+    edges people read (0, 10, 20 ...) instead of 17.14, 24.29."""
+    want = (hi - lo) / steps
+    power = 10.0 ** np.floor(np.log10(want)) if want > 0 else 1.0
+    for scale in (power * m for m in (*NICE_STEPS, 10.0, 20.0)):
+        start = np.floor(lo / scale + 1e-9) * scale
+        if start + steps * scale >= hi - 1e-9 * scale:
+            return float(start), float(start + steps * scale)
+    return lo, hi
+
+
+def display_range(data: tuple, mapping: str, steps: int, scale=None) -> tuple[float, float]:
+    """The range a figure maps colors over: ``scale`` (lo, hi) when given, else the data's
+    range ``data`` (lo, hi), a discrete mapping's widened to round class edges."""
+    if scale is not None:
+        lo, hi = (float(v) for v in scale)
+        if not (np.isfinite(lo) and np.isfinite(hi)) or hi <= lo:
+            raise ParameterError(f"a scale goes from a lower to a higher value, not {lo:g} to {hi:g}")
+        return lo, hi
+    lo, hi = data
+    return round_classes(lo, hi, steps) if mapping == "discrete" else (float(lo), float(hi))
+
+
+def uniform_edges(edges) -> tuple[float, float, int]:
+    """(lo, hi, classes) of class edges given as numbers (``--edges 0,5,10,15``): equally
+    spaced, increasing, at least three (two classes)."""
+    e = np.asarray([float(v) for v in edges])
+    if len(e) < 3 or not np.all(np.isfinite(e)) or np.any(np.diff(e) <= 0):
+        raise ParameterError("class edges are three or more increasing numbers (e.g. 0,5,10,15,20)")
+    step = np.diff(e)
+    if np.ptp(step) > 1e-6 * abs(step.mean()):
+        shown = ", ".join(f"{v:g}" for v in e)
+        raise ParameterError(f"class edges must be equally spaced (e.g. 0,5,10,15,20); {shown} are not")
+    if len(e) - 1 > 32:
+        raise ParameterError(f"{len(e) - 1} classes: a discrete mapping has 2 to 32")
+    return float(e[0]), float(e[-1]), len(e) - 1
+
+
+READERS = {"protan": "Protanomaly", "deutan": "Deuteranomaly", "tritan": "Tritanomaly"}   # Machado 2009, full
+MIN_CLASS_DE = 10.0      # CIEDE2000 between neighbouring classes, for every reader and in grayscale
+
+
+def class_separation(range_name: str, steps: int) -> dict:
+    """{reader: the smallest CIEDE2000 between neighbouring classes} of a discrete mapping
+    of ``steps`` classes of ``range_name``, for normal vision, the three dichromacies
+    (Machado 2009, severity 1, colour-science) and a grayscale print."""
+    mids = (np.arange(steps) + 0.5) / steps
+    lin = np.clip(colors(mids, 0.0, 1.0, range_name, "discrete", steps), 0.0, 1.0)
+    seen = {"normal": lin, "grayscale": np.repeat((lin @ [0.2126, 0.7152, 0.0722])[:, None], 3, axis=1)}
+    for name, reader in READERS.items():
+        seen[name] = np.clip(lin @ colour.blindness.matrix_cvd_Machado2009(reader, 1.0).T, 0.0, 1.0)
+    out = {}
+    for name, c in seen.items():
+        lab = colour.XYZ_to_Lab(colour.sRGB_to_XYZ(colour.cctf_encoding(c, function="sRGB")))
+        out[name] = float(min(colour.delta_E(lab[i], lab[i + 1], method="CIE 2000") for i in range(steps - 1)))
+    return out
+
+
+def separation_note(range_name: str, steps: int) -> str | None:
+    """A note when neighbouring classes come closer than MIN_CLASS_DE for some reader."""
+    sep = class_separation(range_name, steps)
+    worst = min(sep, key=sep.get)
+    if sep[worst] >= MIN_CLASS_DE:
+        return None
+    fewer = max((n for n in range(2, steps) if min(class_separation(range_name, n).values()) >= MIN_CLASS_DE),
+                default=None)
+    return (f"{steps} classes of {range_name}: neighbouring classes differ by only dE2000 {sep[worst]:.1f} for "
+            f"{'a grayscale print' if worst == 'grayscale' else worst + ' readers'}"
+            + (f"; {fewer} or fewer keep every pair apart (10 or more) for every reader" if fewer else ""))
 
 
 def colors(values, lo, hi, range_name: str = "red-blue", mapping: str = "linear", steps: int = 5,

@@ -55,6 +55,14 @@ PARAMETERS = Vocabulary("cardiac parameter", [
     Term("speed", "Wall speed", "Centerline distance travelled per phase over the cycle (Eq. 4.2)", "mm/phase"),
 ])
 
+# Fixed scales (lo, hi in the parameter's unit) that make figures of different patients
+# comparable: a color means the same value on every figure drawn with them (`--scale
+# clinical`). Normal LV walls: 6-12 mm thick at end-diastole, thickening by 30-60 % (a
+# dyskinetic wall thins: below 0), a few mm of absolute thickening, moments within a few
+# phases of the median, speeds of a few mm per phase.
+CLINICAL_SCALES = {"thickness": (0.0, 20.0), "percent": (-20.0, 80.0), "thickening": (0.0, 10.0),
+                   "mmt": (-5.0, 5.0), "speed": (0.0, 5.0)}
+
 
 @dataclass
 class WallParameters:
