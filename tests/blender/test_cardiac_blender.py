@@ -290,7 +290,8 @@ def test_export_model_from_the_panel_is_the_lv_as_shown(scene, bl, tmp_path):
         assert mesh.is_watertight and mesh.volume > 0
         epi, endo = objs["epicardium"].data, objs["endocardium"].data
         values = np.concatenate([attr(epi, "speed"), attr(endo, "speed")])
-        lo, hi = json.loads(objs["epicardium"]["volumina_ranges"])["speed"]
+        data = json.loads(objs["epicardium"]["volumina_ranges"])["speed"]
+        lo, hi = colormap.round_classes(*data, 6)             # a discrete map's round class edges, as the figure
         want = colormap.colors(values, lo, hi, "viridis", "discrete", 6)
         from volumina.core.io.png import to_srgb8
         np.testing.assert_array_equal(mesh.visual.vertex_colors[:, :3], to_srgb8(want[None])[0])
