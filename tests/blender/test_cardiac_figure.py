@@ -417,3 +417,24 @@ def test_a_discrete_legend_is_labelled_at_its_class_edges(bl, tmp_path, steps):
     lo, hi = legend["ticks"][0], legend["ticks"][-1]
     edges = [lo + (hi - lo) * i / steps for i in range(steps + 1)]
     assert legend["labels"] == [edge_label(e, edges) for e in edges] and len(legend["labels"]) == steps + 1
+
+
+@pytest.mark.parametrize("kw", [
+    {}, {"lens": "mmt"}, {"lens": "speed", "segments": False}, {"aha_grid": False}, {"transparent": True},
+    {"mapping": "discrete", "steps": 7}, {"parameter": "mmt"}, {"stress_bands": True, "levels": 3},
+], ids=["default", "lens", "lens-points", "no-grid", "transparent", "7-classes", "mmt", "bands"])
+def test_no_text_collides_and_all_of_it_is_inside(bl, tmp_path, kw):
+    """Every label's box (as Blender lays its font out) inside the frame and clear of every
+    other, with or without lens, bands, segments, grid."""
+    kw = dict(kw)
+    levels = kw.pop("levels", 1)
+    res = cardiac_figure(bl.context, CardiacSource("phantom", phases=8, slices=6, levels=levels),
+                         str(tmp_path / "f.png"), FigureOptions(points=32, size=WIDTH, dpi=DPI, samples=1, **kw))
+    boxes = res.report["legend"]["boxes"]
+    for t, (x0, z0, x1, z1) in boxes:
+        assert -1.0 <= x0 and x1 <= 1.0 and -0.5 <= z0 and z1 <= 0.5, (t, (x0, z0, x1, z1))
+    for i, (a, (ax0, az0, ax1, az1)) in enumerate(boxes):
+        for b, (bx0, bz0, bx1, bz1) in boxes[i + 1:]:
+            overlap_x = min(ax1, bx1) - max(ax0, bx0)
+            overlap_z = min(az1, bz1) - max(az0, bz0)
+            assert overlap_x <= 0.002 or overlap_z <= 0.002, (a, b)

@@ -56,6 +56,7 @@ from .cardiac_figure_layout import (
     LEGEND_X,
     LEGEND_Z0,
     LEGEND_Z1,
+    SHORT_LABELS,
     SMALL_PT,
     Labels,
     bullseye_labels,
@@ -67,6 +68,7 @@ from .cardiac_figure_layout import (
     lv_labels,
     phase_label,
     print_of,
+    shown_unit,
     title,
     value_text,
 )
@@ -76,6 +78,7 @@ from .meshes import float_attribute, mesh_from_arrays
 from .video import animation_kind, check_frames, cycles_for, frame_name, frames_to_animation
 
 LV_X, LV_Z, LV_H, LV_W = -0.62, -0.07, 0.5, 0.46     # figure units: the frame is 2 x 1
+LENS_LEFT, LENS_RIGHT = 0.03, 0.17     # with a lens: the legend this far left of LEGEND_X, the lens's right
 SEPTUM_LINE_DEG = 60.0      # the line drawn down the septum: its middle (the septum spans 0-120 degrees)
 
 
@@ -379,19 +382,24 @@ def _place_wall(fig, made, labels, wall, info, pr) -> bool:
     return septum_left
 
 
-def _legends(fig, made, labels, shown_attr, lo, hi, o, term, lens, values, pr) -> dict:
-    """The color legend (and the lens's beside it); returns what the figure reports: the
-    legend's colors, ticks and labels, every text with its size in points and contrast,
-    the segments' value texts."""
-    legend = _legend(fig, made, labels, shown_attr, lo, hi, o, LEGEND_X, term.unit)
+def _legends(fig, made, labels, shown_attr, lo, hi, o, term, lens, values, pr, info) -> dict:
+    """The color legend (and the lens's beside it, the two moved apart to keep inside the
+    frame); returns what the figure reports: the legend's colors, ticks and labels, every
+    text with its size in points and contrast, the segments' value texts."""
+    unit, factor = shown_unit(term, info)
+    x = LEGEND_X - (LENS_LEFT if lens is not None else 0.0)
+    legend = _legend(fig, made, labels, shown_attr, lo, hi, o, x, unit, factor)
     if lens is not None:
         lterm = PARAMETERS[o.lens]
+        lunit, lfactor = shown_unit(lterm, info)
         lopts = FigureOptions(mapping="linear", color_range="dark-yellow")
-        _legend(fig, made, labels, lens["attribute"], lens["lo"], lens["hi"], lopts, LEGEND_X + 0.2,
-                f"inside the lens:\n{lterm.label.lower()}\n({lterm.unit})")
+        short = SHORT_LABELS.get(o.lens, lterm.label.lower().replace("wall ", ""))
+        _legend(fig, made, labels, lens["attribute"], lens["lo"], lens["hi"], lopts, LEGEND_X + LENS_RIGHT,
+                f"in the lens:\n{short} ({lunit})", lfactor)
     legend["text"] = [(t, size / pr.pt, None if ink is None or under is None else contrast_ratio(ink, under))
-                      for t, _, _, size, ink, under in labels.placed]
-    legend["placed"] = [(t, x, z, size) for t, x, z, size, _, _ in labels.placed]
+                      for t, _, _, size, ink, under, _ in labels.placed]
+    legend["placed"] = [(t, x, z, size, align) for t, x, z, size, _, _, align in labels.placed]
+    legend["boxes"] = labels.boxes()
     legend["segments"] = {str(n): value_text(v, lo, hi) for n, v in sorted((values or {}).items())}
     legend["notes"] = []
     return legend
@@ -423,7 +431,7 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, phase
             lens_attr = wall.data.materials[0].node_tree.nodes["Lens parameter"].attribute_name
             lens = dict(empty=objs["lens"], attribute=lens_attr, lo=llo, hi=lhi, range_name="dark-yellow")
         banded = bool(bull.get("volumina_bands", False))
-        segments = o.segments and lens is None and o.aha_grid and not banded
+        segments = o.segments and o.aha_grid and not banded
         shape = cardiac_material("Volumina figure LV", shown_attr, lo, hi, o.color_range, o.mapping, o.steps,
                                  lens=None, shading="shape")
         flat = cardiac_material("Volumina figure bull's-eye", shown_attr + ("_aha" if segments else ""), lo, hi,
@@ -453,7 +461,7 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, phase
             levels = int(bull.get("volumina_levels", 1))
             labels.on_paper(f"Stress bands: in each ring level 1 lies outermost, level {levels} innermost; on the "
                             "LV level 1 lies nearest the base", BULL_X, -0.47, SMALL_PT, grey=True)
-        legend = _legends(fig, made, labels, shown_attr, lo, hi, o, term, lens, values, pr)
+        legend = _legends(fig, made, labels, shown_attr, lo, hi, o, term, lens, values, pr, info)
         frames = None
         if o.animate:
             frames = _Frames(fig, labels, info, parameter, shown_attr, (shape, flat), segments, value_texts, bull,
@@ -469,10 +477,10 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, phase
         remove_made(made)
 
 
-def _legend(fig, made, labels, attribute, lo, hi, o, x, title_text):
+def _legend(fig, made, labels, attribute, lo, hi, o, x, title_text, factor=1.0):
     """A vertical strip from lo (bottom) to hi (top) showing ``attribute`` through the same
-    mapping as the plot, its class edges or ticks labelled to its right, ``title_text``
-    above."""
+    mapping as the plot, its class edges or ticks labelled to its right (in values x
+    ``factor``: phases in ms), ``title_text`` above."""
     rows = 64
     z = np.linspace(LEGEND_Z0, LEGEND_Z1, rows + 1)
     verts = np.concatenate([np.stack([np.full(rows + 1, xx), np.full(rows + 1, -0.001), z], axis=1)
@@ -489,7 +497,7 @@ def _legend(fig, made, labels, attribute, lo, hi, o, x, title_text):
     strip = bpy.data.objects.new("legend", me)
     made.append(strip)
     fig.link(strip)
-    shown, texts = legend_ticks(lo, hi, o)
+    shown, texts = legend_ticks(lo, hi, o, factor)
     pt = labels.pr.pt
     marks = []
     for t, text in zip(shown, texts):

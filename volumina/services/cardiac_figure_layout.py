@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from mathutils import Vector
 
 from ..core.cardiac import colormap
 from ..core.cardiac.geometry import slice_bands
@@ -31,6 +32,7 @@ TITLE_PT, LABEL_PT, SMALL_PT, VALUE_PT = 14.0, 10.0, 9.0, 10.5
 MIN_PRINT_IN = 6.5
 BULL_X, BULL_Z, BULL_R = 0.1, -0.06, 0.3
 LEGEND_X, LEGEND_Z0, LEGEND_Z1, LEGEND_W = 0.62, -0.33, 0.22, 0.035
+CHAR_W = 0.55          # a character's mean width in sizes of its font (the figure's sans serif)
 LABELS_MAX = 12                      # class edges labelled one by one; more: every other one (both ends kept)
 
 
@@ -86,7 +88,8 @@ class Labels:
         self.paper_rgb = PAPER if transparent else tuple(background[:3])
         self.dark = emission("Volumina figure dark ink", INK, fig.made)
         self.light = emission("Volumina figure light ink", PAPER, fig.made)
-        self.placed = []            # (text, x, z, size, ink linear RGB, under linear RGB): for checks
+        self.placed = []            # (text, x, z, size, ink linear RGB, under linear RGB, align): for checks
+        self.objects = []           # their text objects
 
     def text(self, body, x, z, points, align="CENTER", mat=None, ink=None, under=None):
         size = self.pr.size(points)
@@ -98,8 +101,20 @@ class Labels:
                                             (x0, z + h / 2)]], self.fig.paper, y=-0.0045)
             under = PAPER
         obj = self.fig.text(body, x, z, size, align=align, mat=mat)
-        self.placed.append((body, x, z, size, ink, under))
+        self.placed.append((body, x, z, size, ink, under, align))
+        self.objects.append(obj)
         return obj
+
+    def boxes(self) -> list:
+        """[(text, (x0, z0, x1, z1))] each text takes on the figure, measured (its curve's
+        bounds as Blender lays the font out): for checking that nothing collides."""
+        self.fig.scene.view_layers[0].update()
+        out = []
+        for (body, *_), obj in zip(self.placed, self.objects):
+            corners = np.array([obj.matrix_world @ Vector(c) for c in obj.bound_box])
+            out.append((body, (float(corners[:, 0].min()), float(corners[:, 2].min()), float(corners[:, 0].max()),
+                               float(corners[:, 2].max()))))
+        return out
 
     def on_paper(self, body, x, z, points, align="CENTER", grey=False):
         """Text on the figure's paper (its ink; grey for secondary text)."""
@@ -143,8 +158,20 @@ def study_label(info, title: str | None, show_patient: bool) -> str:
     return label
 
 
+def shown_unit(term, info) -> tuple[str, float]:
+    """(unit, factor) a parameter's values are shown in: a moment of maximum thickness in ms
+    (phases x the study's phase interval) when the study has times, else its own unit."""
+    if term.unit == "phases" and info.get("phase_ms"):
+        return "ms", float(info["phase_ms"])
+    return term.unit, 1.0
+
+
+SHORT_LABELS = {"mmt": "peak time", "percent": "thickening"}     # a lens legend's narrow column
+
+
 def title(labels: Labels, info, parameter, term, o, septum_side: str):
-    labels.on_paper(f"{term.label} ({term.unit}), {when_text(info, parameter, bool(o.animate))}", 0.0, 0.43,
+    unit = shown_unit(term, info)[0]
+    labels.on_paper(f"{term.label} ({unit}), {when_text(info, parameter, bool(o.animate))}", 0.0, 0.43,
                     TITLE_PT)
     labels.on_paper(f"{study_label(info, o.title, o.show_patient)}  ·  left: seen from the front, septum at "
                     f"{septum_side}  ·  right: the 17 AHA segments seen from the apex", 0.0, 0.37, SMALL_PT,
@@ -222,7 +249,6 @@ def value_text(v: float, lo: float, hi: float) -> str:
     return f"{float(as_printed(v, lo, hi)):.{printed_decimals(lo, hi)}f}"
 
 
-CHAR_W = 0.55          # a character's mean width in sizes of its font (the figure's sans serif)
 
 
 def side_by_side(x: float, value: str, number: str, pt: float) -> tuple[float, float]:
@@ -285,9 +311,13 @@ def figure_range(ranges: dict, parameter: str, o) -> tuple[float, float]:
     return colormap.display_range(tuple(ranges[parameter]), o.mapping, o.steps, scale)
 
 
-def legend_ticks(lo: float, hi: float, o) -> tuple[list, list]:
+def legend_ticks(lo: float, hi: float, o, factor: float = 1.0) -> tuple[list, list]:
     """(values, labels) along a legend: the class edges of a discrete mapping (every one up to
-    LABELS_MAX classes, else every other, both ends kept), else nice ticks within [lo, hi]."""
+    LABELS_MAX classes, else every other, both ends kept), else nice ticks within [lo, hi];
+    labelled in values x ``factor`` (phases shown in ms), nice in those."""
+    if factor != 1.0:
+        shown, texts = legend_ticks(lo * factor, hi * factor, o)
+        return [t / factor for t in shown], texts
     if o.mapping == "discrete":
         edges = [lo + (hi - lo) * i / o.steps for i in range(o.steps + 1)]
         shown = edges if o.steps <= LABELS_MAX else [e for i, e in enumerate(edges) if i % 2 == 0 or i == o.steps]
