@@ -306,12 +306,19 @@ def test_text_is_set_in_points_at_the_printed_size(bl, tmp_path):
     assert heights[0] == pytest.approx(heights[1], rel=0.15) and heights[1] > 9.0, heights
 
 
-def test_numbers_and_labels_are_legible_on_black_and_on_transparent_paper(bl, tmp_path):
-    for kw in ({"background": (0.0, 0.0, 0.0)}, {"transparent": True}):
+def test_numbers_and_labels_are_legible_on_any_paper(bl, tmp_path):
+    """Every label and value at least 4.5:1 against what lies under it (WCAG AA) on white,
+    black, a slide's near-black (given as sRGB, as users give colors), mid grey, a saturated
+    blue, and transparent paper; the paper is the sRGB color given."""
+    for kw in ({"background": (0.0, 0.0, 0.0)}, {"transparent": True}, {"background": (0.08, 0.08, 0.1)},
+               {"background": (0.46, 0.46, 0.46)}, {"background": (0.2, 0.4, 0.8)}, {}):
         res = cardiac_figure(bl.context, CardiacSource("phantom", phases=4, slices=6), str(tmp_path / "f.png"),
                              FigureOptions(points=32, size=WIDTH, dpi=DPI, samples=4, **kw))
         ratios = [c for _, _, c in res.report["legend"]["text"] if c is not None]
         assert ratios and min(ratios) >= 4.5, (kw, min(ratios))
+        if "background" in kw:             # the paper's pixels: the sRGB color given
+            corner = blender_pixels(bl, res.path)[2:6, 2:6, :3].reshape(-1, 3).mean(axis=0)
+            np.testing.assert_allclose(corner, np.asarray(kw["background"]) * 255, atol=1.5)
         if "background" in kw:             # the pixels: segment 8's value, light or dark on its color
             img = _linear(blender_pixels(bl, res.path)[..., :3])
             x, z = segment_places([0, 0, 1, 1, 2, 2])[0][8][:2]

@@ -53,7 +53,7 @@ def add_arguments(p):
     p.add_argument("--dpi", type=whole(30, 2400), default=150, help="print resolution written into the PNG")
     p.add_argument("--no-aha-grid", action="store_true", help="no 17-segment lines and numbers")
     p.add_argument("--background", type=rgb, default=(1.0, 1.0, 1.0), metavar="R,G,B",
-                   help="background color, 0-1 each (default white)")
+                   help="background color as display sRGB, 0-1 each, as a color picker gives it (default white)")
     p.add_argument("--transparent", action="store_true", help="a transparent background")
     p.add_argument("--export-mesh", metavar="FILE", help="also write the color-coded LV as a model: .glb (glTF: "
                    "vertex colors, the cycle as morph targets), .ply (vertex colors), .stl or .obj (the closed wall, "

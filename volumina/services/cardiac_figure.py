@@ -42,7 +42,7 @@ from ..core.cardiac.parameters import PARAMETERS
 from ..core.cardiac.report import report as cardiac_report
 from ..core.errors import VoluminaError
 from ..core.io.atomic import write_atomically
-from ..core.io.png import to_srgb8
+from ..core.io.png import srgb_to_linear, to_srgb8
 from ..shaders.cardiac_material import cardiac_material
 from .blender_data import Made, remove_made
 from .cardiac import CardiacSource, build_lv, current_lv, default_parameter, default_phase, lv_info, study_parameters
@@ -103,7 +103,7 @@ class FigureOptions:
     size: int = 900                     # width in pixels; the height is half
     dpi: int = 150
     aha_grid: bool = True
-    background: tuple = (1.0, 1.0, 1.0)
+    background: tuple = (1.0, 1.0, 1.0)  # display sRGB 0-1, as a color picker or a slide's theme gives it
     transparent: bool = False
     samples: int = 16
     export_mesh: str | None = None      # the color-coded LV as a model (services/cardiac_model.py MODEL_FORMATS)
@@ -423,8 +423,9 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, phase
              for ob in (wall, bull, *([objs["lens"]] if "lens" in objs else []))]
     made = Made()
     try:
-        fig = FigureScene(made, o.background, o.transparent, "Volumina cardiac figure")
-        labels = Labels(fig, pr, o.transparent, o.background)
+        paper = tuple(float(c) for c in srgb_to_linear(o.background))      # (the scene's colors are linear)
+        fig = FigureScene(made, paper, o.transparent, "Volumina cardiac figure")
+        labels = Labels(fig, pr, o.transparent, paper)
         lens = None
         if o.lens and "lens" in objs:
             llo, lhi = ranges[o.lens]
@@ -467,7 +468,7 @@ def render_lv_figure(context, objs, parameter, o: FigureOptions, out: str, phase
             frames = _Frames(fig, labels, info, parameter, shown_attr, (shape, flat), segments, value_texts, bull,
                              (lo, hi), o, wall)
             legend["notes"] += frames.notes()
-        return _render(fig, o, out, info, frames), legend
+        return _render(fig, o, out, info, frames, labels), legend
     finally:
         for ob, matrix, mats, hidden in saved:
             ob.matrix_world = matrix
@@ -585,7 +586,9 @@ class _Frames:
                         t.data.materials[0] = mat
 
 
-def _render(fig, o: FigureOptions, out: str, info, frames: _Frames | None = None) -> str:
+def _render(fig, o: FigureOptions, out: str, info, frames: _Frames | None = None, labels=None) -> str:
+    if labels is not None:
+        labels.make_plates()              # (texts placed since the legends: an animation's phase label)
     fig.camera(2.0, 1.0, int(o.size), o.dpi, o.engine, o.samples)
     scene, r = fig.scene, fig.scene.render
     if not o.animate:

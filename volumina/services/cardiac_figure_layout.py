@@ -25,7 +25,7 @@ from ..core.cardiac.geometry import slice_bands
 from ..core.cardiac.parameters import CLINICAL_SCALES
 from ..core.errors import VoluminaError
 from ..core.ticks import as_printed, edge_label, nice_ticks, printed_decimals, tick_label
-from .figure_scene import GREY, INK, LIGHT_INK, PAPER, emission, is_dark
+from .figure_scene import INK, PAPER, contrast_ratio, emission, is_dark
 
 FIGURE_WIDTH = 2.0                   # figure units; the frame is 2 x 1
 TITLE_PT, LABEL_PT, SMALL_PT, VALUE_PT = 14.0, 10.0, 9.0, 10.5
@@ -61,21 +61,16 @@ def print_of(size: int, dpi: float) -> Print:
     return Print(width)
 
 
-def relative_luminance(rgb) -> float:
-    """WCAG 2 relative luminance of a linear RGB color."""
-    r, g, b = (float(c) for c in rgb[:3])
-    return 0.2126 * r + 0.7152 * g + 0.0722 * b
-
-
-def contrast_ratio(a, b) -> float:
-    """WCAG 2 contrast ratio (1 to 21) of two linear RGB colors."""
-    la, lb = relative_luminance(a), relative_luminance(b)
-    return (max(la, lb) + 0.05) / (min(la, lb) + 0.05)
-
-
 def ink_on(rgb) -> tuple:
     """Black or white text on ``rgb``: whichever contrasts more (linear RGB)."""
     return INK if contrast_ratio(INK, rgb) >= contrast_ratio(PAPER, rgb) else PAPER
+
+
+def _bounds(obj) -> tuple:
+    """(x0, z0, x1, z1) of an evaluated text object on the figure."""
+    corners = np.array([obj.matrix_world @ Vector(c) for c in obj.bound_box])
+    return (float(corners[:, 0].min()), float(corners[:, 2].min()), float(corners[:, 0].max()),
+            float(corners[:, 2].max()))
 
 
 class Labels:
@@ -90,31 +85,40 @@ class Labels:
         self.light = emission("Volumina figure light ink", PAPER, fig.made)
         self.placed = []            # (text, x, z, size, ink linear RGB, under linear RGB, align): for checks
         self.objects = []           # their text objects
+        self.plates = []            # (text object, size) still to get a plate (transparent figures)
 
     def text(self, body, x, z, points, align="CENTER", mat=None, ink=None, under=None):
         size = self.pr.size(points)
-        if self.transparent and under is None:
-            w = 0.5 * size * max(len(line) for line in body.split("\n")) + 0.6 * size
-            h = (1.3 * (body.count("\n") + 1) + 0.3) * size
-            x0 = x - w / 2 if align == "CENTER" else x - 0.3 * size if align == "LEFT" else x - w + 0.3 * size
-            self.fig.quads("label plate", [[(x0, z - h / 2), (x0 + w, z - h / 2), (x0 + w, z + h / 2),
-                                            (x0, z + h / 2)]], self.fig.paper, y=-0.0045)
+        plate = self.transparent and under is None
+        if plate:                                   # on a white plate, fitted to the text (make_plates)
             under = PAPER
         obj = self.fig.text(body, x, z, size, align=align, mat=mat)
         self.placed.append((body, x, z, size, ink, under, align))
         self.objects.append(obj)
+        if plate:
+            self.plates.append((obj, size))
         return obj
+
+    def make_plates(self) -> None:
+        """The white plates under the texts of a transparent figure, each its text's measured
+        bounds and a margin of a third of its size (a long subtitle's plate ends near its
+        last letter, not at the figure's edges)."""
+        if not self.plates:
+            return
+        self.fig.scene.view_layers[0].update()
+        for obj, size in self.plates:
+            x0, z0, x1, z1 = _bounds(obj)
+            m = 0.3 * size
+            self.fig.quads("label plate", [[(x0 - m, z0 - m), (x1 + m, z0 - m), (x1 + m, z1 + m), (x0 - m, z1 + m)]],
+                           self.fig.paper, y=-0.0045)
+        self.plates = []
 
     def boxes(self) -> list:
         """[(text, (x0, z0, x1, z1))] each text takes on the figure, measured (its curve's
         bounds as Blender lays the font out): for checking that nothing collides."""
+        self.make_plates()
         self.fig.scene.view_layers[0].update()
-        out = []
-        for (body, *_), obj in zip(self.placed, self.objects):
-            corners = np.array([obj.matrix_world @ Vector(c) for c in obj.bound_box])
-            out.append((body, (float(corners[:, 0].min()), float(corners[:, 2].min()), float(corners[:, 0].max()),
-                               float(corners[:, 2].max()))))
-        return out
+        return [(body, _bounds(obj)) for (body, *_), obj in zip(self.placed, self.objects)]
 
     def on_paper(self, body, x, z, points, align="CENTER", grey=False):
         """Text on the figure's paper (its ink; grey for secondary text)."""
@@ -122,7 +126,7 @@ class Labels:
             self.text(body, x, z, points, align, self.dark, ink=INK)
             return
         mat = self.fig.grey if grey else self.fig.ink
-        ink = (0.5, 0.5, 0.5) if grey and self.fig_dark else GREY if grey else LIGHT_INK if self.fig_dark else INK
+        ink = self.fig.grey_rgb if grey else self.fig.ink_rgb
         self.text(body, x, z, points, align, mat, ink=ink, under=self.paper_rgb)
 
 

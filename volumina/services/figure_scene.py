@@ -25,7 +25,8 @@ from .meshes import mesh_from_arrays
 
 Image = lazy_module("PIL.Image")
 
-INK = (0.005, 0.005, 0.006)        # text and lines on light paper (linear RGB: near black)
+INK = (0.0, 0.0, 0.0)              # text and lines on light paper (linear RGB; black: on a mid-tone color
+                                   # the better of black and white then reaches WCAG's 4.5:1, as near black did not)
 GREY = (0.06, 0.06, 0.065)         # secondary text (a dark grey on screen)
 PAPER = (1.0, 1.0, 1.0)
 LIGHT_INK = (0.85, 0.85, 0.85)     # text and lines on dark paper
@@ -38,10 +39,35 @@ def emission(name, color, made):
     return mat
 
 
+def relative_luminance(rgb) -> float:
+    """WCAG 2 relative luminance of a linear RGB color."""
+    r, g, b = (float(c) for c in rgb[:3])
+    return 0.2126 * r + 0.7152 * g + 0.0722 * b
+
+
+def contrast_ratio(a, b) -> float:
+    """WCAG 2 contrast ratio (1 to 21) of two linear RGB colors."""
+    la, lb = sorted((relative_luminance(a), relative_luminance(b)))
+    return (lb + 0.05) / (la + 0.05)
+
+
 def is_dark(color) -> bool:
-    """Whether text on ``color`` (linear RGB) should be light."""
-    r, g, b = color[:3]
-    return 0.2126 * r + 0.7152 * g + 0.0722 * b < 0.18
+    """Whether text on ``color`` (linear RGB) should be light: white contrasts more than black."""
+    return contrast_ratio(PAPER, color) > contrast_ratio(INK, color)
+
+
+MIN_CONTRAST = 4.5     # WCAG AA for text: every label and value on whatever lies under it
+
+
+def inks_on(background) -> tuple:
+    """(ink, secondary ink) linear RGB for text on ``background``: the softer inks (LIGHT_INK,
+    the greys) where they keep MIN_CONTRAST, else black or white, whichever contrasts more."""
+    dark = is_dark(background)
+    ink = LIGHT_INK if dark else INK
+    if contrast_ratio(ink, background) < MIN_CONTRAST:
+        ink = PAPER if dark else INK
+    grey = (0.5, 0.5, 0.5) if dark else GREY
+    return ink, grey if contrast_ratio(grey, background) >= MIN_CONTRAST else ink
 
 
 class FigureScene:
@@ -51,9 +77,9 @@ class FigureScene:
         self.made = made
         self.scene = bpy.data.scenes.new(name)
         made.append(self.scene)
-        dark = is_dark(background)
-        self.ink = emission("Volumina figure ink", LIGHT_INK if dark else INK, made)
-        self.grey = emission("Volumina figure grey", (0.5, 0.5, 0.5) if dark else GREY, made)
+        self.ink_rgb, self.grey_rgb = inks_on(background)
+        self.ink = emission("Volumina figure ink", self.ink_rgb, made)
+        self.grey = emission("Volumina figure grey", self.grey_rgb, made)
         self.paper = emission("Volumina figure paper", PAPER, made)
         world = bpy.data.worlds.new("Volumina figure world")
         made.append(world)

@@ -21,6 +21,11 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 PNG_END = struct.pack(">I", 0) + b"IEND" + struct.pack(">I", zlib.crc32(b"IEND") & 0xFFFFFFFF)
 
 
+def srgb_to_linear(rgb) -> np.ndarray:
+    """Display sRGB (0-1) -> linear RGB (colour-science's sRGB decoding)."""
+    return colour.cctf_decoding(np.clip(np.asarray(rgb, float), 0.0, 1.0), function="sRGB")
+
+
 def to_srgb8(image: np.ndarray, linear: bool = True) -> np.ndarray:
     """(h, w, 3|4) float in [0, 1] -> uint8, RGB sRGB-encoded when ``linear``, alpha kept."""
     img = np.clip(np.nan_to_num(np.asarray(image, np.float64)), 0.0, 1.0)
