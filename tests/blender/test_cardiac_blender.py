@@ -307,3 +307,31 @@ def test_export_model_from_the_panel_is_the_lv_as_shown(scene, bl, tmp_path):
             bad(filepath=str(tmp_path / "lv.fbx"), web_page=False)
     finally:
         s.parameter, s.color_range, s.mapping, s.steps = "thickening", "red-blue", "linear", 5
+
+
+def test_crossing_contours_are_named_by_figure_and_report(tmp_path):
+    """Contours whose endocardium runs outside its epicardium everywhere: the figure and the
+    report both refuse (exit 2), say the pairs cross and name their files; nothing written."""
+    def circle(r, n=32):
+        a = 2 * np.pi * np.arange(n) / n
+        return np.stack([r * np.cos(a), r * np.sin(a)], 1).tolist()
+    doc = {"format": "volumina-cardiac", "version": 1, "name": "crossed", "times_ms": [0, 400],
+           "planes": [[[0, 0, 10 * s], [1, 0, 0], [0, 1, 0]] for s in range(3)],
+           "levels": [{"phases": [{"slices": [{"endo": circle(30), "epi": circle(25)} for _ in range(3)]}
+                                  for _ in range(2)]}]}
+    src = tmp_path / "crossed.json"
+    src.write_text(json.dumps(doc))
+    fig = run_cli("cardiac-figure", "--contours", src, "--out", tmp_path / "x.png")
+    rep = run_cli("cardiac-report", "--contours", src, "--json", tmp_path / "x.json")
+    for done in (fig, rep):
+        assert done.returncode == 2, done.stderr[-1500:]
+        assert "cross" in done.stderr and "crossed.json levels[0].phases[0].slices[0].endo" in done.stderr
+        assert done.stderr.count("\n") == 1                       # one line
+    assert not (tmp_path / "x.png").exists() and not (tmp_path / "x.json").exists()
+
+
+def test_a_missing_output_folder_is_an_error_not_made(tmp_path):
+    out = tmp_path / "no" / "such" / "fig.png"
+    done = run_cli("cardiac-figure", "--phantom", "--size", "400", "--dpi", "60", "--out", out)
+    assert done.returncode == 2 and "does not exist" in done.stderr and str(tmp_path / "no" / "such") in done.stderr
+    assert not (tmp_path / "no").exists()

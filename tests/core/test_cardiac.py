@@ -472,6 +472,14 @@ def test_the_text_report_lines_up_its_columns_and_names_its_units():
     assert f"ED thickness {doc['overall']['ed_thickness_mm']:.2f} mm" in overall
     assert "percent thickening" in overall and " %" in overall
     assert any("both contours are drawn in 29 of the 30" in line for line in lines)
+    # the 17 AHA segments, one line each, their means as the report has them
+    at = lines.index(next(line for line in lines if line.startswith("AHA segments")))
+    seg_lines = lines[at + 2:at + 19]
+    assert [int(line.split()[0]) for line in seg_lines] == list(range(1, 18))
+    for line in seg_lines:
+        n = line.split()[0]
+        want = doc["aha"][n]["ed_thickness_mm"]
+        assert (want is None and "-" in line) or f"{want:.2f}" in line
 
 
 def test_the_wall_at_an_angle_is_the_segment_there():

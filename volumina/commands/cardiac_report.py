@@ -5,7 +5,8 @@ from __future__ import annotations
 import os
 
 from ..core.cardiac.report import format_table, report
-from ..services.cardiac import study_parameters
+from ..core.errors import VoluminaError
+from ..services.cardiac import nothing_measured, study_parameters
 from ..services.render import check_output
 from .common import Outcome, add_cardiac_source, cardiac_source, write_json
 
@@ -22,6 +23,9 @@ def run(args) -> Outcome:
     if args.json:
         check_output(args.json, (".json",))
     study, params = study_parameters(cardiac_source(args), args.points)
+    empty = nothing_measured(study, params)
+    if empty:
+        raise VoluminaError(empty)
     doc = report(study, params)
     if args.json:
         write_json(args.json, doc)

@@ -126,6 +126,20 @@ def too_few_slices(study, params, level: int, phase: int, count: int) -> str:
                    if usable else "; no phase of the study has both contours on two slices")
 
 
+def nothing_measured(study, params) -> str | None:
+    """Why nothing of ``study`` can be measured (no slice of any phase has both contours),
+    naming the pairs left out because they cross; None when something can."""
+    if np.isfinite(params.thickness).any():
+        return None
+    crossed = [w for _, w in sorted(study.left_out.items())]
+    if crossed:
+        return (f"nothing to measure: no slice has both contours in any phase; {len(crossed)} pair(s) cross (the "
+                f"endocardium runs outside the epicardium) and were left out: {'; '.join(crossed[:3])}"
+                f"{' ...' if len(crossed) > 3 else ''}; are these contours of one study?")
+    return ("nothing to measure: no slice has both an endocardium and an epicardium in any phase; give the "
+            "epicardium too (a wall is measured between the two)")
+
+
 def attr_name(param: str, level: int = 0, phase: int | None = None, levels: int = 1) -> str:
     """Attribute names: 'thickening', 'thickness_p03', with '_l1' for stress level 1 when
     the study has several; '<name>_aha' holds the AHA segment means on the bull's-eye."""

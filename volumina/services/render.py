@@ -68,7 +68,8 @@ def check_size(engine: str, size: int) -> None:
 def check_output(path: str, extensions=(".png",), folder_ok: bool = False) -> str:
     """The absolute output path, checked before anything renders: not an existing folder
     (unless ``folder_ok``), ending with one of ``extensions`` (the format is the
-    extension: never silently changed), its folder made when missing."""
+    extension: never silently changed), in a folder that exists (a folder of frames may be
+    made, in a folder that exists)."""
     path = os.path.abspath(os.path.expanduser(path))
     if path.startswith("//"):          # (POSIX keeps two leading slashes; Blender reads them as "beside the .blend")
         path = os.sep + path.lstrip("/")
@@ -78,7 +79,12 @@ def check_output(path: str, extensions=(".png",), folder_ok: bool = False) -> st
     if extensions and not path.lower().endswith(tuple(extensions)) and not folder_ok:
         raise VoluminaError(f"'{os.path.basename(path)}': Volumina writes {' or '.join(extensions)} here; "
                             f"name the output with that extension")
-    parent = os.path.dirname(path) if not folder_ok or path.lower().endswith(tuple(extensions)) else path
+    folder = folder_ok and not path.lower().endswith(tuple(extensions))      # a folder of frames, made here
+    parent = path if folder else os.path.dirname(path)
+    if not os.path.isdir(os.path.dirname(parent) if folder else parent):
+        missing = os.path.dirname(parent) if folder else parent
+        raise VoluminaError(f"the folder '{missing}' does not exist: make it first, or write somewhere that exists "
+                            "(Volumina does not make folders on its own, so a typing slip cannot scatter files)")
     try:
         os.makedirs(parent, exist_ok=True)
     except OSError as err:

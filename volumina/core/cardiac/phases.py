@@ -36,6 +36,10 @@ def ed_es(study, level: int = 0):
         return int(meta["ed_phase"]) - 1, int(meta["es_phase"]) - 1, "ED and ES as the study gives them"
     vol = cavity_volumes(study, level)
     if np.isfinite(vol).sum() < 2:
+        crossed = len(getattr(study, "left_out", {}) or {})
+        if crossed:
+            return None, None, (f"ED and ES unknown: once the {crossed} pair(s) of crossing contours are left out, "
+                                "fewer than two phases have an endocardium on every slice")
         return None, None, "ED and ES unknown: the endocardium is contoured in fewer than two phases"
     ed, es = int(np.nanargmax(vol)), int(np.nanargmin(vol))
     return ed, es, (f"ED = phase {ed + 1} ({vol[ed]:.0f} ml) and ES = phase {es + 1} ({vol[es]:.0f} ml): "

@@ -157,5 +157,28 @@ def format_table(doc: dict) -> str:
              "  ".join(head.rjust(w) for (head, _, _), w in zip(TABLE_COLUMNS, widths)),
              *("  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in cells),
              f"overall: {overall}",
+             *segment_table(doc),
              *(f"note: {n}" for n in doc["notes"])]
     return "\n".join(lines)
+
+
+SEGMENT_COLUMNS = (("ED thickness mm", "ed_thickness_mm", 2), ("thickening mm", "thickening_mm", 2),
+                   ("thickening %", "thickening_percent", 1), ("MMT phases", "mmt_phases", 2),
+                   ("MMT ms", "mmt_ms", 0), ("speed mm/phase", "speed_mm_per_phase", 2))
+
+
+def segment_table(doc: dict) -> list:
+    """The AHA 17-segment means as lines of text (a column only where some segment has a
+    value; '-' where a segment has none)."""
+    aha = doc.get("aha") or {}
+    if not aha:
+        return []
+    cols = [c for c in SEGMENT_COLUMNS if any(seg.get(c[1]) is not None for seg in aha.values())]
+    rows = [[n, seg.get("name", "")] + ["-" if seg.get(k) is None else f"{seg[k]:.{d}f}" for _, k, d in cols]
+            for n, seg in sorted(aha.items(), key=lambda kv: int(kv[0]))]
+    heads = ["segment", "name"] + [h for h, _, _ in cols]
+    widths = [max(len(str(r[j])) for r in rows + [heads]) for j in range(len(heads))]
+    def line(cells):
+        return "  ".join(str(c).ljust(w) if j < 2 else str(c).rjust(w) for j, (c, w) in enumerate(zip(cells, widths)))
+    return ["AHA segments (means; MMT: moment of maximum thickness from the median):", line(heads),
+            *(line(r) for r in rows)]
