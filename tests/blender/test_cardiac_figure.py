@@ -429,7 +429,8 @@ def test_a_discrete_legend_is_labelled_at_its_class_edges(bl, tmp_path, steps):
 @pytest.mark.parametrize("kw", [
     {}, {"lens": "mmt"}, {"lens": "speed", "segments": False}, {"aha_grid": False}, {"transparent": True},
     {"mapping": "discrete", "steps": 7}, {"parameter": "mmt"}, {"stress_bands": True, "levels": 3},
-], ids=["default", "lens", "lens-points", "no-grid", "transparent", "7-classes", "mmt", "bands"])
+    {"parameter": "strain", "lens": "thickening"},
+], ids=["default", "lens", "lens-points", "no-grid", "transparent", "7-classes", "mmt", "bands", "strain-lens"])
 def test_no_text_collides_and_all_of_it_is_inside(bl, tmp_path, kw):
     """Every label's box (as Blender lays its font out) inside the frame and clear of every
     other, with or without lens, bands, segments, grid."""

@@ -541,3 +541,32 @@ def test_the_default_classes_stay_apart_for_every_reader():
     assert separation_note("viridis", 5) is None
     note = separation_note("viridis", 7)
     assert note and "protan" in note and "5 or fewer" in note
+
+
+def test_strain_of_a_phantom_with_known_shortening():
+    """A phantom without special regions: its endocardium shrinks to 70 % of its radius at
+    end-systole (phase P/2) and its wall thickens from T0 to T0 + dT everywhere, so the
+    endocardial circumferential strain is -30 % and the mid-wall's is the change of r + T/2,
+    on every slice: within 1 % of the analytic values, per point, per segment and globally;
+    radial strain is the thickening, dT / T0."""
+    from volumina.core.cardiac.report import report
+    sp = PhantomSpec(phases=10, slices=6, points=128, hypokinetic=None, dyssynchronous=None, fast=None)
+    study, _ = lv_phantom(sp)
+    p = W.wall_parameters(study, points=64)
+    doc = report(study, p)
+    assert doc["phases"] == {"ed": 1, "es": 6}
+    depth = np.arange(sp.slices) / (sp.slices - 1)
+    r0 = sp.base_radius_mm * np.sqrt(1 - 0.75 * depth ** 2)
+    mid_ed, mid_es = r0 + sp.thickness_mm / 2, 0.7 * r0 + (sp.thickness_mm + sp.thickening_mm) / 2
+    want = (mid_es - mid_ed) / mid_ed * 100                            # per slice (circles: length ~ radius)
+    got = np.nanmean(p.strain[0], axis=1)
+    np.testing.assert_allclose(got, want, rtol=0.01)
+    assert np.nanstd(p.strain[0], axis=1).max() < 0.01 * np.abs(want).min()     # uniform round each slice
+    length_ed, length_es = (2 * np.pi * mid_ed).sum(), (2 * np.pi * mid_es).sum()
+    overall = doc["overall"]
+    assert overall["global_circumferential_strain_percent"] == pytest.approx(
+        (length_es - length_ed) / length_ed * 100, rel=0.01)
+    assert overall["global_endocardial_strain_percent"] == pytest.approx(-30.0, rel=0.01)
+    assert overall["radial_strain_percent"] == pytest.approx(sp.thickening_mm / sp.thickness_mm * 100, rel=0.01)
+    segs = [doc["aha"][str(k)]["circumferential_strain_percent"] for k in range(1, 17)]
+    assert all(s is not None and -40 < s < -10 for s in segs[:16])

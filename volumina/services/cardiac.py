@@ -25,6 +25,7 @@ from ..core.cardiac.orientation import orientation_of
 from ..core.cardiac.parameters import PARAMETERS, wall_parameters
 from ..core.cardiac.phantom import PhantomSpec, lv_phantom
 from ..core.cardiac.phases import ed_es
+from ..core.cardiac.strain import segment_strain
 from ..core.errors import VoluminaError
 from ..core.ticks import data_range
 from ..core.vocabulary import Term, Vocabulary
@@ -194,6 +195,10 @@ class _LVValues:
     def segment_values(self, key, vals):
         """Per AHA segment: the mean, or for percent thickening the ratio of the means
         (as the report gives it)."""
+        if key.split("_")[0] == "strain" and self.ed is not None and self.es is not None:
+            lv = int(key.rsplit("_l", 1)[1]) if "_l" in key else 0
+            mid = self.params.centerline[lv]
+            return segment_strain(mid[self.ed], mid[self.es], self.seg)
         if key.split("_")[0] == "percent" and self.ed is not None and self.es is not None:
             lv = int(key.rsplit("_l", 1)[1]) if "_l" in key else 0
             return aha.segment_percent_change(self.params.thickness[lv, self.ed], self.params.thickness[lv, self.es],
@@ -463,7 +468,8 @@ def _slices_of(params, keep):
                    endo_points=params.endo_points[:, :, keep], iterations=params.iterations[:, :, keep],
                    thickening=params.thickening[:, keep], max_phase=params.max_phase[:, keep],
                    mmt=params.mmt[:, keep], speed=params.speed[:, keep],
-                   percent=None if params.percent is None else params.percent[:, keep])
+                   percent=None if params.percent is None else params.percent[:, keep],
+                   strain=None if params.strain is None else params.strain[:, keep])
 
 
 def _shape_keys(obj, pts_by_phase, shown, units_per_mm):

@@ -228,6 +228,7 @@ def _values_of(params, name: str, level: int, phase: int) -> np.ndarray:
 
 def _why_missing(name: str) -> str:
     return {"percent": "it needs both contours at end-diastole and end-systole",
+            "strain": "it needs both contours at end-diastole and end-systole",
             "thickness": "the phase has no pair of contours"}.get(
         name, "it needs both contours in every phase of the cycle")
 

@@ -138,7 +138,7 @@ CYCLE_PARAMETERS = ("thickening", "mmt", "speed")
 def when_text(info, parameter, animated: bool = False) -> str:
     """Which phases a parameter's values are from, with the phase numbers."""
     ed, es, ph = info.get("ed"), info.get("es"), info.get("phase", 0)
-    if parameter == "percent" and ed is not None and es is not None:
+    if parameter in ("percent", "strain") and ed is not None and es is not None:
         return f"end-diastole (phase {ed + 1}) to end-systole (phase {es + 1})"
     if parameter in CYCLE_PARAMETERS or animated:
         return f"over the cardiac cycle ({info.get('phases', 1)} phases)"
@@ -206,7 +206,8 @@ def _circle(cx, cz, r, n=180):
 
 
 def segment_places(rings):
-    """{segment: (x, z, room up-down, room across)} where each AHA segment's label goes on the
+    """{segment: (x, z, room up-down, room across, ring's outer and inner radius)} where each
+    AHA segment's label goes on the
     bull's-eye (base outside, apex at the centre; anterior at the top, septum left), and the
     grid's lines."""
     r, cx, cz = BULL_R, BULL_X, BULL_Z
@@ -242,7 +243,7 @@ def segment_places(rings):
                 depth, arc = outer - inner, mid * math.radians(60 if ring < 2 else 90)
                 c, s_ = abs(math.cos(math.radians(deg))), abs(math.sin(math.radians(deg)))
                 across, updown = c * depth + s_ * arc, c * arc + s_ * depth
-            places[number] = (x, z, updown, across)
+            places[number] = (x, z, updown, across, outer, inner)
     return places, segs
 
 
@@ -253,6 +254,24 @@ def value_text(v: float, lo: float, hi: float) -> str:
     return f"{float(as_printed(v, lo, hi)):.{printed_decimals(lo, hi)}f}"
 
 
+
+
+def inside_ring(x: float, z: float, w: float, h: float, outer: float, inner: float) -> float | None:
+    """``x`` moved sideways (as little as it takes) so that a w x h box centred at (x, z)
+    (from the bull's-eye's centre) lies between the ring's circles at its top and bottom
+    rows; None when it cannot fit there."""
+    lo, hi = -np.inf, np.inf
+    for zz in (z - h / 2, z + h / 2):
+        if abs(zz) >= outer:
+            return None
+        reach = math.sqrt(outer * outer - zz * zz)
+        if abs(zz) < inner:                      # the row crosses the inner circle: keep to x's side of it
+            gap = math.sqrt(inner * inner - zz * zz)
+            a, b = (gap, reach) if x > 0 else (-reach, -gap)
+        else:
+            a, b = -reach, reach
+        lo, hi = max(lo, a + w / 2), min(hi, b - w / 2)
+    return min(max(x, lo), hi) if lo <= hi else None
 
 
 def side_by_side(x: float, value: str, number: str, pt: float) -> tuple[float, float]:
@@ -280,15 +299,26 @@ def bullseye_labels(labels: Labels, info, grid: bool, values=None, colors=None, 
     if not grid:
         return texts
     places, segs = segment_places(info["rings"])
-    for number, (x, z, updown, _across) in places.items():
+    for number, (x, z, updown, _across, outer, inner) in places.items():
         if values is not None:
             under = colors.get(number, (0.5, 0.5, 0.5))
             ink = ink_on(under)
             mat = labels.dark if ink == INK else labels.light
             shown = value_text(values.get(number, float("nan")), lo, hi)
             if updown > 2.6 * VALUE_PT * pt:                          # the number under the value
-                value = labels.text(shown, x, z + 0.55 * VALUE_PT * pt, VALUE_PT, mat=mat, ink=ink, under=under)
-                label = labels.text(str(number), x, z - 0.75 * VALUE_PT * pt, SMALL_PT, mat=mat, ink=ink,
+                zv, zn = z + 0.55 * VALUE_PT * pt, z - 0.75 * VALUE_PT * pt
+                # a wide value at a ring's side: moved off its circles, at 9 pt when 10.5 cannot fit
+                size = VALUE_PT
+                for size in (VALUE_PT, SMALL_PT):
+                    w = CHAR_W * size * pt * len(shown)
+                    xv = inside_ring(x - cx, zv - cz, w, 1.1 * size * pt, outer, inner)
+                    if xv is not None:
+                        break
+                xv = x if xv is None else xv + cx
+                xn = inside_ring(x - cx, zn - cz, CHAR_W * SMALL_PT * pt * len(str(number)), 1.1 * SMALL_PT * pt,
+                                 outer, inner)
+                value = labels.text(shown, xv, zv, size, mat=mat, ink=ink, under=under)
+                label = labels.text(str(number), x if xn is None else xn + cx, zn, SMALL_PT, mat=mat, ink=ink,
                                     under=under)
             else:                   # no room up and down (a ring's top and bottom): the number beside it
                 xv, xn = side_by_side(x, shown, str(number), pt)

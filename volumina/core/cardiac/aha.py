@@ -103,3 +103,11 @@ def segment_percent_change(ed: np.ndarray, es: np.ndarray, seg: np.ndarray) -> n
     m_ed, m_es = segment_means(a, seg), segment_means(b, seg)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(m_ed > 0, (m_es - m_ed) / m_ed * 100.0, np.nan)
+
+
+def overall_percent(ed_values: np.ndarray, es_values: np.ndarray) -> float:
+    """The ratio of the means over the points measured at both phases (NaN if none)."""
+    both = np.isfinite(ed_values) & np.isfinite(es_values)
+    if not both.any() or np.mean(ed_values[both]) <= 0:
+        return float("nan")
+    return float((np.mean(es_values[both]) - np.mean(ed_values[both])) / np.mean(ed_values[both]) * 100.0)

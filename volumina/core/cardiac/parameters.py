@@ -38,6 +38,7 @@ from ..vocabulary import Term, Vocabulary
 from . import contours as C
 from .orientation import orientation_of
 from .phases import ed_es
+from .strain import circumferential_strain
 from .study import CardiacStudy
 
 BATCH = 32          # contour pairs per vectorised step (keeps the n x n temporaries small)
@@ -53,6 +54,8 @@ PARAMETERS = Vocabulary("cardiac parameter", [
     Term("mmt", "Moment of maximum thickness", "Phases from the median phase of maximum thickness (4.2.3)",
          "phases"),
     Term("speed", "Wall speed", "Centerline distance travelled per phase over the cycle (Eq. 4.2)", "mm/phase"),
+    Term("strain", "Circumferential strain", "Mid-wall length change, ED to ES: (L_ES - L_ED) / L_ED x 100 of each "
+         "point's share of the centerline (strain.py); per AHA segment and overall of the summed lengths", "%"),
 ])
 
 # Fixed scales (lo, hi in the parameter's unit) that make figures of different patients
@@ -61,7 +64,7 @@ PARAMETERS = Vocabulary("cardiac parameter", [
 # dyskinetic wall thins: below 0), a few mm of absolute thickening, moments within a few
 # phases of the median, speeds of a few mm per phase.
 CLINICAL_SCALES = {"thickness": (0.0, 20.0), "percent": (-20.0, 80.0), "thickening": (0.0, 10.0),
-                   "mmt": (-5.0, 5.0), "speed": (0.0, 5.0)}
+                   "mmt": (-5.0, 5.0), "speed": (0.0, 5.0), "strain": (-30.0, 10.0)}
 
 
 @dataclass
@@ -79,6 +82,7 @@ class WallParameters:
     mmt: np.ndarray                  # (L, S, N) phases from the median phase of maximum thickness
     speed: np.ndarray                # (L, S, N) mm per phase, Eq. 4.2
     percent: np.ndarray | None = None    # (L, S, N) % systolic thickening, ED to ES (report.ed_es)
+    strain: np.ndarray | None = None     # (L, S, N) % mid-wall circumferential strain, ED to ES (strain.py)
     fallback: np.ndarray | None = None   # (L, P, S) points that took the nearest-point thickness
     reference: np.ndarray | None = None  # (S,) reference angle per slice (radians, slice plane)
     septum_sign: int = 1                 # +1: the septum lies counter-clockwise of the reference
@@ -230,14 +234,16 @@ def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle=None
                      "of the centerline normal): " + ", ".join(f"{n} at {study.where(*k)}" for n, k in worst[:4])
                      + (" ..." if len(worst) > 4 else ""))
     percent = np.full((L, S, N), np.nan)
+    strain = np.full((L, S, N), np.nan)
     for lv in range(L):
         ed, es, _ = ed_es(study, lv)
         if ed is not None and es is not None and ed != es:
             with np.errstate(invalid="ignore", divide="ignore"):
                 percent[lv] = np.where(thick[lv, ed] > 0, (thick[lv, es] - thick[lv, ed]) / thick[lv, ed] * 100.0,
                                        np.nan)
+            strain[lv] = circumferential_strain(centre3[lv:lv + 1], ed, es)[0]
     return WallParameters(points=N, thickness=thick, thickness_nearest=near, centerline=centre3,
-                          epi_points=epi3, endo_points=endo3, percent=percent,
+                          epi_points=epi3, endo_points=endo3, percent=percent, strain=strain,
                           iterations=iters, thickening=thickening, max_phase=max_phase, mmt=mmt,
                           speed=speed, fallback=fallback, reference=ref, septum_sign=orient.septum_sign,
                           notes=notes)

@@ -37,6 +37,7 @@ import numpy as np
 from . import aha
 from .orientation import orientation_of
 from .phases import ed_es, slice_positions
+from .strain import global_strain, segment_strain
 
 SCHEMA_KEYS = ("study", "level", "phases", "orientation", "slices", "aha", "overall", "notes")
 
@@ -62,14 +63,6 @@ def percent_thickening(params, ed: int | None, es: int | None) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         t_ed, t_es = params.thickness[:, ed], params.thickness[:, es]
         return np.where(t_ed > 0, (t_es - t_ed) / t_ed * 100.0, np.nan)
-
-
-def overall_percent(ed_values: np.ndarray, es_values: np.ndarray) -> float:
-    """The ratio of the means over the points measured at both phases (NaN if none)."""
-    both = np.isfinite(ed_values) & np.isfinite(es_values)
-    if not both.any() or np.mean(ed_values[both]) <= 0:
-        return float("nan")
-    return float((np.mean(es_values[both]) - np.mean(ed_values[both])) / np.mean(ed_values[both]) * 100.0)
 
 
 def report(study, params, level: int = 0) -> dict:
@@ -112,14 +105,23 @@ def report(study, params, level: int = 0) -> dict:
         "speed_mm_per_phase": aha.segment_means(params.speed[level], seg),
     }
     per_segment["mmt_ms"] = per_segment["mmt_phases"] * interval
+    both = ed is not None and es is not None and ed != es
+    mid, endo = params.centerline[level], params.endo_points[level]
+    per_segment["circumferential_strain_percent"] = (segment_strain(mid[ed], mid[es], seg) if both
+                                                     else np.full(17, np.nan))
     segments = {str(k + 1): {"name": aha.NAMES[k], **{key: _num(v[k]) for key, v in per_segment.items()}}
                 for k in range(17)}
     overall = {"ed_thickness_mm": _num(_mean(t[ed]) if ed is not None else None),
                "ed_thickness_nearest_mm": _num(_mean(tn[ed]) if ed is not None else None),
                "es_thickness_mm": _num(_mean(t[es]) if es is not None else None),
                "thickening_mm": _num(_mean(params.thickening[level])),
-               "thickening_percent": _num(overall_percent(t[ed], t[es]) if ed is not None and es is not None
-                                          else None)}
+               "thickening_percent": _num(aha.overall_percent(t[ed], t[es]) if ed is not None and es is not None
+                                          else None),
+               # strain (core/cardiac/strain.py): mid-wall and endocardial length, ED to ES; radial
+               # strain is the thickening percent above, under the name strain reports use
+               "global_circumferential_strain_percent": _num(global_strain(mid[ed], mid[es]) if both else None),
+               "global_endocardial_strain_percent": _num(global_strain(endo[ed], endo[es]) if both else None),
+               "radial_strain_percent": _num(aha.overall_percent(t[ed], t[es]) if both else None)}
     return {"study": study.name, "level": level + 1,
             "phases": {"ed": None if ed is None else ed + 1, "es": None if es is None else es + 1},
             "orientation": {"source": orientation_source(study), "septum_sign": int(params.septum_sign)},
@@ -139,7 +141,10 @@ TABLE_COLUMNS = (("slice", "slice", None), ("position mm", "position_mm", 1), ("
                  ("fallbacks", "fallback_points", None))
 OVERALL_LABELS = {"ed_thickness_mm": ("ED thickness", " mm"), "ed_thickness_nearest_mm": ("ED nearest", " mm"),
                   "es_thickness_mm": ("ES thickness", " mm"), "thickening_mm": ("thickening", " mm"),
-                  "thickening_percent": ("percent thickening", " %")}
+                  "thickening_percent": ("percent thickening", " %"),
+                  "global_circumferential_strain_percent": ("global circumferential strain (mid-wall)", " %"),
+                  "global_endocardial_strain_percent": ("endocardial", " %"),
+                  "radial_strain_percent": ("radial strain", " %")}
 
 
 def format_table(doc: dict) -> str:
@@ -164,7 +169,8 @@ def format_table(doc: dict) -> str:
 
 SEGMENT_COLUMNS = (("ED thickness mm", "ed_thickness_mm", 2), ("thickening mm", "thickening_mm", 2),
                    ("thickening %", "thickening_percent", 1), ("MMT phases", "mmt_phases", 2),
-                   ("MMT ms", "mmt_ms", 0), ("speed mm/phase", "speed_mm_per_phase", 2))
+                   ("MMT ms", "mmt_ms", 0), ("speed mm/phase", "speed_mm_per_phase", 2),
+                   ("strain %", "circumferential_strain_percent", 1))
 
 
 def segment_table(doc: dict) -> list:
