@@ -1,6 +1,7 @@
 """The LV and bull's-eye in Blender: attributes, colors, shape keys, editable mapping, a
 small render per engine, and clean failure."""
 import json
+import os
 import struct
 
 import numpy as np
@@ -335,3 +336,44 @@ def test_a_missing_output_folder_is_an_error_not_made(tmp_path):
     done = run_cli("cardiac-figure", "--phantom", "--size", "400", "--dpi", "60", "--out", out)
     assert done.returncode == 2 and "does not exist" in done.stderr and str(tmp_path / "no" / "such") in done.stderr
     assert not (tmp_path / "no").exists()
+
+
+def _bends(me) -> np.ndarray:
+    """Degrees between the normals of each pair of faces sharing an edge."""
+    me.calc_loop_triangles()
+    tri = np.empty(len(me.loop_triangles) * 3, np.int32)
+    me.loop_triangles.foreach_get("vertices", tri)
+    tri = tri.reshape(-1, 3)
+    co = np.empty(len(me.vertices) * 3)
+    me.vertices.foreach_get("co", co)
+    v = co.reshape(-1, 3)[tri]
+    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+    edges = {}
+    for f, t in enumerate(tri):
+        for a, b in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0])):
+            edges.setdefault((min(a, b), max(a, b)), []).append(f)
+    pairs = np.array([fs for fs in edges.values() if len(fs) == 2])
+    return np.degrees(np.arccos(np.clip((n[pairs[:, 0]] * n[pairs[:, 1]]).sum(axis=1), -1, 1)))
+
+
+def test_the_wall_is_smooth_between_few_slices(scene, bl, tmp_path):
+    """A real case of 9 slices (Sunnybrook SC-HF-I-2, else a 9-slice phantom): the wall as
+    shown (Catmull-Clark over the rings) bends at most a third as sharply between faces as
+    the rings' own mesh, whose kinks at the slices made the outline zigzag."""
+    from helpers.paths import SUNNYBROOK_CASES
+    case = os.path.join(SUNNYBROOK_CASES, "SC-HF-I-2")
+    if os.path.isdir(case):
+        assert bl.ops.volumina.build_lv(source="sunnybrook", path=case, parameter="thickness") == {"FINISHED"}
+        objs = {"epicardium": bl.data.objects["LV epicardium"]}
+    else:
+        objs = build(bl, slices=9)
+    wall = objs["epicardium"]
+    assert any(m.type == "SUBSURF" and m.levels >= 2 for m in wall.modifiers)
+    shown = wall.evaluated_get(bl.context.evaluated_depsgraph_get()).to_mesh()
+    try:
+        smooth = np.percentile(_bends(shown), 99)
+    finally:
+        wall.evaluated_get(bl.context.evaluated_depsgraph_get()).to_mesh_clear()
+    rough = np.percentile(_bends(wall.data), 99)
+    assert smooth < rough / 3, (smooth, rough)
