@@ -152,6 +152,9 @@ class Batch:
     def submit_frames(self, state: JobState, frames) -> None:
         frames = list(frames)
         state.frames_left.update(frames)
+        # the frame folder's parent (the batch's records beside the output): the renders make
+        # only the frame folder itself, as every command makes no folder but its own output's
+        os.makedirs(os.path.dirname(state.job.frame_folder), exist_ok=True)
         for k in frames:
             if state.job.frame_done(k):     # rendered by an interrupted run of the same job
                 state.frames_left.discard(k)
