@@ -235,7 +235,8 @@ def test_the_lit_lv_keeps_each_colors_hue(default_figure):
     d = nearest.min(axis=1)
     assert inner.sum() > 2000 and np.mean(d < 0.01) > 0.98, np.mean(d < 0.01)
     light = (lin[inner] / ref[nearest.argmin(axis=1)]).max(axis=1)       # the light factor of each pixel
-    assert np.percentile(light, 95) - np.percentile(light, 5) > 0.25     # lit for shape
+    lo, hi = np.percentile(light, [5, 99])
+    assert lo <= 0.5 and hi >= 0.97, (lo, hi)                 # lit for shape: from 0.5 or less to the color itself
 
 
 def test_segment_values_are_the_reports(default_figure):

@@ -28,6 +28,8 @@ SHADINGS = Vocabulary("surface shading", [
 ])
 SHAPE_LIGHT = (-0.5, -0.6, 0.6)        # world direction towards the figure's light: upper left, in front
 SHAPE_AMBIENT = 0.3                    # the darkest a surface facing away gets
+_L = [c / sum(v * v for v in SHAPE_LIGHT) ** 0.5 for c in SHAPE_LIGHT]
+_KEY_MAX = 0.6 + 0.4 * max(0.0, -_L[1])      # the key term where the normal is the light (n . v = l . v)
 
 
 def set_ramp(ramp, range_name):
@@ -111,7 +113,7 @@ def cardiac_material(name, attribute, lo, hi, range_name=colormap.DEFAULT_RANGE,
 
 
 def _shape_shaded(b: NodeBuilder, color):
-    """color x (ambient + (1 - ambient) (0.6 max(0, n . l) + 0.4 max(0, n . v))), n the normal
+    """color x (ambient + (1 - ambient) (0.6 max(0, n . l) + 0.4 max(0, n . v)) / KEY_MAX), n the normal
     on the side the camera sees (inside the open base too), l the light, v towards the
     figure's camera: one factor for all three channels, so every pixel keeps its color's hue
     and chromaticity."""
@@ -126,5 +128,8 @@ def _shape_shaded(b: NodeBuilder, color):
     face = b.math("MAXIMUM", b.vector("DOT_PRODUCT", seen, towards_camera), 0.0, clamp=True)
     facing = b.node("ShaderNodeMapRange", inputs={"Value": face, "To Min": 0.0, "To Max": 0.4}).outputs["Result"]
     key = b.math("MULTIPLY_ADD", lam, 0.6, facing)                                          # 0.6 key + 0.4 facing
+    # scaled so the surface facing the light shows its color exactly (factor 1) and the rest
+    # darkens from there: the shading spans ambient..1, not ambient..0.89
+    key = b.math("DIVIDE", key, _KEY_MAX)
     factor = b.math("MULTIPLY_ADD", key, 1.0 - SHAPE_AMBIENT, SHAPE_AMBIENT, name="Shape light")
     return b.vector("SCALE", color, scale=factor)
