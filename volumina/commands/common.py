@@ -144,6 +144,8 @@ def add_study_args(p):
     p.add_argument("--max-voxels", type=whole(MIN_BUDGET, 4096 ** 3), default=None,
                    help="downsample larger studies to this many voxels (default: the engine's own: Cycles and "
                    "EEVEE by this computer's memory, the GPU engine by its 3D texture)")
+    p.add_argument("--keep-table", action="store_true", help="keep a CT's table and head rest (by default what "
+                   "lies apart from the body across air is left out: the patient alone in every picture)")
     p.add_argument("--filter", default="tent", choices=DOWNSAMPLE_FILTERS.names(),
                    help="reconstruction filter for downsampling")
     p.add_argument("--labels", metavar="PATH", help="a segmentation made on the study, placed by its own geometry, "
@@ -250,6 +252,7 @@ def clear_scene():
 
 def load(args, preset) -> Study:
     options = ImportOptions(preset=preset, max_voxels=args.max_voxels, resample_filter=args.filter,
+                            keep_table=getattr(args, "keep_table", False),
                             isotropic=getattr(args, "isotropic", False),
                             engine=getattr(args, "engine", None) or "volumina-gpu")   # (the demo: every engine)
     if getattr(args, "sample", None) or not getattr(args, "input", None):

@@ -38,6 +38,7 @@ def read(args):
     """The study's voxels alone (services/ingest.py read_surface_study): nothing is added to
     a scene and no grid written, as surfaces need neither."""
     options = ImportOptions(max_voxels=args.max_voxels, resample_filter=args.filter, series_uid=args.series,
+                            keep_table=args.keep_table,
                             raw_shape=tuple(args.raw_shape) if args.raw_shape else None, raw_dtype=args.raw_dtype,
                             spacing=tuple(args.spacing) if args.spacing else None,
                             label_map=os.path.abspath(args.labels) if args.labels else None,

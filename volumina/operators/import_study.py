@@ -52,6 +52,10 @@ class VOLUMINA_OT_import_volume(ModalWork, bpy.types.Operator, ImportHelper):
     raw_dtype: bpy.props.StringProperty(name="Raw dtype", default="int16")
     spacing: bpy.props.FloatVectorProperty(name="Spacing (z, y, x) mm", size=3,
                                            default=(1.0, 1.0, 1.0), min=1e-6)
+    keep_table: bpy.props.BoolProperty(
+        name="Keep table", default=False,
+        description="Keep a CT's table and head rest (by default what lies apart from the body across air is left "
+                    "out, so the patient is alone in every picture)")
     label_map: bpy.props.StringProperty(
         name="Segmentation", subtype="FILE_PATH",
         description="Optional segmentation made on this study: a label map (0 = background), .seg.nrrd, DICOM-SEG, "
@@ -74,7 +78,7 @@ class VOLUMINA_OT_import_volume(ModalWork, bpy.types.Operator, ImportHelper):
         layout.use_property_decorate = False
         path = self._path()
         fmt = study_format(path) if path else ""
-        for name in ("preset", "max_voxels", "resample_filter", "isotropic"):
+        for name in ("preset", "max_voxels", "resample_filter", "isotropic", "keep_table"):
             layout.prop(self, name)
         if fmt == "dicom":
             layout.prop(self, "series_uid")
@@ -104,7 +108,8 @@ class VOLUMINA_OT_import_volume(ModalWork, bpy.types.Operator, ImportHelper):
             raw_shape=raw, raw_dtype=self.raw_dtype,
             spacing=tuple(self.spacing) if raw or self._spacing_given(path) else None,
             label_map=bpy.path.abspath(self.label_map) if self.label_map else None,
-            label_names=bpy.path.abspath(self.label_names) if self.label_map and self.label_names else None)
+            label_names=bpy.path.abspath(self.label_names) if self.label_map and self.label_names else None,
+            keep_table=self.keep_table)
         check_budget(self._options.max_voxels)
         if not path:
             raise VoluminaError("choose a study file or a DICOM folder")

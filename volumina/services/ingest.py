@@ -11,6 +11,7 @@ import threading
 from dataclasses import dataclass, replace
 
 from ..core import vdb
+from ..core.body_mask import without_table
 from ..core.engines import voxel_budget
 from ..core.errors import VoluminaError
 from ..core.io import attach_label_map, read_volume
@@ -86,6 +87,7 @@ class ImportOptions:
     spacing: tuple | None = None       # raw and .npy files
     label_map: str | None = None       # a segmentation (core/io/labels.py SEGMENTATION_FORMATS)
     label_names: str | None = None     # its names/colors table (default: its own, or found beside it)
+    keep_table: bool = False           # a CT's table and head rest kept (default: left out, core/body_mask.py)
 
 
 def fit_for_import(volume, options: ImportOptions):
@@ -94,6 +96,8 @@ def fit_for_import(volume, options: ImportOptions):
     its shape as read)."""
     original = volume.shape
     check_voxel_shape(volume.spacing)
+    if not options.keep_table:
+        volume = without_table(volume)
     options = measure_gpu(volume.shape, options)    # (when the header did not say)
     budget, axis, why = budget_of(options)
     factor = display_magnification(volume)
@@ -214,7 +218,7 @@ def source_key(path: str, options: ImportOptions) -> str | None:
         budget = budget_of(options)
         h.update(json.dumps([SOURCE_INDEX_VERSION, vdb.FORMAT_VERSION, vdb.openvdb_version(), budget[:2],
                              options.resample_filter, options.isotropic, options.series_uid, options.raw_shape,
-                             options.raw_dtype, options.spacing], default=str).encode())
+                             options.raw_dtype, options.spacing, options.keep_table], default=str).encode())
         for role, p in (("study", path), ("labels", options.label_map), ("names", options.label_names)):
             if not p:
                 continue
