@@ -510,3 +510,24 @@ def test_component_editor_edits_points_and_colors_over_a_histogram(scene, bl):
     with pytest.raises(RuntimeError, match="share a value"):
         bpy.ops.volumina.apply_component()
     assert obj["volumina_tree"] == before
+
+
+def test_the_panel_bakes_the_loaded_tree(scene, bl, tmp_path):
+    """The Classification panel's Bake (and Load's Pre-classify) give the grids the command
+    line's --pre-classify gives; with no tree loaded, Bake says what to do."""
+    bpy = bl
+    assert bpy.ops.volumina.load_sample(sample="phantom", phantom_size=32) == {"FINISHED"}
+    obj = bpy.context.view_layer.objects.active
+    with pytest.raises(RuntimeError, match="no transfer function tree"):
+        bpy.ops.volumina.preclassify()
+    tree = tt.component("scalar", TransferFunction1D.from_dict(one_d([[-3000, 0], [250, 0], [600, 0.8],
+                                                                       [4000, 0.8]], BONE)))
+    path = tmp_path / "bone.json"
+    path.write_text(json.dumps(tree))
+    assert bpy.ops.volumina.load_transfer_tree(filepath=str(path)) == {"FINISHED"}
+    assert bpy.ops.volumina.preclassify() == {"FINISHED"}
+    grids = vdb.read_grids(bpy.path.abspath(obj.data.filepath))["grids"]
+    assert {"pre_color", "pre_sigma"} <= set(grids)
+    assert bpy.ops.volumina.load_transfer_tree(filepath=str(path), pre_classify=True) == {"FINISHED"}
+    layout = draw_panel(VOLUMINA_PT_classification, bpy.context)
+    assert "volumina.preclassify" in [op for op, _ in layout.ops]

@@ -84,11 +84,18 @@ class VOLUMINA_OT_load_transfer_tree(NeedsStudy, VoluminaOperator, bpy.types.Ope
 
     filepath: bpy.props.StringProperty(subtype="FILE_PATH")
     model: bpy.props.EnumProperty(name="Optical model", items=MODELS.enum_items(), default="emission-absorption")
+    pre_classify: bpy.props.BoolProperty(
+        name="Pre-classify", default=False,
+        description="Evaluate the tree per voxel and bake color and extinction into grids (thesis 3.1.1; as the "
+                    "command line's --pre-classify): light materials, no live tuning")
 
     def run(self, context):
         study = Study.require(context)
         tree = C.read_tree_file(bpy.path.abspath(self.filepath))
-        C.apply_tree(context, study, tree, self.model, C.field_options(context, study, tree))
+        if self.pre_classify:
+            C.apply_tree_preclassified(context, study, tree, C.field_options(context, study, tree))
+        else:
+            C.apply_tree(context, study, tree, self.model, C.field_options(context, study, tree))
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
@@ -110,4 +117,21 @@ class VOLUMINA_OT_save_transfer_tree(NeedsStudy, VoluminaOperator, bpy.types.Ope
         return {"RUNNING_MODAL"}
 
 
-CLASSES = (VOLUMINA_OT_compute_fields, VOLUMINA_OT_load_transfer_tree, VOLUMINA_OT_save_transfer_tree)
+class VOLUMINA_OT_preclassify(NeedsStudy, VoluminaOperator, bpy.types.Operator):
+    """Bake the study's transfer function: evaluate it per voxel into color and extinction grids (pre-classification,
+    thesis 3.1.1), as the command line's --pre-classify does"""
+    bl_idname = "volumina.preclassify"
+    bl_label = "Pre-classify"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def run(self, context):
+        study = Study.require(context)
+        tree = study.tree
+        if tree is None:
+            raise VoluminaError("the study has no transfer function tree to bake: load one (Load) first")
+        C.apply_tree_preclassified(context, study, tree, C.field_options(context, study, tree))
+        return "pre-classified: color and extinction baked per voxel"
+
+
+CLASSES = (VOLUMINA_OT_compute_fields, VOLUMINA_OT_load_transfer_tree, VOLUMINA_OT_save_transfer_tree,
+           VOLUMINA_OT_preclassify)

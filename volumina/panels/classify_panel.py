@@ -57,6 +57,8 @@ class VOLUMINA_PT_classification(VoluminaSidebar, bpy.types.Panel):
         row = box.row(align=True)
         row.operator("volumina.load_transfer_tree", text="Load", icon="FILE_FOLDER")
         row.operator("volumina.save_transfer_tree", text="Save", icon="FILE_TICK")
+        if study.tree is not None:
+            row.operator("volumina.preclassify", text="Bake", icon="RENDER_RESULT")
         mat = study.material
         tree = study.tree
         if mat is None or "volumina_tunables" not in mat:

@@ -47,6 +47,12 @@ class VOLUMINA_PT_study(VoluminaSidebar, bpy.types.Panel):
         if enlarged > 1.0:
             col.label(text=f"Shown {enlarged:.0e} times enlarged", icon="ZOOM_IN")
         col.label(text=f"Values {s.value_min:.6g} to {s.value_max:.6g} {s.unit}")
+        removed = (Study(obj).facts() or {}).get("table_removed")
+        if removed:                                  # (core/body_mask.py: left out at import)
+            row = layout.row(align=True)
+            row.label(text="Table and head rest left out", icon="MOD_MASK")
+            again = row.operator("volumina.import_volume", text="Keep", icon="IMPORT")
+            again.filepath, again.keep_table = s.source, True
         icon = previews.icon(study_histogram_name(obj.name))
         if icon is not None:
             layout.template_icon(icon_value=icon, scale=2.5)

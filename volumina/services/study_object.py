@@ -54,6 +54,7 @@ def study_facts(volume, original=None) -> dict:
             "original": list(original if original is not None else volume.shape),
             "magnified": float(volume.meta.get("magnified", 1.0)), "constant": lo == hi, "minimum": lo,
             "downsampled": volume.meta.get("downsampled"), "notes": list(volume.meta.get("notes", [])),
+            "table_removed": volume.meta.get("table_removed"),
             "structures": 0 if volume.atlas is None else len(volume.atlas.table),
             "channels": len(volume.channels),
             "pictures": {"histogram": histogram_picture(sample, float(sample.min()), float(sample.max()), 256, 40),
