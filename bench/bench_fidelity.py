@@ -45,7 +45,7 @@ def main() -> None:
     study_name = obj.name
     out = tempfile.mkdtemp()
     settings = bpy.context.scene.volumina_render
-    bpy.context.scene.render.dither_intensity = 0.0   # Blender's 8-bit dither noise would count as sharpness
+    # (Blender's 8-bit dither, whose noise would count as sharpness, is off in every quality preset)
     rows = []
     for look in args.looks:
         settings.look = look

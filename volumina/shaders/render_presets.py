@@ -63,6 +63,10 @@ def apply_quality(scene, name: str, samples: int | None = None) -> None:
     for key, value in p["eevee"].items():
         setattr(scene.eevee, key, value)
     scene.render.filter_size = p["cycles"]["filter_width"]     # EEVEE's pixel filter, the same width
+    # Blender's 8-bit output dither (noise of a grey level, on by default) costs EEVEE a fifth
+    # of its sharpness against the reference integral (0.54 -> 0.67, bench/bench_fidelity.py)
+    # and Cycles a little; a volume's smooth gradients do not band at 8 bits without it
+    scene.render.dither_intensity = 0.0
     if samples:
         scene.cycles.samples = int(samples)
         scene.eevee.taa_render_samples = int(samples)
