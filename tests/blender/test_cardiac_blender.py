@@ -144,7 +144,9 @@ def test_stress_bands_and_lens(scene, bl, tmp_path):
     for name in ("epicardium", "endocardium"):
         objs[name].hide_render = True
     px = render_top(bl, "BLENDER_EEVEE", bull, tmp_path / "lens.exr")
-    centre = px[30:34, 30:34, :3].reshape(-1, 3).mean(axis=0)      # inside the 20 mm lens
+    # inside the 20 mm lens: the apical ring's inner part (its centre, the apex, is empty: the
+    # phantom has no apical cap)
+    centre = np.concatenate([px[32, 22:24, :3], px[32, 40:42, :3], px[22:24, 32, :3]]).mean(axis=0)
     rim = px[32, 6:9, :3].mean(axis=0)                             # 50 mm out, outside it
     green = lambda c: c[1] / max(c.sum(), 1e-6)  # noqa: E731  (share of green)
     assert green(centre) > 0.15 and green(rim) < 0.05, (centre, rim)

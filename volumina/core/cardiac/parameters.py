@@ -233,6 +233,18 @@ def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle=None
         notes.append(f"{int(fallback.sum())} point(s) took the nearest-point thickness (no local crossing "
                      "of the centerline normal): " + ", ".join(f"{n} at {study.where(*k)}" for n, k in worst[:4])
                      + (" ..." if len(worst) > 4 else ""))
+    percent, strain = systolic_changes(study, thick, centre3)
+    return WallParameters(points=N, thickness=thick, thickness_nearest=near, centerline=centre3,
+                          epi_points=epi3, endo_points=endo3, percent=percent, strain=strain,
+                          iterations=iters, thickening=thickening, max_phase=max_phase, mmt=mmt,
+                          speed=speed, fallback=fallback, reference=ref, septum_sign=orient.septum_sign,
+                          notes=notes)
+
+
+def systolic_changes(study, thick: np.ndarray, centre3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """((L, S, N) percent systolic thickening, (L, S, N) mid-wall circumferential strain),
+    end-diastole to end-systole of each stress level (NaN where ED/ES is unknown)."""
+    L, _, S, N = thick.shape
     percent = np.full((L, S, N), np.nan)
     strain = np.full((L, S, N), np.nan)
     for lv in range(L):
@@ -242,11 +254,7 @@ def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle=None
                 percent[lv] = np.where(thick[lv, ed] > 0, (thick[lv, es] - thick[lv, ed]) / thick[lv, ed] * 100.0,
                                        np.nan)
             strain[lv] = circumferential_strain(centre3[lv:lv + 1], ed, es)[0]
-    return WallParameters(points=N, thickness=thick, thickness_nearest=near, centerline=centre3,
-                          epi_points=epi3, endo_points=endo3, percent=percent, strain=strain,
-                          iterations=iters, thickening=thickening, max_phase=max_phase, mmt=mmt,
-                          speed=speed, fallback=fallback, reference=ref, septum_sign=orient.septum_sign,
-                          notes=notes)
+    return percent, strain
 
 
 def wall_thickening(thickness: np.ndarray) -> np.ndarray:
