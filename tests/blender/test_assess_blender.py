@@ -7,7 +7,7 @@ import pytest
 from helpers.cli import run_cli
 from helpers.layout import draw_panel
 
-from volumina.core import raycast as R
+from volumina.core import raycast
 from volumina.core import transfer_tree as tt
 from volumina.core.assess import sweep
 from volumina.core.transfer import TransferFunction1D, preset
@@ -157,7 +157,8 @@ def test_a_nested_weight_changes_the_image_as_the_reference_renders_it(scene, bl
         setup = caster_setup(bl.context.scene, study)
 
         def reference(values):
-            return np.stack([R.render(setup.volume, setup.camera, 32, 32, tree=tt.set_tunable(tree, "weight", 1, v),
+            return np.stack([raycast.render(setup.volume, setup.camera, 32, 32,
+                                            tree=tt.set_tunable(tree, "weight", 1, v),
                                       model=setup.model, step_voxels=setup.step_voxels,
                                       opacity_scale=setup.opacity_scale, background=setup.background).image
                              for v in values])

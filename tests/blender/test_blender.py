@@ -7,7 +7,7 @@ import pytest
 from helpers.bad_inputs import build
 from helpers.cli import run_cli
 
-from volumina.core import fields as F
+from volumina.core import fields as field_math
 from volumina.core import vdb
 from volumina.core.derived import compute_fields
 from volumina.core.io import ct_head_phantom, write_nifti, write_npz
@@ -221,7 +221,8 @@ def test_fields_of_a_time_series_are_computed_frame_by_frame(scene, bl, tmp_path
     core = compute_fields(cine, ["gradient_magnitude"])["gradient_magnitude"]
     assert core.shape == (3, 24, 24, 24)
     for t in range(3):
-        np.testing.assert_allclose(core[t], F.gradient_magnitude(Volume(frames[t]), method="sobel27"), rtol=1e-6)
+        np.testing.assert_allclose(core[t], field_math.gradient_magnitude(Volume(frames[t]), method="sobel27"),
+                                   rtol=1e-6)
     path = tmp_path / "cine.nii.gz"
     write_nifti(cine, str(path))
     assert bl.ops.volumina.import_volume(filepath=str(path)) == {"FINISHED"}

@@ -6,7 +6,7 @@ import pytest
 from helpers.cli import run_cli
 from helpers.layout import draw_panel
 
-from volumina.core import enhance as E
+from volumina.core import enhance
 from volumina.core import transfer_tree as tt
 from volumina.core.engines import ENGINES
 from volumina.core.io.png import read_png
@@ -78,7 +78,7 @@ def test_outline_and_post_settings_change_the_volumina_render(scene, bl, tmp_pat
     settings.post = "NONE"
     dark = lambda im: (im[..., :3].max(axis=2) < 8).sum()  # noqa: E731  (black outline pixels)
     assert dark(outlined) > dark(plain) + 30
-    lap = lambda im: np.abs(E.convolve3x3(im[..., :3].astype(np.float32), E.highpass_kernel(1.0))).mean()  # noqa: E731
+    lap = lambda im: np.abs(enhance.convolve3x3(im[..., :3].astype(np.float32), enhance.highpass_kernel(1.0))).mean()  # noqa: E731
     assert lap(sharpened) > 1.2 * lap(plain)
 
 
@@ -153,8 +153,9 @@ def test_compositor_kernels_equal_core_inside_the_image(scene, bl, tmp_path):
     try:
         for o, a, v in settings:
             setattr(o, a, v)
-        for spec, want in (("highpass:m=0.8", E.enhance_details(src, 0.8)),
-                           ("emboss", E.convolve3x3(src, E.EMBOSS)), ("blur", E.apply_kernel(src, "blur"))):
+        for spec, want in (("highpass:m=0.8", enhance.enhance_details(src, 0.8)),
+                           ("emboss", enhance.convolve3x3(src, enhance.EMBOSS)),
+                           ("blur", enhance.apply_kernel(src, "blur"))):
             sc.compositing_node_group = build_post_group(spec, source=im)
             bl.ops.render.render(write_still=True)
             out = bl.data.images.load(str(tmp_path / "c.exr"))

@@ -5,7 +5,7 @@ import warnings
 import numpy as np
 import pytest
 
-from volumina.core import raycast as R
+from volumina.core import raycast
 from volumina.core import transfer_tree as tt
 from volumina.core.assess import analysis, compare, draw, sampler, slider, sweep
 from volumina.core.assess.parameters import move_point
@@ -113,7 +113,7 @@ def phantom_renderer(volume, size=24):
     cam = Camera.look_at((0, -600, 0), (0, 0, 0), up=(0, 0, 1), scale_mm=260)
 
     def render(tfs):
-        return np.stack([R.render(volume, cam, size, size, tf=t, step_voxels=1.5).image for t in tfs])
+        return np.stack([raycast.render(volume, cam, size, size, tf=t, step_voxels=1.5).image for t in tfs])
     return render
 
 
@@ -200,7 +200,7 @@ def test_symmetric_ramp_and_function_give_a_symmetric_map():
     cam = Camera.look_at(c + [0, 0, 100], c, up=(0, 1, 0), scale_mm=34.0)
 
     def render(tfs):
-        return np.stack([R.render(vol, cam, 34, 10, tf=t).image for t in tfs])
+        return np.stack([raycast.render(vol, cam, 34, 10, tf=t).image for t in tfs])
     tf = TF([(-100, 0), (-50, 0), (0, 0.5), (50, 0), (100, 0)], [(-100, (1, 0.6, 0.3)), (100, (1, 0.6, 0.3))])
     st = analysis.stability_map(render, tf, 2, (-100, 100), nx=5, ny=3, sub_x=(-30, 30), sub_y=(0.3, 0.7), k=8)
     np.testing.assert_allclose(st.change, st.change[:, ::-1], rtol=1e-4, atol=1e-6)

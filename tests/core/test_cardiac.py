@@ -8,8 +8,8 @@ import pytest
 from helpers.paths import SHARED
 
 from volumina.core.cardiac import aha, colormap
-from volumina.core.cardiac import contours as C
-from volumina.core.cardiac import parameters as W
+from volumina.core.cardiac import contours as contour_math
+from volumina.core.cardiac import parameters as wall_params
 from volumina.core.cardiac.geometry import bullseye_mesh, wall_mesh
 from volumina.core.cardiac.phantom import PhantomSpec, lv_phantom
 from volumina.core.cardiac.study import CardiacStudy
@@ -26,7 +26,7 @@ def circle(r, c=(0.0, 0.0), n=90):
 
 def one(endo, epi, points=128):
     st = CardiacStudy(endo=[[[endo]]], epi=[[[epi]]], planes=PLANE).validate()
-    return W.wall_parameters(st, points=points)
+    return wall_params.wall_parameters(st, points=points)
 
 
 def test_concentric_circles_give_r2_minus_r1_everywhere():
@@ -46,7 +46,7 @@ def test_offset_circles_and_ellipse_match_the_analytic_normal_thickness():
     # an ellipse and its exact outward offset by 5 mm: thickness 5 everywhere
     a = np.linspace(0, 2 * np.pi, 400, endpoint=False)
     ell = np.stack([30 * np.cos(a), 18 * np.sin(a)], axis=1)
-    epi = ell + 5 * C.outward_normals(C.counter_clockwise(ell))
+    epi = ell + 5 * contour_math.outward_normals(contour_math.counter_clockwise(ell))
     t = one(ell, epi, points=256).thickness[0, 0, 0]
     assert np.abs(t - 5.0).max() < 0.05
 
@@ -54,42 +54,43 @@ def test_offset_circles_and_ellipse_match_the_analytic_normal_thickness():
 def kidney(n=400):
     a = np.linspace(0, 2 * np.pi, n, endpoint=False)
     r = 26 - 8 * np.exp(-np.angle(np.exp(1j * (a - np.pi / 2))) ** 2 / 0.3)
-    epi = C.counter_clockwise(np.stack([r * np.cos(a), r * np.sin(a)], axis=1))
-    return epi - 6 * C.outward_normals(epi), epi
+    epi = contour_math.counter_clockwise(np.stack([r * np.cos(a), r * np.sin(a)], axis=1))
+    return epi - 6 * contour_math.outward_normals(epi), epi
 
 
 def test_concave_wall_index_matching_fails_but_the_centerline_is_right():
     endo, epi = kidney()
     p = one(endo, epi, points=128)
     assert np.abs(p.thickness[0, 0, 0] - 6.0).max() < 0.03
-    centre = C.counter_clockwise(endo).mean(axis=0)
-    naive = W.index_thickness(C.resample(epi, 128, centre), C.resample(endo, 128, centre))
+    centre = contour_math.counter_clockwise(endo).mean(axis=0)
+    naive = wall_params.index_thickness(contour_math.resample(epi, 128, centre),
+                                        contour_math.resample(endo, 128, centre))
     assert np.abs(naive - 6.0).max() > 0.5                # points of equal index are not opposite
 
 
 def test_equations_4_1_and_4_2_on_hand_made_sequences():
     thick = np.array([5.0, 6.5, 9.0, 7.0])[None, :, None, None]        # (L, P, S, N)
-    assert W.wall_thickening(thick)[0, 0, 0] == pytest.approx(4.0)
+    assert wall_params.wall_thickening(thick)[0, 0, 0] == pytest.approx(4.0)
     # a point going round a unit square's corners: 4 sides of 1 mm over 4 phases, closed
     square = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)[None, :, None, None, :]
-    assert W.wall_speed(square)[0, 0, 0] == pytest.approx(1.0)
+    assert wall_params.wall_speed(square)[0, 0, 0] == pytest.approx(1.0)
     back_and_forth = np.array([[0, 0, 0], [3, 0, 0]], float)[None, :, None, None, :]
-    assert W.wall_speed(back_and_forth)[0, 0, 0] == pytest.approx(3.0)   # 3 there, 3 back, /2
+    assert wall_params.wall_speed(back_and_forth)[0, 0, 0] == pytest.approx(3.0)   # 3 there, 3 back, /2
     seq = np.array([[1, 3, 2, 1], [1, 1, 1, 5], [2, 4, 1, 0]], float).T[None, :, None, :]  # (1, 4, 1, 3)
-    phase, dev = W.moment_of_maximum_thickness(seq)
+    phase, dev = wall_params.moment_of_maximum_thickness(seq)
     assert list(phase[0, 0]) == [1, 3, 1] and list(dev[0, 0]) == [0, 2, 0]
     # round the cycle: most points peak in the last of 10 phases, one in the first
     ten = np.zeros((1, 10, 1, 5))
     ten[0, 9, 0, :4] = 1.0
     ten[0, 0, 0, 4] = 1.0
-    _, dev = W.moment_of_maximum_thickness(ten)
+    _, dev = wall_params.moment_of_maximum_thickness(ten)
     assert list(dev[0, 0]) == [0, 0, 0, 0, 1]                # one phase late, not nine early
 
 
 @pytest.fixture(scope="module")
 def phantom():
     study, truth = lv_phantom(PhantomSpec(phases=20, slices=10, levels=2, points=256))
-    return study.validate(), truth, W.wall_parameters(study, points=128)
+    return study.validate(), truth, wall_params.wall_parameters(study, points=128)
 
 
 def test_phantom_abnormal_regions_are_recovered(phantom):
@@ -119,13 +120,13 @@ def test_sunnybrook_end_diastolic_thickness_is_plausible():
     slices 3-11 means 7.64 8.10 7.30 7.81 7.98 7.65 6.36 5.99 7.26; overall 7.34 / 7.22
     (before the local normal search and the symmetric nearest-point thickness: 7.35 / 7.30;
     slice 11 changed most, 7.30 -> 7.26). Published healthy end-diastolic range roughly
-    5-8 mm (DESIGN.md)."""
+    5-8 mm."""
     from volumina.core.cardiac.io_sunnybrook import read_sunnybrook
     if not os.path.isdir(SUNNYBROOK):
         pytest.skip("the Sunnybrook study is not beside the repository (../shared/data/sunnybrook)")
     st = read_sunnybrook(SUNNYBROOK)
     assert (st.levels, st.phases, st.slices) == (1, 20, 13)
-    p = W.wall_parameters(st, points=128)
+    p = wall_params.wall_parameters(st, points=128)
     ed = 19                                   # the epicardia are drawn at this phase only
     drawn = np.isfinite(p.thickness[0, ed]).any(axis=1)
     assert drawn.sum() == 9
@@ -213,7 +214,7 @@ def test_percent_thickening_per_segment_is_the_ratio_of_its_means():
 
 def test_phantom_with_an_odd_number_of_phases():
     study, truth = lv_phantom(PhantomSpec(phases=15, slices=6, points=128))
-    p = W.wall_parameters(study.validate(), points=64)
+    p = wall_params.wall_parameters(study.validate(), points=64)
     tr = {k: v[..., ::2] for k, v in truth.items()}
     assert study.phases == 15 and not p.notes
     # with an odd count end-systole falls between two phases of (nearly) equal thickness:
@@ -233,7 +234,7 @@ def test_meshes_and_bullseye(phantom):
     closed = to_trimesh(*wall_mesh(p.epi_points[0, 0], apex_cap=True, base_cap=True))
     assert closed.is_watertight and closed.is_winding_consistent
     # the closed epicardium encloses about the volume of its slices' areas times spacing
-    area = np.mean([abs(C.signed_area(C.resample(study.epi[0][0][s], 256))) for s in range(10)])
+    area = np.mean([abs(contour_math.signed_area(contour_math.resample(study.epi[0][0][s], 256))) for s in range(10)])
     assert closed.volume == pytest.approx(area * 9 * 8.0, rel=0.15)
     assert not to_trimesh(verts, faces).is_watertight                    # open at the base
     v, f, fs, fl, fk = bullseye_mesh(10, 128, levels=2)
@@ -301,7 +302,7 @@ def test_label_masks_give_contours_and_thickness(tmp_path):
     st = read_label_nifti(path, "acdc")
     assert (st.phases, st.slices) == (2, 3)
     assert st.meta["missing"] == [(0, 2), (1, 2)]           # the slice without myocardium
-    p = W.wall_parameters(st, points=128)
+    p = wall_params.wall_parameters(st, points=128)
     t = p.thickness[0, :, :2]
     # 10 pixels of 1.25 mm; the traced boundary is the mask's, within half a pixel
     assert abs(np.mean(t) - 12.5) < 0.4 and np.abs(t - 12.5).max() < 1.0
@@ -325,7 +326,7 @@ def test_touching_contours_give_zero_there_and_the_truth_elsewhere():
     d = np.abs(np.angle(np.exp(1j * np.radians(deg - 90.0)), deg=True))       # from 90 degrees
     r = np.where(d < 10, 28.0, np.where(d < 30, 28.0 - 8.0 * (d - 10) / 20, 20.0))
     st = CardiacStudy(endo=[[[polar(r)]]], epi=[[[circle(28, n=720)]]], planes=PLANE).validate()
-    p = W.wall_parameters(st, points=360, reference_angle=0.0)
+    p = wall_params.wall_parameters(st, points=360, reference_angle=0.0)
     t = p.thickness[0, 0, 0]
     k = np.arange(360)                                   # point k at about k degrees
     assert np.abs(t[np.abs(k - 90) < 6]).max() < 0.3
@@ -345,7 +346,7 @@ def test_slight_crossings_touch_and_real_crossings_leave_the_slice_out():
     assert any("left out phase 1, slice 2 (b.txt, b-epi.txt)" in n for n in st.notes)
     assert any("taken as touching" in n for n in st.notes)
     assert np.all(np.linalg.norm(st.endo[0][0][0], axis=1) <= 28.0 + 1e-6)  # moved onto the epicardium
-    p = W.wall_parameters(st, points=90, reference_angle=0.0)
+    p = wall_params.wall_parameters(st, points=90, reference_angle=0.0)
     assert np.isfinite(p.thickness[0, 0, 0]).all() and np.isnan(p.thickness[0, 0, 1]).all()
 
 
@@ -402,7 +403,7 @@ def test_rv_insertion_from_a_label_map_places_segment_1():
     o = st.meta["orientation"]
     assert "RV insertion" in o.source and o.septum_sign == -1
     np.testing.assert_allclose(np.degrees(o.reference) % 360, 360 - 120, atol=6)   # screen 120 = x-y -120
-    p = W.wall_parameters(st, points=72)
+    p = wall_params.wall_parameters(st, points=72)
     seg = aha.segments(3, 72, p.septum_sign, aha.slice_rings_of(st))
     centre = np.stack([np.cos(p.reference[0]), np.sin(p.reference[0])])
     assert seg[0, 0] == 2 and seg[0, -1] == 2 and seg[0, 1] == 1   # point 0 on the 1|2 boundary, septum clockwise
@@ -415,7 +416,7 @@ def test_percent_thickening_is_exact_on_the_phantom():
     from volumina.core.cardiac import report as RPT
     spec = PhantomSpec(phases=12, slices=4, points=64, hypokinetic=None, dyssynchronous=None, fast=None)
     study, _ = lv_phantom(spec)
-    p = W.wall_parameters(study, points=64)
+    p = wall_params.wall_parameters(study, points=64)
     ed, es, _ = RPT.ed_es(study)
     assert (ed, es) == (0, 6)                               # relaxed at phase 1, contracted at 7
     want = 100.0 * spec.thickening_mm / spec.thickness_mm
@@ -438,7 +439,7 @@ def test_every_sunnybrook_case_reads_whole_and_stays_local(case):
     if not os.path.isdir(folder):
         pytest.skip("the Sunnybrook studies are not beside the repository (../shared/data/sunnybrook)")
     st = read_sunnybrook(folder)
-    p = W.wall_parameters(st, points=128)
+    p = wall_params.wall_parameters(st, points=128)
     doc = report(st, p)
     ed = doc["phases"]["ed"] - 1
     t, near = p.thickness[0, ed], p.thickness_nearest[0, ed]
@@ -457,7 +458,7 @@ def test_the_text_report_lines_up_its_columns_and_names_its_units():
     from volumina.core.cardiac.report import format_table, report
     study, _ = lv_phantom(PhantomSpec(phases=6, slices=5, points=64))
     study.epi[0][2][1] = None                             # one image with its epicardium missing
-    doc = report(study, W.wall_parameters(study, points=64))
+    doc = report(study, wall_params.wall_parameters(study, points=64))
     lines = format_table(doc).splitlines()
     head, rows = lines[1], lines[2:2 + len(doc["slices"])]
     ends = [m.end() for m in re.finditer(r"\S+(?: \S+)*", head)]    # headings are one or two words
@@ -503,10 +504,11 @@ def test_a_mean_shape_whose_contours_repeat_points_reads_whole():
     planes = np.array([[[0.0, 0.0, -10.0 * s], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] for s in range(4)])
     study = CardiacStudy(endo=[[[repeating(8.0, 7 + s) for s in range(4)]]],
                          epi=[[[repeating(12.0, 20 + s) for s in range(4)]]], planes=planes).validate()
-    params = W.wall_parameters(study, points=64)
+    params = wall_params.wall_parameters(study, points=64)
     assert np.isfinite(params.thickness).all()
     np.testing.assert_allclose(params.thickness, 4.0, atol=0.05)
-    assert C.merge_near_points(np.array([[0.0, 0.0], [1.0, 0.0], [1.0 + 1e-18, 0.0], [1.0, 1.0]])).shape == (3, 2)
+    near = np.array([[0.0, 0.0], [1.0, 0.0], [1.0 + 1e-18, 0.0], [1.0, 1.0]])
+    assert contour_math.merge_near_points(near).shape == (3, 2)
 
 
 def test_round_class_edges_scales_and_their_refusals():
@@ -552,7 +554,7 @@ def test_strain_of_a_phantom_with_known_shortening():
     from volumina.core.cardiac.report import report
     sp = PhantomSpec(phases=10, slices=6, points=128, hypokinetic=None, dyssynchronous=None, fast=None)
     study, _ = lv_phantom(sp)
-    p = W.wall_parameters(study, points=64)
+    p = wall_params.wall_parameters(study, points=64)
     doc = report(study, p)
     assert doc["phases"] == {"ed": 1, "es": 6}
     depth = np.arange(sp.slices) / (sp.slices - 1)

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from volumina.core import fields as F
-from volumina.core import raycast as R
+from volumina.core import fields as field_math
+from volumina.core import raycast
 from volumina.core.camera import Camera
 from volumina.core.cast_settings import Outline, Shading
 from volumina.core.empty_space import empty_reach
@@ -42,9 +42,9 @@ def test_constant_slab_matches_exp_minus_sigma_l_for_every_model():
     t = math.exp(-sigma * length)
     cam = top_camera(v, 6.0)
     for step in (7.9, 2.0, 1.0, 0.37, 0.1):
-        ea = R.render(v, cam, 4, 4, tf=tf, step_voxels=step, background=tuple(bg)).image
-        ab = R.render(v, cam, 4, 4, tf=tf, step_voxels=step, model="absorption", background=tuple(bg)).image
-        em = R.render(v, cam, 4, 4, tf=tf, step_voxels=step, model="emission", background=tuple(bg)).image
+        ea = raycast.render(v, cam, 4, 4, tf=tf, step_voxels=step, background=tuple(bg)).image
+        ab = raycast.render(v, cam, 4, 4, tf=tf, step_voxels=step, model="absorption", background=tuple(bg)).image
+        em = raycast.render(v, cam, 4, 4, tf=tf, step_voxels=step, model="emission", background=tuple(bg)).image
         # emission-absorption and absorption are exact for a constant medium at any step
         close(ea[..., :3], c * (1 - t) + bg * t)
         close(ea[..., 3], 1 - t)
@@ -77,7 +77,7 @@ def test_sphere_matches_analytic_chords_and_converges():
     fine = {}
     for model, bg in (("emission-absorption", 0.0), ("absorption", 1.0)):
         want = np.exp(-sigma * chord) if model == "absorption" else 1 - np.exp(-sigma * chord)
-        images = {s: R.render(v, cam, 48, 48, tf=tf, opacity_scale=scale, step_voxels=s, model=model,
+        images = {s: raycast.render(v, cam, 48, 48, tf=tf, opacity_scale=scale, step_voxels=s, model=model,
                               background=(bg,) * 3).image[..., 0] for s in (2.0, 1.0, 0.5, 0.05)}
         rel = np.abs(images[0.05] - want)[inner] / want[inner]
         assert rel.max() < 0.01, (model, rel.max())
@@ -93,7 +93,7 @@ def test_perspective_rays_cross_a_slab_along_their_slant():
     alpha = 0.1
     cam = top_camera(v, 1.0, projection="perspective", fov=math.radians(20))  # all in the slab
     origins, dirs = cam.rays(16, 16)
-    img = R.render(v, cam, 16, 16, tf=constant_tf(alpha)).image
+    img = raycast.render(v, cam, 16, 16, tf=constant_tf(alpha)).image
     cos = np.abs(dirs[:, 2]).reshape(16, 16)
     want = 1 - np.exp(math.log(1 - alpha) * 10.0 / cos)
     np.testing.assert_allclose(img[..., 3], want, rtol=1e-5)
@@ -104,9 +104,9 @@ def test_early_termination_and_empty_space_skipping_change_work_not_image():
     head = ct_head_phantom(128)
     cam = Camera.look_at((0, -600, 0), (0, 0, 0), up=(0, 0, 1), scale_mm=260)
     tf = preset("ct-aaa")      # only bone is visible: skin, fat and brain are empty space
-    full = R.render(head, cam, 48, 48, tf=tf, early_termination=None, skip_empty=False)
-    ess = R.render(head, cam, 48, 48, tf=tf, early_termination=None, skip_empty=True)
-    both = R.render(head, cam, 48, 48, tf=tf)
+    full = raycast.render(head, cam, 48, 48, tf=tf, early_termination=None, skip_empty=False)
+    ess = raycast.render(head, cam, 48, 48, tf=tf, early_termination=None, skip_empty=True)
+    both = raycast.render(head, cam, 48, 48, tf=tf)
     assert full.samples == full.positions
     assert np.abs(ess.image - full.image).max() < 1e-6     # skipping is exact
     assert ess.samples < 0.8 * full.samples
@@ -141,8 +141,8 @@ def test_post_classification_shows_a_thin_peak_that_pre_classification_misses():
     v = Volume(np.broadcast_to(x, (6, 6, 11)).copy())
     tf = TF([(0, 0), (52, 0), (55, 0.9), (58, 0), (100, 0)], WHITE[:1] + [(100, (1, 1, 1))])
     cam = top_camera(v, 11.0)
-    post = R.render(v, cam, 44, 8, tf=tf, step_voxels=0.1).image[..., 3]
-    pre = R.render(v, cam, 44, 8, tf=tf, step_voxels=0.1, classification="pre").image[..., 3]
+    post = raycast.render(v, cam, 44, 8, tf=tf, step_voxels=0.1).image[..., 3]
+    pre = raycast.render(v, cam, 44, 8, tf=tf, step_voxels=0.1, classification="pre").image[..., 3]
     assert pre.max() < 1e-6
     columns = post.max(axis=0)
     assert columns.max() > 0.5
@@ -159,7 +159,7 @@ def test_shading_follows_the_blinn_phong_of_a_tilted_light():
     light = (math.sin(theta), 0.0, math.cos(theta))      # camera looks along -z
     s = Shading(ambient=0.1, diffuse=0.9, specular=0.2, shininess=20, light=light)
     cam = top_camera(v, 6.0)
-    img = R.render(v, cam, 4, 4, tf=tf, model="shaded", shading=s).image
+    img = raycast.render(v, cam, 4, 4, tf=tf, model="shaded", shading=s).image
     lit = np.array([0.6, 0.4, 0.2]) * (0.1 + 0.9 * math.cos(theta)) + 0.2 * math.cos(theta / 2) ** 20
     opacity = img[..., 3]
     close(img[..., :3], lit * opacity[..., None], rtol=1e-4)
@@ -178,14 +178,14 @@ def test_outline_ring_width_grows_with_thickness():
     of width T of its silhouette (mDot^2 = 1 - (1 - T/R)^2)."""
     radius = 22.0
     v = smooth_sphere(radius=radius)
-    k = F.curvature(v)
+    k = field_math.curvature(v)
     tf = TF([(0, 0), (45, 0), (50, 1), (100, 1)], WHITE)
     cam = top_camera(v, 64.0)
     widths = []
     for t in (2.0, 4.0, 8.0):
-        sharp = R.render(v, cam, 128, 128, tf=tf, fields={"curvature": k},
+        sharp = raycast.render(v, cam, 128, 128, tf=tf, fields={"curvature": k},
                          outline=Outline(t, "sharp"), step_voxels=0.25).image
-        smooth = R.render(v, cam, 128, 128, tf=tf, fields={"curvature": k},
+        smooth = raycast.render(v, cam, 128, 128, tf=tf, fields={"curvature": k},
                           outline=Outline(t, "smooth"), step_voxels=0.25).image
         row = sharp[64, :, 0]
         covered = sharp[64, :, 3] > 0.5
@@ -210,9 +210,9 @@ def test_visibility_output_equals_the_baked_visibility_field():
     lo, hi = head.world_extent()
     c = (lo + hi) / 2
     cam = Camera.look_at(c + [0, -100, 0], c, up=(0, 0, 1), scale_mm=32.0)
-    r = R.render(head, cam, 32, 32, tf=tf, visibility=True, early_termination=None,
+    r = raycast.render(head, cam, 32, 32, tf=tf, visibility=True, early_termination=None,
                  skip_empty=False, lut_size=1 << 16)
-    baked = F.visibility(head, tf.opacity, cam.forward)
+    baked = field_math.visibility(head, tf.opacity, cam.forward)
     assert np.abs(r.visibility - baked).max() < 2e-3
     assert baked.max() > 0.1
 
@@ -225,9 +225,9 @@ def test_nearest_trilinear_and_bspline_reconstruction():
     p = rng.uniform(1.5, 7.5, (200, 3))
     want = 2 * p[:, 0] - 3 * p[:, 1] + 0.5 * p[:, 2] + 7
     for name in ("trilinear", "bspline"):
-        got = R._sample([f.ravel()], p, f.shape, name)[0]
+        got = raycast._sample([f.ravel()], p, f.shape, name)[0]
         np.testing.assert_allclose(got, want, atol=1e-4)
-    got = R._sample([f.ravel()], p, f.shape, "nearest")[0]
+    got = raycast._sample([f.ravel()], p, f.shape, "nearest")[0]
     np.testing.assert_allclose(got, f[tuple(np.rint(p).astype(int).T)])
 
 
@@ -236,7 +236,7 @@ def test_labels_render_with_their_own_function():
                labels={"core": np.pad(np.ones((4, 4, 4), np.uint8), 6)})
     tree = {"type": "component", "field": "label:core",
             "tf": TF([(0, 0), (0.5, 0), (1, 0.9)], [(0, (1, 0, 0)), (1, (1, 0, 0))]).to_dict()}
-    img = R.render(v, top_camera(v, 16.0), 16, 16, tree=tree).image
+    img = raycast.render(v, top_camera(v, 16.0), 16, 16, tree=tree).image
     assert img[8, 8, 3] > 0.9 and img[1, 1, 3] == 0
     assert img[8, 8, 0] > 0.9 and img[8, 8, 1] == 0
 
@@ -255,7 +255,7 @@ def test_bad_input_is_a_clear_error(kwargs, message):
         args.pop("tf")
     args.update(kwargs)
     with pytest.raises(ParameterError, match=message):
-        R.render(v, top_camera(v, 8.0), **args)
+        raycast.render(v, top_camera(v, 8.0), **args)
 
 
 def test_camera_inside_or_facing_away_is_a_clear_error():
@@ -263,7 +263,7 @@ def test_camera_inside_or_facing_away_is_a_clear_error():
     tf = constant_tf(0.1)
     inside = Camera.look_at((3.5, 3.5, 3.5), (3.5, 3.5, 100), up=(0, 1, 0), projection="perspective")
     with pytest.raises(ParameterError, match="inside the volume"):
-        R.render(v, inside, 8, 8, tf=tf)
+        raycast.render(v, inside, 8, 8, tf=tf)
     away = Camera.look_at((3.5, 3.5, 50), (3.5, 3.5, 100), up=(0, 1, 0), scale_mm=8)
     with pytest.raises(ParameterError, match="no camera ray"):
-        R.render(v, away, 8, 8, tf=tf)
+        raycast.render(v, away, 8, 8, tf=tf)

@@ -5,8 +5,7 @@ import gc
 import numpy as np
 import trimesh
 
-from volumina.core import distance, edt
-from volumina.core import raycast as R
+from volumina.core import distance, edt, raycast
 from volumina.core.camera import Camera
 from volumina.core.io.phantom import ct_head_phantom
 from volumina.core.transfer import preset
@@ -56,5 +55,5 @@ def test_glsl_renders_stay_right_after_a_gpu_line_pass_is_freed(bl):
     cam = Camera.look_at((0, -600, 0), (0, 0, 0), up=(0, 0, 1), scale_mm=260.0)
     for kw in ({}, {"classification": "pre"}):
         img = GPURayCaster(head, tf=preset("ct-bone"), **kw).render(cam, 64, 64)
-        ref = R.render(head, cam, 64, 64, tf=preset("ct-bone"), **kw).image
+        ref = raycast.render(head, cam, 64, 64, tf=preset("ct-bone"), **kw).image
         assert np.abs(img - ref).max() < 3e-3, kw

@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from volumina.core import fields as F
-from volumina.core import raycast as R
+from volumina.core import fields as field_math
+from volumina.core import raycast
 from volumina.core import transfer_tree as tt
 from volumina.core.camera import Camera
 from volumina.core.cast_settings import Outline
@@ -60,7 +60,7 @@ def test_gpu_matches_the_numpy_reference(gpu_rc, head, kwargs):
     cam = front_camera()
     caster = gpu_rc.GPURayCaster(head, tf=tf, **kw)
     gpu_img = caster.render(cam, 64, 64, background=background)
-    ref = R.render(head, cam, 64, 64, tf=tf, background=background, **kw).image
+    ref = raycast.render(head, cam, 64, 64, tf=tf, background=background, **kw).image
     assert ref[..., 3].max() > 0.5 or kw.get("model") == "emission"
     normals = kw.get("model") == "shaded" or "outline" in kw
     if kw.get("model") == "emission":     # an unbounded sum (c sigma L, far above 1): relative
@@ -71,7 +71,7 @@ def test_gpu_matches_the_numpy_reference(gpu_rc, head, kwargs):
 
 
 def test_gpu_perspective_and_a_tree_match_the_reference(gpu_rc, head):
-    gm = F.gradient_magnitude(head)
+    gm = field_math.gradient_magnitude(head)
     tree = {"type": "threshold", "field": "gradient_magnitude", "threshold": 20.0,
             "below": {"type": "component", "field": "scalar", "tf": preset("ct-skin-bone").to_dict()},
             "above": {"type": "sum", "weights": [0.5, 1.0], "inputs": [
@@ -82,7 +82,7 @@ def test_gpu_perspective_and_a_tree_match_the_reference(gpu_rc, head):
                          fov=math.radians(35))
     caster = gpu_rc.GPURayCaster(head, tree=tree, fields={"gradient_magnitude": gm})
     gpu_img = caster.render(cam, 48, 40)
-    ref = R.render(head, cam, 48, 40, tree=tree, fields={"gradient_magnitude": gm}).image
+    ref = raycast.render(head, cam, 48, 40, tree=tree, fields={"gradient_magnitude": gm}).image
     assert gpu_img.shape == (40, 48, 4) and ref[..., 3].max() > 0.5
     # the tree's components are 4096-entry look-ups on the GPU, exact functions in NumPy
     d = np.abs(gpu_img - ref)
@@ -101,7 +101,7 @@ def test_a_batch_equals_its_images_rendered_one_by_one(gpu_rc, head):
         single = caster.render(v.camera, 32, 32, step_voxels=v.step_voxels,
                                opacity_scale=v.opacity_scale, tf=v.tf)
         np.testing.assert_allclose(img, single, atol=1e-6)
-        ref = R.render(head, v.camera, 32, 32, tf=v.tf or preset("ct-bone"),
+        ref = raycast.render(head, v.camera, 32, 32, tf=v.tf or preset("ct-bone"),
                        step_voxels=v.step_voxels, opacity_scale=v.opacity_scale).image
         assert_agree(img, ref)
     assert np.abs(batch[0] - batch[1]).max() > 0.1 and np.abs(batch[0] - batch[2]).max() > 0.1
@@ -213,7 +213,7 @@ def test_slice_stacks_converge_to_the_ray_caster(gpu_rc, head, mode):
     from volumina.shaders.gpu_slices import GPUSliceRenderer
     tf = preset("ct-bone")
     cam = Camera.look_at((250, -500, 200), (0, 0, 0), up=(0, 0, 1), scale_mm=300.0)
-    ref = R.render(head, cam, 64, 64, tf=tf, early_termination=None).image
+    ref = raycast.render(head, cam, 64, 64, tf=tf, early_termination=None).image
     slicer = GPUSliceRenderer(head, tf)
     errors = [np.abs(slicer.render(cam, 64, 64, slices=n, mode=mode) - ref).mean() for n in (4, 16, 64, 256)]
     assert all(b < a for a, b in zip(errors, errors[1:])), errors
@@ -271,7 +271,8 @@ NESTED_TREES = {
 
 @pytest.fixture(scope="module")
 def head_fields(head):
-    return {"gradient_magnitude": F.gradient_magnitude(head), "curvature": np.clip(F.curvature(head), 0, 1)}
+    return {"gradient_magnitude": field_math.gradient_magnitude(head),
+            "curvature": np.clip(field_math.curvature(head), 0, 1)}
 
 
 @pytest.mark.parametrize("classification", ["post", "pre"])
@@ -283,7 +284,7 @@ def test_nested_weighted_trees_match_the_reference(gpu_rc, head, head_fields, na
     cam = front_camera()
     caster = gpu_rc.GPURayCaster(head, tree=tree, fields=head_fields, classification=classification)
     gpu_img = caster.render(cam, 48, 48)
-    ref = R.render(head, cam, 48, 48, tree=tree, fields=head_fields, classification=classification).image
+    ref = raycast.render(head, cam, 48, 48, tree=tree, fields=head_fields, classification=classification).image
     assert ref[..., 3].max() > 0.2, ref[..., 3].max()
     assert_agree(gpu_img, ref)
     # and each number matters: another weight or threshold changes both images alike
@@ -293,7 +294,7 @@ def test_nested_weighted_trees_match_the_reference(gpu_rc, head, head_fields, na
             if classification == "pre":
                 break   # baked per caster; the post-classified run checks every slot
             g = caster.render(cam, 24, 24, tree=moved)
-            r = R.render(head, cam, 24, 24, tree=moved, fields=head_fields).image
+            r = raycast.render(head, cam, 24, 24, tree=moved, fields=head_fields).image
             assert_agree(g, r)
 
 
@@ -314,6 +315,6 @@ def test_label_names_any_person_gives_become_distinct_glsl_names(gpu_rc):
         _component("label:Máscara-1", [(0, 0.0), (1, 0.7)], (0.1, 0.2, 1.0))]}
     cam = Camera.look_at((0, -200, 0), (0, 0, 0), up=(0, 0, 1), scale_mm=30.0)
     gpu_img = gpu_rc.GPURayCaster(vol, tree=tree).render(cam, 32, 32)
-    ref = R.render(vol, cam, 32, 32, tree=tree).image
+    ref = raycast.render(vol, cam, 32, 32, tree=tree).image
     assert ref[..., 0].max() > 0.3 and ref[..., 2].max() > 0.3       # both structures show
     assert_agree(gpu_img, ref)

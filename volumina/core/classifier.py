@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import fields as F
+from . import fields as field_math
 from . import transfer_tree as tt
 from .empty_space import block_bounds, visible_blocks
 from .errors import ParameterError
@@ -142,7 +142,7 @@ def world_gradient(volume: Volume, fields, out=None) -> np.ndarray:
             return g
         out[...] = g
         return out
-    g = F.gradient(volume.frame(0), volume.spacing, "central", "mm", out=out)
+    g = field_math.gradient(volume.frame(0), volume.spacing, "central", "mm", out=out)
     m = np.linalg.inv(np.asarray(volume.direction, float)).T.astype(np.float32)
     if not np.allclose(m, np.eye(3), atol=0, rtol=0):
         for z0 in range(0, g.shape[1], 16):

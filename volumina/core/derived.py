@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import distance as D
-from . import fields as F
+from . import distance as distances
+from . import fields as field_math
 from .channels import Channel, background_distance, border_color
 from .errors import ParameterError
 from .fields import GRADIENT_METHODS  # noqa: F401  (re-exported: the options name it)
@@ -83,22 +83,22 @@ def compute_fields(volume, names, options: FieldOptions | None = None, progress=
         if name not in FIELDS and name not in VECTOR_FIELDS:
             raise ParameterError(f"unknown field '{name}'; choose from {', '.join([*FIELDS, *VECTOR_FIELDS])}")
         if name == "normal":
-            out[name] = F.world_normals(volume, method=o.gradient_method)
+            out[name] = field_math.world_normals(volume, method=o.gradient_method)
         elif name == "gradient_magnitude":
-            out[name] = F.gradient_magnitude(volume, method=o.gradient_method)
+            out[name] = field_math.gradient_magnitude(volume, method=o.gradient_method)
         elif name == "curvature":
-            out[name] = F.curvature(volume, method=o.gradient_method)
+            out[name] = field_math.curvature(volume, method=o.gradient_method)
         elif name == "distance":
             if o.distance_kind == "point":
-                out[name] = D.distance_to_point(volume, o.distance_point)
+                out[name] = distances.distance_to_point(volume, o.distance_point)
             elif o.distance_kind == "plane":
-                out[name] = D.distance_to_plane(volume, o.distance_point, o.distance_normal)
+                out[name] = distances.distance_to_plane(volume, o.distance_point, o.distance_normal)
             elif o.distance_kind == "isosurface":
-                out[name] = D.distance_to_isosurface(volume, o.iso_value, line_pass=o.line_pass)
+                out[name] = distances.distance_to_isosurface(volume, o.iso_value, line_pass=o.line_pass)
             elif o.distance_kind == "mesh":
                 if o.mesh is None:
                     raise ParameterError("distance to a mesh needs the mesh (vertices, faces)")
-                out[name] = D.distance_to_mesh(volume, *o.mesh, signed=o.mesh_signed, line_pass=o.line_pass)
+                out[name] = distances.distance_to_mesh(volume, *o.mesh, signed=o.mesh_signed, line_pass=o.line_pass)
             else:
                 raise ParameterError(f"unknown distance kind '{o.distance_kind}' "
                                      "(point, plane, isosurface or mesh)")
@@ -111,7 +111,7 @@ def compute_fields(volume, names, options: FieldOptions | None = None, progress=
         elif name == "visibility":
             if o.visibility_preset not in PRESETS:
                 raise ParameterError(f"unknown preset '{o.visibility_preset}' for visibility")
-            out[name] = F.visibility(volume, preset(o.visibility_preset).opacity, o.view_direction)
+            out[name] = field_math.visibility(volume, preset(o.visibility_preset).opacity, o.view_direction)
         if progress:
             progress((i + 1) / len(names), f"computing {name}")
     return out

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import fields as F
+from . import fields as field_math
 from .camera import Camera, check_image_size
 from .cast_settings import MAX_OPACITY, CastSettings, Preclassified, Shading, check_sources, outline_mdot
 from .classifier import Classifier, world_gradient
@@ -191,7 +191,7 @@ class _SampleReader:
             extra_names += ["gx", "gy", "gz"]
         if s.outline is not None:
             k = fields["curvature"] if fields and "curvature" in fields else \
-                F.curvature(volume.frame(0), volume.spacing)
+                field_math.curvature(volume.frame(0), volume.spacing)
             extra.append(np.ascontiguousarray(k, np.float32).ravel())
             extra_names.append("k")
         self.lit = bool(extra_names)

@@ -160,7 +160,7 @@ def extinction(opacity, unit_distance_mm: float = 1.0, max_opacity: float = 0.99
     return (-np.log1p(-a) / unit_distance_mm).astype(np.float32)
 
 
-# 3D Slicer's presets (presets.xml), values in HU / MR units; see DESIGN.md.
+# 3D Slicer's presets (its presets.xml), values in HU / MR units.
 _SLICER_SHADING = {"ambient": 0.1, "diffuse": 0.9, "specular": 0.2}
 _SLICER = {   # (and Volumina's own, marked)
     "ct-bone": TransferFunction1D(

@@ -6,7 +6,7 @@ import bpy
 from ..core.derived import DISTANCE_KINDS, GRADIENT_METHODS
 from ..core.errors import VoluminaError
 from ..core.transfer_tree import FIELDS
-from ..services import classification as C
+from ..services import classification
 from ..services.study import Study
 from ..shaders.tree_material import MODELS
 from .common import ModalWork, NeedsStudy, VoluminaOperator
@@ -39,21 +39,22 @@ class VOLUMINA_OT_compute_fields(NeedsStudy, ModalWork, bpy.types.Operator):
 
     def work(self, context):
         study = Study.require(context)
-        opts = C.field_options(context, study, self.fields, gradient_method=self.gradient_method,
+        opts = classification.field_options(context, study, self.fields, gradient_method=self.gradient_method,
                                distance_kind=self.distance_kind, distance_point=tuple(self.distance_point),
                                distance_normal=tuple(self.distance_normal), iso_value=self.iso_value,
                                gpu_edt=self.gpu_edt)
         if "distance" in self.fields and self.distance_kind == "mesh":
-            opts.mesh = C.mesh_in_study_space(context, study, bpy.data.objects.get(self.mesh_object))
+            opts.mesh = classification.mesh_in_study_space(context, study, bpy.data.objects.get(self.mesh_object))
         self._study = study
-        return C.fields_job(study, sorted(self.fields), opts) or ((lambda progress: None), ())
+        return classification.fields_job(study, sorted(self.fields), opts) or ((lambda progress: None), ())
 
     def finish(self, context, manifest):
         try:
             _ = self._study.obj.name          # (a removed object raises here)
         except ReferenceError:
             raise VoluminaError("the study was deleted while its fields were computed; nothing was attached") from None
-        ranges = C.attach_field_grids(self._study, manifest) if manifest is not None else self._study.ranges()
+        ranges = (classification.attach_field_grids(self._study, manifest) if manifest is not None
+                  else self._study.ranges())
         return f"fields {', '.join(sorted(ranges))}"
 
     def invoke(self, context, event):
@@ -91,11 +92,12 @@ class VOLUMINA_OT_load_transfer_tree(NeedsStudy, VoluminaOperator, bpy.types.Ope
 
     def run(self, context):
         study = Study.require(context)
-        tree = C.read_tree_file(bpy.path.abspath(self.filepath))
+        tree = classification.read_tree_file(bpy.path.abspath(self.filepath))
+        options = classification.field_options(context, study, tree)
         if self.pre_classify:
-            C.apply_tree_preclassified(context, study, tree, C.field_options(context, study, tree))
+            classification.apply_tree_preclassified(context, study, tree, options)
         else:
-            C.apply_tree(context, study, tree, self.model, C.field_options(context, study, tree))
+            classification.apply_tree(context, study, tree, self.model, options)
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
@@ -110,7 +112,7 @@ class VOLUMINA_OT_save_transfer_tree(NeedsStudy, VoluminaOperator, bpy.types.Ope
     filepath: bpy.props.StringProperty(subtype="FILE_PATH", default="//transfer_function.json")
 
     def run(self, context):
-        return f"saved {C.save_tree(Study.require(context), bpy.path.abspath(self.filepath))}"
+        return f"saved {classification.save_tree(Study.require(context), bpy.path.abspath(self.filepath))}"
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
@@ -129,7 +131,8 @@ class VOLUMINA_OT_preclassify(NeedsStudy, VoluminaOperator, bpy.types.Operator):
         tree = study.tree
         if tree is None:
             raise VoluminaError("the study has no transfer function tree to bake: load one (Load) first")
-        C.apply_tree_preclassified(context, study, tree, C.field_options(context, study, tree))
+        options = classification.field_options(context, study, tree)
+        classification.apply_tree_preclassified(context, study, tree, options)
         return "pre-classified: color and extinction baked per voxel"
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 
 from ..core.transfer_tree import FIELDS, OPERATORS
-from ..services import tree_editing as E
+from ..services import tree_editing
 from ..services.study import Study
 from .common import NeedsStudy, VoluminaOperator
 
@@ -32,7 +32,7 @@ class VOLUMINA_OT_add_component(NeedsStudy, VoluminaOperator, bpy.types.Operator
                                          default=(1.0, 0.8, 0.6))
 
     def run(self, context):
-        E.add_component(context, Study.require(context), self.field, self.join, self.weight, self.use_preset,
+        tree_editing.add_component(context, Study.require(context), self.field, self.join, self.weight, self.use_preset,
                         self.opacity, tuple(self.color))
 
     def invoke(self, context, event):
@@ -48,7 +48,7 @@ class VOLUMINA_OT_remove_component(NeedsStudy, VoluminaOperator, bpy.types.Opera
     index: bpy.props.IntProperty(name="Component", min=0)
 
     def run(self, context):
-        E.remove_component(context, Study.require(context), self.index)
+        tree_editing.remove_component(context, Study.require(context), self.index)
 
 
 class VOLUMINA_OT_move_component(NeedsStudy, VoluminaOperator, bpy.types.Operator):
@@ -61,7 +61,7 @@ class VOLUMINA_OT_move_component(NeedsStudy, VoluminaOperator, bpy.types.Operato
     offset: bpy.props.IntProperty(name="Offset", default=-1)
 
     def run(self, context):
-        E.move_component(context, Study.require(context), self.index, self.offset)
+        tree_editing.move_component(context, Study.require(context), self.index, self.offset)
 
 
 class VOLUMINA_OT_edit_component(NeedsStudy, VoluminaOperator, bpy.types.Operator):
@@ -73,7 +73,7 @@ class VOLUMINA_OT_edit_component(NeedsStudy, VoluminaOperator, bpy.types.Operato
     index: bpy.props.IntProperty(min=0)
 
     def run(self, context):
-        E.edit_component(context, Study.require(context), self.index)
+        tree_editing.edit_component(context, Study.require(context), self.index)
 
 
 class VOLUMINA_OT_apply_component(NeedsStudy, VoluminaOperator, bpy.types.Operator):
@@ -83,7 +83,7 @@ class VOLUMINA_OT_apply_component(NeedsStudy, VoluminaOperator, bpy.types.Operat
     bl_options = {"REGISTER", "UNDO"}
 
     def run(self, context):
-        E.apply_component(context, Study.require(context))
+        tree_editing.apply_component(context, Study.require(context))
 
 
 class VOLUMINA_OT_component_point(VoluminaOperator, bpy.types.Operator):
@@ -96,7 +96,7 @@ class VOLUMINA_OT_component_point(VoluminaOperator, bpy.types.Operator):
                                           ("REMOVE", "Remove", "Remove the selected point")])
 
     def run(self, context):
-        E.edit_point(context, self.action)
+        tree_editing.edit_point(context, self.action)
 
 
 CLASSES = (VOLUMINA_OT_add_component, VOLUMINA_OT_remove_component, VOLUMINA_OT_move_component,

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from ..core import raycast as R
+from ..core import raycast
 from ..core.camera import Camera
 from ..core.cast_settings import Outline, Shading
 from ..core.enhance import parse_post, post_process
@@ -143,7 +143,7 @@ def render_volumina(context, study: Study, engine: str, size: int) -> np.ndarray
     elif engine == "volumina-gpu":
         image = gpu_caster(setup).render(setup.camera, size, size, **kw)
     elif engine == "volumina-ref":
-        image = R.render(setup.volume, setup.camera, size, size, tf=c.tf, tree=c.tree, fields=c.fields,
+        image = raycast.render(setup.volume, setup.camera, size, size, tf=c.tf, tree=c.tree, fields=c.fields,
                          model=setup.model, shading=setup.shading, outline=setup.outline,
                          preclassified=c.preclassified, **kw).image
     else:

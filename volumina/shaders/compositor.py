@@ -14,7 +14,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from ..core import enhance as E
+from ..core import enhance
 from .node_builder import NodeBuilder
 
 GROUP_NAME = "Volumina Post-processing"
@@ -35,10 +35,10 @@ def _kernel_image(name: str, kernel: np.ndarray) -> bpy.types.Image:
 
 
 def kernel_for(spec: str) -> tuple[str, np.ndarray]:
-    name, params = E.parse_post(spec)
+    name, params = enhance.parse_post(spec)
     if name == "highpass":
-        return name, E.highpass_kernel(params["m"])
-    return name, {"blur": E.BLUR, "sharpen": E.SHARPEN, "emboss": E.EMBOSS}[name]
+        return name, enhance.highpass_kernel(params["m"])
+    return name, {"blur": enhance.BLUR, "sharpen": enhance.SHARPEN, "emboss": enhance.EMBOSS}[name]
 
 
 def build_post_group(spec: str, source=None) -> bpy.types.NodeTree:

@@ -10,7 +10,7 @@ import os
 
 import numpy as np
 
-from ..core import raycast as R
+from ..core import raycast
 from ..core.camera import Camera
 from ..core.errors import ParameterError, VoluminaError
 from ..core.io.limits import gpu_budget
@@ -163,7 +163,7 @@ def reset_draw_state(gpu) -> None:
 def check_camera(volume, camera):
     """The reference's checks (camera inside the volume, nothing in view), on a coarse grid
     of rays: cheap, and the same messages."""
-    R.ray_segments(volume, camera, 33, 33)
+    raycast.ray_segments(volume, camera, 33, 33)
 
 
 def half_extent(cam: Camera, width, height):

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core import fields as F
+from ..core import fields as field_math
 from ..core import transfer_tree as tt
 from ..core.camera import Camera, check_image_size
 from ..core.cast_settings import CastSettings, Preclassified, Shading, check_sources
@@ -250,7 +250,7 @@ class GPURayCaster:
             world_gradient(self.volume, fields, out=np.moveaxis(texels[..., :3], -1, 0))
             texels[..., 3] = (data if self.value_in_gradient else np.asarray(fields["curvature"], np.float32)
                               if fields and "curvature" in fields
-                              else F.curvature(data, self.volume.spacing) if self.outline is not None else 0.0)
+                              else field_math.curvature(data, self.volume.spacing) if self.outline is not None else 0.0)
             self.textures["grad_k"] = texture(self.gpu, texels, "RGBA32F", True)
             del texels
         else:   # the shader declares it either way; a 1-texel stand-in

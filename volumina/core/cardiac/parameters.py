@@ -35,7 +35,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..parallel import on_every_core
 from ..vocabulary import Term, Vocabulary
-from . import contours as C
+from . import contours as contour_math
 from .orientation import orientation_of
 from .phases import ed_es
 from .strain import circumferential_strain
@@ -103,8 +103,8 @@ def centerline_pairs(epi: np.ndarray, endo: np.ndarray, centre: np.ndarray, angl
         a = np.nonzero(active)[0]
         if a.size == 0:
             break
-        m1 = 0.5 * (c1[a] + C.nearest_points(c1[a], c2[a], window))
-        m2 = 0.5 * (c2[a] + C.nearest_points(c2[a], c1[a], window))
+        m1 = 0.5 * (c1[a] + contour_math.nearest_points(c1[a], c2[a], window))
+        m2 = 0.5 * (c2[a] + contour_math.nearest_points(c2[a], c1[a], window))
         ang = np.broadcast_to(np.asarray(angle, float), (len(epi),))[a]
         new1 = _respline(m1, n, centre[a], ang)
         new2 = _respline(m2, n, centre[a], ang)
@@ -125,9 +125,9 @@ def _direction(angle):
 
 def _respline(points, n, centre, angle):
     """A periodic cubic spline through the means, resampled from the reference ray."""
-    fine = C.periodic_spline(points, n * 4)
-    start = C.ray_hit(fine, centre, _direction(angle))
-    return C.arc_resample(fine, start, n)
+    fine = contour_math.periodic_spline(points, n * 4)
+    start = contour_math.ray_hit(fine, centre, _direction(angle))
+    return contour_math.arc_resample(fine, start, n)
 
 
 def normal_thickness(centre_line, epi_fine, endo_fine, nearest):
@@ -135,9 +135,11 @@ def normal_thickness(centre_line, epi_fine, endo_fine, nearest):
     (outward) and the endocardium (inward), (B, N); where none is found, or the pair is
     implausibly long for the wall (see the module docstring), ``nearest`` (B, N) instead.
     Returns (thickness, fell back (B, N) bool)."""
-    normals = C.outward_normals(centre_line)
-    out = C.line_hits(centre_line, normals, epi_fine, window=NORMAL_WINDOW, side=0, everywhere=False)[..., 0]
-    inn = C.line_hits(centre_line, normals, endo_fine, window=NORMAL_WINDOW, side=1, everywhere=False)[..., 1]
+    normals = contour_math.outward_normals(centre_line)
+    out = contour_math.line_hits(centre_line, normals, epi_fine, window=NORMAL_WINDOW, side=0,
+                                 everywhere=False)[..., 0]
+    inn = contour_math.line_hits(centre_line, normals, endo_fine, window=NORMAL_WINDOW, side=1,
+                                 everywhere=False)[..., 1]
     t = out - inn
     with np.errstate(invalid="ignore"):
         bad = ~np.isfinite(t) | (t > FALLBACK_FACTOR * nearest + FALLBACK_MARGIN_MM)
@@ -147,8 +149,8 @@ def normal_thickness(centre_line, epi_fine, endo_fine, nearest):
 def symmetric_nearest_thickness(epi, endo):
     """Per corresponding point pair (..., N, 2): the mean of the epicardial point's distance
     to the endocardium and the endocardial point's distance to the epicardium."""
-    d1 = np.linalg.norm(epi - C.nearest_points(epi, endo), axis=-1)
-    d2 = np.linalg.norm(endo - C.nearest_points(endo, epi), axis=-1)
+    d1 = np.linalg.norm(epi - contour_math.nearest_points(epi, endo), axis=-1)
+    d2 = np.linalg.norm(endo - contour_math.nearest_points(endo, epi), axis=-1)
     return 0.5 * (d1 + d2)
 
 
@@ -161,7 +163,8 @@ def _resampled(contours, counts, centres, angles):
         by_len.setdefault(len(c), []).append(i)
     for _, idx in by_len.items():
         stack = np.stack([contours[i] for i in idx])
-        for out, r in zip(outs, C.resample(stack, tuple(counts), centre=centres[idx], reference_angle=angles[idx])):
+        for out, r in zip(outs, contour_math.resample(stack, tuple(counts), centre=centres[idx],
+                                                      reference_angle=angles[idx])):
             out[idx] = r
     return outs
 
@@ -196,7 +199,7 @@ def wall_parameters(study: CardiacStudy, points: int = 128, reference_angle=None
         endo = [study.endo[lv][ph][s] for lv, ph, s in chunk]
         epi = [study.epi[lv][ph][s] for lv, ph, s in chunk]
         angles = ref[[s for _, _, s in chunk]]
-        centres = np.stack([C.counter_clockwise(e).mean(axis=0) for e in endo])
+        centres = np.stack([contour_math.counter_clockwise(e).mean(axis=0) for e in endo])
         r_endo, fine_endo = _resampled(endo, (N, 2 * N), centres, angles)
         r_epi, fine_epi = _resampled(epi, (N, 2 * N), centres, angles)
         line, it, _ = centerline_pairs(r_epi.copy(), r_endo.copy(), centres, angles,

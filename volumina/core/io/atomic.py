@@ -1,5 +1,5 @@
 """Writing files atomically: into a temporary file beside the target, then renamed over it,
-so a failed or interrupted write never leaves a half-written file (DESIGN.md)."""
+so a failed or interrupted write never leaves a half-written file."""
 from __future__ import annotations
 
 import glob
