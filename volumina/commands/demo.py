@@ -12,6 +12,7 @@ import bpy
 import numpy as np
 
 from ..core.assess import draw, slider
+from ..core.errors import VoluminaError
 from ..core.io.png import read_png, write_png
 from ..core.resample import DOWNSAMPLE_FILTERS
 from ..services import assessment
@@ -42,6 +43,11 @@ def add_arguments(p):
 
 def run(args) -> Outcome:
     args.sample, args.input = "ct-head", None
+    # the demo's own folder of pictures, made as a frames folder is (commands make no other)
+    try:
+        os.makedirs(os.path.abspath(args.out), exist_ok=True)
+    except OSError as err:
+        raise VoluminaError(f"cannot make the demo's folder '{args.out}': {err.strerror}") from err
     study = load(args, DEMO_PRESETS[0])
     print(f"volumina: demo study is the {study.sample or 'sample'}", flush=True)
     paths = []
