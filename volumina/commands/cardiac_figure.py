@@ -24,8 +24,9 @@ HELP = ("a color-coded left ventricle, its bull's-eye plot and a legend from seg
 
 def add_arguments(p):
     add_cardiac_source(p)
-    p.add_argument("--parameter", choices=PARAMETERS.names(), help="what the colors show (default: "
-                   "thickening when the study has every phase, else end-diastolic thickness)")
+    p.add_argument("--parameter", choices=PARAMETERS.names(), help="what the colors show (default: percent "
+                   "systolic thickening when the study has both contours at end-diastole and end-systole, else "
+                   "end-diastolic wall thickness)")
     p.add_argument("--mapping", choices=MAPPINGS.names(), default="linear")
     p.add_argument("--bullseye", choices=("segments", "points"), default="segments", help="the bull's-eye: one color "
                    "and its value per AHA segment (default; the report's numbers), or the values point by point")
