@@ -413,16 +413,16 @@ def test_rv_insertion_from_a_label_map_places_segment_1():
 def test_percent_thickening_is_exact_on_the_phantom():
     """Concentric walls (the phantom without its special regions): WT_ED = thickness,
     WT_ES = thickness + thickening, so the percent is 100 x thickening / thickness."""
-    from volumina.core.cardiac import report as RPT
+    from volumina.core.cardiac import report as report_module
     spec = PhantomSpec(phases=12, slices=4, points=64, hypokinetic=None, dyssynchronous=None, fast=None)
     study, _ = lv_phantom(spec)
     p = wall_params.wall_parameters(study, points=64)
-    ed, es, _ = RPT.ed_es(study)
+    ed, es, _ = report_module.ed_es(study)
     assert (ed, es) == (0, 6)                               # relaxed at phase 1, contracted at 7
     want = 100.0 * spec.thickening_mm / spec.thickness_mm
-    np.testing.assert_allclose(RPT.percent_thickening(p, ed, es)[0], want, atol=0.2)
-    doc = RPT.report(study, p)
-    assert doc["phases"] == {"ed": 1, "es": 7} and set(doc) == set(RPT.SCHEMA_KEYS)
+    np.testing.assert_allclose(p.percent[0], want, atol=0.2)            # computed once, in parameters.py
+    doc = report_module.report(study, p)
+    assert doc["phases"] == {"ed": 1, "es": 7} and set(doc) == set(report_module.SCHEMA_KEYS)
     assert doc["overall"]["thickening_percent"] == pytest.approx(want, abs=0.2)
 
 

@@ -55,16 +55,6 @@ def _mean(a):
     return float(np.nanmean(a)) if np.isfinite(a).any() else float("nan")
 
 
-def percent_thickening(params, ed: int | None, es: int | None) -> np.ndarray:
-    """(L, S, N) (WT_ES - WT_ED) / WT_ED x 100 per point; NaN where either is missing."""
-    L, _, S, N = params.thickness.shape
-    if ed is None or es is None:
-        return np.full((L, S, N), np.nan)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t_ed, t_es = params.thickness[:, ed], params.thickness[:, es]
-        return np.where(t_ed > 0, (t_es - t_ed) / t_ed * 100.0, np.nan)
-
-
 def report(study, params, level: int = 0) -> dict:
     """The report of ``study`` and its WallParameters (see the module docstring)."""
     notes = list(params.notes)
@@ -85,7 +75,7 @@ def report(study, params, level: int = 0) -> dict:
                 row["ed_thickness_max_mm"] = _num(np.nanmax(vals) if np.isfinite(vals).any() else None)
         row["fallback_points"] = int(sum(fb[ph, s] for ph in (ed, es) if ph is not None))
         slices.append(row)
-    pct = percent_thickening(params, ed, es)[level]
+    pct = params.percent[level] if params.percent is not None else np.full(t.shape[1:], np.nan)   # (parameters.py)
     for what, have in (("ES thickness", es is not None and np.isfinite(t[es]).any()),
                        ("percent thickening", np.isfinite(pct).any())):
         if not have:
