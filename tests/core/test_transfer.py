@@ -83,3 +83,17 @@ def test_unsorted_or_non_finite_points_are_refused():
         TransferFunction1D([(0, 0.1)], [(3, (0, 0, 0)), (1, (1, 1, 1))])
     with pytest.raises(ParameterError, match="finite"):
         TransferFunction1D([(float("nan"), 0.1)], [(0, (0, 0, 0))])
+
+
+def test_every_preset_is_its_own_curve_under_its_own_label():
+    """Each preset, asked for by its key, is the transfer function of that key: labelled as
+    the UI shows it, its opacity rising somewhere (not empty), and no two presets the same
+    curve (a preset pointing at another's would pass a test comparing it with itself)."""
+    from volumina.core.transfer import PRESETS, preset
+    curves = {}
+    for name in PRESETS.names():
+        tf = preset(name)
+        assert tf is PRESETS.value(name) and tf.name == PRESETS[name].label
+        assert max(o for _, o in tf.opacity_points) > 0.1
+        curves[name] = (tuple(tf.opacity_points), tuple((x, tuple(c)) for x, c in tf.color_stops))
+    assert len(set(curves.values())) == len(curves)

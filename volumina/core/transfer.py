@@ -160,55 +160,43 @@ def extinction(opacity, unit_distance_mm: float = 1.0, max_opacity: float = 0.99
     return (-np.log1p(-a) / unit_distance_mm).astype(np.float32)
 
 
-# 3D Slicer's presets (its presets.xml), values in HU / MR units.
+# The presets, each defined once: its key, label (the UI's and the function's name),
+# description, opacity points and color stops. 3D Slicer's come from its presets.xml (values
+# in HU / MR units); Volumina's own are marked.
 _SLICER_SHADING = {"ambient": 0.1, "diffuse": 0.9, "specular": 0.2}
-_SLICER = {   # (and Volumina's own, marked)
-    "ct-bone": TransferFunction1D(
-        opacity_points=[(-3024, 0), (-16.4458, 0), (641.385, 0.715686), (3071, 0.705882)],
-        color_stops=[(-3024, (0, 0, 0)), (-16.4458, (0.729412, 0.254902, 0.301961)),
-                     (641.385, (0.905882, 0.815686, 0.552941)), (3071, (1, 1, 1))],
-        name="CT bone", shading=_SLICER_SHADING),
-    "ct-aaa": TransferFunction1D(
-        opacity_points=[(-3024, 0), (143.556, 0), (166.222, 0.686275), (214.389, 0.696078),
-                        (419.736, 0.833333), (3071, 0.803922)],
-        color_stops=[(-3024, (0, 0, 0)), (143.556, (0.615686, 0.356863, 0.184314)),
-                     (166.222, (0.882353, 0.603922, 0.290196)), (214.389, (1, 1, 1)),
-                     (419.736, (1, 0.937033, 0.954531)), (3071, (0.827451, 0.658824, 1))],
-        name="CT AAA", shading=_SLICER_SHADING),
-    "mr-default": TransferFunction1D(
-        opacity_points=[(0, 0), (20, 0), (40, 0.15), (120, 0.3), (220, 0.375), (1024, 0.5)],
-        color_stops=[(0, (0, 0, 0)), (20, (0.168627, 0, 0)), (40, (0.403922, 0.145098, 0.078431)),
-                     (120, (0.780392, 0.607843, 0.380392)), (220, (0.847059, 0.835294, 0.788235)),
-                     (1024, (1, 1, 1))],
-        name="MR default", shading=_SLICER_SHADING),
-    # Volumina's own: translucent soft tissue (skin, fat, muscle) over an opaque skull.
-    "ct-skin-bone": TransferFunction1D(
-        opacity_points=[(-3024, 0), (-500, 0), (-300, 0.06), (120, 0.06), (200, 0.0),
-                        (300, 0.0), (641.385, 0.715686), (3071, 0.705882)],
-        color_stops=[(-3024, (0, 0, 0)), (-500, (0.8, 0.45, 0.35)), (120, (0.85, 0.5, 0.4)),
-                     (300, (0.95, 0.92, 0.82)), (3071, (1, 1, 1))],
-        name="CT skin + bone", shading=_SLICER_SHADING),
-    # Volumina's presentation bone: bone only (nothing below 150 HU), in ivory, for looks
-    # that light the volume (cinematic): no red soft-tissue haze.
-    "ct-bone-ivory": TransferFunction1D(
-        opacity_points=[(-3024, 0), (150, 0), (450, 0.55), (900, 0.85), (3071, 0.9)],
-        color_stops=[(-3024, (0.93, 0.86, 0.72)), (450, (0.93, 0.86, 0.72)), (900, (0.98, 0.95, 0.88)),
-                     (3071, (1, 1, 1))],
-        name="CT bone (ivory)", shading=_SLICER_SHADING),
-}
+
+
+def _preset(key: str, label: str, description: str, opacity, colors) -> Term:
+    return Term(key, label, description, value=TransferFunction1D(opacity_points=opacity, color_stops=colors,
+                                                                  name=label, shading=_SLICER_SHADING))
 
 
 PRESETS = Vocabulary("transfer-function preset", [
-    Term("ct-bone", "CT bone", "3D Slicer's CT-Bone: opaque bone over faint soft tissue (HU)",
-         value=_SLICER["ct-bone"]),
-    Term("ct-skin-bone", "CT skin + bone", "Translucent skin and soft tissue over an opaque skull (HU)",
-         value=_SLICER["ct-skin-bone"]),
-    Term("ct-aaa", "CT vessels (AAA)", "3D Slicer's CT-AAA: contrast-filled vessels and bone (HU)",
-         value=_SLICER["ct-aaa"]),
-    Term("ct-bone-ivory", "CT bone, ivory", "Bone only, in ivory: for presentation looks (cinematic)",
-         value=_SLICER["ct-bone-ivory"]),
-    Term("mr-default", "MR default", "3D Slicer's MR-Default (written for MR values 0 to 1024), fitted to "
-         "the study's percentile window when its values have no absolute units", value=_SLICER["mr-default"]),
+    _preset("ct-bone", "CT bone", "3D Slicer's CT-Bone: opaque bone over faint soft tissue (HU)",
+            [(-3024, 0), (-16.4458, 0), (641.385, 0.715686), (3071, 0.705882)],
+            [(-3024, (0, 0, 0)), (-16.4458, (0.729412, 0.254902, 0.301961)),
+             (641.385, (0.905882, 0.815686, 0.552941)), (3071, (1, 1, 1))]),
+    # Volumina's own: translucent soft tissue (skin, fat, muscle) over an opaque skull.
+    _preset("ct-skin-bone", "CT skin + bone", "Translucent skin and soft tissue over an opaque skull (HU)",
+            [(-3024, 0), (-500, 0), (-300, 0.06), (120, 0.06), (200, 0.0), (300, 0.0), (641.385, 0.715686),
+             (3071, 0.705882)],
+            [(-3024, (0, 0, 0)), (-500, (0.8, 0.45, 0.35)), (120, (0.85, 0.5, 0.4)), (300, (0.95, 0.92, 0.82)),
+             (3071, (1, 1, 1))]),
+    _preset("ct-aaa", "CT vessels (AAA)", "3D Slicer's CT-AAA: contrast-filled vessels and bone (HU)",
+            [(-3024, 0), (143.556, 0), (166.222, 0.686275), (214.389, 0.696078), (419.736, 0.833333),
+             (3071, 0.803922)],
+            [(-3024, (0, 0, 0)), (143.556, (0.615686, 0.356863, 0.184314)), (166.222, (0.882353, 0.603922, 0.290196)),
+             (214.389, (1, 1, 1)), (419.736, (1, 0.937033, 0.954531)), (3071, (0.827451, 0.658824, 1))]),
+    # Volumina's presentation bone: bone only (nothing below 150 HU), in ivory, for looks
+    # that light the volume (cinematic): no red soft-tissue haze.
+    _preset("ct-bone-ivory", "CT bone, ivory", "Bone only, in ivory: for presentation looks (cinematic)",
+            [(-3024, 0), (150, 0), (450, 0.55), (900, 0.85), (3071, 0.9)],
+            [(-3024, (0.93, 0.86, 0.72)), (450, (0.93, 0.86, 0.72)), (900, (0.98, 0.95, 0.88)), (3071, (1, 1, 1))]),
+    _preset("mr-default", "MR default", "3D Slicer's MR-Default (written for MR values 0 to 1024), fitted to the "
+            "study's percentile window when its values have no absolute units",
+            [(0, 0), (20, 0), (40, 0.15), (120, 0.3), (220, 0.375), (1024, 0.5)],
+            [(0, (0, 0, 0)), (20, (0.168627, 0, 0)), (40, (0.403922, 0.145098, 0.078431)),
+             (120, (0.780392, 0.607843, 0.380392)), (220, (0.847059, 0.835294, 0.788235)), (1024, (1, 1, 1))]),
 ])
 
 
