@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from helpers.cli import run_cli
 from helpers.images import blender_pixels
-from helpers.paths import SUNNYBROOK_CASES
+from helpers.paths import sunnybrook_case
 from PIL import Image
 
 from volumina.core.assess.compare import to_lab
@@ -130,9 +130,7 @@ def test_the_cycle_as_a_video(bl, tmp_path):
 
 @pytest.mark.parametrize("case", ["SC-HF-I-2", "SC-HF-I-4", "SC-HF-I-5"])
 def test_every_sunnybrook_case_gives_a_figure_with_nothing_but_its_folder(bl, tmp_path, case):
-    folder = os.path.join(SUNNYBROOK_CASES, case)
-    if not os.path.isdir(folder):
-        pytest.skip("the Sunnybrook studies are not beside the repository (../shared/data/sunnybrook)")
+    folder = sunnybrook_case(case)
     out, report = tmp_path / "sb.png", tmp_path / "sb.json"
     run = run_cli("cardiac-figure", "--sunnybrook", folder, "--size", "400", "--dpi", "60", "--out", out,
                   "--report", report)
@@ -147,9 +145,7 @@ def test_every_sunnybrook_case_gives_a_figure_with_nothing_but_its_folder(bl, tm
 
 
 def test_an_impossible_request_stays_a_clear_error(tmp_path):
-    folder = os.path.join(SUNNYBROOK_CASES, "SC-HF-I-2")
-    if not os.path.isdir(folder):
-        pytest.skip("the Sunnybrook studies are not beside the repository (../shared/data/sunnybrook)")
+    folder = sunnybrook_case("SC-HF-I-2")
     for args, said in ((("--parameter", "thickening"), "--parameter thickening: wall thickening cannot be computed"),
                        (("--lens", "percent"), "--lens percent: systolic wall thickening cannot be computed"),
                        (("--steps", "7"), "--steps 7 sets the colors of the discrete mapping"),
@@ -408,9 +404,7 @@ def _frame_one(bl, src, kw, tmp_path):
 
 
 def test_a_one_phase_animation_says_its_frames_are_identical(bl, tmp_path):
-    folder = os.path.join(SUNNYBROOK_CASES, "SC-HF-I-4")
-    if not os.path.isdir(folder):
-        pytest.skip("the Sunnybrook studies are not beside the repository (../shared/data/sunnybrook)")
+    folder = sunnybrook_case("SC-HF-I-4")
     res = cardiac_figure(bl.context, CardiacSource("sunnybrook", folder), str(tmp_path / "f"),
                          FigureOptions(points=32, size=WIDTH, dpi=DPI, samples=2, animate=str(tmp_path / "f"),
                                        only_frames=(1,)))

@@ -5,7 +5,7 @@ import re
 
 import numpy as np
 import pytest
-from helpers.paths import SHARED
+from helpers.paths import SHARED, sunnybrook_case
 
 from volumina.core.cardiac import aha, colormap
 from volumina.core.cardiac import contours as contour_math
@@ -122,8 +122,7 @@ def test_sunnybrook_end_diastolic_thickness_is_plausible():
     slice 11 changed most, 7.30 -> 7.26). Published healthy end-diastolic range roughly
     5-8 mm."""
     from volumina.core.cardiac.io_sunnybrook import read_sunnybrook
-    if not os.path.isdir(SUNNYBROOK):
-        pytest.skip("the Sunnybrook study is not beside the repository (../shared/data/sunnybrook)")
+    sunnybrook_case("SC-HF-I-2")
     st = read_sunnybrook(SUNNYBROOK)
     assert (st.levels, st.phases, st.slices) == (1, 20, 13)
     p = wall_params.wall_parameters(st, points=128)
@@ -435,9 +434,7 @@ def test_every_sunnybrook_case_reads_whole_and_stays_local(case):
     nearest-point thickness is 13.8 mm: a thick wall)."""
     from volumina.core.cardiac.io_sunnybrook import read_sunnybrook
     from volumina.core.cardiac.report import report
-    folder = os.path.join(SHARED, "data", "sunnybrook", case)
-    if not os.path.isdir(folder):
-        pytest.skip("the Sunnybrook studies are not beside the repository (../shared/data/sunnybrook)")
+    folder = sunnybrook_case(case)
     st = read_sunnybrook(folder)
     p = wall_params.wall_parameters(st, points=128)
     doc = report(st, p)

@@ -4,7 +4,7 @@ import os
 
 import numpy as np
 import pytest
-from helpers.paths import SUNNYBROOK_CASES
+from helpers.paths import NO_SUNNYBROOK, SUNNYBROOK_CASES
 
 from volumina.core.errors import ParameterError
 from volumina.core.io import read_volume
@@ -84,7 +84,7 @@ def test_every_sunnybrook_cine_gets_a_thumbnail_that_shows_it():
     folders = os.listdir(SUNNYBROOK_CASES) if os.path.isdir(SUNNYBROOK_CASES) else []
     cases = sorted(c for c in folders if os.path.isdir(os.path.join(SUNNYBROOK_CASES, c, "dicom")))
     if not cases:
-        pytest.skip("the Sunnybrook cases are not beside the repository (../shared/data/sunnybrook)")
+        pytest.skip(NO_SUNNYBROOK)
     for case in cases:
         vol = read_volume(os.path.join(SUNNYBROOK_CASES, case, "dicom"))
         img = study_thumbnail(vol, 64)
