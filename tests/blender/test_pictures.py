@@ -62,7 +62,7 @@ def test_outside_the_active_voxels_every_engine_sees_the_studys_background(scene
 # dither (mean dE*ab to the reference / sharpness over the reference's): GPU 0.00 / 1.00,
 # Cycles 1.14 / 0.64, EEVEE 1.53 / 0.50 (a smooth phantom on few pixels: the volume steps'
 # and froxels' blur weigh more than on the CT head at 128 px, where BENCHMARKS.md "Fidelity"
-# has Cycles 0.43 / 0.77, EEVEE 0.73 / 0.67). With Blender's default 1.5 px pixel filter
+# has Cycles 0.29 / 0.80, EEVEE 0.52 / 0.68 with the presets' dither off). With Blender's default 1.5 px pixel filter
 # this phantom measured 0.49 and 0.35. Bounds: dE within 4 (Cycles) and 6 (EEVEE), the engines' sampling;
 # sharpness a little under these measurements.
 FIDELITY = {"volumina-gpu": (0.1, 0.95), "cycles": (4.0, 0.55), "eevee": (6.0, 0.42)}
@@ -72,18 +72,17 @@ def test_unshaded_every_engine_integrates_what_the_reference_does(scene, bl, tmp
     obj = create_study_object(bl.context, ct_head_phantom(48), "ct-bone")
     bl.context.view_layer.objects.active = obj
     bl.context.scene.volumina_render.look = "unshaded"
-    # no dither: Blender's 8-bit dither noise would count as sharpness (Volumina's engines have none)
-    saved, bl.context.scene.render.dither_intensity = bl.context.scene.render.dither_intensity, 0.0
-    try:
-        ref = render(bl, tmp_path, "volumina-ref", quality="final")[..., :3]
-        for engine, (max_de, min_sharp) in FIDELITY.items():
-            img = render(bl, tmp_path, engine, quality="final", samples=0)[..., :3]
-            de = float(difference(img, ref, "delta_e", blur=False, encoded=True))
-            sharp = sharpness(img, True) / sharpness(ref, True)
-            print(f"fidelity {engine}: dE {de:.2f}, sharpness {sharp:.2f}")
-            assert de <= max_de and sharp >= min_sharp, (engine, de, sharp)
-    finally:
-        bl.context.scene.render.dither_intensity = saved
+    # the settings users get: every quality preset turns Blender's 8-bit dither off (its
+    # noise cost EEVEE a fifth of its sharpness; Volumina's engines have none)
+    bl.context.scene.render.dither_intensity = 1.0                    # (Blender's default, before a render)
+    ref = render(bl, tmp_path, "volumina-ref", quality="final")[..., :3]
+    for engine, (max_de, min_sharp) in FIDELITY.items():
+        img = render(bl, tmp_path, engine, quality="final", samples=0)[..., :3]
+        assert bl.context.scene.render.dither_intensity == 0.0
+        de = float(difference(img, ref, "delta_e", blur=False, encoded=True))
+        sharp = sharpness(img, True) / sharpness(ref, True)
+        print(f"fidelity {engine}: dE {de:.2f}, sharpness {sharp:.2f}")
+        assert de <= max_de and sharp >= min_sharp, (engine, de, sharp)
 
 
 def test_looks_set_the_material_lights_and_the_surface(scene, bl, tmp_path):
