@@ -65,8 +65,9 @@ def main() -> None:
             print(row, flush=True)
     volumina.unregister()
     lines = [f"{study_name}, preset ct-bone, {args.size} x {args.size}, quality '{args.quality}' for Cycles and "
-             f"EEVEE; {os.cpu_count()} cores, Mesa llvmpipe. One run, Blender's dither off (its noise would "
-             "count as sharpness; Volumina's engines have none). dE*ab: mean CIE 1976 difference to "
+             f"EEVEE; {os.cpu_count()} cores, Mesa llvmpipe. One run, Blender's dither off, as every quality "
+             "preset sets it (before, its noise cost EEVEE's unshaded render 0.54 -> 0.67 of the reference's "
+             "sharpness); the CT head without its head rest (left out at import). dE*ab: mean CIE 1976 difference to "
              "Volumina's NumPy reference of the same look (blur off); sharpness: mean |Laplacian| of L* over "
              "the reference's. Only the unshaded look is the same integral in every engine; the others light "
              "differently by design (Volumina's casters: Blinn-Phong; Blender: scattering), so their dE "

@@ -78,7 +78,7 @@ def test_unshaded_every_engine_integrates_what_the_reference_does(scene, bl, tmp
     ref = render(bl, tmp_path, "volumina-ref", quality="final")[..., :3]
     for engine, (max_de, min_sharp) in FIDELITY.items():
         img = render(bl, tmp_path, engine, quality="final", samples=0)[..., :3]
-        assert bl.context.scene.render.dither_intensity == 0.0
+        assert engine.startswith("volumina") or bl.context.scene.render.dither_intensity == 0.0
         de = float(difference(img, ref, "delta_e", blur=False, encoded=True))
         sharp = sharpness(img, True) / sharpness(ref, True)
         print(f"fidelity {engine}: dE {de:.2f}, sharpness {sharp:.2f}")
